@@ -1,0 +1,11 @@
+"""gmdh-sklearn: static and dynamic GMDH neural networks for scikit-learn.
+
+Model-based fault detection with residuals of dynamic GMDH models, and a
+simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`).
+"""
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+]

@@ -1,0 +1,103 @@
+"""Neuron kinds: the contract the synthesis engine works against.
+
+A *neuron kind* describes a family of elementary models of ``q`` inputs: how
+to estimate the parameters of many candidate neurons at once, and how to
+compute their outputs. Kinds hold configuration only (filter order, output
+range, ...), never data, so they pickle small and travel to joblib workers.
+Every method is a pure function of its array arguments and is vectorised
+over candidates: a candidate is a row of ``combos``, the indices of the layer
+inputs (columns of ``Z``) it reads.
+
+The engine (:mod:`gmdh_sklearn._synthesis`) never looks inside a kind; the
+static kinds live in :mod:`gmdh_sklearn._static_neurons`, the dynamic ones in
+:mod:`gmdh_sklearn._dynamic_neurons`.
+
+Conventions shared by every method
+----------------------------------
+Z : ndarray of shape (n_samples, m), float64
+    The current layer's input signals (features, or outputs of the
+    neurons kept in the previous layer, possibly admixed with features).
+y : ndarray of shape (n_samples,), float64
+    The target in the network's working units (already scaled by the
+    estimator; a tanh kind receives it inside ``output_range``).
+combos : ndarray of shape (n_candidates, q), intp
+    Column indices of ``Z`` for each candidate neuron.
+weight : ndarray of shape (n_samples,), float64
+    Non-negative least-squares weights. Zero removes a sample from the
+    estimation (the selection part, or a zero ``sample_weight``) but, for
+    dynamic kinds, not from the simulation.
+segments : ndarray of shape (n_segments + 1,), intp
+    Boundaries of independent sequences: sequence ``s`` is the rows
+    ``segments[s]:segments[s + 1]``. Dynamic kinds reset their filter state
+    at each boundary; static kinds ignore it.
+alpha : float
+    Ridge term added to the normal equations, relative to their scale, so
+    that collinear or constant inputs stay solvable.
+"""
+
+import numpy as np
+
+
+class NeuronKind:
+    """Base class of neuron kinds (configuration only, no data).
+
+    Subclasses implement :meth:`n_params`, :meth:`fit` and :meth:`evaluate`;
+    the other methods have sensible defaults.
+    """
+
+    #: Short name used in summaries and error messages.
+    name = "abstract"
+    #: True when :meth:`loo_residuals` is exact, i.e. the ``press`` criterion
+    #: is available for this kind.
+    supports_press = False
+    #: True when outputs depend on the past (rows are time steps).
+    dynamic = False
+
+    def n_params(self, q):
+        """Number of parameters of one neuron of ``q`` inputs."""
+        raise NotImplementedError
+
+    def fit(self, Z, y, combos, weight, segments, alpha):
+        """Estimate the parameters of every candidate.
+
+        Returns
+        -------
+        params : ndarray of shape (n_candidates, n_params(q))
+        """
+        raise NotImplementedError
+
+    def evaluate(self, Z, combos, params, segments):
+        """Outputs of every candidate on every row of ``Z``.
+
+        Static kinds predict row by row; dynamic kinds run a free-run
+        (parallel-model) simulation from each segment start.
+
+        Returns
+        -------
+        outputs : ndarray of shape (n_samples, n_candidates)
+        """
+        raise NotImplementedError
+
+    def admissible(self, params):
+        """Boolean mask of candidates allowed to survive selection.
+
+        The default admits every candidate with finite parameters; dynamic
+        kinds also reject neurons whose filter is not strictly stable.
+        """
+        return np.all(np.isfinite(params), axis=1)
+
+    def loo_residuals(self, Z, y, combos, weight, segments, alpha):
+        """Exact leave-one-out residuals (for the ``press`` criterion).
+
+        Returns
+        -------
+        residuals : ndarray of shape (n_samples, n_candidates)
+        """
+        raise NotImplementedError(f"neuron kind {self.name!r} has no PRESS")
+
+    def describe(self, params, q):
+        """Human-readable facts about one neuron (for ``summary()``).
+
+        Returns a flat dict of scalars or short strings.
+        """
+        return {"n_params": self.n_params(q)}
