@@ -1,0 +1,649 @@
+"""Dynamic neuron kinds: IIR filter + tanh, and the two local-feedback neurons.
+
+Every kind here is *linear in its parameters after the inverse activation*
+(seed eqs. 9, 12, 13-15). With ``t(k) = atanh(y(k))`` the equation-error model
+of one neuron of ``q`` inputs ``u_1..u_q`` is ::
+
+    t(k) = sum_f theta_f F_f(k) + sum_{r, j} v_{r,j} u_r(k - j) + b
+
+where the feedback columns ``F`` are built from the *measured* past of the
+target (pre-activation ``t`` for ``iir`` and ``activation_feedback``,
+post-activation ``y`` for ``output_feedback``) and are therefore shared by
+every candidate of a layer; only the input lags differ. All candidates'
+normal equations are thus sub-blocks of ONE Gram matrix of all lagged layer
+signals, the feedback columns and the bias: it is computed once per call
+(a few BLAS calls over row chunks) and sliced per candidate.
+
+The free-run (parallel-model) simulation replaces the measured past by the
+neuron's own past: a linear recursion for ``iir`` / ``activation_feedback``
+(``scipy.signal.lfilter`` per candidate after a FIR part vectorised over
+candidates) and a compiled loop for ``output_feedback``, whose recursion goes
+through tanh (and optional polynomial terms).
+
+Initial state
+-------------
+At every segment start the neuron is *at rest at the first input sample*:
+lagged inputs before the start equal the first sample, and the filter state
+is the steady state for that constant input (exact via
+:func:`scipy.signal.lfilter_zi` for linear recursions; for ``output_feedback``
+the recursion is iterated on the held first input until it settles). This is
+causal and depends only on the segment itself, so predictions on a prefix
+equal the prefix of the predictions, and separate groups are independent.
+
+Rows whose lags reach before their segment start (the first ``max_lag`` rows
+of each segment) carry no equation-error information and get zero weight in
+the least-squares fit; they are still simulated.
+"""
+
+from itertools import combinations_with_replacement
+
+import numpy as np
+from numba import njit
+from scipy.linalg import LinAlgError
+from scipy.optimize import least_squares
+from scipy.signal import lfilter, lfilter_zi
+
+from ._neurons import NeuronKind
+
+#: Bound on |atanh(y)| for targets that touch +-1 (never reached with the
+#: estimator's ``output_range``; guards direct kernel users).
+_T_MAX = 5.0
+#: Rows per chunk when accumulating the Gram matrix (bounds memory).
+_ROW_CHUNK = 16384
+#: Candidates per chunk in the instrumental-variable pass (bounds memory).
+_IV_CHUNK = 32
+#: Operating points at which feedback neurons are linearised for stability.
+_LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
+
+
+# ---------------------------------------------------------------------------
+# segment helpers
+# ---------------------------------------------------------------------------
+def segment_starts(n_samples, segments):
+    """Start row of the segment each row belongs to, shape (n_samples,)."""
+    segments = np.asarray(segments, dtype=np.intp)
+    lengths = np.diff(segments)
+    return np.repeat(segments[:-1], lengths)
+
+
+def lag_index(n_samples, segments, lag, starts=None):
+    """Row index of ``x(k - lag)`` clamped at each segment start.
+
+    Clamping makes the lagged value before a segment start equal to the
+    segment's first sample ("at rest at the first input sample").
+    """
+    if starts is None:
+        starts = segment_starts(n_samples, segments)
+    return np.maximum(np.arange(n_samples) - lag, starts)
+
+
+def valid_rows(n_samples, segments, max_lag):
+    """Rows whose lags up to ``max_lag`` all lie inside their segment."""
+    starts = segment_starts(n_samples, segments)
+    return (np.arange(n_samples) - starts) >= max_lag
+
+
+def _atanh_target(y):
+    return np.arctanh(np.clip(y, -np.tanh(_T_MAX), np.tanh(_T_MAX)))
+
+
+# ---------------------------------------------------------------------------
+# compiled recursion for output-feedback neurons
+# ---------------------------------------------------------------------------
+@njit(cache=True)
+def _feedback_loop(x, coef, term_lags, seg, n_d):
+    """Free-run y(k) = tanh(x(k) + sum_f coef_f prod_i y(k - term_lags[f, i])).
+
+    ``x`` is (n_candidates, n_samples), C-contiguous; ``term_lags`` holds
+    lags 1..n_d, -1 for an absent factor. Returns the post-activation output
+    with the shape of ``x``.
+    """
+    n_cand = x.shape[0]
+    n_terms = term_lags.shape[0]
+    width = term_lags.shape[1]
+    out = np.empty_like(x)
+    hist = np.zeros(n_d + 1)
+    for c in range(n_cand):
+        for s in range(seg.shape[0] - 1):
+            a, b = seg[s], seg[s + 1]
+            if b <= a:
+                continue
+            # rest state for the held first input: iterate until it settles
+            x0 = x[c, a]
+            y0 = np.tanh(x0)
+            for _ in range(20000):
+                acc = x0
+                for f in range(n_terms):
+                    prod = coef[c, f]
+                    for i in range(width):
+                        if term_lags[f, i] >= 0:
+                            prod *= y0
+                    acc += prod
+                y1 = np.tanh(acc)
+                done = abs(y1 - y0) < 1e-14
+                y0 = y1
+                if done:
+                    break
+            for j in range(n_d + 1):
+                hist[j] = y0
+            # hist[j] holds y(k - j) for j >= 1 at the top of step k
+            for k in range(a, b):
+                acc = x[c, k]
+                for f in range(n_terms):
+                    prod = coef[c, f]
+                    for i in range(width):
+                        lg = term_lags[f, i]
+                        if lg >= 0:
+                            prod *= hist[lg]
+                    acc += prod
+                yk = np.tanh(acc)
+                out[c, k] = yk
+                for j in range(n_d, 1, -1):
+                    hist[j] = hist[j - 1]
+                if n_d >= 1:
+                    hist[1] = yk
+    return out
+
+
+# ---------------------------------------------------------------------------
+# kinds
+# ---------------------------------------------------------------------------
+class _DynamicKind(NeuronKind):
+    """Shared machinery of the linear-in-parameters dynamic kinds.
+
+    Parameter layout of one neuron of ``q`` inputs (row of ``params``)::
+
+        [theta_1 .. theta_nf,  v_{1,0} .. v_{1,nb}, ..., v_{q,0} .. v_{q,nb},  b]
+
+    ``theta`` are the feedback coefficients (meaning depends on the kind),
+    ``v_{r,j}`` weighs input ``r`` at lag ``j``, ``b`` is the bias.
+
+    Parameters
+    ----------
+    n_d : int
+        Order of the feedback (number of past outputs / filter states).
+    refinement : {"none", "iv"}
+        ``"iv"`` follows the least-squares estimate of every candidate by
+        an instrumental-variable pass whose instruments are the feedback
+        columns of the candidate's own *simulated* output (uncorrelated with
+        measurement noise); it is kept for a candidate only when it lowers
+        that candidate's simulation error on the fitted rows.
+    """
+
+    dynamic = True
+    supports_press = False
+    #: lags of the inputs are 0..input_order
+    feedback_on_preactivation = True
+
+    def __init__(self, n_d=2, refinement="none"):
+        self.n_d = int(n_d)
+        self.refinement = refinement
+
+    # -- structure ---------------------------------------------------------
+    @property
+    def input_order(self):
+        return self.n_d
+
+    @property
+    def max_lag(self):
+        return max(self.n_d, self.input_order)
+
+    def _term_lags(self):
+        """Lags of each feedback term's factors, shape (n_f, degree), -1 pads."""
+        return np.arange(1, self.n_d + 1, dtype=np.int64)[:, None]
+
+    @property
+    def n_feedback(self):
+        return self._term_lags().shape[0]
+
+    def n_params(self, q):
+        return self.n_feedback + q * (self.input_order + 1) + 1
+
+    def __repr__(self):
+        return f"{type(self).__name__}(n_d={self.n_d}, refinement={self.refinement!r})"
+
+    def __eq__(self, other):
+        return type(self) is type(other) and self.__dict__ == other.__dict__
+
+    def __hash__(self):
+        return hash((type(self).__name__, *sorted(self.__dict__.items())))
+
+    # -- feedback columns -------------------------------------------------
+    def _feedback_sign(self):
+        return 1.0
+
+    def _feedback_columns(self, s, segments, starts=None):
+        """Feedback regressors from signal ``s`` (n,) or (n, c) -> (..., n_f)."""
+        n = s.shape[0]
+        if starts is None:
+            starts = segment_starts(n, segments)
+        lags = {j: s[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)}
+        cols = []
+        for row in self._term_lags():
+            col = self._feedback_sign()
+            for lg in row:
+                if lg >= 0:
+                    col = col * lags[int(lg)]
+            cols.append(col)
+        if not cols:
+            return np.zeros((*s.shape, 0))
+        return np.stack(cols, axis=-1)
+
+    def _feedback_signal(self, y):
+        """Measured signal the feedback columns are built from."""
+        return _atanh_target(y) if self.feedback_on_preactivation else y
+
+    # -- least squares -----------------------------------------------------
+    def _candidate_columns(self, m, combos):
+        nb1 = self.input_order + 1
+        n_f = self.n_feedback
+        base = m * nb1
+        fb = np.broadcast_to(base + np.arange(n_f), (combos.shape[0], n_f))
+        inp = (combos[:, :, None] * nb1 + np.arange(nb1)).reshape(combos.shape[0], -1)
+        bias = np.full((combos.shape[0], 1), base + n_f)
+        return np.concatenate([fb, inp, bias], axis=1).astype(np.intp)
+
+    def _design_block(self, Z, F, rows, starts, segments):
+        """Full lagged design [Z lags | F | 1] restricted to ``rows``."""
+        m = Z.shape[1]
+        nb1 = self.input_order + 1
+        blocks = np.empty((rows.size, m, nb1))
+        ar = rows
+        for j in range(nb1):
+            idx = np.maximum(ar - j, starts[rows])
+            blocks[:, :, j] = Z[idx]
+        return np.concatenate(
+            [blocks.reshape(rows.size, m * nb1), F[rows], np.ones((rows.size, 1))],
+            axis=1,
+        )
+
+    def _gram(self, Z, y, weight, segments):
+        n = Z.shape[0]
+        starts = segment_starts(n, segments)
+        w = weight * valid_rows(n, segments, self.max_lag)
+        t = _atanh_target(y)
+        F = self._feedback_columns(self._feedback_signal(y), segments, starts)
+        nz = np.flatnonzero(w > 0)
+        n_cols = Z.shape[1] * (self.input_order + 1) + F.shape[1] + 1
+        G = np.zeros((n_cols, n_cols))
+        g = np.zeros(n_cols)
+        for a in range(0, nz.size, _ROW_CHUNK):
+            rows = nz[a : a + _ROW_CHUNK]
+            L = self._design_block(Z, F, rows, starts, segments)
+            Lw = L * w[rows, None]
+            G += Lw.T @ L
+            g += Lw.T @ t[rows]
+        return G, g, w, t, F, starts, nz
+
+    @staticmethod
+    def _solve(A, b, alpha):
+        """Batched ridge solve of A x = b, A (c, P, P); never raises."""
+        P = A.shape[-1]
+        scale = np.trace(A, axis1=1, axis2=2) / P
+        scale = np.where(scale > 0, scale, 1.0)
+        A = A + (alpha * scale)[:, None, None] * np.eye(P)
+        try:
+            return np.linalg.solve(A, b[..., None])[..., 0]
+        except LinAlgError:
+            return np.einsum("cij,cj->ci", np.linalg.pinv(A), b)
+
+    def fit(self, Z, y, combos, weight, segments, alpha):
+        Z = np.asarray(Z, dtype=float)
+        y = np.asarray(y, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        G, g, w, t, F, starts, nz = self._gram(Z, y, weight, segments)
+        cols = self._candidate_columns(Z.shape[1], combos)
+        A = G[cols[:, :, None], cols[:, None, :]]
+        params = self._solve(A, g[cols], alpha)
+        if self.refinement == "iv" and self.n_feedback > 0 and nz.size:
+            params = self._iv_pass(
+                Z, y, combos, params, (G, g, w, t, F, starts, nz), cols, segments, alpha
+            )
+        return params
+
+    def _iv_pass(self, Z, y, combos, params, moments, cols, segments, alpha):
+        """One instrumental-variable step from the LS estimate (see class doc).
+
+        The instruments replace the measured feedback columns by those of the
+        candidate's simulated output; the input and bias columns instrument
+        themselves, so only the first ``n_f`` rows of each candidate's moment
+        matrix change and the rest is read from the shared Gram matrix.
+        """
+        G, g, w, t, F, starts, nz = moments
+        out = params.copy()
+        idx = np.flatnonzero(self.admissible(params))
+        n_f = self.n_feedback
+        for a0 in range(0, idx.size, _IV_CHUNK):
+            cand = idx[a0 : a0 + _IV_CHUNK]
+            ci = cols[cand]
+            nc, P = ci.shape
+            pre, post = self._simulate(Z, combos[cand], params[cand], segments)
+            sim = pre if self.feedback_on_preactivation else post
+            Fs = self._feedback_columns(sim, segments, starts)  # (n, nc, n_f)
+            cross = np.zeros((nc * n_f, G.shape[0]))
+            tb = np.zeros(nc * n_f)
+            for r0 in range(0, nz.size, _ROW_CHUNK):
+                rows = nz[r0 : r0 + _ROW_CHUNK]
+                L = self._design_block(Z, F, rows, starts, segments)
+                Fw = (Fs[rows] * w[rows, None, None]).reshape(rows.size, nc * n_f)
+                cross += Fw.T @ L
+                tb += Fw.T @ t[rows]
+            cross = cross.reshape(nc, n_f, -1)
+            A = G[ci[:, :, None], ci[:, None, :]]
+            A[:, :n_f, :] = np.take_along_axis(
+                cross, np.broadcast_to(ci[:, None, :], (nc, n_f, P)), axis=2
+            )
+            b = g[ci]
+            b[:, :n_f] = tb.reshape(nc, n_f)
+            theta = self._solve(A, b, alpha)
+            old = np.einsum("n,nc->c", w, (post - y[:, None]) ** 2)
+            new = np.einsum(
+                "n,nc->c", w, (self.evaluate(Z, combos[cand], theta, segments)
+                               - y[:, None]) ** 2
+            )
+            better = self.admissible(theta) & (new < old)
+            out[cand[better]] = theta[better]
+        return out
+
+    # -- simulation --------------------------------------------------------
+    def _fir(self, Z, combos, params, segments):
+        """Input part ``sum_{r,j} v_{r,j} u_r(k-j) + b`` for every candidate."""
+        n = Z.shape[0]
+        starts = segment_starts(n, segments)
+        nb1 = self.input_order + 1
+        n_f = self.n_feedback
+        q = combos.shape[1]
+        v = params[:, n_f : n_f + q * nb1].reshape(-1, q, nb1)
+        x = np.broadcast_to(params[:, -1], (n, combos.shape[0])).copy()
+        for j in range(nb1):
+            Zj = Z[lag_index(n, segments, j, starts)]
+            for r in range(q):
+                x += Zj[:, combos[:, r]] * v[:, r, j]
+        return x
+
+    def _simulate(self, Z, combos, params, segments):
+        """Free-run simulation -> (pre-activation or None, post-activation)."""
+        raise NotImplementedError
+
+    def evaluate(self, Z, combos, params, segments):
+        Z = np.asarray(Z, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        params = np.asarray(params, dtype=float)
+        return self._simulate(Z, combos, params, segments)[1]
+
+    # -- stability ---------------------------------------------------------
+    def poles(self, params):
+        """Poles of each candidate's (linearised) feedback, shape (c, n_d)."""
+        raise NotImplementedError
+
+    def max_pole_modulus(self, params):
+        """Largest pole modulus of each candidate (0 without feedback)."""
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        if self.n_d == 0:
+            return np.zeros(params.shape[0])
+        with np.errstate(all="ignore"):
+            rho = np.abs(self.poles(params)).max(axis=1)
+        return np.where(np.isfinite(rho), rho, np.inf)
+
+    def admissible(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        finite = np.all(np.isfinite(params), axis=1)
+        safe = np.where(finite[:, None], params, 0.0)
+        return finite & (self.max_pole_modulus(safe) < 1.0)
+
+    def describe(self, params, q):
+        params = np.asarray(params, dtype=float).ravel()
+        n_f = self.n_feedback
+        nb1 = self.input_order + 1
+        info = {
+            "n_params": self.n_params(q),
+            "n_d": self.n_d,
+            self._feedback_label: _fmt(params[:n_f]),
+            "input_weights": _fmt(params[n_f : n_f + q * nb1]),
+            "bias": float(params[-1]),
+        }
+        if self.n_d:
+            p = self.poles(params[None])[0]
+            info["poles"] = _fmt(p)
+            info["max_pole_modulus"] = float(np.abs(p).max())
+        else:
+            info["poles"] = ""
+            info["max_pole_modulus"] = 0.0
+        return info
+
+
+def _fmt(values):
+    def one(v):
+        v = complex(v)
+        if abs(v.imag) < 1e-12:
+            return f"{v.real:.6g}"
+        return f"{v.real:.6g}{v.imag:+.6g}j"
+
+    return "[" + ", ".join(one(v) for v in np.ravel(values)) + "]"
+
+
+def _companion_roots(coeffs):
+    """Roots of ``z^n + c_1 z^(n-1) + ... + c_n`` for each row of ``coeffs``."""
+    c, n = coeffs.shape
+    C = np.zeros((c, n, n))
+    C[:, 0, :] = -coeffs
+    if n > 1:
+        C[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    return np.linalg.eigvals(C)
+
+
+class _LinearRecursionKind(_DynamicKind):
+    """Kinds whose recursion is linear before tanh: simulated with lfilter."""
+
+    def _denominator(self, params):
+        """``[1, a_1, .., a_nd]`` of ``s(k) + a_1 s(k-1) + ... = x(k)``."""
+        raise NotImplementedError
+
+    def poles(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        return _companion_roots(self._denominator(params)[:, 1:])
+
+    def _simulate(self, Z, combos, params, segments):
+        x = self._fir(Z, combos, params, segments)
+        if self.n_d == 0:
+            return x, np.tanh(x)
+        den = self._denominator(params)
+        ok = self.admissible(params)
+        pre = np.zeros_like(x)
+        seg = np.asarray(segments, dtype=np.intp)
+        one = np.ones(1)
+        for c in np.flatnonzero(ok):
+            zi = lfilter_zi(one, den[c])
+            for s in range(seg.size - 1):
+                a, b = seg[s], seg[s + 1]
+                if b > a:
+                    xs = x[a:b, c]
+                    pre[a:b, c] = lfilter(one, den[c], xs, zi=zi * xs[0])[0]
+        # inadmissible candidates are not simulated (never selected): output 0
+        return pre, np.tanh(pre)
+
+
+class IIRKind(_LinearRecursionKind):
+    """IIR-filter neuron of the seed (eqs. 13-15): the default dynamic kind.
+
+    ``s(k) = -a_1 s(k-1) - ... - a_nd s(k-nd) + sum_r sum_{j=0..nd} v_{r,j}
+    u_r(k-j) + b`` and ``y(k) = tanh(s(k))``. Equation error: the filter
+    state ``s`` is replaced by the measured ``atanh(y)``. Parameters per
+    neuron of ``q`` inputs: ``n_d + q (n_d + 1) + 1``. With ``n_d = 0`` this is
+    the static tanh neuron ``tanh(v^T u + b)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn._dynamic_neurons import IIRKind
+    >>> kind = IIRKind(n_d=1)
+    >>> kind.n_params(2)
+    6
+    """
+
+    name = "iir"
+    _feedback_label = "a"
+
+    def _feedback_sign(self):
+        return -1.0
+
+    def _denominator(self, params):
+        c = params.shape[0]
+        return np.concatenate([np.ones((c, 1)), params[:, : self.n_d]], axis=1)
+
+
+class ActivationFeedbackKind(_LinearRecursionKind):
+    """Neuron with local activation feedback (seed eq. 9).
+
+    ``phi(k) = sum_r w_r u_r(k) + sum_{j=1..nd} c_j phi(k-j) + b`` and
+    ``y(k) = tanh(phi(k))``: the activation (pre-tanh sum) is fed back; the
+    inputs enter at lag 0 only, as in eq. 9. Parameters: ``n_d + q + 1``.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn._dynamic_neurons import ActivationFeedbackKind
+    >>> ActivationFeedbackKind(n_d=2).n_params(2)
+    5
+    """
+
+    name = "activation_feedback"
+    _feedback_label = "c"
+
+    @property
+    def input_order(self):
+        return 0
+
+    def _denominator(self, params):
+        c = params.shape[0]
+        return np.concatenate([np.ones((c, 1)), -params[:, : self.n_d]], axis=1)
+
+
+class OutputFeedbackKind(_DynamicKind):
+    """Neuron with output feedback (seed eq. 12), optionally polynomial.
+
+    ``y(k) = tanh( sum_r sum_{j=0..nd} v_{r,j} u_r(k-j) + P(y(k-1), ..,
+    y(k-nd)) + b )`` where ``P`` is the linear feedback ``sum_j d_j y(k-j)``
+    of eq. 12 (``degree=1``) or, with ``degree=2`` or ``3``, every monomial of
+    the fed-back *post-activation* outputs up to that total degree
+    (Ivakhnenko-style: squares and cross products). The lagged inputs
+    (eq. 12 has lag 0 only) give the neuron an input delay, which a plant
+    ``y(k+1) = f(y(k), ..) + u(k)`` needs. Equation error regresses
+    ``atanh(y(k))`` on the measured past outputs.
+
+    Stability is judged on the feedback linearised at every constant
+    operating point ``y*`` of a grid over ``[-0.9, 0.9]``: the Jacobian
+    ``J_j = (1 - y*^2) dP/dy(k-j)`` (the tanh slope times the feedback
+    slope) must have all roots of ``1 - J_1 z^-1 - ... - J_nd z^-nd``
+    strictly inside the unit circle at every grid point; :meth:`poles`
+    reports the grid point with the largest modulus.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn._dynamic_neurons import OutputFeedbackKind
+    >>> OutputFeedbackKind(n_d=2, degree=2).n_params(2)
+    12
+    """
+
+    name = "output_feedback"
+    _feedback_label = "d"
+    feedback_on_preactivation = False
+
+    def __init__(self, n_d=2, degree=1, refinement="none"):
+        super().__init__(n_d=n_d, refinement=refinement)
+        self.degree = int(degree)
+
+    def __repr__(self):
+        return (
+            f"OutputFeedbackKind(n_d={self.n_d}, degree={self.degree}, "
+            f"refinement={self.refinement!r})"
+        )
+
+    def _term_lags(self):
+        rows = []
+        for deg in range(1, self.degree + 1):
+            for combo in combinations_with_replacement(range(1, self.n_d + 1), deg):
+                rows.append(list(combo) + [-1] * (self.degree - deg))
+        if not rows:
+            return np.zeros((0, max(self.degree, 1)), dtype=np.int64)
+        return np.asarray(rows, dtype=np.int64)
+
+    def _jacobian(self, params):
+        """J[c, g, j]: linearised feedback gain at grid point g for lag j+1."""
+        lags = self._term_lags()
+        y = _LINEARISATION_GRID
+        n_f = lags.shape[0]
+        D = np.zeros((n_f, y.size, self.n_d))
+        for f, row in enumerate(lags):
+            present = row[row >= 0]
+            deg = present.size
+            for j in range(1, self.n_d + 1):
+                cnt = int(np.sum(present == j))
+                if cnt:
+                    D[f, :, j - 1] = cnt * y ** (deg - 1)
+        D *= (1.0 - y**2)[None, :, None]
+        return np.einsum("cf,fgj->cgj", params[:, :n_f], D)
+
+    def poles(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        J = self._jacobian(params)
+        c, n_g, nd = J.shape
+        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
+        worst = np.abs(roots).max(axis=2).argmax(axis=1)
+        return roots[np.arange(c), worst]
+
+    def describe(self, params, q):
+        info = super().describe(params, q)
+        info["degree"] = self.degree
+        return info
+
+    def _simulate(self, Z, combos, params, segments):
+        x = self._fir(Z, combos, params, segments)
+        if self.n_d == 0:
+            return x, np.tanh(x)
+        coef = np.ascontiguousarray(params[:, : self.n_feedback])
+        out = _feedback_loop(
+            np.ascontiguousarray(x.T),
+            coef,
+            self._term_lags(),
+            np.asarray(segments, dtype=np.int64),
+            self.n_d,
+        )
+        return None, out.T
+
+
+def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=None):
+    """Output-error refinement of one neuron, started from ``params``.
+
+    Minimises ``sum_k weight(k) (y_sim(k; theta) - y(k))^2`` of the free-run
+    output with :func:`scipy.optimize.least_squares` (trust-region,
+    finite-difference Jacobian). The result is returned only when it is
+    admissible (stable) and lowers the weighted simulation error; otherwise
+    ``params`` comes back unchanged.
+
+    Returns
+    -------
+    params : ndarray of shape (n_params,)
+    improved : bool
+    """
+    Z = np.asarray(Z, dtype=float)
+    combo = np.asarray(combo, dtype=np.intp)[None, :]
+    theta0 = np.asarray(params, dtype=float).ravel()
+    w = np.asarray(weight, dtype=float) * valid_rows(Z.shape[0], segments, kind.max_lag)
+    rows = np.flatnonzero(w > 0)
+    sw = np.sqrt(w[rows])
+
+    def resid(theta):
+        th = theta[None]
+        if not kind.admissible(th)[0]:
+            return np.full(rows.size, 2.0) * sw
+        return sw * (kind.evaluate(Z, combo, th, segments)[rows, 0] - y[rows])
+
+    r0 = resid(theta0)
+    if rows.size <= theta0.size:
+        return theta0, False
+    if max_nfev is None:
+        max_nfev = 20 * (theta0.size + 1)
+    res = least_squares(resid, theta0, method="trf", x_scale="jac", max_nfev=max_nfev)
+    if kind.admissible(res.x[None])[0] and res.cost * 2 < r0 @ r0:
+        return res.x, True
+    return theta0, False
