@@ -78,6 +78,30 @@ class NeuronKind:
         """
         raise NotImplementedError
 
+    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+        """Fit every candidate and score it by weighted squared error.
+
+        The engine calls this for the ``regularity`` criteria. The default
+        is :meth:`fit` then :meth:`evaluate`; a kind overrides it only to
+        share work between the two (e.g. build the design once).
+
+        Parameters
+        ----------
+        score_weights : ndarray of shape (n_samples, n_scores)
+            Each column weights the squared error ``(y - output)**2`` of one
+            score (e.g. the selection part).
+
+        Returns
+        -------
+        params : ndarray of shape (n_candidates, n_params(q))
+        sse : ndarray of shape (n_scores, n_candidates)
+            ``sse[s, c] = sum_k score_weights[k, s] * (y[k] - out[k, c])**2``;
+            non-finite outputs give a non-finite score.
+        """
+        params = self.fit(Z, y, combos, weight, segments, alpha)
+        out = self.evaluate(Z, combos, params, segments)
+        return params, score_weights.T @ np.square(out - y[:, None])
+
     def admissible(self, params):
         """Boolean mask of candidates allowed to survive selection.
 

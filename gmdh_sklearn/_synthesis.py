@@ -1,0 +1,466 @@
+"""GMDH network synthesis: layer growth, external criteria, selection, pruning.
+
+This module is the engine shared by every GMDH estimator of the package. It
+is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
+it never looks inside a kind, it only calls ``kind.n_params``,
+``kind.fit_score``, ``kind.fit``, ``kind.evaluate``, ``kind.loo_residuals``
+and ``kind.admissible`` with the array conventions documented in
+:mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
+multi-output are the estimator's job; the engine sees one target in working
+units.
+
+API
+---
+``grow_network(Z, y, kind, *, train_weight, select_mask=None, segments=None,
+criterion="regularity", selection="constant", n_select=10, p=2,
+max_layers=10, tol=0.0, alpha=1e-8, admix_inputs=False, selection_tol=0.1,
+n_jobs=None, random_state=None, verbose=0) -> Network``
+    Grow, select, stop and prune (multilayer iterative algorithm, seed §2).
+``predict_network(network, kind, Z, segments=None) -> ndarray (n_samples,)``
+    Output of the network's output neuron, evaluating the kept neurons
+    layer by layer.
+``layer_outputs(network, kind, Z, segments=None) -> list of ndarray``
+    Outputs of every kept neuron, one ``(n_samples, n_neurons)`` array per
+    layer (the last layer holds only the output neuron).
+
+``Network`` (plain data, picklable)
+    ``layers`` : list of :class:`Layer`, the *pruned* network, layer 1 first.
+    Each ``Layer`` has ``sources`` (int array ``(n_neurons, q, 2)``: for every
+    neuron input a pair ``(layer, index)``; ``layer == 0`` is column ``index``
+    of the original input ``Z``, ``layer == l >= 1`` is neuron ``index`` of
+    ``network.layers[l - 1]``), ``params`` (``(n_neurons, kind.n_params(q))``)
+    and ``criteria`` (``(n_neurons,)``, each neuron's external criterion). The
+    last layer holds exactly one neuron, the output neuron.
+    ``layer_criteria`` : best criterion ``Q_min(l)`` of every layer grown,
+    including the final layer that failed to improve (so it may be one longer
+    than ``layers``). ``history`` : one dict per grown layer (``layer,
+    n_inputs, n_candidates, n_kept, best_criterion, time``). ``n_inputs``,
+    ``criterion``.
+
+Algorithm (one layer)
+---------------------
+1. Layer inputs: layer 1 reads the columns of ``Z``. Layer ``l > 1`` reads
+   the outputs of the neurons kept in layer ``l - 1``, followed, when
+   ``admix_inputs`` is true, by the columns of ``Z`` again (the generalised,
+   relaxation variant of GMDH).
+2. Candidates: every ``q``-combination of the ``m_l`` layer inputs with
+   ``q = min(p, m_l)`` (one neuron takes all inputs when there are fewer
+   than ``p``). With ``admix_inputs``, combinations made only of original
+   inputs are skipped in layers ``l > 1``: they are identical to layer-1
+   candidates already scored.
+3. Each chunk of candidates is fitted at once by the kind (weighted least
+   squares with the weight ``train_weight``) and scored by the external
+   criterion ``Q`` (lower is better):
+
+   * ``"regularity"`` (seed §4): ``Q = sum_k s_k (y_k - yhat_k)^2`` with
+     ``s = select_mask`` (the selection part, weights allowed) and ``yhat``
+     the output of the neuron fitted with weights ``w = train_weight``.
+     For dynamic kinds ``yhat`` is the free-run simulation.
+   * ``"symmetric_regularity"``: ``Q = sum_k s_k (y_k - yhat^A_k)^2 +
+     sum_k w_k (y_k - yhat^B_k)^2`` where ``yhat^A`` is fitted with weights
+     ``w`` and ``yhat^B`` with weights ``s``; the neuron keeps the
+     parameters fitted on ``w``.
+   * ``"press"``: ``Q = sum_k w_k e_(k)^2``, the exact leave-one-out
+     residual ``e_(k) = e_k / (1 - h_kk)`` of the fit on ``w`` (hat matrix
+     diagonal ``h``); no split, ``select_mask`` is ignored. Only for kinds
+     with ``supports_press``.
+
+   A candidate that is not ``kind.admissible`` or whose ``Q`` is not finite
+   gets ``Q = inf`` and never survives selection.
+4. Selection among admissible candidates (ties broken by candidate order):
+
+   * ``"constant"``: the ``n_select`` candidates with the lowest ``Q``.
+   * ``"optimal"`` (variable-size population): every candidate with
+     ``Q <= Q_min * (1 + selection_tol)`` (``Q_min`` the layer's best),
+     capped at the ``n_select`` best.
+   * ``"soft"``: the layer's best neuron is always kept (elitism); each of
+     the remaining ``n_select - 1`` places goes to the winner of a binary
+     tournament: two distinct candidates drawn uniformly from those not yet
+     kept, the lower ``Q`` wins. Draws use ``random_state``.
+
+   Kept neurons are ordered best first.
+
+Stopping (seed eqs. 5-6): ``Q_min(l)`` is the layer's best criterion. Layer
+``l`` improves when ``Q_min(l) < Q_best - tol * |Q_best|`` where ``Q_best``
+is the best ``Q_min`` so far. Growth stops at the first layer that does not
+improve (or has no admissible candidate), or after ``max_layers``. The
+output neuron is the best neuron of the last improving layer, and pruning
+keeps only the neurons that feed it (seed Fig. 3).
+
+Parallelism: candidates are cut into chunks whose size depends only on the
+data shape (never on ``n_jobs``); chunks go through ``joblib.Parallel`` and
+run under ``threadpoolctl.threadpool_limits(1)``, so the result is identical
+for every ``n_jobs`` and backend (e.g. ``joblib.parallel_config("dask")``).
+Workers return only ``(params, Q)``; kept neurons are evaluated once in the
+parent to feed the next layer.
+"""
+
+import time
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+from joblib import Parallel, delayed
+from sklearn.utils import check_random_state
+from threadpoolctl import threadpool_limits
+
+CRITERIA = ("regularity", "symmetric_regularity", "press")
+SELECTIONS = ("constant", "optimal", "soft")
+
+# Elements of the (candidates x samples x params) design a chunk may build.
+_CHUNK_ELEMENTS = 1 << 21
+_MAX_CHUNK = 512
+_TOURNAMENT_SIZE = 2
+
+
+@dataclass
+class Layer:
+    """Kept neurons of one layer (see the module docstring)."""
+
+    sources: np.ndarray
+    params: np.ndarray
+    criteria: np.ndarray
+
+    @property
+    def n_neurons(self):
+        return self.sources.shape[0]
+
+
+@dataclass
+class Network:
+    """A pruned GMDH network as plain data (see the module docstring)."""
+
+    layers: list
+    layer_criteria: np.ndarray
+    n_inputs: int
+    criterion: str
+    history: list = field(default_factory=list)
+
+    @property
+    def n_layers(self):
+        return len(self.layers)
+
+    @property
+    def output_criterion(self):
+        return float(self.layers[-1].criteria[0])
+
+
+# --------------------------------------------------------------------------
+# candidates, chunks, scoring
+
+
+def candidate_combos(m, p, n_neurons=None):
+    """All ``min(p, m)``-combinations of ``range(m)`` as an int array.
+
+    With ``n_neurons`` given, inputs ``>= n_neurons`` are original features
+    and combinations made only of them are dropped.
+    """
+    q = min(p, m)
+    combos = np.array(list(combinations(range(m), q)), dtype=np.intp)
+    combos = combos.reshape(-1, q)
+    if n_neurons is not None and n_neurons < m:
+        combos = combos[combos[:, 0] < n_neurons]
+    return combos
+
+
+def _chunks(combos, n_samples, n_params):
+    size = _CHUNK_ELEMENTS // max(1, n_samples * n_params)
+    size = int(np.clip(size, 1, _MAX_CHUNK))
+    return [combos[i : i + size] for i in range(0, len(combos), size)]
+
+
+def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion):
+    """Parameters and external criterion of a chunk of candidates."""
+    with threadpool_limits(1), np.errstate(all="ignore"):
+        if criterion == "regularity":
+            params, sse = kind.fit_score(
+                Z, y, combos, weight, select[:, None], segments, alpha
+            )
+            crit = sse[0]
+        elif criterion == "symmetric_regularity":
+            params, sse_a = kind.fit_score(
+                Z, y, combos, weight, select[:, None], segments, alpha
+            )
+            _, sse_b = kind.fit_score(
+                Z, y, combos, select, weight[:, None], segments, alpha
+            )
+            crit = sse_a[0] + sse_b[0]
+        else:  # press
+            params = kind.fit(Z, y, combos, weight, segments, alpha)
+            loo = kind.loo_residuals(Z, y, combos, weight, segments, alpha)
+            crit = weight @ np.square(loo)
+        ok = np.asarray(kind.admissible(params), dtype=bool) & np.isfinite(crit)
+    return params, np.where(ok, crit, np.inf)
+
+
+def select_neurons(crit, selection, n_select, rng, selection_tol=0.1):
+    """Indices of the kept candidates, best first (see module docstring)."""
+    finite = np.flatnonzero(np.isfinite(crit))
+    order = finite[np.argsort(crit[finite], kind="stable")]
+    if selection == "constant":
+        return order[:n_select]
+    if selection == "optimal":
+        q_min = crit[order[0]]
+        within = crit[order] <= q_min + selection_tol * abs(q_min)
+        return order[within][:n_select]
+    # soft: elitist binary tournaments without replacement
+    kept = [order[0]]
+    pool = list(order[1:])  # sorted by criterion: lowest position wins
+    while len(kept) < n_select and pool:
+        size = min(_TOURNAMENT_SIZE, len(pool))
+        drawn = rng.choice(len(pool), size=size, replace=False)
+        kept.append(pool.pop(int(drawn.min())))
+    kept = np.asarray(kept, dtype=np.intp)
+    return kept[np.argsort(crit[kept], kind="stable")]
+
+
+# --------------------------------------------------------------------------
+# growth
+
+
+def _check_weights(w, n, name):
+    w = np.asarray(w, dtype=np.float64)
+    if w.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {w.shape}")
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"{name} must be finite and non-negative")
+    return w
+
+
+def grow_network(
+    Z,
+    y,
+    kind,
+    *,
+    train_weight,
+    select_mask=None,
+    segments=None,
+    criterion="regularity",
+    selection="constant",
+    n_select=10,
+    p=2,
+    max_layers=10,
+    tol=0.0,
+    alpha=1e-8,
+    admix_inputs=False,
+    selection_tol=0.1,
+    n_jobs=None,
+    random_state=None,
+    verbose=0,
+):
+    """Synthesise a GMDH network (see the module docstring for the algorithm).
+
+    Parameters
+    ----------
+    Z : array-like of shape (n_samples, n_inputs)
+        Network inputs in working units (already scaled).
+    y : array-like of shape (n_samples,)
+        Target in working units.
+    kind : NeuronKind
+    train_weight : array-like of shape (n_samples,)
+        Least-squares weights (0 on the selection part and on samples left
+        out; ``sample_weight`` folded in).
+    select_mask : array-like of shape (n_samples,), default=None
+        Boolean mask or non-negative weights of the selection part. Required
+        by the regularity criteria, ignored by ``press``.
+    segments : array-like of int, default=None
+        Sequence boundaries passed through to the kind; ``None`` means one
+        sequence ``[0, n_samples]``.
+    criterion, selection, n_select, p, max_layers, tol, alpha, admix_inputs,
+    selection_tol : see the module docstring.
+    n_jobs : int, default=None
+        Number of joblib workers over candidate chunks.
+    random_state : int, RandomState or None
+        Seeds the ``soft`` tournaments.
+    verbose : int
+        Print one line per layer when > 0.
+
+    Returns
+    -------
+    network : Network
+    """
+    Z = np.asarray(Z, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if Z.ndim != 2 or Z.shape[1] < 1:
+        raise ValueError(f"Z must be 2-D with at least one column, got {Z.shape}")
+    n, m = Z.shape
+    if y.shape != (n,):
+        raise ValueError(f"y must have shape ({n},), got {y.shape}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
+    if selection not in SELECTIONS:
+        raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
+    if criterion == "press" and not kind.supports_press:
+        raise ValueError(
+            f"criterion='press' needs exact leave-one-out residuals, which the "
+            f"{kind.name!r} neuron does not have; use criterion='regularity' or "
+            "'symmetric_regularity'"
+        )
+    for name, value, low in (("n_select", n_select, 1), ("p", p, 1)):
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if int(max_layers) != max_layers or max_layers < 1:
+        raise ValueError(f"max_layers must be an integer >= 1, got {max_layers!r}")
+    weight = _check_weights(train_weight, n, "train_weight")
+    if criterion == "press":
+        select = np.zeros(n)
+    else:
+        if select_mask is None:
+            raise ValueError(
+                f"criterion={criterion!r} needs a selection part (select_mask)"
+            )
+        select = _check_weights(select_mask, n, "select_mask")
+        if not np.any(select > 0):
+            raise ValueError(
+                "the selection part is empty: increase validation_fraction, "
+                "provide more samples, or use criterion='press'"
+            )
+    segments = (
+        np.array([0, n], dtype=np.intp)
+        if segments is None
+        else np.asarray(segments, dtype=np.intp)
+    )
+    rng = check_random_state(random_state)
+    n_train = int(np.count_nonzero(weight > 0))
+    n_select = int(n_select)
+
+    grown = []  # unpruned kept neurons of every grown layer
+    layer_criteria, history = [], []
+    best, best_layer = np.inf, 0
+    prev_out, n_prev = None, 0
+    feature_refs = np.stack([np.zeros(m, np.intp), np.arange(m)], axis=1)
+    with Parallel(n_jobs=n_jobs) as parallel:
+        for layer in range(1, int(max_layers) + 1):
+            t0 = time.perf_counter()
+            if layer == 1:
+                refs, Zl, combos = feature_refs, Z, candidate_combos(m, p)
+            else:
+                refs = np.stack(
+                    [np.full(n_prev, layer - 1, np.intp), np.arange(n_prev)], axis=1
+                )
+                if admix_inputs:
+                    refs = np.concatenate([refs, feature_refs])
+                    Zl = np.hstack([prev_out, Z])
+                else:
+                    Zl = prev_out
+                combos = candidate_combos(
+                    len(refs), p, n_prev if admix_inputs else None
+                )
+            k = kind.n_params(combos.shape[1])
+            if n_train < k:
+                if layer == 1:
+                    raise ValueError(
+                        f"a {kind.name!r} neuron of {combos.shape[1]} inputs has "
+                        f"{k} parameters but only {n_train} samples are used "
+                        "for fitting; provide more samples, lower p, choose a "
+                        "neuron with fewer parameters, or lower "
+                        "validation_fraction"
+                    )
+                break
+            results = parallel(
+                delayed(_score_chunk)(
+                    kind, Zl, y, chunk, weight, select, segments, alpha, criterion
+                )
+                for chunk in _chunks(combos, n, k)
+            )
+            params = np.concatenate([r[0] for r in results])
+            crit = np.concatenate([r[1] for r in results])
+            if not np.any(np.isfinite(crit)):
+                if layer == 1:
+                    raise ValueError(
+                        f"no admissible {kind.name!r} neuron in layer 1: every "
+                        "candidate has non-finite parameters or criterion, or "
+                        "is rejected by the neuron kind (e.g. unstable); check "
+                        "the inputs for extreme values, increase alpha, or "
+                        "choose another neuron kind"
+                    )
+                break
+            kept = select_neurons(crit, selection, n_select, rng, selection_tol)
+            q_min = float(crit[kept[0]])
+            layer_criteria.append(q_min)
+            grown.append(Layer(refs[combos[kept]], params[kept], crit[kept]))
+            improved = q_min < best - tol * abs(best) if np.isfinite(best) else True
+            history.append(
+                {
+                    "layer": layer,
+                    "n_inputs": len(refs),
+                    "n_candidates": len(combos),
+                    "n_kept": len(kept),
+                    "best_criterion": q_min,
+                    "time": time.perf_counter() - t0,
+                }
+            )
+            if verbose:
+                h = history[-1]
+                print(
+                    f"[GMDH] layer {layer}: {h['n_candidates']} candidates, "
+                    f"{h['n_kept']} kept, best {criterion} {q_min:.6g}, "
+                    f"{h['time']:.3f} s" + ("" if improved else " (no improvement)")
+                )
+            if not improved:
+                break
+            best, best_layer = q_min, layer
+            if layer < max_layers:
+                with threadpool_limits(1), np.errstate(all="ignore"):
+                    prev_out = kind.evaluate(
+                        Zl, combos[kept], params[kept], segments
+                    )
+                n_prev = len(kept)
+    return Network(
+        layers=_prune(grown[:best_layer]),
+        layer_criteria=np.asarray(layer_criteria),
+        n_inputs=m,
+        criterion=criterion,
+        history=history,
+    )
+
+
+def _prune(layers):
+    """Keep only the neurons feeding neuron 0 of the last layer."""
+    needed = [set() for _ in layers]
+    needed[-1].add(0)
+    for li in range(len(layers) - 1, -1, -1):
+        for j in needed[li]:
+            for src_layer, idx in layers[li].sources[j]:
+                if src_layer >= 1:
+                    needed[src_layer - 1].add(int(idx))
+    pruned, maps = [], []
+    for li, layer in enumerate(layers):
+        keep = np.array(sorted(needed[li]), dtype=np.intp)
+        maps.append({int(old): new for new, old in enumerate(keep)})
+        sources = layer.sources[keep].copy()
+        for pos in np.ndindex(sources.shape[:2]):
+            src_layer = sources[pos][0]
+            if src_layer >= 1:
+                sources[pos][1] = maps[src_layer - 1][int(sources[pos][1])]
+        pruned.append(Layer(sources, layer.params[keep], layer.criteria[keep]))
+    return pruned
+
+
+# --------------------------------------------------------------------------
+# prediction
+
+
+def layer_outputs(network, kind, Z, segments=None):
+    """Outputs of the kept neurons, one ``(n_samples, n_neurons)`` per layer."""
+    Z = np.asarray(Z, dtype=np.float64)
+    if Z.ndim != 2 or Z.shape[1] != network.n_inputs:
+        raise ValueError(
+            f"Z must have shape (n_samples, {network.n_inputs}), got {Z.shape}"
+        )
+    if segments is None:
+        segments = np.array([0, Z.shape[0]], dtype=np.intp)
+    outputs = [Z]
+    with np.errstate(all="ignore"):
+        for layer in network.layers:
+            flat = layer.sources.reshape(-1, 2)
+            uniq, inv = np.unique(flat, axis=0, return_inverse=True)
+            Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
+            combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
+            outputs.append(kind.evaluate(Zl, combos, layer.params, segments))
+    return outputs[1:]
+
+
+def predict_network(network, kind, Z, segments=None):
+    """Output of the network's output neuron, shape ``(n_samples,)``."""
+    return layer_outputs(network, kind, Z, segments)[-1][:, 0]
