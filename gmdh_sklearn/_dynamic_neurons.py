@@ -52,6 +52,8 @@ _T_MAX = 5.0
 _ROW_CHUNK = 16384
 #: Candidates per chunk in the instrumental-variable pass (bounds memory).
 _IV_CHUNK = 32
+#: Instrumental-variable passes after the LS estimate.
+_IV_PASSES = 2
 #: Operating points at which feedback neurons are linearised for stability.
 _LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
 
@@ -164,7 +166,7 @@ class _DynamicKind(NeuronKind):
         Order of the feedback (number of past outputs / filter states).
     refinement : {"none", "iv"}
         ``"iv"`` follows the least-squares estimate of every candidate by
-        an instrumental-variable pass whose instruments are the feedback
+        two instrumental-variable passes whose instruments are the feedback
         columns of the candidate's own *simulated* output (uncorrelated with
         measurement noise); it is kept for a candidate only when it lowers
         that candidate's simulation error on the fitted rows.
@@ -288,17 +290,20 @@ class _DynamicKind(NeuronKind):
             return np.einsum("cij,cj->ci", np.linalg.pinv(A), b)
 
     def fit(self, Z, y, combos, weight, segments, alpha):
-        Z = np.asarray(Z, dtype=float)
+        Z, combos = _used_columns(Z, combos)
         y = np.asarray(y, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
         G, g, w, t, F, starts, nz = self._gram(Z, y, weight, segments)
         cols = self._candidate_columns(Z.shape[1], combos)
         A = G[cols[:, :, None], cols[:, None, :]]
         params = self._solve(A, g[cols], alpha)
         if self.refinement == "iv" and self.n_feedback > 0 and nz.size:
-            params = self._iv_pass(
-                Z, y, combos, params, (G, g, w, t, F, starts, nz), cols, segments, alpha
-            )
+            moments = (G, g, w, t, F, starts, nz)
+            # a second pass, with instruments from the first IV model, removes
+            # most of what is left of the bias; more passes change little
+            for _ in range(_IV_PASSES):
+                params = self._iv_pass(
+                    Z, y, combos, params, moments, cols, segments, alpha
+                )
         return params
 
     def _iv_pass(self, Z, y, combos, params, moments, cols, segments, alpha):
@@ -366,8 +371,7 @@ class _DynamicKind(NeuronKind):
         raise NotImplementedError
 
     def evaluate(self, Z, combos, params, segments):
-        Z = np.asarray(Z, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
+        Z, combos = _used_columns(Z, combos)
         params = np.asarray(params, dtype=float)
         return self._simulate(Z, combos, params, segments)[1]
 
@@ -410,6 +414,21 @@ class _DynamicKind(NeuronKind):
             info["poles"] = ""
             info["max_pole_modulus"] = 0.0
         return info
+
+
+def _used_columns(Z, combos):
+    """Restrict ``Z`` to the columns ``combos`` reads, and renumber ``combos``.
+
+    The engine hands a kind small chunks of candidates over wide layers; the
+    shared Gram matrix and the lagged copies then cover only what the chunk
+    needs.
+    """
+    Z = np.asarray(Z, dtype=float)
+    combos = np.asarray(combos, dtype=np.intp)
+    used, local = np.unique(combos, return_inverse=True)
+    if used.size == Z.shape[1]:
+        return Z, combos
+    return Z[:, used], local.reshape(combos.shape).astype(np.intp)
 
 
 def _fmt(values):

@@ -1,0 +1,250 @@
+"""Known-answer and property tests of the dynamic neuron kinds."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gmdh_sklearn._dynamic_neurons import (
+    ActivationFeedbackKind,
+    IIRKind,
+    OutputFeedbackKind,
+    lag_index,
+    refine_output_error,
+    segment_starts,
+    valid_rows,
+)
+
+N = 3000
+SEG = np.array([0, N])
+COMBOS = np.array([[0, 1], [0, 2], [1, 2]])
+
+
+def aprbs(n, rng, hold=(5, 40), low=-1.0, high=1.0):
+    out = np.empty(n)
+    k = 0
+    while k < n:
+        h = int(rng.integers(*hold))
+        out[k : k + h] = rng.uniform(low, high)
+        k += h
+    return out
+
+
+@pytest.fixture(scope="module")
+def Z():
+    rng = np.random.default_rng(0)
+    return np.column_stack([aprbs(N, rng) for _ in range(3)])
+
+
+IIR_TRUE = np.array([-1.2, 0.5, 0.3, 0.1, -0.05, 0.2, -0.1, 0.05, 0.1])
+
+
+def r2(a, b):
+    return 1 - np.sum((a - b) ** 2) / np.sum((b - b.mean()) ** 2)
+
+
+def test_segment_helpers():
+    seg = np.array([0, 3, 7])
+    np.testing.assert_array_equal(segment_starts(7, seg), [0, 0, 0, 3, 3, 3, 3])
+    np.testing.assert_array_equal(lag_index(7, seg, 2), [0, 0, 0, 3, 3, 3, 4])
+    np.testing.assert_array_equal(
+        valid_rows(7, seg, 1), [False, True, True, False, True, True, True]
+    )
+
+
+def test_iir_known_answer(Z):
+    kind = IIRKind(n_d=2)
+    y = kind.evaluate(Z, COMBOS[:1], IIR_TRUE[None], SEG)[:, 0]
+    params = kind.fit(Z, y, COMBOS, np.ones(N), SEG, 1e-12)
+    np.testing.assert_allclose(params[0], IIR_TRUE, atol=1e-7)
+    poles = np.sort_complex(kind.poles(params[:1])[0])
+    true_poles = np.sort_complex(np.roots([1.0, -1.2, 0.5]))
+    np.testing.assert_allclose(poles, true_poles, atol=1e-6)
+    out = kind.evaluate(Z, COMBOS, params, SEG)
+    assert r2(out[:, 0], y) > 0.999999
+    # the wrong input pairs cannot reproduce it
+    assert r2(out[:, 2], y) < 0.5
+    info = kind.describe(params[0], 2)
+    assert info["max_pole_modulus"] == pytest.approx(np.sqrt(0.5), abs=1e-6)
+    assert info["n_params"] == 9
+
+
+def test_fit_equals_weighted_lstsq(Z):
+    """The sliced shared Gram gives each candidate's own weighted LS solution."""
+    rng = np.random.default_rng(1)
+    kind = IIRKind(n_d=2)
+    y = np.tanh(0.5 * Z[:, 0] - 0.3 * Z[:, 2] + 0.1 * rng.standard_normal(N))
+    y = 0.8 * y / np.abs(y).max()
+    w = rng.uniform(0, 2, N)
+    w[rng.random(N) < 0.2] = 0.0
+    seg = np.array([0, 1000, N])
+    params = kind.fit(Z, y, COMBOS, w, seg, 0.0)
+    t = np.arctanh(y)
+    starts = segment_starts(N, seg)
+    wv = w * valid_rows(N, seg, 2)
+    for c, (i, j) in enumerate(COMBOS):
+        cols = [-t[lag_index(N, seg, 1, starts)], -t[lag_index(N, seg, 2, starts)]]
+        for col in (i, j):
+            cols += [Z[lag_index(N, seg, lag, starts), col] for lag in range(3)]
+        A = np.column_stack([*cols, np.ones(N)])
+        sw = np.sqrt(wv)
+        ref = np.linalg.lstsq(A * sw[:, None], t * sw, rcond=None)[0]
+        np.testing.assert_allclose(params[c], ref, rtol=1e-7, atol=1e-9)
+
+
+def test_activation_feedback_known_answer(Z):
+    kind = ActivationFeedbackKind(n_d=2)
+    true = np.array([[0.6, -0.2, 0.5, -0.3, 0.1]])
+    y = kind.evaluate(Z, COMBOS[:1], true, SEG)[:, 0]
+    params = kind.fit(Z, y, COMBOS, np.ones(N), SEG, 1e-12)
+    np.testing.assert_allclose(params[0], true[0], atol=1e-7)
+    np.testing.assert_allclose(
+        np.sort_complex(kind.poles(true)[0]), np.sort_complex(np.roots([1, -0.6, 0.2]))
+    )
+
+
+def test_output_feedback_polynomial_known_answer(Z):
+    kind = OutputFeedbackKind(n_d=2, degree=2)
+    assert kind.n_feedback == 5  # y1, y2, y1^2, y1 y2, y2^2
+    true = np.zeros((1, kind.n_params(2)))
+    true[0, :5] = [0.5, -0.2, 0.3, 0.1, -0.2]
+    true[0, 5:11] = [0.8, 0.3, 0.0, 0.5, 0.2, 0.0]
+    true[0, -1] = 0.1
+    y = kind.evaluate(Z, COMBOS[:1], true, SEG)[:, 0]
+    params = kind.fit(Z, y, COMBOS, np.ones(N), SEG, 1e-12)
+    np.testing.assert_allclose(params[0], true[0], atol=1e-7)
+    assert r2(kind.evaluate(Z, COMBOS[:1], params[:1], SEG)[:, 0], y) > 0.999999
+
+
+def test_output_feedback_linearised_poles():
+    kind = OutputFeedbackKind(n_d=2, degree=1)
+    params = np.zeros((1, kind.n_params(1)))
+    params[0, :2] = [0.5, 0.3]
+    # the tanh slope is largest at y* = 0, where the Jacobian is d itself
+    expected = np.sort_complex(np.roots([1, -0.5, -0.3]))
+    np.testing.assert_allclose(np.sort_complex(kind.poles(params)[0]), expected)
+    assert kind.admissible(params)[0]
+    params[0, :2] = [0.9, 0.3]  # a root at 1.13
+    assert not kind.admissible(params)[0]
+    # a quadratic feedback that is harmless at y=0 but unstable near y=0.9
+    kind2 = OutputFeedbackKind(n_d=1, degree=2)
+    p2 = np.array([[0.0, 4.0, 0.0, 0.0]])
+    assert np.abs(kind2.poles(p2)[0]).max() > 1.0
+    assert not kind2.admissible(p2)[0]
+
+
+@pytest.mark.parametrize(
+    "kind", [IIRKind(2), ActivationFeedbackKind(2), OutputFeedbackKind(2, degree=2)]
+)
+def test_causal_prefix_and_segment_reset(Z, kind):
+    rng = np.random.default_rng(2)
+    params = 0.3 * rng.standard_normal((3, kind.n_params(2)))
+    params[:, : kind.n_feedback] = 0.1 * rng.standard_normal((3, kind.n_feedback))
+    assert kind.admissible(params).all()
+    full = kind.evaluate(Z, COMBOS, params, SEG)
+    part = kind.evaluate(Z[:700], COMBOS, params, np.array([0, 700]))
+    np.testing.assert_allclose(part, full[:700], rtol=0, atol=1e-13)
+    seg = np.array([0, 1200, N])
+    both = kind.evaluate(Z, COMBOS, params, seg)
+    b = kind.evaluate(Z[1200:], COMBOS, params, np.array([0, N - 1200]))
+    np.testing.assert_allclose(both[1200:], b, atol=1e-13)
+    np.testing.assert_allclose(both[:1200], full[:1200], atol=1e-13)
+
+
+@pytest.mark.parametrize(
+    "kind", [IIRKind(2), ActivationFeedbackKind(2), OutputFeedbackKind(2, degree=2)]
+)
+def test_rest_state_for_constant_input(kind):
+    """A segment starting with a held input starts at its steady state."""
+    Zc = np.full((50, 2), 0.4)
+    params = np.zeros((1, kind.n_params(2)))
+    params[0, : kind.n_d] = [0.3, -0.2][: kind.n_d]
+    params[0, kind.n_feedback :] = 0.25
+    out = kind.evaluate(Zc, np.array([[0, 1]]), params, np.array([0, 50]))[:, 0]
+    np.testing.assert_allclose(out, out[0], atol=1e-12)
+
+
+def test_nd0_is_static_tanh(Z):
+    kind = IIRKind(n_d=0)
+    assert kind.n_params(2) == 3
+    params = np.array([[0.4, -0.7, 0.2]])
+    out = kind.evaluate(Z, np.array([[0, 2]]), params, SEG)[:, 0]
+    np.testing.assert_allclose(out, np.tanh(0.4 * Z[:, 0] - 0.7 * Z[:, 2] + 0.2))
+
+
+def test_unstable_filters_are_not_admissible():
+    kind = IIRKind(2)
+    params = np.zeros((3, kind.n_params(1)))
+    params[0, :2] = [-1.5, 0.56]  # poles 0.7, 0.8
+    params[1, :2] = [-2.0, 1.0]  # double pole at 1: marginal
+    params[2, :2] = [-1.0, 1.2]  # complex pair with |p| > 1
+    np.testing.assert_array_equal(kind.admissible(params), [True, False, False])
+    params[0, 3] = np.nan
+    assert not kind.admissible(params)[0]
+
+
+def test_huge_inputs_stay_finite(Z):
+    kind = IIRKind(2)
+    out = kind.evaluate(Z * 1e12, COMBOS[:1], IIR_TRUE[None], SEG)
+    assert np.isfinite(out).all()
+    assert np.abs(out).max() <= 1.0
+
+
+def test_iv_and_oe_reduce_noise_bias(Z):
+    """Equation-error LS is biased under output noise; IV and OE remove it."""
+    rng = np.random.default_rng(3)
+    kind = IIRKind(2)
+    y0 = kind.evaluate(Z, COMBOS[:1], IIR_TRUE[None], SEG)[:, 0]
+    y = np.clip(y0 + 0.05 * rng.standard_normal(N), -0.99, 0.99)
+    ls = kind.fit(Z, y, COMBOS[:1], np.ones(N), SEG, 1e-10)[0]
+    iv = IIRKind(2, refinement="iv").fit(Z, y, COMBOS[:1], np.ones(N), SEG, 1e-10)[0]
+    oe, improved = refine_output_error(kind, Z, y, COMBOS[0], ls, np.ones(N), SEG)
+    assert improved
+
+    def err(p):
+        return np.mean((kind.evaluate(Z, COMBOS[:1], p[None], SEG)[:, 0] - y0) ** 2)
+
+    assert err(iv) < 0.3 * err(ls)
+    assert err(oe) < 0.2 * err(ls)
+    true_poles = np.sort_complex(np.roots([1.0, -1.2, 0.5]))
+    np.testing.assert_allclose(
+        np.sort_complex(kind.poles(oe[None])[0]), true_poles, atol=0.05
+    )
+
+
+def test_collinear_and_constant_inputs_are_solvable():
+    ramp = np.linspace(-1, 1, 200)
+    Zc = np.column_stack([ramp, ramp, np.ones(200)])
+    y = 0.5 * np.tanh(Zc[:, 0])
+    for kind in (IIRKind(2), ActivationFeedbackKind(1), OutputFeedbackKind(2, 2)):
+        p = kind.fit(Zc, y, COMBOS, np.ones(200), np.array([0, 200]), 1e-8)
+        assert np.isfinite(p).all()
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    n=st.integers(5, 60),
+    m=st.integers(1, 4),
+    n_d=st.integers(0, 3),
+    kind_name=st.sampled_from(["iir", "act", "of"]),
+    seed=st.integers(0, 1000),
+)
+def test_property_shapes_and_finiteness(n, m, n_d, kind_name, seed):
+    rng = np.random.default_rng(seed)
+    kind = {
+        "iir": IIRKind(n_d),
+        "act": ActivationFeedbackKind(n_d),
+        "of": OutputFeedbackKind(n_d, degree=2),
+    }[kind_name]
+    Zr = rng.standard_normal((n, m)) * 10.0 ** rng.integers(-3, 4)
+    y = rng.uniform(-0.8, 0.8, n)
+    q = min(2, m)
+    combos = np.array([[i, (i + 1) % m] if q == 2 else [i] for i in range(m)])
+    cut = int(rng.integers(0, n + 1))
+    seg = np.array([0, cut, n]) if 0 < cut < n else np.array([0, n])
+    params = kind.fit(Zr, y, combos, np.ones(n), seg, 1e-8)
+    assert params.shape == (m, kind.n_params(q))
+    out = kind.evaluate(Zr, combos, params, seg)
+    assert out.shape == (n, m)
+    assert np.isfinite(out).all()
+    assert np.abs(out).max() <= 1.0
