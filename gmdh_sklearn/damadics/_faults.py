@@ -1,0 +1,327 @@
+"""The 19 DAMADICS faults: metadata, DGen modes and FGen schedules.
+
+Everything here follows MODEL.md §4 (fault table, read from DABLib v1.22) and
+§5.2/§5.3 (fault generator FGen, DGen modes and time zones). The physical
+effect of each fault is implemented in :mod:`._actuator`; this module only
+describes the faults and turns schedules into signed fault values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "FAULTS",
+    "MODES",
+    "FaultInfo",
+    "FaultSchedule",
+    "fault_info",
+]
+
+#: DGen modes: name -> (maximum strength fs_max, ramp duration of FGen in s).
+#: The incipient ramp duration depends on the fault (short/medium/long),
+#: see :attr:`FaultInfo.t_fd`.
+MODES = {
+    "small": 0.25,
+    "medium": 0.5,
+    "big": 0.75,
+    "incipient": 1.0,
+}
+
+_ABRUPT_T_HOR = 1500.0
+#: incipient class -> (ramp duration t_fd, benchmark horizon t_hor) [code PICalc]
+_INCIPIENT = {
+    "short": (900.0, 2400.0),
+    "medium": (3600.0, 5100.0),
+    "long": (86400.0, 85500.0),
+}
+
+
+@dataclass(frozen=True)
+class FaultInfo:
+    """Metadata of one DAMADICS fault (MODEL.md §4).
+
+    Attributes
+    ----------
+    id : int
+        Fault number, 1..19.
+    group : str
+        ``"valve"``, ``"servomotor"``, ``"positioner"`` or ``"external"``.
+    name : str
+        Short name used by the benchmark (e.g. ``"valve clogging"``).
+    meaning : str
+        Physical meaning of the fault.
+    nature : str
+        Primary nature in the manual (``"abrupt"``, ``"slow"``, ``"rapid"``).
+    range : tuple of float
+        Valid interval of the *signed* fault value ``f = direction * fs``.
+    direction : int
+        Direction ``fd`` (+1 or -1) that DGen uses for this fault.
+    modes : tuple of str
+        DGen modes defined for this fault, a subset of
+        ``("small", "medium", "big", "incipient")``.
+    incipient : str or None
+        ``"short"`` (900 s ramp), ``"medium"`` (3600 s) or ``"long"``
+        (86 400 s) when an incipient mode is defined, else ``None``.
+    effect : str
+        What the fault changes in the model (DABLib v1.22 code).
+    """
+
+    id: int
+    group: str
+    name: str
+    meaning: str
+    nature: str
+    range: tuple
+    direction: int
+    modes: tuple
+    incipient: str | None
+    effect: str
+
+    @property
+    def t_fd(self):
+        """Duration of the DGen incipient ramp in seconds (None if undefined)."""
+        if self.incipient is None:
+            return None
+        return _INCIPIENT[self.incipient][0]
+
+    def t_hor(self, mode):
+        """Benchmark horizon t_hor (s) of a Step-I scenario of this fault."""
+        self.check_mode(mode)
+        if mode == "incipient":
+            return _INCIPIENT[self.incipient][1]
+        return _ABRUPT_T_HOR
+
+    def check_mode(self, mode):
+        """Raise ValueError unless DGen defines ``mode`` for this fault."""
+        if mode not in MODES:
+            raise ValueError(
+                f"unknown mode {mode!r}; valid modes are {sorted(MODES)}"
+            )
+        if mode not in self.modes:
+            raise ValueError(
+                f"DGen does not define mode {mode!r} for fault f{self.id} "
+                f"({self.name}); valid modes for f{self.id}: {list(self.modes)}. "
+                "Pass a FaultSchedule or a per-sample strength array to "
+                "simulate() for other modes."
+            )
+
+
+_S = ("small", "medium", "big")
+_SI = ("small", "medium", "big", "incipient")
+_B = ("big",)
+_BI = ("big", "incipient")
+_I = ("incipient",)
+_P = (0.0, 1.0)
+_PM = (-1.0, 1.0)
+
+FAULTS = {
+    f.id: f
+    for f in (
+        FaultInfo(1, "valve", "valve clogging",
+                  "foreign body blocks the rod travel", "abrupt", _P, 1, _S,
+                  None, "upper travel bound Hb <- Hb(1-fs)"),
+        FaultInfo(2, "valve", "valve plug or seat sedimentation",
+                  "deposits on seat and plug", "slow", _P, 1, _BI, "long",
+                  "Hb <- Hb(1-0.2fs); x <- x+0.2fs; Kvr <- Kvr(1-0.2fs)"),
+        FaultInfo(3, "valve", "valve plug or seat erosion",
+                  "wear, cavitation, corrosion", "slow", _P, 1, _I, "long",
+                  "Hb <- Hb(1+0.1fs); x <- x-0.1fs; Kvr <- Kvr(1+0.1fs)"),
+        FaultInfo(4, "valve", "increased valve or bushing friction",
+                  "wear, dirt, corrosion", "slow", _PM, 1, _I, "medium",
+                  "backlash dead band Db = L(0.01+fs)"),
+        FaultInfo(5, "valve", "external leakage",
+                  "leaky bushing or covers", "slow", _P, 1, _I, "long",
+                  "Fv <- Fv(1-0.05fs)"),
+        FaultInfo(6, "valve", "internal leakage (valve tightness)",
+                  "seat wear", "slow", _P, 1, _I, "long",
+                  "Kvr <- Kvr+0.1fs (additive)"),
+        FaultInfo(7, "valve", "medium evaporation or critical flow",
+                  "flashing, cavitation", "abrupt", _P, 1, _S, None,
+                  "T1 <- T1+200+100fs: vapour pressure above P1, choked flow"),
+        FaultInfo(8, "servomotor", "twisted servomotor piston rod",
+                  "bent stem", "abrupt", _P, 1, _S, None,
+                  "friction dead band Db <- Db(1+0.5fs(1-x))"),
+        FaultInfo(9, "servomotor", "servomotor housing or terminals tightness",
+                  "loose screws, air pipe", "slow", _P, 1, _I, "long",
+                  "air leak 0.1fs*2e-6*sqrt(Ps) kg/s"),
+        FaultInfo(10, "servomotor", "servomotor diaphragm perforation",
+                  "fatigue", "abrupt", _P, 1, _S, None,
+                  "air leak as f9 and Ae <- Ae(1-fs)"),
+        FaultInfo(11, "servomotor", "servomotor spring fault",
+                  "fatigue or corrosion (abrupt: breaking)", "abrupt", _P, 1,
+                  _BI, "long", "spring stiffness k <- k(1-fs)"),
+        FaultInfo(12, "positioner", "electro-pneumatic transducer fault",
+                  "coil, nozzle or spring faults", "abrupt", _PM, -1, _S, None,
+                  "E/P output I <- I(1-f)"),
+        FaultInfo(13, "positioner", "rod displacement sensor fault",
+                  "potentiometer wear, wiring", "slow", _PM, 1, _SI, "short",
+                  "measured X <- X(1+1.25f) (positioner feedback and X')"),
+        FaultInfo(14, "positioner", "pressure sensor fault",
+                  "membrane or electronics", "abrupt", _PM, -1, _S, None,
+                  "Ps' <- Ps'(1-f) (extended output only)"),
+        FaultInfo(15, "positioner", "positioner feedback fault",
+                  "broken anti-backlash spring in the feedback lever",
+                  "abrupt", _P, 1, _B, None,
+                  "backlash of dead band fs*L in the feedback lever"),
+        FaultInfo(16, "external", "positioner supply pressure drop",
+                  "supply station failure, pipe break", "rapid", _P, 1, _S,
+                  None, "Pz <- Pz(1-fs); cut to 0 below 120 kPa"),
+        FaultInfo(17, "external", "unexpected pressure change across the valve",
+                  "pump failure or efficiency drop", "rapid", _PM, 1, _BI,
+                  "medium", "f>0: P2 <- P2(1-f); f<0: P1 <- P1(1-|f|)"),
+        FaultInfo(18, "external", "fully or partly opened bypass valve",
+                  "operator error or corrosion leak", "abrupt", _P, 1, _SI,
+                  "long", "bypass valve opening = fs (Kv 19.75)"),
+        FaultInfo(19, "external", "flow rate sensor fault",
+                  "electronics, wiring", "abrupt", _PM, -1, _S, None,
+                  "F' <- F'(1-f)"),
+    )
+}
+
+
+def fault_info(fault):
+    """Metadata of one fault.
+
+    Parameters
+    ----------
+    fault : int or str
+        Fault number 1..19, or a name like ``"f13"``.
+
+    Returns
+    -------
+    FaultInfo
+
+    Raises
+    ------
+    ValueError
+        If ``fault`` is not one of f1..f19.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics import fault_info
+    >>> info = fault_info(13)
+    >>> info.group, info.modes, info.t_fd
+    ('positioner', ('small', 'medium', 'big', 'incipient'), 900.0)
+    """
+    return FAULTS[_fault_id(fault)]
+
+
+def _fault_id(fault):
+    """Normalise a fault designation (13, "f13", "F13") to an int 1..19."""
+    fid = None
+    if isinstance(fault, str):
+        s = fault.strip().lower()
+        if s.startswith("f"):
+            s = s[1:]
+        if s.isdigit():
+            fid = int(s)
+    elif isinstance(fault, (int, np.integer)) and not isinstance(fault, bool):
+        fid = int(fault)
+    if fid not in FAULTS:
+        raise ValueError(
+            f"unknown fault {fault!r}; valid faults are 1..19 (or 'f1'..'f19')"
+        )
+    return fid
+
+
+@dataclass(frozen=True)
+class FaultSchedule:
+    """Fault-strength schedule of the DABLib fault generator FGen (MODEL §5.2).
+
+    The signed fault value at time ``t`` (seconds) is::
+
+        f(t) = direction * min(strength, (t - t_from) / t_fd)   for t_from <= t < t_to
+        f(t) = 0                                                 otherwise
+
+    with ``t_fd = 0`` meaning an abrupt step to ``strength``. It is evaluated at
+    every 2.5-ms integration step of the simulator, like FGen.
+
+    Parameters
+    ----------
+    strength : float
+        Maximum strength ``fs_max`` in [0, 1].
+    direction : {1, -1}, default=1
+        Direction ``fd``. DGen fixes it per fault (:attr:`FaultInfo.direction`).
+    t_from : float, default=900.0
+        Fault start in seconds.
+    t_fd : float, default=0.0
+        Ramp duration in seconds (time from 0 to full strength 1); 0 = abrupt.
+    t_to : float, default=inf
+        Fault end in seconds (exclusive).
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics import FaultSchedule
+    >>> s = FaultSchedule(1.0, t_from=900.0, t_fd=900.0)
+    >>> s.value([0, 900, 1350, 2000]).tolist()
+    [0.0, 0.0, 0.5, 1.0]
+    """
+
+    strength: float
+    direction: int = 1
+    t_from: float = 900.0
+    t_fd: float = 0.0
+    t_to: float = math.inf
+
+    def __post_init__(self):
+        for name in ("strength", "t_from", "t_fd", "t_to"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float, np.integer, np.floating)) or (
+                isinstance(v, bool)
+            ):
+                raise ValueError(f"FaultSchedule.{name} must be a number, got {v!r}")
+            if math.isnan(v):
+                raise ValueError(f"FaultSchedule.{name} must not be NaN")
+        if not 0.0 <= self.strength <= 1.0:
+            raise ValueError(
+                f"fault strength must lie in [0, 1], got {self.strength!r}"
+            )
+        if self.direction not in (1, -1):
+            raise ValueError(
+                f"fault direction must be +1 or -1, got {self.direction!r}"
+            )
+        if self.t_fd < 0 or math.isinf(self.t_fd):
+            raise ValueError(f"t_fd must be finite and >= 0, got {self.t_fd!r}")
+        if self.t_from < 0 or math.isinf(self.t_from):
+            raise ValueError(f"t_from must be finite and >= 0, got {self.t_from!r}")
+        if self.t_to <= self.t_from:
+            raise ValueError(
+                f"t_to ({self.t_to!r}) must be greater than t_from ({self.t_from!r})"
+            )
+
+    @property
+    def rate(self):
+        """Ramp rate 1/t_fd in 1/s (inf for an abrupt fault)."""
+        return math.inf if self.t_fd == 0 else 1.0 / self.t_fd
+
+    def value(self, t):
+        """Signed fault value at times ``t`` (seconds), as a float array."""
+        t = np.asarray(t, dtype=float)
+        active = (t >= self.t_from) & (t < self.t_to)
+        if self.t_fd == 0:
+            mag = np.full(t.shape, float(self.strength))
+        else:
+            mag = np.minimum(self.strength, (t - self.t_from) / self.t_fd)
+        return np.where(active, self.direction * mag, 0.0)
+
+    def _params(self):
+        """Parameter row of the compiled kernel: mode 1 = analytic FGen."""
+        return (1.0, float(self.direction), float(self.t_from), float(self.t_to),
+                float(self.strength), float(self.rate))
+
+
+def _check_values(fid, values):
+    """Validate a per-sample signed fault-value array for fault ``fid``."""
+    lo, hi = FAULTS[fid].range
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"fault f{fid} strength array contains NaN or inf")
+    bad = (values < lo) | (values > hi)
+    if np.any(bad):
+        raise ValueError(
+            f"fault f{fid} value {values[bad][0]!r} outside its range "
+            f"[{lo}, {hi}] (signed value f = direction * strength)"
+        )
