@@ -1,0 +1,192 @@
+"""Scoring one Step-I scenario: decision signal, detection, DM_F / DM_X.
+
+The detector's alarms (after its persistence filter) become the benchmark's
+binary detection decision DD by an *alarm hold* (off-delay): DD stays high
+for ``hold`` seconds after the last alarm sample. Why: in the DGen setting
+several faults are visible only during part of the 100-s CV cycle (F' is
+clipped at 1 for about a quarter of it, and a clogged valve only differs at
+the top of its travel), so the raw alarm pulses once per cycle; an operator
+display latches such an alarm, and the DAMADICS indices (t_dt = time to the
+*last* rising edge of DD) only reward a permanent decision.
+
+Detection criterion (documented, used for Table 2 and the counts): a
+scenario is *detected* when DD has a rising edge inside ``[t_from, t_hor)``
+(the PICalc detection time ``t_dt`` is determinable) **and** DD stays high
+from its last rising edge up to ``t_hor`` — the final decision is a
+permanent detection, as PICalc's definition of ``t_dt`` intends. A DD that
+is already high at ``t_from`` (a false alarm running into the fault) and
+never re-rises leaves ``t_dt`` undeterminable and does not count.
+
+Which residual: a residual is credited (``DM_F`` / ``DM_X`` / ``DM_F,X``)
+when the hold of its own alarms covers at least ``min_share`` (default half)
+of the detected stretch ``[t_edge, t_hor)`` — it saw the fault for most of
+the time the decision was up, not just a last blip. If no residual reaches
+the share on its own (they alternate), the one with the largest share is
+named.
+"""
+
+import numpy as np
+
+from ._tables import detection_label
+
+
+def hold_decision(alarm, hold):
+    """Alarm with an off-delay: high until ``hold`` samples after each alarm.
+
+    Parameters
+    ----------
+    alarm : array-like of bool, shape (n_samples,)
+    hold : int
+        Samples the decision stays high after the last alarm sample
+        (0 = the alarm itself).
+
+    Returns
+    -------
+    dd : ndarray of bool, shape (n_samples,)
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._scoring import hold_decision
+    >>> hold_decision([0, 1, 0, 0, 0, 0], 2).astype(int).tolist()
+    [0, 1, 1, 1, 0, 0]
+    """
+    a = np.asarray(alarm, dtype=bool).ravel()
+    hold = int(hold)
+    if hold < 0:
+        raise ValueError(f"hold must be >= 0 samples, got {hold}.")
+    if hold == 0 or not a.any():
+        return a.copy()
+    # Running "time since last alarm" through a cumulative max of indices.
+    idx = np.where(a, np.arange(a.size), -(hold + 1))
+    last = np.maximum.accumulate(idx)
+    return (np.arange(a.size) - last) <= hold
+
+
+def permanent_detection(dd, time, t_from, t_hor):
+    """Last rising edge of ``dd`` in ``[t_from, t_hor)`` if it lasts to t_hor.
+
+    Parameters
+    ----------
+    dd : array-like of bool
+        Detection decision.
+    time : array-like of float
+        Time stamps (s), increasing.
+    t_from, t_hor : float
+        Fault start and benchmark horizon.
+
+    Returns
+    -------
+    t_edge : float or None
+        Time of the last rising edge inside the window when DD stays high
+        from it to the last sample before ``t_hor``; ``None`` otherwise.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._scoring import permanent_detection
+    >>> permanent_detection([0, 0, 1, 1], [0, 1, 2, 3], 1, 4)
+    2.0
+    >>> permanent_detection([0, 1, 1, 0], [0, 1, 2, 3], 1, 4) is None
+    True
+    """
+    dd = np.asarray(dd, dtype=bool).ravel()
+    t = np.asarray(time, dtype=float).ravel()
+    zone = (t >= t_from) & (t < t_hor)
+    if not zone.any() or not dd[zone][-1]:
+        return None
+    prev = np.concatenate([[False], dd[:-1]])
+    rising = dd & ~prev & zone
+    if not rising.any():
+        return None
+    k = int(np.flatnonzero(rising)[-1])
+    return float(t[k]) if dd[k:][zone[k:]].all() else None
+
+
+def score_residual_alarms(
+    alarms,
+    time,
+    t_on,
+    t_from,
+    t_hor,
+    *,
+    hold,
+    indices=None,
+    fault_strength=None,
+    min_share=0.5,
+):
+    """Detection outcome of one scenario from per-residual alarms.
+
+    Parameters
+    ----------
+    alarms : mapping
+        ``{output: bool array}`` — each residual's alarms (after the
+        detector's persistence filter), e.g. ``{"F": a_F, "X": a_X}``.
+    time : array-like of float
+        Time stamps (s).
+    t_on, t_from, t_hor : float
+        Benchmark zones (MODEL.md §5.3).
+    hold : int
+        Alarm hold in samples (see :func:`hold_decision`).
+    indices : callable, optional
+        ``indices(dd, time, fault_strength, t_on, t_from, t_hor) -> dict``
+        computing the DAMADICS indices of the decision (``t_dt``, ``r_fd``,
+        ``r_td``, ``fs_d``); omitted keys are not reported.
+    fault_strength : array-like of float, optional
+        Passed to ``indices``.
+    min_share : float, default=0.5
+        Share of ``[t_edge, t_hor)`` a residual's own held alarm must cover
+        to be credited with the detection.
+
+    Returns
+    -------
+    row : dict
+        ``detected`` (bool), ``label`` (Table-2 cell), ``by`` (outputs that
+        detect), ``t_edge`` (time of the permanent detection edge or NaN),
+        ``dd`` (the combined decision, bool array), and the indices.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.damadics._scoring import score_residual_alarms
+    >>> t = np.arange(20.0)
+    >>> a = {"F": t >= 12, "X": np.zeros(20, bool)}
+    >>> r = score_residual_alarms(a, t, 2, 10, 20, hold=0)
+    >>> r["label"], r["t_edge"]  # X never alarmed: F alone is credited
+    ('DM_F', 12.0)
+    """
+    t = np.asarray(time, dtype=float).ravel()
+    names = list(alarms)
+    arrs = {k: np.asarray(v, dtype=bool).ravel() for k, v in alarms.items()}
+    for k, v in arrs.items():
+        if v.shape[0] != t.shape[0]:
+            raise ValueError(
+                f"alarms[{k!r}] has {v.shape[0]} samples, time has {t.shape[0]}."
+            )
+    combined = np.zeros(t.shape[0], dtype=bool)
+    for v in arrs.values():
+        combined |= v
+    dd = hold_decision(combined, hold)
+    t_edge = permanent_detection(dd, t, t_from, t_hor)
+    detected = t_edge is not None
+    by = []
+    if detected:
+        stretch = (t >= t_edge) & (t < t_hor)
+        share = {
+            k: float(hold_decision(v, hold)[stretch].mean()) for k, v in arrs.items()
+        }
+        by = [k for k in names if share[k] >= min_share]
+        if not by:
+            by = [max(names, key=share.get)]
+    label = detection_label("F" in by, "X" in by) if detected else "ND"
+    if detected and label == "ND":
+        # Residuals named other than F / X (a custom detector): list them.
+        label = "DM_" + ",".join(by)
+    row = {
+        "detected": detected,
+        "label": label,
+        "by": ",".join(by) if detected else "",
+        "t_edge": np.nan if t_edge is None else t_edge,
+        "dd": dd,
+    }
+    if indices is not None:
+        row.update(indices(dd, t, fault_strength, t_on, t_from, t_hor))
+    return row

@@ -1,0 +1,314 @@
+"""Table 2 of the seed paper: layout, the published reference, comparison.
+
+Table 2 of Mrugalski, Arinton & Korbicz (SAFEPROCESS 2003) lists, for each
+of the 19 DAMADICS faults and each Step-I mode (abrupt small / medium / big,
+incipient), whether the fault was detected and by which residual:
+``DM_F`` (residual of the flow model ``F = r_F(X, P1, P2, T1)``), ``DM_X``
+(residual of the rod-displacement model ``X = r_X(CV, P1, P2, T1)``),
+``DM_F,X`` (both) or ``ND`` (not detected). A blank cell is a mode the
+DAMADICS data generator DGen does not define for that fault.
+"""
+
+import pandas as pd
+
+#: Table columns, in the seed's order (abrupt small / medium / big, incipient).
+MODES = ("S", "M", "B", "I")
+
+#: Human-readable column headers.
+MODE_NAMES = {"S": "abrupt S", "M": "abrupt M", "B": "abrupt B", "I": "incipient"}
+
+#: Cell labels, from "seen by the flow residual" to "not detected".
+LABELS = ("DM_F", "DM_X", "DM_F,X", "ND")
+
+#: The 19 faults (MODEL.md §4): short name and group.
+FAULTS = {
+    "f1": ("Valve clogging", "valve"),
+    "f2": ("Valve plug or valve seat sedimentation", "valve"),
+    "f3": ("Valve plug or valve seat erosion", "valve"),
+    "f4": ("Increased valve or bushing friction", "valve"),
+    "f5": ("External leakage", "valve"),
+    "f6": ("Internal leakage (valve tightness)", "valve"),
+    "f7": ("Medium evaporation or critical flow", "valve"),
+    "f8": ("Twisted servomotor's piston rod", "servomotor"),
+    "f9": ("Servomotor housing or terminal tightness", "servomotor"),
+    "f10": ("Servomotor's diaphragm perforation", "servomotor"),
+    "f11": ("Servomotor's spring fault", "servomotor"),
+    "f12": ("Electro-pneumatic transducer fault", "positioner"),
+    "f13": ("Rod displacement sensor fault", "positioner"),
+    "f14": ("Pressure sensor fault", "positioner"),
+    "f15": ("Positioner feedback fault", "positioner"),
+    "f16": ("Positioner supply pressure drop", "external"),
+    "f17": ("Unexpected pressure change across the valve", "external"),
+    "f18": ("Fully or partly opened bypass valves", "external"),
+    "f19": ("Flow rate sensor fault", "external"),
+}
+
+#: Step-I modes DGen defines per fault (MODEL.md §4-§5.3): 44 scenarios.
+DGEN_MODES = {
+    "f1": "SMB",
+    "f2": "BI",
+    "f3": "I",
+    "f4": "I",
+    "f5": "I",
+    "f6": "I",
+    "f7": "SMB",
+    "f8": "SMB",
+    "f9": "I",
+    "f10": "SMB",
+    "f11": "BI",
+    "f12": "SMB",
+    "f13": "SMBI",
+    "f14": "SMB",
+    "f15": "B",
+    "f16": "SMB",
+    "f17": "BI",
+    "f18": "SMBI",
+    "f19": "SMB",
+}
+
+#: The seed's own Table 2 as published (MODEL.md §8.1, read from the page
+#: image). It is reference data from the paper, shown beside our result.
+#: f10 abrupt S is blank in the seed's table (a Step-I scenario the seed did
+#: not report); it is shown as "–" and counts as not detected there.
+SEED_TABLE2 = {
+    ("f1", "S"): "DM_X",
+    ("f1", "M"): "DM_F,X",
+    ("f1", "B"): "DM_X",
+    ("f2", "B"): "DM_F",
+    ("f2", "I"): "DM_F",
+    ("f3", "I"): "DM_F",
+    ("f4", "I"): "DM_X",
+    ("f5", "I"): "ND",
+    ("f6", "I"): "DM_F",
+    ("f7", "S"): "DM_F,X",
+    ("f7", "M"): "DM_X",
+    ("f7", "B"): "DM_X",
+    ("f8", "S"): "ND",
+    ("f8", "M"): "ND",
+    ("f8", "B"): "DM_X",
+    ("f9", "I"): "ND",
+    ("f10", "M"): "DM_X",
+    ("f10", "B"): "DM_X",
+    ("f11", "B"): "DM_X",
+    ("f11", "I"): "DM_X",
+    ("f12", "S"): "ND",
+    ("f12", "M"): "ND",
+    ("f12", "B"): "ND",
+    ("f13", "S"): "DM_F",
+    ("f13", "M"): "DM_F",
+    ("f13", "B"): "DM_F",
+    ("f13", "I"): "DM_F",
+    ("f14", "S"): "ND",
+    ("f14", "M"): "ND",
+    ("f14", "B"): "ND",
+    ("f15", "B"): "DM_X",
+    ("f16", "S"): "ND",
+    ("f16", "M"): "ND",
+    ("f16", "B"): "DM_X",
+    ("f17", "B"): "DM_F,X",
+    ("f17", "I"): "DM_F,X",
+    ("f18", "S"): "DM_F",
+    ("f18", "M"): "DM_F",
+    ("f18", "B"): "DM_F",
+    ("f18", "I"): "DM_F",
+    ("f19", "S"): "DM_F",
+    ("f19", "M"): "DM_F",
+    ("f19", "B"): "DM_F",
+}
+
+
+def step1_cells():
+    """The ``(fault, mode)`` pairs of the 44 Step-I scenarios, in table order.
+
+    Returns
+    -------
+    cells : list of tuple of str
+        ``(fault, mode)`` with ``mode`` in ``"S"``, ``"M"``, ``"B"``, ``"I"``.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import step1_cells
+    >>> len(step1_cells())
+    44
+    """
+    return [(f, m) for f in FAULTS for m in MODES if m in DGEN_MODES[f]]
+
+
+def detection_label(by_f, by_x):
+    """Table-2 cell label for a scenario detected by the F and/or X residual.
+
+    Parameters
+    ----------
+    by_f, by_x : bool
+        Whether the flow (F) resp. rod-displacement (X) residual detected it.
+
+    Returns
+    -------
+    label : str
+        ``"DM_F"``, ``"DM_X"``, ``"DM_F,X"`` or ``"ND"``.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import detection_label
+    >>> detection_label(True, False), detection_label(False, False)
+    ('DM_F', 'ND')
+    """
+    if by_f and by_x:
+        return "DM_F,X"
+    if by_f:
+        return "DM_F"
+    if by_x:
+        return "DM_X"
+    return "ND"
+
+
+def table2(cells):
+    """Lay out per-scenario detection labels as the seed's Table 2.
+
+    Parameters
+    ----------
+    cells : mapping or DataFrame
+        Either a mapping ``{(fault, mode): label}`` or a DataFrame with
+        columns ``fault``, ``mode`` and ``label`` (one row per scenario).
+        Faults are ``"f1"`` … ``"f19"``, modes ``"S"``, ``"M"``, ``"B"``,
+        ``"I"``, labels one of ``DM_F``, ``DM_X``, ``DM_F,X``, ``ND``.
+
+    Returns
+    -------
+    table : DataFrame
+        Index ``fault`` (f1 … f19), columns ``description`` then the four
+        modes; empty string where DGen defines no scenario, or where no
+        result was given for a scenario that exists (e.g. a run on a subset).
+
+    Raises
+    ------
+    ValueError
+        On an unknown fault, mode or label, or a mode DGen does not define
+        for that fault.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import table2
+    >>> t = table2({("f18", "S"): "DM_F"})
+    >>> t.loc["f18", "S"], t.loc["f18", "M"], t.loc["f3", "S"]
+    ('DM_F', '', '')
+    """
+    if isinstance(cells, pd.DataFrame):
+        missing = {"fault", "mode", "label"} - set(cells.columns)
+        if missing:
+            raise ValueError(
+                "table2 needs columns 'fault', 'mode', 'label'; missing "
+                f"{sorted(missing)}."
+            )
+        items = list(zip(cells["fault"], cells["mode"], cells["label"], strict=True))
+    else:
+        items = [(f, m, lab) for (f, m), lab in dict(cells).items()]
+    table = pd.DataFrame(
+        "", index=pd.Index(list(FAULTS), name="fault"), columns=list(MODES)
+    )
+    for fault, mode, label in items:
+        if fault not in FAULTS:
+            raise ValueError(f"Unknown fault {fault!r}; use one of f1 … f19.")
+        if mode not in MODES:
+            raise ValueError(f"Unknown mode {mode!r}; use one of {MODES}.")
+        if mode not in DGEN_MODES[fault]:
+            raise ValueError(
+                f"DGen defines no {MODE_NAMES[mode]} scenario for {fault}; its modes "
+                f"are {list(DGEN_MODES[fault])}."
+            )
+        if label not in LABELS:
+            raise ValueError(f"Unknown label {label!r}; use one of {LABELS}.")
+        table.loc[fault, mode] = label
+    table.insert(0, "description", [FAULTS[f][0] for f in table.index])
+    return table
+
+
+def seed_table2():
+    """The seed paper's published Table 2 (reference data), same layout.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import seed_table2
+    >>> seed_table2().loc["f17", "B"]
+    'DM_F,X'
+    """
+    return table2(SEED_TABLE2)
+
+
+def n_detected(table):
+    """Number of detected scenarios (cells other than ``ND`` and blank).
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import n_detected, seed_table2
+    >>> n_detected(seed_table2())
+    31
+    """
+    values = table[list(MODES)].to_numpy().ravel()
+    return int(sum(v not in ("", "ND") for v in values))
+
+
+def compare_table2(ours, seed=None):
+    """Our Table 2 beside the seed's: each cell ``"ours | seed"``.
+
+    Parameters
+    ----------
+    ours : DataFrame
+        Output of :func:`table2`.
+    seed : DataFrame, optional
+        Defaults to :func:`seed_table2`.
+
+    Returns
+    -------
+    table : DataFrame
+        Same layout; blank where DGen defines no scenario. Cells of
+        scenarios not run are ``"– | seed"``.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._tables import compare_table2, table2
+    >>> compare_table2(table2({("f18", "S"): "DM_F"})).loc["f18", "S"]
+    'DM_F | DM_F'
+    """
+    seed = seed_table2() if seed is None else seed
+    out = ours.copy()
+    for fault in FAULTS:
+        for mode in MODES:
+            if mode not in DGEN_MODES[fault]:
+                out.loc[fault, mode] = ""
+                continue
+            a = ours.loc[fault, mode] or "–"
+            b = seed.loc[fault, mode] or "–"
+            out.loc[fault, mode] = f"{a} | {b}"
+    return out
+
+
+def to_markdown(table, index_name="fault"):
+    """Render a small DataFrame as a GitHub markdown table (no extra deps).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from gmdh_sklearn.damadics._tables import to_markdown
+    >>> print(to_markdown(pd.DataFrame({"a": [1]}, index=["x"]), "k"))
+    | k | a |
+    | --- | --- |
+    | x | 1 |
+    """
+    cols = [str(c) for c in table.columns]
+    lines = [
+        "| " + " | ".join([index_name, *cols]) + " |",
+        "| " + " | ".join(["---"] * (len(cols) + 1)) + " |",
+    ]
+    for idx, row in table.iterrows():
+        cells = [_fmt(v) for v in row.tolist()]
+        lines.append("| " + " | ".join([str(idx), *cells]) + " |")
+    return "\n".join(lines)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        if v != v:  # NaN
+            return "–"
+        return f"{v:.4g}"
+    return str(v)
