@@ -4,8 +4,13 @@ Model-based fault detection with residuals of dynamic GMDH models, and a
 simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`).
 """
 
+from ._detector import FaultDetector
+from ._dynamic import DynamicGMDHRegressor
+
 __version__ = "0.1.0"
 
 __all__ = [
+    "DynamicGMDHRegressor",
+    "FaultDetector",
     "__version__",
 ]

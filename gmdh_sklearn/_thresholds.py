@@ -1,0 +1,235 @@
+"""Threshold calibration and alarm logic for residual-based fault detection.
+
+Pure functions on arrays (no estimators): segments of a time-ordered record,
+robust residual scales, the split-conformal quantile and its block-maximum
+variant, and the alarm filters (washout, persistence) that
+:class:`~gmdh_sklearn.FaultDetector` applies.
+
+Throughout, ``segment`` is an integer array, one entry per sample, that
+changes value at every restart of the time series (new experiment, a gap
+left by removed faulty rows, a fold boundary). Samples of one segment are
+contiguous and in time order.
+"""
+
+import math
+
+import numpy as np
+from scipy.ndimage import minimum_filter1d
+
+#: 1 / Phi^{-1}(3/4): makes the MAD a consistent estimator of a Gaussian sigma.
+MAD_TO_SIGMA = 1.482602218505602
+
+
+def segment_ids(positions=None, groups=None, n_samples=None):
+    """Run ids of contiguous, same-group stretches of a record.
+
+    A new segment starts wherever ``positions`` is not the previous position
+    plus one (a gap: removed rows, another fold) or ``groups`` changes.
+
+    Parameters
+    ----------
+    positions : ndarray of int of shape (n,), default=None
+        Row positions in the original record (sorted); ``None`` = ``0..n-1``.
+    groups : ndarray of shape (n,), default=None
+        Experiment labels of the same rows.
+    n_samples : int, default=None
+        Length when both ``positions`` and ``groups`` are ``None``.
+
+    Returns
+    -------
+    segment : ndarray of int of shape (n,)
+        ``0, 0, ..., 1, 1, ...``: increasing run ids.
+    """
+    if positions is not None:
+        n = len(positions)
+    elif groups is not None:
+        n = len(groups)
+    else:
+        n = int(n_samples)
+    new = np.zeros(n, dtype=bool)
+    if n > 1:
+        if positions is not None:
+            positions = np.asarray(positions)
+            new[1:] |= np.diff(positions) != 1
+        if groups is not None:
+            groups = np.asarray(groups)
+            new[1:] |= groups[1:] != groups[:-1]
+    return np.cumsum(new).astype(np.intp)
+
+
+def position_in_segment(segment):
+    """Index of every sample counted from the start of its segment."""
+    n = segment.shape[0]
+    idx = np.arange(n)
+    start = np.ones(n, dtype=bool)
+    start[1:] = segment[1:] != segment[:-1]
+    return idx - np.maximum.accumulate(np.where(start, idx, 0))
+
+
+def robust_scale(residuals, method="mad"):
+    """Per-column scale of residuals.
+
+    Parameters
+    ----------
+    residuals : ndarray of shape (n, n_outputs)
+        Fault-free (out-of-fold) residuals.
+    method : {"mad", "std"} or None
+        ``"mad"``: 1.4826 * median absolute deviation from the median (robust
+        to the occasional outlier in the calibration data); ``"std"``:
+        sample standard deviation; ``None``: no scaling (all ones).
+
+    Returns
+    -------
+    scale : ndarray of shape (n_outputs,)
+        Strictly positive scales. A zero MAD (more than half the residuals
+        equal, e.g. a quantised signal) falls back to the standard deviation,
+        a zero standard deviation to ``sqrt(eps) * (1 + max|r|)``, so that
+        dividing by the scale stays finite.
+    """
+    r = np.asarray(residuals, dtype=float)
+    n_out = r.shape[1]
+    if method is None:
+        return np.ones(n_out)
+    std = r.std(axis=0, ddof=1) if r.shape[0] > 1 else np.zeros(n_out)
+    if method == "std":
+        scale = std
+    else:
+        med = np.median(r, axis=0)
+        scale = MAD_TO_SIGMA * np.median(np.abs(r - med), axis=0)
+        scale = np.where(scale > 0, scale, std)
+    floor = np.sqrt(np.finfo(float).eps) * (1.0 + np.max(np.abs(r), axis=0))
+    return np.where(scale > floor, scale, floor)
+
+
+def conformal_rank(n, alpha):
+    """Finite-sample rank ``ceil((n + 1) (1 - alpha))`` of the split-conformal
+    quantile: a new exchangeable score exceeds the ``k``-th smallest of ``n``
+    calibration scores with probability at most ``alpha``.
+    """
+    # guard against 99.00000000001 -> 100 from binary rounding
+    return math.ceil((n + 1) * (1.0 - alpha) - 1e-9)
+
+
+def block_maxima(scores, segment, block_length):
+    """Maxima of non-overlapping windows of ``block_length`` samples.
+
+    Windows are laid from the start of each segment and never cross a
+    segment boundary; the incomplete window at the end of a segment is
+    discarded (its maximum is over fewer samples, which would bias the
+    threshold down).
+
+    Returns
+    -------
+    maxima : ndarray of shape (n_blocks,)
+    """
+    scores = np.asarray(scores, dtype=float)
+    pos = position_in_segment(segment)
+    _, inv = np.unique(segment, return_inverse=True)
+    seg_len = np.bincount(inv)
+    n_full = seg_len[inv] // block_length
+    keep = pos // block_length < n_full
+    if not keep.any():
+        return np.zeros(0)
+    block_key = segment[keep].astype(np.int64) * (pos.max() + 1) + (
+        pos[keep] // block_length
+    )
+    starts = np.flatnonzero(np.r_[True, block_key[1:] != block_key[:-1]])
+    return np.maximum.reduceat(scores[keep], starts)
+
+
+def calibrate_threshold(
+    scores, segment, *, false_alarm_rate, method="quantile", block_length=100
+):
+    """Threshold on fault-free scores at a target false-alarm rate.
+
+    Parameters
+    ----------
+    scores : ndarray of shape (n,)
+        Out-of-fold fault-free detection scores (higher = more abnormal).
+    segment : ndarray of int of shape (n,)
+        Segment ids of the scores (see :func:`segment_ids`).
+    false_alarm_rate : float in (0, 0.5)
+        ``alpha``.
+    method : {"quantile", "block_max"}
+        ``"quantile"``: the ``k = ceil((n + 1)(1 - alpha))``-th smallest score
+        (split-conformal): a new fault-free sample exceeds it with
+        probability ``<= alpha`` if scores are exchangeable (the per-sample
+        false-alarm rate). ``"block_max"``: the same rank among the maxima of
+        windows of ``block_length`` samples: the probability of *any* alarm
+        in a window is ``<= alpha`` (e.g. false alarms per shift); it is
+        robust to autocorrelated residuals since it calibrates the maximum.
+    block_length : int
+        Window length for ``"block_max"``.
+
+    Returns
+    -------
+    threshold : float
+        Alarm when a score is strictly greater than it.
+    info : dict
+        ``method``, ``n_scores`` (samples or blocks used), ``rank``,
+        ``false_alarm_rate``, ``block_length`` and ``exact`` -- ``False`` when
+        ``rank > n_scores``: too few scores to guarantee ``alpha``, the
+        largest score is used (the achievable guarantee is
+        ``1 / (n_scores + 1)``).
+    """
+    scores = np.asarray(scores, dtype=float)
+    if method == "block_max":
+        values = block_maxima(scores, segment, block_length)
+    else:
+        values = scores
+    n = values.shape[0]
+    info = {
+        "method": method,
+        "n_scores": int(n),
+        "false_alarm_rate": float(false_alarm_rate),
+        "block_length": int(block_length) if method == "block_max" else None,
+    }
+    if n == 0:
+        info.update(rank=0, exact=False)
+        return np.nan, info
+    k = conformal_rank(n, false_alarm_rate)
+    exact = k <= n
+    k_used = min(max(k, 1), n)
+    threshold = float(np.partition(values, k_used - 1)[k_used - 1])
+    info.update(rank=int(k), exact=bool(exact))
+    return threshold, info
+
+
+def persistent_scores(scores, segment, *, washout=0, min_duration=1):
+    """Scores after washout suppression and the persistence filter.
+
+    The result at sample ``k`` is the minimum of the scores over the last
+    ``min_duration`` samples of its segment, with samples of the first
+    ``washout`` of each segment set to 0; it is 0 while fewer than
+    ``min_duration`` post-washout samples exist. Hence
+    ``persistent > threshold`` (threshold >= 0) exactly when the last
+    ``min_duration`` samples all exceeded the threshold outside the washout:
+    the alarm-persistence filter, expressed as a score.
+
+    Parameters
+    ----------
+    scores : ndarray of shape (n,) or (n, m)
+        Non-negative scores (columns filtered independently).
+    segment : ndarray of int of shape (n,)
+    washout : int
+    min_duration : int
+
+    Returns
+    -------
+    filtered : ndarray of the shape of ``scores``
+    """
+    s = np.array(scores, dtype=float)  # copy: never modify the caller's array
+    pos = position_in_segment(segment)
+    s[pos < washout] = 0.0
+    if min_duration > 1:
+        s = minimum_filter1d(
+            s,
+            size=min_duration,
+            axis=0,
+            mode="constant",
+            cval=0.0,
+            origin=(min_duration - 1) // 2,
+        )
+        # the window must not reach into the previous segment
+        s[pos < min_duration - 1] = 0.0
+    return s
