@@ -662,7 +662,7 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
         return theta0, False
     if max_nfev is None:
         max_nfev = 20 * (theta0.size + 1)
-    res = least_squares(resid, theta0, method="trf", x_scale="jac", max_nfev=max_nfev)
+    res = least_squares(resid, theta0, method="lm", x_scale="jac", max_nfev=max_nfev)
     if kind.admissible(res.x[None])[0] and res.cost * 2 < r0 @ r0:
         return res.x, True
     return theta0, False

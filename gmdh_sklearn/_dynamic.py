@@ -1,0 +1,570 @@
+"""DynamicGMDHRegressor: the dynamic GMDH neural network of the seed paper."""
+
+import itertools
+import math
+from numbers import Integral, Real
+from typing import ClassVar
+
+import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.metrics import r2_score
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.validation import (
+    _check_sample_weight,
+    check_is_fitted,
+    validate_data,
+)
+
+from ._dynamic_neurons import (
+    ActivationFeedbackKind,
+    IIRKind,
+    OutputFeedbackKind,
+    refine_output_error,
+    valid_rows,
+)
+from ._synthesis import grow_network, layer_outputs, predict_network
+
+#: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
+#: absurd inputs saturate the neurons instead of overflowing to NaN.
+_INPUT_CLIP = 1e6
+#: The "auto" washout lets each layer's slowest mode decay to this fraction.
+_WASHOUT_DECAY = 0.01
+
+NEURONS = ("iir", "output_feedback", "output_feedback_poly", "activation_feedback")
+REFINEMENTS = ("none", "iv", "oe", "iv+oe")
+
+
+def make_dynamic_kind(neuron, n_d, refinement="none"):
+    """The neuron kind object for a ``neuron`` name (see DynamicGMDHRegressor)."""
+    iv = "iv" if refinement in ("iv", "iv+oe") else "none"
+    if neuron == "iir":
+        return IIRKind(n_d, refinement=iv)
+    if neuron == "activation_feedback":
+        return ActivationFeedbackKind(n_d, refinement=iv)
+    if neuron == "output_feedback":
+        return OutputFeedbackKind(n_d, degree=1, refinement=iv)
+    if neuron == "output_feedback_poly":
+        return OutputFeedbackKind(n_d, degree=2, refinement=iv)
+    raise ValueError(f"neuron must be one of {NEURONS}, got {neuron!r}")
+
+
+def segments_from_groups(groups, n_samples):
+    """Sequence boundaries ``[0, ..., n_samples]`` from per-row group labels.
+
+    Each maximal run of equal consecutive labels is one sequence.
+    """
+    if groups is None:
+        return np.array([0, n_samples], dtype=np.intp)
+    groups = np.asarray(groups)
+    if groups.ndim != 1 or groups.shape[0] != n_samples:
+        raise ValueError(
+            f"groups must be a 1-D array with one label per row of X "
+            f"({n_samples} rows), got shape {groups.shape}; pass the experiment "
+            "label of every time step, or groups=None for one sequence"
+        )
+    if n_samples == 0:
+        return np.array([0, 0], dtype=np.intp)
+    change = np.flatnonzero(groups[1:] != groups[:-1]) + 1
+    return np.concatenate([[0], change, [n_samples]]).astype(np.intp)
+
+
+def _washout_of(network, kind):
+    """Samples after a start until every layer's slowest mode has decayed."""
+    total = 0
+    for layer in network.layers:
+        rho = float(np.max(kind.max_pole_modulus(layer.params), initial=0.0))
+        settle = kind.max_lag
+        if rho > 0:
+            settle += math.ceil(math.log(_WASHOUT_DECAY) / math.log(rho))
+        total += settle
+    return int(total)
+
+
+class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
+    """Dynamic GMDH neural network: IIR-filter neurons, selected in free run.
+
+    The network of the seed paper (Korbicz, Mrugalski et al., DAMADICS
+    2003): it grows layer by layer from small *dynamic* neurons (an IIR
+    filter followed by tanh, seed eqs. 13-15, or a local-feedback neuron,
+    eqs. 9 and 12), each fitted on its own by least squares through the
+    inverse activation, and each scored on its *simulated* (free-run) output
+    over the selection part. Rows of ``X`` are time steps; ``predict`` is a
+    free-run simulation from the input columns alone, so the model is a
+    residual generator (parallel model), not a one-step-ahead predictor.
+
+    Algorithm (see :mod:`gmdh_sklearn._synthesis` for growth, selection,
+    stopping and pruning):
+
+    1. Inputs are scaled to ``[-1, 1]`` by the training minimum and maximum,
+       every output column to ``output_range``.
+    2. Each sequence (``groups``) is split in time: its last
+       ``validation_fraction`` rows form the selection part, the rest the
+       training part. Nothing is shuffled.
+    3. Every ``p``-combination of the layer inputs is a candidate neuron,
+       fitted by equation-error least squares on the training part (weights
+       ``sample_weight``), simulated over the whole record with filter state
+       reset at every sequence start, and scored by ``criterion`` on the
+       selection part of that simulation. Neurons with a pole on or outside
+       the unit circle never survive. Layer ``l > 1`` reads the *simulated*
+       outputs of the neurons kept in layer ``l - 1``.
+    4. Optionally (``refinement``) the neurons are refined against noise.
+
+    Parameters
+    ----------
+    n_d : int, default=2
+        Filter order (the seed's ``n_d``): number of fed-back past values and
+        of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
+        ``tanh(v^T u + b)`` neurons.
+    n_select : int, default=8
+        Neurons kept per layer (the population size of the selection).
+    neuron : {"iir", "output_feedback", "output_feedback_poly", \
+"activation_feedback"}, default="iir"
+        Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.
+        13-15). ``"output_feedback"``: tanh of lagged inputs plus a linear
+        feedback of the neuron's own past *outputs* (eq. 12).
+        ``"output_feedback_poly"``: the same with Ivakhnenko-style quadratic
+        terms (squares and cross products) of the fed-back outputs — for
+        plants whose nonlinearity sits in the feedback, which a cascade of
+        ``iir`` neurons cannot express. ``"activation_feedback"``: feedback
+        of the neuron's pre-activation sum, inputs at lag 0 only (eq. 9).
+    p : int, default=2
+        Inputs per neuron.
+    selection : {"constant", "optimal", "soft"}, default="constant"
+        Selection method (see :mod:`gmdh_sklearn._synthesis`).
+    criterion : {"regularity", "symmetric_regularity"}, default="regularity"
+        External criterion on the free-run output (``press`` needs a static
+        model and is not offered).
+    validation_fraction : float, default=0.3
+        Fraction of each sequence, at its end, that forms the selection part.
+    max_layers : int, default=5
+        Maximum number of layers.
+    tol : float, default=0.0
+        Relative improvement of the layer's best criterion below which growth
+        stops (seed eqs. 5-6).
+    output_range : tuple of two floats, default=(-0.8, 0.8)
+        Range the training target is scaled to, inside ``(-1, 1)`` so that
+        ``atanh`` stays finite (seed §4).
+    alpha : float, default=1e-8
+        Ridge term relative to the scale of each neuron's normal equations.
+    admix_inputs : bool, default=False
+        Re-admit the original inputs in every layer (generalised GMDH).
+    washout : "auto" or int, default="auto"
+        Samples after each sequence start that :meth:`score` ignores (the
+        cold-start transient). ``"auto"``: per layer, the input lags plus
+        the number of steps for the layer's slowest pole to decay to 1 %,
+        summed over layers.
+    refinement : {"none", "iv", "oe", "iv+oe"}, default="none"
+        Remedy for the bias of equation-error LS under output noise.
+        ``"iv"``: two instrumental-variable passes for every candidate, the
+        instruments built from its simulated output. ``"oe"``: output-error
+        refinement of the neurons of the final (pruned) network, layer by
+        layer, on their free-run error over the training part
+        (``scipy.optimize.least_squares`` from the LS solution), kept only if
+        it lowers the selection criterion of the network output.
+    n_jobs : int, default=None
+        Joblib workers over chunks of candidates; results do not depend on it.
+    verbose : int, default=0
+        Print one line per layer when > 0.
+    random_state : int, RandomState instance or None, default=None
+        Seeds the ``"soft"`` selection tournaments.
+
+    Attributes
+    ----------
+    networks_ : list of Network
+        The pruned network of each output column.
+    kind_ : NeuronKind
+        The neuron kind used.
+    n_outputs_ : int
+        Number of output columns.
+    washout_ : int
+        Samples after each sequence start excluded by :meth:`score`
+        (the largest over outputs).
+    n_layers_ : int or list of int
+        Layers of the network (a list with one entry per output when ``y``
+        is 2-D).
+    layer_criteria_ : ndarray or list of ndarray
+        Best criterion of every grown layer.
+    poles_ : ndarray of complex or list of ndarray
+        Poles (linearised for feedback kinds) of the kept neurons, shape
+        ``(n_neurons, n_d)``, in the row order of :meth:`summary`.
+    max_pole_modulus_ : float
+        Modulus of the slowest pole of the whole model (< 1: stable).
+    n_features_in_ : int
+    feature_names_in_ : ndarray of str
+        Defined when ``X`` has string column names.
+
+    See Also
+    --------
+    gmdh_sklearn.GMDHRegressor : the static GMDH network.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> from gmdh_sklearn import DynamicGMDHRegressor
+    >>> rng = np.random.default_rng(0)
+    >>> u = np.repeat(rng.uniform(-1, 1, 100), 20)[:, None]
+    >>> y = np.tanh(lfilter([0.2, 0.1], [1.0, -0.7], u[:, 0]))
+    >>> model = DynamicGMDHRegressor(n_d=1).fit(u, y)
+    >>> round(model.score(u, y), 3)
+    1.0
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n_d": [Interval(Integral, 0, None, closed="left")],
+        "n_select": [Interval(Integral, 1, None, closed="left")],
+        "neuron": [StrOptions(set(NEURONS))],
+        "p": [Interval(Integral, 1, None, closed="left")],
+        "selection": [StrOptions({"constant", "optimal", "soft"})],
+        "criterion": [StrOptions({"regularity", "symmetric_regularity"})],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
+        "max_layers": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="left")],
+        "output_range": [tuple, list],
+        "alpha": [Interval(Real, 0, None, closed="left")],
+        "admix_inputs": ["boolean"],
+        "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
+        "refinement": [StrOptions(set(REFINEMENTS))],
+        "n_jobs": [Integral, None],
+        "verbose": ["verbose"],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        n_d=2,
+        n_select=8,
+        neuron="iir",
+        p=2,
+        selection="constant",
+        criterion="regularity",
+        validation_fraction=0.3,
+        max_layers=5,
+        tol=0.0,
+        output_range=(-0.8, 0.8),
+        alpha=1e-8,
+        admix_inputs=False,
+        washout="auto",
+        refinement="none",
+        n_jobs=None,
+        verbose=0,
+        random_state=None,
+    ):
+        self.n_d = n_d
+        self.n_select = n_select
+        self.neuron = neuron
+        self.p = p
+        self.selection = selection
+        self.criterion = criterion
+        self.validation_fraction = validation_fraction
+        self.max_layers = max_layers
+        self.tol = tol
+        self.output_range = output_range
+        self.alpha = alpha
+        self.admix_inputs = admix_inputs
+        self.washout = washout
+        self.refinement = refinement
+        self.n_jobs = n_jobs
+        self.verbose = verbose
+        self.random_state = random_state
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
+
+    # ------------------------------------------------------------------
+    def _output_bounds(self):
+        lo, hi = (float(v) for v in self.output_range)
+        if not (-1.0 < lo < hi < 1.0) or len(self.output_range) != 2:
+            raise ValueError(
+                f"output_range must be two numbers -1 < low < high < 1 (tanh "
+                f"range), got {self.output_range!r}; the seed uses (-0.8, 0.8)"
+            )
+        return lo, hi
+
+    def _scale_X(self, X):
+        Xs = (X - self.x_center_) / self.x_scale_
+        return np.clip(Xs, -_INPUT_CLIP, _INPUT_CLIP)
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y, groups=None, sample_weight=None):
+        """Grow one dynamic GMDH network per output column.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Input signals; rows are consecutive time steps.
+        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
+            Measured output signal(s).
+        groups : array-like of shape (n_samples,), default=None
+            Experiment label of each row. Each run of equal consecutive labels
+            is a separate sequence: filter state resets at its start and its
+            tail forms part of the selection part.
+        sample_weight : array-like of shape (n_samples,), default=None
+            Least-squares weights; a zero removes the sample from the fit
+            (and from the criterion) but not from the simulation.
+
+        Returns
+        -------
+        self : DynamicGMDHRegressor
+        """
+        X, y = validate_data(
+            self, X, y, multi_output=True, y_numeric=True, dtype=np.float64
+        )
+        n = X.shape[0]
+        segments = segments_from_groups(groups, n)
+        sw = _check_sample_weight(sample_weight, X, dtype=np.float64)
+        if not np.any(sw > 0):
+            raise ValueError(
+                "sample_weight is zero everywhere; at least one sample must have "
+                "a positive weight"
+            )
+        lo, hi = self._output_bounds()
+        self._y_1d = y.ndim == 1
+        Y = y.reshape(n, -1)
+        self.n_outputs_ = Y.shape[1]
+
+        self.kind_ = make_dynamic_kind(self.neuron, self.n_d, self.refinement)
+        lengths = np.diff(segments)
+        if isinstance(self.washout, Integral) and np.any(lengths <= self.washout):
+            raise ValueError(
+                f"a sequence of {int(lengths.min())} samples is not longer than "
+                f"washout={self.washout}; give longer sequences (groups) or a "
+                "smaller washout"
+            )
+        train_w, select_w = self._split(segments, sw)
+        self._check_enough_samples(n, segments, train_w, select_w, X.shape[1])
+
+        x_min, x_max = X.min(axis=0), X.max(axis=0)
+        self.x_center_ = (x_max + x_min) / 2
+        half = (x_max - x_min) / 2
+        self.x_scale_ = np.where(half > 0, half, 1.0)
+        Xs = self._scale_X(X)
+
+        y_min, y_max = Y.min(axis=0), Y.max(axis=0)
+        if np.any(y_max <= y_min):
+            raise ValueError(
+                "y is constant (in at least one output column): there is no "
+                "dynamics to identify; check the target column"
+            )
+        self.y_min_, self.y_max_ = y_min, y_max
+        self.output_range_ = (lo, hi)
+        Ys = lo + (Y - y_min) * (hi - lo) / (y_max - y_min)
+
+        self.networks_ = []
+        self.refined_ = []
+        for j in range(self.n_outputs_):
+            net = grow_network(
+                Xs,
+                Ys[:, j],
+                self.kind_,
+                train_weight=train_w,
+                select_mask=select_w,
+                segments=segments,
+                criterion=self.criterion,
+                selection=self.selection,
+                n_select=self.n_select,
+                p=self.p,
+                max_layers=self.max_layers,
+                tol=self.tol,
+                alpha=self.alpha,
+                admix_inputs=self.admix_inputs,
+                n_jobs=self.n_jobs,
+                random_state=self.random_state,
+                verbose=self.verbose,
+            )
+            refined = False
+            if self.refinement in ("oe", "iv+oe"):
+                net, refined = _refine_network(
+                    net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
+                )
+            self.networks_.append(net)
+            self.refined_.append(refined)
+
+        washouts = [_washout_of(net, self.kind_) for net in self.networks_]
+        self.washout_ = (
+            max(washouts) if self.washout == "auto" else int(self.washout)
+        )
+        layers = [net.n_layers for net in self.networks_]
+        crits = [np.asarray(net.layer_criteria) for net in self.networks_]
+        poles = [self._network_poles(net) for net in self.networks_]
+        single = self._y_1d or self.n_outputs_ == 1
+        self.n_layers_ = layers[0] if single else layers
+        self.layer_criteria_ = crits[0] if single else crits
+        self.poles_ = poles[0] if single else poles
+        self.max_pole_modulus_ = float(
+            max(
+                (np.max(self.kind_.max_pole_modulus(la.params), initial=0.0)
+                 for net in self.networks_ for la in net.layers),
+                default=0.0,
+            )
+        )
+        return self
+
+    def _split(self, segments, sw):
+        """Training weights and selection weights: the tail of every sequence."""
+        n = sw.shape[0]
+        select = np.zeros(n, dtype=bool)
+        for a, b in itertools.pairwise(segments):
+            n_sel = math.ceil(self.validation_fraction * (b - a)) if b > a else 0
+            select[b - n_sel : b] = True
+        return np.where(select, 0.0, sw), np.where(select, sw, 0.0)
+
+    def _check_enough_samples(self, n, segments, train_w, select_w, n_features):
+        q = min(self.p, n_features)
+        k = self.kind_.n_params(q)
+        filled = valid_rows(n, segments, self.kind_.max_lag)
+        usable = int(np.count_nonzero((train_w > 0) & filled))
+        if usable < k or not np.any(select_w > 0):
+            raise ValueError(
+                f"too few samples: got {n} sample(s), of which {usable} can fit a "
+                f"neuron of {k} parameters (n_d={self.n_d}, p={self.p}; the first "
+                f"{self.kind_.max_lag} rows of every sequence only fill the "
+                f"filter, and validation_fraction={self.validation_fraction} of "
+                "each sequence is kept for selection); provide more samples, "
+                "lower n_d or p, or lower validation_fraction"
+            )
+
+    def _network_poles(self, net):
+        rows = [self.kind_.poles(la.params) if self.n_d else
+                np.zeros((la.n_neurons, 0), complex) for la in net.layers]
+        return np.concatenate(rows, axis=0)
+
+    # ------------------------------------------------------------------
+    def _simulate(self, X, groups):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        segments = segments_from_groups(groups, X.shape[0])
+        Xs = self._scale_X(X)
+        lo, hi = self.output_range_
+        out = np.column_stack(
+            [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
+        )
+        Y = self.y_min_ + (out - lo) * (self.y_max_ - self.y_min_) / (hi - lo)
+        return (Y[:, 0] if self._y_1d else Y), segments
+
+    def predict(self, X, groups=None):
+        """Free-run simulation of the output(s) from the inputs alone.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Input signals, rows consecutive in time.
+        groups : array-like of shape (n_samples,), default=None
+            Experiment labels; the filter state resets at each new run.
+
+        Returns
+        -------
+        y : ndarray of shape (n_samples,) or (n_samples, n_outputs)
+            Simulated output, aligned row for row with ``X``.
+        """
+        return self._simulate(X, groups)[0]
+
+    def score(self, X, y, groups=None, sample_weight=None):
+        """R² of the free-run simulation, ignoring ``washout_`` samples per start.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
+        groups : array-like of shape (n_samples,), default=None
+        sample_weight : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        score : float
+            :func:`sklearn.metrics.r2_score` on the rows after the washout
+            of each sequence (outputs averaged uniformly).
+        """
+        y_pred, segments = self._simulate(X, groups)
+        lengths = np.diff(segments)
+        if np.any(lengths <= self.washout_):
+            raise ValueError(
+                f"a sequence of {int(lengths.min())} samples is not longer than "
+                f"the washout ({self.washout_} samples after each start, where the "
+                "simulation has not forgotten its initial state); score longer "
+                "sequences or set washout to a smaller int"
+            )
+        keep = valid_rows(len(y_pred), segments, self.washout_)
+        y = np.asarray(y)
+        sw = None if sample_weight is None else np.asarray(sample_weight)[keep]
+        return r2_score(y[keep], y_pred[keep], sample_weight=sw)
+
+    # ------------------------------------------------------------------
+    def summary(self):
+        """Kept neurons with their filter coefficients and poles.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per kept neuron: ``output``, ``layer``, ``neuron``,
+            ``inputs`` (feature names, or ``L<l>N<j>`` for neuron ``j`` of
+            layer ``l``), ``kind``, ``criterion``, ``n_params`` and the
+            kind's description (``n_d``, feedback coefficients ``a`` / ``c``
+            / ``d``, ``input_weights`` by input then lag, ``bias``,
+            ``poles``, ``max_pole_modulus``; ``degree`` for output feedback).
+        """
+        import pandas as pd
+
+        check_is_fitted(self)
+        names = getattr(
+            self, "feature_names_in_", [f"x{i}" for i in range(self.n_features_in_)]
+        )
+        rows = []
+        for j, net in enumerate(self.networks_):
+            for li, layer in enumerate(net.layers, start=1):
+                for ni in range(layer.n_neurons):
+                    srcs = [
+                        str(names[b]) if a == 0 else f"L{a}N{b}"
+                        for a, b in layer.sources[ni]
+                    ]
+                    row = {
+                        "output": j,
+                        "layer": li,
+                        "neuron": ni,
+                        "inputs": ", ".join(srcs),
+                        "kind": self.kind_.name,
+                        "criterion": float(layer.criteria[ni]),
+                    }
+                    row.update(self.kind_.describe(layer.params[ni], len(srcs)))
+                    rows.append(row)
+        return pd.DataFrame(rows)
+
+
+def _refine_network(net, kind, Z, y, train_w, select_w, segments):
+    """Output-error refinement of every neuron of a pruned network.
+
+    Neurons are refined layer by layer on their own free-run error over the
+    training part, each reading the already refined outputs of the layer
+    below. The refined network is kept only when its output's criterion on
+    the selection part (weighted SSE) is lower than the original's.
+    """
+    import copy
+
+    new = copy.deepcopy(net)
+    outputs = [Z]
+    any_change = False
+    for layer in new.layers:
+        flat = layer.sources.reshape(-1, 2)
+        uniq, inv = np.unique(flat, axis=0, return_inverse=True)
+        Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
+        combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
+        for ni in range(layer.n_neurons):
+            theta, improved = refine_output_error(
+                kind, Zl, y, combos[ni], layer.params[ni], train_w, segments
+            )
+            layer.params[ni] = theta
+            any_change |= improved
+        outputs.append(kind.evaluate(Zl, combos, layer.params, segments))
+    if not any_change:
+        return net, False
+
+    def crit(network):
+        out = layer_outputs(network, kind, Z, segments)[-1][:, 0]
+        return float(select_w @ np.square(out - y))
+
+    if crit(new) < crit(net):
+        return new, True
+    return net, False
