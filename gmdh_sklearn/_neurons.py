@@ -57,12 +57,26 @@ class NeuronKind:
         """Number of parameters of one neuron of ``q`` inputs."""
         raise NotImplementedError
 
+    def chunk_size(self, n_samples, q):
+        """How many candidates of ``q`` inputs one chunk (one task) may hold.
+
+        The engine cuts every layer's candidates into chunks of this size
+        (never depending on ``n_jobs``, so results do not either). The
+        default bounds a ``(chunk, n_samples, n_params)`` float64 design
+        stack to about 16 MB.
+        """
+        return max(1, min(512, (1 << 21) // max(1, n_samples * self.n_params(q))))
+
     def fit(self, Z, y, combos, weight, segments, alpha):
         """Estimate the parameters of every candidate.
 
         Returns
         -------
-        params : ndarray of shape (n_candidates, n_params(q))
+        params : ndarray of shape (n_candidates, n_columns)
+            One row per candidate. The first ``n_params(q)`` columns are the
+            estimated coefficients; a kind may append auxiliary values it
+            needs in :meth:`evaluate` (e.g. input bounds). The engine never
+            interprets them.
         """
         raise NotImplementedError
 
@@ -93,7 +107,7 @@ class NeuronKind:
 
         Returns
         -------
-        params : ndarray of shape (n_candidates, n_params(q))
+        params : ndarray of shape (n_candidates, n_columns), as :meth:`fit`
         sse : ndarray of shape (n_scores, n_candidates)
             ``sse[s, c] = sum_k score_weights[k, s] * (y[k] - out[k, c])**2``;
             non-finite outputs give a non-finite score.

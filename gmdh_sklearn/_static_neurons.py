@@ -5,18 +5,38 @@ Every static kind is linear in its parameters: a neuron of ``q`` inputs
 monomials (the *design row*) and ``g`` is the identity, or ``tanh`` for the
 tanh kind (fitted in the inverse-activation space, seed eq. 15).
 
-Kernels are batched over candidates: for a chunk of ``c`` candidates the
-design is one ``(c, n, k)`` stack, the weighted normal equations are one
-batched ``matmul`` and one batched ``np.linalg.solve``. A ridge term
-``lambda = alpha * trace(G) / k`` (relative to the Gram's scale) keeps
-collinear or constant inputs solvable, so no ``LinAlgError`` is ever raised.
-
 Design rows (``q = 2`` shown; the kinds generalise to any ``q``)
 -----------------------------------------------------------------
 linear      ``1, u1, u2``                              (q + 1 parameters)
 linear_cov  ``1, u1, u2, u1*u2``                       (1 + q + q(q-1)/2)
 quadratic   ``1, u1, u2, u1^2, u2^2, u1*u2``           (Ivakhnenko's polynomial)
 tanh        ``tanh(theta0 + theta1*u1 + theta2*u2)``, fitted on ``atanh(y)``
+
+Input bounds
+------------
+With ``clip_margin`` (default 0.1) not ``None``, a neuron clips each input to
+the range that input had on the neuron's fitting rows (weight > 0), widened
+by ``clip_margin`` times that range on each side. Fitting rows are never
+changed, but a stack of polynomials cannot blow up on data that falls off
+the training support: every neuron is a polynomial on a box. The bounds are
+appended to the parameter row: ``params = [theta (n_params), low (q),
+high (q)]``.
+
+Kernels
+-------
+Least squares are the weighted normal equations with a ridge term
+``lambda = alpha * trace(G) / k`` (relative to the Gram's scale), solved for
+a whole chunk of candidates by one batched ``np.linalg.solve``; collinear or
+constant inputs never raise ``LinAlgError``.
+
+For polynomial kinds with ``q = 2`` (the default) the Gram matrix of pair
+``(i, j)`` is made of weighted moments ``sum_k w_k z_ik^a z_jk^b``. These are
+computed for every pair of a chunk by three matrix products over the layer
+inputs (row blocks of :data:`_ROW_BLOCK`), with the fit weights, the score
+weights and the target folded into the left factor; the selection error is
+then the quadratic form ``SSE = sum s y^2 - 2 theta.r_s + theta.G_s.theta``,
+so no per-candidate design matrix is ever built. Other cases (one input,
+three or more inputs, tanh, PRESS) build the ``(c, n, k)`` design stack.
 """
 
 from itertools import combinations
@@ -28,6 +48,16 @@ from ._neurons import NeuronKind
 # atanh of values this close to +-1 would dominate the fit; targets of a tanh
 # neuron are clipped to this range before the inverse activation.
 _TANH_CLIP = 1.0 - 1e-6
+# Rows per block when accumulating moments (bounds memory at large n).
+_ROW_BLOCK = 16384
+# Elements of a (candidates x samples x params) design stack per chunk.
+_DESIGN_ELEMENTS = 1 << 21
+
+
+def _ridge(G, alpha):
+    k = G.shape[-1]
+    lam = alpha * np.trace(G, axis1=1, axis2=2) / k + np.finfo(float).tiny
+    return G + lam[:, None, None] * np.eye(k)
 
 
 def _ridge_solve(G, b, alpha):
@@ -36,29 +66,70 @@ def _ridge_solve(G, b, alpha):
     ``lambda = alpha * trace(G) / k + tiny`` per candidate, so an all-zero
     Gram (all weights zero on a constant column) still yields ``theta = 0``.
     """
-    k = G.shape[-1]
-    lam = alpha * np.trace(G, axis1=1, axis2=2) / k + np.finfo(float).tiny
-    G = G + lam[:, None, None] * np.eye(k)
-    return np.linalg.solve(G, b[..., None])[..., 0]
+    return np.linalg.solve(_ridge(G, alpha), b[..., None])[..., 0]
 
 
-class _LinearInParams(NeuronKind):
-    """Shared machinery of the static kinds (subclasses define the design)."""
+class _Polynomial(NeuronKind):
+    """Shared machinery of the static kinds (subclasses define the terms)."""
 
     supports_press = True
-    _terms_cache = None
+
+    def __init__(self, clip_margin=0.1):
+        self.clip_margin = clip_margin
+
+    def __repr__(self):
+        return f"{type(self).__name__}(clip_margin={self.clip_margin!r})"
 
     def _terms(self, q):
-        """List of monomials, each a tuple of input indices (() = bias)."""
+        """Monomials of the design row, each a tuple of input indices."""
         raise NotImplementedError
 
     def n_params(self, q):
         return len(self._terms(q))
 
-    def _design(self, Z, combos):
-        """Stack of design matrices, shape ``(c, n, k)``."""
-        U = np.ascontiguousarray(np.moveaxis(Z[:, combos], 0, 1))  # (c, n, q)
-        terms = self._terms(combos.shape[1])
+    def chunk_size(self, n_samples, q):
+        if self._moments_ok(q):
+            return 64
+        return max(1, _DESIGN_ELEMENTS // max(1, n_samples * self.n_params(q)))
+
+    def _moments_ok(self, q):
+        return q == 2
+
+    # The working target and the link: identity except for tanh.
+    def _target(self, y):
+        return y
+
+    def _link(self, eta):
+        return eta
+
+    # -- bounds ------------------------------------------------------------
+    def _bounds(self, Z, cols, weight):
+        """Per-column clip bounds of ``Z[:, cols]`` from the fitting rows."""
+        if self.clip_margin is None:
+            return None, None
+        fit_rows = Z[weight > 0][:, cols] if np.any(weight > 0) else Z[:, cols]
+        lo, hi = fit_rows.min(axis=0), fit_rows.max(axis=0)
+        pad = self.clip_margin * (hi - lo)
+        return lo - pad, hi + pad
+
+    def _pack(self, coef, combos, pos, lo, hi):
+        if lo is None:
+            return coef
+        return np.hstack([coef, lo[pos], hi[pos]])
+
+    # -- design path -------------------------------------------------------
+    def _inputs(self, Z, combos, params=None):
+        """``(c, n, q)`` stack of (clipped) inputs."""
+        U = np.ascontiguousarray(np.moveaxis(Z[:, combos], 0, 1))
+        q, k = combos.shape[1], self.n_params(combos.shape[1])
+        if params is not None and params.shape[1] >= k + 2 * q:
+            np.clip(
+                U, params[:, None, k : k + q], params[:, None, k + q : k + 2 * q], out=U
+            )
+        return U
+
+    def _design(self, U):
+        terms = self._terms(U.shape[2])
         D = np.empty((*U.shape[:2], len(terms)))
         for t, term in enumerate(terms):
             if not term:
@@ -69,59 +140,152 @@ class _LinearInParams(NeuronKind):
                 np.multiply(U[:, :, term[0]], U[:, :, term[1]], out=D[:, :, t])
         return D
 
-    # The working target and the link: identity except for tanh.
-    def _target(self, y):
-        return y
-
-    def _link(self, eta):
-        return eta
-
-    def _solve(self, D, t, weight, alpha):
+    def _solve_design(self, D, t, weight, alpha):
         Dw = D * weight[None, :, None]
         G = np.matmul(Dw.transpose(0, 2, 1), D)
-        b = np.matmul(Dw.transpose(0, 2, 1), t)  # (c, k)
+        b = np.matmul(Dw.transpose(0, 2, 1), t)
         return _ridge_solve(G, b, alpha), G
 
+    def _bounded(self, Z, combos, weight):
+        """Bounds of the chunk's columns and the packed-parameter placeholder."""
+        cols, pos = np.unique(combos, return_inverse=True)
+        lo, hi = self._bounds(Z, cols, weight)
+        return cols, pos.reshape(combos.shape), lo, hi
+
     def fit(self, Z, y, combos, weight, segments, alpha):
-        D = self._design(Z, combos)
-        params, _ = self._solve(D, self._target(y), weight, alpha)
-        return params
+        if self._moments_ok(combos.shape[1]):
+            return self._moment_fit(Z, y, combos, weight, None, alpha)[0]
+        _, pos, lo, hi = self._bounded(Z, combos, weight)
+        D = self._design(self._inputs(Z, combos))
+        coef, _ = self._solve_design(D, self._target(y), weight, alpha)
+        return self._pack(coef, combos, pos, lo, hi)
 
     def evaluate(self, Z, combos, params, segments):
-        D = self._design(Z, combos)
-        return self._link(np.matmul(D, params[:, :, None])[:, :, 0]).T
+        D = self._design(self._inputs(Z, combos, params))
+        k = D.shape[2]
+        return self._link(np.matmul(D, params[:, :k, None])[:, :, 0]).T
 
     def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
-        # One design build serves both the fit and the score.
-        D = self._design(Z, combos)
-        params, _ = self._solve(D, self._target(y), weight, alpha)
-        out = self._link(np.matmul(D, params[:, :, None])[:, :, 0])
-        r2 = np.square(out - y[None, :])
-        return params, (r2 @ score_weights).T
+        if self._moments_ok(combos.shape[1]):
+            return self._moment_fit(Z, y, combos, weight, score_weights, alpha)
+        params = self.fit(Z, y, combos, weight, segments, alpha)
+        out = self.evaluate(Z, combos, params, segments)
+        return params, score_weights.T @ np.square(out - y[:, None])
 
     def loo_residuals(self, Z, y, combos, weight, segments, alpha):
         # e_loo_i = e_i / (1 - h_ii), h_ii = w_i d_i^T (G + lambda I)^{-1} d_i:
         # exact for weighted ridge least squares with a fixed lambda.
-        D = self._design(Z, combos)
+        D = self._design(self._inputs(Z, combos))
         t = self._target(y)
-        params, G = self._solve(D, t, weight, alpha)
-        k = G.shape[-1]
-        lam = alpha * np.trace(G, axis1=1, axis2=2) / k + np.finfo(float).tiny
-        G = G + lam[:, None, None] * np.eye(k)
-        X = np.linalg.solve(G, D.transpose(0, 2, 1))  # (c, k, n)
-        h = weight[None, :] * np.einsum("cnk,ckn->cn", D, X)
-        e = t[None, :] - np.matmul(D, params[:, :, None])[:, :, 0]
+        coef, G = self._solve_design(D, t, weight, alpha)
+        T = np.matmul(D, np.linalg.inv(_ridge(G, alpha)))
+        h = weight[None, :] * np.einsum("cnk,cnk->cn", T, D)
+        e = t[None, :] - np.matmul(D, coef[:, :, None])[:, :, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            loo = e / (1.0 - h)
-        return loo.T
+            return (e / (1.0 - h)).T
+
+    # -- moment path (q == 2) ----------------------------------------------
+    def _exponents(self):
+        """Exponent pairs ``(a, b)`` of ``u1^a u2^b`` for each design term."""
+        return [(term.count(0), term.count(1)) for term in self._terms(2)]
+
+    def _moment_fit(self, Z, y, combos, weight, score_weights, alpha):
+        """Fit (and score) pairs from weighted moments, no design stack."""
+        cols, pos = np.unique(combos, return_inverse=True)
+        pos = pos.reshape(combos.shape)
+        lo, hi = self._bounds(Z, cols, weight)
+        rows_i, ii = np.unique(pos[:, 0], return_inverse=True)
+        cols_j, jj = np.unique(pos[:, 1], return_inverse=True)
+        expo = self._exponents()
+        k = len(expo)
+        # Moments needed: Gram (e_r + e_s) and right-hand side e_r (times y).
+        gram_e = {(a1 + a2, b1 + b2) for a1, b1 in expo for a2, b2 in expo}
+        rhs_e = set(expo)
+        # Weight sets: 0 = fit weight, 1.. = score weights.
+        wsets = [weight]
+        if score_weights is not None:
+            wsets += list(score_weights.T)
+        n_w = len(wsets)
+        t = self._target(y)
+        # Block products: for each right power b >= 1, a list of (a, kind, wi)
+        # left factors; kind "g" (Gram) or "r" (rhs, times t).
+        left = {}
+        for a, b in sorted(gram_e):
+            if a >= 1 and b >= 1:
+                left.setdefault(b, []).extend(("g", a, wi) for wi in range(n_w))
+        for a, b in sorted(rhs_e):
+            if a >= 1 and b >= 1:
+                left.setdefault(b, []).extend(("r", a, wi) for wi in range(n_w))
+        max_a = max(a for a, _ in gram_e)
+        mom = {}  # (kind, a, b, wi) -> (|I|, |J|) block
+        vec = {}  # (kind, side, power, wi) -> vector over rows_i or cols_j
+        n = Z.shape[0]
+        for start in range(0, n, _ROW_BLOCK):
+            rows = slice(start, min(n, start + _ROW_BLOCK))
+            U = Z[rows][:, cols]
+            if lo is not None:
+                U = np.clip(U, lo, hi)
+            powers = [np.ones_like(U), U]
+            for _ in range(2, max_a + 1):
+                powers.append(powers[-1] * U)
+            wt = [w[rows] for w in wsets]
+            ty = t[rows]
+            for b, facs in left.items():
+                wts = {(g, wi): wt[wi] * (ty if g == "r" else 1) for g, _, wi in facs}
+                L = np.column_stack(
+                    [powers[a][:, rows_i] * wts[g, wi][:, None] for g, a, wi in facs]
+                )
+                prod = L.T @ powers[b][:, cols_j]
+                for f, key in enumerate(facs):
+                    blk = prod[f * len(rows_i) : (f + 1) * len(rows_i)]
+                    mkey = (key[0], key[1], b, key[2])
+                    mom[mkey] = mom.get(mkey, 0.0) + blk
+            # Single-column moments (one exponent zero).
+            for wi in range(n_w):
+                for g, wv in (("g", wt[wi]), ("r", wt[wi] * ty)):
+                    for a in range(max_a + 1):
+                        s = wv @ powers[a]
+                        vec[(g, a, wi)] = vec.get((g, a, wi), 0.0) + s
+
+        def moment(g, a, b, wi):
+            # Sum over rows of w * u1^a * u2^b (times t for g == "r").
+            if a >= 1 and b >= 1:
+                return mom[(g, a, b, wi)][ii, jj]
+            if b == 0:
+                return vec[(g, a, wi)][rows_i][ii]
+            return vec[(g, b, wi)][cols_j][jj]
+
+        def gram(wi):
+            G = np.empty((len(combos), k, k))
+            for r, (a1, b1) in enumerate(expo):
+                for s, (a2, b2) in enumerate(expo[r:], start=r):
+                    G[:, r, s] = G[:, s, r] = moment("g", a1 + a2, b1 + b2, wi)
+            return G
+
+        def rhs(wi):
+            return np.column_stack([moment("r", a, b, wi) for a, b in expo])
+
+        coef = _ridge_solve(gram(0), rhs(0), alpha)
+        params = self._pack(coef, combos, pos, lo, hi)
+        if score_weights is None:
+            return params, None
+        sse = np.empty((n_w - 1, len(combos)))
+        for wi in range(1, n_w):
+            Gs, rs = gram(wi), rhs(wi)
+            yy = wsets[wi] @ np.square(t)
+            quad = np.einsum("ck,ckl,cl->c", coef, Gs, coef)
+            # The quadratic form cancels to rounding error near a perfect fit.
+            sse[wi - 1] = np.maximum(yy - 2 * np.einsum("ck,ck->c", coef, rs) + quad, 0)
+        return params, sse
 
     def describe(self, params, q):
         names = [f"u{i + 1}" for i in range(q)]
+        terms = self._terms(q)
+        coefs = params[: len(terms)]
         parts = []
-        for coef, term in zip(params, self._terms(q), strict=True):
-            mono = "*".join(names[i] for i in term) if term else ""
-            mono = mono.replace(f"{names[0]}*{names[0]}", f"{names[0]}^2")
-            for nm in names[1:]:
+        for coef, term in zip(coefs, terms, strict=True):
+            mono = "*".join(names[i] for i in term)
+            for nm in names:
                 mono = mono.replace(f"{nm}*{nm}", f"{nm}^2")
             parts.append(f"{coef:+.4g}" + (f"*{mono}" if mono else ""))
         eq = " ".join(parts)
@@ -130,20 +294,11 @@ class _LinearInParams(NeuronKind):
         return {
             "n_params": self.n_params(q),
             "equation": eq,
-            "coefficients": tuple(float(c) for c in params),
+            "coefficients": tuple(float(c) for c in coefs),
         }
 
-    def __repr__(self):
-        return f"{type(self).__name__}()"
 
-    def __eq__(self, other):
-        return type(self) is type(other)
-
-    def __hash__(self):
-        return hash(type(self))
-
-
-class LinearNeuron(_LinearInParams):
+class LinearNeuron(_Polynomial):
     """``y = a0 + sum_i a_i u_i``."""
 
     name = "linear"
@@ -152,7 +307,7 @@ class LinearNeuron(_LinearInParams):
         return [(), *((i,) for i in range(q))]
 
 
-class LinearCovNeuron(_LinearInParams):
+class LinearCovNeuron(_Polynomial):
     """``y = a0 + sum_i a_i u_i + sum_{i<j} a_ij u_i u_j`` (linear + covariance)."""
 
     name = "linear_cov"
@@ -161,7 +316,7 @@ class LinearCovNeuron(_LinearInParams):
         return [(), *((i,) for i in range(q)), *combinations(range(q), 2)]
 
 
-class QuadraticNeuron(_LinearInParams):
+class QuadraticNeuron(_Polynomial):
     """Ivakhnenko's polynomial: bias, linear, squares and cross products."""
 
     name = "quadratic"
@@ -175,12 +330,13 @@ class QuadraticNeuron(_LinearInParams):
         ]
 
 
-class TanhNeuron(_LinearInParams):
+class TanhNeuron(_Polynomial):
     """``y = tanh(a0 + sum_i a_i u_i)``, least squares on ``atanh(y)``.
 
     The target must lie inside ``(-1, 1)`` (the estimator scales it to
     ``output_range``). Leave-one-out residuals in the activation space are
-    not those of the output, so ``press`` is not offered.
+    not those of the output, so ``press`` is not offered, and the selection
+    error is computed on the simulated output (design path).
     """
 
     name = "tanh"
@@ -188,6 +344,9 @@ class TanhNeuron(_LinearInParams):
 
     def _terms(self, q):
         return [(), *((i,) for i in range(q))]
+
+    def _moments_ok(self, q):
+        return False
 
     def _target(self, y):
         return np.arctanh(np.clip(y, -_TANH_CLIP, _TANH_CLIP))

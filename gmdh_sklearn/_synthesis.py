@@ -3,8 +3,8 @@
 This module is the engine shared by every GMDH estimator of the package. It
 is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
 it never looks inside a kind, it only calls ``kind.n_params``,
-``kind.fit_score``, ``kind.fit``, ``kind.evaluate``, ``kind.loo_residuals``
-and ``kind.admissible`` with the array conventions documented in
+``kind.chunk_size``, ``kind.fit_score``, ``kind.fit``, ``kind.evaluate``,
+``kind.loo_residuals`` and ``kind.admissible`` with the array conventions documented in
 :mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
 multi-output are the estimator's job; the engine sees one target in working
 units.
@@ -87,10 +87,11 @@ improve (or has no admissible candidate), or after ``max_layers``. The
 output neuron is the best neuron of the last improving layer, and pruning
 keeps only the neurons that feed it (seed Fig. 3).
 
-Parallelism: candidates are cut into chunks whose size depends only on the
-data shape (never on ``n_jobs``); chunks go through ``joblib.Parallel`` and
-run under ``threadpoolctl.threadpool_limits(1)``, so the result is identical
-for every ``n_jobs`` and backend (e.g. ``joblib.parallel_config("dask")``).
+Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
+(a function of the data shape, never of ``n_jobs``); chunks go through
+``joblib.Parallel`` and run with BLAS limited to one thread
+(``threadpoolctl``), so the result is identical for every ``n_jobs`` and
+backend (e.g. ``joblib.parallel_config("dask")``).
 Workers return only ``(params, Q)``; kept neurons are evaluated once in the
 parent to feed the next layer.
 """
@@ -102,13 +103,11 @@ from itertools import combinations
 import numpy as np
 from joblib import Parallel, delayed
 from sklearn.utils import check_random_state
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
-# Elements of the (candidates x samples x params) design a chunk may build.
-_CHUNK_ELEMENTS = 1 << 21
 _MAX_CHUNK = 512
 _TOURNAMENT_SIZE = 2
 
@@ -163,15 +162,26 @@ def candidate_combos(m, p, n_neurons=None):
     return combos
 
 
-def _chunks(combos, n_samples, n_params):
-    size = _CHUNK_ELEMENTS // max(1, n_samples * n_params)
-    size = int(np.clip(size, 1, _MAX_CHUNK))
+def _chunks(combos, kind, n_samples):
+    size = int(np.clip(kind.chunk_size(n_samples, combos.shape[1]), 1, _MAX_CHUNK))
     return [combos[i : i + size] for i in range(0, len(combos), size)]
+
+
+_CONTROLLER = []
+
+
+def _single_thread():
+    """Limit BLAS to one thread (the controller is built once per process:
+    scanning the loaded libraries costs milliseconds, limiting microseconds).
+    """
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion):
     """Parameters and external criterion of a chunk of candidates."""
-    with threadpool_limits(1), np.errstate(all="ignore"):
+    with _single_thread(), np.errstate(all="ignore"):
         if criterion == "regularity":
             params, sse = kind.fit_score(
                 Z, y, combos, weight, select[:, None], segments, alpha
@@ -361,7 +371,7 @@ def grow_network(
                 delayed(_score_chunk)(
                     kind, Zl, y, chunk, weight, select, segments, alpha, criterion
                 )
-                for chunk in _chunks(combos, n, k)
+                for chunk in _chunks(combos, kind, n)
             )
             params = np.concatenate([r[0] for r in results])
             crit = np.concatenate([r[1] for r in results])
@@ -401,7 +411,7 @@ def grow_network(
                 break
             best, best_layer = q_min, layer
             if layer < max_layers:
-                with threadpool_limits(1), np.errstate(all="ignore"):
+                with _single_thread(), np.errstate(all="ignore"):
                     prev_out = kind.evaluate(
                         Zl, combos[kept], params[kept], segments
                     )
