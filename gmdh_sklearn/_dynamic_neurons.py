@@ -32,7 +32,10 @@ equal the prefix of the predictions, and separate groups are independent.
 
 Rows whose lags reach before their segment start (the first ``max_lag`` rows
 of each segment) carry no equation-error information and get zero weight in
-the least-squares fit; they are still simulated.
+the least-squares fit; they are still simulated. Likewise a zero-weight sample
+removes its own equation *and* the equations that read its measured output as
+a feedback regressor (the next ``n_d`` rows), but not its inputs, nor its
+place in the simulation.
 """
 
 from itertools import combinations_with_replacement
@@ -201,6 +204,11 @@ class _DynamicKind(NeuronKind):
     def n_params(self, q):
         return self.n_feedback + q * (self.input_order + 1) + 1
 
+    def chunk_size(self, n_samples, q):
+        # One shared Gram serves a whole chunk, so bigger chunks are cheaper;
+        # memory is a few (n_samples, chunk) simulation arrays.
+        return int(np.clip((1 << 21) // max(1, n_samples), 8, 64))
+
     def __repr__(self):
         return f"{type(self).__name__}(n_d={self.n_d}, refinement={self.refinement!r})"
 
@@ -263,6 +271,11 @@ class _DynamicKind(NeuronKind):
         n = Z.shape[0]
         starts = segment_starts(n, segments)
         w = weight * valid_rows(n, segments, self.max_lag)
+        # an equation reading a zero-weight sample's output as a feedback
+        # regressor is as untrusted as that sample: drop it too
+        zero = weight <= 0
+        for j in range(1, self.n_d + 1):
+            w[zero[lag_index(n, segments, j, starts)]] = 0.0
         t = _atanh_target(y)
         F = self._feedback_columns(self._feedback_signal(y), segments, starts)
         nz = np.flatnonzero(w > 0)

@@ -82,6 +82,9 @@ def test_fit_equals_weighted_lstsq(Z):
     t = np.arctanh(y)
     starts = segment_starts(N, seg)
     wv = w * valid_rows(N, seg, 2)
+    # equations that read a zero-weight sample's output are dropped too
+    for lag in (1, 2):
+        wv = wv * (w[lag_index(N, seg, lag, starts)] > 0)
     for c, (i, j) in enumerate(COMBOS):
         cols = [-t[lag_index(N, seg, 1, starts)], -t[lag_index(N, seg, 2, starts)]]
         for col in (i, j):
