@@ -343,7 +343,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         self.x_scale_ = np.where(half > 0, half, 1.0)
         Xs = self._scale_X(X)
 
-        y_min, y_max = Y.min(axis=0), Y.max(axis=0)
+        # the target range of the samples that are fitted (zero weights may
+        # mark corrupted measurements)
+        y_min, y_max = Y[sw > 0].min(axis=0), Y[sw > 0].max(axis=0)
         if np.any(y_max <= y_min):
             raise ValueError(
                 "y is constant (in at least one output column): there is no "
