@@ -1,0 +1,453 @@
+"""Tests of FaultDetector (gmdh_sklearn._detector)."""
+
+import pickle
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.signal import lfilter
+from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.linear_model import LinearRegression
+from sklearn.model_selection import GridSearchCV, KFold, LeaveOneGroupOut
+from sklearn.utils.validation import validate_data
+
+from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector
+from gmdh_sklearn._thresholds import segment_ids
+from gmdh_sklearn.metrics import detection_indices, make_detection_scorer
+
+
+# ---------------------------------------------------------------------------
+# a tiny dynamic stand-in: first-order output-error model simulated by lfilter
+# ---------------------------------------------------------------------------
+class FirstOrderOE(RegressorMixin, BaseEstimator):
+    """y(k) = a y(k-1) + b0'u(k) + b1'u(k-1) + c, simulated in free run.
+
+    Equation-error LS fit, free-run ``predict`` from a zero state at every
+    sequence start (hence a cold-start transient and ``washout_``).
+    """
+
+    def __init__(self, washout=40):
+        self.washout = washout
+
+    def fit(self, X, y, groups=None):
+        X, y = validate_data(self, X, y, y_numeric=True)
+        seg = segment_ids(groups=groups, n_samples=X.shape[0])
+        ok = np.r_[False, seg[1:] == seg[:-1]]  # rows with a predecessor
+        phi = np.column_stack([y[:-1], X[1:], X[:-1], np.ones(len(y) - 1)])
+        theta = np.linalg.lstsq(phi[ok[1:]], y[1:][ok[1:]], rcond=None)[0]
+        p = X.shape[1]
+        self.a_, self.b0_, self.b1_, self.c_ = (
+            theta[0], theta[1 : 1 + p], theta[1 + p : 1 + 2 * p], theta[-1]
+        )
+        self.washout_ = self.washout
+        return self
+
+    def predict(self, X, groups=None):
+        X = validate_data(self, X, reset=False)
+        seg = segment_ids(groups=groups, n_samples=X.shape[0])
+        out = np.empty(X.shape[0])
+        for s in np.unique(seg):
+            Xs = X[seg == s]
+            drive = Xs @ self.b0_ + np.r_[0.0, Xs[:-1] @ self.b1_] + self.c_
+            out[seg == s] = lfilter([1.0], [1.0, -self.a_], drive)
+        return out
+
+
+OUTPUTS = {"y1": ["u1", "u2"], "y2": ["u2"]}
+
+
+def plant(n, seed, noise=0.02):
+    """Two first-order outputs with steady state 1 (so a cold start is visible)."""
+    rng = np.random.default_rng(seed)
+    m = n + 300
+    u1 = 0.3 * lfilter([1.0], [1.0, -0.9], rng.normal(size=m))
+    u2 = 0.5 * lfilter([1.0], [1.0, -0.5], rng.normal(size=m))
+    x1 = lfilter([0.5], [1.0, -0.8], u1) + lfilter([0.0, 0.3], [1.0, -0.8], u2) + 1
+    x2 = lfilter([0.4], [1.0, -0.6], u2) + 1
+    df = pd.DataFrame(
+        {
+            "u1": u1,
+            "u2": u2,
+            "y1": x1 + noise * rng.normal(size=m),
+            "y2": x2 + noise * rng.normal(size=m),
+        }
+    )
+    return df.iloc[300:].reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def train():
+    return plant(3000, seed=0)
+
+
+@pytest.fixture(scope="module")
+def fitted(train):
+    return FaultDetector(FirstOrderOE(), outputs=OUTPUTS).fit(train)
+
+
+# ---------------------------------------------------------------------------
+# calibration honoured, faults detected by the right residual
+# ---------------------------------------------------------------------------
+def test_false_alarm_rate_honoured_on_fresh_data(fitted):
+    fresh = plant(20000, seed=1)
+    rate = np.mean(fitted.predict(fresh) == -1)
+    assert 0.002 < rate <= 2 * 0.01
+    info = fitted.calibration_
+    assert info["method"] == "quantile" and info["exact"]
+    assert info["n_folds"] == 5 and info["n_fault_free"] == 3000
+    # washout dropped at the start of each of the 5 held-out folds
+    assert info["n_scores"] == 3000 - 5 * 40
+    assert np.isnan(fitted.oof_scores_).sum() == 5 * 40
+
+
+def test_block_max_bounds_alarms_per_window(train):
+    det = FaultDetector(
+        FirstOrderOE(), OUTPUTS, calibration="block_max", block_length=50,
+        false_alarm_rate=0.05,
+    ).fit(train)
+    assert det.calibration_["n_scores"] == 5 * ((600 - 40) // 50)
+    fresh = plant(30000, seed=2)
+    alarms = det.predict(fresh) == -1
+    windows = alarms[: 30000 // 50 * 50].reshape(-1, 50).any(axis=1)
+    assert windows.mean() <= 2 * 0.05
+    # per window, not per sample: a much higher threshold than the quantile
+    quantile = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05)
+    assert det.threshold_ > quantile.fit(train).threshold_
+
+
+@pytest.mark.parametrize(("faulty", "quiet"), [("y2", "y1"), ("y1", "y2")])
+def test_step_fault_detected_by_its_residual(fitted, faulty, quiet):
+    X = plant(3000, seed=3)
+    X.loc[1500:, faulty] += 0.25  # sensor bias, ~12 noise sigmas
+    alarms = fitted.predict_residual_alarms(X)
+    assert list(alarms.columns) == ["residual_y1", "residual_y2"]
+    assert alarms.index.equals(X.index)
+    assert alarms[f"residual_{faulty}"].iloc[1500:].mean() > 0.97
+    assert alarms[f"residual_{quiet}"].iloc[1500:].mean() < 0.03
+    dd = fitted.predict(X) == -1
+    ind = detection_indices(dd, (X.index >= 1500).astype(float), t_on=300)
+    assert ind.detected and ind.t_dt <= 2 and ind.r_fd < 0.03
+
+
+def test_persistence_filter_and_washout(fitted):
+    X = plant(1000, seed=4)
+    X.loc[500:502, "y2"] += 1.0  # 3-sample glitch
+    X.loc[700:, "y2"] += 1.0
+    short = fitted.predict(X)
+    det = clone(fitted).set_params(min_alarm_duration=5).fit(plant(3000, seed=0))
+    long_ = det.predict(X)
+    assert np.all(short[500:503] == -1) and np.all(long_[495:510] == 1)
+    assert np.all(long_[700:704] == 1) and np.all(long_[704:] == -1)
+    # against a manual filter on the transform output
+    s = np.max(np.abs(det.transform(X)) / det.scales_, axis=1) > det.threshold_
+    s[: det.washout_] = False
+    manual = np.array([s[max(k - 4, 0) : k + 1].all() and k >= 4 for k in range(1000)])
+    assert_array_equal(long_ == -1, manual)
+
+
+def test_washout_auto_and_groups_at_predict(fitted, train):
+    assert fitted.washout_ == 40
+    X = plant(400, seed=5)
+    raw = np.max(np.abs(fitted.transform(X)) / fitted.scales_, axis=1)
+    assert raw[0] > 10 * fitted.threshold_  # the cold start really is large
+    assert np.all(fitted.predict(X)[:40] == 1)
+    groups = np.r_[np.zeros(200), np.ones(200)]
+    pred = fitted.predict(X, groups=groups)
+    assert np.all(pred[200:240] == 1)
+    # restart at 200: the second half equals a separate simulation
+    r = fitted.transform(X, groups=groups)
+    assert_allclose(r[200:], fitted.transform(X.iloc[200:]))
+    assert not np.allclose(r[200:210], fitted.transform(X)[200:210])
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, washout=7).fit(train)
+    assert det.washout_ == 7
+
+
+# ---------------------------------------------------------------------------
+# outlier-detector conventions and transformer API
+# ---------------------------------------------------------------------------
+def test_decision_score_predict_consistency(fitted):
+    X = plant(2000, seed=6)
+    X.loc[1000:, "y1"] -= 0.3
+    scores = fitted.score_samples(X)
+    decision = fitted.decision_function(X)
+    assert_allclose(decision, scores - fitted.offset_)
+    assert_array_equal(fitted.predict(X), np.where(decision < 0, -1, 1))
+    assert fitted.predict(X).dtype.kind == "i"
+    assert fitted.offset_ == -fitted.threshold_
+    assert_allclose(fitted.thresholds_, fitted.threshold_ * fitted.scales_)
+    assert fitted.threshold_ == fitted.calibrated_threshold_
+
+
+def test_threshold_scale_multiplies(train, fitted):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, threshold_scale=1.5).fit(train)
+    assert det.threshold_ == pytest.approx(1.5 * fitted.calibrated_threshold_)
+    assert det.calibrated_threshold_ == pytest.approx(fitted.calibrated_threshold_)
+
+
+def test_set_output_pandas_keeps_index(train):
+    X = plant(500, seed=7)
+    X.index = pd.RangeIndex(1000, 1500)
+    det = FaultDetector(FirstOrderOE(), OUTPUTS).set_output(transform="pandas")
+    out = det.fit(train).transform(X)
+    assert isinstance(out, pd.DataFrame)
+    assert out.index.equals(X.index)
+    assert list(out.columns) == ["residual_y1", "residual_y2"]
+    assert_allclose(out["residual_y2"], X["y2"] - det.estimators_["y2"].predict(
+        X[["u2"]].to_numpy()))
+    ft = clone(det).fit_transform(train)
+    assert isinstance(ft, pd.DataFrame) and ft.index.equals(train.index)
+
+
+def test_fitted_attributes(fitted, train):
+    assert fitted.outputs_ == OUTPUTS
+    assert set(fitted.estimators_) == {"y1", "y2"}
+    assert fitted.n_features_in_ == 4
+    assert list(fitted.feature_names_in_) == ["u1", "u2", "y1", "y2"]
+    assert fitted.scales_.shape == (2,) and np.all(fitted.scales_ > 0)
+    assert fitted.oof_residuals_.shape == (3000, 2)
+    # scales are the robust scale of the out-of-fold residuals (noise ~0.02)
+    assert_allclose(fitted.scales_, 0.02, rtol=0.2)
+
+
+def test_plain_linear_regression_arrays_default_outputs():
+    rng = np.random.default_rng(8)
+    U = rng.normal(size=(1500, 3))
+    y = U @ [1.0, -2.0, 0.5] + 0.1 * rng.normal(size=1500)
+    X = np.column_stack([U, y])
+    det = FaultDetector(LinearRegression()).fit(X)  # last column = output
+    assert det.washout_ == 0
+    assert det.outputs_ == {"x3": ["x0", "x1", "x2"]}
+    assert det.get_feature_names_out().tolist() == ["residual_x3"]
+    assert det.predict_residual_alarms(X).shape == (1500, 1)
+    assert isinstance(det.predict_residual_alarms(X), np.ndarray)
+    assert_allclose(det.transform(X)[:, 0], y - det.estimators_["x3"].predict(U))
+    Xf = X.copy()
+    Xf[700:, 3] += 1.0
+    assert np.mean(det.predict(Xf)[700:] == -1) > 0.99
+    # list of outputs: inputs are all other columns
+    det2 = FaultDetector(LinearRegression(), outputs=[3]).fit(X)
+    assert_allclose(det2.threshold_, det.threshold_)
+    assert FaultDetector(LinearRegression(), outputs=[2, 3]).fit(X).outputs_ == {
+        "x2": ["x0", "x1"], "x3": ["x0", "x1"]}
+
+
+def test_fault_labels_exclude_rows_and_split_the_record(train):
+    X = train.copy()
+    X.loc[1000:1199, "y2"] += 5.0  # grossly faulty, but labelled
+    labels = np.zeros(3000)
+    labels[1000:1200] = 1
+    det = FaultDetector(FirstOrderOE(), OUTPUTS).fit(X, labels)
+    assert np.all(np.isnan(det.oof_scores_[1000:1200]))
+    # same as fitting the fault-free rows with the gap marked as a restart
+    keep = labels == 0
+    ref = FaultDetector(FirstOrderOE(), OUTPUTS).fit(
+        X[keep], groups=np.r_[np.zeros(1000), np.ones(1800)]
+    )
+    assert det.threshold_ == pytest.approx(ref.threshold_)
+    assert_allclose(det.scales_, ref.scales_)
+    assert det.calibration_["n_fault_free"] == 2800
+    # and a threshold as if the fault were not there
+    clean = FaultDetector(FirstOrderOE(), OUTPUTS).fit(train)
+    assert det.threshold_ == pytest.approx(clean.threshold_, rel=0.2)
+
+
+def test_groups_make_group_folds(train):
+    groups = np.repeat(np.arange(6), 500)
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(train, groups=groups)
+    assert det.calibration_["n_folds"] == 3
+    # each of the 6 experiments is held out once, washout after each start
+    assert det.calibration_["n_scores"] == 3000 - 6 * 40
+
+
+def test_cv_splitter_and_iterable(train):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=KFold(4)).fit(train)
+    assert det.calibration_["n_folds"] == 4
+    folds = [(np.arange(1500, 3000), np.arange(1500)),
+             (np.arange(1500), np.arange(1500, 3000))]
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=folds).fit(train)
+    assert det.calibration_["n_scores"] == 3000 - 2 * 40
+
+
+def test_n_jobs_gives_identical_results(train, fitted):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, n_jobs=2).fit(train)
+    assert det.threshold_ == fitted.threshold_
+    assert_allclose(det.oof_residuals_, fitted.oof_residuals_)
+
+
+def test_inputs_not_modified_and_pickle(fitted):
+    X = plant(300, seed=9)
+    before = X.copy()
+    labels = np.zeros(300)
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3, false_alarm_rate=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        det.fit(X, labels)
+    fitted.predict(X)
+    pd.testing.assert_frame_equal(X, before)
+    assert np.all(labels == 0)
+    again = pickle.loads(pickle.dumps(fitted))
+    assert_array_equal(again.decision_function(X), fitted.decision_function(X))
+
+
+def test_too_few_calibration_samples_warns(train):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.001)
+    with pytest.warns(UserWarning, match="calibration samples"):
+        det.fit(train.iloc[:600])
+    assert not det.calibration_["exact"]
+    assert det.calibrated_threshold_ == np.nanmax(det.oof_scores_)
+
+
+def test_grid_search_with_detection_scorer():
+    # three scenarios: healthy, bias fault on y1, bias fault on y2
+    parts, labels = [], []
+    for i, col in enumerate([None, "y1", "y2"]):
+        X = plant(1500, seed=20 + i)
+        lab = np.zeros(1500)
+        if col is not None:
+            X.loc[900:, col] += 0.2
+            lab[900:] = 1
+        parts.append(X)
+        labels.append(lab)
+    X = pd.concat(parts, ignore_index=True)
+    y = np.concatenate(labels)
+    groups = np.repeat([0, 1, 2], 1500)
+    search = GridSearchCV(
+        FaultDetector(FirstOrderOE(), OUTPUTS, cv=3),
+        {"threshold_scale": [1.0, 50.0], "min_alarm_duration": [1, 3]},
+        scoring=make_detection_scorer("f1", tolerance=20),
+        cv=LeaveOneGroupOut(),
+    )
+    search.fit(X, y, groups=groups)
+    # threshold_scale=50 misses the 10-sigma faults; persistence removes the
+    # isolated false alarms: both faults found with no false alarm run (F1 = 1;
+    # the healthy fold has no event, F1 = zero_division = 0)
+    assert search.best_params_ == {"threshold_scale": 1.0, "min_alarm_duration": 3}
+    best = search.best_index_
+    assert search.cv_results_["split1_test_score"][best] == 1.0
+    assert search.cv_results_["split2_test_score"][best] == 1.0
+    assert np.all(search.cv_results_["mean_test_score"][[1, 3]] == 0.0)
+
+
+# ---------------------------------------------------------------------------
+# bad input
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"outputs": {"Z": ["u1"]}}, "'Z'.*not a column of X"),
+        ({"outputs": {"y1": ["u1", "W"]}}, "'W'.*not a column of X"),
+        ({"outputs": {"y1": ["u1", "y1"]}}, "'y1' is listed among its own inputs"),
+        ({"outputs": {"y1": []}}, "no input columns"),
+        ({"outputs": ["u1", "u2", "y1", "y2"]}, "lists every column"),
+        ({"outputs": [2]}, "no column names|not a column"),
+        ({"false_alarm_rate": 0.5}, "false_alarm_rate.*range"),
+        ({"false_alarm_rate": 0.0}, "false_alarm_rate.*range"),
+        ({"false_alarm_rate": 0.7}, "false_alarm_rate.*range"),
+        ({"calibration": "max"}, "calibration"),
+        ({"min_alarm_duration": 0}, "min_alarm_duration"),
+        ({"washout": 700}, "shorter than the washout"),
+        ({"calibration": "block_max", "block_length": 590}, "block_length"),
+    ],
+)
+def test_bad_parameters(train, params, match):
+    params = {"estimator": FirstOrderOE(), "outputs": OUTPUTS, **params}
+    with pytest.raises(ValueError, match=match):
+        FaultDetector(**params).fit(train)
+
+
+def test_bad_fit_data(train):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS)
+    with pytest.raises(ValueError, match="y \\(fault labels\\) has 10 entries"):
+        det.fit(train, np.zeros(10))
+    with pytest.raises(ValueError, match="every row as faulty"):
+        det.fit(train, np.ones(3000))
+    with pytest.raises(ValueError, match="groups has 5 entries"):
+        det.fit(train, groups=np.zeros(5))
+    with pytest.raises(ValueError, match="NaN"):
+        det.fit(train.assign(u1=np.nan))
+    with pytest.raises(ValueError, match="1 feature"):
+        FaultDetector(LinearRegression()).fit(np.ones((50, 1)))
+    with pytest.raises(ValueError, match=r"positions 0\.\.3"):
+        FaultDetector(LinearRegression(), outputs=7).fit(np.ones((50, 4)))
+    with pytest.raises(ValueError, match="n_samples=3"):
+        FaultDetector(LinearRegression()).fit(np.ones((3, 2)))
+
+
+def test_bad_predict_data(fitted):
+    X = plant(200, seed=10)
+    with pytest.raises(ValueError, match="NaN"):
+        fitted.transform(X.assign(y1=np.nan))
+    with pytest.raises(ValueError, match="infinity"):
+        fitted.predict(X.assign(u2=np.inf))
+    with pytest.raises(ValueError, match="groups has 3 entries"):
+        fitted.predict(X, groups=[0, 1, 2])
+    with pytest.raises(ValueError, match="feature names"):
+        fitted.predict(X[["u2", "u1", "y1", "y2"]])
+    with pytest.raises(ValueError, match="features"), pytest.warns(
+        UserWarning, match="valid feature names"
+    ):
+        fitted.predict(X.to_numpy()[:, :3])
+
+
+# ---------------------------------------------------------------------------
+# property tests: odd lengths and values
+# ---------------------------------------------------------------------------
+@settings(max_examples=15, deadline=None)
+@given(
+    n=st.integers(40, 160),
+    p=st.integers(2, 5),
+    seed=st.integers(0, 2**16),
+    magnitude=st.sampled_from([1e-3, 1.0, 1e4]),
+    min_alarm_duration=st.integers(1, 4),
+    washout=st.integers(0, 3),
+)
+def test_detector_properties(n, p, seed, magnitude, min_alarm_duration, washout):
+    rng = np.random.default_rng(seed)
+    X = magnitude * rng.normal(size=(n, p))
+    X[:, -1] += X[:, 0]
+    det = FaultDetector(
+        LinearRegression(), cv=3, false_alarm_rate=0.1,
+        min_alarm_duration=min_alarm_duration, washout=washout,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        det.fit(X)
+    Xt = X[::-1].copy()
+    r = det.transform(Xt)
+    assert r.shape == (n, 1) and np.all(np.isfinite(r))
+    pred = det.predict(Xt)
+    assert pred.shape == (n,) and set(np.unique(pred)) <= {-1, 1}
+    assert np.all(pred[: washout + min_alarm_duration - 1] == 1)
+    assert_allclose(det.decision_function(Xt), det.score_samples(Xt) - det.offset_)
+    assert np.isfinite(det.threshold_) and det.threshold_ >= 0
+    alarms = det.predict_residual_alarms(Xt)
+    assert alarms.shape == (n, 1) and alarms.dtype == bool
+    # one residual: its alarms are exactly predict's
+    assert_array_equal(alarms[:, 0], pred == -1)
+
+
+# ---------------------------------------------------------------------------
+# with the package's own dynamic GMDH network (the default estimator)
+# ---------------------------------------------------------------------------
+def test_default_estimator_is_dynamic_gmdh(train):
+    det = FaultDetector(outputs=OUTPUTS)
+    assert det.estimator is None  # constructor stays pure
+    det.fit(train.iloc[:1500])
+    assert all(isinstance(m, DynamicGMDHRegressor) for m in det.estimators_.values())
+    assert det.washout_ == max(m.washout_ for m in det.estimators_.values())
+
+
+def test_dynamic_gmdh_detector_calibrated_and_detects(train):
+    est = DynamicGMDHRegressor(n_d=1, max_layers=2)
+    det = FaultDetector(est, outputs=OUTPUTS).fit(train)
+    fresh = plant(10000, seed=11)
+    assert np.mean(det.predict(fresh) == -1) <= 2 * 0.01
+    X = plant(2000, seed=12)
+    X.loc[1000:, "y2"] += 0.25
+    alarms = det.predict_residual_alarms(X)
+    assert alarms["residual_y2"].iloc[1000:].mean() > 0.9
+    assert alarms["residual_y1"].iloc[1000:].mean() < 0.05
