@@ -411,12 +411,16 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                     "rows; pass one label per row of X (0 = fault-free, nonzero = "
                     "faulty), or y=None."
                 )
-            if labels.dtype.kind not in "biuf":
+            try:
+                if labels.dtype.kind not in "biufO":
+                    raise TypeError
+                labels = labels.astype(float)
+            except (TypeError, ValueError):
                 raise ValueError(
-                    f"y (fault labels) must be numeric or boolean; got dtype "
-                    f"{labels.dtype}. Use 0 for fault-free rows, nonzero for faulty."
-                )
-            labels = labels.astype(float)
+                    f"Unknown label type: y (fault labels) must be numeric or "
+                    f"boolean; got dtype {labels.dtype}. Use 0 for fault-free "
+                    "rows, nonzero for faulty ones."
+                ) from None
             if not np.all(np.isfinite(labels)):
                 raise ValueError("y (fault labels) contains NaN or infinity.")
             fault_free = labels == 0
@@ -495,6 +499,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             self, X, reset=True, dtype=np.float64, ensure_min_features=2
         )
         n = X.shape[0]
+        if isinstance(self.cv, Integral) and n < self.cv:
+            raise ValueError(
+                f"cv={self.cv} folds need at least {self.cv} samples; got "
+                f"n_samples={n}. Pass more data or a smaller cv."
+            )
         pairs = self._resolve_outputs()
         fault_free, groups = self._validate_y_groups(y, groups, n)
         kept = np.flatnonzero(fault_free)
