@@ -404,11 +404,14 @@ def test_bad_predict_data(fitted):
     magnitude=st.sampled_from([1e-3, 1.0, 1e4]),
     min_alarm_duration=st.integers(1, 4),
     washout=st.integers(0, 3),
+    constant_output=st.booleans(),
 )
-def test_detector_properties(n, p, seed, magnitude, min_alarm_duration, washout):
+def test_detector_properties(
+    n, p, seed, magnitude, min_alarm_duration, washout, constant_output
+):
     rng = np.random.default_rng(seed)
     X = magnitude * rng.normal(size=(n, p))
-    X[:, -1] += X[:, 0]
+    X[:, -1] = magnitude if constant_output else X[:, -1] + X[:, 0]
     det = FaultDetector(
         LinearRegression(), cv=3, false_alarm_rate=0.1,
         min_alarm_duration=min_alarm_duration, washout=washout,
@@ -428,6 +431,18 @@ def test_detector_properties(n, p, seed, magnitude, min_alarm_duration, washout)
     assert alarms.shape == (n, 1) and alarms.dtype == bool
     # one residual: its alarms are exactly predict's
     assert_array_equal(alarms[:, 0], pred == -1)
+
+
+@pytest.mark.parametrize(
+    "estimator", [FirstOrderOE(), DynamicGMDHRegressor(n_d=1, max_layers=2)]
+)
+def test_causal_prefix(train, estimator):
+    det = FaultDetector(estimator, OUTPUTS, min_alarm_duration=3).fit(train)
+    X = plant(600, seed=13)
+    X.loc[300:, "y1"] += 0.3
+    for k in (50, 301, 450):
+        assert_allclose(det.transform(X.iloc[:k]), det.transform(X)[:k])
+        assert_array_equal(det.predict(X.iloc[:k]), det.predict(X)[:k])
 
 
 # ---------------------------------------------------------------------------
@@ -451,3 +466,7 @@ def test_dynamic_gmdh_detector_calibrated_and_detects(train):
     alarms = det.predict_residual_alarms(X)
     assert alarms["residual_y2"].iloc[1000:].mean() > 0.9
     assert alarms["residual_y1"].iloc[1000:].mean() < 0.05
+    # groups reach the network: a restart equals a separate simulation
+    groups = np.r_[np.zeros(1000), np.ones(1000)]
+    assert_allclose(det.transform(X, groups=groups)[1000:],
+                    det.transform(X.iloc[1000:]))
