@@ -315,12 +315,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         )
         n = X.shape[0]
         segments = segments_from_groups(groups, n)
-        sw = _check_sample_weight(sample_weight, X, dtype=np.float64)
-        if not np.any(sw > 0):
-            raise ValueError(
-                "sample_weight is zero everywhere; at least one sample must have "
-                "a positive weight"
-            )
+        # also rejects negative or all-zero weights with a clear message
+        sw = _check_sample_weight(
+            sample_weight, X, dtype=np.float64, ensure_non_negative=True
+        )
         lo, hi = self._output_bounds()
         self._y_1d = y.ndim == 1
         Y = y.reshape(n, -1)
