@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.signal import lfilter
+from sklearn import config_context
 from sklearn.base import BaseEstimator, RegressorMixin, clone
 from sklearn.linear_model import LinearRegression
 from sklearn.model_selection import GridSearchCV, KFold, LeaveOneGroupOut
@@ -301,8 +302,8 @@ def test_too_few_calibration_samples_warns(train):
     assert det.calibrated_threshold_ == np.nanmax(det.oof_scores_)
 
 
-def test_grid_search_with_detection_scorer():
-    # three scenarios: healthy, bias fault on y1, bias fault on y2
+def _three_scenarios():
+    """Healthy, bias fault on y1, bias fault on y2 (1500 samples each)."""
     parts, labels = [], []
     for i, col in enumerate([None, "y1", "y2"]):
         X = plant(1500, seed=20 + i)
@@ -313,8 +314,11 @@ def test_grid_search_with_detection_scorer():
         parts.append(X)
         labels.append(lab)
     X = pd.concat(parts, ignore_index=True)
-    y = np.concatenate(labels)
-    groups = np.repeat([0, 1, 2], 1500)
+    return X, np.concatenate(labels), np.repeat([0, 1, 2], 1500)
+
+
+def test_grid_search_with_detection_scorer():
+    X, y, groups = _three_scenarios()
     search = GridSearchCV(
         FaultDetector(FirstOrderOE(), OUTPUTS, cv=3),
         {"threshold_scale": [1.0, 50.0], "min_alarm_duration": [1, 3]},
@@ -470,3 +474,19 @@ def test_dynamic_gmdh_detector_calibrated_and_detects(train):
     groups = np.r_[np.zeros(1000), np.ones(1000)]
     assert_allclose(det.transform(X, groups=groups)[1000:],
                     det.transform(X.iloc[1000:]))
+
+
+def test_metadata_routing_carries_groups_to_fit():
+    X, y, groups = _three_scenarios()
+    with config_context(enable_metadata_routing=True):
+        det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).set_fit_request(
+            groups=True
+        )
+        search = GridSearchCV(
+            det, {"threshold_scale": [1.0]},
+            scoring=make_detection_scorer(), cv=LeaveOneGroupOut(),
+        ).fit(X, y, groups=groups)
+    info = search.best_estimator_.calibration_
+    # one fold per experiment; 3 fault-free stretches, washout after each
+    assert info["n_folds"] == 3 and info["n_fault_free"] == 3300
+    assert info["n_scores"] == 3300 - 3 * 40
