@@ -172,8 +172,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
           columns that are not outputs;
         - ``None``: the last column is the output, all others its inputs.
 
-        Columns are names for a DataFrame ``X`` and integer positions for an
-        array.
+        Columns are names for a DataFrame ``X`` with string column names, and
+        integer positions otherwise (arrays). Residual columns are named
+        ``residual_<output>`` (``residual_x3`` for column 3 of an array).
     cv : int, cross-validation generator or iterable, default=5
         Folds for the out-of-fold residuals. An int ``k`` makes ``k``
         contiguous blocks of the fault-free rows (never shuffled: rows are
@@ -373,7 +374,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 if not i:
                     raise ValueError(
                         f"output {names[o]!r} has no input columns; list at least "
-                        "one input in outputs[{out!r}]."
+                        f"one input in outputs[{out!r}]."
                     )
                 if o in i:
                     raise ValueError(

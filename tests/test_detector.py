@@ -345,7 +345,7 @@ def test_grid_search_with_detection_scorer():
         ({"outputs": {"Z": ["u1"]}}, "'Z'.*not a column of X"),
         ({"outputs": {"y1": ["u1", "W"]}}, "'W'.*not a column of X"),
         ({"outputs": {"y1": ["u1", "y1"]}}, "'y1' is listed among its own inputs"),
-        ({"outputs": {"y1": []}}, "no input columns"),
+        ({"outputs": {"y1": []}}, r"no input columns.*outputs\[.y1.\]"),
         ({"outputs": ["u1", "u2", "y1", "y2"]}, "lists every column"),
         ({"outputs": [2]}, "no column names|not a column"),
         ({"false_alarm_rate": 0.5}, "false_alarm_rate.*range"),
