@@ -29,14 +29,14 @@ Least squares are the weighted normal equations with a ridge term
 a whole chunk of candidates by one batched ``np.linalg.solve``; collinear or
 constant inputs never raise ``LinAlgError``.
 
-For polynomial kinds with ``q = 2`` (the default) the Gram matrix of pair
-``(i, j)`` is made of weighted moments ``sum_k w_k z_ik^a z_jk^b``. These are
-computed for every pair of a chunk by three matrix products over the layer
+For polynomial kinds with ``q <= 3`` the Gram matrix of a candidate is made
+of weighted moments such as ``sum_k w_k z_ik^a z_jk^b``. These are computed
+for every candidate of a chunk by a few matrix products over the layer
 inputs (row blocks of :data:`_ROW_BLOCK`), with the fit weights, the score
 weights and the target folded into the left factor; the selection error is
 then the quadratic form ``SSE = sum s y^2 - 2 theta.r_s + theta.G_s.theta``,
-so no per-candidate design matrix is ever built. Other cases (one input,
-three or more inputs, tanh, PRESS) build the ``(c, n, k)`` design stack.
+so no per-candidate design matrix is ever built. Other cases (four or more
+inputs, tanh, PRESS) build the ``(c, n, k)`` design stack.
 """
 
 from itertools import combinations
@@ -49,7 +49,7 @@ from ._neurons import NeuronKind
 # neuron are clipped to this range before the inverse activation.
 _TANH_CLIP = 1.0 - 1e-6
 # Rows per block when accumulating moments (bounds memory at large n).
-_ROW_BLOCK = 16384
+_ROW_BLOCK = 4096
 # Elements of a (candidates x samples x params) design stack per chunk.
 _DESIGN_ELEMENTS = 1 << 21
 
@@ -89,11 +89,11 @@ class _Polynomial(NeuronKind):
 
     def chunk_size(self, n_samples, q):
         if self._moments_ok(q):
-            return 64
+            return int(np.clip((1 << 22) // max(1, n_samples), 32, 512))
         return max(1, _DESIGN_ELEMENTS // max(1, n_samples * self.n_params(q)))
 
     def _moments_ok(self, q):
-        return q == 2
+        return q <= 3
 
     # The working target and the link: identity except for tanh.
     def _target(self, y):
@@ -184,41 +184,47 @@ class _Polynomial(NeuronKind):
         with np.errstate(divide="ignore", invalid="ignore"):
             return (e / (1.0 - h)).T
 
-    # -- moment path (q == 2) ----------------------------------------------
-    def _exponents(self):
-        """Exponent pairs ``(a, b)`` of ``u1^a u2^b`` for each design term."""
-        return [(term.count(0), term.count(1)) for term in self._terms(2)]
-
+    # -- moment path (q <= 3) ----------------------------------------------
     def _moment_fit(self, Z, y, combos, weight, score_weights, alpha):
-        """Fit (and score) pairs from weighted moments, no design stack."""
+        """Fit (and score) a chunk from weighted moments, no design stack.
+
+        Every Gram entry of a candidate is a moment ``sum_k w_k prod_s
+        u_s,k^e_s`` of its inputs, and so is every right-hand side entry
+        (times the target). Moments over the same slots ``S`` (positions in
+        the candidate with a non-zero exponent) and the same last exponent
+        are one matrix product ``(w * outer of the first slots)^T @ last``
+        over the chunk's distinct columns per slot.
+        """
+        q = combos.shape[1]
         cols, pos = np.unique(combos, return_inverse=True)
         pos = pos.reshape(combos.shape)
         lo, hi = self._bounds(Z, cols, weight)
-        rows_i, ii = np.unique(pos[:, 0], return_inverse=True)
-        cols_j, jj = np.unique(pos[:, 1], return_inverse=True)
-        expo = self._exponents()
+        slots = [np.unique(pos[:, s], return_inverse=True) for s in range(q)]
+        expo = [tuple(term.count(s) for s in range(q)) for term in self._terms(q)]
         k = len(expo)
-        # Moments needed: Gram (e_r + e_s) and right-hand side e_r (times y).
-        gram_e = {(a1 + a2, b1 + b2) for a1, b1 in expo for a2, b2 in expo}
-        rhs_e = set(expo)
-        # Weight sets: 0 = fit weight, 1.. = score weights.
-        wsets = [weight]
-        if score_weights is not None:
-            wsets += list(score_weights.T)
+        gram_e = {tuple(np.add(e1, e2).tolist()) for e1 in expo for e2 in expo}
+        wsets = [weight] if score_weights is None else [weight, *score_weights.T]
         n_w = len(wsets)
         t = self._target(y)
-        # Block products: for each right power b >= 1, a list of (a, kind, wi)
-        # left factors; kind "g" (Gram) or "r" (rhs, times t).
-        left = {}
-        for a, b in sorted(gram_e):
-            if a >= 1 and b >= 1:
-                left.setdefault(b, []).extend(("g", a, wi) for wi in range(n_w))
-        for a, b in sorted(rhs_e):
-            if a >= 1 and b >= 1:
-                left.setdefault(b, []).extend(("r", a, wi) for wi in range(n_w))
-        max_a = max(a for a, _ in gram_e)
-        mom = {}  # (kind, a, b, wi) -> (|I|, |J|) block
-        vec = {}  # (kind, side, power, wi) -> vector over rows_i or cols_j
+        requests = [("g", e, wi) for e in sorted(gram_e) for wi in range(n_w)]
+        requests += [("r", e, wi) for e in sorted(set(expo)) for wi in range(n_w)]
+        groups, scalar_req = {}, []
+        for req in requests:
+            e = req[1]
+            support = tuple(s for s in range(q) if e[s] > 0)
+            if support:
+                groups.setdefault((support, e[support[-1]]), []).append(req)
+            else:
+                scalar_req.append(req)
+        max_p = max(max(e) for e in gram_e)
+        # For each support, the distinct tuples of columns its leading slots
+        # take in this chunk (left factor) and the last slot's columns.
+        prefix = {}
+        for support, _ in groups:
+            if support not in prefix:
+                tup, inv = np.unique(pos[:, support[:-1]], axis=0, return_inverse=True)
+                prefix[support] = (tup, inv.reshape(-1))
+        acc = {}
         n = Z.shape[0]
         for start in range(0, n, _ROW_BLOCK):
             rows = slice(start, min(n, start + _ROW_BLOCK))
@@ -226,44 +232,43 @@ class _Polynomial(NeuronKind):
             if lo is not None:
                 U = np.clip(U, lo, hi)
             powers = [np.ones_like(U), U]
-            for _ in range(2, max_a + 1):
+            for _ in range(2, max_p + 1):
                 powers.append(powers[-1] * U)
-            wt = [w[rows] for w in wsets]
-            ty = t[rows]
-            for b, facs in left.items():
-                wts = {(g, wi): wt[wi] * (ty if g == "r" else 1) for g, _, wi in facs}
-                L = np.column_stack(
-                    [powers[a][:, rows_i] * wts[g, wi][:, None] for g, a, wi in facs]
-                )
-                prod = L.T @ powers[b][:, cols_j]
-                for f, key in enumerate(facs):
-                    blk = prod[f * len(rows_i) : (f + 1) * len(rows_i)]
-                    mkey = (key[0], key[1], b, key[2])
-                    mom[mkey] = mom.get(mkey, 0.0) + blk
-            # Single-column moments (one exponent zero).
-            for wi in range(n_w):
-                for g, wv in (("g", wt[wi]), ("r", wt[wi] * ty)):
-                    for a in range(max_a + 1):
-                        s = wv @ powers[a]
-                        vec[(g, a, wi)] = vec.get((g, a, wi), 0.0) + s
+            wt = {"g": [w[rows] for w in wsets]}
+            wt["r"] = [w * t[rows] for w in wt["g"]]
+            for g, e, wi in scalar_req:
+                acc[g, e, wi] = acc.get((g, e, wi), 0.0) + wt[g][wi].sum()
+            for (support, e_last), reqs in groups.items():
+                right = powers[e_last][:, slots[support[-1]][0]]
+                tup = prefix[support][0]
+                width = len(tup)
+                L = np.empty((len(U), width * len(reqs)))
+                for f, (g, e, wi) in enumerate(reqs):
+                    blk = L[:, f * width : (f + 1) * width]
+                    blk[:] = wt[g][wi][:, None]
+                    for c, s in enumerate(support[:-1]):
+                        blk *= powers[e[s]][:, tup[:, c]]
+                prod = L.T @ right
+                for f, req in enumerate(reqs):
+                    blk = prod[f * width : (f + 1) * width]
+                    acc[req] = acc.get(req, 0.0) + blk
 
-        def moment(g, a, b, wi):
-            # Sum over rows of w * u1^a * u2^b (times t for g == "r").
-            if a >= 1 and b >= 1:
-                return mom[(g, a, b, wi)][ii, jj]
-            if b == 0:
-                return vec[(g, a, wi)][rows_i][ii]
-            return vec[(g, b, wi)][cols_j][jj]
+        def moment(g, e, wi):
+            support = tuple(s for s in range(q) if e[s] > 0)
+            if not support:
+                return np.full(len(combos), acc[g, e, wi])
+            return acc[g, e, wi][prefix[support][1], slots[support[-1]][1]]
 
         def gram(wi):
             G = np.empty((len(combos), k, k))
-            for r, (a1, b1) in enumerate(expo):
-                for s, (a2, b2) in enumerate(expo[r:], start=r):
-                    G[:, r, s] = G[:, s, r] = moment("g", a1 + a2, b1 + b2, wi)
+            for r, e1 in enumerate(expo):
+                for c, e2 in enumerate(expo[r:], start=r):
+                    e = tuple(map(sum, zip(e1, e2, strict=True)))
+                    G[:, r, c] = G[:, c, r] = moment("g", e, wi)
             return G
 
         def rhs(wi):
-            return np.column_stack([moment("r", a, b, wi) for a, b in expo])
+            return np.column_stack([moment("r", e, wi) for e in expo])
 
         coef = _ridge_solve(gram(0), rhs(0), alpha)
         params = self._pack(coef, combos, pos, lo, hi)
@@ -271,11 +276,11 @@ class _Polynomial(NeuronKind):
             return params, None
         sse = np.empty((n_w - 1, len(combos)))
         for wi in range(1, n_w):
-            Gs, rs = gram(wi), rhs(wi)
+            quad = np.einsum("ck,ckl,cl->c", coef, gram(wi), coef)
+            lin = np.einsum("ck,ck->c", coef, rhs(wi))
             yy = wsets[wi] @ np.square(t)
-            quad = np.einsum("ck,ckl,cl->c", coef, Gs, coef)
             # The quadratic form cancels to rounding error near a perfect fit.
-            sse[wi - 1] = np.maximum(yy - 2 * np.einsum("ck,ck->c", coef, rs) + quad, 0)
+            sse[wi - 1] = np.maximum(yy - 2 * lin + quad, 0.0)
         return params, sse
 
     def describe(self, params, q):
