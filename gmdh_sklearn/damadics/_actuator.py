@@ -85,7 +85,8 @@ S_POS, S_V, S_M, S_P, S_F1, S_F2 = 0, 1, 2, 3, 4, 5
 S_XMEM, S_PSMEM, S_POSPREV, S_YFR, S_DIRFR = 6, 7, 8, 9, 10
 S_XHPREV, S_YLEV, S_DIRLEV, S_CVI, S_COND = 11, 12, 13, 14, 15
 S_FMEM, S_H, S_LAG = 16, 17, 18
-N_STATE = 19
+S_T1LAST, S_PVLAST = 19, 20  # cache of the vapour pressure (T1 rarely changes)
+N_STATE = 21
 
 # --- recorded raw signals per 1-s sample ---------------------------------------
 R_CV, R_P1, R_P2, R_T1, R_XF, R_F, R_F19 = 0, 1, 2, 3, 4, 5, 6
@@ -103,6 +104,7 @@ def initial_state(n_lanes, h0=0.9):
     s[:, S_P] = PATM
     s[:, S_COND] = 1.0  # X^- = 0 at t = 0: the lower end-stop test holds
     s[:, S_H] = h0
+    s[:, S_T1LAST] = np.nan
     return s
 
 
@@ -217,25 +219,51 @@ def _deriv(pos, v, m, p, s1, s2, f_const, ae_f, mdot, vol, lo_stop, up_stop,
     return dpos, dv, dm, dp, ds1, ds2
 
 
-@njit(cache=True)
-def _fault_value(par, t, farr, k_sample):
+@njit(cache=True, inline="always")
+def _fault_value(fpar, ln, fi, t, farr, k_sample):
     """Signed value of one fault at time t from its kernel parameter row."""
-    mode = par[0]
+    mode = fpar[ln, fi, 0]
     if mode == 1.0:
-        if t < par[2] or t >= par[3]:
+        if t < fpar[ln, fi, 2] or t >= fpar[ln, fi, 3]:
             return 0.0
-        if math.isinf(par[5]):
-            mag = par[4]
+        rate = fpar[ln, fi, 5]
+        if math.isinf(rate):
+            mag = fpar[ln, fi, 4]
         else:
-            mag = par[5] * (t - par[2])
-            if mag > par[4]:
-                mag = par[4]
-        return par[1] * mag
+            mag = rate * (t - fpar[ln, fi, 2])
+            if mag > fpar[ln, fi, 4]:
+                mag = fpar[ln, fi, 4]
+        return fpar[ln, fi, 1] * mag
     if mode == 2.0:
-        row = int(par[1])
+        row = int(fpar[ln, fi, 1])
         n = farr.shape[1]
         return farr[row, k_sample if k_sample < n else n - 1]
     return 0.0
+
+
+@njit(cache=True)
+def _block_inputs(k0, k1, in_mode, u_in, sines):
+    """Shared inputs CV, P1, P2, T1 at every major step of the block."""
+    u = np.empty((4, k1 - k0))
+    n_in = u_in.shape[1]
+    for k in range(k0, k1):
+        j = k - k0
+        if in_mode == IN_SINES:
+            t = k / STEPS_PER_S
+            for i in range(4):
+                u[i, j] = sines[i, 0] + sines[i, 1] * math.sin(
+                    sines[i, 2] * t + sines[i, 3])
+        else:
+            ks = k // STEPS_PER_S
+            i0 = ks if ks < n_in else n_in - 1
+            if in_mode == IN_LINEAR and i0 + 1 < n_in:
+                w = (k % STEPS_PER_S) / STEPS_PER_S
+                for i in range(4):
+                    u[i, j] = u_in[i, i0] + w * (u_in[i, i0 + 1] - u_in[i, i0])
+            else:
+                for i in range(4):
+                    u[i, j] = u_in[i, i0]
+    return u
 
 
 @njit(cache=True)
@@ -259,57 +287,65 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
     process : 0 = open loop (inputs drive the valve), 1 = tank loop (§5.4).
     tank : (2,) [level set point (0..1), unused].
     rec : (n_lanes, n_total_samples, N_REC) raw recorded signals.
+
+    The shared inputs are computed once per block; each lane then runs its
+    own time loop with the state held in local variables.
     """
     rc_x, rc_y, km_x, km_y, ct_x, ct_y, ep_x, ep_y, kmb_x, kmb_y = tables
     vtabs = (rc_x, rc_y, km_x, km_y, ct_x, ct_y)
     n_lanes = state.shape[0]
-    n_in = u_in.shape[1]
+    u = _block_inputs(k0, k1, in_mode, u_in, sines)
     fv = np.zeros(20)
-    for k in range(k0, k1):
-        t = k / STEPS_PER_S  # exact at the 1-s samples (fault start times)
-        ks = k // STEPS_PER_S
-        at_sample = (k % STEPS_PER_S) == 0
-        at_zoh = (k % ZOH_STEPS) == 0
-        # --- shared inputs at this major step (held over the RK4 stages)
-        if in_mode == IN_SINES:
-            cv_in = sines[0, 0] + sines[0, 1] * math.sin(sines[0, 2] * t + sines[0, 3])
-            p1_in = sines[1, 0] + sines[1, 1] * math.sin(sines[1, 2] * t + sines[1, 3])
-            p2_in = sines[2, 0] + sines[2, 1] * math.sin(sines[2, 2] * t + sines[2, 3])
-            t1_in = sines[3, 0] + sines[3, 1] * math.sin(sines[3, 2] * t + sines[3, 3])
-        else:
-            i0 = ks if ks < n_in else n_in - 1
-            if in_mode == IN_LINEAR and i0 + 1 < n_in:
-                w = (k % STEPS_PER_S) / STEPS_PER_S
-                cv_in = u_in[0, i0] + w * (u_in[0, i0 + 1] - u_in[0, i0])
-                p1_in = u_in[1, i0] + w * (u_in[1, i0 + 1] - u_in[1, i0])
-                p2_in = u_in[2, i0] + w * (u_in[2, i0 + 1] - u_in[2, i0])
-                t1_in = u_in[3, i0] + w * (u_in[3, i0 + 1] - u_in[3, i0])
-            else:
-                cv_in = u_in[0, i0]
-                p1_in = u_in[1, i0]
-                p2_in = u_in[2, i0]
-                t1_in = u_in[3, i0]
-        for ln in range(n_lanes):
-            if ks >= n_samples[ln]:
-                continue
-            st = state[ln]
+    hh = 0.5 * H
+    h6 = H / 6.0
+    for ln in range(n_lanes):
+        k_end = min(k1, n_samples[ln] * STEPS_PER_S)
+        if k_end <= k0:
+            continue
+        # lane state -> locals
+        pos = state[ln, S_POS]
+        v = state[ln, S_V]
+        m = state[ln, S_M]
+        pa = state[ln, S_P]
+        s1 = state[ln, S_F1]
+        s2 = state[ln, S_F2]
+        x_mem = state[ln, S_XMEM]
+        ps_mem = state[ln, S_PSMEM]
+        pos_prev = state[ln, S_POSPREV]
+        yprev = state[ln, S_YFR]
+        dirf = state[ln, S_DIRFR]
+        xh_prev = state[ln, S_XHPREV]
+        ylp = state[ln, S_YLEV]
+        dirl = state[ln, S_DIRLEV]
+        cvi = state[ln, S_CVI]
+        cond_prev = state[ln, S_COND]
+        f_prev = state[ln, S_FMEM]
+        h_t = state[ln, S_H]
+        lag = state[ln, S_LAG]
+        t1_last = state[ln, S_T1LAST]
+        pvap = state[ln, S_PVLAST]
+        row = cv_row[ln]
+        nf = nfault[ln]
+        for j in range(20):
+            fv[j] = 0.0
+        for k in range(k0, k_end):
+            t = k / STEPS_PER_S  # exact at the 1-s samples (fault start times)
+            ks = k // STEPS_PER_S
+            at_sample = (k % STEPS_PER_S) == 0
             # --- faults (FGen, evaluated at every step)
-            for j in range(nfault[ln]):
+            for j in range(nf):
                 fi = fidx[ln, j]
-                fv[fi] = _fault_value(fpar[ln, fi], t, farr, ks)
+                fv[fi] = _fault_value(fpar, ln, fi, t, farr, ks)
             # --- process: open loop or tank loop of Example IV
+            t1 = u[3, k - k0]
             if process == 1:
-                h_t = st[S_H]
-                f_prev = st[S_FMEM]
-                cv = _s01(TANK_GAIN * st[S_LAG])
+                cv = _s01(TANK_GAIN * lag)
                 p1 = TANK_P0 - 1000.0 * f_prev
                 p2 = 2.2e6 + 10000.0 * (5.0 + h_t) + 100.0 * f_prev
-                t1 = t1_in
             else:
-                cv = cv_in
-                p1 = p1_in
-                p2 = p2_in
-                t1 = t1_in
+                cv = u[0, k - k0]
+                p1 = u[1, k - k0]
+                p2 = u[2, k - k0]
             # --- external faults at the actuator boundary (§3.1)
             g17 = _sat(fv[17], -1.0, 1.0)
             p1f = p1
@@ -333,17 +369,13 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             if hbf < 0.0:
                 hbf = 0.0
             # --- packing friction backlash on pos (f4, f8), memory X^-
-            x_mem = st[S_XMEM]
-            pos = st[S_POS]
             db = _sat(L * (0.01 + _sat(fv[4], -1.0, 1.0)), 0.0, L)
             dbf = _sat(db * (1.0 + 0.5 * _s01(fv[8]) * (1.0 - x_mem / L)), 0.0, L)
-            inc = pos - st[S_POSPREV]
-            dirf = st[S_DIRFR]
+            inc = pos - pos_prev
             if inc > 0.0:
                 dirf = 1.0
             elif inc < 0.0:
                 dirf = -1.0
-            yprev = st[S_YFR]
             if dirf > 0.0:
                 y = pos - 0.5 * dbf
                 if y < yprev:
@@ -358,23 +390,21 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             lo_stop = x_mem <= 0.0
             up_stop = hbf <= x_rod
             cond = 1.0 if (lo_stop or up_stop) else 0.0
-            if cond != st[S_COND]:
-                st[S_V] = 0.0
+            if cond != cond_prev:
+                v = 0.0
             # --- positioner (§3.2): set point, rod sensor (f13), lever (f15)
-            cv_noisy = _s01(_s01(cv) + cv_noise[cv_row[ln], k - k0])
+            cv_noisy = _s01(_s01(cv) + cv_noise[row, k - k0])
             cvs = _sat(cv_noisy, 0.0, 1.024)
             xs = _sat(x_rod, -0.25 * L, 1.25 * L)
             xf = xs * (1.0 + 1.25 * _sat(fv[13], -1.0, 1.0))
             xfb = _sat(xf, -0.25 * L, 1.25 * L)
             xh = _sat(xfb, -0.01, 0.05)
             ds = L * _s01(fv[15])
-            incl = xh - st[S_XHPREV]
-            dirl = st[S_DIRLEV]
+            incl = xh - xh_prev
             if incl > 0.0:
                 dirl = 1.0
             elif incl < 0.0:
                 dirl = -1.0
-            ylp = st[S_YLEV]
             if dirl > 0.0:
                 ylev = xh - 0.5 * ds
                 if ylev < ylp:
@@ -383,17 +413,15 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
                 ylev = xh + 0.5 * ds
                 if ylev > ylp:
                     ylev = ylp
-            if at_zoh:
+            if (k % ZOH_STEPS) == 0:
                 ang = math.asin((ylev - 0.5 * L) / L) * (180.0 / math.pi)
-                pv_pos = 0.5 + ang / 60.0
-                pv_pos = _sat(pv_pos, -2.0, 2.0)
-                sp = _sat(st[S_F2], -128.0, 127.0)
-                st[S_CVI] = _sat(_sat(KP * (sp - pv_pos), -128.0, 127.0), -1.0, 1.0)
-            cvi = st[S_CVI]
+                pv_pos = _sat(0.5 + ang / 60.0, -2.0, 2.0)
+                sp = _sat(s2, -128.0, 127.0)
+                cvi = _sat(_sat(KP * (sp - pv_pos), -128.0, 127.0), -1.0, 1.0)
             ep = _lut(_sat(cvi, -1.0, 1.0), ep_x, ep_y)
-            cvp = _sat(_sat(ep * (1.0 - _sat(fv[12], -1.0, 1.0)), -1.0, 1.0), -1.0, 1.0)
+            cvp = _sat(_sat(ep * (1.0 - _sat(fv[12], -1.0, 1.0)), -1.0, 1.0),
+                       -1.0, 1.0)
             # --- pneumatic chamber mass flows with memory Ps^- (§3.3)
-            ps_mem = st[S_PSMEM]
             p_up = pzs if cvp > 0.0 else 0.0
             dpa = p_up - ps_mem
             mdot = K_AIR * abs(cvp) * math.sqrt(abs(dpa))
@@ -405,12 +433,15 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             ae_f = AE * (1.0 - _s01(fv[10]))
             vol = V0 + ae_f * x_rod
             # --- valve force (and flow when needed)
-            pvap = _vapour_pressure(t1f)
+            if t1f != t1_last:
+                pvap = _vapour_pressure(t1f)
+                t1_last = t1f
             want_flow = at_sample or process == 1
             fvc, fvalve = _valve(x_rod, p1f, p2f, t1f, pvap, fv[2], fv[3],
                                  fv[5], fv[6], want_flow, vtabs)
-            f_const = MASS * G - fvc - K_SPRING * (x_mem + X0) * (1.0 - _s01(fv[11]))
-            ps_now = st[S_P] - PATM
+            f_const = MASS * G - fvc - K_SPRING * (x_mem + X0) * (
+                1.0 - _s01(fv[11]))
+            ps_now = pa - PATM
             if want_flow:
                 f_total = fvalve + _bypass(p1f, p2f, pvap, fv[18], rc_x, rc_y,
                                            kmb_x, kmb_y)
@@ -418,70 +449,79 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
                 f_total = 0.0
             # --- record the 1-s sample (DGen ZOH takes the value at t = k s)
             if at_sample:
-                r = rec[ln, ks]
-                r[R_CV] = cv
-                r[R_P1] = p1f
-                r[R_P2] = p2f
-                r[R_T1] = t1f
-                r[R_XF] = _sat(xf, 0.0, L) / L
-                r[R_F] = f_total
-                r[R_F19] = fv[19]
-                r[R_PZ] = pzf
-                r[R_CVI] = cvi
-                r[R_PS] = ps_now
-                r[R_F14] = fv[14]
-                r[R_H] = st[S_H]
+                rec[ln, ks, R_CV] = cv
+                rec[ln, ks, R_P1] = p1f
+                rec[ln, ks, R_P2] = p2f
+                rec[ln, ks, R_T1] = t1f
+                rec[ln, ks, R_XF] = _sat(xf, 0.0, L) / L
+                rec[ln, ks, R_F] = f_total
+                rec[ln, ks, R_F19] = fv[19]
+                rec[ln, ks, R_PZ] = pzf
+                rec[ln, ks, R_CVI] = cvi
+                rec[ln, ks, R_PS] = ps_now
+                rec[ln, ks, R_F14] = fv[14]
+                rec[ln, ks, R_H] = h_t
             # --- RK4 over the continuous states
-            p0 = pos
-            v0 = st[S_V]
-            m0 = st[S_M]
-            pa0 = st[S_P]
-            a0 = st[S_F1]
-            b0 = st[S_F2]
             k1p, k1v, k1m, k1a, k1s, k1t = _deriv(
-                p0, v0, m0, pa0, a0, b0, f_const, ae_f, mdot, vol, lo_stop,
+                pos, v, m, pa, s1, s2, f_const, ae_f, mdot, vol, lo_stop,
                 up_stop, cvs)
-            hh = 0.5 * H
             k2p, k2v, k2m, k2a, k2s, k2t = _deriv(
-                p0 + hh * k1p, v0 + hh * k1v, m0 + hh * k1m, pa0 + hh * k1a,
-                a0 + hh * k1s, b0 + hh * k1t, f_const, ae_f, mdot, vol,
+                pos + hh * k1p, v + hh * k1v, m + hh * k1m, pa + hh * k1a,
+                s1 + hh * k1s, s2 + hh * k1t, f_const, ae_f, mdot, vol,
                 lo_stop, up_stop, cvs)
             k3p, k3v, k3m, k3a, k3s, k3t = _deriv(
-                p0 + hh * k2p, v0 + hh * k2v, m0 + hh * k2m, pa0 + hh * k2a,
-                a0 + hh * k2s, b0 + hh * k2t, f_const, ae_f, mdot, vol,
+                pos + hh * k2p, v + hh * k2v, m + hh * k2m, pa + hh * k2a,
+                s1 + hh * k2s, s2 + hh * k2t, f_const, ae_f, mdot, vol,
                 lo_stop, up_stop, cvs)
             k4p, k4v, k4m, k4a, k4s, k4t = _deriv(
-                p0 + H * k3p, v0 + H * k3v, m0 + H * k3m, pa0 + H * k3a,
-                a0 + H * k3s, b0 + H * k3t, f_const, ae_f, mdot, vol,
+                pos + H * k3p, v + H * k3v, m + H * k3m, pa + H * k3a,
+                s1 + H * k3s, s2 + H * k3t, f_const, ae_f, mdot, vol,
                 lo_stop, up_stop, cvs)
-            h6 = H / 6.0
-            st[S_POS] = _sat(p0 + h6 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
-                             POS_MIN, POS_MAX)
-            st[S_V] = v0 + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-            st[S_M] = _sat(m0 + h6 * (k1m + 2.0 * k2m + 2.0 * k3m + k4m), 0.0, M_MAX)
-            st[S_P] = _sat(pa0 + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a), 0.0, P_MAX)
-            st[S_F1] = a0 + h6 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s)
-            st[S_F2] = b0 + h6 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
             # --- memory updates (values of this major step)
-            st[S_XMEM] = x_rod
-            st[S_PSMEM] = ps_now
-            st[S_POSPREV] = pos
-            st[S_YFR] = y
-            st[S_DIRFR] = dirf
-            st[S_XHPREV] = xh
-            st[S_YLEV] = ylev
-            st[S_DIRLEV] = dirl
-            st[S_COND] = cond
+            x_mem = x_rod
+            ps_mem = ps_now
+            pos_prev = pos
+            yprev = y
+            xh_prev = xh
+            ylp = ylev
+            cond_prev = cond
+            pos = _sat(pos + h6 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
+                       POS_MIN, POS_MAX)
+            v = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            m = _sat(m + h6 * (k1m + 2.0 * k2m + 2.0 * k3m + k4m), 0.0, M_MAX)
+            pa = _sat(pa + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a), 0.0, P_MAX)
+            s1 = s1 + h6 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s)
+            s2 = s2 + h6 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
             if process == 1:
                 # level loop states: slow, explicit Euler at the major step
-                st[S_FMEM] = f_total
+                f_prev = f_total
                 q_out = TANK_OUT * math.sqrt(2.0 * G * (h_t if h_t > 0.0 else 0.0))
                 h_new = h_t + H * (f_total / 3600.0 - q_out) / TANK_AREA
-                st[S_H] = _sat(h_new, 0.0, TANK_HMAX)
                 e = 0.5 * h_t - tank[0]
-                st[S_LAG] += H * (e - st[S_LAG]) / TANK_TAU
-            for j in range(nfault[ln]):
-                fv[fidx[ln, j]] = 0.0
+                lag += H * (e - lag) / TANK_TAU
+                h_t = _sat(h_new, 0.0, TANK_HMAX)
+        # locals -> lane state
+        state[ln, S_POS] = pos
+        state[ln, S_V] = v
+        state[ln, S_M] = m
+        state[ln, S_P] = pa
+        state[ln, S_F1] = s1
+        state[ln, S_F2] = s2
+        state[ln, S_XMEM] = x_mem
+        state[ln, S_PSMEM] = ps_mem
+        state[ln, S_POSPREV] = pos_prev
+        state[ln, S_YFR] = yprev
+        state[ln, S_DIRFR] = dirf
+        state[ln, S_XHPREV] = xh_prev
+        state[ln, S_YLEV] = ylp
+        state[ln, S_DIRLEV] = dirl
+        state[ln, S_CVI] = cvi
+        state[ln, S_COND] = cond_prev
+        state[ln, S_FMEM] = f_prev
+        state[ln, S_H] = h_t
+        state[ln, S_LAG] = lag
+        state[ln, S_T1LAST] = t1_last
+        state[ln, S_PVLAST] = pvap
 
 
 TABLES = (RC_X, RC_Y, KM_X, KM_Y, CT_X, CT_Y, EP_X, EP_Y, KMB_X, KMB_Y)
