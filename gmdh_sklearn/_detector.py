@@ -148,9 +148,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
        threshold is kept.
 
     Detection: ``s`` above the threshold during ``min_alarm_duration``
-    consecutive samples (the persistence filter) raises an alarm, never
-    within the first ``washout_`` samples after a start. The persistence
-    filter can only lower the false-alarm rate below the calibrated one.
+    consecutive samples (the persistence filter) raises an alarm, held for
+    ``alarm_hold`` samples, never within the first ``washout_`` samples
+    after a start. The persistence filter can only lower the false-alarm
+    rate below the calibrated one.
 
     Parameters
     ----------
@@ -194,8 +195,18 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Multiplier of the calibrated threshold (a grid-searchable
         sensitivity knob: < 1 detects earlier and raises more false alarms).
     min_alarm_duration : int >= 1, default=1
-        Consecutive exceedances needed before an alarm; an alarm is then
-        reported from the ``min_alarm_duration``-th exceeding sample on.
+        Consecutive exceedances needed before an alarm (on-delay); an alarm
+        is then reported from the ``min_alarm_duration``-th exceeding sample
+        on.
+    alarm_hold : int >= 1, default=1
+        Samples an alarm is held after its last (persistent) exceedance
+        (off-delay); 1 = no hold. A fault whose effect comes and goes with
+        the operating point (e.g. with a periodic set point) then gives one
+        sustained alarm instead of a train of alarms -- which matters for the
+        DAMADICS detection time, measured to the *last* rising edge. Each
+        false alarm lasts up to ``alarm_hold - 1`` samples longer: the
+        per-sample false-alarm rate can grow up to ``alarm_hold`` times,
+        the number of false-alarm episodes does not.
     washout : "auto" or int >= 0, default="auto"
         Samples after each start (of ``X``, of each group) excluded from
         calibration and never alarmed. ``"auto"``: the largest ``washout_``
@@ -258,9 +269,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     ``X`` with NaN or infinity raises a ``ValueError`` in every method
     (impute or drop such rows first, and mark the restart with ``groups``).
 
-    ``score_samples`` already includes the washout and the persistence
-    filter (it is ``-`` the minimum of ``s`` over the last
-    ``min_alarm_duration`` samples, 0 during the washout), so
+    ``score_samples`` already includes the washout, the persistence filter
+    and the hold (it is ``-`` the maximum over the last ``alarm_hold``
+    samples of the minimum of ``s`` over the last ``min_alarm_duration``
+    samples, with ``s = 0`` during the washout), so
     ``predict == where(decision_function < 0, -1, 1)`` exactly. The raw
     per-sample residuals are ``transform(X)``.
 
@@ -293,6 +305,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         "block_length": [Interval(Integral, 1, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
         "min_alarm_duration": [Interval(Integral, 1, None, closed="left")],
+        "alarm_hold": [Interval(Integral, 1, None, closed="left")],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "scale": [StrOptions({"mad", "std"}), None],
         "n_jobs": [Integral, None],
@@ -309,6 +322,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         block_length=100,
         threshold_scale=1.0,
         min_alarm_duration=1,
+        alarm_hold=1,
         washout="auto",
         scale="mad",
         n_jobs=None,
@@ -321,6 +335,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         self.block_length = block_length
         self.threshold_scale = threshold_scale
         self.min_alarm_duration = min_alarm_duration
+        self.alarm_hold = alarm_hold
         self.washout = washout
         self.scale = scale
         self.n_jobs = n_jobs
@@ -668,9 +683,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def score_samples(self, X, groups=None):
         """Normality score, higher = more normal (``-s`` after the filters).
 
-        ``s = max_j |r_j| / scales_[j]``, then the persistence filter (the
-        minimum over the last ``min_alarm_duration`` samples) and 0 during
-        the washout after each start.
+        ``s = max_j |r_j| / scales_[j]``, set to 0 during the washout after
+        each start, then the persistence filter (minimum over the last
+        ``min_alarm_duration`` samples) and the hold (maximum over the last
+        ``alarm_hold`` samples).
 
         Parameters
         ----------
@@ -684,7 +700,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         resid, segment = self._residuals(X, groups)
         s = np.max(np.abs(resid) / self.scales_, axis=1)
         return -persistent_scores(
-            s, segment, washout=self.washout_, min_duration=self.min_alarm_duration
+            s,
+            segment,
+            washout=self.washout_,
+            min_duration=self.min_alarm_duration,
+            hold=self.alarm_hold,
         )
 
     def decision_function(self, X, groups=None):
@@ -734,7 +754,8 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         """Which residual fired: per-output alarms (the seed's DM_F / DM_X).
 
         Residual ``j`` alarms where ``|r_j| > thresholds_[j]`` during
-        ``min_alarm_duration`` consecutive samples, outside the washout.
+        ``min_alarm_duration`` consecutive samples, outside the washout (held
+        for ``alarm_hold`` samples).
         ``predict`` alarms on the combined score, so a sample may be alarmed
         by ``predict`` while no single residual persists (the exceedances
         alternate between residuals).
@@ -757,6 +778,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             segment,
             washout=self.washout_,
             min_duration=self.min_alarm_duration,
+            hold=self.alarm_hold,
         )
         alarms = filtered > self.threshold_
         if index is None:

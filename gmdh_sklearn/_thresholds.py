@@ -14,7 +14,7 @@ contiguous and in time order.
 import math
 
 import numpy as np
-from scipy.ndimage import minimum_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 #: 1 / Phi^{-1}(3/4): makes the MAD a consistent estimator of a Gaussian sigma.
 MAD_TO_SIGMA = 1.482602218505602
@@ -195,16 +195,18 @@ def calibrate_threshold(
     return threshold, info
 
 
-def persistent_scores(scores, segment, *, washout=0, min_duration=1):
-    """Scores after washout suppression and the persistence filter.
+def persistent_scores(scores, segment, *, washout=0, min_duration=1, hold=1):
+    """Scores after washout suppression, the persistence filter and the hold.
 
-    The result at sample ``k`` is the minimum of the scores over the last
-    ``min_duration`` samples of its segment, with samples of the first
-    ``washout`` of each segment set to 0; it is 0 while fewer than
-    ``min_duration`` post-washout samples exist. Hence
-    ``persistent > threshold`` (threshold >= 0) exactly when the last
-    ``min_duration`` samples all exceeded the threshold outside the washout:
-    the alarm-persistence filter, expressed as a score.
+    First the minimum of the scores over the last ``min_duration`` samples
+    of the segment, with samples of the first ``washout`` of each segment
+    set to 0 (0 while fewer than ``min_duration`` post-washout samples
+    exist); then the maximum of that over the last ``hold`` samples of the
+    segment. Hence, for a threshold >= 0, ``filtered > threshold`` exactly
+    when, at some sample among the last ``hold``, the ``min_duration``
+    samples up to it all exceeded the threshold outside the washout: an
+    on-delay (persistence) and an off-delay (hold) alarm filter, expressed
+    as a score.
 
     Parameters
     ----------
@@ -213,6 +215,7 @@ def persistent_scores(scores, segment, *, washout=0, min_duration=1):
     segment : ndarray of int of shape (n,)
     washout : int
     min_duration : int
+    hold : int
 
     Returns
     -------
@@ -232,4 +235,15 @@ def persistent_scores(scores, segment, *, washout=0, min_duration=1):
         )
         # the window must not reach into the previous segment
         s[pos < min_duration - 1] = 0.0
+    if hold > 1 and s.shape[0]:
+        cuts = np.flatnonzero(np.diff(segment)) + 1
+        # causal window [k - hold + 1, k], per segment: no alarm is held
+        # across a restart
+        parts = [
+            maximum_filter1d(
+                part, hold, axis=0, mode="constant", cval=0.0, origin=(hold - 1) // 2
+            )
+            for part in np.split(s, cuts)
+        ]
+        s = np.concatenate(parts)
     return s

@@ -150,6 +150,23 @@ def test_persistence_filter_and_washout(fitted):
     assert_array_equal(long_ == -1, manual)
 
 
+def test_alarm_hold_bridges_intermittent_alarms(fitted):
+    X = plant(1200, seed=14)
+    on = (np.arange(1200) // 20) % 2 == 1  # fault effect 20 s on, 20 s off
+    on[:600] = False
+    X.loc[on, "y2"] += 1.0
+    det = clone(fitted).set_params(alarm_hold=25).fit(plant(3000, seed=0))
+    plain = fitted.predict(X) == -1
+    held = det.predict(X) == -1
+    assert plain[on].all() and plain[600:][~on[600:]].mean() < 0.03
+    # one sustained alarm from the first effect on
+    assert held[620:].all()
+    fs = np.r_[np.zeros(600), np.ones(600)]
+    assert detection_indices(plain, fs).t_dt > 500
+    assert detection_indices(held, fs).t_dt <= 20.0
+    assert det.predict_residual_alarms(X)["residual_y2"].iloc[620:].all()
+
+
 def test_washout_auto_and_groups_at_predict(fitted, train):
     assert fitted.washout_ == 40
     X = plant(400, seed=5)

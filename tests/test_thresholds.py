@@ -105,14 +105,17 @@ def test_quantile_coverage_is_finite_sample_exact():
     assert abs(rate - expected) < 4 * np.sqrt(expected * (1 - expected) / reps)
 
 
-def _persistent_reference(s, seg, washout, d):
+def _persistent_reference(s, seg, washout, d, hold=1):
     out = np.zeros_like(s)
     pos = position_in_segment(seg)
     for k in range(len(s)):
         if pos[k] < washout + d - 1:
             continue
         out[k] = s[k - d + 1 : k + 1].min()
-    return out
+    held = out.copy()
+    for k in range(len(s)):
+        held[k] = out[k - min(hold - 1, pos[k]) : k + 1].max()
+    return held
 
 
 def test_persistent_scores_known_answer():
@@ -136,15 +139,27 @@ def test_persistent_scores_known_answer():
     cuts=st.lists(st.integers(0, 59), max_size=4),
     washout=st.integers(0, 5),
     d=st.integers(1, 7),
+    hold=st.integers(1, 6),
 )
-def test_persistent_scores_matches_reference(data, cuts, washout, d):
+def test_persistent_scores_matches_reference(data, cuts, washout, d, hold):
     s = np.asarray(data)
     seg = np.zeros(len(s), dtype=int)
     for c in cuts:
         seg[c % len(s) :] += 1
     seg = segment_ids(groups=seg)
-    got = persistent_scores(s, seg, washout=washout, min_duration=d)
-    assert_array_equal(got, _persistent_reference(s, seg, washout, d))
+    kw = {"washout": washout, "min_duration": d, "hold": hold}
+    got = persistent_scores(s, seg, **kw)
+    assert_array_equal(got, _persistent_reference(s, seg, washout, d, hold))
     # 2-D: columns filtered independently
-    both = persistent_scores(np.c_[s, 2 * s], seg, washout=washout, min_duration=d)
+    both = persistent_scores(np.c_[s, 2 * s], seg, **kw)
     assert_array_equal(both[:, 1], 2 * got)
+
+
+def test_hold_known_answer_and_segments():
+    s = np.array([0.0, 5, 0, 0, 0, 0, 0, 0, 3])
+    seg = np.array([0, 0, 0, 0, 0, 0, 1, 1, 1])
+    one = np.zeros(9, int)
+    assert_array_equal(persistent_scores(s, one, hold=3), [0, 5, 5, 5, 0, 0, 0, 0, 3])
+    assert_array_equal(persistent_scores(s, one, hold=7), [0, 5, 5, 5, 5, 5, 5, 5, 3])
+    # the hold stops at the restart
+    assert_array_equal(persistent_scores(s, seg, hold=7), [0, 5, 5, 5, 5, 5, 0, 0, 3])
