@@ -57,6 +57,8 @@ _ROW_CHUNK = 16384
 _IV_CHUNK = 32
 #: Instrumental-variable passes after the LS estimate.
 _IV_PASSES = 2
+#: Slowest pole an output-error refinement may move a neuron to.
+_OE_MAX_POLE = 0.99
 #: Operating points at which feedback neurons are linearised for stability.
 _LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
 
@@ -647,10 +649,13 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
     """Output-error refinement of one neuron, started from ``params``.
 
     Minimises ``sum_k weight(k) (y_sim(k; theta) - y(k))^2`` of the free-run
-    output with :func:`scipy.optimize.least_squares` (trust-region,
-    finite-difference Jacobian). The result is returned only when it is
-    admissible (stable) and lowers the weighted simulation error; otherwise
-    ``params`` comes back unchanged.
+    output with :func:`scipy.optimize.least_squares` (Levenberg-Marquardt,
+    finite-difference Jacobian). Output error happily trades a pole creeping
+    to the unit circle against a vanishing gain (a near pole-zero
+    cancellation that adds nothing but a huge washout), so the search is kept
+    to filters whose slowest pole is no slower than ``max(0.99, rho_0)``,
+    ``rho_0`` that of the start. The result is returned only when it lowers
+    the weighted simulation error; otherwise ``params`` comes back unchanged.
 
     Returns
     -------
@@ -663,19 +668,25 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
     w = np.asarray(weight, dtype=float) * valid_rows(Z.shape[0], segments, kind.max_lag)
     rows = np.flatnonzero(w > 0)
     sw = np.sqrt(w[rows])
+    if rows.size <= theta0.size or not kind.admissible(theta0[None])[0]:
+        return theta0, False
+    rho_max = max(_OE_MAX_POLE, float(kind.max_pole_modulus(theta0[None])[0]))
+
+    def allowed(theta):
+        return bool(
+            np.all(np.isfinite(theta))
+            and kind.max_pole_modulus(theta[None])[0] <= rho_max
+        )
 
     def resid(theta):
-        th = theta[None]
-        if not kind.admissible(th)[0]:
-            return np.full(rows.size, 2.0) * sw
-        return sw * (kind.evaluate(Z, combo, th, segments)[rows, 0] - y[rows])
+        if not allowed(theta):
+            return np.full(rows.size, 2.0) * sw  # worse than any tanh output
+        return sw * (kind.evaluate(Z, combo, theta[None], segments)[rows, 0] - y[rows])
 
     r0 = resid(theta0)
-    if rows.size <= theta0.size:
-        return theta0, False
     if max_nfev is None:
         max_nfev = 20 * (theta0.size + 1)
     res = least_squares(resid, theta0, method="lm", x_scale="jac", max_nfev=max_nfev)
-    if kind.admissible(res.x[None])[0] and res.cost * 2 < r0 @ r0:
+    if allowed(res.x) and res.cost * 2 < r0 @ r0:
         return res.x, True
     return theta0, False

@@ -1,0 +1,325 @@
+"""Benchmark of DynamicGMDHRegressor against NARX baselines, in free run.
+
+Run from the repository root::
+
+    python benchmarks/bench_dynamic.py > benchmarks/results/dynamic.md
+
+Prints markdown: a known-answer recovery, three plants (multi-input Wiener,
+Narendra-Parthasarathy nonlinear output feedback, output-error IIR+tanh),
+each driven by APRBS inputs with measurement noise, and a scaling run.
+
+Protocol for the plants: 6000 samples; the models are identified on the
+first 4000 and every model is *simulated in free run* (parallel model: from
+the inputs alone, its own past outputs fed back) over the whole record; the
+metrics are on the held-out last 2000 samples against the noisy measurement.
+``RRSE = sqrt(sum (y - yhat)^2 / sum (y - mean y)^2)``; the noise floor is
+the RRSE of the true noise-free plant output against the measurement.
+
+Baselines, fitted in the same run on the same data:
+* MLP-NARX: ``MLPRegressor(hidden_layer_sizes=(32,), early_stopping=True)``
+  on standardised ``[y(k-1), y(k-2), u(k), u(k-1), u(k-2)]`` (series-
+  parallel training), simulated recursively;
+* poly-NARX: degree-2 polynomial of the same regressors + ``RidgeCV``;
+* static GMDH: ``GMDHRegressor`` on the lagged inputs ``u(k) .. u(k-5)``
+  (no output feedback, so no free-run problem, but no memory beyond 5).
+"""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import lfilter
+from sklearn.linear_model import RidgeCV
+from sklearn.metrics import r2_score
+from sklearn.neural_network import MLPRegressor
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import PolynomialFeatures, StandardScaler
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gmdh_sklearn import DynamicGMDHRegressor
+from gmdh_sklearn._dynamic_neurons import IIRKind
+
+try:
+    from gmdh_sklearn import GMDHRegressor
+except ImportError:  # the static estimator lives in another module
+    GMDHRegressor = None
+
+N, N_ID = 6000, 4000
+NA = NB = 2
+STATIC_LAGS = 5
+
+
+def aprbs(n, rng, low=-1.0, high=1.0, hold=(5, 40)):
+    """Amplitude-modulated pseudo-random binary sequence (random steps)."""
+    out = np.empty(n)
+    k = 0
+    while k < n:
+        h = int(rng.integers(*hold))
+        out[k : k + h] = rng.uniform(low, high)
+        k += h
+    return out
+
+
+# --------------------------------------------------------------------------
+# plants: (inputs, noise-free output, measured output)
+
+
+def wiener_plant(rng, noise=0.02):
+    """Three inputs, different linear dynamics each, then a tanh saturation."""
+    U = np.column_stack([aprbs(N, rng) for _ in range(3)])
+    x = (
+        lfilter([0, 0.3, 0.15], [1, -1.1, 0.35], U[:, 0])
+        + lfilter([0, 0.2], [1, -0.8], U[:, 1])
+        - lfilter([0, 0.1, 0.1], [1, -1.3, 0.5], U[:, 2])
+    )
+    y0 = np.tanh(1.5 * x)
+    return U, y0, y0 + noise * rng.standard_normal(N)
+
+
+def narendra_plant(rng, noise=0.02):
+    """y(k+1) = y(k) y(k-1) (y(k) + 2.5) / (1 + y(k)^2 + y(k-1)^2) + u(k)."""
+    u = aprbs(N, rng, -2.0, 2.0, hold=(2, 20))
+    y = np.zeros(N)
+    for k in range(1, N - 1):
+        a, b = y[k], y[k - 1]
+        y[k + 1] = a * b * (a + 2.5) / (1 + a * a + b * b) + u[k]
+    return u[:, None], y, y + noise * np.std(y) * rng.standard_normal(N)
+
+
+def oe_plant(rng, noise=0.05):
+    """Output error: IIR filter of two inputs, tanh, white measurement noise."""
+    U = np.column_stack([aprbs(N, rng) for _ in range(2)])
+    s = lfilter([0.3, 0.2], [1, -1.2, 0.5], U[:, 0]) + lfilter(
+        [0, -0.4], [1, -1.2, 0.5], U[:, 1]
+    )
+    y0 = np.tanh(s)
+    return U, y0, y0 + noise * rng.standard_normal(N)
+
+
+# --------------------------------------------------------------------------
+# baselines
+
+
+def narx_design(U, y, na=NA, nb=NB):
+    L = max(na, nb)
+    n = len(y)
+    cols = [y[L - j : n - j] for j in range(1, na + 1)]
+    for i in range(U.shape[1]):
+        cols += [U[L - j : n - j, i] for j in range(nb + 1)]
+    return np.column_stack(cols), y[L:]
+
+
+def narx_free_run(model, U, y_start, na=NA, nb=NB):
+    """Recursive simulation; ``nan`` from the step the output exceeds 1e6."""
+    n = U.shape[0]
+    L = max(na, nb)
+    ys = np.empty(n)
+    ys[:L] = y_start[:L]
+    for k in range(L, n):
+        row = [ys[k - j] for j in range(1, na + 1)]
+        for i in range(U.shape[1]):
+            row += [U[k - j, i] for j in range(nb + 1)]
+        ys[k] = model.predict(np.asarray(row)[None])[0]
+        if not abs(ys[k]) < 1e6:
+            ys[k:] = np.nan
+            break
+    return ys
+
+
+def lagged_inputs(U, lags=STATIC_LAGS):
+    n = U.shape[0]
+    cols = []
+    for i in range(U.shape[1]):
+        for j in range(lags + 1):
+            cols.append(np.r_[np.full(j, U[0, i]), U[: n - j, i]])
+    return np.column_stack(cols)
+
+
+def fit_timed(model, *args, **kwargs):
+    t0 = time.perf_counter()
+    model.fit(*args, **kwargs)
+    return time.perf_counter() - t0
+
+
+def run_baselines(U, y):
+    """Yield (name, fit time, free-run prediction over the whole record)."""
+    A, b = narx_design(U[:N_ID], y[:N_ID])
+    mlp = make_pipeline(
+        StandardScaler(),
+        MLPRegressor(
+            hidden_layer_sizes=(32,), early_stopping=True, max_iter=500, random_state=0
+        ),
+    )
+    yield "MLP-NARX (32)", fit_timed(mlp, A, b), narx_free_run(mlp, U, y)
+    poly = make_pipeline(StandardScaler(), PolynomialFeatures(2), RidgeCV())
+    yield "poly-NARX deg 2 + RidgeCV", fit_timed(poly, A, b), narx_free_run(poly, U, y)
+    if GMDHRegressor is not None:
+        L = lagged_inputs(U)
+        static = GMDHRegressor()
+        t = fit_timed(static, L[:N_ID], y[:N_ID])
+        yield f"static GMDHRegressor, u lags 0..{STATIC_LAGS}", t, static.predict(L)
+
+
+GMDH_VARIANTS = [
+    ("dyn. GMDH iir", {}),
+    ("dyn. GMDH iir, refinement=iv", {"refinement": "iv"}),
+    ("dyn. GMDH iir, refinement=oe", {"refinement": "oe"}),
+    ("dyn. GMDH iir, refinement=iv+oe", {"refinement": "iv+oe"}),
+    ("dyn. GMDH iir, admix_inputs", {"admix_inputs": True}),
+    ("dyn. GMDH output_feedback_poly", {"neuron": "output_feedback_poly"}),
+    (
+        "dyn. GMDH output_feedback_poly, refinement=oe",
+        {"neuron": "output_feedback_poly", "refinement": "oe"},
+    ),
+]
+
+
+def run_plant(title, plant, seed):
+    rng = np.random.default_rng(seed)
+    U, y0, y = plant(rng)
+    te = slice(N_ID, N)
+    denom = np.sum((y[te] - y[te].mean()) ** 2)
+    floor = np.sqrt(np.sum((y[te] - y0[te]) ** 2) / denom)
+    rows = []
+
+    def add(name, t, pred, note=""):
+        p = pred[te]
+        if not np.all(np.isfinite(p)):
+            rows.append((name, t, -np.inf, np.inf, np.inf, "diverged in free run"))
+            return
+        rrse = np.sqrt(np.sum((y[te] - p) ** 2) / denom)
+        rows.append((name, t, r2_score(y[te], p), rrse, rrse / floor, note))
+
+    for name, kw in GMDH_VARIANTS:
+        model = DynamicGMDHRegressor(**kw)
+        try:
+            t = fit_timed(model, U[:N_ID], y[:N_ID])
+        except ValueError as exc:
+            msg = f"no model: {exc!s:.60}"
+            rows.append((name, np.nan, np.nan, np.nan, np.nan, msg))
+            continue
+        note = f"{model.n_layers_} layers, |p|max {model.max_pole_modulus_:.3f}"
+        add(name, t, model.predict(U), note)
+    for name, t, pred in run_baselines(U, y):
+        add(name, t, pred)
+
+    print(f"\n### {title}\n")
+    print(f"noise floor RRSE (true plant vs measurement): {floor:.4f}\n")
+    print("| model | fit [s] | free-run R² | RRSE | RRSE / floor | notes |")
+    print("|---|---:|---:|---:|---:|---|")
+    for name, t, r2, rrse, ratio, note in rows:
+        print(f"| {name} | {t:.3f} | {r2:.4f} | {rrse:.4f} | {ratio:.3f} | {note} |")
+    return {r[0]: r for r in rows}, floor
+
+
+def known_answer():
+    rng = np.random.default_rng(0)
+    true = np.array([[-1.2, 0.5, 0.3, 0.1, -0.05, 0.2, -0.1, 0.05, 0.1]])
+    kind = IIRKind(2)
+
+    def gen(X):
+        seg = np.array([0, len(X)])
+        return kind.evaluate(X, np.array([[0, 1]]), true, seg)[:, 0]
+
+    X = np.column_stack([aprbs(4000, rng) for _ in range(4)])
+    X_new = np.column_stack([aprbs(4000, rng) for _ in range(4)])
+    y = gen(X)
+    model = DynamicGMDHRegressor(output_range=(y.min(), y.max()))
+    t = fit_timed(model, X, y)
+    r2 = model.score(X_new, gen(X_new))
+    got = np.sort_complex(model.poles_[0])
+    want = np.sort_complex(np.roots([1.0, -1.2, 0.5]))
+    err = float(np.abs(got - want).max())
+    print("### Known answer: one iir neuron (n_d=2, inputs x0, x1 of 4, noise-free)\n")
+    print(
+        "`output_range` is set to the generator's output range so the "
+        "estimator's output scaling is the identity.\n"
+    )
+    print("| fit [s] | layers | output neuron inputs | R² fresh | max pole error |")
+    print("|---:|---:|---|---:|---:|")
+    inputs = model.summary()["inputs"].iloc[-1]
+    print(f"| {t:.3f} | {model.n_layers_} | {inputs} | {r2:.6f} | {err:.2e} |")
+    return r2, err
+
+
+def scaling():
+    print("\n### Scaling (default parameters, n_d=2)\n")
+    print("| samples | inputs | n_jobs | fit [s] | layers | R² (train) |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    rng = np.random.default_rng(3)
+    out = {}
+    for n, m, n_jobs in [(20_000, 4, None), (100_000, 20, None), (100_000, 20, 2)]:
+        X = np.column_stack([aprbs(n, rng) for _ in range(m)])
+        y = np.tanh(
+            lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
+            + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
+        ) + 0.02 * rng.standard_normal(n)
+        model = DynamicGMDHRegressor(n_jobs=n_jobs)
+        t = fit_timed(model, X, y)
+        out[(n, m, n_jobs)] = t
+        print(
+            f"| {n} | {m} | {n_jobs} | {t:.2f} | {model.n_layers_} | "
+            f"{model.score(X, y):.4f} |"
+        )
+    return out
+
+
+def main():
+    import os
+
+    print("## Dynamic GMDH benchmark\n")
+    print(
+        f"command: `python benchmarks/bench_dynamic.py`; machine: "
+        f"{os.cpu_count()} cores; all models fitted in the same run.\n"
+    )
+    r2_ka, pole_err = known_answer()
+    wiener, _ = run_plant(
+        "Wiener-type plant (3 inputs, tanh saturation)", wiener_plant, 1
+    )
+    narendra, _ = run_plant(
+        "Narendra–Parthasarathy plant (nonlinear output feedback)", narendra_plant, 2
+    )
+    oe, _ = run_plant("Output-error plant (IIR + tanh + white noise)", oe_plant, 3)
+    times = scaling()
+
+    mlp_w = wiener["MLP-NARX (32)"]
+    fb = narendra["dyn. GMDH output_feedback_poly"]
+    print("\n### Targets\n")
+    checks = [
+        (
+            f"known answer R² {r2_ka:.6f} > 0.999, pole error {pole_err:.1e} < 1e-3",
+            r2_ka > 0.999 and pole_err < 1e-3,
+        ),
+    ]
+    for name in ("dyn. GMDH iir", "dyn. GMDH iir, refinement=iv"):
+        r = wiener[name]
+        checks.append(
+            (
+                f"Wiener: {name} R² {r[2]:.4f} >= MLP-NARX {mlp_w[2]:.4f}, "
+                f"fit {r[1]:.3f} s <= 0.3 x {mlp_w[1]:.3f} s",
+                r[2] >= mlp_w[2] and r[1] <= 0.3 * mlp_w[1],
+            )
+        )
+    checks.append(
+        (
+            f"Narendra–Parthasarathy: output_feedback_poly R² {fb[2]:.4f} >= 0.95",
+            fb[2] >= 0.95,
+        )
+    )
+    for name in ("dyn. GMDH iir", "dyn. GMDH iir, refinement=iv",
+                 "dyn. GMDH iir, refinement=oe", "dyn. GMDH iir, refinement=iv+oe"):
+        ratio = oe[name][4]
+        checks.append((f"output-error plant: {name} RRSE / floor {ratio:.3f} <= 1.25",
+                       ratio <= 1.25))
+    t100 = times[(100_000, 20, None)]
+    checks.append((f"100k x 20, n_d=2 fit {t100:.2f} s <= 10 s", t100 <= 10))
+    t20 = times[(20_000, 4, None)]
+    checks.append((f"20k x 4, n_d=2 fit {t20:.2f} s < 2 s", t20 < 2))
+    for text, ok in checks:
+        print(f"- [{'x' if ok else ' '}] {text}")
+
+
+if __name__ == "__main__":
+    main()
