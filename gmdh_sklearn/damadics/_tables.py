@@ -249,7 +249,7 @@ def n_detected(table):
 
 
 def compare_table2(ours, seed=None):
-    """Our Table 2 beside the seed's: each cell ``"ours | seed"``.
+    """Our Table 2 beside the seed's: four mode columns each, side by side.
 
     Parameters
     ----------
@@ -261,25 +261,26 @@ def compare_table2(ours, seed=None):
     Returns
     -------
     table : DataFrame
-        Same layout; blank where DGen defines no scenario. Cells of
-        scenarios not run are ``"– | seed"``.
+        Columns ``description``, ``S``, ``M``, ``B``, ``I`` (ours) and
+        ``seed S`` … ``seed I``; blank where DGen defines no scenario,
+        ``"–"`` for a scenario that exists but has no result (not run here,
+        or not reported by the seed).
 
     Examples
     --------
     >>> from gmdh_sklearn.damadics._tables import compare_table2, table2
-    >>> compare_table2(table2({("f18", "S"): "DM_F"})).loc["f18", "S"]
-    'DM_F | DM_F'
+    >>> c = compare_table2(table2({("f18", "S"): "ND"}))
+    >>> c.loc["f18", "S"], c.loc["f18", "seed S"], c.loc["f18", "M"]
+    ('ND', 'DM_F', '–')
     """
     seed = seed_table2() if seed is None else seed
-    out = ours.copy()
-    for fault in FAULTS:
+    out = ours[["description"]].copy()
+    for prefix, tab in (("", ours), ("seed ", seed)):
         for mode in MODES:
-            if mode not in DGEN_MODES[fault]:
-                out.loc[fault, mode] = ""
-                continue
-            a = ours.loc[fault, mode] or "–"
-            b = seed.loc[fault, mode] or "–"
-            out.loc[fault, mode] = f"{a} | {b}"
+            out[prefix + mode] = [
+                (tab.loc[f, mode] or "–") if mode in DGEN_MODES[f] else ""
+                for f in out.index
+            ]
     return out
 
 

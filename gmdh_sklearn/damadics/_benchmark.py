@@ -1,0 +1,641 @@
+"""The DAMADICS Step-I fault-detection benchmark of the seed paper.
+
+Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
+
+1. **Identification data.** Fault-free records from the simulator with the
+   DGen inputs of Step I (``excitation="dgen"``: the 44 scenarios all run on
+   the DGen sines, so the residual generators must be accurate in exactly
+   that operating regime; only the measurement noise differs between
+   records). ``excitation="mixed"`` adds records with random CV steps and
+   slow P1/P2/T1 variations for models that must also generalise.
+2. **Table 1.** MLP (NARX, free run), static GMDH (lagged inputs) and
+   dynamic GMDH, SSE on training and validation records (other seeds).
+3. **Detector.** :class:`gmdh_sklearn.FaultDetector` with one
+   :class:`gmdh_sklearn.DynamicGMDHRegressor` per output, the seed's
+   structure ``F = r_F(X, P1, P2, T1)`` and ``X = r_X(CV, P1, P2, T1)``,
+   thresholds calibrated on out-of-fold residuals (one fold per record) at
+   the target false-alarm rate; nothing of the faulty scenarios is used.
+4. **Fault-free validation.** Extra fault-free DGen scenarios with seeds
+   never used for identification/calibration give the measured false
+   detection rate.
+5. **Step-I scenarios.** The 44 scenarios (joblib-parallel simulation), one
+   row each: fault, mode, strength, detected, by which residual, and the
+   DAMADICS indices ``t_dt``, ``r_fd``, ``r_td``, ``fs_d`` of the decision
+   (see :mod:`._scoring` for the exact detection criterion).
+6. **Table 2** in the seed's layout, beside the seed's published table.
+
+The 1-day incipient ramps are time-compressed by default (see
+:data:`DEFAULT_COMPRESSED_RAMP`); ``full=True`` runs them at full length.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ._scoring import hold_decision, score_residual_alarms
+from ._table1 import table1 as _table1
+from ._tables import (
+    DGEN_MODES,
+    FAULTS,
+    compare_table2,
+    n_detected,
+    seed_table2,
+    step1_cells,
+    table2,
+)
+
+#: The seed's model structure (§4).
+SEED_OUTPUTS = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}
+
+#: Measured signals the detector sees (the basic DAMADICS set).
+SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
+
+#: Ramp duration (s) the long incipient ramps (1 day) are compressed to by
+#: default: the fault reaches strength 1 after one hour instead of 24 h, i.e.
+#: like the "medium" incipient class. ``full=True`` keeps 86 400 s.
+DEFAULT_COMPRESSED_RAMP = 3600.0
+
+_MODE_CODE = {
+    "small": "S",
+    "medium": "M",
+    "big": "B",
+    "incipient": "I",
+    "S": "S",
+    "M": "M",
+    "B": "B",
+    "I": "I",
+}
+
+#: Faults whose residual traces the report plots: f17 (seed Fig. 9) and one
+#: fault per group.
+PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18", "S"))
+
+
+@dataclass
+class BenchmarkConfig:
+    """Settings of one benchmark run (all documented in the report).
+
+    Attributes
+    ----------
+    random_state : int
+        Master seed; every record and scenario seed derives from it.
+    full : bool
+        Run the 1-day incipient scenarios at full length.
+    compressed_ramp : float
+        Ramp length (s) of the long incipient scenarios when not ``full``.
+    scenarios : list of (fault, mode) or None
+        Subset of the 44 (``None`` = all).
+    n_jobs : int or None
+        joblib workers for the scenario simulations.
+    n_id_records, id_duration : int, float
+        Fault-free identification records and their length (s).
+    n_valid_records : int
+        Fault-free records for Table-1 validation.
+    n_ff_scenarios : int
+        Fault-free validation scenarios (measured false detection rate).
+    excitation : str
+        ``"dgen"`` or ``"mixed"`` (see module docstring).
+    n_d, n_select, max_layers : int
+        Dynamic GMDH structure (the seed: ``n_d = 2``).
+    false_alarm_rate : float
+        Target false-alarm probability of the calibrated thresholds: per
+        sample (``calibration="quantile"``) or per window of
+        ``block_length`` samples (``"block_max"``).
+    calibration : str
+        ``"quantile"`` or ``"block_max"`` (see :class:`FaultDetector`).
+    block_length : int
+        Window (s) of the block-maximum calibration.
+    threshold_scale : float
+        Multiplier on the calibrated thresholds.
+    min_alarm_duration : int
+        Consecutive exceedances before an alarm (persistence filter).
+    hold : int
+        Alarm hold (s) of the benchmark decision, see :mod:`._scoring`.
+    table1 : bool
+        Compute Table 1.
+    """
+
+    random_state: int = 0
+    full: bool = False
+    compressed_ramp: float = DEFAULT_COMPRESSED_RAMP
+    scenarios: list | None = None
+    n_jobs: int | None = None
+    n_id_records: int = 4
+    id_duration: float = 2400.0
+    n_valid_records: int = 2
+    n_ff_scenarios: int = 10
+    excitation: str = "dgen"
+    n_d: int = 2
+    n_select: int = 8
+    max_layers: int = 4
+    false_alarm_rate: float = 0.02
+    calibration: str = "block_max"
+    block_length: int = 600
+    threshold_scale: float = 1.0
+    min_alarm_duration: int = 3
+    hold: int = 100
+    table1: bool = True
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class BenchmarkResult:
+    """Everything a benchmark run produced (tables, settings, plot data)."""
+
+    config: BenchmarkConfig
+    scenarios: pd.DataFrame
+    table1: pd.DataFrame | None
+    table2: pd.DataFrame
+    seed_table2: pd.DataFrame
+    comparison: pd.DataFrame
+    validation: pd.DataFrame
+    summary: dict
+    timings: dict
+    detector: object
+    plot_data: dict
+
+
+def parse_scenarios(spec):
+    """Parse a ``--scenarios`` specification into ``(fault, mode)`` cells.
+
+    Parameters
+    ----------
+    spec : str or None
+        Comma-separated items; each is a fault (``"f18"`` = all its modes),
+        a fault with a mode (``"f18B"``, ``"f18:big"``, ``"f18-I"``) or a
+        scenario number 1…44 in table order (f1 S, f1 M, f1 B, f2 B, f2 I, …).
+        ``None`` or ``"all"`` selects all 44.
+
+    Returns
+    -------
+    cells : list of tuple of str
+        Unique ``(fault, mode)`` pairs in table order.
+
+    Raises
+    ------
+    ValueError
+        For an unknown fault, mode or number, or a mode DGen does not
+        define for the fault.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._benchmark import parse_scenarios
+    >>> parse_scenarios("f18B,f19")
+    [('f18', 'B'), ('f19', 'S'), ('f19', 'M'), ('f19', 'B')]
+    >>> parse_scenarios("1,44")
+    [('f1', 'S'), ('f19', 'B')]
+    """
+    cells = step1_cells()
+    if spec is None or str(spec).strip().lower() in ("", "all"):
+        return cells
+    chosen = set()
+    for raw in str(spec).split(","):
+        item = raw.strip()
+        if not item:
+            continue
+        if item.isdigit():
+            k = int(item)
+            if not 1 <= k <= len(cells):
+                raise ValueError(
+                    f"Scenario number {k} is out of range; use 1 … {len(cells)}."
+                )
+            chosen.add(cells[k - 1])
+            continue
+        low = item.lower()
+        if not low.startswith("f"):
+            raise ValueError(
+                f"Cannot parse scenario {item!r}; use e.g. 'f18', 'f18B', 'f18:big' "
+                "or a "
+                "number 1 … 44."
+            )
+        digits = ""
+        rest = low[1:]
+        while rest and rest[0].isdigit():
+            digits, rest = digits + rest[0], rest[1:]
+        fault = f"f{int(digits)}" if digits else item
+        if fault not in FAULTS:
+            raise ValueError(f"Unknown fault {item!r}; use f1 … f19.")
+        rest = rest.lstrip(":-_ ")
+        if not rest:
+            chosen.update((fault, m) for m in DGEN_MODES[fault])
+            continue
+        mode = _MODE_CODE.get(rest.upper() if len(rest) == 1 else rest)
+        if mode is None:
+            raise ValueError(f"Unknown mode {rest!r} in {item!r}; use S, M, B or I.")
+        if mode not in DGEN_MODES[fault]:
+            raise ValueError(
+                f"DGen defines no mode {mode} for {fault}; its modes are "
+                f"{list(DGEN_MODES[fault])}."
+            )
+        chosen.add((fault, mode))
+    return [c for c in cells if c in chosen]
+
+
+def _log(progress, msg):
+    if progress is not None:
+        progress(msg)
+
+
+def _records(n, duration, seeds, excitation):
+    """Fault-free records concatenated, with one group label per record."""
+    from . import fault_free_record
+
+    frames, groups = [], []
+    for i, seed in enumerate(seeds[:n]):
+        exc = excitation
+        if excitation == "mixed":
+            exc = "dgen" if i % 2 == 0 else "random"
+        df = fault_free_record(duration, excitation=exc, random_state=int(seed))
+        frames.append(df)
+        groups.append(np.full(len(df), i))
+    return frames, np.concatenate(groups)
+
+
+def _concat(frames):
+    return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
+
+
+def make_detector(config, estimator=None):
+    """The benchmark's FaultDetector (unfitted) for a configuration.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, make_detector
+    >>> make_detector(BenchmarkConfig()).outputs["F"]
+    ['X', 'P1', 'P2', 'T1']
+    """
+    from .. import FaultDetector
+
+    if estimator is None:
+        from .. import DynamicGMDHRegressor
+
+        estimator = DynamicGMDHRegressor(
+            n_d=config.n_d,
+            n_select=config.n_select,
+            max_layers=config.max_layers,
+            random_state=config.random_state,
+        )
+    return FaultDetector(
+        estimator,
+        outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
+        cv=max(2, config.n_id_records),
+        false_alarm_rate=config.false_alarm_rate,
+        calibration=config.calibration,
+        block_length=config.block_length,
+        threshold_scale=config.threshold_scale,
+        min_alarm_duration=config.min_alarm_duration,
+    )
+
+
+def residual_alarms(detector, df):
+    """Per-output alarm arrays ``{"F": ..., "X": ...}`` of a fitted detector."""
+    alarms = detector.predict_residual_alarms(df[SIGNALS])
+    if isinstance(alarms, pd.DataFrame):
+        out = {}
+        for col in alarms.columns:
+            key = str(col).removeprefix("residual_").removeprefix("alarm_")
+            out[key] = alarms[col].to_numpy(dtype=bool)
+        return out
+    arr = np.asarray(alarms, dtype=bool)
+    return {k: arr[:, j] for j, k in enumerate(detector.outputs)}
+
+
+def _indices(dd, t, fs, t_on, t_from, t_hor):
+    """DAMADICS indices of a decision through :mod:`gmdh_sklearn.metrics`."""
+    from .. import metrics
+
+    # t_from is measured from the fault-strength signal (PICalc convention).
+    res = metrics.detection_indices(dd, fs, t, t_on=t_on, t_hor=t_hor)
+    return {k: float(getattr(res, k)) for k in ("t_dt", "r_fd", "r_td", "fs_d")}
+
+
+def _scenario_row(detector, sc, df, hold, keep):
+    t = df.index.to_numpy(dtype=float)
+    alarms = residual_alarms(detector, df)
+    fs = df["fault_strength"].to_numpy(dtype=float)
+    row = score_residual_alarms(
+        alarms,
+        t,
+        sc["t_on"],
+        sc["t_from"],
+        sc["t_hor"],
+        hold=hold,
+        indices=_indices,
+        fault_strength=fs,
+    )
+    dd = row.pop("dd")
+    res = detector.transform(df[SIGNALS])
+    res = (
+        res
+        if isinstance(res, pd.DataFrame)
+        else pd.DataFrame(
+            np.asarray(res),
+            columns=[f"residual_{k}" for k in detector.outputs],
+            index=df.index,
+        )
+    )
+    thr = _thr_dict(detector)
+    pre = (t >= sc["t_on"]) & (t < sc["t_from"])
+    post = (t >= sc["t_from"]) & (t < sc["t_hor"])
+    for k in detector.outputs:
+        r = np.abs(res[f"residual_{k}"].to_numpy(dtype=float))
+        # Fault effect relative to the threshold: median |r|/thr over the
+        # fault window vs. the fault-free part (explains "below noise").
+        row[f"effect_{k}"] = (
+            float(np.median(r[post]) / thr[k]) if post.any() else np.nan
+        )
+        row[f"noise_{k}"] = float(np.median(r[pre]) / thr[k]) if pre.any() else np.nan
+    out = {
+        **{k: sc[k] for k in ("fault", "mode", "strength", "t_on", "t_from", "t_hor")},
+        **row,
+    }
+    extra = None
+    if keep:
+        extra = {
+            "time": t,
+            "residuals": res.reset_index(drop=True),
+            "dd": dd,
+            "alarms": pd.DataFrame(alarms),
+            "fault_window": (sc["t_from"], sc["t_hor"]),
+            "thresholds": {f"residual_{k}": thr[k] for k in detector.outputs},
+        }
+    return out, extra
+
+
+def _thr_dict(detector):
+    thr = detector.thresholds_
+    if isinstance(thr, pd.Series):
+        thr = thr.to_dict()
+    if isinstance(thr, dict):
+        return {
+            k: float(thr.get(k, thr.get(f"residual_{k}"))) for k in detector.outputs
+        }
+    arr = np.asarray(thr, dtype=float).ravel()
+    return {k: float(arr[j]) for j, k in enumerate(detector.outputs)}
+
+
+def _scenario_objects(cells, config):
+    """Step-I scenario objects of the simulator for the chosen cells.
+
+    Unless ``config.full``, the long (1-day) incipient ramps are replaced by
+    ``config.compressed_ramp``-second ramps (``t_hor = t_from + ramp + 600``).
+    """
+    from . import step1_scenarios
+
+    by_cell = {}
+    for s in step1_scenarios():
+        if (
+            not config.full
+            and s.mode == "incipient"
+            and s.t_fd > config.compressed_ramp
+        ):
+            s = s.compressed(t_fd=config.compressed_ramp)
+        by_cell[(f"f{int(s.fault)}", _MODE_CODE[s.mode])] = s
+    return [by_cell[c] for c in cells]
+
+
+def _sc_dict(s):
+    return {
+        "fault": f"f{int(s.fault)}",
+        "mode": _MODE_CODE[s.mode],
+        "strength": float(s.fs_max) * int(s.direction),
+        "t_on": float(s.t_on),
+        "t_from": float(s.t_from),
+        "t_hor": float(s.t_hor),
+        "t_fd": float(s.t_fd),
+    }
+
+
+def run_benchmark(config=None, progress=None):
+    """Run the whole DAMADICS Step-I benchmark.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, optional
+        Settings; defaults to the CLI's default run.
+    progress : callable, optional
+        ``progress(message)`` receives status lines (the CLI prints them on
+        stderr).
+
+    Returns
+    -------
+    BenchmarkResult
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, run_benchmark
+    >>> cfg = BenchmarkConfig(scenarios=[("f18", "B")], n_id_records=2, id_duration=900,
+    ...                       n_ff_scenarios=1, table1=False)
+    >>> res = run_benchmark(cfg)  # doctest: +SKIP
+    >>> res.scenarios[["fault", "mode", "label"]]  # doctest: +SKIP
+    """
+    from . import run_scenarios
+
+    config = BenchmarkConfig() if config is None else config
+    timings = {}
+    t_start = time.perf_counter()
+    rng = np.random.default_rng(config.random_state)
+    seeds = rng.choice(
+        2**31 - 1,
+        size=config.n_id_records + config.n_valid_records + config.n_ff_scenarios + 1,
+        replace=False,
+    )
+    id_seeds = seeds[: config.n_id_records]
+    val_seeds = seeds[
+        config.n_id_records : config.n_id_records + config.n_valid_records
+    ]
+    ff_seeds = seeds[config.n_id_records + config.n_valid_records : -1]
+    scen_seed = int(seeds[-1])
+
+    _log(
+        progress,
+        f"identification: {config.n_id_records} fault-free records × "
+        f"{config.id_duration:.0f} s ({config.excitation} excitation)",
+    )
+    t0 = time.perf_counter()
+    id_frames, id_groups = _records(
+        config.n_id_records, config.id_duration, id_seeds, config.excitation
+    )
+    X_id = _concat(id_frames)
+    va_frames, va_groups = _records(
+        config.n_valid_records, config.id_duration, val_seeds, config.excitation
+    )
+    X_va = _concat(va_frames)
+    timings["simulate_identification_s"] = time.perf_counter() - t0
+
+    detector = make_detector(config, config.extra.get("estimator"))
+    t1 = None
+    preds = {}
+    if config.table1:
+        from .. import GMDHRegressor
+
+        t0 = time.perf_counter()
+        t1, preds = _table1(
+            (X_id, id_groups),
+            (X_va, va_groups),
+            outputs=SEED_OUTPUTS,
+            dynamic=detector.estimator,
+            static=GMDHRegressor(),
+            random_state=config.random_state,
+            progress=progress,
+        )
+        timings["table1_s"] = time.perf_counter() - t0
+
+    _log(
+        progress,
+        "fitting the fault detector (out-of-fold thresholds, one fold per record)",
+    )
+    t0 = time.perf_counter()
+    detector.fit(X_id[SIGNALS], groups=id_groups)
+    timings["detector_fit_s"] = time.perf_counter() - t0
+    thr = _thr_dict(detector)
+    _log(progress, "thresholds: " + ", ".join(f"{k} {v:.4g}" for k, v in thr.items()))
+
+    # Fault-free validation scenarios: DGen inputs, the Step-I time zones,
+    # no fault, seeds never used above.
+    _log(progress, f"fault-free validation: {config.n_ff_scenarios} scenarios × 1500 s")
+    t0 = time.perf_counter()
+    val_rows = []
+    for seed in ff_seeds:
+        from . import fault_free_record
+
+        df = fault_free_record(1500, excitation="dgen", random_state=int(seed))
+        t = df.index.to_numpy(dtype=float)
+        alarms = residual_alarms(detector, df)
+        any_alarm = np.zeros(len(df), bool)
+        for v in alarms.values():
+            any_alarm |= v
+        dd = hold_decision(any_alarm, config.hold)
+        zone = (t >= 300.0) & (t < 1500.0)
+        edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
+        val_rows.append(
+            {
+                "seed": int(seed),
+                "r_fd": float(dd[zone].mean()),
+                "alarm_rate": float(any_alarm[zone].mean()),
+                "false_detections": len(edges),
+                **{f"alarm_rate_{k}": float(v[zone].mean()) for k, v in alarms.items()},
+            }
+        )
+    validation = pd.DataFrame(val_rows)
+    timings["validation_s"] = time.perf_counter() - t0
+
+    cells = (
+        parse_scenarios(None) if config.scenarios is None else list(config.scenarios)
+    )
+    scen = _scenario_objects(cells, config)
+    _log(
+        progress,
+        f"simulating {len(scen)} Step-I scenarios (n_jobs={config.n_jobs})"
+        + (
+            ""
+            if config.full
+            else f"; long incipient ramps compressed to {config.compressed_ramp:.0f} s"
+        ),
+    )
+    t0 = time.perf_counter()
+    # Independent noise per scenario: 44 realisations of the fault-free
+    # stretch [t_on, t_from) instead of one shared by all (DABLib's fixed seeds).
+    frames = run_scenarios(
+        scen, n_jobs=config.n_jobs, random_state=scen_seed, independent_noise=True
+    )
+    timings["simulate_scenarios_s"] = time.perf_counter() - t0
+    frames = list(frames.values()) if isinstance(frames, dict) else list(frames)
+
+    _log(progress, "scoring scenarios")
+    t0 = time.perf_counter()
+    rows, plot_traces = [], {}
+    for s, df in zip(scen, frames, strict=True):
+        sc = _sc_dict(s)
+        keep = (sc["fault"], sc["mode"]) in PLOT_SCENARIOS
+        row, extra = _scenario_row(detector, sc, df, config.hold, keep)
+        rows.append(row)
+        if extra is not None:
+            plot_traces[(sc["fault"], sc["mode"])] = extra
+        _log(
+            progress,
+            f"  {sc['fault']:>3} {sc['mode']}: {row['label']}"
+            + (f"  t_dt={row['t_dt']:.0f} s" if row["detected"] else ""),
+        )
+    scen_df = pd.DataFrame(rows)
+    timings["scoring_s"] = time.perf_counter() - t0
+
+    ours = table2(scen_df.assign(label=scen_df["label"]))
+    seed = seed_table2()
+    comparison = compare_table2(ours, seed)
+    timings["total_s"] = time.perf_counter() - t_start
+
+    summary = summarize(scen_df, validation, t1, timings, cells)
+    plot_data = {
+        "traces": plot_traces,
+        "table1_predictions": preds,
+        "validation_record": X_va.iloc[: len(va_frames[0])] if va_frames else None,
+    }
+    return BenchmarkResult(
+        config=config,
+        scenarios=scen_df,
+        table1=t1,
+        table2=ours,
+        seed_table2=seed,
+        comparison=comparison,
+        validation=validation,
+        summary=summary,
+        timings=timings,
+        detector=detector,
+        plot_data=plot_data,
+    )
+
+
+def summarize(scen_df, validation, t1, timings, cells=None):
+    """Headline numbers and pass/fail of the issue's bars.
+
+    Returns
+    -------
+    summary : dict
+    """
+    n = len(scen_df)
+    n_det = int(scen_df["detected"].sum()) if n else 0
+    big = scen_df[(scen_df["mode"] == "B") & scen_df["detected"]] if n else scen_df
+    mean_tdt_big = float(big["t_dt"].mean()) if len(big) else np.nan
+    n_big = int((scen_df["mode"] == "B").sum()) if n else 0
+    fdr = float(validation["r_fd"].mean()) if len(validation) else np.nan
+    out = {
+        "n_scenarios": n,
+        "n_detected": n_det,
+        "seed_detected_same_scenarios": n_detected_seed(cells),
+        "false_detection_rate": fdr,
+        "false_alarm_rate_samples": float(validation["alarm_rate"].mean())
+        if len(validation)
+        else np.nan,
+        "n_false_detections": int(validation["false_detections"].sum())
+        if len(validation)
+        else 0,
+        "n_ff_scenarios": len(validation),
+        "mean_t_dt_big": mean_tdt_big,
+        "n_big_detected": len(big),
+        "n_big": n_big,
+        "runtime_s": timings.get("total_s", np.nan),
+    }
+    if t1 is not None:
+        best = {}
+        for o, g in t1.groupby("output"):
+            best[o] = g.loc[g["SSE_v"].idxmin(), "model"]
+        out["table1_best_valid"] = best
+        out["table1_dynamic_best"] = all(v == "dynamic GMDH" for v in best.values())
+    return out
+
+
+def n_detected_seed(cells=None):
+    """Scenarios the seed detected, among ``cells`` (default all 44)."""
+    seed = seed_table2()
+    if cells is None:
+        return n_detected(seed)
+    return int(sum(seed.loc[f, m] not in ("", "ND") for f, m in cells))
+
+
+def default_n_jobs():
+    """Workers for the default run: all cores (2 on the reference machine)."""
+    return os.cpu_count() or 1

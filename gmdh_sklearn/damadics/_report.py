@@ -1,0 +1,337 @@
+"""Report folder of a benchmark run: report.md, CSV tables, PNG figures."""
+
+import os
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ._tables import MODES, n_detected, to_markdown
+
+#: Why scenarios stay below the noise, from the fault effects measured with a
+#: faithful DABLib simulation in the DGen setting (MODEL.md §9.2) and the
+#: fault formulas (§4). Used to annotate undetected scenarios in the report.
+EFFECT_NOTES = {
+    "f14": "invisible by construction: only the extended output Ps' changes "
+    "(MODEL §3.7)",
+    "f8": "effect below the noise in DABLib v1.22 (ΔX', ΔF' ≈ 2e-4 for B, MODEL §9.2)",
+    "f12": "small: ΔX' ≈ −0.012, ΔF' ≈ +0.019 for B (MODEL §9.2); S/M smaller still",
+    "f11": "small: ΔX' ≈ +0.011, ΔF' ≈ −0.012 for B (MODEL §9.2)",
+    "f1": "S only cuts the top of the CV cycle (ΔX' mean abs 0.007, MODEL §9.2)",
+    "f5": "F' drops by at most 5 % of the flow (Fv(1 − 0.05 fs)), hidden when F' is "
+    "clipped at 1",
+    "f9": "tiny air leak (0.1·fs·2e-6·√Ps kg/s) that the positioner compensates",
+    "f16": "S/M: the remaining supply (450/300 kPa) still closes the valve",
+    "f4": "friction dead band grows slowly; visible only as extra tracking lag",
+    "f10": "S: small leak and area loss that the positioner compensates",
+    "f7": "T1' saturates at 1 (visible in the model inputs)",
+}
+
+
+def _fmt_s(v):
+    return "–" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{v:.1f}"
+
+
+def summary_lines(result):
+    """Plain-text summary with the issue's bars (also printed by the CLI)."""
+    s = result.summary
+    cfg = result.config
+    lines = []
+    fdr = s["false_detection_rate"]
+    lines.append(
+        f"False detection rate on {s['n_ff_scenarios']} fault-free validation "
+        "scenarios "
+        f"(DD incl. {cfg.hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
+        f"({s['n_false_detections']} false detections; per-sample alarm rate "
+        f"{100 * s['false_alarm_rate_samples']:.3f} %)  [bar ≤ 1 %: "
+        f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
+    )
+    n, nd, seed_n = s["n_scenarios"], s["n_detected"], s["seed_detected_same_scenarios"]
+    lines.append(
+        f"Detected scenarios: {nd} of {n} (seed paper: {seed_n} of the same {n})"
+        + (
+            f"  [bar ≥ 31: {'PASS' if nd >= 31 else 'FAIL'}; goal ≥ 38: "
+            f"{'met' if nd >= 38 else 'not met'}]"
+            if n == 44
+            else ""
+        )
+    )
+    lines.append(
+        f"Mean t_dt over detected big abrupt faults: {_fmt_s(s['mean_t_dt_big'])} s "
+        f"({s['n_big_detected']} of {s['n_big']} big detected)"
+        + (
+            ""
+            if np.isnan(s["mean_t_dt_big"])
+            else f"  [bar ≤ 10 s: {'PASS' if s['mean_t_dt_big'] <= 10 else 'FAIL'}]"
+        )
+    )
+    if "table1_best_valid" in s:
+        best = ", ".join(f"{k}: {v}" for k, v in s["table1_best_valid"].items())
+        lines.append(
+            f"Table 1 lowest validation SSE — {best}  [bar dynamic GMDH lowest for "
+            "both: "
+            f"{'PASS' if s['table1_dynamic_best'] else 'FAIL'}]"
+        )
+    lines.append(
+        f"Runtime: {s['runtime_s']:.1f} s (n_jobs={cfg.n_jobs})"
+        + (
+            f"  [bar ≤ 300 s: {'PASS' if s['runtime_s'] <= 300 else 'FAIL'}]"
+            if n == 44 and not cfg.full
+            else ""
+        )
+    )
+    if not cfg.full:
+        lines.append(
+            f"Note: the 1-day incipient ramps were time-compressed to "
+            f"{cfg.compressed_ramp:.0f} s (run with --full for 86 400 s)."
+        )
+    return lines
+
+
+def table1_markdown(t1):
+    """Table 1 as markdown (model × output, SSE_t / SSE_v)."""
+    if t1 is None:
+        return "(Table 1 not computed)"
+    view = t1.set_index(["model", "output"])[["SSE_t", "SSE_v", "n_t", "n_v", "fit_s"]]
+    view = view.reset_index()
+    view.index = view.pop("model")
+    return to_markdown(view, "model")
+
+
+def table2_markdown(result):
+    """Our Table 2 beside the seed's: cells ``ours | seed``."""
+    comp = result.comparison.copy()
+    return to_markdown(comp, "fault")
+
+
+def undetected_markdown(result):
+    """Undetected scenarios with the measured effect/threshold ratio and why."""
+    df = result.scenarios
+    nd = df[~df["detected"]]
+    if nd.empty:
+        return "All scenarios run were detected."
+    lines = [
+        "| scenario | median abs(r_F)/thr in fault window (fault-free part) | "
+        "median abs(r_X)/thr in fault window (fault-free part) | note |",
+        "| --- | --- | --- | --- |",
+    ]
+    for _, r in nd.iterrows():
+        note = EFFECT_NOTES.get(r["fault"], "")
+        lines.append(
+            f"| {r['fault']} {r['mode']} | {r.get('effect_F', np.nan):.2f} "
+            f"({r.get('noise_F', np.nan):.2f}) | {r.get('effect_X', np.nan):.2f} "
+            f"({r.get('noise_X', np.nan):.2f}) | {note} |"
+        )
+    return "\n".join(lines)
+
+
+def scenario_markdown(result):
+    """Per-scenario results as markdown."""
+    cols = [
+        "fault",
+        "mode",
+        "strength",
+        "t_hor",
+        "label",
+        "t_dt",
+        "r_fd",
+        "r_td",
+        "fs_d",
+        "effect_F",
+        "effect_X",
+    ]
+    df = result.scenarios[[c for c in cols if c in result.scenarios.columns]].copy()
+    df.index = [f"{i + 1}" for i in range(len(df))]
+    return to_markdown(df, "#")
+
+
+def write_figures(result, out):
+    """Write the PNG figures; returns the list of file names."""
+    import matplotlib
+
+    if "MPLBACKEND" not in os.environ:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import DetectionTableDisplay, ModelOutputDisplay, ResidualDisplay
+
+    names = []
+    preds = result.plot_data.get("table1_predictions") or {}
+    dyn = {o: v for (o, m), v in preds.items() if m == "dynamic GMDH"}
+    if dyn:
+        fig, axes = plt.subplots(
+            len(dyn), 1, figsize=(8, 2.6 * len(dyn)), squeeze=False
+        )
+        for ax, (o, (y, yhat)) in zip(axes[:, 0], dyn.items(), strict=True):
+            n = min(len(y), 600)
+            ModelOutputDisplay(
+                np.arange(n), y[:n], yhat[:n], name=f"{o} (scaled)"
+            ).plot(
+                ax=ax,
+                title=f"{o}: system (—) and dynamic GMDH model (···), validation data",
+            )
+        fig.tight_layout()
+        fig.savefig(out / "fig8_system_vs_model.png", dpi=110)
+        plt.close(fig)
+        names.append("fig8_system_vs_model.png")
+    for (fault, mode), tr in result.plot_data.get("traces", {}).items():
+        d = ResidualDisplay(
+            tr["time"],
+            tr["residuals"],
+            thresholds=tr["thresholds"],
+            alarms=tr["alarms"].to_numpy(),
+            fault_window=tr["fault_window"],
+        )
+        d.plot(title=f"residuals, fault {fault} {mode} (shaded: fault window, alarms)")
+        d.figure_.tight_layout()
+        name = f"fig9_residuals_{fault}_{mode}.png"
+        d.figure_.savefig(out / name, dpi=110)
+        plt.close(d.figure_)
+        names.append(name)
+    d = DetectionTableDisplay(
+        result.table2, reference=result.seed_table2, modes=MODES
+    ).plot(
+        titles=(
+            f"gmdh-sklearn ({n_detected(result.table2)} detected)",
+            f"seed paper ({n_detected(result.seed_table2)} detected)",
+        )
+    )
+    d.figure_.tight_layout()
+    d.figure_.savefig(out / "table2_heatmap.png", dpi=110)
+    plt.close(d.figure_)
+    names.append("table2_heatmap.png")
+    return names
+
+
+def write_report(result, out, *, command="gmdh-damadics", figures=True):
+    """Write ``report.md``, CSVs and PNGs into ``out``; returns the report text."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    result.scenarios.to_csv(out / "scenarios.csv", index=False)
+    result.table2.to_csv(out / "table2.csv")
+    result.seed_table2.to_csv(out / "table2_seed.csv")
+    result.comparison.to_csv(out / "table2_comparison.csv")
+    result.validation.to_csv(out / "validation_fault_free.csv", index=False)
+    if result.table1 is not None:
+        result.table1.to_csv(out / "table1.csv", index=False)
+    fig_names = write_figures(result, out) if figures else []
+    text = render_report(result, command=command, figures=fig_names)
+    (out / "report.md").write_text(text, encoding="utf-8")
+    return text
+
+
+def render_report(result, *, command="gmdh-damadics", figures=()):
+    """The markdown report of a run."""
+    import sklearn
+
+    from .. import __version__
+
+    cfg = result.config
+    thr = ", ".join(f"{k} = {v:.4g}" for k, v in _thresholds(result).items())
+    t = result.timings
+    parts = [
+        "# DAMADICS Step-I fault-detection benchmark (gmdh-sklearn)",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"scikit-learn {sklearn.__version__}, gmdh-sklearn {__version__}  ",
+        f"Runtime: {t.get('total_s', float('nan')):.1f} s "
+        "(simulation of identification data "
+        f"{t.get('simulate_identification_s', 0):.1f} s, "
+        f"Table 1 {t.get('table1_s', 0):.1f} s, detector fit "
+        f"{t.get('detector_fit_s', 0):.1f} s, "
+        f"fault-free validation {t.get('validation_s', 0):.1f} s, scenario simulation "
+        f"{t.get('simulate_scenarios_s', 0):.1f} s, scoring "
+        f"{t.get('scoring_s', 0):.1f} s)",
+        "",
+        "## Summary",
+        "",
+        *[f"- {line}" for line in summary_lines(result)],
+        "",
+        "## Setup",
+        "",
+        f"- Identification: {cfg.n_id_records} fault-free simulator records of "
+        f"{cfg.id_duration:.0f} s, excitation `{cfg.excitation}` (the Step-I "
+        "scenarios run on "
+        "the DGen sines, so the models are identified in that regime; records differ "
+        "by "
+        "their noise seeds). Seed: " + str(cfg.random_state) + ".",
+        f"- Models (seed §4): F = r_F(X, P1, P2, T1), X = r_X(CV, P1, P2, T1), "
+        f"DynamicGMDHRegressor(n_d={cfg.n_d}, n_select={cfg.n_select}, "
+        f"max_layers={cfg.max_layers}).",
+        "- Thresholds: out-of-fold residuals (one fold per identification record), "
+        "target "
+        f"false-alarm rate {cfg.false_alarm_rate:g}, threshold_scale "
+        f"{cfg.threshold_scale:g}, "
+        f"persistence {cfg.min_alarm_duration} samples: {thr}.",
+        f"- Decision DD: OR of the residual alarms held for {cfg.hold} s (one DGen CV "
+        "period). Detected = a rising edge of DD in [t_from, t_hor) after which DD "
+        "stays "
+        "high to t_hor (PICalc's last rising edge is a permanent detection). DM_F / "
+        "DM_X: "
+        "the residual(s) whose own held alarm covers at least half of [t_edge, t_hor).",
+        f"- Fault-free validation: {cfg.n_ff_scenarios} DGen scenarios of 1500 s with "
+        "seeds "
+        "not used for identification or calibration; false detection rate = fraction "
+        "of "
+        "[t_on, t_hor) = [300, 1500) s with DD high.",
+        "- Incipient scenarios: "
+        + (
+            "full length (86 400 s ramps)."
+            if cfg.full
+            else f"the 1-day ramps are **time-compressed** to "
+            f"{cfg.compressed_ramp:.0f} s (t_hor = t_from + ramp + "
+            "600 s); `--full` runs them at full length."
+        ),
+        "",
+        "## Table 1 — SSE on training (SSE_t) and validation (SSE_v) data",
+        "",
+        "Output scaled to [−0.8, 0.8] by the training range; free-run (parallel-model) "
+        "outputs; first 20 s of each record dropped. Seed paper: MLP 0.191 / 0.650, "
+        "static "
+        "GMDH 0.231 / 0.259, dynamic GMDH 0.163 / 0.166 (real data, other sample "
+        "sizes).",
+        "",
+        table1_markdown(result.table1),
+        "",
+        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: the "
+        "seed paper)",
+        "",
+        f"Detected: this package {n_detected(result.table2)}, seed paper "
+        f"{result.summary['seed_detected_same_scenarios']} (of the scenarios run). "
+        "Blank = DGen defines no such scenario.",
+        "",
+        table2_markdown(result),
+        "",
+        "## Scenarios not detected, and why",
+        "",
+        "Effect = median |residual|/threshold over the fault window; in brackets the "
+        "same "
+        "over the fault-free part [t_on, t_from). A ratio well below 1 means the fault "
+        "stays inside the noise band of the residual.",
+        "",
+        undetected_markdown(result),
+        "",
+        "## Per-scenario results",
+        "",
+        "t_dt: time from t_from to the last rising edge of DD (s, −1 = not "
+        "determinable); "
+        "r_fd over [t_on, t_from), r_td over [t_from, t_hor); fs_d: fault strength at "
+        "detection (PICalc conventions, `gmdh_sklearn.metrics.detection_indices`).",
+        "",
+        scenario_markdown(result),
+        "",
+        "## Fault-free validation scenarios",
+        "",
+        to_markdown(result.validation, "#"),
+        "",
+    ]
+    if figures:
+        parts += ["## Figures", "", *[f"![{f}]({f})" for f in figures], ""]
+    return "\n".join(parts)
+
+
+def _thresholds(result):
+    from ._benchmark import _thr_dict
+
+    return _thr_dict(result.detector)

@@ -1,0 +1,330 @@
+"""Tests of the DAMADICS benchmark: Table-2 layout, scenario scoring, Table 1."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gmdh_sklearn.damadics._benchmark import parse_scenarios, summarize
+from gmdh_sklearn.damadics._scoring import (
+    hold_decision,
+    permanent_detection,
+    score_residual_alarms,
+)
+from gmdh_sklearn.damadics._table1 import NARXMLP, lag_matrix
+from gmdh_sklearn.damadics._tables import (
+    DGEN_MODES,
+    SEED_TABLE2,
+    compare_table2,
+    detection_label,
+    n_detected,
+    seed_table2,
+    step1_cells,
+    table2,
+)
+
+# ---------------------------------------------------------------- Table 2 ---
+
+
+def test_step1_cells_are_the_44_scenarios():
+    cells = step1_cells()
+    assert len(cells) == 44
+    assert sum(m == "I" for _, m in cells) == 10
+    assert sum(m != "I" for _, m in cells) == 34
+    # DGen refuses abrupt f3, f4, f5, f6, f9 and abrupt S/M of f2, f11, f15, f17.
+    for f in ("f3", "f4", "f5", "f6", "f9"):
+        assert DGEN_MODES[f] == "I"
+    for f in ("f2", "f11", "f15", "f17"):
+        assert "S" not in DGEN_MODES[f] and "M" not in DGEN_MODES[f]
+
+
+def test_step1_cells_match_the_simulator():
+    from gmdh_sklearn.damadics import step1_scenarios
+    from gmdh_sklearn.damadics._benchmark import _sc_dict
+
+    got = [(d["fault"], d["mode"]) for d in map(_sc_dict, step1_scenarios())]
+    assert sorted(got) == sorted(step1_cells())
+
+
+def test_seed_table_is_the_published_one():
+    seed = seed_table2()
+    assert n_detected(seed) == 31
+    # f10 abrupt S is blank in the seed's table (not reported)
+    assert set(SEED_TABLE2) == set(step1_cells()) - {("f10", "S")}
+    assert (seed.loc["f14", ["S", "M", "B"]] == "ND").all()
+    assert seed.loc["f17", "I"] == "DM_F,X"
+    assert seed.loc["f3", "S"] == ""  # DGen defines no abrupt f3
+
+
+def test_table2_layout_blank_where_no_scenario():
+    t = table2(
+        pd.DataFrame(
+            {"fault": ["f1", "f13"], "mode": ["S", "I"], "label": ["DM_X", "DM_F"]}
+        )
+    )
+    assert list(t.columns) == ["description", "S", "M", "B", "I"]
+    assert list(t.index) == [f"f{i}" for i in range(1, 20)]
+    assert t.loc["f1", "S"] == "DM_X"
+    assert t.loc["f13", "I"] == "DM_F"
+    assert t.loc["f1", "M"] == ""
+    assert n_detected(t) == 2
+    assert t.loc["f17", "description"].startswith("Unexpected pressure")
+
+
+@pytest.mark.parametrize(
+    ("cells", "match"),
+    [
+        ({("f3", "S"): "ND"}, "no abrupt S scenario"),
+        ({("f20", "S"): "ND"}, "Unknown fault"),
+        ({("f1", "X"): "ND"}, "Unknown mode"),
+        ({("f1", "S"): "yes"}, "Unknown label"),
+    ],
+)
+def test_table2_rejects_bad_cells(cells, match):
+    with pytest.raises(ValueError, match=match):
+        table2(cells)
+
+
+def test_table2_needs_columns():
+    with pytest.raises(ValueError, match="missing"):
+        table2(pd.DataFrame({"fault": ["f1"], "mode": ["S"]}))
+
+
+def test_compare_table2_cells():
+    ours = table2({("f18", "S"): "ND", ("f1", "B"): "DM_F,X"})
+    comp = compare_table2(ours)
+    assert list(comp.columns) == [
+        "description",
+        "S",
+        "M",
+        "B",
+        "I",
+        "seed S",
+        "seed M",
+        "seed B",
+        "seed I",
+    ]
+    assert (comp.loc["f18", "S"], comp.loc["f18", "seed S"]) == ("ND", "DM_F")
+    assert (comp.loc["f1", "B"], comp.loc["f1", "seed B"]) == ("DM_F,X", "DM_X")
+    assert (comp.loc["f1", "S"], comp.loc["f1", "seed S"]) == ("–", "DM_X")  # not run
+    assert comp.loc["f10", "seed S"] == "–"  # not reported by the seed
+    assert comp.loc["f3", "S"] == comp.loc["f3", "seed S"] == ""
+
+
+def test_detection_label():
+    assert detection_label(True, True) == "DM_F,X"
+    assert detection_label(False, True) == "DM_X"
+    assert detection_label(True, False) == "DM_F"
+    assert detection_label(False, False) == "ND"
+
+
+def test_parse_scenarios():
+    assert parse_scenarios(None) == step1_cells()
+    assert parse_scenarios("all") == step1_cells()
+    assert parse_scenarios("f18,f19") == [
+        ("f18", "S"),
+        ("f18", "M"),
+        ("f18", "B"),
+        ("f18", "I"),
+        ("f19", "S"),
+        ("f19", "M"),
+        ("f19", "B"),
+    ]
+    assert parse_scenarios("f17:incipient, f2-B, 1") == [
+        ("f1", "S"),
+        ("f2", "B"),
+        ("f17", "I"),
+    ]
+    assert parse_scenarios("44,4") == [("f2", "B"), ("f19", "B")]
+    for bad, match in [
+        ("f3B", "no mode B"),
+        ("f20", "Unknown fault"),
+        ("45", "out of range"),
+        ("x1", "Cannot parse"),
+        ("f1Q", "Unknown mode"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_scenarios(bad)
+
+
+# ---------------------------------------------------------------- scoring ---
+
+
+def test_hold_decision_known_answer():
+    a = np.zeros(12, bool)
+    a[[2, 8]] = True
+    assert hold_decision(a, 0).tolist() == a.tolist()
+    assert np.flatnonzero(hold_decision(a, 3)).tolist() == [2, 3, 4, 5, 8, 9, 10, 11]
+    with pytest.raises(ValueError, match="hold"):
+        hold_decision(a, -1)
+    assert not hold_decision(np.zeros(5, bool), 10).any()
+
+
+@settings(max_examples=25, deadline=None)
+@given(bits=st.lists(st.booleans(), min_size=1, max_size=60), hold=st.integers(0, 20))
+def test_hold_decision_properties(bits, hold):
+    a = np.array(bits)
+    dd = hold_decision(a, hold)
+    assert dd.shape == a.shape
+    assert np.all(dd[a])  # never lower than the alarm
+    # high at k iff an alarm within the last `hold` samples
+    for k in range(a.size):
+        assert dd[k] == a[max(0, k - hold) : k + 1].any()
+
+
+def test_permanent_detection_cases():
+    t = np.arange(10.0)
+    assert permanent_detection(t >= 6, t, 5, 10) == 6.0
+    # detection that drops before the horizon is not permanent
+    assert permanent_detection((t >= 6) & (t < 9), t, 5, 10) is None
+    # high before t_from and never re-rising: t_dt not determinable
+    assert permanent_detection(t >= 2, t, 5, 10) is None
+    # last rising edge counts
+    dd = np.isin(t, [5, 6, 8, 9])
+    assert permanent_detection(dd, t, 5, 10) == 8.0
+    # horizon shorter than the data: only the zone matters
+    assert permanent_detection((t >= 6) & (t < 8), t, 5, 8) == 6.0
+
+
+def _fake_indices(dd, t, fs, t_on, t_from, t_hor):
+    from gmdh_sklearn.metrics import detection_indices
+
+    r = detection_indices(dd, fs, t, t_on=t_on, t_hor=t_hor)
+    return {k: getattr(r, k) for k in ("t_dt", "r_fd", "r_td", "fs_d")}
+
+
+def test_score_residual_alarms_hand_made():
+    t = np.arange(1500.0)
+    fs = np.where(t >= 900, 0.75, 0.0)
+    # F residual alarms permanently from 903 s; X pulses once per 100-s cycle
+    a_f = t >= 903
+    a_x = (t >= 950) & ((t % 100) < 10)
+    row = score_residual_alarms(
+        {"F": a_f, "X": a_x},
+        t,
+        300,
+        900,
+        1500,
+        hold=100,
+        indices=_fake_indices,
+        fault_strength=fs,
+    )
+    assert row["detected"] and row["label"] == "DM_F,X"
+    assert row["t_edge"] == 903.0
+    assert row["t_dt"] == 3.0 and row["fs_d"] == 0.75
+    assert row["r_fd"] == 0.0
+    assert row["r_td"] == pytest.approx(597 / 600)
+    # without the hold the pulsing X residual does not detect on its own
+    row0 = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 900, 1500, hold=0)
+    assert row0["label"] == "DM_F"
+
+
+def test_score_residual_alarms_not_detected_and_false_alarm():
+    t = np.arange(1500.0)
+    fs = np.where(t >= 900, 0.25, 0.0)
+    a_f = (t >= 500) & (t < 505)  # a false alarm only
+    row = score_residual_alarms(
+        {"F": a_f, "X": np.zeros(1500, bool)},
+        t,
+        300,
+        900,
+        1500,
+        hold=10,
+        indices=_fake_indices,
+        fault_strength=fs,
+    )
+    assert not row["detected"] and row["label"] == "ND" and np.isnan(row["t_edge"])
+    assert row["t_dt"] == -1.0
+    # alarm high from before t_from on: PICalc latches no edge
+    row = score_residual_alarms(
+        {"F": t >= 850, "X": np.zeros(1500, bool)},
+        t,
+        300,
+        900,
+        1500,
+        hold=0,
+        indices=_fake_indices,
+        fault_strength=fs,
+    )
+    assert not row["detected"] and row["t_dt"] == -1.0
+
+
+def test_score_residual_alarms_alternating_residuals():
+    t = np.arange(1000.0)
+    a_f = (t >= 600) & ((t // 50) % 2 == 0)
+    a_x = (t >= 600) & ((t // 50) % 2 == 1)
+    row = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 500, 1000, hold=0)
+    assert row["detected"] and row["t_edge"] == 600.0
+    assert row["label"] == "DM_F,X"  # each covers half of the detected stretch
+    # X only at the very end: permanent on its own, but credited to F
+    row = score_residual_alarms(
+        {"F": t >= 600, "X": t >= 990}, t, 300, 500, 1000, hold=0
+    )
+    assert row["label"] == "DM_F"
+    # neither reaches the share: the larger one is named
+    a_f = (t >= 600) & (t % 100 < 70)
+    a_x = (t >= 600) & (t % 100 >= 70)
+    row = score_residual_alarms(
+        {"F": a_f, "X": a_x}, t, 300, 500, 1000, hold=0, min_share=0.99
+    )
+    assert row["label"] == "DM_F"
+
+
+def test_score_residual_alarms_length_check():
+    with pytest.raises(ValueError, match="samples"):
+        score_residual_alarms({"F": np.zeros(5, bool)}, np.arange(6.0), 0, 2, 6, hold=0)
+
+
+def test_summarize_bars():
+    scen = pd.DataFrame(
+        {
+            "fault": ["f1", "f18", "f19"],
+            "mode": ["B", "B", "S"],
+            "detected": [True, True, False],
+            "t_dt": [4.0, 8.0, -1.0],
+        }
+    )
+    val = pd.DataFrame(
+        {"r_fd": [0.0, 0.02], "alarm_rate": [0.0, 0.001], "false_detections": [0, 1]}
+    )
+    t1 = pd.DataFrame(
+        {
+            "output": ["F", "F", "X", "X"],
+            "model": ["MLP (NARX, free run)", "dynamic GMDH"] * 2,
+            "SSE_v": [1.0, 0.5, 0.1, 0.2],
+        }
+    )
+    s = summarize(
+        scen, val, t1, {"total_s": 12.0}, [("f1", "B"), ("f18", "B"), ("f19", "S")]
+    )
+    assert s["n_detected"] == 2 and s["seed_detected_same_scenarios"] == 3
+    assert s["mean_t_dt_big"] == 6.0
+    assert s["false_detection_rate"] == pytest.approx(0.01)
+    assert s["n_false_detections"] == 1
+    assert s["table1_best_valid"] == {"F": "dynamic GMDH", "X": "MLP (NARX, free run)"}
+    assert s["table1_dynamic_best"] is False
+
+
+# ---------------------------------------------------------------- Table 1 ---
+
+
+def test_lag_matrix_respects_groups():
+    U = np.arange(6.0)[:, None]
+    L = lag_matrix(U, 2, groups=[0, 0, 0, 1, 1, 1])
+    assert L[:, 0].tolist() == U[:, 0].tolist()
+    assert L[:, 1].tolist() == [0, 0, 1, 3, 3, 4]
+    assert L[:, 2].tolist() == [0, 0, 0, 3, 3, 3]
+
+
+def test_narx_mlp_free_run_on_linear_system():
+    # y(k) = 0.7 y(k-1) + 0.3 u(k): a NARX MLP simulated recursively tracks it
+    rng = np.random.default_rng(0)
+    u = np.repeat(rng.uniform(-0.5, 0.5, 100), 20)
+    y = np.zeros_like(u)
+    for k in range(1, u.size):
+        y[k] = 0.7 * y[k - 1] + 0.3 * u[k]
+    m = NARXMLP(n_lag=1, random_state=0).fit(u[:, None], y)
+    yhat = m.predict(u[:, None])
+    assert yhat.shape == y.shape
+    assert np.sqrt(np.mean((yhat[10:] - y[10:]) ** 2)) < 0.1 * np.std(y)
