@@ -229,9 +229,10 @@ def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
         if noise:
             k = np.arange(k0, k1)
             sine = _SINE_50HZ * np.sin(np.pi * 0.25 * (k % 8))
-            cv_noise = np.empty((n_rows, k1 - k0))
-            for r, g in enumerate(cv_gens):
-                cv_noise[r] = g.normal(0.0, NOISE_STD, k1 - k0) + sine
+            cv_noise = np.zeros((n_rows, k1 - k0))
+            # only rows of lanes still running: finished lanes need no noise
+            for r in np.unique(cv_row[n_samples > s0]):
+                cv_noise[r] = cv_gens[r].normal(0.0, NOISE_STD, k1 - k0) + sine
         else:
             cv_noise = np.zeros((1, k1 - k0))
         _act._advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault,
