@@ -6,11 +6,13 @@ simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`
 
 from ._detector import FaultDetector
 from ._dynamic import DynamicGMDHRegressor
+from ._static import GMDHRegressor
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DynamicGMDHRegressor",
     "FaultDetector",
+    "GMDHRegressor",
     "__version__",
 ]

@@ -1,0 +1,351 @@
+"""GMDHRegressor: the static GMDH network (multilayer iterative algorithm)."""
+
+from numbers import Integral, Real
+from typing import ClassVar
+
+import numpy as np
+import pandas as pd
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._static_neurons import STATIC_KINDS
+from ._synthesis import CRITERIA, SELECTIONS, grow_network, predict_network
+
+
+def _check_output_range(output_range):
+    try:
+        lo, hi = (float(v) for v in output_range)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"output_range must be a pair (low, high), got {output_range!r}"
+        ) from None
+    if not -1.0 < lo < hi < 1.0:
+        raise ValueError(
+            "output_range must satisfy -1 < low < high < 1 so that the inverse "
+            f"activation atanh stays finite, got {output_range!r}; the seed "
+            "uses (-0.8, 0.8)"
+        )
+    return lo, hi
+
+
+class GMDHRegressor(RegressorMixin, BaseEstimator):
+    """Static GMDH neural network (Ivakhnenko's multilayer iterative algorithm).
+
+    The network grows layer by layer. Every candidate neuron reads ``p``
+    inputs of the current layer (features, or outputs of the neurons kept in
+    the previous layer), is fitted on its own by least squares on a training
+    part of the data, and is scored by an external criterion on data it was
+    not fitted on. The best ``n_select`` neurons of a layer feed the next
+    one; growth stops when a layer no longer improves the best criterion.
+    The output is the best neuron of the best layer, and only the neurons
+    feeding it are kept.
+
+    Parameters
+    ----------
+    neuron : {"quadratic", "linear", "linear_cov", "tanh"}, default="quadratic"
+        Neuron transfer function. ``"quadratic"`` is Ivakhnenko's polynomial
+        ``a0 + a1 u1 + a2 u2 + a3 u1^2 + a4 u2^2 + a5 u1 u2``; ``"linear"``
+        drops the second-order terms, ``"linear_cov"`` keeps only the cross
+        term; ``"tanh"`` is ``tanh(a0 + a1 u1 + a2 u2)``, fitted on
+        ``atanh(y)`` with the target scaled to ``output_range``.
+    p : int, default=2
+        Inputs per neuron. With fewer layer inputs than ``p`` one neuron takes
+        them all (so a single feature works). ``p=3`` is more expressive and
+        costs about ten times more per layer.
+    validation_fraction : float in (0, 1), default=0.3
+        Share of the samples forming the selection part on which the
+        ``regularity`` criteria score the neurons. Ignored by ``press``.
+    shuffle : bool, default=True
+        Draw the selection part at random (seeded by ``random_state``);
+        otherwise it is the last rows.
+    criterion : {"regularity", "symmetric_regularity", "press"}, \
+            default="regularity"
+        External criterion: SSE on the selection part; that plus the SSE of
+        the neuron fitted on the selection part measured on the training
+        part; or the exact leave-one-out SSE on all data (no split).
+    selection : {"constant", "optimal", "soft"}, default="constant"
+        ``"constant"`` keeps the ``n_select`` best neurons per layer;
+        ``"optimal"`` keeps those within 10 % of the layer's best criterion
+        (at most ``n_select``); ``"soft"`` keeps the best one and fills the
+        remaining places by binary tournaments.
+    n_select : int, default=10
+        Neurons kept per layer.
+    max_layers : int, default=10
+        Maximum number of layers.
+    tol : float, default=1e-3
+        A layer counts as an improvement when its best criterion is lower
+        than the best so far by more than ``tol`` times the latter.
+    alpha : float, default=1e-6
+        Ridge term of every neuron's least squares, relative to the mean
+        diagonal of its normal equations.
+    admix_inputs : bool, default=True
+        Re-admit the original features as inputs of every layer (the
+        generalised, relaxation variant of GMDH); ``False`` is the classical
+        multilayer algorithm where layer ``l > 1`` reads neurons only.
+    n_jobs : int, default=None
+        Parallel workers over chunks of candidates (joblib; ``None`` means 1
+        unless in a :func:`joblib.parallel_config` context). Results do not
+        depend on it.
+    verbose : int, default=0
+        Print one line per layer (candidates, kept, best criterion, time).
+    random_state : int, RandomState instance or None, default=None
+        Seeds the shuffled split and the ``soft`` selection.
+    output_range : tuple of two floats, default=(-0.8, 0.8)
+        Range the target is scaled to for ``neuron="tanh"`` (seed §4).
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Number of features seen during fit.
+    feature_names_in_ : ndarray of shape (n_features_in_,)
+        Names of features seen during fit (only when X has string column
+        names).
+    networks_ : list of Network
+        One pruned network per output, as plain data (see
+        :mod:`gmdh_sklearn._synthesis`).
+    network_ : Network
+        The network of the first (for 1-D ``y``, the only) output.
+    n_layers_ : int
+        Layers of the (first) pruned network.
+    layer_criteria_ : ndarray
+        Best criterion of every layer grown for the (first) output, in the
+        network's working units (standardised target).
+
+    See Also
+    --------
+    DynamicGMDHRegressor : GMDH network of dynamic (IIR + tanh) neurons.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn import GMDHRegressor
+    >>> rng = np.random.RandomState(0)
+    >>> X = rng.uniform(-1, 1, size=(400, 5))
+    >>> y = 1 + X[:, 0] * X[:, 1] - 0.5 * X[:, 2] ** 2
+    >>> reg = GMDHRegressor(random_state=0).fit(X, y)
+    >>> round(reg.score(X, y), 3)
+    1.0
+    >>> reg.summary()[["layer", "inputs"]].iloc[-1].tolist()
+    [2, 'L1N0, x2']
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "neuron": [StrOptions(set(STATIC_KINDS))],
+        "p": [Interval(Integral, 1, None, closed="left")],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
+        "shuffle": ["boolean"],
+        "criterion": [StrOptions(set(CRITERIA))],
+        "selection": [StrOptions(set(SELECTIONS))],
+        "n_select": [Interval(Integral, 1, None, closed="left")],
+        "max_layers": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="left")],
+        "alpha": [Interval(Real, 0, None, closed="left")],
+        "admix_inputs": ["boolean"],
+        "n_jobs": [Integral, None],
+        "verbose": ["verbose"],
+        "random_state": ["random_state"],
+        "output_range": [tuple, list],
+    }
+
+    def __init__(
+        self,
+        neuron="quadratic",
+        *,
+        p=2,
+        validation_fraction=0.3,
+        shuffle=True,
+        criterion="regularity",
+        selection="constant",
+        n_select=10,
+        max_layers=10,
+        tol=1e-3,
+        alpha=1e-6,
+        admix_inputs=True,
+        n_jobs=None,
+        verbose=0,
+        random_state=None,
+        output_range=(-0.8, 0.8),
+    ):
+        self.neuron = neuron
+        self.p = p
+        self.validation_fraction = validation_fraction
+        self.shuffle = shuffle
+        self.criterion = criterion
+        self.selection = selection
+        self.n_select = n_select
+        self.max_layers = max_layers
+        self.tol = tol
+        self.alpha = alpha
+        self.admix_inputs = admix_inputs
+        self.n_jobs = n_jobs
+        self.verbose = verbose
+        self.random_state = random_state
+        self.output_range = output_range
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
+
+    def _kind(self):
+        return STATIC_KINDS[self.neuron]()
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y):
+        """Grow the network on ``X, y``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training data; NaN and infinite values are rejected.
+        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
+            Target; one network is grown per output column.
+
+        Returns
+        -------
+        self : GMDHRegressor
+            Fitted estimator.
+        """
+        X, y = validate_data(
+            self,
+            X,
+            y,
+            dtype=np.float64,
+            y_numeric=True,
+            multi_output=True,
+            ensure_min_samples=2,
+        )
+        kind = self._kind()
+        if self.neuron == "tanh":
+            out_lo, out_hi = _check_output_range(self.output_range)
+        if self.criterion == "press" and not kind.supports_press:
+            raise ValueError(
+                f"criterion='press' is not available for neuron={self.neuron!r} "
+                "(no exact leave-one-out residuals); use criterion='regularity'"
+            )
+        Y = y.reshape(len(y), -1)
+        spread = np.ptp(Y, axis=0)
+        if np.any(spread <= 1e-12 * np.maximum(1.0, np.abs(Y).max(axis=0))):
+            raise ValueError(
+                "y is constant (for at least one output): a GMDH network "
+                "needs a varying target; check the target column, or predict "
+                "the constant directly (e.g. sklearn.dummy.DummyRegressor)"
+            )
+        n = X.shape[0]
+        rng = check_random_state(self.random_state)
+        weight, select = self._split(n, rng)
+
+        self.x_mean_ = X.mean(axis=0)
+        x_scale = X.std(axis=0)
+        self.x_scale_ = np.where(x_scale > 0, x_scale, 1.0)
+        Zs = (X - self.x_mean_) / self.x_scale_
+        if self.neuron == "tanh":
+            y_min, y_max = Y.min(axis=0), Y.max(axis=0)
+            self.y_scale_ = (y_max - y_min) / (out_hi - out_lo)
+            self.y_offset_ = y_min - out_lo * self.y_scale_
+        else:
+            self.y_offset_ = Y.mean(axis=0)
+            self.y_scale_ = Y.std(axis=0)
+        Ys = (Y - self.y_offset_) / self.y_scale_
+
+        self.networks_ = [
+            grow_network(
+                Zs,
+                Ys[:, j],
+                kind,
+                train_weight=weight,
+                select_mask=select,
+                criterion=self.criterion,
+                selection=self.selection,
+                n_select=self.n_select,
+                p=self.p,
+                max_layers=self.max_layers,
+                tol=self.tol,
+                alpha=self.alpha,
+                admix_inputs=self.admix_inputs,
+                n_jobs=self.n_jobs,
+                random_state=rng,
+                verbose=self.verbose,
+            )
+            for j in range(Ys.shape[1])
+        ]
+        self.network_ = self.networks_[0]
+        self.n_layers_ = self.network_.n_layers
+        self.layer_criteria_ = self.network_.layer_criteria
+        self._y_ndim = y.ndim
+        return self
+
+    def _split(self, n, rng):
+        """Least-squares weights of the training part and the selection mask."""
+        if self.criterion == "press":
+            return np.ones(n), None
+        n_sel = round(self.validation_fraction * n)
+        n_sel = min(max(n_sel, 1), n - 1)
+        order = rng.permutation(n) if self.shuffle else np.arange(n)
+        select = np.zeros(n, dtype=bool)
+        select[order[n - n_sel :]] = True
+        return (~select).astype(np.float64), select
+
+    def predict(self, X):
+        """Predict with the pruned network(s).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        y_pred : ndarray of shape (n_samples,) or (n_samples, n_outputs)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        Zs = (X - self.x_mean_) / self.x_scale_
+        kind = self._kind()
+        Y = np.column_stack([predict_network(net, kind, Zs) for net in self.networks_])
+        Y = Y * self.y_scale_ + self.y_offset_
+        return Y[:, 0] if self._y_ndim == 1 else Y
+
+    def summary(self):
+        """Kept neurons of the pruned network(s), one row per neuron.
+
+        Returns
+        -------
+        table : pandas.DataFrame
+            Columns ``output`` (only for multi-output ``y``), ``layer``,
+            ``neuron`` (id ``L<layer>N<index>``), ``inputs`` (feature names
+            or neuron ids), ``kind``, ``criterion``, ``n_params``,
+            ``equation`` (in standardised units, inputs ``u1..uq`` in the
+            order of ``inputs``) and ``coefficients``.
+        """
+        check_is_fitted(self)
+        kind = self._kind()
+        names = getattr(self, "feature_names_in_", None)
+        if names is None:
+            names = [f"x{j}" for j in range(self.n_features_in_)]
+        rows = []
+        for out, net in enumerate(self.networks_):
+            for li, layer in enumerate(net.layers, start=1):
+                q = layer.sources.shape[1]
+                for j in range(layer.n_neurons):
+                    inputs = [
+                        str(names[idx]) if src == 0 else f"L{src}N{idx}"
+                        for src, idx in layer.sources[j]
+                    ]
+                    info = kind.describe(layer.params[j], q)
+                    rows.append(
+                        {
+                            "output": out,
+                            "layer": li,
+                            "neuron": f"L{li}N{j}",
+                            "inputs": ", ".join(inputs),
+                            "kind": kind.name,
+                            "criterion": float(layer.criteria[j]),
+                            **info,
+                        }
+                    )
+        table = pd.DataFrame(rows)
+        if self._y_ndim == 1:
+            table = table.drop(columns="output")
+        return table
