@@ -408,8 +408,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         n = sw.shape[0]
         select = np.zeros(n, dtype=bool)
         for a, b in itertools.pairwise(segments):
-            n_sel = math.ceil(self.validation_fraction * (b - a)) if b > a else 0
-            select[b - n_sel : b] = True
+            # as GMDHRegressor(shuffle=False) does for one sequence
+            n_sel = min(max(round(self.validation_fraction * (b - a)), 1), b - a - 1)
+            if n_sel > 0:
+                select[b - n_sel : b] = True
         return np.where(select, 0.0, sw), np.where(select, sw, 0.0)
 
     def _check_enough_samples(self, n, segments, train_w, select_w, n_features):

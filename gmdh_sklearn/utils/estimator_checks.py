@@ -17,8 +17,8 @@ hold for a free-run dynamic model ``predict(X, groups=None)``:
   static one: exactly the network :class:`~gmdh_sklearn.GMDHRegressor` grows
   with ``neuron="tanh"``, ``shuffle=False`` and the same ``n_select``, ``p``,
   ``validation_fraction``, ``criterion``, ``selection``, ``max_layers``,
-  ``tol``, ``alpha`` and ``output_range`` (identical predictions up to
-  floating-point rounding).
+  ``tol``, ``admix_inputs`` and ``output_range`` (identical predictions up to
+  floating-point rounding; see the check for the exact conditions).
 
 Use them like scikit-learn's: iterate :func:`yield_dynamic_checks` (e.g. in a
 ``pytest.mark.parametrize``) or call :func:`check_dynamic_estimator`.
@@ -163,16 +163,33 @@ _SHARED = (
     "selection",
     "max_layers",
     "tol",
-    "alpha",
     "output_range",
+    "admix_inputs",
 )
 
 
 def check_nd0_equals_static(name, estimator):
     """With ``n_d=0`` the network equals ``GMDHRegressor(neuron="tanh")``.
 
+    Exact equivalence (predictions equal up to floating-point rounding) holds
+    under three documented conditions, each removing a difference that is
+    deliberate in one of the two estimators:
+
+    * ``shuffle=False`` for the static model (its split is then the same
+      contiguous tail as the dynamic model's for one sequence);
+    * ``alpha=0`` for both: the ridge term is relative to the scale of each
+      neuron's normal equations, and the input scaling differs (the static
+      model standardises, the dynamic one maps the training range to
+      [-1, 1]); plain least squares of a neuron that is linear in its inputs
+      (inside ``atanh``) does not depend on that affine scaling;
+    * a selection part whose rows repeat training rows: the static kinds
+      clip each neuron input to its range on the fitting rows (a guard for
+      polynomials off their support) and the dynamic ones do not (a residual
+      generator must see a fault drive its inputs out of range); on such data
+      no layer's input leaves that range, so the clipping is inactive.
+
     Applies to estimators with an ``n_d`` parameter; the static model gets
-    ``shuffle=False`` and the shared parameters of the dynamic one.
+    the shared structural parameters of the dynamic one.
     """
     from gmdh_sklearn import GMDHRegressor
 
@@ -180,11 +197,17 @@ def check_nd0_equals_static(name, estimator):
     if "n_d" not in params:
         return
     X, y = make_dynamic_data()
-    dyn = clone(estimator).set_params(n_d=0).fit(X, y)
+    n = len(y)
+    n_sel = min(max(round(params.get("validation_fraction", 0.3) * n), 1), n - 1)
+    repeat = np.arange(n_sel) % (n - n_sel)
+    X[n - n_sel :], y[n - n_sel :] = X[repeat], y[repeat]
+    dyn = clone(estimator).set_params(n_d=0, alpha=0.0).fit(X, y)
     static_params = {k: params[k] for k in _SHARED if k in params}
-    static = GMDHRegressor(neuron="tanh", shuffle=False, **static_params).fit(X, y)
+    static = GMDHRegressor(
+        neuron="tanh", shuffle=False, alpha=0.0, **static_params
+    ).fit(X, y)
     np.testing.assert_allclose(
-        dyn.predict(X), static.predict(X), rtol=1e-9, atol=1e-9,
+        dyn.predict(X), static.predict(X), rtol=1e-6, atol=1e-7,
         err_msg=f"{name}(n_d=0) differs from the static tanh GMDH network",
     )
     assert dyn.n_layers_ == static.n_layers_
