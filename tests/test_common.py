@@ -6,17 +6,42 @@ fast settings) and, for checks an estimator cannot pass by design, to
 reason}}``). GMDHRegressor passes every check with no expected failure.
 """
 
+import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from gmdh_sklearn import GMDHRegressor
+from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
+from gmdh_sklearn.utils.estimator_checks import yield_dynamic_checks
 
 #: Estimator instances under test (fast settings, deterministic).
 ESTIMATORS = [
     GMDHRegressor(random_state=0),
+    # sklearn's checks fit on 10-30 i.i.d. rows: n_d=1 keeps a neuron at 6
+    # parameters (fittable on 10 rows), and alpha=1e-3 keeps the step-shaped
+    # targets of some checks from producing a pole exactly at 1 (an
+    # integrator, inadmissible, so no neuron would survive).
+    DynamicGMDHRegressor(n_d=1, alpha=1e-3),
 ]
 
+#: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.
+DYNAMIC_ESTIMATORS = [DynamicGMDHRegressor(n_select=4, max_layers=3)]
+
+_ROWS_ARE_TIME = (
+    "rows are time steps: a dynamic model's prediction at row k depends on "
+    "the rows before it, so reordering or subsetting the rows changes it"
+)
+
 #: ``{class name: {check name: reason}}`` for checks that cannot hold.
-EXPECTED_FAILED_CHECKS = {}
+EXPECTED_FAILED_CHECKS = {
+    "DynamicGMDHRegressor": {
+        "check_methods_sample_order_invariance": _ROWS_ARE_TIME,
+        "check_methods_subset_invariance": _ROWS_ARE_TIME,
+        "check_sample_weight_equivalence_on_dense_data": (
+            "rows are time steps: repeating a row inserts time steps into the "
+            "sequence (and the check shuffles the rows), which changes the "
+            "dynamics; an integer weight only scales that row's equation"
+        ),
+    },
+}
 
 
 def _expected_failed_checks(estimator):
@@ -30,3 +55,12 @@ def test_sklearn_compatible_estimator(estimator, check):
 
 def test_gmdh_regressor_has_no_expected_failures():
     assert not _expected_failed_checks(GMDHRegressor())
+
+
+@pytest.mark.parametrize(
+    ("estimator", "check"),
+    [pair for est in DYNAMIC_ESTIMATORS for pair in yield_dynamic_checks(est)],
+    ids=lambda v: getattr(v, "__name__", type(v).__name__),
+)
+def test_dynamic_estimator_checks(estimator, check):
+    check(type(estimator).__name__, estimator)

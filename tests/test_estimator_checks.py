@@ -15,14 +15,15 @@ from gmdh_sklearn.utils.estimator_checks import (
     yield_dynamic_checks,
 )
 
-SMALL = DynamicGMDHRegressor(n_select=3, max_layers=2)
+# the default iir network is checked in tests/test_common.py; here the
+# feedback kind and the refinements
+FEEDBACK = DynamicGMDHRegressor(neuron="output_feedback_poly")
+REFINED = DynamicGMDHRegressor(n_select=3, refinement="iv+oe")
 
 
 @pytest.mark.parametrize(
     ("estimator", "check"),
-    list(yield_dynamic_checks(SMALL))
-    + list(yield_dynamic_checks(DynamicGMDHRegressor(neuron="output_feedback_poly")))
-    + [(DynamicGMDHRegressor(n_select=3, refinement="iv+oe"), check_groups_reset)],
+    [*yield_dynamic_checks(FEEDBACK), (REFINED, check_groups_reset)],
     ids=lambda v: v.__name__ if callable(v) and hasattr(v, "__name__") else "",
 )
 def test_dynamic_checks_pass(estimator, check):
