@@ -10,7 +10,11 @@ mean difference to a fault-free DGen run with the same noise seed
 """
 
 import argparse
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -31,11 +35,30 @@ def _timed(fn):
     return out, time.perf_counter() - t0
 
 
+_COLD = (
+    "import time; t = time.perf_counter();"
+    "from gmdh_sklearn.damadics import Scenario, run_scenario;"
+    "run_scenario(Scenario(1, 'big', duration=20), random_state=0);"
+    "print(time.perf_counter() - t)"
+)
+
+
+def cold_start_seconds():
+    """Import + numba compilation + a 20-s run, in a fresh process and cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", _COLD], env=env, check=True,
+                             capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def speed_table(n_jobs):
-    rows = []
-    _, t_compile = _timed(lambda: run_scenario(Scenario(1, "big", duration=20),
-                                               random_state=0))
-    rows.append(("first call (numba compile or cache load), 20 s", 20, t_compile))
+    rows = [("import + numba compilation (cold cache), 20-s run", 20,
+             cold_start_seconds())]
+    _, t_first = _timed(lambda: run_scenario(Scenario(1, "big", duration=20),
+                                             random_state=0))
+    rows.append(("first call in this process (cached kernel), 20-s run", 20,
+                 t_first))
     for sc in (Scenario(1, "big"), Scenario(13, "incipient"),
                Scenario(17, "incipient"), Scenario(2, "incipient")):
         _, t = _timed(lambda sc=sc: run_scenario(sc, random_state=0))
