@@ -89,7 +89,8 @@ class _Polynomial(NeuronKind):
 
     def chunk_size(self, n_samples, q):
         if self._moments_ok(q):
-            return int(np.clip((1 << 22) // max(1, n_samples), 32, 512))
+            # Each chunk passes over all its input columns: few, large chunks.
+            return 256
         return max(1, _DESIGN_ELEMENTS // max(1, n_samples * self.n_params(q)))
 
     def _moments_ok(self, q):
@@ -161,9 +162,30 @@ class _Polynomial(NeuronKind):
         return self._pack(coef, combos, pos, lo, hi)
 
     def evaluate(self, Z, combos, params, segments):
-        D = self._design(self._inputs(Z, combos, params))
-        k = D.shape[2]
-        return self._link(np.matmul(D, params[:, :k, None])[:, :, 0]).T
+        q = combos.shape[1]
+        terms = self._terms(q)
+        k = len(terms)
+        # (q, c, n) layout: every input of every candidate is one contiguous
+        # row, and the output accumulates term by term (no design stack).
+        U = np.ascontiguousarray(Z.T)[combos.T]
+        if params.shape[1] >= k + 2 * q:
+            for s in range(q):
+                lo, hi = params[:, k + s, None], params[:, k + q + s, None]
+                np.clip(U[s], lo, hi, out=U[s])
+        out = np.zeros(U.shape[1:])
+        tmp = np.empty_like(out)
+        for t, term in enumerate(terms):
+            coef = params[:, t, None]
+            if not term:
+                out += coef
+                continue
+            if len(term) == 1:
+                np.multiply(U[term[0]], coef, out=tmp)
+            else:
+                np.multiply(U[term[0]], U[term[1]], out=tmp)
+                tmp *= coef
+            out += tmp
+        return self._link(out).T
 
     def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
         if self._moments_ok(combos.shape[1]):
@@ -198,66 +220,86 @@ class _Polynomial(NeuronKind):
         q = combos.shape[1]
         cols, pos = np.unique(combos, return_inverse=True)
         pos = pos.reshape(combos.shape)
-        lo, hi = self._bounds(Z, cols, weight)
-        slots = [np.unique(pos[:, s], return_inverse=True) for s in range(q)]
+        lo = hi = None
         expo = [tuple(term.count(s) for s in range(q)) for term in self._terms(q)]
         k = len(expo)
         gram_e = {tuple(np.add(e1, e2).tolist()) for e1 in expo for e2 in expo}
         wsets = [weight] if score_weights is None else [weight, *score_weights.T]
         n_w = len(wsets)
         t = self._target(y)
-        requests = [("g", e, wi) for e in sorted(gram_e) for wi in range(n_w)]
-        requests += [("r", e, wi) for e in sorted(set(expo)) for wi in range(n_w)]
+        requests = [("g", e) for e in sorted(gram_e)]
+        requests += [("r", e) for e in sorted(set(expo))]
+        # Group moments by (leading slots, last exponent): one matrix product
+        # per group. Moments of one input are the same for every slot.
         groups, scalar_req = {}, []
-        for req in requests:
-            e = req[1]
+        for g, e in requests:
             support = tuple(s for s in range(q) if e[s] > 0)
-            if support:
-                groups.setdefault((support, e[support[-1]]), []).append(req)
-            else:
-                scalar_req.append(req)
+            if not support:
+                scalar_req.append((g, e))
+                continue
+            lead = support[:-1]
+            lead_e = tuple(e[s] for s in lead)
+            key = (lead, e[support[-1]])
+            groups.setdefault(key, {})[(g, lead_e)] = None
         max_p = max(max(e) for e in gram_e)
-        # For each support, the distinct tuples of columns its leading slots
-        # take in this chunk (left factor) and the last slot's columns.
+        # Distinct column tuples taken by the leading slots in this chunk.
         prefix = {}
-        for support, _ in groups:
-            if support not in prefix:
-                tup, inv = np.unique(pos[:, support[:-1]], axis=0, return_inverse=True)
-                prefix[support] = (tup, inv.reshape(-1))
+        for lead, _ in groups:
+            if lead not in prefix:
+                tup, inv = np.unique(pos[:, lead], axis=0, return_inverse=True)
+                prefix[lead] = (tup, inv.reshape(-1))
         acc = {}
-        n = Z.shape[0]
-        for start in range(0, n, _ROW_BLOCK):
-            rows = slice(start, min(n, start + _ROW_BLOCK))
-            U = Z[rows][:, cols]
-            if lo is not None:
-                U = np.clip(U, lo, hi)
-            powers = [np.ones_like(U), U]
-            for _ in range(2, max_p + 1):
-                powers.append(powers[-1] * U)
-            wt = {"g": [w[rows] for w in wsets]}
-            wt["r"] = [w * t[rows] for w in wt["g"]]
-            for g, e, wi in scalar_req:
-                acc[g, e, wi] = acc.get((g, e, wi), 0.0) + wt[g][wi].sum()
-            for (support, e_last), reqs in groups.items():
-                right = powers[e_last][:, slots[support[-1]][0]]
-                tup = prefix[support][0]
-                width = len(tup)
-                L = np.empty((len(U), width * len(reqs)))
-                for f, (g, e, wi) in enumerate(reqs):
-                    blk = L[:, f * width : (f + 1) * width]
-                    blk[:] = wt[g][wi][:, None]
-                    for c, s in enumerate(support[:-1]):
-                        blk *= powers[e[s]][:, tup[:, c]]
-                prod = L.T @ right
-                for f, req in enumerate(reqs):
-                    blk = prod[f * width : (f + 1) * width]
-                    acc[req] = acc.get(req, 0.0) + blk
+        fit_lo, fit_hi = [], []
+        for wi, w_all in enumerate(wsets):
+            # Only rows with a non-zero weight contribute to this weight set.
+            nz = np.flatnonzero(w_all)
+            if wi == 1 and self.clip_margin is not None and len(fit_lo):
+                # Bounds from the fitting rows (weight set 0, never clipped).
+                lo, hi = np.min(fit_lo, axis=0), np.max(fit_hi, axis=0)
+                pad = self.clip_margin * (hi - lo)
+                lo, hi = lo - pad, hi + pad
+            for start in range(0, len(nz), _ROW_BLOCK):
+                rows = nz[start : start + _ROW_BLOCK]
+                U = Z[np.ix_(rows, cols)]
+                if wi == 0:
+                    fit_lo.append(U.min(axis=0))
+                    fit_hi.append(U.max(axis=0))
+                elif lo is not None:
+                    np.clip(U, lo, hi, out=U)
+                powers = [None, U]
+                for _ in range(2, max_p + 1):
+                    powers.append(powers[-1] * U)
+                wt = {"g": w_all[rows]}
+                wt["r"] = wt["g"] * t[rows]
+                for g, e in scalar_req:
+                    acc[g, e, wi] = acc.get((g, e, wi), 0.0) + wt[g].sum()
+                gathered = {}
+                for (lead, e_last), reqs in groups.items():
+                    tup = prefix[lead][0]
+                    width = len(tup)
+                    L = np.empty((len(rows), width * len(reqs)))
+                    for f, (g, lead_e) in enumerate(reqs):
+                        blk = L[:, f * width : (f + 1) * width]
+                        blk[:] = wt[g][:, None]
+                        for c, a in enumerate(lead_e):
+                            key = (lead, c, a)
+                            if key not in gathered:
+                                gathered[key] = powers[a][:, tup[:, c]]
+                            blk *= gathered[key]
+                    # The right factor spans all the chunk's columns: no copy.
+                    prod = L.T @ powers[e_last]
+                    for f, (g, lead_e) in enumerate(reqs):
+                        blk = prod[f * width : (f + 1) * width]
+                        k_acc = (g, lead, lead_e, e_last, wi)
+                        acc[k_acc] = acc.get(k_acc, 0.0) + blk
 
         def moment(g, e, wi):
             support = tuple(s for s in range(q) if e[s] > 0)
             if not support:
                 return np.full(len(combos), acc[g, e, wi])
-            return acc[g, e, wi][prefix[support][1], slots[support[-1]][1]]
+            lead, last = support[:-1], support[-1]
+            blk = acc[g, lead, tuple(e[s] for s in lead), e[last], wi]
+            return blk[prefix[lead][1], pos[:, last]]
 
         def gram(wi):
             G = np.empty((len(combos), k, k))
@@ -271,6 +313,10 @@ class _Polynomial(NeuronKind):
             return np.column_stack([moment("r", e, wi) for e in expo])
 
         coef = _ridge_solve(gram(0), rhs(0), alpha)
+        if lo is None and self.clip_margin is not None and len(fit_lo):
+            lo, hi = np.min(fit_lo, axis=0), np.max(fit_hi, axis=0)
+            pad = self.clip_margin * (hi - lo)
+            lo, hi = lo - pad, hi + pad
         params = self._pack(coef, combos, pos, lo, hi)
         if score_weights is None:
             return params, None
