@@ -200,7 +200,8 @@ def run_plant(title, plant, seed):
             msg = f"no model: {exc!s:.60}"
             rows.append((name, np.nan, np.nan, np.nan, np.nan, msg))
             continue
-        note = f"{model.n_layers_} layers, |p|max {model.max_pole_modulus_:.3f}"
+        rho = model.max_pole_modulus_
+        note = f"{model.n_layers_} layers, max pole modulus {rho:.3f}"
         add(name, t, model.predict(U), note)
     for name, t, pred in run_baselines(U, y):
         add(name, t, pred)
