@@ -3,13 +3,17 @@
 The model is MODEL.md §3, block by block; the step structure is Simulink's
 (§3.0): fixed-step RK4 with h = 2.5 ms over the six continuous states
 (rod position, rod velocity, air mass, absolute chamber pressure, two
-set-point filter states). Everything Simulink computes in the output phase of
-a major step -- backlash blocks, direction decoders, end-stop resets, the
-35-ms zero-order hold of the positioner controller, the valve force -- is
-computed once per major step and held over the four RK4 stages; the
-``Memory`` feedbacks (rod position X for the spring, the lower end stop and
-f8; chamber pressure Ps for the air-flow and leak laws) carry the value of
-the previous major step.
+set-point filter states). What Simulink computes in the output phase of a
+major step and holds -- the ``Memory`` feedbacks (rod position X for the
+spring, the lower end stop and f8; chamber pressure Ps for the air-flow and
+leak laws, all the value of the previous major step), the histories of the
+two backlash blocks and their direction decoders, the end-stop velocity
+reset, the 35-ms zero-order hold of the positioner controller, the inputs and
+the fault values -- is computed once per major step and held over the four
+RK4 stages. The direct-feedthrough blocks between the position state and the
+force (friction backlash with the held history, travel bound, valve force
+Fvc, chamber volume, upper end-stop test) are re-evaluated at every stage,
+as in Simulink's minor steps.
 
 Private module: :func:`_advance` integrates a block of steps for several
 *lanes* (independent actuators sharing the same input signals, e.g. the
@@ -201,10 +205,38 @@ def _bypass(p1f, p2f, pv, f18, rc_x, rc_y, kmb_x, kmb_y):
 
 
 @njit(cache=True, inline="always")
-def _deriv(pos, v, m, p, s1, s2, f_const, ae_f, mdot, vol, lo_stop, up_stop,
-           cvs):
-    """Right-hand side of the six continuous states (held inputs fixed)."""
-    fd = f_const + ae_f * (p - PATM) - C_VISC * v
+def _deriv(pos, v, m, p, s1, s2, f_spring, ae_f, mdot, lo_stop, cvs, pos_prev,
+           dir_mem, yprev, dbf, hbf, dp_valve, shift2, shift3, km_x, km_y):
+    """Right-hand side of the six continuous states at one RK4 stage.
+
+    Memory outputs (X^- in ``f_spring`` and ``lo_stop``, Ps^- in ``mdot``,
+    the backlash and direction histories) and sampled signals (positioner
+    output, inputs) are held; the direct-feedthrough blocks between the
+    position state and the force -- friction backlash, travel bound, valve
+    force, chamber volume -- are re-evaluated at the stage, as Simulink does
+    in its minor steps.
+    """
+    inc = pos - pos_prev
+    d = dir_mem
+    if inc > 0.0:
+        d = 1.0
+    elif inc < 0.0:
+        d = -1.0
+    if d > 0.0:
+        y = pos - 0.5 * dbf
+        if y < yprev:
+            y = yprev
+    else:
+        y = pos + 0.5 * dbf
+        if y > yprev:
+            y = yprev
+    ypos = y if y > 0.0 else 0.0
+    x_rod = hbf if hbf <= ypos else ypos
+    up_stop = hbf <= x_rod
+    xv = _s01(_s01(x_rod / L + shift2) - shift3)
+    fvc = dp_valve / _lut(100.0 * xv, km_x, km_y) * A_PLUG
+    vol = V0 + ae_f * x_rod
+    fd = f_spring - fvc + ae_f * (p - PATM) - C_VISC * v
     dv = 0.0 if (lo_stop and fd <= 0.0) or (up_stop and fd > 0.0) else fd / MASS
     dpos = 0.0 if (pos >= POS_MAX and v > 0.0) or (pos <= POS_MIN and v < 0.0) else v
     dm = mdot
@@ -371,6 +403,7 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             # --- packing friction backlash on pos (f4, f8), memory X^-
             db = _sat(L * (0.01 + _sat(fv[4], -1.0, 1.0)), 0.0, L)
             dbf = _sat(db * (1.0 + 0.5 * _s01(fv[8]) * (1.0 - x_mem / L)), 0.0, L)
+            dir_mem = dirf
             inc = pos - pos_prev
             if inc > 0.0:
                 dirf = 1.0
@@ -388,8 +421,7 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             x_rod = hbf if hbf <= ypos else ypos
             # --- end stops: reset the velocity integrator on every change
             lo_stop = x_mem <= 0.0
-            up_stop = hbf <= x_rod
-            cond = 1.0 if (lo_stop or up_stop) else 0.0
+            cond = 1.0 if (lo_stop or hbf <= x_rod) else 0.0
             if cond != cond_prev:
                 v = 0.0
             # --- positioner (§3.2): set point, rod sensor (f13), lever (f15)
@@ -431,18 +463,15 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
                 mdot = 0.0
             mdot -= K_LEAK * (_s01(fv[9]) + _s01(fv[10])) * math.sqrt(abs(ps_mem))
             ae_f = AE * (1.0 - _s01(fv[10]))
-            vol = V0 + ae_f * x_rod
             # --- valve force (and flow when needed)
             if t1f != t1_last:
                 pvap = _vapour_pressure(t1f)
                 t1_last = t1f
             want_flow = at_sample or process == 1
-            fvc, fvalve = _valve(x_rod, p1f, p2f, t1f, pvap, fv[2], fv[3],
-                                 fv[5], fv[6], want_flow, vtabs)
-            f_const = MASS * G - fvc - K_SPRING * (x_mem + X0) * (
-                1.0 - _s01(fv[11]))
             ps_now = pa - PATM
             if want_flow:
+                _, fvalve = _valve(x_rod, p1f, p2f, t1f, pvap, fv[2], fv[3],
+                                   fv[5], fv[6], True, vtabs)
                 f_total = fvalve + _bypass(p1f, p2f, pvap, fv[18], rc_x, rc_y,
                                            kmb_x, kmb_y)
             else:
@@ -461,22 +490,32 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
                 rec[ln, ks, R_PS] = ps_now
                 rec[ln, ks, R_F14] = fv[14]
                 rec[ln, ks, R_H] = h_t
-            # --- RK4 over the continuous states
+            # --- RK4 over the continuous states; the valve force and the
+            # chamber volume follow the rod position within the step
+            f_spring = MASS * G - K_SPRING * (x_mem + X0) * (1.0 - _s01(fv[11]))
+            p1v = p1f if p1f > pvap else pvap
+            dp_valve = p1v - p2f
+            sh2 = 0.2 * _s01(fv[2])
+            sh3 = 0.1 * _s01(fv[3])
             k1p, k1v, k1m, k1a, k1s, k1t = _deriv(
-                pos, v, m, pa, s1, s2, f_const, ae_f, mdot, vol, lo_stop,
-                up_stop, cvs)
+                pos, v, m, pa, s1, s2, f_spring, ae_f, mdot, lo_stop, cvs,
+                pos_prev, dir_mem, yprev, dbf, hbf, dp_valve, sh2, sh3, km_x,
+                km_y)
             k2p, k2v, k2m, k2a, k2s, k2t = _deriv(
                 pos + hh * k1p, v + hh * k1v, m + hh * k1m, pa + hh * k1a,
-                s1 + hh * k1s, s2 + hh * k1t, f_const, ae_f, mdot, vol,
-                lo_stop, up_stop, cvs)
+                s1 + hh * k1s, s2 + hh * k1t, f_spring, ae_f, mdot, lo_stop,
+                cvs, pos_prev, dir_mem, yprev, dbf, hbf, dp_valve, sh2, sh3,
+                km_x, km_y)
             k3p, k3v, k3m, k3a, k3s, k3t = _deriv(
                 pos + hh * k2p, v + hh * k2v, m + hh * k2m, pa + hh * k2a,
-                s1 + hh * k2s, s2 + hh * k2t, f_const, ae_f, mdot, vol,
-                lo_stop, up_stop, cvs)
+                s1 + hh * k2s, s2 + hh * k2t, f_spring, ae_f, mdot, lo_stop,
+                cvs, pos_prev, dir_mem, yprev, dbf, hbf, dp_valve, sh2, sh3,
+                km_x, km_y)
             k4p, k4v, k4m, k4a, k4s, k4t = _deriv(
                 pos + H * k3p, v + H * k3v, m + H * k3m, pa + H * k3a,
-                s1 + H * k3s, s2 + H * k3t, f_const, ae_f, mdot, vol,
-                lo_stop, up_stop, cvs)
+                s1 + H * k3s, s2 + H * k3t, f_spring, ae_f, mdot, lo_stop,
+                cvs, pos_prev, dir_mem, yprev, dbf, hbf, dp_valve, sh2, sh3,
+                km_x, km_y)
             # --- memory updates (values of this major step)
             x_mem = x_rod
             ps_mem = ps_now
