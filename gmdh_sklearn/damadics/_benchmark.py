@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ._scoring import hold_decision, score_residual_alarms
+from ._scoring import score_residual_alarms
 from ._table1 import table1 as _table1
 from ._tables import (
     DGEN_MODES,
@@ -98,8 +98,11 @@ class BenchmarkConfig:
         Fault-free validation scenarios (measured false detection rate).
     excitation : str
         ``"dgen"`` or ``"mixed"`` (see module docstring).
-    n_d, n_select, max_layers : int
-        Dynamic GMDH structure (the seed: ``n_d = 2``).
+    n_d, n_select, max_layers, p : int
+        Dynamic GMDH structure (the seed: ``n_d = 2``); ``p`` inputs per
+        neuron.
+    admix_inputs : bool
+        Re-admit the inputs in every layer (generalised GMDH).
     false_alarm_rate : float
         Target false-alarm probability of the calibrated thresholds: per
         sample (``calibration="quantile"``) or per window of
@@ -112,8 +115,11 @@ class BenchmarkConfig:
         Multiplier on the calibrated thresholds.
     min_alarm_duration : int
         Consecutive exceedances before an alarm (persistence filter).
-    hold : int
-        Alarm hold (s) of the benchmark decision, see :mod:`._scoring`.
+    alarm_hold : int
+        ``FaultDetector(alarm_hold=...)``: samples (s) an alarm is held after
+        its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
+    washout : "auto" or int
+        ``FaultDetector(washout=...)``.
     table1 : bool
         Compute Table 1.
     """
@@ -130,13 +136,16 @@ class BenchmarkConfig:
     excitation: str = "dgen"
     n_d: int = 2
     n_select: int = 8
-    max_layers: int = 4
+    max_layers: int = 6
+    p: int = 4
+    admix_inputs: bool = True
     false_alarm_rate: float = 0.02
     calibration: str = "block_max"
     block_length: int = 600
     threshold_scale: float = 1.0
     min_alarm_duration: int = 3
-    hold: int = 100
+    alarm_hold: int = 100
+    washout: object = "auto"
     table1: bool = True
     extra: dict = field(default_factory=dict)
 
@@ -239,6 +248,12 @@ def _log(progress, msg):
         progress(msg)
 
 
+#: Seconds dropped at the start of every identification record: the actuator
+#: starts fully open at rest (X = 0) and needs a few seconds to reach the
+#: set point (MODEL.md §3.0), a transient that is not normal operation.
+STARTUP_S = 60
+
+
 def _records(n, duration, seeds, excitation):
     """Fault-free records concatenated, with one group label per record."""
     from . import fault_free_record
@@ -248,7 +263,9 @@ def _records(n, duration, seeds, excitation):
         exc = excitation
         if excitation == "mixed":
             exc = "dgen" if i % 2 == 0 else "random"
-        df = fault_free_record(duration, excitation=exc, random_state=int(seed))
+        df = fault_free_record(
+            int(duration) + STARTUP_S, excitation=exc, random_state=int(seed)
+        ).iloc[STARTUP_S:]
         frames.append(df)
         groups.append(np.full(len(df), i))
     return frames, np.concatenate(groups)
@@ -276,6 +293,8 @@ def make_detector(config, estimator=None):
             n_d=config.n_d,
             n_select=config.n_select,
             max_layers=config.max_layers,
+            p=config.p,
+            admix_inputs=config.admix_inputs,
             random_state=config.random_state,
         )
     return FaultDetector(
@@ -287,6 +306,8 @@ def make_detector(config, estimator=None):
         block_length=config.block_length,
         threshold_scale=config.threshold_scale,
         min_alarm_duration=config.min_alarm_duration,
+        alarm_hold=config.alarm_hold,
+        washout=config.washout,
     )
 
 
@@ -312,9 +333,11 @@ def _indices(dd, t, fs, t_on, t_from, t_hor):
     return {k: float(getattr(res, k)) for k in ("t_dt", "r_fd", "r_td", "fs_d")}
 
 
-def _scenario_row(detector, sc, df, hold, keep):
+def _scenario_row(detector, sc, df, keep):
     t = df.index.to_numpy(dtype=float)
+    # The detector's own decision (persistence filter and alarm hold inside).
     alarms = residual_alarms(detector, df)
+    decision = detector.predict(df[SIGNALS]) == -1
     fs = df["fault_strength"].to_numpy(dtype=float)
     row = score_residual_alarms(
         alarms,
@@ -322,9 +345,10 @@ def _scenario_row(detector, sc, df, hold, keep):
         sc["t_on"],
         sc["t_from"],
         sc["t_hor"],
-        hold=hold,
+        hold=0,
         indices=_indices,
         fault_strength=fs,
+        decision=decision,
     )
     dd = row.pop("dd")
     res = detector.transform(df[SIGNALS])
@@ -505,10 +529,11 @@ def run_benchmark(config=None, progress=None):
         df = fault_free_record(1500, excitation="dgen", random_state=int(seed))
         t = df.index.to_numpy(dtype=float)
         alarms = residual_alarms(detector, df)
-        any_alarm = np.zeros(len(df), bool)
-        for v in alarms.values():
-            any_alarm |= v
-        dd = hold_decision(any_alarm, config.hold)
+        dd = detector.predict(df[SIGNALS]) == -1
+        # Raw exceedances (no hold) for the per-sample false-alarm rate.
+        detector.set_params(alarm_hold=1)
+        any_alarm = detector.predict(df[SIGNALS]) == -1
+        detector.set_params(alarm_hold=config.alarm_hold)
         zone = (t >= 300.0) & (t < 1500.0)
         edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
         val_rows.append(
@@ -551,7 +576,7 @@ def run_benchmark(config=None, progress=None):
     for s, df in zip(scen, frames, strict=True):
         sc = _sc_dict(s)
         keep = (sc["fault"], sc["mode"]) in PLOT_SCENARIOS
-        row, extra = _scenario_row(detector, sc, df, config.hold, keep)
+        row, extra = _scenario_row(detector, sc, df, keep)
         rows.append(row)
         if extra is not None:
             plot_traces[(sc["fault"], sc["mode"])] = extra

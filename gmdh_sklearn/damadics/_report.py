@@ -41,7 +41,7 @@ def summary_lines(result):
     lines.append(
         f"False detection rate on {s['n_ff_scenarios']} fault-free validation "
         "scenarios "
-        f"(DD incl. {cfg.hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
+        f"(DD incl. {cfg.alarm_hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
         f"({s['n_false_detections']} false detections; per-sample alarm rate "
         f"{100 * s['false_alarm_rate_samples']:.3f} %)  [bar ≤ 1 %: "
         f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
@@ -264,7 +264,8 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         f"false-alarm rate {cfg.false_alarm_rate:g}, threshold_scale "
         f"{cfg.threshold_scale:g}, "
         f"persistence {cfg.min_alarm_duration} samples: {thr}.",
-        f"- Decision DD: OR of the residual alarms held for {cfg.hold} s (one DGen CV "
+        f"- Decision DD: OR of the residual alarms held for {cfg.alarm_hold} s (one "
+        "DGen CV "
         "period). Detected = a rising edge of DD in [t_from, t_hor) after which DD "
         "stays "
         "high to t_hor (PICalc's last rising edge is a permanent detection). DM_F / "

@@ -112,6 +112,7 @@ def score_residual_alarms(
     indices=None,
     fault_strength=None,
     min_share=0.5,
+    decision=None,
 ):
     """Detection outcome of one scenario from per-residual alarms.
 
@@ -135,6 +136,10 @@ def score_residual_alarms(
     min_share : float, default=0.5
         Share of ``[t_edge, t_hor)`` a residual's own held alarm must cover
         to be credited with the detection.
+    decision : array-like of bool, optional
+        The combined decision DD if the detector provides it (e.g.
+        ``FaultDetector.predict(X) == -1``, hold included); default: the
+        OR of ``alarms``, held for ``hold`` samples.
 
     Returns
     -------
@@ -164,7 +169,14 @@ def score_residual_alarms(
     combined = np.zeros(t.shape[0], dtype=bool)
     for v in arrs.values():
         combined |= v
-    dd = hold_decision(combined, hold)
+    if decision is None:
+        dd = hold_decision(combined, hold)
+    else:
+        dd = np.asarray(decision, dtype=bool).ravel()
+        if dd.shape[0] != t.shape[0]:
+            raise ValueError(
+                f"decision has {dd.shape[0]} samples, time has {t.shape[0]}."
+            )
     t_edge = permanent_detection(dd, t, t_from, t_hor)
     detected = t_edge is not None
     by = []

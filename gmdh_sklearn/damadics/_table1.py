@@ -23,12 +23,14 @@ samples of each record are the start-up transient of the actuator).
 
 import itertools
 import time
+from numbers import Integral
 
 import numpy as np
 import pandas as pd
-from sklearn.base import clone
+from sklearn.base import BaseEstimator, TransformerMixin, clone
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import MinMaxScaler
+from sklearn.utils.validation import validate_data
 
 
 def _segments(groups, n):
@@ -257,3 +259,40 @@ def table1(
             )
             preds[(out, name)] = (yv, pv)
     return pd.DataFrame(rows), preds
+
+
+class LagFeatures(TransformerMixin, BaseEstimator):
+    """Stack ``u(k), u(k-1), …, u(k-n_lag)`` of every column (one record).
+
+    A stateless transformer that turns a static regressor into a model on
+    lagged inputs (an FIR-type dynamic model without output feedback). The
+    first sample is repeated before the start, so the output has one row
+    per input row; the first ``n_lag`` rows are a transient (``washout_``).
+
+    Parameters
+    ----------
+    n_lag : int, default=2
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.damadics._table1 import LagFeatures
+    >>> LagFeatures(1).fit_transform(np.arange(3.0)[:, None]).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]]
+    """
+
+    def __init__(self, n_lag=2):
+        self.n_lag = n_lag
+
+    def fit(self, X, y=None):
+        """Check ``X``; nothing to learn."""
+        X = validate_data(self, X, dtype=np.float64)
+        if not isinstance(self.n_lag, Integral) or self.n_lag < 0:
+            raise ValueError(f"n_lag must be an int >= 0, got {self.n_lag!r}.")
+        self.washout_ = int(self.n_lag)
+        return self
+
+    def transform(self, X):
+        """Lagged copies of the columns, lag 0 first."""
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        return lag_matrix(X, self.n_lag)
