@@ -168,6 +168,8 @@ GMDH_VARIANTS = [
     ("dyn. GMDH iir, refinement=oe", {"refinement": "oe"}),
     ("dyn. GMDH iir, refinement=iv+oe", {"refinement": "iv+oe"}),
     ("dyn. GMDH iir, admix_inputs", {"admix_inputs": True}),
+    ("dyn. GMDH iir_poly", {"neuron": "iir_poly"}),
+    ("dyn. GMDH iir_poly, refinement=iv", {"neuron": "iir_poly", "refinement": "iv"}),
     ("dyn. GMDH output_feedback_poly", {"neuron": "output_feedback_poly"}),
     (
         "dyn. GMDH output_feedback_poly, refinement=oe",

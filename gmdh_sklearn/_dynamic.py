@@ -30,7 +30,13 @@ _INPUT_CLIP = 1e6
 #: The "auto" washout lets each layer's slowest mode decay to this fraction.
 _WASHOUT_DECAY = 0.01
 
-NEURONS = ("iir", "output_feedback", "output_feedback_poly", "activation_feedback")
+NEURONS = (
+    "iir",
+    "iir_poly",
+    "output_feedback",
+    "output_feedback_poly",
+    "activation_feedback",
+)
 REFINEMENTS = ("none", "iv", "oe", "iv+oe")
 
 
@@ -39,6 +45,8 @@ def make_dynamic_kind(neuron, n_d, refinement="none"):
     iv = "iv" if refinement in ("iv", "iv+oe") else "none"
     if neuron == "iir":
         return IIRKind(n_d, refinement=iv)
+    if neuron == "iir_poly":
+        return IIRKind(n_d, refinement=iv, input_products=True)
     if neuron == "activation_feedback":
         return ActivationFeedbackKind(n_d, refinement=iv)
     if neuron == "output_feedback":
@@ -117,11 +125,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         ``tanh(v^T u + b)`` neurons.
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection).
-    neuron : {"iir", "output_feedback", "output_feedback_poly", \
+    neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback"}, default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.
-        13-15). ``"output_feedback"``: tanh of lagged inputs plus a linear
-        feedback of the neuron's own past *outputs* (eq. 12).
+        13-15). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
+        quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
+        and cross products): a static polynomial ahead of the filter, for
+        plants with a strong input nonlinearity. ``"output_feedback"``:
+        tanh of lagged inputs plus a linear feedback of the neuron's own
+        past *outputs* (eq. 12).
         ``"output_feedback_poly"``: the same with Ivakhnenko-style quadratic
         terms (squares and cross products) of the fed-back outputs — for
         plants whose nonlinearity sits in the feedback, which a cascade of

@@ -163,12 +163,18 @@ class _DynamicKind(NeuronKind):
         [theta_1 .. theta_nf,  v_{1,0} .. v_{1,nb}, ..., v_{q,0} .. v_{q,nb},  b]
 
     ``theta`` are the feedback coefficients (meaning depends on the kind),
-    ``v_{r,j}`` weighs input ``r`` at lag ``j``, ``b`` is the bias.
+    ``v_{r,j}`` weighs input ``r`` at lag ``j``, ``b`` is the bias. With
+    ``input_products`` the row also holds, before ``b``, the weights of the
+    Ivakhnenko quadratic terms ``u_r(k) u_s(k)`` (``r <= s``, row-major),
+    which give the neuron a static polynomial nonlinearity ahead of its
+    filter (a Hammerstein part) while it stays linear in its parameters.
 
     Parameters
     ----------
     n_d : int
         Order of the feedback (number of past outputs / filter states).
+    input_products : bool
+        Add the quadratic input terms (see above).
     refinement : {"none", "iv"}
         ``"iv"`` follows the least-squares estimate of every candidate by
         two instrumental-variable passes whose instruments are the feedback
@@ -182,9 +188,10 @@ class _DynamicKind(NeuronKind):
     #: lags of the inputs are 0..input_order
     feedback_on_preactivation = True
 
-    def __init__(self, n_d=2, refinement="none"):
+    def __init__(self, n_d=2, refinement="none", input_products=False):
         self.n_d = int(n_d)
         self.refinement = refinement
+        self.input_products = bool(input_products)
 
     # -- structure ---------------------------------------------------------
     @property
@@ -203,8 +210,12 @@ class _DynamicKind(NeuronKind):
     def n_feedback(self):
         return self._term_lags().shape[0]
 
+    def n_products(self, q):
+        """Number of quadratic input terms ``u_r(k) u_s(k)``, ``r <= s``."""
+        return q * (q + 1) // 2 if self.input_products else 0
+
     def n_params(self, q):
-        return self.n_feedback + q * (self.input_order + 1) + 1
+        return self.n_feedback + q * (self.input_order + 1) + self.n_products(q) + 1
 
     def chunk_size(self, n_samples, q):
         # One shared Gram serves a whole chunk, so bigger chunks are cheaper;
@@ -212,7 +223,10 @@ class _DynamicKind(NeuronKind):
         return int(np.clip((1 << 21) // max(1, n_samples), 8, 64))
 
     def __repr__(self):
-        return f"{type(self).__name__}(n_d={self.n_d}, refinement={self.refinement!r})"
+        return (
+            f"{type(self).__name__}(n_d={self.n_d}, refinement={self.refinement!r}, "
+            f"input_products={self.input_products})"
+        )
 
     def __eq__(self, other):
         return type(self) is type(other) and self.__dict__ == other.__dict__
@@ -247,27 +261,44 @@ class _DynamicKind(NeuronKind):
 
     # -- least squares -----------------------------------------------------
     def _candidate_columns(self, m, combos):
+        """Columns of the shared design each candidate reads, in param order.
+
+        Shared design layout: ``[Z lags (m * nb1) | products of pairs of Z
+        columns at lag 0 (m (m + 1) / 2, with input_products) | F | 1]``.
+        """
+        c, q = combos.shape
         nb1 = self.input_order + 1
         n_f = self.n_feedback
-        base = m * nb1
-        fb = np.broadcast_to(base + np.arange(n_f), (combos.shape[0], n_f))
-        inp = (combos[:, :, None] * nb1 + np.arange(nb1)).reshape(combos.shape[0], -1)
-        bias = np.full((combos.shape[0], 1), base + n_f)
-        return np.concatenate([fb, inp, bias], axis=1).astype(np.intp)
+        n_prod_all = m * (m + 1) // 2 if self.input_products else 0
+        base_f = m * nb1 + n_prod_all
+        fb = np.broadcast_to(base_f + np.arange(n_f), (c, n_f))
+        inp = (combos[:, :, None] * nb1 + np.arange(nb1)).reshape(c, -1)
+        parts = [fb, inp]
+        if self.input_products:
+            tri = np.zeros((m, m), dtype=np.intp)
+            tri[np.triu_indices(m)] = np.arange(n_prod_all)
+            r, s = np.triu_indices(q)
+            lo = np.minimum(combos[:, r], combos[:, s])
+            hi = np.maximum(combos[:, r], combos[:, s])
+            parts.append(m * nb1 + tri[lo, hi])
+        parts.append(np.full((c, 1), base_f + n_f))
+        return np.concatenate(parts, axis=1).astype(np.intp)
 
     def _design_block(self, Z, F, rows, starts, segments):
-        """Full lagged design [Z lags | F | 1] restricted to ``rows``."""
+        """Shared design (see :meth:`_candidate_columns`) on ``rows``."""
         m = Z.shape[1]
         nb1 = self.input_order + 1
         blocks = np.empty((rows.size, m, nb1))
-        ar = rows
         for j in range(nb1):
-            idx = np.maximum(ar - j, starts[rows])
+            idx = np.maximum(rows - j, starts[rows])
             blocks[:, :, j] = Z[idx]
-        return np.concatenate(
-            [blocks.reshape(rows.size, m * nb1), F[rows], np.ones((rows.size, 1))],
-            axis=1,
-        )
+        parts = [blocks.reshape(rows.size, m * nb1)]
+        if self.input_products:
+            r, s = np.triu_indices(m)
+            Zr = Z[rows]
+            parts.append(Zr[:, r] * Zr[:, s])
+        parts += [F[rows], np.ones((rows.size, 1))]
+        return np.concatenate(parts, axis=1)
 
     def _gram(self, Z, y, weight, segments):
         n = Z.shape[0]
@@ -281,7 +312,10 @@ class _DynamicKind(NeuronKind):
         t = _atanh_target(y)
         F = self._feedback_columns(self._feedback_signal(y), segments, starts)
         nz = np.flatnonzero(w > 0)
-        n_cols = Z.shape[1] * (self.input_order + 1) + F.shape[1] + 1
+        m = Z.shape[1]
+        n_cols = m * (self.input_order + 1) + F.shape[1] + 1
+        if self.input_products:
+            n_cols += m * (m + 1) // 2
         G = np.zeros((n_cols, n_cols))
         g = np.zeros(n_cols)
         for a in range(0, nz.size, _ROW_CHUNK):
@@ -379,6 +413,10 @@ class _DynamicKind(NeuronKind):
             Zj = Z[lag_index(n, segments, j, starts)]
             for r in range(q):
                 x += Zj[:, combos[:, r]] * v[:, r, j]
+        if self.input_products:
+            w = params[:, n_f + q * nb1 : n_f + q * nb1 + self.n_products(q)]
+            for t, (r, s) in enumerate(zip(*np.triu_indices(q), strict=True)):
+                x += Z[:, combos[:, r]] * Z[:, combos[:, s]] * w[:, t]
         return x
 
     def _simulate(self, Z, combos, params, segments):
@@ -421,6 +459,9 @@ class _DynamicKind(NeuronKind):
             "input_weights": _fmt(params[n_f : n_f + q * nb1]),
             "bias": float(params[-1]),
         }
+        if self.input_products:
+            start = n_f + q * nb1
+            info["product_weights"] = _fmt(params[start : start + self.n_products(q)])
         if self.n_d:
             p = self.poles(params[None])[0]
             info["poles"] = _fmt(p)
@@ -582,14 +623,14 @@ class OutputFeedbackKind(_DynamicKind):
     _feedback_label = "d"
     feedback_on_preactivation = False
 
-    def __init__(self, n_d=2, degree=1, refinement="none"):
-        super().__init__(n_d=n_d, refinement=refinement)
+    def __init__(self, n_d=2, degree=1, refinement="none", input_products=False):
+        super().__init__(n_d=n_d, refinement=refinement, input_products=input_products)
         self.degree = int(degree)
 
     def __repr__(self):
         return (
             f"OutputFeedbackKind(n_d={self.n_d}, degree={self.degree}, "
-            f"refinement={self.refinement!r})"
+            f"refinement={self.refinement!r}, input_products={self.input_products})"
         )
 
     def _term_lags(self):

@@ -116,7 +116,9 @@ def test_output_feedback_poly_fits_nonlinear_feedback_plant():
     assert r2_fb > r2_iir
 
 
-@pytest.mark.parametrize("neuron", ["iir", "activation_feedback", "output_feedback"])
+@pytest.mark.parametrize(
+    "neuron", ["iir", "iir_poly", "activation_feedback", "output_feedback"]
+)
 def test_every_kind_fits_a_dynamic_plant(data, neuron):
     X, y = data
     m = DynamicGMDHRegressor(neuron=neuron, n_select=4, max_layers=2).fit(X, y)
@@ -377,7 +379,9 @@ def test_caller_arrays_not_modified(data):
     n=st.integers(1, 150),
     m=st.integers(1, 4),
     n_d=st.integers(0, 3),
-    neuron=st.sampled_from(["iir", "output_feedback_poly", "activation_feedback"]),
+    neuron=st.sampled_from(
+        ["iir", "iir_poly", "output_feedback_poly", "activation_feedback"]
+    ),
     seed=st.integers(0, 10_000),
     scale=st.sampled_from([1e-6, 1.0, 1e6]),
 )

@@ -119,6 +119,24 @@ def test_output_feedback_polynomial_known_answer(Z):
     assert r2(kind.evaluate(Z, COMBOS[:1], params[:1], SEG)[:, 0], y) > 0.999999
 
 
+def test_iir_with_input_products_known_answer(Z):
+    kind = IIRKind(n_d=2, input_products=True)
+    assert kind.n_params(2) == 12
+    true = np.zeros((1, 12))
+    true[0, :8] = IIR_TRUE[:8]
+    true[0, 8:11] = [0.2, -0.3, 0.1]  # u0^2, u0 u1, u1^2
+    true[0, -1] = 0.1
+    y = kind.evaluate(Z, COMBOS[:1], true, SEG)[:, 0]
+    params = kind.fit(Z, y, COMBOS, np.ones(N), SEG, 1e-12)
+    np.testing.assert_allclose(params[0], true[0], atol=1e-7)
+    # the same neuron reading the columns in another order is the same model
+    Zr = Z[:, ::-1].copy()
+    p2 = kind.fit(Zr, y, np.array([[1, 2]]), np.ones(N), SEG, 1e-12)
+    out = kind.evaluate(Zr, np.array([[1, 2]]), p2, SEG)[:, 0]
+    np.testing.assert_allclose(out, y, atol=1e-8)
+    assert kind.describe(params[0], 2)["product_weights"] == "[0.2, -0.3, 0.1]"
+
+
 def test_output_feedback_linearised_poles():
     kind = OutputFeedbackKind(n_d=2, degree=1)
     params = np.zeros((1, kind.n_params(1)))
@@ -137,7 +155,13 @@ def test_output_feedback_linearised_poles():
 
 
 @pytest.mark.parametrize(
-    "kind", [IIRKind(2), ActivationFeedbackKind(2), OutputFeedbackKind(2, degree=2)]
+    "kind",
+    [
+        IIRKind(2),
+        IIRKind(2, input_products=True),
+        ActivationFeedbackKind(2),
+        OutputFeedbackKind(2, degree=2),
+    ],
 )
 def test_causal_prefix_and_segment_reset(Z, kind):
     rng = np.random.default_rng(2)
