@@ -1,0 +1,196 @@
+"""Static neuron kinds: batched least squares, moments, LOO, bounds."""
+
+import numpy as np
+import pytest
+
+from gmdh_sklearn._neurons import NeuronKind
+from gmdh_sklearn._static_neurons import (
+    STATIC_KINDS,
+    LinearCovNeuron,
+    LinearNeuron,
+    QuadraticNeuron,
+    TanhNeuron,
+)
+from gmdh_sklearn._synthesis import candidate_combos
+
+SEG = np.array([0, 0])  # static kinds ignore segments
+
+
+def _design(kind, U):
+    """Reference design matrix of one candidate, built term by term."""
+    cols = []
+    for term in kind._terms(U.shape[1]):
+        col = np.ones(len(U))
+        for i in term:
+            col = col * U[:, i]
+        cols.append(col)
+    return np.column_stack(cols)
+
+
+def _reference_fit(kind, Z, y, combo, w, alpha):
+    D = _design(kind, Z[:, combo])
+    G = D.T @ (w[:, None] * D)
+    lam = alpha * np.trace(G) / G.shape[0]
+    return np.linalg.solve(G + lam * np.eye(len(G)), D.T @ (w * kind._target(y)))
+
+
+@pytest.fixture
+def data():
+    rng = np.random.RandomState(0)
+    Z = rng.normal(size=(300, 5))
+    y = np.tanh(Z[:, 0] - 0.5 * Z[:, 1] * Z[:, 2] + 0.1 * rng.normal(size=300)) * 0.7
+    w = (rng.uniform(size=300) < 0.7).astype(float) * rng.uniform(0.5, 2, 300)
+    s = (w == 0).astype(float)
+    return Z, y, w, s
+
+
+@pytest.mark.parametrize("name", sorted(STATIC_KINDS))
+@pytest.mark.parametrize("q", [1, 2, 3, 4])
+def test_fit_and_score_match_reference_least_squares(data, name, q):
+    Z, y, w, s = data
+    kind = STATIC_KINDS[name]()
+    combos = candidate_combos(Z.shape[1], q)
+    alpha = 1e-3
+    params, sse = kind.fit_score(Z, y, combos, w, s[:, None], SEG, alpha)
+    k = kind.n_params(q)
+    assert params.shape == (len(combos), k + 2 * q)
+    out = kind.evaluate(Z, combos, params, SEG)
+    for c, combo in enumerate(combos):
+        ref = _reference_fit(kind, Z, y, combo, w, alpha)
+        np.testing.assert_allclose(params[c, :k], ref, rtol=1e-7, atol=1e-9)
+    # The score is the weighted SSE of the (clipped) evaluated output.
+    np.testing.assert_allclose(sse[0], s @ (out - y[:, None]) ** 2, rtol=1e-7)
+    np.testing.assert_allclose(kind.fit(Z, y, combos, w, SEG, alpha), params)
+
+
+def test_quadratic_recovers_exact_polynomial():
+    rng = np.random.RandomState(1)
+    Z = rng.uniform(-2, 2, size=(50, 2))
+    theta = np.array([0.5, -1.0, 2.0, 0.3, -0.7, 1.1])
+    y = _design(QuadraticNeuron(), Z) @ theta
+    params = QuadraticNeuron().fit(Z, y, np.array([[0, 1]]), np.ones(50), SEG, 0.0)
+    np.testing.assert_allclose(params[0, :6], theta, rtol=1e-8, atol=1e-10)
+
+
+def test_tanh_recovers_exact_neuron():
+    rng = np.random.RandomState(2)
+    Z = rng.normal(size=(80, 2))
+    y = np.tanh(0.2 + 0.6 * Z[:, 0] - 0.3 * Z[:, 1])
+    params = TanhNeuron().fit(Z, y, np.array([[0, 1]]), np.ones(80), SEG, 0.0)
+    np.testing.assert_allclose(params[0, :3], [0.2, 0.6, -0.3], rtol=1e-8)
+    out = TanhNeuron().evaluate(Z, np.array([[0, 1]]), params, SEG)
+    np.testing.assert_allclose(out[:, 0], y, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", [LinearNeuron(), LinearCovNeuron(), QuadraticNeuron()])
+def test_loo_residuals_equal_brute_force(kind):
+    rng = np.random.RandomState(3)
+    Z = rng.normal(size=(25, 3))
+    y = Z[:, 0] + Z[:, 1] * Z[:, 2] + 0.1 * rng.normal(size=25)
+    w = rng.uniform(0.5, 2.0, size=25)
+    combos = np.array([[0, 1], [1, 2]])
+    alpha = 1e-4
+    loo = kind.loo_residuals(Z, y, combos, w, SEG, alpha)
+    # Brute force with the same (fixed) ridge lambda as the full fit.
+    for c, combo in enumerate(combos):
+        D = _design(kind, Z[:, combo])
+        G = D.T @ (w[:, None] * D)
+        lam = alpha * np.trace(G) / len(G)
+        for i in range(len(y)):
+            keep = np.arange(len(y)) != i
+            Dk, wk = D[keep], w[keep]
+            theta = np.linalg.solve(
+                Dk.T @ (wk[:, None] * Dk) + lam * np.eye(len(G)), Dk.T @ (wk * y[keep])
+            )
+            np.testing.assert_allclose(loo[i, c], y[i] - D[i] @ theta, rtol=1e-8)
+
+
+def test_tanh_has_no_press():
+    assert not TanhNeuron.supports_press
+    with pytest.raises(NotImplementedError, match="PRESS"):
+        TanhNeuron().loo_residuals(np.ones((3, 2)), np.zeros(3), np.array([[0, 1]]),
+                                   np.ones(3), SEG, 0.0)
+
+
+def test_inputs_are_clipped_to_the_fitting_range():
+    Z = np.linspace(-1, 1, 21)[:, None]
+    y = Z[:, 0] ** 2
+    kind = QuadraticNeuron(clip_margin=0.0)
+    params = kind.fit(Z, y, np.array([[0]]), np.ones(21), SEG, 0.0)
+    far = np.array([[-10.0], [0.5], [10.0]])
+    out = kind.evaluate(far, np.array([[0]]), params, SEG)[:, 0]
+    np.testing.assert_allclose(out, [1.0, 0.25, 1.0], atol=1e-10)
+    # With a margin the bound widens by margin * range on each side.
+    params = QuadraticNeuron(clip_margin=0.1).fit(Z, y, np.array([[0]]), np.ones(21),
+                                                  SEG, 0.0)
+    np.testing.assert_allclose(params[0, 3:], [-1.2, 1.2])
+    no_clip = QuadraticNeuron(clip_margin=None)
+    params = no_clip.fit(Z, y, np.array([[0]]), np.ones(21), SEG, 0.0)
+    assert params.shape == (1, 3)
+    out = no_clip.evaluate(far, np.array([[0]]), params, SEG)
+    assert out[2, 0] == pytest.approx(100)
+
+
+def test_bounds_come_from_rows_with_positive_weight():
+    Z = np.arange(10.0)[:, None]
+    w = np.r_[np.ones(5), np.zeros(5)]
+    params = LinearNeuron(clip_margin=0.0).fit(Z, Z[:, 0], np.array([[0]]), w, SEG, 0.0)
+    np.testing.assert_allclose(params[0, 2:], [0.0, 4.0])
+
+
+@pytest.mark.parametrize("name", sorted(STATIC_KINDS))
+def test_constant_and_collinear_inputs_are_solvable(name):
+    rng = np.random.RandomState(4)
+    x = rng.normal(size=40)
+    Z = np.column_stack([x, 2 * x, np.zeros(40), np.ones(40)])
+    y = 0.5 * np.tanh(x)
+    kind = STATIC_KINDS[name]()
+    combos = candidate_combos(4, 2)
+    params, sse = kind.fit_score(Z, y, combos, np.ones(40), np.ones((40, 1)), SEG, 1e-8)
+    assert np.all(np.isfinite(params)) and np.all(np.isfinite(sse))
+    assert np.all(kind.admissible(params))
+
+
+def test_inputs_are_not_modified(data):
+    Z, y, w, s = data
+    copies = [a.copy() for a in (Z, y, w, s)]
+    for name in STATIC_KINDS:
+        kind = STATIC_KINDS[name]()
+        combos = candidate_combos(5, 2)
+        params, _ = kind.fit_score(Z, y, combos, w, s[:, None], SEG, 1e-6)
+        kind.evaluate(Z, combos, params, SEG)
+    for a, b in zip((Z, y, w, s), copies, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_describe_reports_equation_and_coefficients():
+    params = np.array([1.0, 2.0, -3.0, 0.5, 0.25, -1.0, -5, -5, 5, 5])
+    info = QuadraticNeuron().describe(params, 2)
+    assert info["n_params"] == 6
+    assert info["coefficients"] == (1.0, 2.0, -3.0, 0.5, 0.25, -1.0)
+    assert info["equation"] == "+1 +2*u1 -3*u2 +0.5*u1^2 +0.25*u2^2 -1*u1*u2"
+    assert TanhNeuron().describe(np.array([0.1, 0.2]), 1)["equation"].startswith(
+        "tanh("
+    )
+
+
+def test_parameter_counts():
+    assert [LinearNeuron().n_params(q) for q in (1, 2, 3)] == [2, 3, 4]
+    assert [LinearCovNeuron().n_params(q) for q in (1, 2, 3)] == [2, 4, 7]
+    assert [QuadraticNeuron().n_params(q) for q in (1, 2, 3)] == [3, 6, 10]
+    assert all(isinstance(STATIC_KINDS[k](), NeuronKind) for k in STATIC_KINDS)
+
+
+def test_moment_path_matches_design_path_on_large_chunk():
+    # Several row blocks of the moment accumulation against the design path.
+    rng = np.random.RandomState(5)
+    Z = rng.normal(size=(9000, 6))
+    y = Z[:, 0] * Z[:, 1] + Z[:, 2] ** 2 + rng.normal(size=9000)
+    w = (rng.uniform(size=9000) < 0.6).astype(float)
+    kind = QuadraticNeuron()
+    combos = candidate_combos(6, 3)
+    p_mom, s_mom = kind.fit_score(Z, y, combos, w, (1 - w)[:, None], SEG, 1e-6)
+    kind._moments_ok = lambda q: False  # force the design path
+    p_des, s_des = kind.fit_score(Z, y, combos, w, (1 - w)[:, None], SEG, 1e-6)
+    np.testing.assert_allclose(p_mom, p_des, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(s_mom, s_des, rtol=1e-8)

@@ -1,0 +1,316 @@
+"""The synthesis engine: candidates, criteria, selection, stopping, pruning."""
+
+import pickle
+from math import comb
+
+import numpy as np
+import pytest
+
+from gmdh_sklearn._neurons import NeuronKind
+from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron, TanhNeuron
+from gmdh_sklearn._synthesis import (
+    Network,
+    candidate_combos,
+    grow_network,
+    layer_outputs,
+    predict_network,
+    select_neurons,
+)
+
+
+class PlainLinear(NeuronKind):
+    """A kind implementing only the required methods (like a dynamic kind
+    that keeps the defaults): exercises the generic contract path."""
+
+    name = "plain_linear"
+
+    def __init__(self):
+        self.seen_segments = []
+
+    def n_params(self, q):
+        return q + 1
+
+    def fit(self, Z, y, combos, weight, segments, alpha):
+        self.seen_segments.append(segments)
+        sw = np.sqrt(weight)
+        out = []
+        for combo in combos:
+            D = np.column_stack([np.ones(len(Z)), Z[:, combo]])
+            out.append(np.linalg.lstsq(D * sw[:, None], y * sw, rcond=None)[0])
+        return np.array(out)
+
+    def evaluate(self, Z, combos, params, segments):
+        self.seen_segments.append(segments)
+        return np.column_stack(
+            [p[0] + Z[:, c] @ p[1:] for c, p in zip(combos, params, strict=True)]
+        )
+
+
+class RejectAll(PlainLinear):
+    name = "reject_all"
+
+    def admissible(self, params):
+        return np.zeros(len(params), dtype=bool)
+
+
+def _split(n, frac=0.3, seed=0):
+    rng = np.random.RandomState(seed)
+    sel = np.zeros(n, dtype=bool)
+    sel[rng.permutation(n)[: int(frac * n)]] = True
+    return (~sel).astype(float), sel
+
+
+@pytest.fixture
+def poly_data():
+    rng = np.random.RandomState(0)
+    Z = rng.uniform(-1, 1, size=(400, 6))
+    y = 1 + 2 * Z[:, 1] - Z[:, 4] + 0.5 * Z[:, 1] ** 2 + 3 * Z[:, 1] * Z[:, 4]
+    return Z, y
+
+
+@pytest.fixture
+def friedman():
+    from sklearn.datasets import make_friedman1
+
+    X, y = make_friedman1(n_samples=600, n_features=8, noise=0.5, random_state=0)
+    X = (X - X.mean(0)) / X.std(0)
+    return X, (y - y.mean()) / y.std()
+
+
+def test_candidate_combos():
+    assert candidate_combos(5, 2).shape == (comb(5, 2), 2)
+    assert candidate_combos(6, 3).shape == (comb(6, 3), 3)
+    # fewer inputs than p: one neuron takes them all
+    np.testing.assert_array_equal(candidate_combos(1, 2), [[0]])
+    np.testing.assert_array_equal(candidate_combos(2, 3), [[0, 1]])
+    # admixed layer: 3 neurons + 4 features, no feature-only combination
+    combos = candidate_combos(7, 2, n_neurons=3)
+    assert len(combos) == comb(7, 2) - comb(4, 2)
+    assert np.all(combos.min(axis=1) < 3)
+
+
+def test_select_constant_and_optimal():
+    crit = np.array([5.0, 1.0, np.inf, 1.05, 3.0, 1.2, np.nan])
+    rng = np.random.RandomState(0)
+    np.testing.assert_array_equal(select_neurons(crit, "constant", 3, rng), [1, 3, 5])
+    np.testing.assert_array_equal(select_neurons(crit, "constant", 10, rng),
+                                  [1, 3, 5, 4, 0])
+    # optimal: within 10 % of the best (1.0 -> <= 1.1), capped at n_select
+    np.testing.assert_array_equal(select_neurons(crit, "optimal", 10, rng), [1, 3])
+    np.testing.assert_array_equal(select_neurons(crit, "optimal", 1, rng), [1])
+    np.testing.assert_array_equal(
+        select_neurons(crit, "optimal", 10, rng, selection_tol=0.25), [1, 3, 5]
+    )
+
+
+def test_select_soft_is_elitist_seeded_tournament():
+    crit = np.arange(20, dtype=float)[::-1]  # candidate 19 is the best
+    picks = [
+        select_neurons(crit, "soft", 5, np.random.RandomState(s)) for s in range(30)
+    ]
+    for kept in picks:
+        assert kept[0] == 19  # the best always survives
+        assert len(set(kept)) == 5
+        assert np.all(np.diff(crit[kept]) >= 0)  # ordered best first
+    # seeded: same seed, same result; different seeds differ
+    np.testing.assert_array_equal(picks[0], select_neurons(crit, "soft", 5,
+                                                           np.random.RandomState(0)))
+    assert len({tuple(k) for k in picks}) > 1
+    # binary tournaments favour good candidates: mean rank beats uniform
+    ranks = np.concatenate([19 - k[1:] for k in picks])
+    assert ranks.mean() < 8.0
+    # inadmissible (inf) candidates never enter
+    crit2 = np.r_[np.full(5, np.inf), 1.0, 2.0]
+    assert set(select_neurons(crit2, "soft", 5, np.random.RandomState(0))) == {5, 6}
+
+
+def test_known_polynomial_is_recovered_in_one_layer(poly_data):
+    Z, y = poly_data
+    w, s = _split(len(y))
+    net = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s)
+    assert net.n_layers == 1
+    assert net.layers[-1].n_neurons == 1
+    np.testing.assert_array_equal(net.layers[-1].sources[0], [[0, 1], [0, 4]])
+    rng = np.random.RandomState(9)
+    Zt = rng.uniform(-1, 1, size=(200, 6))
+    yt = 1 + 2 * Zt[:, 1] - Zt[:, 4] + 0.5 * Zt[:, 1] ** 2 + 3 * Zt[:, 1] * Zt[:, 4]
+    np.testing.assert_allclose(predict_network(net, QuadraticNeuron(), Zt), yt,
+                               atol=1e-6)
+
+
+def test_regularity_criterion_is_selection_sse(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    kind = PlainLinear()
+    net = grow_network(Z, y, kind, train_weight=w, select_mask=s, max_layers=1)
+    out = layer_outputs(net, kind, Z)[-1][:, 0]
+    assert net.layers[0].criteria[0] == pytest.approx(s @ (y - out) ** 2, rel=1e-10)
+    assert net.layer_criteria[0] == net.output_criterion
+
+
+def test_symmetric_regularity_formula(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    kind = LinearNeuron(clip_margin=None)
+    net = grow_network(Z, y, kind, train_weight=w, select_mask=s, max_layers=1,
+                       criterion="symmetric_regularity", alpha=0.0)
+    combo = net.layers[0].sources[0][:, 1][None, :]
+    pa = kind.fit(Z, y, combo, w, None, 0.0)
+    pb = kind.fit(Z, y, combo, s.astype(float), None, 0.0)
+    qa = s @ (y - kind.evaluate(Z, combo, pa, None)[:, 0]) ** 2
+    qb = w @ (y - kind.evaluate(Z, combo, pb, None)[:, 0]) ** 2
+    assert net.output_criterion == pytest.approx(qa + qb, rel=1e-8)
+    np.testing.assert_allclose(net.layers[0].params[0], pa[0])
+
+
+def test_press_uses_all_data_and_loo(friedman):
+    Z, y = friedman
+    kind = LinearNeuron()
+    w = np.ones(len(y))
+    net = grow_network(Z, y, kind, train_weight=w, criterion="press", max_layers=1)
+    combo = net.layers[0].sources[0][:, 1][None, :]
+    loo = kind.loo_residuals(Z, y, combo, w, None, 1e-8)[:, 0]
+    assert net.output_criterion == pytest.approx(loo @ loo, rel=1e-8)
+    with pytest.raises(ValueError, match="press"):
+        grow_network(Z, y, TanhNeuron(), train_weight=w, criterion="press")
+
+
+@pytest.mark.parametrize("admix", [False, True])
+@pytest.mark.parametrize("selection", ["constant", "optimal", "soft"])
+def test_growth_stopping_and_pruning(friedman, admix, selection):
+    Z, y = friedman
+    w, s = _split(len(y))
+    kind = QuadraticNeuron()
+    net = grow_network(Z, y, kind, train_weight=w, select_mask=s, n_select=6,
+                       max_layers=6, admix_inputs=admix, selection=selection,
+                       random_state=0)
+    L = net.n_layers
+    crit = net.layer_criteria
+    assert 1 <= L <= 6 and len(crit) in (L, L + 1)
+    # the output layer is the best one; layers before it improved
+    assert net.output_criterion == pytest.approx(crit[:L].min())
+    assert np.all(np.diff(crit[:L]) < 0)
+    if len(crit) == L + 1:  # the layer that stopped growth did not improve
+        assert crit[L] >= crit[L - 1] - 1e-12 * np.sum(s * y**2)
+    assert net.layers[-1].n_neurons == 1
+    # pruning: every kept neuron feeds the next layer; refs are valid
+    for li, layer in enumerate(net.layers):
+        for src, idx in layer.sources.reshape(-1, 2):
+            if src == 0:
+                assert 0 <= idx < Z.shape[1]
+            else:
+                assert src == li and idx < net.layers[src - 1].n_neurons
+                assert admix or src == li
+        if li + 1 < L:
+            used = {
+                int(i) for sl, i in net.layers[li + 1].sources.reshape(-1, 2)
+                if sl == li + 1
+            }
+            assert used == set(range(layer.n_neurons))
+    if not admix:
+        for layer in net.layers[1:]:
+            assert np.all(layer.sources[:, :, 0] > 0)
+    outs = layer_outputs(net, kind, Z)
+    assert [o.shape for o in outs] == [(len(y), ly.n_neurons) for ly in net.layers]
+    np.testing.assert_array_equal(outs[-1][:, 0], predict_network(net, kind, Z))
+    pred = predict_network(net, kind, Z)
+    r2 = 1 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2)
+    assert r2 > (0.8 if admix else 0.45)
+
+
+def test_tol_stops_earlier(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    deep = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                        max_layers=8, tol=0.0)
+    shallow = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                           max_layers=8, tol=0.2)
+    assert shallow.n_layers < deep.n_layers
+    c = shallow.layer_criteria
+    # the stopping layer did not improve by 20 %
+    assert c[-1] >= c[shallow.n_layers - 1] * 0.8
+
+
+def test_results_do_not_depend_on_n_jobs(friedman):
+    Z, y = friedman
+    Z = np.hstack([Z, Z[:, :6] ** 2])  # 14 inputs -> several chunks per layer
+    w, s = _split(len(y))
+    kw = {"train_weight": w, "select_mask": s, "n_select": 8, "max_layers": 3}
+    kw["p"] = 3
+    a = grow_network(Z, y, QuadraticNeuron(), **kw)
+    b = grow_network(Z, y, QuadraticNeuron(), n_jobs=2, **kw)
+    for la, lb in zip(a.layers, b.layers, strict=True):
+        np.testing.assert_array_equal(la.sources, lb.sources)
+        np.testing.assert_array_equal(la.params, lb.params)
+    np.testing.assert_array_equal(a.layer_criteria, b.layer_criteria)
+
+
+def test_generic_kind_and_segments_pass_through(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    kind = PlainLinear()
+    seg = np.array([0, 250, len(y)])
+    net = grow_network(Z, y, kind, train_weight=w, select_mask=s, segments=seg,
+                       n_select=4, max_layers=3)
+    assert kind.seen_segments and all(
+        np.array_equal(g, seg) for g in kind.seen_segments
+    )
+    np.testing.assert_allclose(
+        predict_network(net, kind, Z, seg), layer_outputs(net, kind, Z, seg)[-1][:, 0]
+    )
+
+
+def test_errors_say_what_to_change(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    with pytest.raises(ValueError, match="no admissible"):
+        grow_network(Z, y, RejectAll(), train_weight=w, select_mask=s)
+    few = np.zeros(len(y))
+    few[:4] = 1
+    with pytest.raises(ValueError, match="6 parameters but only 4 samples"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=few, select_mask=s)
+    with pytest.raises(ValueError, match="selection part is empty"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w,
+                     select_mask=np.zeros(len(y)))
+    with pytest.raises(ValueError, match="select_mask"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w)
+    with pytest.raises(ValueError, match="criterion"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                     criterion="aic")
+    with pytest.raises(ValueError, match="selection"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                     selection="best")
+    with pytest.raises(ValueError, match="non-negative"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=-w, select_mask=s)
+    with pytest.raises(ValueError, match="shape"):
+        grow_network(Z, y[:-1], QuadraticNeuron(), train_weight=w, select_mask=s)
+    net = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                       max_layers=1)
+    with pytest.raises(ValueError, match="shape"):
+        predict_network(net, QuadraticNeuron(), Z[:, :3])
+
+
+def test_network_is_small_plain_picklable_data(friedman, capsys):
+    Z, y = friedman
+    w, s = _split(len(y))
+    net = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                       verbose=1, max_layers=4)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == len(net.history) and "candidates" in lines[0]
+    assert [h["layer"] for h in net.history] == list(range(1, len(lines) + 1))
+    blob = pickle.dumps(net)
+    assert len(blob) < 20_000
+    back = pickle.loads(blob)
+    assert isinstance(back, Network)
+    np.testing.assert_array_equal(predict_network(back, QuadraticNeuron(), Z),
+                                  predict_network(net, QuadraticNeuron(), Z))
+
+
+def test_inputs_are_not_modified(friedman):
+    Z, y = friedman
+    w, s = _split(len(y))
+    copies = [a.copy() for a in (Z, y, w, s)]
+    grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                 admix_inputs=True, max_layers=3)
+    for a, b in zip((Z, y, w, s), copies, strict=True):
+        np.testing.assert_array_equal(a, b)
