@@ -201,6 +201,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         ``(n_neurons, n_d)``, in the row order of :meth:`summary`.
     max_pole_modulus_ : float
         Modulus of the slowest pole of the whole model (< 1: stable).
+    refined_ : list of bool
+        Per output, whether the ``"oe"`` refinement was kept.
+    x_center_, x_scale_ : ndarray of shape (n_features,)
+        Input scaling: ``(X - x_center_) / x_scale_`` maps the training
+        range to ``[-1, 1]``.
+    y_min_, y_max_ : ndarray of shape (n_outputs,)
+        Training range of each output (rows with positive weight), mapped
+        to ``output_range_``.
+    output_range_ : tuple of float
     n_features_in_ : int
     feature_names_in_ : ndarray of str
         Defined when ``X`` has string column names.
@@ -513,9 +522,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         Returns
         -------
         pandas.DataFrame
-            One row per kept neuron: ``output``, ``layer``, ``neuron``,
-            ``inputs`` (feature names, or ``L<l>N<j>`` for neuron ``j`` of
-            layer ``l``), ``kind``, ``criterion``, ``n_params`` and the
+            One row per kept neuron, as :meth:`GMDHRegressor.summary`:
+            ``output`` (only for 2-D ``y``), ``layer``, ``neuron`` (id
+            ``L<layer>N<index>``), ``inputs`` (feature names or neuron ids),
+            ``kind``, ``criterion``, ``n_params`` and the
             kind's description (``n_d``, feedback coefficients ``a`` / ``c``
             / ``d``, ``input_weights`` by input then lag, ``bias``,
             ``poles``, ``max_pole_modulus``; ``degree`` for output feedback).
@@ -537,14 +547,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                     row = {
                         "output": j,
                         "layer": li,
-                        "neuron": ni,
+                        "neuron": f"L{li}N{ni}",
                         "inputs": ", ".join(srcs),
                         "kind": self.kind_.name,
                         "criterion": float(layer.criteria[ni]),
                     }
                     row.update(self.kind_.describe(layer.params[ni], len(srcs)))
                     rows.append(row)
-        return pd.DataFrame(rows)
+        table = pd.DataFrame(rows)
+        return table.drop(columns="output") if self._y_1d else table
 
 
 def _refine_network(net, kind, Z, y, train_w, select_w, segments):
