@@ -7,9 +7,10 @@ reason}}``). GMDHRegressor passes every check with no expected failure.
 """
 
 import pytest
+from sklearn.linear_model import LinearRegression
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
+from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector, GMDHRegressor
 from gmdh_sklearn.utils.estimator_checks import yield_dynamic_checks
 
 #: Estimator instances under test (fast settings, deterministic).
@@ -20,6 +21,12 @@ ESTIMATORS = [
     # targets of some checks from producing a pole exactly at 1 (an
     # integrator, inadmissible, so no neuron would survive).
     DynamicGMDHRegressor(n_d=1, alpha=1e-3),
+    # outputs=None: the last column is the output, the others its inputs. The
+    # wrapped model is LinearRegression because the checks fit on 10-30 rows,
+    # which cv=5 folds (and fault labels in the checks' y) cut to 2-6 rows:
+    # too few for any dynamic network. The detector logic is model-agnostic;
+    # tests/test_detector.py runs it with DynamicGMDHRegressor.
+    FaultDetector(LinearRegression()),
 ]
 
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.
@@ -41,6 +48,12 @@ EXPECTED_FAILED_CHECKS = {
             "dynamics; an integer weight only scales that row's equation"
         ),
     },
+    "FaultDetector": dict.fromkeys(
+        ("check_estimators_dtypes", "check_classifier_data_not_an_array"),
+        "y holds fault labels (nonzero = faulty row, excluded from fitting); "
+        "this check's y is nonzero on every row, so no fault-free row is left "
+        "and fit raises a ValueError by design",
+    ),
 }
 
 
