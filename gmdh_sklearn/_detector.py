@@ -582,7 +582,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 f"rate 1/{info['n_scores'] + 1}). Pass more fault-free data or a "
                 "larger false_alarm_rate.",
                 UserWarning,
-                stacklevel=2,
+                stacklevel=3,  # past the _fit_context wrapper, to the caller
             )
         info.update(n_folds=len(folds), n_fault_free=int(kept.shape[0]))
 
