@@ -120,6 +120,10 @@ class BenchmarkConfig:
         its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
     washout : "auto" or int
         ``FaultDetector(washout=...)``.
+    model : str
+        Residual generator: ``"dynamic"`` (DynamicGMDHRegressor, the seed's)
+        or ``"static"`` (GMDHRegressor on inputs lagged 0…n_d, for
+        comparison).
     table1 : bool
         Compute Table 1.
     """
@@ -146,6 +150,7 @@ class BenchmarkConfig:
     min_alarm_duration: int = 3
     alarm_hold: int = 100
     washout: object = "auto"
+    model: str = "dynamic"
     table1: bool = True
     extra: dict = field(default_factory=dict)
 
@@ -286,7 +291,16 @@ def make_detector(config, estimator=None):
     """
     from .. import FaultDetector
 
-    if estimator is None:
+    if estimator is None and config.model == "static":
+        from sklearn.pipeline import make_pipeline
+
+        from .. import GMDHRegressor
+        from ._table1 import LagFeatures
+
+        estimator = make_pipeline(
+            LagFeatures(config.n_d), GMDHRegressor(random_state=config.random_state)
+        )
+    elif estimator is None:
         from .. import DynamicGMDHRegressor
 
         estimator = DynamicGMDHRegressor(
@@ -363,15 +377,20 @@ def _scenario_row(detector, sc, df, keep):
     )
     thr = _thr_dict(detector)
     pre = (t >= sc["t_on"]) & (t < sc["t_from"])
-    post = (t >= sc["t_from"]) & (t < sc["t_hor"])
+    # The last 600 s before the horizon: the fault at (nearly) full strength,
+    # past the onset transient.
+    post = (t >= max(sc["t_from"], sc["t_hor"] - 600.0)) & (t < sc["t_hor"])
     for k in detector.outputs:
         r = np.abs(res[f"residual_{k}"].to_numpy(dtype=float))
-        # Fault effect relative to the threshold: median |r|/thr over the
-        # fault window vs. the fault-free part (explains "below noise").
+        # 95th percentile of |r| / threshold: > 1 means the residual leaves
+        # its band for a good part of the time; the fault-free value shows
+        # the margin the threshold keeps above the model error and noise.
         row[f"effect_{k}"] = (
-            float(np.median(r[post]) / thr[k]) if post.any() else np.nan
+            float(np.quantile(r[post], 0.95) / thr[k]) if post.any() else np.nan
         )
-        row[f"noise_{k}"] = float(np.median(r[pre]) / thr[k]) if pre.any() else np.nan
+        row[f"noise_{k}"] = (
+            float(np.quantile(r[pre], 0.95) / thr[k]) if pre.any() else np.nan
+        )
     out = {
         **{k: sc[k] for k in ("fault", "mode", "strength", "t_on", "t_from", "t_hor")},
         **row,

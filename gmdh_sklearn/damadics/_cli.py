@@ -53,6 +53,13 @@ def build_parser():
         "(default: all 44)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument(
+        "--model",
+        choices=("dynamic", "static"),
+        default="dynamic",
+        help="residual generator: dynamic GMDH (default, the seed's) or static GMDH "
+        "on lagged inputs (for comparison)",
+    )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     # Hidden: a small configuration for tests and smoke runs.
@@ -74,11 +81,15 @@ def config_from_args(args):
         scenarios=None if args.scenarios is None else cells,
         n_jobs=args.n_jobs if args.n_jobs is not None else (os.cpu_count() or 1),
         table1=not args.no_table1,
+        model=args.model,
     )
+    if args.model == "static":
+        cfg.washout = 10  # lag transient plus margin; the pipeline has no washout_
     if args.quick:
         cfg.n_id_records, cfg.id_duration = 2, 1200.0
         cfg.n_valid_records, cfg.n_ff_scenarios = 1, 2
         cfg.n_select, cfg.max_layers = 4, 2
+        cfg.block_length = 300
     return cfg
 
 

@@ -226,8 +226,6 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
 
     from .. import __version__
 
-    cfg = result.config
-    thr = ", ".join(f"{k} = {v:.4g}" for k, v in _thresholds(result).items())
     t = result.timings
     parts = [
         "# DAMADICS Step-I fault-detection benchmark (gmdh-sklearn)",
@@ -250,40 +248,7 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         "## Setup",
         "",
-        f"- Identification: {cfg.n_id_records} fault-free simulator records of "
-        f"{cfg.id_duration:.0f} s, excitation `{cfg.excitation}` (the Step-I "
-        "scenarios run on "
-        "the DGen sines, so the models are identified in that regime; records differ "
-        "by "
-        "their noise seeds). Seed: " + str(cfg.random_state) + ".",
-        f"- Models (seed §4): F = r_F(X, P1, P2, T1), X = r_X(CV, P1, P2, T1), "
-        f"DynamicGMDHRegressor(n_d={cfg.n_d}, n_select={cfg.n_select}, "
-        f"max_layers={cfg.max_layers}).",
-        "- Thresholds: out-of-fold residuals (one fold per identification record), "
-        "target "
-        f"false-alarm rate {cfg.false_alarm_rate:g}, threshold_scale "
-        f"{cfg.threshold_scale:g}, "
-        f"persistence {cfg.min_alarm_duration} samples: {thr}.",
-        f"- Decision DD: OR of the residual alarms held for {cfg.alarm_hold} s (one "
-        "DGen CV "
-        "period). Detected = a rising edge of DD in [t_from, t_hor) after which DD "
-        "stays "
-        "high to t_hor (PICalc's last rising edge is a permanent detection). DM_F / "
-        "DM_X: "
-        "the residual(s) whose own held alarm covers at least half of [t_edge, t_hor).",
-        f"- Fault-free validation: {cfg.n_ff_scenarios} DGen scenarios of 1500 s with "
-        "seeds "
-        "not used for identification or calibration; false detection rate = fraction "
-        "of "
-        "[t_on, t_hor) = [300, 1500) s with DD high.",
-        "- Incipient scenarios: "
-        + (
-            "full length (86 400 s ramps)."
-            if cfg.full
-            else f"the 1-day ramps are **time-compressed** to "
-            f"{cfg.compressed_ramp:.0f} s (t_hor = t_from + ramp + "
-            "600 s); `--full` runs them at full length."
-        ),
+        *setup_lines(result),
         "",
         "## Table 1 — SSE on training (SSE_t) and validation (SSE_v) data",
         "",
@@ -330,6 +295,49 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
     if figures:
         parts += ["## Figures", "", *[f"![{f}]({f})" for f in figures], ""]
     return "\n".join(parts)
+
+
+def setup_lines(result):
+    """Markdown bullets describing exactly what the run did."""
+    cfg = result.config
+    det = result.detector
+    thr = ", ".join(f"{k} = {v:.4g}" for k, v in _thresholds(result).items())
+    est = " ".join(repr(det.estimator).split())
+    comp = (
+        "full length (86 400-s ramps, t_hor = 85 500 s)."
+        if cfg.full
+        else f"the 1-day ramps are **time-compressed** to {cfg.compressed_ramp:.0f} s "
+        "(t_hor = t_from + ramp + 600 s); `--full` runs them at full length. The "
+        "short (f13, 900 s) and medium (f4, f17, 3600 s) ramps are unchanged."
+    )
+    return [
+        f"- Identification: {cfg.n_id_records} fault-free simulator records of "
+        f"{cfg.id_duration:.0f} s, excitation `{cfg.excitation}`: the 44 Step-I "
+        "scenarios run on the DGen sines, so the residual generators are identified "
+        "in that operating regime; the records differ by their noise seeds (master "
+        f"seed {cfg.random_state}). The first 60 s of each record (actuator start-up "
+        "from rest) are dropped.",
+        "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
+        f"clone each of `{est}`.",
+        f"- Thresholds: `FaultDetector(calibration={cfg.calibration!r}, "
+        f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
+        f"threshold_scale={cfg.threshold_scale:g})` on out-of-fold residuals (one fold "
+        "per identification record, washout "
+        f"{det.washout_} samples): at most a {cfg.false_alarm_rate:g} chance of a "
+        f"false alarm per {cfg.block_length}-s window. Bands: {thr}.",
+        f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
+        f"for {cfg.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
+        "DD = `detector.predict(X) == -1`.",
+        "- Detected: DD has a rising edge in [t_from, t_hor) after which it stays high "
+        "up to t_hor (PICalc's last rising edge starts a permanent detection). "
+        "DM_F / DM_X: the residual(s) whose own held alarm "
+        "(`predict_residual_alarms`) covers at least half of [t_edge, t_hor).",
+        f"- Fault-free validation: {cfg.n_ff_scenarios} DGen runs of 1500 s with seeds "
+        "never used for identification or calibration; false detection rate = share "
+        "of [t_on, t_hor) = [300, 1500) s with DD high (hold included). The Step-I "
+        "scenarios have independent noise each.",
+        f"- Incipient scenarios: {comp}",
+    ]
 
 
 def _thresholds(result):

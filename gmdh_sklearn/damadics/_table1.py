@@ -23,11 +23,13 @@ samples of each record are the start-up transient of the actuator).
 
 import itertools
 import time
+import warnings
 from numbers import Integral
 
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, TransformerMixin, clone
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import MinMaxScaler
 from sklearn.utils.validation import validate_data
@@ -135,7 +137,11 @@ class NARXMLP:
                 random_state=self.random_state,
             )
         )
-        self.mlp_ = clone(mlp).fit(np.hstack([Lu, Ly]), y)
+        # A fixed iteration budget keeps Table 1 fast; not converging to
+        # tol=1e-6 within it is expected and not worth a warning per fit.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self.mlp_ = clone(mlp).fit(np.hstack([Lu, Ly]), y)
         return self
 
     def predict(self, U, groups=None):

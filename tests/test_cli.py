@@ -1,0 +1,120 @@
+"""End-to-end tests of the gmdh-damadics CLI on a tiny subset."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from gmdh_sklearn.damadics._cli import build_parser, config_from_args, main
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """One quick CLI run on two faults (7 scenarios), shared by the tests."""
+    out = tmp_path_factory.mktemp("report")
+    cap = pytest.MonkeyPatch()
+    import io
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    cap.setattr(sys, "stdout", stdout)
+    cap.setattr(sys, "stderr", stderr)
+    try:
+        status = main(
+            [
+                "--scenarios",
+                "f18,f19",
+                "--quick",
+                "--out",
+                str(out),
+                "--n-jobs",
+                "1",
+                "--seed",
+                "3",
+            ]
+        )
+    finally:
+        cap.undo()
+    return out, status, stdout.getvalue(), stderr.getvalue()
+
+
+def test_cli_writes_report_csvs_and_pngs(report):
+    out, status, _, _ = report
+    assert status == 0
+    for name in (
+        "report.md",
+        "scenarios.csv",
+        "table1.csv",
+        "table2.csv",
+        "table2_seed.csv",
+        "table2_comparison.csv",
+        "validation_fault_free.csv",
+        "table2_heatmap.png",
+        "fig8_system_vs_model.png",
+        "fig9_residuals_f18_S.png",
+    ):
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 100, name
+    scen = pd.read_csv(out / "scenarios.csv")
+    assert len(scen) == 7
+    assert set(scen["fault"]) == {"f18", "f19"}
+    assert set(scen["label"]) <= {"DM_F", "DM_X", "DM_F,X", "ND"}
+    # the big bypass opening and flow-sensor faults are seen by the F residual
+    big = scen[(scen["mode"] == "B")]
+    assert big["detected"].all()
+    assert big["label"].str.contains("DM_F").all()
+    assert (big["t_dt"] >= 0).all() and (big["t_dt"] <= 60).all()
+    t1 = pd.read_csv(out / "table1.csv")
+    assert len(t1) == 6 and set(t1["output"]) == {"F", "X"}
+    assert (t1[["SSE_t", "SSE_v"]] > 0).all().all()
+    val = pd.read_csv(out / "validation_fault_free.csv")
+    assert len(val) == 2 and val["r_fd"].between(0, 1).all()
+
+
+def test_cli_prints_tables_and_summary(report):
+    out, _, stdout, stderr = report
+    assert "## Table 1" in stdout and "dynamic GMDH" in stdout
+    assert "## Table 2" in stdout and "| f18 |" in stdout
+    assert "Detected scenarios:" in stdout and "False detection rate" in stdout
+    assert "time-compressed" in stdout  # f18 incipient ran compressed
+    assert "simulating 7 Step-I scenarios" in stderr  # progress goes to stderr
+    text = (out / "report.md").read_text()
+    assert "## Table 2" in text and "time-compressed" in text
+    assert "--scenarios f18,f19" in text  # the command is recorded
+
+
+def test_cli_quiet_and_bad_arguments(tmp_path, capsys):
+    with pytest.raises(SystemExit, match="--scenarios"):
+        main(["--scenarios", "f3B", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        main(["--n-jobs", "x"])
+    with pytest.raises(SystemExit, match="n-jobs"):
+        main(["--n-jobs", "0", "--out", str(tmp_path)])
+
+
+def test_parser_defaults():
+    args = build_parser().parse_args([])
+    cfg = config_from_args(args)
+    assert args.out == "damadics-report"
+    assert cfg.scenarios is None and not cfg.full and cfg.random_state == 0
+    assert cfg.n_jobs >= 1
+    cfg = config_from_args(
+        build_parser().parse_args(
+            ["--full", "--scenarios", "1,2", "--seed", "5", "--n-jobs", "2"]
+        )
+    )
+    assert cfg.full and cfg.scenarios == [("f1", "S"), ("f1", "M")]
+    assert cfg.random_state == 5 and cfg.n_jobs == 2
+
+
+def test_python_m_entry_point_help():
+    res = subprocess.run(
+        [sys.executable, "-m", "gmdh_sklearn.damadics", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert res.returncode == 0
+    assert "--scenarios" in res.stdout and "--full" in res.stdout
+    assert "--quick" not in res.stdout  # hidden option
