@@ -138,6 +138,32 @@ def _lut(x, xs, ys):
 
 
 @njit(cache=True, inline="always")
+def _km_lut(xpct, km_x, km_y):
+    """The Km table of ``_lut`` with the segment found by arithmetic.
+
+    Same formula as ``_lut`` (bitwise equal results); the breakpoints are
+    0, 10, ..., 90, 99, 100 %, and this look-up runs at every RK4 stage.
+    """
+    if xpct <= 0.0:
+        return km_y[0]
+    if xpct >= 100.0:
+        return km_y[11]
+    if xpct > 99.0:
+        i = 11
+    elif xpct > 90.0:
+        i = 10
+    else:
+        q = xpct / 10.0
+        i = int(q)
+        if i < q:  # ceil: the first breakpoint >= xpct, as _lut finds it
+            i += 1
+        if i < 1:
+            i = 1
+    w = (xpct - km_x[i - 1]) / (km_x[i] - km_x[i - 1])
+    return km_y[i - 1] + w * (km_y[i] - km_y[i - 1])
+
+
+@njit(cache=True, inline="always")
 def _vapour_pressure(t1f):
     return 10.0 ** (10.7167 - 2141.0 / (t1f + 273.15))
 
@@ -234,7 +260,7 @@ def _deriv(pos, v, m, p, s1, s2, f_spring, ae_f, mdot, lo_stop, cvs, pos_prev,
     x_rod = hbf if hbf <= ypos else ypos
     up_stop = hbf <= x_rod
     xv = _s01(_s01(x_rod / L + shift2) - shift3)
-    fvc = dp_valve / _lut(100.0 * xv, km_x, km_y) * A_PLUG
+    fvc = dp_valve / _km_lut(100.0 * xv, km_x, km_y) * A_PLUG
     vol = V0 + ae_f * x_rod
     fd = f_spring - fvc + ae_f * (p - PATM) - C_VISC * v
     dv = 0.0 if (lo_stop and fd <= 0.0) or (up_stop and fd > 0.0) else fd / MASS
