@@ -165,3 +165,11 @@ def test_noise_level_and_cv_noise_filtered():
     # X' differs from the noise-free run by about the sensor noise only
     assert d["X"].loc[300:].std() < 2 * NOISE_STD
     assert (d["CV"] == 0).all()  # DGen records the undisturbed CV
+
+
+def test_fast_km_lookup_equals_table_lookup():
+    xs = np.r_[np.linspace(-1, 101, 20001), np.arange(0, 101, 1.0), 99.5]
+    fast = [act._km_lut(x, act.KM_X, act.KM_Y) for x in xs]
+    ref = [act._lut(x, act.KM_X, act.KM_Y) for x in xs]
+    np.testing.assert_array_equal(fast, ref)
+    assert act._lut(55.0, act.KM_X, act.KM_Y) == pytest.approx(0.6975)
