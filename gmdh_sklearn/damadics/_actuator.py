@@ -324,7 +324,7 @@ def _block_inputs(k0, k1, in_mode, u_in, sines):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
              cv_noise, cv_row, n_samples, process, tank, rec, tables):
     """Integrate lanes from major step ``k0`` to ``k1`` (exclusive).
