@@ -284,8 +284,8 @@ class _DynamicKind(NeuronKind):
         parts.append(np.full((c, 1), base_f + n_f))
         return np.concatenate(parts, axis=1).astype(np.intp)
 
-    def _design_block(self, Z, F, rows, starts, segments):
-        """Shared design (see :meth:`_candidate_columns`) on ``rows``."""
+    def _input_block(self, Z, rows, starts):
+        """Input part of the shared design, ``[Z lags | products]``, on rows."""
         m = Z.shape[1]
         nb1 = self.input_order + 1
         blocks = np.empty((rows.size, m, nb1))
@@ -297,8 +297,14 @@ class _DynamicKind(NeuronKind):
             r, s = np.triu_indices(m)
             Zr = Z[rows]
             parts.append(Zr[:, r] * Zr[:, s])
-        parts += [F[rows], np.ones((rows.size, 1))]
-        return np.concatenate(parts, axis=1)
+        return np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+
+    def _design_block(self, Z, F, rows, starts, segments):
+        """Shared design (see :meth:`_candidate_columns`) on ``rows``."""
+        return np.concatenate(
+            [self._input_block(Z, rows, starts), F[rows], np.ones((rows.size, 1))],
+            axis=1,
+        )
 
     def _gram(self, Z, y, weight, segments):
         n = Z.shape[0]
@@ -340,7 +346,18 @@ class _DynamicKind(NeuronKind):
 
     def fit(self, Z, y, combos, weight, segments, alpha):
         Z, combos = _used_columns(Z, combos)
+        return self._fit_local(Z, np.asarray(y, dtype=float), combos, weight,
+                               segments, alpha)
+
+    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+        # restrict to the chunk's columns once for the fit and the simulation
+        Z, combos = _used_columns(Z, combos)
         y = np.asarray(y, dtype=float)
+        params = self._fit_local(Z, y, combos, weight, segments, alpha)
+        out = self._simulate(Z, combos, params, segments)[1]
+        return params, score_weights.T @ np.square(out - y[:, None])
+
+    def _fit_local(self, Z, y, combos, weight, segments, alpha):
         G, g, w, t, F, starts, nz = self._gram(Z, y, weight, segments)
         cols = self._candidate_columns(Z.shape[1], combos)
         A = G[cols[:, :, None], cols[:, None, :]]
@@ -401,22 +418,25 @@ class _DynamicKind(NeuronKind):
 
     # -- simulation --------------------------------------------------------
     def _fir(self, Z, combos, params, segments):
-        """Input part ``sum_{r,j} v_{r,j} u_r(k-j) + b`` for every candidate."""
-        n = Z.shape[0]
+        """Input part ``sum_{r,j} v_{r,j} u_r(k-j) (+ products) + b``, all
+        candidates at once: the shared input design times a sparse weight
+        matrix, one GEMM per row chunk.
+        """
+        n, m = Z.shape
+        c = combos.shape[0]
         starts = segment_starts(n, segments)
-        nb1 = self.input_order + 1
         n_f = self.n_feedback
-        q = combos.shape[1]
-        v = params[:, n_f : n_f + q * nb1].reshape(-1, q, nb1)
-        x = np.broadcast_to(params[:, -1], (n, combos.shape[0])).copy()
-        for j in range(nb1):
-            Zj = Z[lag_index(n, segments, j, starts)]
-            for r in range(q):
-                x += Zj[:, combos[:, r]] * v[:, r, j]
-        if self.input_products:
-            w = params[:, n_f + q * nb1 : n_f + q * nb1 + self.n_products(q)]
-            for t, (r, s) in enumerate(zip(*np.triu_indices(q), strict=True)):
-                x += Z[:, combos[:, r]] * Z[:, combos[:, s]] * w[:, t]
+        cols = self._candidate_columns(m, combos)[:, n_f:-1]
+        n_in = m * (self.input_order + 1) + (
+            m * (m + 1) // 2 if self.input_products else 0
+        )
+        W = np.zeros((n_in, c))
+        np.add.at(W, (cols, np.arange(c)[:, None]), params[:, n_f:-1])
+        x = np.empty((n, c))
+        for a in range(0, n, _ROW_CHUNK):
+            rows = np.arange(a, min(n, a + _ROW_CHUNK))
+            x[rows] = self._input_block(Z, rows, starts) @ W
+        x += params[:, -1]
         return x
 
     def _simulate(self, Z, combos, params, segments):
