@@ -441,6 +441,10 @@ class _DynamicKind(NeuronKind):
 
     def _simulate(self, Z, combos, params, segments):
         """Free-run simulation -> (pre-activation or None, post-activation)."""
+        return self._recurse(self._fir(Z, combos, params, segments), params, segments)
+
+    def _recurse(self, x, params, segments):
+        """The recursion driven by the input part ``x`` (n, c)."""
         raise NotImplementedError
 
     def evaluate(self, Z, combos, params, segments):
@@ -538,8 +542,7 @@ class _LinearRecursionKind(_DynamicKind):
         params = np.atleast_2d(np.asarray(params, dtype=float))
         return _companion_roots(self._denominator(params)[:, 1:])
 
-    def _simulate(self, Z, combos, params, segments):
-        x = self._fir(Z, combos, params, segments)
+    def _recurse(self, x, params, segments):
         if self.n_d == 0:
             return x, np.tanh(x)
         den = self._denominator(params)
@@ -691,8 +694,7 @@ class OutputFeedbackKind(_DynamicKind):
         info["degree"] = self.degree
         return info
 
-    def _simulate(self, Z, combos, params, segments):
-        x = self._fir(Z, combos, params, segments)
+    def _recurse(self, x, params, segments):
         if self.n_d == 0:
             return x, np.tanh(x)
         coef = np.ascontiguousarray(params[:, : self.n_feedback])
@@ -732,6 +734,13 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
     if rows.size <= theta0.size or not kind.admissible(theta0[None])[0]:
         return theta0, False
     rho_max = max(_OE_MAX_POLE, float(kind.max_pole_modulus(theta0[None])[0]))
+    # the input part is linear in the parameters: build its design once and
+    # let each simulation be one matrix-vector product plus the recursion
+    Zu, local = _used_columns(Z, combo)
+    n_f = kind.n_feedback
+    n = Z.shape[0]
+    D = kind._input_block(Zu, np.arange(n), segment_starts(n, segments))
+    D = D[:, kind._candidate_columns(Zu.shape[1], local)[0, n_f:-1]]
 
     def allowed(theta):
         return bool(
@@ -742,7 +751,9 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
     def resid(theta):
         if not allowed(theta):
             return np.full(rows.size, 2.0) * sw  # worse than any tanh output
-        return sw * (kind.evaluate(Z, combo, theta[None], segments)[rows, 0] - y[rows])
+        x = (D @ theta[n_f:-1] + theta[-1])[:, None]
+        out = kind._recurse(x, theta[None], segments)[1][:, 0]
+        return sw * (out[rows] - y[rows])
 
     r0 = resid(theta0)
     if max_nfev is None:
