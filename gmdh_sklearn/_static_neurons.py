@@ -50,6 +50,8 @@ from ._neurons import NeuronKind
 _TANH_CLIP = 1.0 - 1e-6
 # Rows per block when accumulating moments (bounds memory at large n).
 _ROW_BLOCK = 4096
+# Moment plans per (kind class, q), see _Polynomial._moment_plan.
+_PLANS = {}
 # Elements of a (candidates x samples x params) design stack per chunk.
 _DESIGN_ELEMENTS = 1 << 21
 
@@ -89,8 +91,10 @@ class _Polynomial(NeuronKind):
 
     def chunk_size(self, n_samples, q):
         if self._moments_ok(q):
-            # Each chunk passes over all its input columns: few, large chunks.
-            return 256
+            # Each chunk passes once over all its input columns and pays a
+            # fixed Python cost: few, large chunks (two or so per layer of
+            # ~600 candidates at 100k samples, one per layer at small n).
+            return int(np.clip((1 << 25) // max(1, n_samples), 256, 4096))
         return max(1, _DESIGN_ELEMENTS // max(1, n_samples * self.n_params(q)))
 
     def _moments_ok(self, q):
@@ -207,6 +211,32 @@ class _Polynomial(NeuronKind):
             return (e / (1.0 - h)).T
 
     # -- moment path (q <= 3) ----------------------------------------------
+    def _moment_plan(self, q):
+        """Which moments a ``q``-input neuron needs, grouped into products.
+
+        Cached per kind and ``q``: design-term exponents, Gram exponents,
+        ``{(leading slots, last exponent): {(kind, leading exponents)}}``
+        (one matrix product each; moments of one input are shared by every
+        slot) and the moments with no input (plain weight sums).
+        """
+        key = (type(self), q)
+        if key not in _PLANS:
+            expo = [tuple(term.count(s) for s in range(q)) for term in self._terms(q)]
+            gram_e = {tuple(np.add(e1, e2).tolist()) for e1 in expo for e2 in expo}
+            requests = [("g", e) for e in sorted(gram_e)]
+            requests += [("r", e) for e in sorted(set(expo))]
+            groups, scalar_req = {}, []
+            for g, e in requests:
+                support = tuple(s for s in range(q) if e[s] > 0)
+                if not support:
+                    scalar_req.append((g, e))
+                    continue
+                lead = support[:-1]
+                lead_e = tuple(e[s] for s in lead)
+                groups.setdefault((lead, e[support[-1]]), {})[(g, lead_e)] = None
+            _PLANS[key] = (expo, gram_e, groups, scalar_req)
+        return _PLANS[key]
+
     def _moment_fit(self, Z, y, combos, weight, score_weights, alpha):
         """Fit (and score) a chunk from weighted moments, no design stack.
 
@@ -221,26 +251,11 @@ class _Polynomial(NeuronKind):
         cols, pos = np.unique(combos, return_inverse=True)
         pos = pos.reshape(combos.shape)
         lo = hi = None
-        expo = [tuple(term.count(s) for s in range(q)) for term in self._terms(q)]
+        expo, gram_e, groups, scalar_req = self._moment_plan(q)
         k = len(expo)
-        gram_e = {tuple(np.add(e1, e2).tolist()) for e1 in expo for e2 in expo}
         wsets = [weight] if score_weights is None else [weight, *score_weights.T]
         n_w = len(wsets)
         t = self._target(y)
-        requests = [("g", e) for e in sorted(gram_e)]
-        requests += [("r", e) for e in sorted(set(expo))]
-        # Group moments by (leading slots, last exponent): one matrix product
-        # per group. Moments of one input are the same for every slot.
-        groups, scalar_req = {}, []
-        for g, e in requests:
-            support = tuple(s for s in range(q) if e[s] > 0)
-            if not support:
-                scalar_req.append((g, e))
-                continue
-            lead = support[:-1]
-            lead_e = tuple(e[s] for s in lead)
-            key = (lead, e[support[-1]])
-            groups.setdefault(key, {})[(g, lead_e)] = None
         max_p = max(max(e) for e in gram_e)
         # Distinct column tuples taken by the leading slots in this chunk.
         prefix = {}
