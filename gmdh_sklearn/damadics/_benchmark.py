@@ -133,8 +133,8 @@ class BenchmarkConfig:
     compressed_ramp: float = DEFAULT_COMPRESSED_RAMP
     scenarios: list | None = None
     n_jobs: int | None = None
-    n_id_records: int = 4
-    id_duration: float = 2400.0
+    n_id_records: int = 10
+    id_duration: float = 3300.0
     n_valid_records: int = 2
     n_ff_scenarios: int = 10
     excitation: str = "dgen"
@@ -280,6 +280,20 @@ def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
 
 
+def make_dynamic(config):
+    """The benchmark's DynamicGMDHRegressor (unfitted) for a configuration."""
+    from .. import DynamicGMDHRegressor
+
+    return DynamicGMDHRegressor(
+        n_d=config.n_d,
+        n_select=config.n_select,
+        max_layers=config.max_layers,
+        p=config.p,
+        admix_inputs=config.admix_inputs,
+        random_state=config.random_state,
+    )
+
+
 def make_detector(config, estimator=None):
     """The benchmark's FaultDetector (unfitted) for a configuration.
 
@@ -301,20 +315,11 @@ def make_detector(config, estimator=None):
             LagFeatures(config.n_d), GMDHRegressor(random_state=config.random_state)
         )
     elif estimator is None:
-        from .. import DynamicGMDHRegressor
-
-        estimator = DynamicGMDHRegressor(
-            n_d=config.n_d,
-            n_select=config.n_select,
-            max_layers=config.max_layers,
-            p=config.p,
-            admix_inputs=config.admix_inputs,
-            random_state=config.random_state,
-        )
+        estimator = make_dynamic(config)
     return FaultDetector(
         estimator,
         outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
-        cv=max(2, config.n_id_records),
+        cv=min(5, max(2, config.n_id_records)),
         false_alarm_rate=config.false_alarm_rate,
         calibration=config.calibration,
         block_length=config.block_length,
@@ -520,7 +525,7 @@ def run_benchmark(config=None, progress=None):
             (X_id, id_groups),
             (X_va, va_groups),
             outputs=SEED_OUTPUTS,
-            dynamic=detector.estimator,
+            dynamic=make_dynamic(config),
             static=GMDHRegressor(),
             random_state=config.random_state,
             progress=progress,

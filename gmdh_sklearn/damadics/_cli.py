@@ -131,6 +131,8 @@ def main(argv=None):
             "ramps (use --full for 1-day ramps)"
         )
     result = run_benchmark(cfg, progress=progress)
+    # Wall clock of the whole command so far (numba compilation included).
+    result.summary["runtime_s"] = result.timings["wall_s"] = time.perf_counter() - t0
 
     from ._report import summary_lines, table1_markdown, table2_markdown, write_report
 

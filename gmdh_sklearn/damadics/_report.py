@@ -233,7 +233,7 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         f"Command: `{command}`  ",
         f"Machine: {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"scikit-learn {sklearn.__version__}, gmdh-sklearn {__version__}  ",
-        f"Runtime: {t.get('total_s', float('nan')):.1f} s "
+        f"Runtime: {t.get('wall_s', t.get('total_s', float('nan'))):.1f} s wall clock "
         "(simulation of identification data "
         f"{t.get('simulate_identification_s', 0):.1f} s, "
         f"Table 1 {t.get('table1_s', 0):.1f} s, detector fit "
