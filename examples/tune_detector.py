@@ -32,10 +32,10 @@ SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 # %%
 # Labelled data: one experiment (group) per scenario. y = 1 where the fault
 # is active, 0 elsewhere; the first minute (actuator start-up) is dropped.
-faults = [(19, "small"), (10, "big"), (16, "big")]
+faults = [(19, "small"), (10, "big")]
 if not FAST:
-    faults += [(18, "small"), (13, "small"), (1, "medium")]
-duration = 1200 if FAST else 1500
+    faults += [(16, "big"), (18, "small"), (13, "small"), (1, "medium")]
+duration = 1100 if FAST else 1500
 scenarios = [Scenario(f, m, duration=duration) for f, m in faults]
 runs = run_scenarios(scenarios, random_state=0, independent_noise=True)
 runs.append(fault_free_record(duration, random_state=99))
