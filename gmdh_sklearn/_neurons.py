@@ -52,6 +52,11 @@ class NeuronKind:
     supports_press = False
     #: True when outputs depend on the past (rows are time steps).
     dynamic = False
+    #: joblib backend hint for the engine's candidate chunks: ``"threads"``
+    #: when the kernels spend their time in GIL-releasing numpy/BLAS calls
+    #: (workers then share the inputs, nothing is copied), ``None`` for
+    #: joblib's default (worker processes).
+    parallel_prefer = None
 
     def n_params(self, q):
         """Number of parameters of one neuron of ``q`` inputs."""

@@ -75,6 +75,8 @@ class _Polynomial(NeuronKind):
     """Shared machinery of the static kinds (subclasses define the terms)."""
 
     supports_press = True
+    # The kernels are large numpy/BLAS calls that release the GIL.
+    parallel_prefer = "threads"
 
     def __init__(self, clip_margin=0.1):
         self.clip_margin = clip_margin

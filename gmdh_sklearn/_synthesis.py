@@ -4,7 +4,8 @@ This module is the engine shared by every GMDH estimator of the package. It
 is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
 it never looks inside a kind, it only calls ``kind.n_params``,
 ``kind.chunk_size``, ``kind.fit_score``, ``kind.fit``, ``kind.evaluate``,
-``kind.loo_residuals`` and ``kind.admissible`` with the array conventions documented in
+``kind.loo_residuals`` and ``kind.admissible`` (and reads the
+``kind.parallel_prefer`` hint) with the array conventions documented in
 :mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
 multi-output are the estimator's job; the engine sees one target in working
 units.
@@ -93,7 +94,9 @@ Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
 (a function of the data shape, never of ``n_jobs``); chunks go through
 ``joblib.Parallel`` and run with BLAS limited to one thread
 (``threadpoolctl``), so the result is identical for every ``n_jobs`` and
-backend (e.g. ``joblib.parallel_config("dask")``).
+backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
+(``"threads"`` or ``None`` for joblib's default, processes) is passed to
+``joblib.Parallel(prefer=...)``; a backend chosen by the caller wins.
 Workers return only ``(params, Q)``; kept neurons are evaluated once in the
 parent to feed the next layer.
 """
@@ -344,7 +347,11 @@ def grow_network(
     best, best_layer = np.inf, 0
     prev_out, n_prev = None, 0
     feature_refs = np.stack([np.zeros(m, np.intp), np.arange(m)], axis=1)
-    with Parallel(n_jobs=n_jobs) as parallel:
+    # The kind says whether its kernels release the GIL (threads then share
+    # the layer inputs instead of copying them to worker processes); a
+    # joblib backend set by the caller (e.g. dask) wins over the hint.
+    prefer = getattr(kind, "parallel_prefer", None)
+    with Parallel(n_jobs=n_jobs, prefer=prefer) as parallel, _single_thread():
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
