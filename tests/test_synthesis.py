@@ -5,6 +5,9 @@ from math import comb
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from gmdh_sklearn._neurons import NeuronKind
 from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron, TanhNeuron
@@ -314,3 +317,38 @@ def test_inputs_are_not_modified(friedman):
                  admix_inputs=True, max_layers=3)
     for a, b in zip((Z, y, w, s), copies, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=20, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(
+    data=st.data(),
+    n=st.integers(3, 30),
+    m=st.integers(1, 5),
+    p=st.integers(1, 4),
+    criterion=st.sampled_from(["regularity", "symmetric_regularity", "press"]),
+    selection=st.sampled_from(["constant", "optimal", "soft"]),
+    admix=st.booleans(),
+)
+def test_property_grow_on_odd_inputs(data, n, m, p, criterion, selection, admix):
+    finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+    Z = data.draw(arrays(np.float64, (n, m), elements=finite))
+    y = data.draw(arrays(np.float64, (n,), elements=finite))
+    sel = np.zeros(n, dtype=bool)
+    sel[data.draw(st.integers(0, n - 1))] = True
+    w = (~sel).astype(float)
+    if criterion == "press":
+        w = np.ones(n)
+    kind = QuadraticNeuron()
+    try:
+        net = grow_network(Z, y, kind, train_weight=w, select_mask=sel, p=p,
+                           criterion=criterion, selection=selection, n_select=3,
+                           max_layers=3, admix_inputs=admix, random_state=0)
+    except ValueError as exc:
+        assert "parameters but only" in str(exc)
+        assert np.count_nonzero(w) < kind.n_params(min(p, m))
+        return
+    pred = predict_network(net, kind, Z)
+    assert pred.shape == (n,) and np.all(np.isfinite(pred))
+    assert 1 <= net.n_layers <= 3 and net.layers[-1].n_neurons == 1
+    assert np.all(np.isfinite(net.layer_criteria))
