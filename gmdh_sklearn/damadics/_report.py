@@ -23,7 +23,7 @@ EFFECT_NOTES = {
     "f9": "tiny air leak (0.1·fs·2e-6·√Ps kg/s) that the positioner compensates",
     "f16": "S/M: the remaining supply (450/300 kPa) still closes the valve",
     "f4": "friction dead band grows slowly; visible only as extra tracking lag",
-    "f10": "S: small leak and area loss that the positioner compensates",
+    "f10": "S/M: leak and area loss that the positioner largely compensates",
     "f7": "T1' saturates at 1 (visible in the model inputs)",
 }
 
@@ -111,18 +111,32 @@ def undetected_markdown(result):
     if nd.empty:
         return "All scenarios run were detected."
     lines = [
-        "| scenario | median abs(r_F)/thr in fault window (fault-free part) | "
-        "median abs(r_X)/thr in fault window (fault-free part) | note |",
-        "| --- | --- | --- | --- |",
+        "| scenario | r_F: fault (fault-free) | r_X: fault (fault-free) | verdict | "
+        "why (MODEL.md) |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for _, r in nd.iterrows():
-        note = EFFECT_NOTES.get(r["fault"], "")
         lines.append(
             f"| {r['fault']} {r['mode']} | {r.get('effect_F', np.nan):.2f} "
             f"({r.get('noise_F', np.nan):.2f}) | {r.get('effect_X', np.nan):.2f} "
-            f"({r.get('noise_X', np.nan):.2f}) | {note} |"
+            f"({r.get('noise_X', np.nan):.2f}) | {_verdict(r)} | "
+            f"{EFFECT_NOTES.get(r['fault'], '')} |"
         )
     return "\n".join(lines)
+
+
+def _verdict(row):
+    """Below the noise, or visible but inside the band the model error sets."""
+    ratios = [
+        (row.get(f"effect_{k}", np.nan), row.get(f"noise_{k}", np.nan)) for k in "FX"
+    ]
+    gain = max((e / n for e, n in ratios if n and n == n), default=np.nan)
+    if gain != gain or gain < 1.15:
+        return "no visible effect: residual as in the fault-free part"
+    return (
+        f"visible (×{gain:.1f} the fault-free level) but inside the threshold band, "
+        "which the model error sets"
+    )
 
 
 def scenario_markdown(result):
@@ -246,6 +260,10 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         *[f"- {line}" for line in summary_lines(result)],
         "",
+        "## Diagnosis",
+        "",
+        *[f"- {line}" for line in diagnosis_lines(result)],
+        "",
         "## Setup",
         "",
         *setup_lines(result),
@@ -271,10 +289,11 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         "## Scenarios not detected, and why",
         "",
-        "Effect = median |residual|/threshold over the fault window; in brackets the "
-        "same "
-        "over the fault-free part [t_on, t_from). A ratio well below 1 means the fault "
-        "stays inside the noise band of the residual.",
+        "Numbers: 95th percentile of |residual| / threshold over the last 600 s "
+        "before t_hor (fault at full strength); in brackets the same over the "
+        "fault-free part [t_on, t_from) of the same run. A fault is detectable when "
+        "its ratio exceeds 1 persistently; the fault-free ratio shows how far the "
+        "threshold sits above the model error and noise.",
         "",
         undetected_markdown(result),
         "",
@@ -295,6 +314,49 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
     if figures:
         parts += ["## Figures", "", *[f"![{f}]({f})" for f in figures], ""]
     return "\n".join(parts)
+
+
+def diagnosis_lines(result):
+    """What limits detection, from this run's own numbers."""
+    out = []
+    noise = 1.414e-3  # DABLib transducer noise sigma at 1 s (MODEL.md §3.7)
+    thr = _thresholds(result)
+    out.append(
+        "Threshold bands: "
+        + ", ".join(
+            f"±{v:.3f} on {k} (= {v / noise:.0f} σ of the sensor noise)"
+            for k, v in thr.items()
+        )
+        + ". The band is set by the largest out-of-fold model error on fault-free "
+        "data, which repeats with the DGen cycle (deterministic model error, not "
+        "noise)."
+    )
+    t1 = result.table1
+    if t1 is not None and len(t1):
+        parts = []
+        for o, g in t1.groupby("output"):
+            best = g.loc[g["SSE_v"].idxmin()]
+            dyn = g[g["model"] == "dynamic GMDH"]
+            if len(dyn):
+                ratio = float(dyn["SSE_v"].iloc[0] / best["SSE_v"])
+                parts.append(
+                    f"{o}: dynamic GMDH SSE_v = {ratio:.1f} × the best "
+                    f"({best['model']})"
+                )
+        out.append("Model accuracy (Table 1) — " + "; ".join(parts) + ".")
+    nd = result.scenarios[~result.scenarios["detected"]]
+    if len(nd):
+        vis = [
+            f"{r.fault} {r.mode}"
+            for r in nd.itertuples()
+            if not _verdict(r._asdict()).startswith("no visible")
+        ]
+        out.append(
+            f"{len(nd)} scenarios not detected: {len(nd) - len(vis)} show no visible "
+            f"effect in the residuals; {len(vis)} are visible but inside the band "
+            f"({', '.join(vis) if vis else '–'}) — these need a more accurate model."
+        )
+    return out
 
 
 def setup_lines(result):
