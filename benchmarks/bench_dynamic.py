@@ -162,18 +162,23 @@ def run_baselines(U, y):
         yield f"static GMDHRegressor, u lags 0..{STATIC_LAGS}", t, static.predict(L)
 
 
+DEFAULT = "dyn. GMDH iir (default: refinement=iv)"
+FEEDBACK = "dyn. GMDH output_feedback_poly"
 GMDH_VARIANTS = [
-    ("dyn. GMDH iir", {}),
-    ("dyn. GMDH iir, refinement=iv", {"refinement": "iv"}),
+    ("dyn. GMDH iir, refinement=none (plain LS, as the seed)", {"refinement": "none"}),
+    (DEFAULT, {}),
     ("dyn. GMDH iir, refinement=oe", {"refinement": "oe"}),
     ("dyn. GMDH iir, refinement=iv+oe", {"refinement": "iv+oe"}),
     ("dyn. GMDH iir, admix_inputs", {"admix_inputs": True}),
     ("dyn. GMDH iir_poly", {"neuron": "iir_poly"}),
-    ("dyn. GMDH iir_poly, refinement=iv", {"neuron": "iir_poly", "refinement": "iv"}),
-    ("dyn. GMDH output_feedback_poly", {"neuron": "output_feedback_poly"}),
     (
-        "dyn. GMDH output_feedback_poly, refinement=oe",
-        {"neuron": "output_feedback_poly", "refinement": "oe"},
+        "dyn. GMDH output_feedback_poly, refinement=none",
+        {"neuron": "output_feedback_poly", "refinement": "none"},
+    ),
+    (FEEDBACK, {"neuron": "output_feedback_poly"}),
+    (
+        "dyn. GMDH output_feedback_poly, refinement=iv+oe",
+        {"neuron": "output_feedback_poly", "refinement": "iv+oe"},
     ),
 ]
 
@@ -248,22 +253,29 @@ def known_answer():
 
 
 def scaling():
-    print("\n### Scaling (default parameters, n_d=2)\n")
-    print("| samples | inputs | n_jobs | fit [s] | layers | R² (train) |")
-    print("|---:|---:|---:|---:|---:|---:|")
+    print("\n### Scaling (default parameters, n_d=2, unless noted)\n")
+    print("| samples | inputs | settings | fit [s] | layers | R² (train) |")
+    print("|---:|---:|---|---:|---:|---:|")
     rng = np.random.default_rng(3)
     out = {}
-    for n, m, n_jobs in [(20_000, 4, None), (100_000, 20, None), (100_000, 20, 2)]:
+    runs = [
+        (20_000, 4, {}),
+        (100_000, 20, {}),
+        (100_000, 20, {"refinement": "none"}),
+        (100_000, 20, {"n_jobs": 2}),
+    ]
+    for n, m, kw in runs:
         X = np.column_stack([aprbs(n, rng) for _ in range(m)])
         y = np.tanh(
             lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
             + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
         ) + 0.02 * rng.standard_normal(n)
-        model = DynamicGMDHRegressor(n_jobs=n_jobs)
+        model = DynamicGMDHRegressor(**kw)
         t = fit_timed(model, X, y)
-        out[(n, m, n_jobs)] = t
+        out[(n, m, tuple(kw.items()))] = t
+        label = ", ".join(f"{k}={v}" for k, v in kw.items()) or "default"
         print(
-            f"| {n} | {m} | {n_jobs} | {t:.2f} | {model.n_layers_} | "
+            f"| {n} | {m} | {label} | {t:.2f} | {model.n_layers_} | "
             f"{model.score(X, y):.4f} |"
         )
     return out
@@ -288,7 +300,7 @@ def main():
     times = scaling()
 
     mlp_w = wiener["MLP-NARX (32)"]
-    fb = narendra["dyn. GMDH output_feedback_poly"]
+    fb = narendra[FEEDBACK]
     print("\n### Targets\n")
     checks = [
         (
@@ -296,30 +308,30 @@ def main():
             r2_ka > 0.999 and pole_err < 1e-3,
         ),
     ]
-    for name in ("dyn. GMDH iir", "dyn. GMDH iir, refinement=iv"):
-        r = wiener[name]
-        checks.append(
-            (
-                f"Wiener: {name} R² {r[2]:.4f} >= MLP-NARX {mlp_w[2]:.4f}, "
-                f"fit {r[1]:.3f} s <= 0.3 x {mlp_w[1]:.3f} s",
-                r[2] >= mlp_w[2] and r[1] <= 0.3 * mlp_w[1],
-            )
-        )
+    r = wiener[DEFAULT]
     checks.append(
         (
-            f"Narendra–Parthasarathy: output_feedback_poly R² {fb[2]:.4f} >= 0.95",
+            f"Wiener: {DEFAULT} R² {r[2]:.4f} >= MLP-NARX {mlp_w[2]:.4f}, "
+            f"fit {r[1]:.3f} s <= 0.3 x {mlp_w[1]:.3f} s",
+            r[2] >= mlp_w[2] and r[1] <= 0.3 * mlp_w[1],
+        )
+    )
+    checks.append(
+        (
+            f"Narendra–Parthasarathy: {FEEDBACK} R² {fb[2]:.4f} >= 0.95",
             fb[2] >= 0.95,
         )
     )
-    for name in ("dyn. GMDH iir", "dyn. GMDH iir, refinement=iv",
-                 "dyn. GMDH iir, refinement=oe", "dyn. GMDH iir, refinement=iv+oe"):
+    for name, *_ in GMDH_VARIANTS[:4]:
         ratio = oe[name][4]
-        checks.append((f"output-error plant: {name} RRSE / floor {ratio:.3f} <= 1.25",
-                       ratio <= 1.25))
-    t100 = times[(100_000, 20, None)]
-    checks.append((f"100k x 20, n_d=2 fit {t100:.2f} s <= 10 s", t100 <= 10))
-    t20 = times[(20_000, 4, None)]
-    checks.append((f"20k x 4, n_d=2 fit {t20:.2f} s < 2 s", t20 < 2))
+        checks.append(
+            (f"output-error plant: {name} RRSE / floor {ratio:.3f} <= 1.25",
+             ratio <= 1.25)
+        )
+    t100 = times[(100_000, 20, ())]
+    checks.append((f"100k x 20, n_d=2, default: fit {t100:.2f} s <= 10 s", t100 <= 10))
+    t20 = times[(20_000, 4, ())]
+    checks.append((f"20k x 4, n_d=2, default: fit {t20:.2f} s < 2 s", t20 < 2))
     for text, ok in checks:
         print(f"- [{'x' if ok else ' '}] {text}")
 

@@ -115,7 +115,8 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
        selection part of that simulation. Neurons with a pole on or outside
        the unit circle never survive. Layer ``l > 1`` reads the *simulated*
        outputs of the neurons kept in layer ``l - 1``.
-    4. Optionally (``refinement``) the neurons are refined against noise.
+    4. The estimates are refined against measurement noise (``refinement``:
+       instrumental variables by default).
 
     Parameters
     ----------
@@ -165,14 +166,20 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         cold-start transient). ``"auto"``: per layer, the input lags plus
         the number of steps for the layer's slowest pole to decay to 1 %,
         summed over layers.
-    refinement : {"none", "iv", "oe", "iv+oe"}, default="none"
-        Remedy for the bias of equation-error LS under output noise.
-        ``"iv"``: two instrumental-variable passes for every candidate, the
-        instruments built from its simulated output. ``"oe"``: output-error
-        refinement of the neurons of the final (pruned) network, layer by
-        layer, on their free-run error over the training part
-        (``scipy.optimize.least_squares`` from the LS solution), kept only if
-        it lowers the selection criterion of the network output.
+    refinement : {"none", "iv", "oe", "iv+oe"}, default="iv"
+        Remedy for the bias of equation-error LS under output noise (the
+        noisy measured past enters the regressors). ``"none"``: plain
+        equation-error least squares, as in the seed. ``"iv"``: after LS,
+        two instrumental-variable passes for every candidate, the
+        instruments built from its own simulated (noise-free) output; a pass
+        is kept per candidate only where it lowers the candidate's free-run
+        error on the training part. It costs about 2-3x the LS fit and
+        improved every plant of ``benchmarks/bench_dynamic.py``, hence the
+        default. ``"oe"``: output-error refinement of the neurons of the
+        final (pruned) network, layer by layer, on their free-run error over
+        the training part (``scipy.optimize.least_squares`` from the LS
+        solution), kept only if it lowers the selection criterion of the
+        network output; slower (seconds). ``"iv+oe"``: both.
     n_jobs : int, default=None
         Joblib workers over chunks of candidates; results do not depend on it.
     verbose : int, default=0
@@ -266,7 +273,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         alpha=1e-8,
         admix_inputs=False,
         washout="auto",
-        refinement="none",
+        refinement="iv",
         n_jobs=None,
         verbose=0,
         random_state=None,

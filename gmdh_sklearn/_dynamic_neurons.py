@@ -55,6 +55,8 @@ _T_MAX = 5.0
 _ROW_CHUNK = 16384
 #: Candidates per chunk in the instrumental-variable pass (bounds memory).
 _IV_CHUNK = 32
+#: Largest weighted design (elements) kept in memory for the IV passes.
+_CACHE_ELEMENTS = 1 << 23
 #: Instrumental-variable passes after the LS estimate.
 _IV_PASSES = 2
 #: Slowest pole an output-error refinement may move a neuron to.
@@ -324,13 +326,18 @@ class _DynamicKind(NeuronKind):
             n_cols += m * (m + 1) // 2
         G = np.zeros((n_cols, n_cols))
         g = np.zeros(n_cols)
+        # the IV passes need the weighted design again: keep it when small
+        keep = self.refinement == "iv" and nz.size * n_cols <= _CACHE_ELEMENTS
+        blocks = [] if keep else None
         for a in range(0, nz.size, _ROW_CHUNK):
             rows = nz[a : a + _ROW_CHUNK]
             L = self._design_block(Z, F, rows, starts, segments)
             Lw = L * w[rows, None]
             G += Lw.T @ L
             g += Lw.T @ t[rows]
-        return G, g, w, t, F, starts, nz
+            if keep:
+                blocks.append(Lw)
+        return G, g, w, t, F, starts, nz, blocks
 
     @staticmethod
     def _solve(A, b, alpha):
@@ -346,75 +353,107 @@ class _DynamicKind(NeuronKind):
 
     def fit(self, Z, y, combos, weight, segments, alpha):
         Z, combos = _used_columns(Z, combos)
-        return self._fit_local(Z, np.asarray(y, dtype=float), combos, weight,
-                               segments, alpha)
+        y = np.asarray(y, dtype=float)
+        return self._fit_local(Z, y, combos, weight, segments, alpha)[0]
 
     def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
         # restrict to the chunk's columns once for the fit and the simulation
         Z, combos = _used_columns(Z, combos)
         y = np.asarray(y, dtype=float)
-        params = self._fit_local(Z, y, combos, weight, segments, alpha)
-        out = self._simulate(Z, combos, params, segments)[1]
+        params, out = self._fit_local(Z, y, combos, weight, segments, alpha)
+        if out is None:
+            out = self._simulate(Z, combos, params, segments)[1]
         return params, score_weights.T @ np.square(out - y[:, None])
 
     def _fit_local(self, Z, y, combos, weight, segments, alpha):
-        G, g, w, t, F, starts, nz = self._gram(Z, y, weight, segments)
+        """Parameters, and their free-run output when it was computed anyway."""
+        moments = self._gram(Z, y, weight, segments)
+        G, g, nz = moments[0], moments[1], moments[6]
         cols = self._candidate_columns(Z.shape[1], combos)
         A = G[cols[:, :, None], cols[:, None, :]]
         params = self._solve(A, g[cols], alpha)
         if self.refinement == "iv" and self.n_feedback > 0 and nz.size:
-            moments = (G, g, w, t, F, starts, nz)
-            # a second pass, with instruments from the first IV model, removes
-            # most of what is left of the bias; more passes change little
-            for _ in range(_IV_PASSES):
-                params = self._iv_pass(
-                    Z, y, combos, params, moments, cols, segments, alpha
-                )
-        return params
+            return self._iv(Z, y, combos, params, moments, cols, segments, alpha)
+        return params, None
 
-    def _iv_pass(self, Z, y, combos, params, moments, cols, segments, alpha):
-        """One instrumental-variable step from the LS estimate (see class doc).
+    def _iv(self, Z, y, combos, params, moments, cols, segments, alpha):
+        """Instrumental-variable passes from the LS estimate (see class doc).
 
         The instruments replace the measured feedback columns by those of the
         candidate's simulated output; the input and bias columns instrument
         themselves, so only the first ``n_f`` rows of each candidate's moment
-        matrix change and the rest is read from the shared Gram matrix.
+        matrix change and the rest is read from the shared Gram matrix. A
+        second pass, with instruments from the first IV model, removes most
+        of what is left of the bias; more passes change little. Each pass's
+        estimate replaces the previous one only where it lowers the weighted
+        simulation error on the fitted rows.
+
+        Returns the parameters and the free-run output of every candidate.
         """
-        G, g, w, t, F, starts, nz = moments
-        out = params.copy()
+        w = moments[2]
+        params = params.copy()
+        pre_all, out = self._simulate(Z, combos, params, segments)
+        sse_all = w @ np.square(out - y[:, None])
         idx = np.flatnonzero(self.admissible(params))
-        n_f = self.n_feedback
         for a0 in range(0, idx.size, _IV_CHUNK):
             cand = idx[a0 : a0 + _IV_CHUNK]
-            ci = cols[cand]
-            nc, P = ci.shape
-            pre, post = self._simulate(Z, combos[cand], params[cand], segments)
-            sim = pre if self.feedback_on_preactivation else post
-            Fs = self._feedback_columns(sim, segments, starts)  # (n, nc, n_f)
-            cross = np.zeros((nc * n_f, G.shape[0]))
-            tb = np.zeros(nc * n_f)
-            for r0 in range(0, nz.size, _ROW_CHUNK):
-                rows = nz[r0 : r0 + _ROW_CHUNK]
+            pre = None if pre_all is None else pre_all[:, cand]
+            post, sse = out[:, cand], sse_all[cand]
+            for _ in range(_IV_PASSES):
+                theta = self._iv_step(
+                    Z, combos[cand], cols[cand], pre, post, moments, segments, alpha
+                )
+                pre_n, post_n = self._simulate(Z, combos[cand], theta, segments)
+                sse_n = w @ np.square(post_n - y[:, None])
+                better = self.admissible(theta) & (sse_n < sse)
+                if not better.any():
+                    break
+                params[cand[better]] = theta[better]
+                out[:, cand[better]] = post_n[:, better]
+                post, sse = out[:, cand], np.where(better, sse_n, sse)
+                if pre is not None:
+                    pre = np.where(better, pre_n, pre)
+        return params, out
+
+    def _iv_step(self, Z, combos, ci, pre, post, moments, segments, alpha):
+        """One IV estimate for candidates whose simulation is ``pre``/``post``."""
+        G, g, w, t, F, starts, nz, blocks = moments
+        n = Z.shape[0]
+        n_f = self.n_feedback
+        nc, P = ci.shape
+        sim = pre if self.feedback_on_preactivation else post
+        lag_rows = {
+            j: lag_index(n, segments, j, starts)[nz] for j in range(1, self.n_d + 1)
+        }
+        wt = w * t
+        cross = np.zeros((nc * n_f, G.shape[0]))
+        tb = np.zeros(nc * n_f)
+        Fs = np.empty((min(_ROW_CHUNK, nz.size), nc, n_f))
+        for i, r0 in enumerate(range(0, nz.size, _ROW_CHUNK)):
+            rows = nz[r0 : r0 + _ROW_CHUNK]
+            lags = {j: sim[lr[r0 : r0 + _ROW_CHUNK]] for j, lr in lag_rows.items()}
+            Fr = Fs[: rows.size]
+            for f, term in enumerate(self._term_lags()):
+                col = np.full((rows.size, nc), self._feedback_sign())
+                for lg in term:
+                    if lg >= 0:
+                        col *= lags[int(lg)]
+                Fr[:, :, f] = col
+            Fr2 = Fr.reshape(rows.size, nc * n_f)
+            if blocks is not None:
+                cross += Fr2.T @ blocks[i]  # blocks hold the weighted design
+            else:
                 L = self._design_block(Z, F, rows, starts, segments)
-                Fw = (Fs[rows] * w[rows, None, None]).reshape(rows.size, nc * n_f)
-                cross += Fw.T @ L
-                tb += Fw.T @ t[rows]
-            cross = cross.reshape(nc, n_f, -1)
-            A = G[ci[:, :, None], ci[:, None, :]]
-            A[:, :n_f, :] = np.take_along_axis(
-                cross, np.broadcast_to(ci[:, None, :], (nc, n_f, P)), axis=2
-            )
-            b = g[ci]
-            b[:, :n_f] = tb.reshape(nc, n_f)
-            theta = self._solve(A, b, alpha)
-            old = np.einsum("n,nc->c", w, (post - y[:, None]) ** 2)
-            new = np.einsum(
-                "n,nc->c", w, (self.evaluate(Z, combos[cand], theta, segments)
-                               - y[:, None]) ** 2
-            )
-            better = self.admissible(theta) & (new < old)
-            out[cand[better]] = theta[better]
-        return out
+                cross += Fr2.T @ (L * w[rows, None])
+            tb += Fr2.T @ wt[rows]
+        cross = cross.reshape(nc, n_f, -1)
+        A = G[ci[:, :, None], ci[:, None, :]]
+        A[:, :n_f, :] = np.take_along_axis(
+            cross, np.broadcast_to(ci[:, None, :], (nc, n_f, P)), axis=2
+        )
+        b = g[ci]
+        b[:, :n_f] = tb.reshape(nc, n_f)
+        return self._solve(A, b, alpha)
 
     # -- simulation --------------------------------------------------------
     def _fir(self, Z, combos, params, segments):
