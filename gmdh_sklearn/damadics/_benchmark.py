@@ -13,7 +13,7 @@ Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
 3. **Detector.** :class:`gmdh_sklearn.FaultDetector` with one
    :class:`gmdh_sklearn.DynamicGMDHRegressor` per output, the seed's
    structure ``F = r_F(X, P1, P2, T1)`` and ``X = r_X(CV, P1, P2, T1)``,
-   thresholds calibrated on out-of-fold residuals (one fold per record) at
+   thresholds calibrated on out-of-fold residuals (folds of whole records) at
    the target false-alarm rate; nothing of the faulty scenarios is used.
 4. **Fault-free validation.** Extra fault-free DGen scenarios with seeds
    never used for identification/calibration give the measured false
@@ -534,7 +534,7 @@ def run_benchmark(config=None, progress=None):
 
     _log(
         progress,
-        "fitting the fault detector (out-of-fold thresholds, one fold per record)",
+        "fitting the fault detector (out-of-fold thresholds, folds of whole records)",
     )
     t0 = time.perf_counter()
     detector.fit(X_id[SIGNALS], groups=id_groups)

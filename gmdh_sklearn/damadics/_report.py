@@ -383,8 +383,9 @@ def setup_lines(result):
         f"clone each of `{est}`.",
         f"- Thresholds: `FaultDetector(calibration={cfg.calibration!r}, "
         f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
-        f"threshold_scale={cfg.threshold_scale:g})` on out-of-fold residuals (one fold "
-        "per identification record, washout "
+        f"threshold_scale={cfg.threshold_scale:g})` on out-of-fold residuals "
+        f"({det.calibration_.get('n_folds', '?')} folds of whole records, "
+        f"{det.calibration_.get('n_scores', '?')} windows, washout "
         f"{det.washout_} samples): at most a {cfg.false_alarm_rate:g} chance of a "
         f"false alarm per {cfg.block_length}-s window. Bands: {thr}.",
         f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
