@@ -123,12 +123,12 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
     >>> from gmdh_sklearn import GMDHRegressor
     >>> rng = np.random.RandomState(0)
     >>> X = rng.uniform(-1, 1, size=(400, 5))
-    >>> y = 1 + X[:, 0] * X[:, 1] - 0.5 * X[:, 2] ** 2
+    >>> y = 1 + X[:, 0] * X[:, 3] - 0.5 * X[:, 3] ** 2
     >>> reg = GMDHRegressor(random_state=0).fit(X, y)
-    >>> round(reg.score(X, y), 3)
+    >>> round(reg.score(X, y), 6)
     1.0
-    >>> reg.summary()[["layer", "inputs"]].iloc[-1].tolist()
-    [2, 'L1N0, x2']
+    >>> reg.n_layers_, reg.summary().loc[0, "inputs"]
+    (1, 'x0, x3')
     """
 
     _parameter_constraints: ClassVar[dict] = {

@@ -82,10 +82,10 @@ Algorithm (one layer)
    Kept neurons are ordered best first.
 
 Stopping (seed eqs. 5-6): ``Q_min(l)`` is the layer's best criterion. Layer
-``l`` improves when ``Q_min(l) < Q_best - tol * |Q_best| - 1e-12 * sum(s y^2)``
+``l`` improves when ``Q_min(l) < Q_best - tol * |Q_best| - 1e-9 * sum(s y^2)``
 where ``Q_best`` is the best ``Q_min`` so far (the last term treats criteria
-within rounding error of an exact fit as equal; ``s`` is the scoring
-weight). Growth stops at the first layer that does not improve (or has no
+within rounding error or ridge bias of an exact fit as equal; ``s`` is the
+scoring weight). Growth stops at the first layer that does not improve (or has no
 admissible candidate), or after ``max_layers``. The output neuron is the
 best neuron of the last improving layer, and pruning keeps only the neurons
 that feed it (seed Fig. 3).
@@ -336,9 +336,9 @@ def grow_network(
         else np.asarray(segments, dtype=np.intp)
     )
     rng = check_random_state(random_state)
-    # Criteria within rounding error of each other are equal: an exact fit
-    # (Q ~ 0) must not be "improved" by noise in the last digits.
-    floor = 1e-12 * float((weight if criterion == "press" else select) @ y**2)
+    # Criteria this close are equal: an exact fit (Q ~ 0, up to rounding and
+    # the ridge term's bias) must not be "improved" by noise in the digits.
+    floor = 1e-9 * float((weight if criterion == "press" else select) @ y**2)
     n_train = int(np.count_nonzero(weight > 0))
     n_select = int(n_select)
 

@@ -194,7 +194,7 @@ def test_growth_stopping_and_pruning(friedman, admix, selection):
     assert net.output_criterion == pytest.approx(crit[:L].min())
     assert np.all(np.diff(crit[:L]) < 0)
     if len(crit) == L + 1:  # the layer that stopped growth did not improve
-        assert crit[L] >= crit[L - 1] - 1e-12 * np.sum(s * y**2)
+        assert crit[L] >= crit[L - 1] - 1e-9 * np.sum(s * y**2)
     assert net.layers[-1].n_neurons == 1
     # pruning: every kept neuron feeds the next layer; refs are valid
     for li, layer in enumerate(net.layers):
