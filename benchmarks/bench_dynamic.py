@@ -285,9 +285,12 @@ def main():
     import os
 
     print("## Dynamic GMDH benchmark\n")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(
-        f"command: `python benchmarks/bench_dynamic.py`; machine: "
-        f"{os.cpu_count()} cores; all models fitted in the same run.\n"
+        f"command: `python benchmarks/bench_dynamic.py > "
+        f"benchmarks/results/dynamic.md`; machine: {os.cpu_count()} cores "
+        f"(shared: load average {load} at the start); all models fitted in "
+        "the same run, single-threaded BLAS inside the GMDH fits.\n"
     )
     r2_ka, pole_err = known_answer()
     wiener, _ = run_plant(

@@ -389,12 +389,15 @@ def test_property_fit_predict_or_clear_error(n, m, n_d, neuron, seed, scale):
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((n, m)) * scale
     y = rng.standard_normal(n) * scale + scale
+    cut = int(rng.integers(0, n + 1))
+    groups = (np.arange(n) >= cut).astype(int)
     est = DynamicGMDHRegressor(n_d=n_d, neuron=neuron, n_select=3, max_layers=2)
     try:
-        est.fit(X, y)
+        est.fit(X, y, groups=groups)
     except ValueError as exc:
         assert str(exc)  # a message that says what is wrong
         return
-    out = est.predict(X)
-    assert out.shape == (n,)
-    assert np.isfinite(out).all()
+    for g in (None, groups):
+        out = est.predict(X, groups=g)
+        assert out.shape == (n,)
+        assert np.isfinite(out).all()
