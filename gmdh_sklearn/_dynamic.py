@@ -304,8 +304,11 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
 
     # ------------------------------------------------------------------
     def _output_bounds(self):
-        lo, hi = (float(v) for v in self.output_range)
-        if not (-1.0 < lo < hi < 1.0) or len(self.output_range) != 2:
+        try:
+            lo, hi = (float(v) for v in self.output_range)
+        except (TypeError, ValueError):
+            lo, hi = np.nan, np.nan
+        if not (-1.0 < lo < hi < 1.0):
             raise ValueError(
                 f"output_range must be two numbers -1 < low < high < 1 (tanh "
                 f"range), got {self.output_range!r}; the seed uses (-0.8, 0.8)"

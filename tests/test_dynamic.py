@@ -313,6 +313,7 @@ def test_groups_routed_through_grid_search(data):
         ({}, "groups_len", "groups must be a 1-D array with one label per row"),
         ({"washout": 100}, "short_group", "not longer than washout=100"),
         ({"output_range": (-1.2, 0.5)}, None, "output_range"),
+        ({"output_range": (0.1, 0.2, 0.3)}, None, "output_range must be two"),
         ({}, "const_y", "y is constant"),
         ({}, "zero_w", "non-zero"),
     ],
