@@ -11,14 +11,17 @@ target (pre-activation ``t`` for ``iir`` and ``activation_feedback``,
 post-activation ``y`` for ``output_feedback``) and are therefore shared by
 every candidate of a layer; only the input lags differ. All candidates'
 normal equations are thus sub-blocks of ONE Gram matrix of all lagged layer
-signals, the feedback columns and the bias: it is computed once per call
-(a few BLAS calls over row chunks) and sliced per candidate.
+signals (restricted to the columns the chunk of candidates reads), optional
+products of pairs of them, the feedback columns and the bias: it is computed
+once per chunk (one BLAS call per row chunk) and sliced per candidate.
 
 The free-run (parallel-model) simulation replaces the measured past by the
-neuron's own past: a linear recursion for ``iir`` / ``activation_feedback``
-(``scipy.signal.lfilter`` per candidate after a FIR part vectorised over
-candidates) and a compiled loop for ``output_feedback``, whose recursion goes
-through tanh (and optional polynomial terms).
+neuron's own past: the input part of every candidate at once (the shared
+input design times a sparse weight matrix, one GEMM), then a linear
+recursion for ``iir`` / ``activation_feedback`` (``scipy.signal.lfilter``,
+one call per candidate and sequence) or a compiled loop (numba) over
+candidates for ``output_feedback``, whose recursion goes through tanh (and
+optional polynomial terms).
 
 Initial state
 -------------
@@ -187,7 +190,7 @@ class _DynamicKind(NeuronKind):
 
     dynamic = True
     supports_press = False
-    #: lags of the inputs are 0..input_order
+    #: feedback columns are built from atanh(y) (True) or from y (False)
     feedback_on_preactivation = True
 
     def __init__(self, n_d=2, refinement="none", input_products=False):
