@@ -302,6 +302,17 @@ def main():
     oe, _ = run_plant("Output-error plant (IIR + tanh + white noise)", oe_plant, 3)
     times = scaling()
 
+    print("\n### What the refinements buy (iir neurons, against plain LS)\n")
+    print("| plant | refinement | RRSE change | fit time ratio |")
+    print("|---|---|---:|---:|")
+    base = GMDH_VARIANTS[0][0]
+    for plant_name, rows in (("Wiener", wiener), ("N–P", narendra), ("OE", oe)):
+        for name, *_ in GMDH_VARIANTS[1:4]:
+            change = rows[name][3] / rows[base][3] - 1
+            ratio = rows[name][1] / rows[base][1]
+            label = name.replace("dyn. GMDH iir", "").strip(" ,") or name
+            print(f"| {plant_name} | {label} | {100 * change:+.1f} % | {ratio:.1f}x |")
+
     mlp_w = wiener["MLP-NARX (32)"]
     fb = narendra[FEEDBACK]
     print("\n### Targets\n")

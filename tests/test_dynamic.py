@@ -126,6 +126,23 @@ def test_every_kind_fits_a_dynamic_plant(data, neuron):
     assert m.max_pole_modulus_ < 1.0
 
 
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"selection": "optimal"},
+        {"selection": "soft", "random_state": 0},
+        {"criterion": "symmetric_regularity"},
+        {"admix_inputs": True, "p": 3},
+        {"refinement": "none"},
+    ],
+)
+def test_engine_options_work_with_dynamic_kinds(data, params):
+    X, y = data
+    m = DynamicGMDHRegressor(n_select=4, max_layers=3, **params).fit(X, y)
+    assert m.score(X, y) > 0.9
+    assert m.max_pole_modulus_ < 1.0
+
+
 # --------------------------------------------------------------------------
 # time semantics
 
