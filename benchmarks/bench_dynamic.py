@@ -234,22 +234,35 @@ def known_answer():
     X = np.column_stack([aprbs(4000, rng) for _ in range(4)])
     X_new = np.column_stack([aprbs(4000, rng) for _ in range(4)])
     y = gen(X)
-    model = DynamicGMDHRegressor(output_range=(y.min(), y.max()))
-    t = fit_timed(model, X, y)
-    r2 = model.score(X_new, gen(X_new))
-    got = np.sort_complex(model.poles_[0])
     want = np.sort_complex(np.roots([1.0, -1.2, 0.5]))
-    err = float(np.abs(got - want).max())
     print("### Known answer: one iir neuron (n_d=2, inputs x0, x1 of 4, noise-free)\n")
     print(
-        "`output_range` is set to the generator's output range so the "
-        "estimator's output scaling is the identity.\n"
+        "First row: `output_range` set to the generator's output range, so the "
+        "estimator's affine output scaling is the identity and one neuron is an "
+        "exact model. Second row, for reference: the default `output_range`; "
+        "the scaling then bends the target inside `atanh` and the network "
+        "approximates it (poles of the first layer-1 neuron).\n"
     )
-    print("| fit [s] | layers | output neuron inputs | R² fresh | max pole error |")
-    print("|---:|---:|---|---:|---:|")
-    inputs = model.summary()["inputs"].iloc[-1]
-    print(f"| {t:.3f} | {model.n_layers_} | {inputs} | {r2:.6f} | {err:.2e} |")
-    return r2, err
+    print(
+        "| output_range | fit [s] | layers | layer-1 neuron inputs | R² fresh "
+        "| max pole error |"
+    )
+    print("|---|---:|---:|---|---:|---:|")
+    result = None
+    for label, rng_out in (("generator's", (y.min(), y.max())), ("default", None)):
+        kw = {} if rng_out is None else {"output_range": rng_out}
+        model = DynamicGMDHRegressor(**kw)
+        t = fit_timed(model, X, y)
+        r2 = model.score(X_new, gen(X_new))
+        got = np.sort_complex(model.poles_[0])
+        err = float(np.abs(got - want).max())
+        inputs = model.summary()["inputs"].iloc[0]
+        print(
+            f"| {label} | {t:.3f} | {model.n_layers_} | {inputs} | {r2:.6f} "
+            f"| {err:.2e} |"
+        )
+        result = (r2, err) if result is None else result
+    return result
 
 
 def scaling():
