@@ -8,7 +8,11 @@ import pandas as pd
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import (
+    _check_sample_weight,
+    check_is_fitted,
+    validate_data,
+)
 
 from ._static_neurons import STATIC_KINDS
 from ._synthesis import CRITERIA, SELECTIONS, grow_network, predict_network
@@ -55,11 +59,13 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         them all (so a single feature works). ``p=3`` is more expressive and
         costs about ten times more per layer.
     validation_fraction : float in (0, 1), default=0.3
-        Share of the samples forming the selection part on which the
-        ``regularity`` criteria score the neurons. Ignored by ``press``.
+        Share of the (weighted) samples forming the selection part on which
+        the ``regularity`` criteria score the neurons. Ignored by ``press``.
     shuffle : bool, default=True
-        Draw the selection part at random (seeded by ``random_state``);
-        otherwise it is the last rows.
+        Draw the selection part at random (seeded by ``random_state``) among
+        the distinct rows of ``(X, y)``: copies of a row fall in the same
+        part, so the fit does not depend on the row order. Otherwise the
+        selection part is the last rows.
     criterion : {"regularity", "symmetric_regularity", "press"}, \
             default="regularity"
         External criterion: SSE on the selection part; that plus the SSE of
@@ -193,7 +199,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         return STATIC_KINDS[self.neuron]()
 
     @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, X, y):
+    def fit(self, X, y, sample_weight=None):
         """Grow the network on ``X, y``.
 
         Parameters
@@ -202,6 +208,11 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             Training data; NaN and infinite values are rejected.
         y : array-like of shape (n_samples,) or (n_samples, n_outputs)
             Target; one network is grown per output column.
+        sample_weight : array-like of shape (n_samples,), default=None
+            Non-negative weights of the least squares, the criteria and the
+            input scaling. An integer weight is equivalent to repeating the
+            sample (a sample and its copies always fall in the same part of
+            the split); a zero weight removes it.
 
         Returns
         -------
@@ -217,6 +228,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             multi_output=True,
             ensure_min_samples=2,
         )
+        sw = _check_sample_weight(sample_weight, X, ensure_non_negative=True)
         kind = self._kind()
         if self.neuron == "tanh":
             out_lo, out_hi = _check_output_range(self.output_range)
@@ -226,28 +238,31 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
                 "(no exact leave-one-out residuals); use criterion='regularity'"
             )
         Y = y.reshape(len(y), -1)
-        spread = np.ptp(Y, axis=0)
-        if np.any(spread <= 1e-12 * np.maximum(1.0, np.abs(Y).max(axis=0))):
+        used = sw > 0
+        Yu = Y[used]
+        spread = np.ptp(Yu, axis=0)
+        if np.any(spread <= 1e-12 * np.maximum(1.0, np.abs(Yu).max(axis=0))):
             raise ValueError(
                 "y is constant (for at least one output): a GMDH network "
                 "needs a varying target; check the target column, or predict "
                 "the constant directly (e.g. sklearn.dummy.DummyRegressor)"
             )
-        n = X.shape[0]
         rng = check_random_state(self.random_state)
-        weight, select = self._split(n, rng)
+        weight, select = self._split(X, Y, sw, rng)
 
-        self.x_mean_ = X.mean(axis=0)
-        x_scale = X.std(axis=0)
+        self.x_mean_ = np.average(X, axis=0, weights=sw)
+        x_scale = np.sqrt(np.average((X - self.x_mean_) ** 2, axis=0, weights=sw))
         self.x_scale_ = np.where(x_scale > 0, x_scale, 1.0)
         Zs = (X - self.x_mean_) / self.x_scale_
         if self.neuron == "tanh":
-            y_min, y_max = Y.min(axis=0), Y.max(axis=0)
+            y_min, y_max = Yu.min(axis=0), Yu.max(axis=0)
             self.y_scale_ = (y_max - y_min) / (out_hi - out_lo)
             self.y_offset_ = y_min - out_lo * self.y_scale_
         else:
-            self.y_offset_ = Y.mean(axis=0)
-            self.y_scale_ = Y.std(axis=0)
+            self.y_offset_ = np.average(Y, axis=0, weights=sw)
+            self.y_scale_ = np.sqrt(
+                np.average((Y - self.y_offset_) ** 2, axis=0, weights=sw)
+            )
         Ys = (Y - self.y_offset_) / self.y_scale_
 
         self.networks_ = [
@@ -277,16 +292,40 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         self._y_ndim = y.ndim
         return self
 
-    def _split(self, n, rng):
-        """Least-squares weights of the training part and the selection mask."""
+    def _split(self, X, Y, sw, rng):
+        """Least-squares weights of the training part and the selection weights.
+
+        The selection part takes ``validation_fraction`` of the total sample
+        weight. With ``shuffle``, the units drawn at random are the distinct
+        weighted rows of ``(X, y)``: copies of a row always fall in the same
+        part, so the split does not depend on row order and an integer
+        ``sample_weight`` is the same as repeating the row. Without
+        ``shuffle`` the selection part is the last rows.
+        """
         if self.criterion == "press":
-            return np.ones(n), None
-        n_sel = round(self.validation_fraction * n)
-        n_sel = min(max(n_sel, 1), n - 1)
-        order = rng.permutation(n) if self.shuffle else np.arange(n)
-        select = np.zeros(n, dtype=bool)
-        select[order[n - n_sel :]] = True
-        return (~select).astype(np.float64), select
+            return sw.copy(), None
+        n = len(X)
+        pos = np.flatnonzero(sw > 0)
+        if self.shuffle:
+            rows = np.ascontiguousarray(np.column_stack([X[pos], Y[pos]]))
+            # One opaque item per row: sorting bytes is cheaper than axis=0.
+            keys = rows.view(np.dtype((np.void, rows.strides[0]))).ravel()
+            _, unit = np.unique(keys, return_inverse=True)
+            unit = unit.reshape(-1)
+            n_units = unit.max() + 1
+            rank = rng.permutation(n_units)[unit]  # random order of the units
+        else:
+            n_units = len(pos)
+            rank = np.arange(n_units)[::-1]  # the last rows first
+        unit_weight = np.bincount(rank, weights=sw[pos], minlength=n_units)
+        cum = np.cumsum(unit_weight)
+        n_sel = np.searchsorted(cum, self.validation_fraction * cum[-1], side="right")
+        # At least one unit in each part (the engine then checks the counts).
+        n_sel = int(min(max(n_sel, 1), n_units - 1))
+        select = np.zeros(n)
+        select[pos[rank < n_sel]] = sw[pos[rank < n_sel]]
+        weight = np.where(select > 0, 0.0, sw)
+        return weight, select
 
     def predict(self, X):
         """Predict with the pruned network(s).

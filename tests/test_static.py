@@ -267,3 +267,42 @@ def test_property_fit_predict_on_odd_data(data, n, m, neuron, criterion):
     pred = reg.predict(X)
     assert pred.shape == (n,)
     assert np.all(np.isfinite(pred))
+
+
+def test_sample_weight_integer_equals_repetition_and_zero_equals_removal(friedman):
+    Xtr, ytr, Xte, _ = friedman
+    X, y = Xtr[:300], ytr[:300]
+    sw = np.random.RandomState(0).randint(0, 4, size=300)
+    weighted = GMDHRegressor(random_state=0).fit(X, y, sample_weight=sw)
+    repeated = GMDHRegressor(random_state=0).fit(X.repeat(sw, axis=0), y.repeat(sw))
+    np.testing.assert_allclose(weighted.predict(Xte), repeated.predict(Xte),
+                               rtol=1e-7, atol=1e-9)
+    assert weighted.n_layers_ == repeated.n_layers_
+
+
+def test_split_does_not_depend_on_row_order(friedman):
+    Xtr, ytr, Xte, _ = friedman
+    perm = np.random.RandomState(1).permutation(len(ytr))
+    a = GMDHRegressor(random_state=0).fit(Xtr, ytr)
+    b = GMDHRegressor(random_state=0).fit(Xtr[perm], ytr[perm])
+    np.testing.assert_allclose(a.predict(Xte), b.predict(Xte), rtol=1e-7, atol=1e-9)
+
+
+def test_split_takes_validation_fraction_of_the_weight():
+    reg = GMDHRegressor(validation_fraction=0.25, random_state=0)
+    X = np.random.RandomState(0).normal(size=(200, 2))
+    sw = np.r_[np.ones(100), 3 * np.ones(100)]
+    weight, select = reg._split(X, X[:, :1], sw, np.random.RandomState(0))
+    assert np.all((weight > 0) ^ (select > 0))
+    np.testing.assert_allclose(weight + select, sw)
+    assert select.sum() == pytest.approx(0.25 * sw.sum(), abs=3)
+    tail = GMDHRegressor(shuffle=False)._split(X, X[:, :1], np.ones(200), None)[1]
+    np.testing.assert_array_equal(np.flatnonzero(tail), np.arange(140, 200))
+
+
+def test_bad_sample_weight(friedman):
+    Xtr, ytr, _, _ = friedman
+    with pytest.raises(ValueError, match="Negative"):
+        GMDHRegressor().fit(Xtr, ytr, sample_weight=-np.ones(len(ytr)))
+    with pytest.raises(ValueError):
+        GMDHRegressor().fit(Xtr, ytr, sample_weight=np.ones(3))
