@@ -1,5 +1,6 @@
 """DynamicGMDHRegressor: the dynamic GMDH neural network of the seed paper."""
 
+import copy
 import itertools
 import math
 from numbers import Integral, Real
@@ -576,8 +577,6 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
     below. The refined network is kept only when its output's criterion on
     the selection part (weighted SSE) is lower than the original's.
     """
-    import copy
-
     new = copy.deepcopy(net)
     outputs = [Z]
     any_change = False
