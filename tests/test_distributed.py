@@ -12,12 +12,13 @@ distributed = pytest.importorskip("distributed")
 
 def test_fit_on_dask_cluster_equals_sequential_fit():
     X, y = make_friedman1(n_samples=400, n_features=30, noise=1.0, random_state=0)
-    # 30 inputs -> 435 candidates in layer 1: two chunks, i.e. two dask tasks.
+    # 30 inputs -> 435 candidates in layer 1: two chunks, i.e. two dask tasks,
+    # run in two worker processes (kinds and kernels travel by pickle).
     reg = GMDHRegressor(max_layers=3, n_select=12, random_state=0)
     sequential = reg.fit(X, y).predict(X)
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
         distributed.Client(cluster) as client,
         distributed.get_task_stream(client) as stream,
