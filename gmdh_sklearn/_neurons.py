@@ -121,6 +121,23 @@ class NeuronKind:
         out = self.evaluate(Z, combos, params, segments)
         return params, score_weights.T @ np.square(out - y[:, None])
 
+    def fit_press(self, Z, y, combos, weight, segments, alpha):
+        """Fit every candidate and score it by its PRESS statistic.
+
+        The engine calls this for the ``press`` criterion. The default is
+        :meth:`fit` then :meth:`loo_residuals`; a kind overrides it to avoid
+        materialising the ``(n_samples, n_candidates)`` residuals.
+
+        Returns
+        -------
+        params : ndarray of shape (n_candidates, n_columns), as :meth:`fit`
+        press : ndarray of shape (n_candidates,)
+            ``press[c] = sum_k weight[k] * loo[k, c]**2``.
+        """
+        params = self.fit(Z, y, combos, weight, segments, alpha)
+        loo = self.loo_residuals(Z, y, combos, weight, segments, alpha)
+        return params, weight @ np.square(loo)
+
     def admissible(self, params):
         """Boolean mask of candidates allowed to survive selection.
 

@@ -200,17 +200,37 @@ class _Polynomial(NeuronKind):
         out = self.evaluate(Z, combos, params, segments)
         return params, score_weights.T @ np.square(out - y[:, None])
 
-    def loo_residuals(self, Z, y, combos, weight, segments, alpha):
-        # e_loo_i = e_i / (1 - h_ii), h_ii = w_i d_i^T (G + lambda I)^{-1} d_i:
-        # exact for weighted ridge least squares with a fixed lambda.
-        D = self._design(self._inputs(Z, combos))
+    def _loo_batches(self, Z, y, combos, weight, alpha):
+        """Leave-one-out residuals, ``(n, c)`` per bounded batch of candidates.
+
+        ``e_loo_i = e_i / (1 - h_ii)`` with ``h_ii = w_i d_i^T (G + lambda
+        I)^{-1} d_i``: exact for weighted ridge least squares with a fixed
+        lambda (the one of the full fit).
+        """
+        k = self.n_params(combos.shape[1])
+        step = max(1, _DESIGN_ELEMENTS // max(1, Z.shape[0] * k))
         t = self._target(y)
-        coef, G = self._solve_design(D, t, weight, alpha)
-        T = np.matmul(D, np.linalg.inv(_ridge(G, alpha)))
-        h = weight[None, :] * np.einsum("cnk,cnk->cn", T, D)
-        e = t[None, :] - np.matmul(D, coef[:, :, None])[:, :, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return (e / (1.0 - h)).T
+        for start in range(0, len(combos), step):
+            D = self._design(self._inputs(Z, combos[start : start + step]))
+            coef, G = self._solve_design(D, t, weight, alpha)
+            T = np.matmul(D, np.linalg.inv(_ridge(G, alpha)))
+            h = weight[None, :] * np.einsum("cnk,cnk->cn", T, D)
+            e = t[None, :] - np.matmul(D, coef[:, :, None])[:, :, 0]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                yield start, (e / (1.0 - h)).T
+
+    def loo_residuals(self, Z, y, combos, weight, segments, alpha):
+        out = np.empty((Z.shape[0], len(combos)))
+        for start, loo in self._loo_batches(Z, y, combos, weight, alpha):
+            out[:, start : start + loo.shape[1]] = loo
+        return out
+
+    def fit_press(self, Z, y, combos, weight, segments, alpha):
+        params = self.fit(Z, y, combos, weight, segments, alpha)
+        press = np.empty(len(combos))
+        for start, loo in self._loo_batches(Z, y, combos, weight, alpha):
+            press[start : start + loo.shape[1]] = weight @ np.square(loo)
+        return params, press
 
     # -- moment path (q <= 3) ----------------------------------------------
     def _moment_plan(self, q):
@@ -424,6 +444,9 @@ class TanhNeuron(_Polynomial):
 
     def loo_residuals(self, Z, y, combos, weight, segments, alpha):
         return NeuronKind.loo_residuals(self, Z, y, combos, weight, segments, alpha)
+
+    def fit_press(self, Z, y, combos, weight, segments, alpha):
+        return NeuronKind.fit_press(self, Z, y, combos, weight, segments, alpha)
 
 
 #: Static kinds by name (the ``neuron`` parameter of GMDHRegressor).

@@ -3,8 +3,8 @@
 This module is the engine shared by every GMDH estimator of the package. It
 is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
 it never looks inside a kind, it only calls ``kind.n_params``,
-``kind.chunk_size``, ``kind.fit_score``, ``kind.fit``, ``kind.evaluate``,
-``kind.loo_residuals`` and ``kind.admissible`` (and reads the
+``kind.chunk_size``, ``kind.fit_score``, ``kind.fit_press``, ``kind.fit``,
+``kind.evaluate`` and ``kind.admissible`` (and reads the
 ``kind.parallel_prefer`` hint) with the array conventions documented in
 :mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
 multi-output are the estimator's job; the engine sees one target in working
@@ -201,9 +201,7 @@ def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion)
             )
             crit = sse_a[0] + sse_b[0]
         else:  # press
-            params = kind.fit(Z, y, combos, weight, segments, alpha)
-            loo = kind.loo_residuals(Z, y, combos, weight, segments, alpha)
-            crit = weight @ np.square(loo)
+            params, crit = kind.fit_press(Z, y, combos, weight, segments, alpha)
         ok = np.asarray(kind.admissible(params), dtype=bool) & np.isfinite(crit)
     return params, np.where(ok, crit, np.inf)
 

@@ -194,3 +194,17 @@ def test_moment_path_matches_design_path_on_large_chunk():
     p_des, s_des = kind.fit_score(Z, y, combos, w, (1 - w)[:, None], SEG, 1e-6)
     np.testing.assert_allclose(p_mom, p_des, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(s_mom, s_des, rtol=1e-8)
+
+
+@pytest.mark.parametrize("q", [2, 3])
+def test_fit_press_equals_weighted_loo_sum(data, q):
+    Z, y, w, _ = data
+    kind = QuadraticNeuron()
+    combos = candidate_combos(5, q)
+    params, press = kind.fit_press(Z, y, combos, w, SEG, 1e-6)
+    loo = kind.loo_residuals(Z, y, combos, w, SEG, 1e-6)
+    np.testing.assert_allclose(press, w @ loo**2, rtol=1e-10)
+    np.testing.assert_allclose(params, kind.fit(Z, y, combos, w, SEG, 1e-6))
+    # the default (contract) implementation gives the same numbers
+    _, press2 = NeuronKind.fit_press(kind, Z, y, combos, w, SEG, 1e-6)
+    np.testing.assert_allclose(press2, press, rtol=1e-10)
