@@ -29,9 +29,11 @@ n_jobs=None, random_state=None, verbose=0) -> Network``
     Each ``Layer`` has ``sources`` (int array ``(n_neurons, q, 2)``: for every
     neuron input a pair ``(layer, index)``; ``layer == 0`` is column ``index``
     of the original input ``Z``, ``layer == l >= 1`` is neuron ``index`` of
-    ``network.layers[l - 1]``), ``params`` (``(n_neurons, kind.n_params(q))``)
-    and ``criteria`` (``(n_neurons,)``, each neuron's external criterion). The
-    last layer holds exactly one neuron, the output neuron.
+    ``network.layers[l - 1]``), ``params`` (``(n_neurons, n_columns)``, rows
+    as returned by ``kind.fit``: the first ``kind.n_params(q)`` columns are
+    the coefficients, any further ones are the kind's own, e.g. input
+    bounds) and ``criteria`` (``(n_neurons,)``, each neuron's external
+    criterion). The last layer holds exactly one neuron, the output neuron.
     ``layer_criteria`` : best criterion ``Q_min(l)`` of every layer grown,
     including the final layer that failed to improve (so it may be one longer
     than ``layers``). ``history`` : one dict per grown layer (``layer,
