@@ -226,10 +226,59 @@ class _Polynomial(NeuronKind):
         return out
 
     def fit_press(self, Z, y, combos, weight, segments, alpha):
-        params = self.fit(Z, y, combos, weight, segments, alpha)
+        q = combos.shape[1]
+        if not self._moments_ok(q):
+            params = self.fit(Z, y, combos, weight, segments, alpha)
+            press = np.empty(len(combos))
+            for start, loo in self._loo_batches(Z, y, combos, weight, alpha):
+                press[start : start + loo.shape[1]] = weight @ np.square(loo)
+            return params, press
+        # Moments give theta and G; the leverage h_i = w_i d_i^T A d_i with
+        # A = (G + lambda I)^{-1} is a polynomial of the inputs whose
+        # coefficient for monomial mu is the sum of A_rs over e_r + e_s = mu,
+        # evaluated row by row without a design stack.
+        params, G = self._moment_fit(Z, y, combos, weight, None, alpha)
+        expo, gram_e, _, _ = self._moment_plan(q)
+        k = len(expo)
+        coef = params[:, :k]
+        A = np.linalg.inv(_ridge(G, alpha))
+        mus = sorted(gram_e)
+        where = {mu: j for j, mu in enumerate(mus)}
+        B = np.zeros((len(combos), len(mus)))
+        for r, er in enumerate(expo):
+            for c, ec in enumerate(expo):
+                B[:, where[tuple(np.add(er, ec).tolist())]] += A[:, r, c]
+        rows = np.flatnonzero(weight > 0)
+        w, t = weight[rows], self._target(y)[rows]
+        ZT = np.ascontiguousarray(Z[rows].T)
+        max_p = max(max(mu) for mu in mus)
+        step = max(1, _DESIGN_ELEMENTS // max(1, len(rows) * (q * max_p + 4)))
         press = np.empty(len(combos))
-        for start, loo in self._loo_batches(Z, y, combos, weight, alpha):
-            press[start : start + loo.shape[1]] = weight @ np.square(loo)
+        for start in range(0, len(combos), step):
+            sub = slice(start, start + step)
+            U = ZT[combos[sub].T]  # (q, c, n) fitting rows only
+            powers = [[None, U[s]] for s in range(q)]
+            for s in range(q):
+                for _ in range(2, max_p + 1):
+                    powers[s].append(powers[s][-1] * U[s])
+
+            def monomial(mu, powers=powers):
+                out = None
+                for s, a in enumerate(mu):
+                    if a:
+                        out = powers[s][a] if out is None else out * powers[s][a]
+                return out
+
+            h = np.zeros(U.shape[1:])
+            for mu, j in where.items():
+                m = monomial(mu)
+                h += B[sub, j, None] * (1.0 if m is None else m)
+            e = np.broadcast_to(t, h.shape).copy()
+            for r, er in enumerate(expo):
+                m = monomial(er)
+                e -= coef[sub, r, None] * (1.0 if m is None else m)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                press[sub] = np.square(e / (1.0 - w * h)) @ w
         return params, press
 
     # -- moment path (q <= 3) ----------------------------------------------
@@ -349,14 +398,15 @@ class _Polynomial(NeuronKind):
         def rhs(wi):
             return np.column_stack([moment("r", e, wi) for e in expo])
 
-        coef = _ridge_solve(gram(0), rhs(0), alpha)
+        G0 = gram(0)
+        coef = _ridge_solve(G0, rhs(0), alpha)
         if lo is None and self.clip_margin is not None and len(fit_lo):
             lo, hi = np.min(fit_lo, axis=0), np.max(fit_hi, axis=0)
             pad = self.clip_margin * (hi - lo)
             lo, hi = lo - pad, hi + pad
         params = self._pack(coef, combos, pos, lo, hi)
         if score_weights is None:
-            return params, None
+            return params, G0
         sse = np.empty((n_w - 1, len(combos)))
         for wi in range(1, n_w):
             quad = np.einsum("ck,ckl,cl->c", coef, gram(wi), coef)
