@@ -328,3 +328,62 @@ def test_narx_mlp_free_run_on_linear_system():
     yhat = m.predict(u[:, None])
     assert yhat.shape == y.shape
     assert np.sqrt(np.mean((yhat[10:] - y[10:]) ** 2)) < 0.1 * np.std(y)
+
+
+def test_permanent_detection_needs_one_hold_before_horizon():
+    t = np.arange(1500.0)
+    dd = t >= 1450  # one alarm burst held to the horizon
+    assert permanent_detection(dd, t, 900, 1500) == 1450.0
+    assert permanent_detection(dd, t, 900, 1500, min_duration=100) is None
+    assert permanent_detection(t >= 1300, t, 900, 1500, min_duration=100) == 1300.0
+    row = score_residual_alarms({"F": dd}, t, 300, 900, 1500, hold=0, min_duration=100)
+    assert not row["detected"]
+
+
+def test_score_residual_alarms_uses_given_decision():
+    t = np.arange(100.0)
+    a = {"F": t >= 60, "X": np.zeros(100, bool)}
+    row = score_residual_alarms(a, t, 10, 50, 100, hold=0, decision=t >= 70)
+    assert row["t_edge"] == 70.0 and row["label"] == "DM_F"
+    with pytest.raises(ValueError, match="decision"):
+        score_residual_alarms(a, t, 10, 50, 100, hold=0, decision=np.zeros(5, bool))
+
+
+class _FakeDetector:
+    """Just the fitted attributes filtered_threshold_scale reads."""
+
+    def __init__(self, scores, calibrated):
+        self.oof_scores_ = scores
+        self.calibrated_threshold_ = calibrated
+
+
+def test_filtered_threshold_scale_known_answer():
+    from gmdh_sklearn.damadics._benchmark import (
+        BenchmarkConfig,
+        filtered_threshold_scale,
+    )
+
+    # 4 records x 1000 samples: base score 1, a one-sample spike of 10 in
+    # every 100-sample window, and a 3-sample plateau of 4 once per record.
+    n, length = 1000, 100
+    s = np.ones(4 * n)
+    s[50::100] = 10.0
+    for r in range(4):
+        s[r * n + 500 : r * n + 503] = 4.0
+    s[:20] = np.nan  # washout of the first record
+    groups = np.repeat(np.arange(4), n)
+    det = _FakeDetector(s, calibrated=10.0)
+    cfg = BenchmarkConfig(
+        min_alarm_duration=3, block_length=length, false_alarm_rate=0.02
+    )
+    info = filtered_threshold_scale(det, groups, cfg)
+    # spikes vanish under a 3-sample minimum, the plateaus survive: the
+    # largest window maxima are 4, the rank ceil(0.98 (n + 1)) picks 4 -> 0.4
+    assert info["scale"] == pytest.approx(0.4)
+    assert info["exact"] is False or info["n_windows"] >= 49
+    cfg = BenchmarkConfig(
+        min_alarm_duration=2, block_length=length, false_alarm_rate=0.2
+    )
+    info = filtered_threshold_scale(det, groups, cfg)
+    assert info["scale"] == pytest.approx(0.1)  # 80 % quantile of maxima = base 1
+    assert info["exact"] is True

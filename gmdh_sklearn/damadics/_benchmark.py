@@ -120,6 +120,9 @@ class BenchmarkConfig:
         its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
     washout : "auto" or int
         ``FaultDetector(washout=...)``.
+    calibrate_filtered : bool
+        Calibrate the threshold on the persistence-filtered out-of-fold
+        score (see :func:`filtered_threshold_scale`).
     model : str
         Residual generator: ``"dynamic"`` (DynamicGMDHRegressor, the seed's)
         or ``"static"`` (GMDHRegressor on inputs lagged 0…n_d, for
@@ -151,6 +154,7 @@ class BenchmarkConfig:
     alarm_hold: int = 100
     washout: object = "auto"
     model: str = "dynamic"
+    calibrate_filtered: bool = True
     table1: bool = True
     extra: dict = field(default_factory=dict)
 
@@ -280,6 +284,58 @@ def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
 
 
+def filtered_threshold_scale(detector, groups, config):
+    """Threshold multiplier that calibrates the persistence-filtered score.
+
+    ``FaultDetector`` calibrates its threshold on the raw score ``s`` of the
+    out-of-fold residuals; its persistence filter (``min_alarm_duration``
+    consecutive exceedances) then only lowers the false-alarm rate. Here the
+    same calibration (block maxima over ``block_length`` windows, rank
+    ``ceil((n + 1)(1 - false_alarm_rate))``, as ``calibration="block_max"``)
+    is applied to the *filtered* out-of-fold score ``min`` over the last
+    ``min_alarm_duration`` samples, so the filtered alarms meet the target
+    rate instead of undershooting it. Fault-free, out-of-fold data only.
+
+    Returns
+    -------
+    info : dict
+        ``scale`` (filtered threshold / ``calibrated_threshold_``),
+        ``n_windows``, ``exact`` (False if too few windows for the rank: the
+        largest window maximum is used).
+    """
+    from scipy.ndimage import minimum_filter1d
+
+    d = int(config.min_alarm_duration)
+    length = int(config.block_length)
+    raw = np.asarray(detector.oof_scores_, dtype=float)
+    g = np.asarray(groups)
+    maxima = []
+    for label in pd.unique(g):
+        seg = raw[g == label]
+        used = np.flatnonzero(~np.isnan(seg))
+        if used.size < max(d, length):
+            continue
+        seg = np.nan_to_num(seg[used[0] :], nan=0.0)
+        f = minimum_filter1d(
+            seg, size=d, mode="constant", cval=0.0, origin=(d - 1) // 2
+        )
+        f[: d - 1] = 0.0
+        n_blocks = f.shape[0] // length
+        maxima.extend(f[: n_blocks * length].reshape(n_blocks, length).max(axis=1))
+    maxima = np.sort(np.asarray(maxima))
+    n = maxima.shape[0]
+    if n == 0:
+        return {"scale": 1.0, "n_windows": 0, "exact": False}
+    rank = int(np.ceil((n + 1) * (1.0 - config.false_alarm_rate)))
+    exact = rank <= n
+    thr = maxima[min(rank, n) - 1]
+    return {
+        "scale": float(thr / detector.calibrated_threshold_),
+        "n_windows": n,
+        "exact": bool(exact),
+    }
+
+
 def make_dynamic(config):
     """The benchmark's DynamicGMDHRegressor (unfitted) for a configuration."""
     from .. import DynamicGMDHRegressor
@@ -352,7 +408,7 @@ def _indices(dd, t, fs, t_on, t_from, t_hor):
     return {k: float(getattr(res, k)) for k in ("t_dt", "r_fd", "r_td", "fs_d")}
 
 
-def _scenario_row(detector, sc, df, keep):
+def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     t = df.index.to_numpy(dtype=float)
     # The detector's own decision (persistence filter and alarm hold inside).
     alarms = residual_alarms(detector, df)
@@ -368,6 +424,7 @@ def _scenario_row(detector, sc, df, keep):
         indices=_indices,
         fault_strength=fs,
         decision=decision,
+        min_duration=min_duration,
     )
     dd = row.pop("dd")
     res = detector.transform(df[SIGNALS])
@@ -538,6 +595,19 @@ def run_benchmark(config=None, progress=None):
     )
     t0 = time.perf_counter()
     detector.fit(X_id[SIGNALS], groups=id_groups)
+    calib = {"scale": 1.0, "n_windows": None, "exact": None}
+    if config.calibrate_filtered and config.min_alarm_duration > 1:
+        # The out-of-fold model error has short spikes that the persistence
+        # filter removes; calibrate the threshold of the *filtered* score on
+        # the same out-of-fold, fault-free data, then refit with that scale.
+        calib = filtered_threshold_scale(detector, id_groups, config)
+        detector.set_params(threshold_scale=config.threshold_scale * calib["scale"])
+        detector.fit(X_id[SIGNALS], groups=id_groups)
+        _log(
+            progress,
+            f"threshold scale for the persistence-filtered score: "
+            f"{calib['scale']:.3f} ({calib['n_windows']} windows)",
+        )
     timings["detector_fit_s"] = time.perf_counter() - t0
     thr = _thr_dict(detector)
     _log(progress, "thresholds: " + ", ".join(f"{k} {v:.4g}" for k, v in thr.items()))
@@ -600,7 +670,7 @@ def run_benchmark(config=None, progress=None):
     for s, df in zip(scen, frames, strict=True):
         sc = _sc_dict(s)
         keep = (sc["fault"], sc["mode"]) in PLOT_SCENARIOS
-        row, extra = _scenario_row(detector, sc, df, keep)
+        row, extra = _scenario_row(detector, sc, df, keep, config.alarm_hold)
         rows.append(row)
         if extra is not None:
             plot_traces[(sc["fault"], sc["mode"])] = extra

@@ -13,7 +13,9 @@ Detection criterion (documented, used for Table 2 and the counts): a
 scenario is *detected* when DD has a rising edge inside ``[t_from, t_hor)``
 (the PICalc detection time ``t_dt`` is determinable) **and** DD stays high
 from its last rising edge up to ``t_hor`` — the final decision is a
-permanent detection, as PICalc's definition of ``t_dt`` intends. A DD that
+permanent detection, as PICalc's definition of ``t_dt`` intends — and that
+edge lies at least one alarm hold before ``t_hor`` (otherwise one alarm
+burst near the horizon would pass for a permanent detection). A DD that
 is already high at ``t_from`` (a false alarm running into the fault) and
 never re-rises leaves ``t_dt`` undeterminable and does not count.
 
@@ -62,7 +64,7 @@ def hold_decision(alarm, hold):
     return (np.arange(a.size) - last) <= hold
 
 
-def permanent_detection(dd, time, t_from, t_hor):
+def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
     """Last rising edge of ``dd`` in ``[t_from, t_hor)`` if it lasts to t_hor.
 
     Parameters
@@ -73,6 +75,11 @@ def permanent_detection(dd, time, t_from, t_hor):
         Time stamps (s), increasing.
     t_from, t_hor : float
         Fault start and benchmark horizon.
+    min_duration : float, default=0
+        The edge must lie at least this long before ``t_hor``: with an alarm
+        hold of ``h`` seconds a single alarm burst keeps DD high for ``h``
+        seconds, so only a decision that stays up for more than one hold
+        period has shown that it is permanent.
 
     Returns
     -------
@@ -98,6 +105,8 @@ def permanent_detection(dd, time, t_from, t_hor):
     if not rising.any():
         return None
     k = int(np.flatnonzero(rising)[-1])
+    if t[k] > t_hor - min_duration:
+        return None
     return float(t[k]) if dd[k:][zone[k:]].all() else None
 
 
@@ -113,6 +122,7 @@ def score_residual_alarms(
     fault_strength=None,
     min_share=0.5,
     decision=None,
+    min_duration=0.0,
 ):
     """Detection outcome of one scenario from per-residual alarms.
 
@@ -136,6 +146,9 @@ def score_residual_alarms(
     min_share : float, default=0.5
         Share of ``[t_edge, t_hor)`` a residual's own held alarm must cover
         to be credited with the detection.
+    min_duration : float, default=0
+        See :func:`permanent_detection` (the benchmark passes its alarm
+        hold).
     decision : array-like of bool, optional
         The combined decision DD if the detector provides it (e.g.
         ``FaultDetector.predict(X) == -1``, hold included); default: the
@@ -177,7 +190,7 @@ def score_residual_alarms(
             raise ValueError(
                 f"decision has {dd.shape[0]} samples, time has {t.shape[0]}."
             )
-    t_edge = permanent_detection(dd, t, t_from, t_hor)
+    t_edge = permanent_detection(dd, t, t_from, t_hor, min_duration)
     detected = t_edge is not None
     by = []
     if detected:
