@@ -174,6 +174,7 @@ class BenchmarkResult:
     timings: dict
     detector: object
     plot_data: dict
+    calibration: dict = field(default_factory=dict)
 
 
 def parse_scenarios(spec):
@@ -705,6 +706,7 @@ def run_benchmark(config=None, progress=None):
         timings=timings,
         detector=detector,
         plot_data=plot_data,
+        calibration=calib,
     )
 
 

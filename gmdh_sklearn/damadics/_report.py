@@ -387,7 +387,24 @@ def setup_lines(result):
         f"({det.calibration_.get('n_folds', '?')} folds of whole records, "
         f"{det.calibration_.get('n_scores', '?')} windows, washout "
         f"{det.washout_} samples): at most a {cfg.false_alarm_rate:g} chance of a "
-        f"false alarm per {cfg.block_length}-s window. Bands: {thr}.",
+        f"false alarm per {cfg.block_length}-s window. "
+        + (
+            f"The threshold is then calibrated the same way on the "
+            f"persistence-filtered out-of-fold score (minimum over "
+            f"{cfg.min_alarm_duration} samples: the model error has short spikes "
+            f"that no alarm would follow), which scales it by "
+            f"{result.calibration['scale']:.3f} "
+            f"({result.calibration['n_windows']} windows"
+            + (
+                ""
+                if result.calibration.get("exact")
+                else ", rank beyond the data: max used"
+            )
+            + "). "
+            if result.calibration.get("n_windows")
+            else ""
+        )
+        + f"Bands: {thr}.",
         f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
         f"for {cfg.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
         "DD = `detector.predict(X) == -1`.",
