@@ -300,7 +300,8 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         weighted rows of ``(X, y)``: copies of a row always fall in the same
         part, so the split does not depend on row order and an integer
         ``sample_weight`` is the same as repeating the row. Without
-        ``shuffle`` the selection part is the last rows.
+        ``shuffle`` the selection part is the last ``round(validation_fraction
+        * n)`` rows (of those with a positive weight).
         """
         if self.criterion == "press":
             return sw.copy(), None
@@ -314,12 +315,17 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             unit = unit.reshape(-1)
             n_units = unit.max() + 1
             rank = rng.permutation(n_units)[unit]  # random order of the units
+            unit_weight = np.bincount(rank, weights=sw[pos], minlength=n_units)
+            cum = np.cumsum(unit_weight)
+            n_sel = np.searchsorted(
+                cum, self.validation_fraction * cum[-1], side="right"
+            )
         else:
+            # The last round(validation_fraction * n) rows of positive weight
+            # (the tail a dynamic model of one sequence uses as well).
             n_units = len(pos)
-            rank = np.arange(n_units)[::-1]  # the last rows first
-        unit_weight = np.bincount(rank, weights=sw[pos], minlength=n_units)
-        cum = np.cumsum(unit_weight)
-        n_sel = np.searchsorted(cum, self.validation_fraction * cum[-1], side="right")
+            rank = np.arange(n_units)[::-1]
+            n_sel = round(self.validation_fraction * n_units)
         # At least one unit in each part (the engine then checks the counts).
         n_sel = int(min(max(n_sel, 1), n_units - 1))
         select = np.zeros(n)
