@@ -56,8 +56,10 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         ``atanh(y)`` with the target scaled to ``output_range``.
     p : int, default=2
         Inputs per neuron. With fewer layer inputs than ``p`` one neuron takes
-        them all (so a single feature works). ``p=3`` is more expressive and
-        costs about ten times more per layer.
+        them all (so a single feature works). ``p=3`` is more expressive
+        (10-term neurons) and costs several times more per layer; with
+        ``n_select=8, max_layers=6, alpha=1e-4`` it reaches a test R² of 0.92
+        on Friedman #1 in under 0.1 s (``benchmarks/results/static.md``).
     validation_fraction : float in (0, 1), default=0.3
         Share of the (weighted) samples forming the selection part on which
         the ``regularity`` criteria score the neurons. Ignored by ``press``.
