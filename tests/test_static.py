@@ -250,20 +250,28 @@ finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 def test_property_fit_predict_on_odd_data(data, n, m, neuron, criterion):
     X = data.draw(arrays(np.float64, (n, m), elements=finite))
     y = data.draw(arrays(np.float64, (n,), elements=finite))
+    sw = data.draw(
+        st.none() | arrays(np.float64, (n,), elements=st.sampled_from([0, 0.5, 1, 7]))
+    )
     reg = GMDHRegressor(neuron, criterion=criterion, max_layers=3, random_state=0)
-    X0, y0 = X.copy(), y.copy()
+    X0, y0, sw0 = X.copy(), y.copy(), None if sw is None else sw.copy()
     try:
-        reg.fit(X, y)
+        reg.fit(X, y, sample_weight=sw)
     except ValueError as exc:
         # only the documented refusals are allowed
         assert any(
-            key in str(exc)
-            for key in ("parameters", "y is constant", "press", "selection part")
+            key in str(exc).lower()
+            for key in (
+                "parameters", "y is constant", "press", "selection part",
+                "sample weights",
+            )
         ), str(exc)
         return
     finally:
         np.testing.assert_array_equal(X, X0)
         np.testing.assert_array_equal(y, y0)
+        if sw is not None:
+            np.testing.assert_array_equal(sw, sw0)
     pred = reg.predict(X)
     assert pred.shape == (n,)
     assert np.all(np.isfinite(pred))
