@@ -316,6 +316,10 @@ def grow_network(
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     if int(max_layers) != max_layers or max_layers < 1:
         raise ValueError(f"max_layers must be an integer >= 1, got {max_layers!r}")
+    nonneg = {"tol": tol, "alpha": alpha, "selection_tol": selection_tol}
+    for name, value in nonneg.items():
+        if not np.isfinite(value) or value < 0:
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     weight = _check_weights(train_weight, n, "train_weight")
     if criterion == "press":
         select = np.zeros(n)

@@ -283,6 +283,12 @@ def test_errors_say_what_to_change(friedman):
     with pytest.raises(ValueError, match="selection"):
         grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
                      selection="best")
+    with pytest.raises(ValueError, match="alpha must be"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                     alpha=-1.0)
+    with pytest.raises(ValueError, match="tol must be"):
+        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
+                     tol=np.nan)
     with pytest.raises(ValueError, match="non-negative"):
         grow_network(Z, y, QuadraticNeuron(), train_weight=-w, select_mask=s)
     with pytest.raises(ValueError, match="shape"):
