@@ -123,20 +123,20 @@ def scaling(repeats):
     print("## n_jobs on the 100k × 20 case (n_select=20)\n")
     print("| n_jobs | fit time (s) | same model as n_jobs=1 |")
     print("|---:|---:|---|")
-    ref = None
+    # Interleaved runs, so that a change of the machine's load hits both.
+    times, preds = {1: [], 2: []}, {}
     for n_jobs in (1, 2):
-        t, model = best_fit_time(
-            lambda n_jobs=n_jobs: GMDHRegressor(
-                n_select=20, n_jobs=n_jobs, random_state=0
-            ),
-            X,
-            y,
-            repeats,
-        )
-        pred = model.predict(X[:1000])
-        same = "—" if ref is None else str(bool(np.array_equal(pred, ref)))
-        ref = pred if ref is None else ref
-        print(f"| {n_jobs} | {t:.3f} | {same} |")
+        GMDHRegressor(n_select=20, n_jobs=n_jobs, random_state=0).fit(X, y)
+    for _ in range(repeats):
+        for n_jobs in (1, 2):
+            model = GMDHRegressor(n_select=20, n_jobs=n_jobs, random_state=0)
+            t0 = time.perf_counter()
+            model.fit(X, y)
+            times[n_jobs].append(time.perf_counter() - t0)
+            preds[n_jobs] = model.predict(X[:1000])
+    same = bool(np.array_equal(preds[1], preds[2]))
+    print(f"| 1 | {min(times[1]):.3f} | — |")
+    print(f"| 2 | {min(times[2]):.3f} | {same} |")
     print()
 
 
