@@ -387,3 +387,15 @@ def test_filtered_threshold_scale_known_answer():
     info = filtered_threshold_scale(det, groups, cfg)
     assert info["scale"] == pytest.approx(0.1)  # 80 % quantile of maxima = base 1
     assert info["exact"] is True
+
+
+def test_purpose_seeds_are_independent_of_counts():
+    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, _purpose_seeds
+
+    a = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=3))
+    b = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=7))
+    assert a[0] == b[0] and a[1] == b[1] and a[3] == b[3]
+    assert b[2][:3] == a[2]
+    all_seeds = [*b[0], *b[1], *b[2], b[3]]
+    assert len(set(all_seeds)) == len(all_seeds)
+    assert _purpose_seeds(BenchmarkConfig(random_state=2))[0] != b[0]

@@ -139,7 +139,7 @@ class BenchmarkConfig:
     n_id_records: int = 10
     id_duration: float = 3300.0
     n_valid_records: int = 2
-    n_ff_scenarios: int = 10
+    n_ff_scenarios: int = 40
     excitation: str = "dgen"
     n_d: int = 2
     n_select: int = 8
@@ -515,6 +515,22 @@ def _sc_dict(s):
     }
 
 
+def _purpose_seeds(config):
+    """Noise seeds: identification, Table-1 validation, fault-free runs, scenarios."""
+    root = np.random.SeedSequence(config.random_state)
+    id_ss, val_ss, ff_ss, sc_ss = root.spawn(4)
+
+    def ints(ss, n):
+        return [int(c.generate_state(1)[0]) for c in ss.spawn(n)]
+
+    return (
+        ints(id_ss, config.n_id_records),
+        ints(val_ss, config.n_valid_records),
+        ints(ff_ss, config.n_ff_scenarios),
+        ints(sc_ss, 1)[0],
+    )
+
+
 def run_benchmark(config=None, progress=None):
     """Run the whole DAMADICS Step-I benchmark.
 
@@ -543,18 +559,9 @@ def run_benchmark(config=None, progress=None):
     config = BenchmarkConfig() if config is None else config
     timings = {}
     t_start = time.perf_counter()
-    rng = np.random.default_rng(config.random_state)
-    seeds = rng.choice(
-        2**31 - 1,
-        size=config.n_id_records + config.n_valid_records + config.n_ff_scenarios + 1,
-        replace=False,
-    )
-    id_seeds = seeds[: config.n_id_records]
-    val_seeds = seeds[
-        config.n_id_records : config.n_id_records + config.n_valid_records
-    ]
-    ff_seeds = seeds[config.n_id_records + config.n_valid_records : -1]
-    scen_seed = int(seeds[-1])
+    # One independent stream per purpose, so that changing how many records
+    # or validation runs there are never changes the others' seeds.
+    id_seeds, val_seeds, ff_seeds, scen_seed = _purpose_seeds(config)
 
     _log(
         progress,
