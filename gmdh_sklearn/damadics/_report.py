@@ -327,8 +327,9 @@ def diagnosis_lines(result):
             f"±{v:.3f} on {k} (= {v / noise:.0f} σ of the sensor noise)"
             for k, v in thr.items()
         )
-        + ". The band is set by the largest out-of-fold model error on fault-free "
-        "data, which repeats with the DGen cycle (deterministic model error, not "
+        + ". The band is set by the largest persistent out-of-fold model error on "
+        "fault-free data, which repeats with the DGen cycle (deterministic model "
+        "error, not "
         "noise)."
     )
     t1 = result.table1
