@@ -399,3 +399,37 @@ def test_purpose_seeds_are_independent_of_counts():
     all_seeds = [*b[0], *b[1], *b[2], b[3]]
     assert len(set(all_seeds)) == len(all_seeds)
     assert _purpose_seeds(BenchmarkConfig(random_state=2))[0] != b[0]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    f_bits=st.lists(st.booleans(), min_size=5, max_size=80),
+    seed=st.integers(0, 10_000),
+    hold=st.integers(0, 15),
+    t_from_frac=st.floats(0.1, 0.9),
+)
+def test_score_residual_alarms_properties(f_bits, seed, hold, t_from_frac):
+    n = len(f_bits)
+    rng = np.random.default_rng(seed)
+    t = np.arange(n, dtype=float)
+    t_from = float(int(t_from_frac * n))
+    alarms = {"F": np.array(f_bits), "X": rng.random(n) > 0.7}
+    copies = {k: v.copy() for k, v in alarms.items()}
+    row = score_residual_alarms(alarms, t, 0.0, t_from, float(n), hold=hold)
+    for k in alarms:  # inputs never modified
+        np.testing.assert_array_equal(alarms[k], copies[k])
+    assert row["dd"].shape == (n,)
+    if row["detected"]:
+        assert t_from <= row["t_edge"] < n
+        assert row["dd"][int(row["t_edge"]) :].all()
+        assert row["label"] in ("DM_F", "DM_X", "DM_F,X")
+    else:
+        assert row["label"] == "ND" and np.isnan(row["t_edge"])
+
+
+@settings(max_examples=30, deadline=None)
+@given(nums=st.lists(st.integers(1, 44), min_size=1, max_size=10))
+def test_parse_scenarios_numbers(nums):
+    cells = step1_cells()
+    got = parse_scenarios(",".join(map(str, nums)))
+    assert got == [c for c in cells if c in {cells[k - 1] for k in nums}]
