@@ -129,6 +129,9 @@ class BenchmarkConfig:
         comparison).
     table1 : bool
         Compute Table 1.
+    extra : dict
+        ``{"estimator": regressor}`` replaces the residual generator of the
+        detector (any sklearn regressor; Table 1 is unaffected).
     """
 
     random_state: int = 0
