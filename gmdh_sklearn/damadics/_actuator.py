@@ -231,6 +231,31 @@ def _bypass(p1f, p2f, pv, f18, rc_x, rc_y, kmb_x, kmb_y):
 
 
 @njit(cache=True, inline="always")
+def _backlash(pos, pos_prev, dir_prev, yprev, width):
+    """WUT backlash block: output and direction of the last non-zero increment.
+
+    The output follows ``pos`` at half the dead band behind it, in the
+    direction of the last non-zero increment, and holds ``yprev`` inside
+    the band.
+    """
+    inc = pos - pos_prev
+    d = dir_prev
+    if inc > 0.0:
+        d = 1.0
+    elif inc < 0.0:
+        d = -1.0
+    if d > 0.0:
+        y = pos - 0.5 * width
+        if y < yprev:
+            y = yprev
+    else:
+        y = pos + 0.5 * width
+        if y > yprev:
+            y = yprev
+    return y, d
+
+
+@njit(cache=True, inline="always")
 def _deriv(pos, v, m, p, s1, s2, f_spring, ae_f, mdot, lo_stop, cvs, pos_prev,
            dir_mem, yprev, dbf, hbf, dp_valve, shift2, shift3, km_x, km_y):
     """Right-hand side of the six continuous states at one RK4 stage.
@@ -242,20 +267,7 @@ def _deriv(pos, v, m, p, s1, s2, f_spring, ae_f, mdot, lo_stop, cvs, pos_prev,
     force, chamber volume -- are re-evaluated at the stage, as Simulink does
     in its minor steps.
     """
-    inc = pos - pos_prev
-    d = dir_mem
-    if inc > 0.0:
-        d = 1.0
-    elif inc < 0.0:
-        d = -1.0
-    if d > 0.0:
-        y = pos - 0.5 * dbf
-        if y < yprev:
-            y = yprev
-    else:
-        y = pos + 0.5 * dbf
-        if y > yprev:
-            y = yprev
+    y, _ = _backlash(pos, pos_prev, dir_mem, yprev, dbf)
     ypos = y if y > 0.0 else 0.0
     x_rod = hbf if hbf <= ypos else ypos
     up_stop = hbf <= x_rod
@@ -430,19 +442,7 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             db = _sat(L * (0.01 + _sat(fv[4], -1.0, 1.0)), 0.0, L)
             dbf = _sat(db * (1.0 + 0.5 * _s01(fv[8]) * (1.0 - x_mem / L)), 0.0, L)
             dir_mem = dirf
-            inc = pos - pos_prev
-            if inc > 0.0:
-                dirf = 1.0
-            elif inc < 0.0:
-                dirf = -1.0
-            if dirf > 0.0:
-                y = pos - 0.5 * dbf
-                if y < yprev:
-                    y = yprev
-            else:
-                y = pos + 0.5 * dbf
-                if y > yprev:
-                    y = yprev
+            y, dirf = _backlash(pos, pos_prev, dir_mem, yprev, dbf)
             ypos = y if y > 0.0 else 0.0
             x_rod = hbf if hbf <= ypos else ypos
             # --- end stops: reset the velocity integrator on every change
@@ -458,19 +458,7 @@ def _advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault, farr,
             xfb = _sat(xf, -0.25 * L, 1.25 * L)
             xh = _sat(xfb, -0.01, 0.05)
             ds = L * _s01(fv[15])
-            incl = xh - xh_prev
-            if incl > 0.0:
-                dirl = 1.0
-            elif incl < 0.0:
-                dirl = -1.0
-            if dirl > 0.0:
-                ylev = xh - 0.5 * ds
-                if ylev < ylp:
-                    ylev = ylp
-            else:
-                ylev = xh + 0.5 * ds
-                if ylev > ylp:
-                    ylev = ylp
+            ylev, dirl = _backlash(xh, xh_prev, dirl, ylp, ds)
             if (k % ZOH_STEPS) == 0:
                 ang = math.asin((ylev - 0.5 * L) / L) * (180.0 / math.pi)
                 pv_pos = _sat(0.5 + ang / 60.0, -2.0, 2.0)
