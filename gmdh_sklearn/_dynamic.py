@@ -19,6 +19,7 @@ from sklearn.utils.validation import (
 from ._dynamic_neurons import (
     ActivationFeedbackKind,
     IIRKind,
+    NARXKind,
     OutputFeedbackKind,
     refine_output_error,
     valid_rows,
@@ -37,12 +38,20 @@ NEURONS = (
     "output_feedback",
     "output_feedback_poly",
     "activation_feedback",
+    "narx",
+    "narx_linear",
+    "narx_auto",
 )
 REFINEMENTS = ("none", "iv", "oe", "iv+oe")
 
 
-def make_dynamic_kind(neuron, n_d, refinement="none"):
+def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.0)):
     """The neuron kind object for a ``neuron`` name (see DynamicGMDHRegressor)."""
+    if neuron in ("narx", "narx_linear", "narx_auto"):
+        # equation-error LS on a tiny noise is what the selection scores;
+        # IV / OE refinements address the IIR kinds' filter bias only
+        act = {"narx": "tanh", "narx_linear": "linear", "narx_auto": "auto"}[neuron]
+        return NARXKind(n_d, degree=degree, activation=act, bounds=bounds)
     iv = "iv" if refinement in ("iv", "iv+oe") else "none"
     if neuron == "iir":
         return IIRKind(n_d, refinement=iv)
@@ -128,7 +137,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
-"activation_feedback"}, default="iir"
+"activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.
         13-15). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
         quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
@@ -141,8 +150,25 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         plants whose nonlinearity sits in the feedback, which a cascade of
         ``iir`` neurons cannot express. ``"activation_feedback"``: feedback
         of the neuron's pre-activation sum, inputs at lag 0 only (eq. 9).
+        ``"narx"``: a polynomial NARX neuron, ``tanh`` of every monomial up
+        to ``degree`` of the lagged inputs ``u_r(k..k-n_d)`` *and* its own
+        past outputs ``y(k-1..k-n_d)``, cross terms included (see
+        :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`): its recursion is
+        nonlinear and input-dependent (state-dependent lag, hysteresis),
+        which the filter kinds cannot express. ``"narx_linear"``: the same
+        polynomial through a saturating linear unit clipped to
+        ``output_range`` instead of tanh (no ``atanh`` distortion of a
+        nearly linear plant; a plant output that saturates at the edge of
+        its range is reproduced by the clip). ``"narx_auto"``: per
+        candidate, whichever of the two has the lower free-run error on the
+        training part. All are fitted by plain
+        equation-error least squares (``refinement`` does not apply) and
+        are usually used with ``n_d=1``.
     p : int, default=2
         Inputs per neuron.
+    degree : int, default=2
+        Polynomial degree of the ``"narx"`` / ``"narx_linear"`` neurons
+        (1 to 3); the other kinds ignore it.
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
@@ -244,6 +270,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         "n_select": [Interval(Integral, 1, None, closed="left")],
         "neuron": [StrOptions(set(NEURONS))],
         "p": [Interval(Integral, 1, None, closed="left")],
+        "degree": [Interval(Integral, 1, 3, closed="both")],
         "selection": [StrOptions({"constant", "optimal", "soft"})],
         "criterion": [StrOptions({"regularity", "symmetric_regularity"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
@@ -265,6 +292,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         n_select=8,
         neuron="iir",
         p=2,
+        degree=2,
         selection="constant",
         criterion="regularity",
         validation_fraction=0.3,
@@ -283,6 +311,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         self.n_select = n_select
         self.neuron = neuron
         self.p = p
+        self.degree = degree
         self.selection = selection
         self.criterion = criterion
         self.validation_fraction = validation_fraction
@@ -356,7 +385,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         Y = y.reshape(n, -1)
         self.n_outputs_ = Y.shape[1]
 
-        self.kind_ = make_dynamic_kind(self.neuron, self.n_d, self.refinement)
+        self.kind_ = make_dynamic_kind(
+            self.neuron, self.n_d, self.refinement, self.degree, bounds=(lo, hi)
+        )
         lengths = np.diff(segments)
         if isinstance(self.washout, Integral) and np.any(lengths <= self.washout):
             raise ValueError(
@@ -408,7 +439,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 verbose=self.verbose,
             )
             refined = False
-            if self.refinement in ("oe", "iv+oe"):
+            if self.refinement in ("oe", "iv+oe") and not isinstance(
+                self.kind_, NARXKind
+            ):
                 net, refined = _refine_network(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
                 )

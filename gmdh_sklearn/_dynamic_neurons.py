@@ -804,3 +804,304 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
     if allowed(res.x) and res.cost * 2 < r0 @ r0:
         return res.x, True
     return theta0, False
+
+
+# ---------------------------------------------------------------------------
+# polynomial NARX neuron
+# ---------------------------------------------------------------------------
+@njit(cache=True)
+def _narx_loop(U, coef, terms, seg, n_d, linear, lo, hi):
+    """Free-run y(k) = act(sum_t coef_t prod_i r_{terms[t, i]}(k) + b).
+
+    ``U`` is (n_candidates, n_samples, q); ``r(k)`` is ``[u_1(k..k-n_d), ..,
+    u_q(k..k-n_d), y(k-1..k-n_d)]`` with lags clamped at the segment start
+    and the fed-back outputs started at rest (the output iterated on the
+    held first input). ``act`` is tanh, or a clip to [lo, hi] where
+    ``linear[c]`` is true.
+    """
+    n_cand, n, q = U.shape
+    n_terms, width = terms.shape
+    n_in = q * (n_d + 1)
+    out = np.empty((n_cand, n))
+    r = np.empty(n_in + n_d)
+    for c in range(n_cand):
+        lin = linear[c]
+        for s in range(seg.shape[0] - 1):
+            a, b = seg[s], seg[s + 1]
+            if b <= a:
+                continue
+            for k in range(a, b):
+                for i in range(q):
+                    for j in range(n_d + 1):
+                        r[i * (n_d + 1) + j] = U[c, max(k - j, a), i]
+                if k == a:
+                    # rest state for the held first input
+                    y0 = 0.0
+                    for _ in range(2000):
+                        for j in range(n_d):
+                            r[n_in + j] = y0
+                        acc = coef[c, n_terms]
+                        for t in range(n_terms):
+                            prod = coef[c, t]
+                            for w in range(width):
+                                if terms[t, w] >= 0:
+                                    prod *= r[terms[t, w]]
+                            acc += prod
+                        y1 = min(max(acc, lo), hi) if lin else np.tanh(acc)
+                        done = abs(y1 - y0) < 1e-12
+                        y0 = y1
+                        if done:
+                            break
+                    for j in range(n_d):
+                        r[n_in + j] = y0
+                else:
+                    # r[n_in:] still holds y(k-2..k-nd-1): shift in y(k-1)
+                    for j in range(n_d - 1, 0, -1):
+                        r[n_in + j] = r[n_in + j - 1]
+                    if n_d:
+                        r[n_in] = out[c, k - 1]
+                acc = coef[c, n_terms]
+                for t in range(n_terms):
+                    prod = coef[c, t]
+                    for w in range(width):
+                        if terms[t, w] >= 0:
+                            prod *= r[terms[t, w]]
+                    acc += prod
+                out[c, k] = min(max(acc, lo), hi) if lin else np.tanh(acc)
+    return out
+
+
+class NARXKind(NeuronKind):
+    """Polynomial NARX neuron: a polynomial of lagged inputs *and* own outputs.
+
+    ``y(k) = act( P(u_1(k..k-nd), .., u_q(k..k-nd), y(k-1..k-nd)) )`` where ``P`` holds
+    every monomial of the regressors up to total ``degree`` (Ivakhnenko's polynomial
+    extended to the fed-back outputs, cross terms ``u_r(k-i) y(k-j)`` included) plus a
+    bias, and ``act`` is tanh (``activation="tanh"``, fitted through ``atanh``) or the
+    identity clipped to ``bounds`` (``"linear"``: a saturating linear unit; the
+    estimator passes its ``output_range``, the range the training target spans, so a
+    plant output that saturates is modelled by the clip), or either, chosen per
+    candidate (``"auto"``: both are fitted from the same normal equations, and the one
+    with the lower free-run error on the *fitted* rows is kept, so the selection part
+    stays external). Unlike ``iir`` / ``iir_poly``, whose nonlinearity acts on the
+    inputs ahead of a linear filter, the recursion itself is nonlinear and
+    input-dependent, so it can express a state-dependent lag, hysteresis and saturation
+    (a NARX model, like an MLP fed with past outputs). Fitted by equation-error least
+    squares on the measured past (series-parallel), scored by the engine on the free-run
+    simulation (parallel model); the bounded activation keeps every simulation finite,
+    and candidates whose free run drifts or oscillates lose the selection. Parameters
+    per neuron of ``q`` inputs: ``C(q (nd + 1) + nd + degree, degree)``; each row of
+    ``params`` ends with one more column, 1.0 for the linear unit and 0.0 for tanh.
+
+    Stability is judged on the feedback linearised at operating points
+    where every regressor equals ``y*`` for ``y*`` on a grid over
+    ``[-0.9, 0.9]`` (as for :class:`OutputFeedbackKind`); it sets the
+    washout, while admissibility only requires finite coefficients.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn._dynamic_neurons import NARXKind
+    >>> NARXKind(n_d=1, degree=2).n_params(2)
+    21
+    """
+
+    name = "narx"
+    dynamic = True
+    supports_press = False
+
+    def __init__(self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0)):
+        if activation not in ("tanh", "linear", "auto"):
+            raise ValueError(
+                f"activation must be 'tanh', 'linear' or 'auto', got {activation!r}"
+            )
+        self.n_d = int(n_d)
+        self.degree = int(degree)
+        self.activation = activation
+        self.bounds = (float(bounds[0]), float(bounds[1]))
+        self._terms_cache = {}
+
+    def __repr__(self):
+        return (
+            f"NARXKind(n_d={self.n_d}, degree={self.degree}, "
+            f"activation={self.activation!r}, bounds={self.bounds})"
+        )
+
+    def __eq__(self, other):
+        return type(self) is type(other) and (
+            (self.n_d, self.degree, self.activation, self.bounds)
+            == (other.n_d, other.degree, other.activation, other.bounds)
+        )
+
+    def __hash__(self):
+        return hash(("narx", self.n_d, self.degree, self.activation, self.bounds))
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_terms_cache"] = {}
+        return state
+
+    @property
+    def max_lag(self):
+        return self.n_d
+
+    @property
+    def n_feedback(self):
+        return self.n_d
+
+    def n_regressors(self, q):
+        return q * (self.n_d + 1) + self.n_d
+
+    def terms(self, q):
+        """Monomials as regressor indices, shape (n_terms, degree), -1 pads."""
+        if q not in self._terms_cache:
+            m = self.n_regressors(q)
+            rows = [
+                list(c) + [-1] * (self.degree - d)
+                for d in range(1, self.degree + 1)
+                for c in combinations_with_replacement(range(m), d)
+            ]
+            self._terms_cache[q] = np.asarray(rows, dtype=np.int64).reshape(
+                -1, max(self.degree, 1)
+            )
+        return self._terms_cache[q]
+
+    def n_params(self, q):
+        return self.terms(q).shape[0] + 1
+
+    def chunk_size(self, n_samples, q):
+        return int(np.clip((1 << 22) // max(1, n_samples * self.n_params(q)), 1, 64))
+
+    # -- design ------------------------------------------------------------
+    def _regressors(self, Zc, y, segments, starts):
+        """``[u lags | measured y lags]`` of one candidate, shape (n, n_reg)."""
+        n = Zc.shape[0]
+        cols = [Zc[lag_index(n, segments, j, starts)] for j in range(self.n_d + 1)]
+        lagged = np.stack(cols, axis=2).reshape(n, -1)  # input-major, as the loop
+        fb = [y[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)]
+        return np.column_stack([lagged, *fb]) if fb else lagged
+
+    @staticmethod
+    def _monomials(R, terms):
+        Phi = np.ones((R.shape[0], terms.shape[0] + 1))
+        for i in range(terms.shape[1]):
+            sel = np.flatnonzero(terms[:, i] >= 0)
+            Phi[:, sel] *= R[:, terms[sel, i]]
+        return Phi
+
+    def fit(self, Z, y, combos, weight, segments, alpha):
+        Z = np.asarray(Z, dtype=float)
+        y = np.asarray(y, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        n = Z.shape[0]
+        starts = segment_starts(n, segments)
+        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
+        zero = np.asarray(weight) <= 0
+        for j in range(1, self.n_d + 1):
+            w[zero[lag_index(n, segments, j, starts)]] = 0.0
+        rows = np.flatnonzero(w > 0)
+        # targets of the linear unit and (through atanh) of tanh
+        T = np.column_stack([y[rows], _atanh_target(y[rows])])
+        terms = self.terms(combos.shape[1])
+        P = terms.shape[0] + 1
+        c = combos.shape[0]
+        A = np.empty((c, P, P))
+        b = np.empty((c, 2, P))
+        for i, combo in enumerate(combos):
+            R = self._regressors(Z[:, combo], y, segments, starts)[rows]
+            Phi = self._monomials(R, terms)
+            Pw = Phi * w[rows, None]
+            A[i] = Pw.T @ Phi
+            b[i] = (Pw.T @ T).T
+        if self.activation != "auto":
+            j = 0 if self.activation == "linear" else 1
+            theta = _DynamicKind._solve(A, b[:, j], alpha)
+            return np.column_stack([theta, np.full(c, 1.0 - j)])
+        # the same normal equations serve both units
+        theta = _DynamicKind._solve(
+            np.repeat(A, 2, axis=0), b.reshape(2 * c, P), alpha
+        )
+        params = np.column_stack([theta, np.tile([1.0, 0.0], c)])
+        out = self.evaluate(Z, np.repeat(combos, 2, axis=0), params, segments)
+        err = w[rows] @ np.square(out[rows] - y[rows, None])
+        err = np.where(np.isfinite(err), err, np.inf).reshape(c, 2)
+        return params.reshape(c, 2, P + 1)[np.arange(c), np.argmin(err, axis=1)]
+
+    def evaluate(self, Z, combos, params, segments):
+        Z = np.asarray(Z, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        U = np.ascontiguousarray(np.transpose(Z[:, combos], (1, 0, 2)))
+        coef = np.ascontiguousarray(np.where(np.isfinite(params), params, 0.0))
+        out = _narx_loop(
+            U,
+            coef[:, :-1],
+            self.terms(combos.shape[1]),
+            np.asarray(segments, dtype=np.int64),
+            self.n_d,
+            params[:, -1] > 0.5,
+            *self.bounds,
+        )
+        out[~np.all(np.isfinite(params), axis=1)] = np.nan
+        return out.T
+
+    # -- stability ---------------------------------------------------------
+    def _q_of(self, n_columns):
+        n_params = n_columns - 1  # the activation flag
+        q = 1
+        while self.n_params(q) < n_params:
+            q += 1
+        if self.n_params(q) != n_params:
+            raise ValueError(f"{n_params} parameters fit no NARX neuron")
+        return q
+
+    def poles(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        q = self._q_of(params.shape[1])
+        terms = self.terms(q)
+        n_in = q * (self.n_d + 1)
+        g = _LINEARISATION_GRID
+        # d(monomial)/d y(k-j) at r = y* everywhere: count * y*^(deg-1)
+        present = terms >= 0
+        deg = present.sum(axis=1)
+        D = np.zeros((terms.shape[0], g.size, self.n_d))
+        for j in range(self.n_d):
+            cnt = np.sum(terms == n_in + j, axis=1)
+            D[:, :, j] = cnt[:, None] * g[None, :] ** np.maximum(deg - 1, 0)[:, None]
+        J = np.einsum("ct,tgj->cgj", params[:, : terms.shape[0]], D)
+        tanh = params[:, -1] <= 0.5
+        J[tanh] *= (1.0 - g**2)[None, :, None]
+        c, n_g, nd = J.shape
+        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
+        worst = np.abs(roots).max(axis=2).argmax(axis=1)
+        return roots[np.arange(c), worst]
+
+    def max_pole_modulus(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        if self.n_d == 0:
+            return np.zeros(params.shape[0])
+        with np.errstate(all="ignore"):
+            rho = np.abs(self.poles(params)).max(axis=1)
+        return np.where(np.isfinite(rho), rho, np.inf)
+
+    def admissible(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        return np.all(np.isfinite(params), axis=1)
+
+    def describe(self, params, q):
+        params = np.asarray(params, dtype=float).ravel()
+        info = {
+            "n_params": self.n_params(q),
+            "n_d": self.n_d,
+            "degree": self.degree,
+            "activation": "linear" if params[-1] > 0.5 else "tanh",
+            "terms_weights": _fmt(params[:-2]),
+            "bias": float(params[-2]),
+        }
+        if self.n_d:
+            p = self.poles(params[None])[0]
+            info["poles"] = _fmt(p)
+            info["max_pole_modulus"] = float(np.abs(p).max())
+        else:
+            info["poles"] = ""
+            info["max_pole_modulus"] = 0.0
+        return info

@@ -117,7 +117,16 @@ def test_output_feedback_poly_fits_nonlinear_feedback_plant():
 
 
 @pytest.mark.parametrize(
-    "neuron", ["iir", "iir_poly", "activation_feedback", "output_feedback"]
+    "neuron",
+    [
+        "iir",
+        "iir_poly",
+        "activation_feedback",
+        "output_feedback",
+        "narx",
+        "narx_linear",
+        "narx_auto",
+    ],
 )
 def test_every_kind_fits_a_dynamic_plant(data, neuron):
     X, y = data
@@ -419,3 +428,50 @@ def test_property_fit_predict_or_clear_error(n, m, n_d, neuron, seed, scale):
         out = est.predict(X, groups=g)
         assert out.shape == (n,)
         assert np.isfinite(out).all()
+
+
+# --------------------------------------------------------------------------
+# polynomial NARX neurons
+
+
+def test_narx_linear_reproduces_a_linear_plant():
+    """A linear plant: the linear unit is exact, tanh (through atanh) is not."""
+    rng = np.random.default_rng(4)
+    u = aprbs(4000, rng)
+    y = lfilter([0.3, 0.1], [1.0, -0.6], u, zi=[0.4 * u[0] / 0.4 * 0.6])[0]
+    X = u[:, None]
+    narx = DynamicGMDHRegressor(neuron="narx_linear", n_d=1, degree=1, p=1)
+    narx.fit(X[:3000], y[:3000])
+    assert narx.n_layers_ == 1
+    # a cold start differs from the plant's; after the washout it is exact
+    # except where the plant leaves the training range (the unit saturates)
+    err = np.abs(narx.predict(X) - y)[100:]
+    assert np.median(err) < 1e-6
+    assert np.mean(err < 1e-5) > 0.9
+    iir = DynamicGMDHRegressor(n_d=1, p=1).fit(X[:3000], y[:3000])
+    assert np.abs(iir.predict(X)[3000:] - y[3000:]).max() > 1e-3
+
+
+def test_narx_fits_nonlinear_feedback_plant_better_than_iir():
+    """Input-dependent feedback y(k) = tanh((0.5 + 0.4 u(k-1)) y(k-1) + 0.5 u(k))."""
+    rng = np.random.default_rng(5)
+    u = aprbs(4000, rng)
+    y = np.zeros(4000)
+    prev_u, prev = u[0], 0.0
+    for k in range(4000):
+        prev = y[k] = np.tanh((0.5 + 0.4 * prev_u) * prev + 0.5 * u[k])
+        prev_u = u[k]
+    X = u[:, None]
+    narx = DynamicGMDHRegressor(neuron="narx", n_d=1, p=1).fit(X[:3000], y[:3000])
+    iir = DynamicGMDHRegressor(n_d=2, p=1).fit(X[:3000], y[:3000])
+    r2_narx = r2_score(y[3000:], narx.predict(X)[3000:])
+    assert r2_narx > 0.999
+    assert r2_narx > r2_score(y[3000:], iir.predict(X)[3000:])
+    assert narx.max_pole_modulus_ < 1.0
+    assert narx.washout_ >= 1
+
+
+def test_degree_is_validated():
+    X, y = inputs(300, 1, 0), np.linspace(0, 1, 300)
+    with pytest.raises(ValueError, match="degree"):
+        DynamicGMDHRegressor(neuron="narx", degree=4).fit(X, y)

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from gmdh_sklearn._dynamic_neurons import (
     ActivationFeedbackKind,
     IIRKind,
+    NARXKind,
     OutputFeedbackKind,
     lag_index,
     refine_output_error,
@@ -275,3 +276,106 @@ def test_property_shapes_and_finiteness(n, m, n_d, kind_name, seed):
     assert out.shape == (n, m)
     assert np.isfinite(out).all()
     assert np.abs(out).max() <= 1.0
+
+
+# --------------------------------------------------------------------------
+# polynomial NARX neuron
+
+
+def _narx_plant(Z, activation):
+    """y(k) = act(0.5 y(k-1) + 0.4 u1(k) - 0.3 u1(k-1) y(k-1) + 0.1 u2(k)^2 + 0.05)."""
+    y = np.zeros(Z.shape[0])
+    act = np.tanh if activation == "tanh" else (lambda v: np.clip(v, -1, 1))
+    prev_u, prev_y = Z[0, 0], 0.0
+    # rest state for the held first input
+    for _ in range(500):
+        prev_y = act(0.5 * prev_y + 0.4 * Z[0, 0] - 0.3 * Z[0, 0] * prev_y
+                     + 0.1 * Z[0, 1] ** 2 + 0.05)
+    for k in range(Z.shape[0]):
+        y[k] = act(0.5 * prev_y + 0.4 * Z[k, 0] - 0.3 * prev_u * prev_y
+                   + 0.1 * Z[k, 1] ** 2 + 0.05)
+        prev_u, prev_y = Z[k, 0], y[k]
+    return y
+
+
+@pytest.mark.parametrize("activation", ["tanh", "linear"])
+def test_narx_recovers_polynomial_plant(Z, activation):
+    Z = 0.5 * Z  # keeps the plant inside the linear unit's clip
+    y = _narx_plant(Z, activation)
+    assert np.abs(y).max() < 0.95
+    kind = NARXKind(n_d=1, degree=2, activation=activation)
+    # regressors [u1(k), u1(k-1), u2(k), u2(k-1), y(k-1)]: 21 parameters
+    assert kind.n_params(2) == 21
+    params = kind.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12)
+    terms = [tuple(t[t >= 0]) for t in kind.terms(2)]
+    true = np.zeros(21)
+    true[terms.index((4,))] = 0.5
+    true[terms.index((0,))] = 0.4
+    true[terms.index((1, 4))] = -0.3
+    true[terms.index((2, 2))] = 0.1
+    true[-1] = 0.05
+    np.testing.assert_allclose(params[0, :-1], true, atol=1e-6)
+    assert params[0, -1] == (1.0 if activation == "linear" else 0.0)
+    # "auto" fits both units and keeps the one the plant has
+    auto = NARXKind(n_d=1, degree=2, activation="auto")
+    np.testing.assert_allclose(
+        auto.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12), params, atol=1e-6
+    )
+    out = kind.evaluate(Z, np.array([[0, 1]]), params, SEG)[:, 0]
+    np.testing.assert_allclose(out, y, atol=1e-5)
+    # feedback linearised where every regressor is y*: 0.5 - 0.3 y*, times
+    # the tanh slope 1 - y*^2; the worst point of the grid
+    g = np.linspace(-0.9, 0.9, 7)
+    slope = 1 - g**2 if activation == "tanh" else 1.0
+    assert kind.max_pole_modulus(params)[0] == pytest.approx(
+        np.max(np.abs((0.5 - 0.3 * g) * slope)), abs=1e-6
+    )
+
+
+def test_narx_linear_clips_to_bounds(Z):
+    kind = NARXKind(n_d=1, degree=1, activation="linear", bounds=(-0.2, 0.3))
+    # y(k) = 5 u1(k): saturates at both bounds
+    params = np.zeros((1, kind.n_params(1) + 1))
+    params[0, 0] = 5.0
+    params[0, -1] = 1.0  # linear unit
+    out = kind.evaluate(Z, np.array([[0]]), params, SEG)[:, 0]
+    np.testing.assert_allclose(out, np.clip(5 * Z[:, 0], -0.2, 0.3))
+
+
+@pytest.mark.parametrize(
+    "kind", [NARXKind(1, 2), NARXKind(2, 2, "linear"), NARXKind(1, 3)]
+)
+def test_narx_causal_prefix_and_segment_reset(Z, kind):
+    rng = np.random.default_rng(3)
+    params = 0.1 * rng.standard_normal((3, kind.n_params(2) + 1))
+    params[:, -1] = [0.0, 1.0, 0.0]  # tanh, linear, tanh
+    full = kind.evaluate(Z, COMBOS, params, SEG)
+    assert np.all(np.abs(full) <= 1.0)
+    part = kind.evaluate(Z[:700], COMBOS, params, np.array([0, 700]))
+    np.testing.assert_allclose(part, full[:700], rtol=0, atol=1e-13)
+    seg = np.array([0, 1200, N])
+    both = kind.evaluate(Z, COMBOS, params, seg)
+    b = kind.evaluate(Z[1200:], COMBOS, params, np.array([0, N - 1200]))
+    np.testing.assert_allclose(both[1200:], b, atol=1e-13)
+    np.testing.assert_allclose(both[:1200], full[:1200], atol=1e-13)
+
+
+def test_narx_zero_weight_rows_are_ignored(Z):
+    y = _narx_plant(Z, "tanh")
+    kind = NARXKind(n_d=1, degree=2)
+    bad = y.copy()
+    bad[1000:1010] = 0.9  # corrupted measurements, weight 0
+    w = np.ones(N)
+    w[1000:1010] = 0.0
+    params = kind.fit(Z, bad, np.array([[0, 1]]), w, SEG, 1e-12)
+    ref = kind.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12)
+    np.testing.assert_allclose(params, ref, atol=1e-6)
+
+
+def test_narx_rejects_bad_activation_and_nonfinite():
+    with pytest.raises(ValueError, match="activation"):
+        NARXKind(activation="relu")
+    kind = NARXKind(1, 2)
+    p = np.zeros((2, kind.n_params(2) + 1))
+    p[1, 3] = np.nan
+    assert kind.admissible(p).tolist() == [True, False]

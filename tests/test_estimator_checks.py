@@ -19,11 +19,22 @@ from gmdh_sklearn.utils.estimator_checks import (
 # feedback kind and the refinements
 FEEDBACK = DynamicGMDHRegressor(neuron="output_feedback_poly")
 REFINED = DynamicGMDHRegressor(n_select=3, refinement="iv+oe")
+NARX = DynamicGMDHRegressor(neuron="narx_auto", n_select=4)
 
 
 @pytest.mark.parametrize(
     ("estimator", "check"),
-    [*yield_dynamic_checks(FEEDBACK), (REFINED, check_groups_reset)],
+    [
+        *yield_dynamic_checks(FEEDBACK),
+        # n_d=0 makes a NARX neuron a static polynomial, not GMDHRegressor's
+        # tanh neuron: check_nd0_equals_static does not apply
+        *(
+            (e, c)
+            for e, c in yield_dynamic_checks(NARX)
+            if c is not check_nd0_equals_static
+        ),
+        (REFINED, check_groups_reset),
+    ],
     ids=lambda v: v.__name__ if callable(v) and hasattr(v, "__name__") else "",
 )
 def test_dynamic_checks_pass(estimator, check):
