@@ -98,6 +98,35 @@ def _washout_of(network, kind):
     return int(total)
 
 
+def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
+    """Samples a cold start needs to join the warm free run, measured on ``Z``.
+
+    For kinds whose linearised poles say little about the decay of the
+    actual trajectory (polynomial NARX neurons linearised off the data), the
+    network is restarted at rest at ``n_starts`` rows spread over the
+    sequences and simulated for one length of ``max(1000, 10 * max_lag)``
+    rows; the washout is the largest number of steps until the restarted
+    output stays within ``tol`` of the uninterrupted one. A restart that never
+    joins gives the whole window.
+    """
+    warm = predict_network(network, kind, Z, segments)
+    seg = np.asarray(segments)
+    window = max(1000, 10 * kind.max_lag)
+    starts = []  # (row, length); short sequences: restart half-way
+    for a, b in itertools.pairwise(seg):
+        if b - a > 2 * window:
+            starts.extend((int(k), window) for k in (a + window, b - window))
+        elif b - a >= 2:
+            starts.append((a + (b - a) // 2, b - a - (b - a) // 2))
+    starts = starts[:: max(1, len(starts) // n_starts)][:n_starts]
+    worst = 0
+    for k, length in starts:
+        cold = predict_network(network, kind, Z[k : k + length], None)
+        off = np.flatnonzero(~(np.abs(cold - warm[k : k + length]) <= tol))
+        worst = max(worst, 0 if off.size == 0 else int(off[-1]) + 1)
+    return worst + kind.max_lag
+
+
 class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
     """Dynamic GMDH neural network: IIR-filter neurons, selected in free run.
 
@@ -192,7 +221,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         Samples after each sequence start that :meth:`score` ignores (the
         cold-start transient). ``"auto"``: per layer, the input lags plus
         the number of steps for the layer's slowest pole to decay to 1 %,
-        summed over layers.
+        summed over layers; for the ``"narx"`` kinds, whose linearised poles
+        say little about their trajectories, the steps a restart at rest
+        needs to join the uninterrupted free run on the training data
+        within 1 % of ``output_range`` (largest over a few restarts).
     refinement : {"none", "iv", "oe", "iv+oe"}, default="iv"
         Remedy for the bias of equation-error LS under output noise (the
         noisy measured past enters the regressors). ``"none"``: plain
@@ -448,7 +480,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             self.networks_.append(net)
             self.refined_.append(refined)
 
-        washouts = [_washout_of(net, self.kind_) for net in self.networks_]
+        if isinstance(self.kind_, NARXKind):
+            # 1 % of the output range, as the pole rule's 1 % decay
+            tol = _WASHOUT_DECAY * (hi - lo)
+            washouts = [
+                _empirical_washout(net, self.kind_, Xs, segments, tol)
+                for net in self.networks_
+            ]
+        else:
+            washouts = [_washout_of(net, self.kind_) for net in self.networks_]
         self.washout_ = (
             max(washouts) if self.washout == "auto" else int(self.washout)
         )

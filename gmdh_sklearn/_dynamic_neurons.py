@@ -871,6 +871,23 @@ def _narx_loop(U, coef, terms, seg, n_d, linear, lo, hi):
     return out
 
 
+@njit(cache=True)
+def _monomial_design(R, terms):
+    """``[prod_i R[:, terms[t, i]] for t] + [1]``: the NARX design, (n, T + 1)."""
+    n = R.shape[0]
+    n_terms, width = terms.shape
+    Phi = np.empty((n, n_terms + 1))
+    for k in range(n):
+        for t in range(n_terms):
+            prod = 1.0
+            for w in range(width):
+                if terms[t, w] >= 0:
+                    prod *= R[k, terms[t, w]]
+            Phi[k, t] = prod
+        Phi[k, n_terms] = 1.0
+    return Phi
+
+
 class NARXKind(NeuronKind):
     """Polynomial NARX neuron: a polynomial of lagged inputs *and* own outputs.
 
@@ -969,7 +986,9 @@ class NARXKind(NeuronKind):
         return self.terms(q).shape[0] + 1
 
     def chunk_size(self, n_samples, q):
-        return int(np.clip((1 << 22) // max(1, n_samples * self.n_params(q)), 1, 64))
+        # a chunk holds (n_samples, 2 * chunk) simulations; few large tasks
+        # keep joblib's per-task cost small against the per-candidate Grams
+        return int(np.clip((1 << 24) // max(1, n_samples * self.n_params(q)), 4, 64))
 
     # -- design ------------------------------------------------------------
     def _regressors(self, Zc, y, segments, starts):
@@ -982,13 +1001,20 @@ class NARXKind(NeuronKind):
 
     @staticmethod
     def _monomials(R, terms):
-        Phi = np.ones((R.shape[0], terms.shape[0] + 1))
-        for i in range(terms.shape[1]):
-            sel = np.flatnonzero(terms[:, i] >= 0)
-            Phi[:, sel] *= R[:, terms[sel, i]]
-        return Phi
+        return _monomial_design(np.ascontiguousarray(R), terms)
 
     def fit(self, Z, y, combos, weight, segments, alpha):
+        return self._fit_simulate(Z, y, combos, weight, segments, alpha)[0]
+
+    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+        y = np.asarray(y, dtype=float)
+        params, out = self._fit_simulate(Z, y, combos, weight, segments, alpha)
+        if out is None:
+            out = self.evaluate(Z, combos, params, segments)
+        return params, score_weights.T @ np.square(out - y[:, None])
+
+    def _fit_simulate(self, Z, y, combos, weight, segments, alpha):
+        """Parameters, and their free-run output when it was computed anyway."""
         Z = np.asarray(Z, dtype=float)
         y = np.asarray(y, dtype=float)
         combos = np.asarray(combos, dtype=np.intp)
@@ -1001,6 +1027,8 @@ class NARXKind(NeuronKind):
         rows = np.flatnonzero(w > 0)
         # targets of the linear unit and (through atanh) of tanh
         T = np.column_stack([y[rows], _atanh_target(y[rows])])
+        sw = np.sqrt(w[rows])
+        Tw = T * sw[:, None]
         terms = self.terms(combos.shape[1])
         P = terms.shape[0] + 1
         c = combos.shape[0]
@@ -1008,14 +1036,14 @@ class NARXKind(NeuronKind):
         b = np.empty((c, 2, P))
         for i, combo in enumerate(combos):
             R = self._regressors(Z[:, combo], y, segments, starts)[rows]
-            Phi = self._monomials(R, terms)
-            Pw = Phi * w[rows, None]
-            A[i] = Pw.T @ Phi
-            b[i] = (Pw.T @ T).T
+            # sqrt-weighted design: Ps.T @ Ps is one symmetric rank-k update
+            Ps = self._monomials(R, terms) * sw[:, None]
+            A[i] = Ps.T @ Ps
+            b[i] = (Ps.T @ Tw).T
         if self.activation != "auto":
             j = 0 if self.activation == "linear" else 1
             theta = _DynamicKind._solve(A, b[:, j], alpha)
-            return np.column_stack([theta, np.full(c, 1.0 - j)])
+            return np.column_stack([theta, np.full(c, 1.0 - j)]), None
         # the same normal equations serve both units
         theta = _DynamicKind._solve(
             np.repeat(A, 2, axis=0), b.reshape(2 * c, P), alpha
@@ -1024,7 +1052,8 @@ class NARXKind(NeuronKind):
         out = self.evaluate(Z, np.repeat(combos, 2, axis=0), params, segments)
         err = w[rows] @ np.square(out[rows] - y[rows, None])
         err = np.where(np.isfinite(err), err, np.inf).reshape(c, 2)
-        return params.reshape(c, 2, P + 1)[np.arange(c), np.argmin(err, axis=1)]
+        pick = np.arange(c) * 2 + np.argmin(err, axis=1)
+        return params[pick], out[:, pick]
 
     def evaluate(self, Z, combos, params, segments):
         Z = np.asarray(Z, dtype=float)

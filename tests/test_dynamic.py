@@ -475,3 +475,21 @@ def test_degree_is_validated():
     X, y = inputs(300, 1, 0), np.linspace(0, 1, 300)
     with pytest.raises(ValueError, match="degree"):
         DynamicGMDHRegressor(neuron="narx", degree=4).fit(X, y)
+
+
+def test_narx_washout_is_measured_on_the_trajectory():
+    """The NARX washout covers the cold-start transient of the free run."""
+    rng = np.random.default_rng(5)
+    u = aprbs(4000, rng)
+    y = lfilter([0.1], [1.0, -0.9], u)  # slow pole: ~44 steps to decay to 1 %
+    m = DynamicGMDHRegressor(neuron="narx_linear", n_d=1, degree=1, p=1)
+    m.fit(u[:, None], y)
+    assert 1 < m.washout_ <= 200
+    # after the washout a restart agrees with the warm run within 1 % of
+    # range (measured at 8 restarts; allow a little margin at others)
+    warm = m.predict(u[:, None])
+    tol = 0.01 * (y.max() - y.min())
+    for k in (500, 1234, 2000, 3100):
+        cold = m.predict(u[k:, None])
+        assert np.all(np.abs(cold - warm[k:])[2 * m.washout_ :] <= tol)
+        assert np.abs(cold - warm[k:])[0] > 0  # a restart differs at first

@@ -98,9 +98,17 @@ class BenchmarkConfig:
         Fault-free validation scenarios (measured false detection rate).
     excitation : str
         ``"dgen"`` or ``"mixed"`` (see module docstring).
-    n_d, n_select, max_layers, p : int
-        Dynamic GMDH structure (the seed: ``n_d = 2``); ``p`` inputs per
-        neuron.
+    neuron, degree, n_d, n_select, max_layers, p : str or int
+        Dynamic GMDH structure (see :class:`DynamicGMDHRegressor`; the seed:
+        ``"iir"`` neurons, ``n_d = 2``); ``p`` inputs per neuron. The
+        defaults were chosen on fault-free records only (identification
+        records for fitting, other fault-free records for validation):
+        polynomial NARX neurons of degree 3 with one fed-back output
+        (``"narx_auto"``) cut the free-run validation SSE of both models
+        below the MLP's, where the seed's IIR neurons stay 10-20x above it.
+    static_lags : int
+        Input lags 0…static_lags of the static comparison model
+        (``model="static"``).
     admix_inputs : bool
         Re-admit the inputs in every layer (generalised GMDH).
     false_alarm_rate : float
@@ -125,7 +133,7 @@ class BenchmarkConfig:
         score (see :func:`filtered_threshold_scale`).
     model : str
         Residual generator: ``"dynamic"`` (DynamicGMDHRegressor, the seed's)
-        or ``"static"`` (GMDHRegressor on inputs lagged 0…n_d, for
+        or ``"static"`` (GMDHRegressor on inputs lagged 0…static_lags, for
         comparison).
     table1 : bool
         Compute Table 1.
@@ -144,11 +152,14 @@ class BenchmarkConfig:
     n_valid_records: int = 2
     n_ff_scenarios: int = 40
     excitation: str = "dgen"
-    n_d: int = 2
-    n_select: int = 8
+    neuron: str = "narx_auto"
+    degree: int = 3
+    n_d: int = 1
+    n_select: int = 4
     max_layers: int = 6
-    p: int = 4
+    p: int = 3
     admix_inputs: bool = True
+    static_lags: int = 2
     false_alarm_rate: float = 0.02
     calibration: str = "block_max"
     block_length: int = 600
@@ -345,6 +356,8 @@ def make_dynamic(config):
     from .. import DynamicGMDHRegressor
 
     return DynamicGMDHRegressor(
+        neuron=config.neuron,
+        degree=config.degree,
         n_d=config.n_d,
         n_select=config.n_select,
         max_layers=config.max_layers,
@@ -372,7 +385,8 @@ def make_detector(config, estimator=None):
         from ._table1 import LagFeatures
 
         estimator = make_pipeline(
-            LagFeatures(config.n_d), GMDHRegressor(random_state=config.random_state)
+            LagFeatures(config.static_lags),
+            GMDHRegressor(random_state=config.random_state),
         )
     elif estimator is None:
         estimator = make_dynamic(config)
@@ -387,6 +401,8 @@ def make_detector(config, estimator=None):
         min_alarm_duration=config.min_alarm_duration,
         alarm_hold=config.alarm_hold,
         washout=config.washout,
+        # folds x outputs in parallel (the estimator itself stays serial)
+        n_jobs=config.n_jobs,
     )
 
 
@@ -593,7 +609,7 @@ def run_benchmark(config=None, progress=None):
             (X_id, id_groups),
             (X_va, va_groups),
             outputs=SEED_OUTPUTS,
-            dynamic=make_dynamic(config),
+            dynamic=make_dynamic(config).set_params(n_jobs=config.n_jobs),
             static=GMDHRegressor(),
             random_state=config.random_state,
             progress=progress,
