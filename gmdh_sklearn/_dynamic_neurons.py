@@ -908,7 +908,13 @@ class NARXKind(NeuronKind):
     simulation (parallel model); the bounded activation keeps every simulation finite,
     and candidates whose free run drifts or oscillates lose the selection. Parameters
     per neuron of ``q`` inputs: ``C(q (nd + 1) + nd + degree, degree)``; each row of
-    ``params`` ends with one more column, 1.0 for the linear unit and 0.0 for tanh.
+    ``params`` ends with one more column, 1.0 for the linear unit and 0.0 for tanh,
+    and (from :meth:`fit`) the minimum and maximum of each of the ``q`` inputs over
+    the fitted rows: the simulation clips each input to that range, the guard the
+    static polynomial kinds use too, so that a polynomial of degree 3 is never
+    extrapolated far off its support (an input beyond the range, e.g. in a start-up
+    transient or under a fault, freezes the neuron at its edge rather than driving
+    it into a spurious, saturated state).
 
     Stability is judged on the feedback linearised at operating points
     where every regressor equals ``y*`` for ``y*`` on a grid over
@@ -1032,6 +1038,8 @@ class NARXKind(NeuronKind):
         terms = self.terms(combos.shape[1])
         P = terms.shape[0] + 1
         c = combos.shape[0]
+        fitted = Z[rows][:, combos]  # (rows, c, q)
+        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
         A = np.empty((c, P, P))
         b = np.empty((c, 2, P))
         for i, combo in enumerate(combos):
@@ -1043,12 +1051,14 @@ class NARXKind(NeuronKind):
         if self.activation != "auto":
             j = 0 if self.activation == "linear" else 1
             theta = _DynamicKind._solve(A, b[:, j], alpha)
-            return np.column_stack([theta, np.full(c, 1.0 - j)]), None
+            return np.column_stack([theta, np.full(c, 1.0 - j), ranges]), None
         # the same normal equations serve both units
         theta = _DynamicKind._solve(
             np.repeat(A, 2, axis=0), b.reshape(2 * c, P), alpha
         )
-        params = np.column_stack([theta, np.tile([1.0, 0.0], c)])
+        params = np.column_stack(
+            [theta, np.tile([1.0, 0.0], c), np.repeat(ranges, 2, axis=0)]
+        )
         out = self.evaluate(Z, np.repeat(combos, 2, axis=0), params, segments)
         err = w[rows] @ np.square(out[rows] - y[rows, None])
         err = np.where(np.isfinite(err), err, np.inf).reshape(c, 2)
@@ -1059,15 +1069,22 @@ class NARXKind(NeuronKind):
         Z = np.asarray(Z, dtype=float)
         combos = np.asarray(combos, dtype=np.intp)
         params = np.atleast_2d(np.asarray(params, dtype=float))
-        U = np.ascontiguousarray(np.transpose(Z[:, combos], (1, 0, 2)))
+        q = combos.shape[1]
+        P = self.n_params(q)
+        U = np.transpose(Z[:, combos], (1, 0, 2))
+        if params.shape[1] == P + 1 + 2 * q:
+            lo = params[:, None, P + 1 : P + 1 + q]
+            hi = params[:, None, P + 1 + q :]
+            U = np.clip(U, lo, hi)
+        U = np.ascontiguousarray(U)
         coef = np.ascontiguousarray(np.where(np.isfinite(params), params, 0.0))
         out = _narx_loop(
             U,
-            coef[:, :-1],
+            coef[:, :P],
             self.terms(combos.shape[1]),
             np.asarray(segments, dtype=np.int64),
             self.n_d,
-            params[:, -1] > 0.5,
+            params[:, P] > 0.5,
             *self.bounds,
         )
         out[~np.all(np.isfinite(params), axis=1)] = np.nan
@@ -1075,12 +1092,14 @@ class NARXKind(NeuronKind):
 
     # -- stability ---------------------------------------------------------
     def _q_of(self, n_columns):
-        n_params = n_columns - 1  # the activation flag
+        # coefficients, the activation flag, optionally the input ranges
         q = 1
-        while self.n_params(q) < n_params:
+        while self.n_params(q) + 1 < n_columns:
+            if self.n_params(q) + 1 + 2 * q == n_columns:
+                return q
             q += 1
-        if self.n_params(q) != n_params:
-            raise ValueError(f"{n_params} parameters fit no NARX neuron")
+        if self.n_params(q) + 1 != n_columns:
+            raise ValueError(f"{n_columns} parameter columns fit no NARX neuron")
         return q
 
     def poles(self, params):
@@ -1097,7 +1116,7 @@ class NARXKind(NeuronKind):
             cnt = np.sum(terms == n_in + j, axis=1)
             D[:, :, j] = cnt[:, None] * g[None, :] ** np.maximum(deg - 1, 0)[:, None]
         J = np.einsum("ct,tgj->cgj", params[:, : terms.shape[0]], D)
-        tanh = params[:, -1] <= 0.5
+        tanh = params[:, terms.shape[0] + 1] <= 0.5
         J[tanh] *= (1.0 - g**2)[None, :, None]
         c, n_g, nd = J.shape
         roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
@@ -1122,9 +1141,9 @@ class NARXKind(NeuronKind):
             "n_params": self.n_params(q),
             "n_d": self.n_d,
             "degree": self.degree,
-            "activation": "linear" if params[-1] > 0.5 else "tanh",
-            "terms_weights": _fmt(params[:-2]),
-            "bias": float(params[-2]),
+            "activation": "linear" if params[self.n_params(q)] > 0.5 else "tanh",
+            "terms_weights": _fmt(params[: self.n_params(q) - 1]),
+            "bias": float(params[self.n_params(q) - 1]),
         }
         if self.n_d:
             p = self.poles(params[None])[0]

@@ -314,8 +314,10 @@ def test_narx_recovers_polynomial_plant(Z, activation):
     true[terms.index((1, 4))] = -0.3
     true[terms.index((2, 2))] = 0.1
     true[-1] = 0.05
-    np.testing.assert_allclose(params[0, :-1], true, atol=1e-6)
-    assert params[0, -1] == (1.0 if activation == "linear" else 0.0)
+    np.testing.assert_allclose(params[0, :21], true, atol=1e-6)
+    assert params[0, 21] == (1.0 if activation == "linear" else 0.0)
+    # then the range of each input over the fitted rows (the simulation clip)
+    np.testing.assert_allclose(params[0, 22:], [*Z[1:, :2].min(0), *Z[1:, :2].max(0)])
     # "auto" fits both units and keeps the one the plant has
     auto = NARXKind(n_d=1, degree=2, activation="auto")
     np.testing.assert_allclose(
@@ -370,6 +372,18 @@ def test_narx_zero_weight_rows_are_ignored(Z):
     params = kind.fit(Z, bad, np.array([[0, 1]]), w, SEG, 1e-12)
     ref = kind.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12)
     np.testing.assert_allclose(params, ref, atol=1e-6)
+
+
+def test_narx_clips_inputs_to_their_fitted_range(Z):
+    kind = NARXKind(n_d=1, degree=3, activation="linear", bounds=(-5.0, 5.0))
+    y = np.clip(0.5 * Z[:, 0] ** 3, -1, 1)
+    params = kind.fit(Z[:, :1] * 0.5, y, np.array([[0]]), np.ones(N), SEG, 1e-12)
+    big = np.full((50, 1), 3.0)  # 6x the fitted range: frozen at its edge
+    edge = np.full((50, 1), Z[1:, 0].max() * 0.5)
+    np.testing.assert_allclose(
+        kind.evaluate(big, np.array([[0]]), params, np.array([0, 50])),
+        kind.evaluate(edge, np.array([[0]]), params, np.array([0, 50])),
+    )
 
 
 def test_narx_rejects_bad_activation_and_nonfinite():
