@@ -127,7 +127,11 @@ class BenchmarkConfig:
         ``FaultDetector(alarm_hold=...)``: samples (s) an alarm is held after
         its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
     washout : "auto" or int
-        ``FaultDetector(washout=...)``.
+        ``FaultDetector(washout=...)``: samples after every record start that
+        the thresholds ignore and that never alarm. Default 60: the actuator
+        start-up from rest (MODEL.md §3.0), which the identification records
+        contain (see ``STARTUP_S``) but which is not normal operation; the
+        residual generator's own washout (``"auto"``) is shorter.
     calibrate_filtered : bool
         Calibrate the threshold on the persistence-filtered out-of-fold
         score (see :func:`filtered_threshold_scale`).
@@ -166,7 +170,7 @@ class BenchmarkConfig:
     threshold_scale: float = 1.0
     min_alarm_duration: int = 3
     alarm_hold: int = 100
-    washout: object = "auto"
+    washout: object = 60
     model: str = "dynamic"
     calibrate_filtered: bool = True
     table1: bool = True
@@ -272,10 +276,14 @@ def _log(progress, msg):
         progress(msg)
 
 
-#: Seconds dropped at the start of every identification record: the actuator
-#: starts fully open at rest (X = 0) and needs a few seconds to reach the
-#: set point (MODEL.md §3.0), a transient that is not normal operation.
-STARTUP_S = 60
+#: Seconds dropped at the start of every identification record. The actuator
+#: starts at rest (X = 0) and needs a few seconds to reach the set point
+#: (MODEL.md §3.0); every scenario and fault-free validation run starts that
+#: way, so the residual generators are identified on it too: a polynomial NARX
+#: network identified without it met start-up inputs far outside its training
+#: range and could be trapped in a saturated state for hundreds of seconds
+#: (measured on fault-free validation runs).
+STARTUP_S = 0
 
 
 def _records(n, duration, seeds, excitation):

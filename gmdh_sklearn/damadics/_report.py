@@ -8,6 +8,20 @@ import numpy as np
 
 from ._tables import MODES, n_detected, to_markdown
 
+
+def _startup_sentence():
+    from ._benchmark import STARTUP_S
+
+    if STARTUP_S:
+        return (
+            f"The first {STARTUP_S} s of each record (actuator start-up from rest) "
+            "are dropped."
+        )
+    return (
+        "Each record keeps its start (actuator start-up from rest), as every "
+        "scenario and validation run starts."
+    )
+
 #: Why scenarios stay below the noise, from the fault effects measured with a
 #: faithful DABLib simulation in the DGen setting (MODEL.md §9.2) and the
 #: fault formulas (§4). Used to annotate undetected scenarios in the report.
@@ -378,8 +392,7 @@ def setup_lines(result):
         f"{cfg.id_duration:.0f} s, excitation `{cfg.excitation}`: the 44 Step-I "
         "scenarios run on the DGen sines, so the residual generators are identified "
         "in that operating regime; the records differ by their noise seeds (master "
-        f"seed {cfg.random_state}). The first 60 s of each record (actuator start-up "
-        "from rest) are dropped.",
+        f"seed {cfg.random_state}). " + _startup_sentence(),
         "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
         f"- Thresholds: `FaultDetector(calibration={cfg.calibration!r}, "
