@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gmdh_sklearn import DynamicGMDHRegressor
 from gmdh_sklearn._dynamic_neurons import IIRKind
+from gmdh_sklearn.utils import aprbs
 
 try:
     from gmdh_sklearn import GMDHRegressor
@@ -49,17 +50,6 @@ except ImportError:  # the static estimator lives in another module
 N, N_ID = 6000, 4000
 NA = NB = 2
 STATIC_LAGS = 5
-
-
-def aprbs(n, rng, low=-1.0, high=1.0, hold=(5, 40)):
-    """Amplitude-modulated pseudo-random binary sequence (random steps)."""
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        h = int(rng.integers(*hold))
-        out[k : k + h] = rng.uniform(low, high)
-        k += h
-    return out
 
 
 # --------------------------------------------------------------------------

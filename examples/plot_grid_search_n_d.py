@@ -24,26 +24,16 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from gmdh_sklearn import DynamicGMDHRegressor
+from gmdh_sklearn.utils import aprbs
 
 FAST = os.environ.get("GMDH_EXAMPLES_FAST") == "1"
 rng = np.random.default_rng(0)
 
 
-def aprbs(n, hold=(5, 40)):
-    """Random steps: the usual identification input."""
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        h = int(rng.integers(*hold))
-        out[k : k + h] = rng.uniform(-1, 1)
-        k += h
-    return out
-
-
 # A Wiener plant of order 2 with measurement noise, driven by two of four
 # measured inputs (the other two are distractors the selection must drop).
 n = 3000 if FAST else 8000
-U = np.column_stack([aprbs(n) for _ in range(4)])
+U = np.column_stack([aprbs(n, rng) for _ in range(4)])
 x = lfilter([0, 0.3, 0.15], [1, -1.2, 0.45], U[:, 0]) - lfilter(
     [0, 0.2, 0.1], [1, -1.2, 0.45], U[:, 1]
 )

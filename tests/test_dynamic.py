@@ -15,18 +15,9 @@ from sklearn.preprocessing import StandardScaler
 
 from gmdh_sklearn import DynamicGMDHRegressor
 from gmdh_sklearn._dynamic_neurons import IIRKind
+from gmdh_sklearn.utils import aprbs
 
 TRUE = np.array([[-1.2, 0.5, 0.3, 0.1, -0.05, 0.2, -0.1, 0.05, 0.1]])
-
-
-def aprbs(n, rng, low=-1.0, high=1.0, hold=(5, 40)):
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        h = int(rng.integers(*hold))
-        out[k : k + h] = rng.uniform(low, high)
-        k += h
-    return out
 
 
 def inputs(n, m, seed):

@@ -15,20 +15,11 @@ from gmdh_sklearn._dynamic_neurons import (
     segment_starts,
     valid_rows,
 )
+from gmdh_sklearn.utils import aprbs
 
 N = 3000
 SEG = np.array([0, N])
 COMBOS = np.array([[0, 1], [0, 2], [1, 2]])
-
-
-def aprbs(n, rng, hold=(5, 40), low=-1.0, high=1.0):
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        h = int(rng.integers(*hold))
-        out[k : k + h] = rng.uniform(low, high)
-        k += h
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -36,6 +36,8 @@ import numpy as np
 from scipy.signal import lfilter
 from sklearn.base import clone
 
+from ._signals import aprbs
+
 __all__ = [
     "check_bounded_output",
     "check_causal_prefix",
@@ -48,16 +50,6 @@ __all__ = [
 ]
 
 
-def _aprbs(n, rng, hold=(3, 30)):
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        h = int(rng.integers(*hold))
-        out[k : k + h] = rng.uniform(-1.0, 1.0)
-        k += h
-    return out
-
-
 def make_dynamic_data(n_samples=600, n_features=3, noise=0.01, random_state=0):
     """Step-like inputs and the noisy output of a small Wiener-type plant.
 
@@ -67,7 +59,9 @@ def make_dynamic_data(n_samples=600, n_features=3, noise=0.01, random_state=0):
     y : ndarray of shape (n_samples,)
     """
     rng = np.random.default_rng(random_state)
-    X = np.column_stack([_aprbs(n_samples, rng) for _ in range(n_features)])
+    X = np.column_stack(
+        [aprbs(n_samples, rng, hold=(3, 30)) for _ in range(n_features)]
+    )
     x = lfilter([0.0, 0.4, 0.2], [1.0, -1.0, 0.3], X[:, 0])
     if n_features > 1:
         x += lfilter([0.0, -0.3], [1.0, -0.7], X[:, 1])
