@@ -501,12 +501,7 @@ class _DynamicKind(NeuronKind):
 
     def max_pole_modulus(self, params):
         """Largest pole modulus of each candidate (0 without feedback)."""
-        params = np.atleast_2d(np.asarray(params, dtype=float))
-        if self.n_d == 0:
-            return np.zeros(params.shape[0])
-        with np.errstate(all="ignore"):
-            rho = np.abs(self.poles(params)).max(axis=1)
-        return np.where(np.isfinite(rho), rho, np.inf)
+        return _max_pole_modulus(self, params)
 
     def admissible(self, params):
         params = np.atleast_2d(np.asarray(params, dtype=float))
@@ -561,6 +556,16 @@ def _fmt(values):
         return f"{v.real:.6g}{v.imag:+.6g}j"
 
     return "[" + ", ".join(one(v) for v in np.ravel(values)) + "]"
+
+
+def _max_pole_modulus(kind, params):
+    """Largest ``kind.poles`` modulus per candidate; inf where not finite."""
+    params = np.atleast_2d(np.asarray(params, dtype=float))
+    if kind.n_d == 0:
+        return np.zeros(params.shape[0])
+    with np.errstate(all="ignore"):
+        rho = np.abs(kind.poles(params)).max(axis=1)
+    return np.where(np.isfinite(rho), rho, np.inf)
 
 
 def _companion_roots(coeffs):
@@ -1124,12 +1129,8 @@ class NARXKind(NeuronKind):
         return roots[np.arange(c), worst]
 
     def max_pole_modulus(self, params):
-        params = np.atleast_2d(np.asarray(params, dtype=float))
-        if self.n_d == 0:
-            return np.zeros(params.shape[0])
-        with np.errstate(all="ignore"):
-            rho = np.abs(self.poles(params)).max(axis=1)
-        return np.where(np.isfinite(rho), rho, np.inf)
+        """Largest modulus of the linearised feedback's poles (0 without feedback)."""
+        return _max_pole_modulus(self, params)
 
     def admissible(self, params):
         params = np.atleast_2d(np.asarray(params, dtype=float))
