@@ -523,13 +523,7 @@ class _DynamicKind(NeuronKind):
         if self.input_products:
             start = n_f + q * nb1
             info["product_weights"] = _fmt(params[start : start + self.n_products(q)])
-        if self.n_d:
-            p = self.poles(params[None])[0]
-            info["poles"] = _fmt(p)
-            info["max_pole_modulus"] = float(np.abs(p).max())
-        else:
-            info["poles"] = ""
-            info["max_pole_modulus"] = 0.0
+        info.update(_pole_info(self, params))
         return info
 
 
@@ -556,6 +550,14 @@ def _fmt(values):
         return f"{v.real:.6g}{v.imag:+.6g}j"
 
     return "[" + ", ".join(one(v) for v in np.ravel(values)) + "]"
+
+
+def _pole_info(kind, params):
+    """``summary()`` entries for one neuron's (linearised) feedback poles."""
+    if not kind.n_d:
+        return {"poles": "", "max_pole_modulus": 0.0}
+    p = kind.poles(params[None])[0]
+    return {"poles": _fmt(p), "max_pole_modulus": float(np.abs(p).max())}
 
 
 def _max_pole_modulus(kind, params):
@@ -1146,11 +1148,5 @@ class NARXKind(NeuronKind):
             "terms_weights": _fmt(params[: self.n_params(q) - 1]),
             "bias": float(params[self.n_params(q) - 1]),
         }
-        if self.n_d:
-            p = self.poles(params[None])[0]
-            info["poles"] = _fmt(p)
-            info["max_pole_modulus"] = float(np.abs(p).max())
-        else:
-            info["poles"] = ""
-            info["max_pole_modulus"] = 0.0
+        info.update(_pole_info(self, params))
         return info

@@ -35,6 +35,17 @@ def r2(a, b):
     return 1 - np.sum((a - b) ** 2) / np.sum((b - b.mean()) ** 2)
 
 
+def assert_causal_and_reset(Z, kind, params, full):
+    """A prefix simulates as the whole does; a segment boundary restarts."""
+    part = kind.evaluate(Z[:700], COMBOS, params, np.array([0, 700]))
+    np.testing.assert_allclose(part, full[:700], rtol=0, atol=1e-13)
+    seg = np.array([0, 1200, N])
+    both = kind.evaluate(Z, COMBOS, params, seg)
+    b = kind.evaluate(Z[1200:], COMBOS, params, np.array([0, N - 1200]))
+    np.testing.assert_allclose(both[1200:], b, atol=1e-13)
+    np.testing.assert_allclose(both[:1200], full[:1200], atol=1e-13)
+
+
 def test_segment_helpers():
     seg = np.array([0, 3, 7])
     np.testing.assert_array_equal(segment_starts(7, seg), [0, 0, 0, 3, 3, 3, 3])
@@ -161,13 +172,7 @@ def test_causal_prefix_and_segment_reset(Z, kind):
     params[:, : kind.n_feedback] = 0.1 * rng.standard_normal((3, kind.n_feedback))
     assert kind.admissible(params).all()
     full = kind.evaluate(Z, COMBOS, params, SEG)
-    part = kind.evaluate(Z[:700], COMBOS, params, np.array([0, 700]))
-    np.testing.assert_allclose(part, full[:700], rtol=0, atol=1e-13)
-    seg = np.array([0, 1200, N])
-    both = kind.evaluate(Z, COMBOS, params, seg)
-    b = kind.evaluate(Z[1200:], COMBOS, params, np.array([0, N - 1200]))
-    np.testing.assert_allclose(both[1200:], b, atol=1e-13)
-    np.testing.assert_allclose(both[:1200], full[:1200], atol=1e-13)
+    assert_causal_and_reset(Z, kind, params, full)
 
 
 @pytest.mark.parametrize(
@@ -344,13 +349,7 @@ def test_narx_causal_prefix_and_segment_reset(Z, kind):
     params[:, -1] = [0.0, 1.0, 0.0]  # tanh, linear, tanh
     full = kind.evaluate(Z, COMBOS, params, SEG)
     assert np.all(np.abs(full) <= 1.0)
-    part = kind.evaluate(Z[:700], COMBOS, params, np.array([0, 700]))
-    np.testing.assert_allclose(part, full[:700], rtol=0, atol=1e-13)
-    seg = np.array([0, 1200, N])
-    both = kind.evaluate(Z, COMBOS, params, seg)
-    b = kind.evaluate(Z[1200:], COMBOS, params, np.array([0, N - 1200]))
-    np.testing.assert_allclose(both[1200:], b, atol=1e-13)
-    np.testing.assert_allclose(both[:1200], full[:1200], atol=1e-13)
+    assert_causal_and_reset(Z, kind, params, full)
 
 
 def test_narx_zero_weight_rows_are_ignored(Z):
