@@ -24,6 +24,7 @@ from ._dynamic_neurons import (
     refine_output_error,
     valid_rows,
 )
+from ._segments import segment_bounds
 from ._synthesis import grow_network, layer_outputs, predict_network
 
 #: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
@@ -64,26 +65,6 @@ def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.
     if neuron == "output_feedback_poly":
         return OutputFeedbackKind(n_d, degree=2, refinement=iv)
     raise ValueError(f"neuron must be one of {NEURONS}, got {neuron!r}")
-
-
-def segments_from_groups(groups, n_samples):
-    """Sequence boundaries ``[0, ..., n_samples]`` from per-row group labels.
-
-    Each maximal run of equal consecutive labels is one sequence.
-    """
-    if groups is None:
-        return np.array([0, n_samples], dtype=np.intp)
-    groups = np.asarray(groups)
-    if groups.ndim != 1 or groups.shape[0] != n_samples:
-        raise ValueError(
-            f"groups must be a 1-D array with one label per row of X "
-            f"({n_samples} rows), got shape {groups.shape}; pass the experiment "
-            "label of every time step, or groups=None for one sequence"
-        )
-    if n_samples == 0:
-        return np.array([0, 0], dtype=np.intp)
-    change = np.flatnonzero(groups[1:] != groups[:-1]) + 1
-    return np.concatenate([[0], change, [n_samples]]).astype(np.intp)
 
 
 def _washout_of(network, kind):
@@ -407,7 +388,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             self, X, y, multi_output=True, y_numeric=True, dtype=np.float64
         )
         n = X.shape[0]
-        segments = segments_from_groups(groups, n)
+        segments = segment_bounds(groups, n)
         # also rejects negative or all-zero weights with a clear message
         sw = _check_sample_weight(
             sample_weight, X, dtype=np.float64, ensure_non_negative=True
@@ -543,7 +524,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
     def _simulate(self, X, groups):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        segments = segments_from_groups(groups, X.shape[0])
+        segments = segment_bounds(groups, X.shape[0])
         Xs = self._scale_X(X)
         lo, hi = self.output_range_
         out = np.column_stack(

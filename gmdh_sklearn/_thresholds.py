@@ -16,45 +16,10 @@ import math
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
+from ._segments import segment_ids  # noqa: F401 (re-exported for the detector)
+
 #: 1 / Phi^{-1}(3/4): makes the MAD a consistent estimator of a Gaussian sigma.
 MAD_TO_SIGMA = 1.482602218505602
-
-
-def segment_ids(positions=None, groups=None, n_samples=None):
-    """Run ids of contiguous, same-group stretches of a record.
-
-    A new segment starts wherever ``positions`` is not the previous position
-    plus one (a gap: removed rows, another fold) or ``groups`` changes.
-
-    Parameters
-    ----------
-    positions : ndarray of int of shape (n,), default=None
-        Row positions in the original record (sorted); ``None`` = ``0..n-1``.
-    groups : ndarray of shape (n,), default=None
-        Experiment labels of the same rows.
-    n_samples : int, default=None
-        Length when both ``positions`` and ``groups`` are ``None``.
-
-    Returns
-    -------
-    segment : ndarray of int of shape (n,)
-        ``0, 0, ..., 1, 1, ...``: increasing run ids.
-    """
-    if positions is not None:
-        n = len(positions)
-    elif groups is not None:
-        n = len(groups)
-    else:
-        n = int(n_samples)
-    new = np.zeros(n, dtype=bool)
-    if n > 1:
-        if positions is not None:
-            positions = np.asarray(positions)
-            new[1:] |= np.diff(positions) != 1
-        if groups is not None:
-            groups = np.asarray(groups)
-            new[1:] |= groups[1:] != groups[:-1]
-    return np.cumsum(new).astype(np.intp)
 
 
 def position_in_segment(segment):

@@ -21,7 +21,6 @@ every sample after the washout of each record (the first ``washout``
 samples of each record are the start-up transient of the actuator).
 """
 
-import itertools
 import time
 import warnings
 from numbers import Integral
@@ -34,15 +33,7 @@ from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import MinMaxScaler
 from sklearn.utils.validation import validate_data
 
-
-def _segments(groups, n):
-    """Start/stop rows of contiguous runs of equal ``groups`` values."""
-    if groups is None:
-        return [(0, n)]
-    g = np.asarray(groups)
-    cuts = np.flatnonzero(g[1:] != g[:-1]) + 1
-    bounds = np.concatenate([[0], cuts, [n]])
-    return list(itertools.pairwise(bounds))
+from .._segments import segment_bounds, segment_pairs
 
 
 def lag_matrix(U, n_lag, groups=None):
@@ -73,7 +64,7 @@ def lag_matrix(U, n_lag, groups=None):
     if U.ndim == 1:
         U = U[:, None]
     out = np.empty((U.shape[0], U.shape[1] * (n_lag + 1)))
-    for a, b in _segments(groups, U.shape[0]):
+    for a, b in segment_pairs(segment_bounds(groups, U.shape[0])):
         seg = U[a:b]
         for j in range(n_lag + 1):
             shifted = np.empty_like(seg)
@@ -149,7 +140,7 @@ class NARXMLP:
         U = np.asarray(U, dtype=float)
         Lu = lag_matrix(U, self.n_lag, groups)
         yhat = np.empty(U.shape[0])
-        for a, b in _segments(groups, U.shape[0]):
+        for a, b in segment_pairs(segment_bounds(groups, U.shape[0])):
             past = np.zeros(self.n_lag)
             for k in range(a, b):
                 x = np.concatenate([Lu[k], past])
@@ -165,7 +156,7 @@ class NARXMLP:
 
 def _washout_mask(groups, n, washout):
     mask = np.ones(n, dtype=bool)
-    for a, b in _segments(groups, n):
+    for a, b in segment_pairs(segment_bounds(groups, n)):
         mask[a : min(b, a + washout)] = False
     return mask
 
