@@ -6,6 +6,7 @@ simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`
 
 from ._detector import FaultDetector
 from ._dynamic import DynamicGMDHRegressor
+from ._residuals import ResidualGenerator
 from ._static import GMDHRegressor
 
 __version__ = "0.1.0"
@@ -14,5 +15,6 @@ __all__ = [
     "DynamicGMDHRegressor",
     "FaultDetector",
     "GMDHRegressor",
+    "ResidualGenerator",
     "__version__",
 ]

@@ -1,6 +1,5 @@
-"""FaultDetector: model-based residuals, cross-validated thresholds, alarms."""
+"""FaultDetector: cross-validated, per-residual alarm thresholds on residuals."""
 
-import inspect
 import warnings
 from numbers import Integral, Real
 from typing import ClassVar
@@ -23,159 +22,98 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from ._residuals import ResidualGenerator
+from ._segments import check_groups, segment_ids
 from ._thresholds import (
-    calibrate_threshold,
+    calibrate_joint,
+    evaluate_residuals,
     persistent_scores,
     position_in_segment,
     robust_scale,
-    segment_ids,
 )
 
 __all__ = ["FaultDetector"]
 
 
-# ---------------------------------------------------------------------------
-# helpers on the wrapped regressor (they work for any sklearn regressor)
-# ---------------------------------------------------------------------------
-def _default_estimator():
-    from ._dynamic import DynamicGMDHRegressor
+def _frame(X, names, rows=None):
+    """Rows of the validated ``X`` with the fitted column names, if any."""
+    part = X if rows is None else X[rows]
+    if names is None:
+        return part
+    import pandas as pd
 
-    return DynamicGMDHRegressor()
-
-
-def _takes_groups(method):
-    try:
-        return "groups" in inspect.signature(method).parameters
-    except (TypeError, ValueError):  # builtins without a signature
-        return False
+    return pd.DataFrame(part, columns=names, copy=False)
 
 
-def _fit_model(model, X, y, segment):
-    """Fit ``model``; with several segments pass them as ``groups`` if it can
-    take them (a dynamic model then resets its state at every restart)."""
-    if _takes_groups(model.fit) and segment[-1] != segment[0]:
-        model.fit(X, y, groups=segment)
-    else:
-        model.fit(X, y)
-    return model
+def _fit_fold(generator, X, names, segment_of, train, test):
+    """Fit a clone of the residual generator on ``train`` rows.
 
-
-def _predict_model(model, X, segment):
-    """Free-run prediction restarted at every segment.
-
-    Models without a ``groups`` argument are called once per segment, which
-    resets any internal state the same way.
+    Returns the fitted generator and the residuals on ``test`` rows (``None``
+    for the final refit).
     """
-    if segment[-1] == segment[0]:
-        pred = model.predict(X)
-    elif _takes_groups(model.predict):
-        pred = model.predict(X, groups=segment)
-    else:
-        cuts = np.flatnonzero(np.diff(segment)) + 1
-        pred = np.concatenate(
-            [np.ravel(model.predict(part)) for part in np.split(X, cuts)]
-        )
-    pred = np.asarray(pred, dtype=float)
-    if pred.ndim == 2 and pred.shape[1] == 1:
-        pred = pred[:, 0]
-    if pred.shape != (X.shape[0],):
-        raise ValueError(
-            f"The estimator's predict returned shape {pred.shape} for "
-            f"{X.shape[0]} rows; FaultDetector needs one prediction per row "
-            "(a single-output regressor)."
-        )
-    return pred
-
-
-def _model_washout(model):
-    washout = getattr(model, "washout_", 0)
-    return int(washout) if washout is not None else 0
-
-
-def _fit_fold(estimator, X, groups, outputs, train, test):
-    """Fit one clone per output on ``train`` rows; residuals on ``test`` rows.
-
-    ``train`` / ``test`` are sorted row positions of ``X``; ``test=None``
-    means the final refit (no residuals).
-    """
-    seg_train = segment_ids(train, None if groups is None else groups[train])
-    models = []
-    for out_idx, in_idx in outputs:
-        model = clone(estimator)
-        _fit_model(model, X[np.ix_(train, in_idx)], X[train, out_idx], seg_train)
-        models.append(model)
+    gen = clone(generator)
+    gen.fit(_frame(X, names, train), groups=segment_of(train))
     if test is None:
-        return models, None, None
-    seg_test = segment_ids(test, None if groups is None else groups[test])
-    resid = np.empty((test.shape[0], len(outputs)))
-    for j, (out_idx, in_idx) in enumerate(outputs):
-        pred = _predict_model(models[j], X[np.ix_(test, in_idx)], seg_test)
-        resid[:, j] = X[test, out_idx] - pred
-    washout = max(_model_washout(m) for m in models)
-    return models, resid, washout
+        return gen, None
+    resid = gen._residuals(X[test], segment_of(test))
+    return gen, resid
 
 
 class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
-    """Residual-based fault detector with cross-validated alarm thresholds.
+    """Residual-based fault detector with cross-validated per-residual thresholds.
 
-    One clone of ``estimator`` per measured output models that output from
-    its input columns on fault-free data. The residual ``r_j = y_j -
-    model_j(inputs)`` (a free-run simulation for a dynamic model) stays
-    inside a band while the plant is healthy; a fault pushes it out.
+    A :class:`ResidualGenerator` (one clone of ``estimator`` per residual)
+    models each measured output from its input columns on fault-free data;
+    the residual ``r_j = y_j - model_j(inputs)`` stays inside a band while
+    the plant is healthy, a fault pushes it out. The detector holds the
+    cross-validation, the calibration, the residual evaluation and the alarms.
 
-    Fitting (fault-free data, optionally with labelled faulty rows removed):
+    Fitting (fault-free data, optionally with labelled faulty rows removed),
+    one cross-validation pass and one refit, nothing fitted twice:
 
-    1. **Out-of-fold residuals.** For every fold of ``cv``, each model is
-       fitted on the other folds and simulated on the held-out fold; the first
-       ``washout`` samples after every restart of the held-out data are
-       dropped (cold-start transient). A model's residuals on its own
-       training data are too small, a threshold taken from them raises false
-       alarms in operation; the out-of-fold ones are honest.
-    2. **Scale.** ``scales_[j]`` is a robust scale of the out-of-fold
-       residuals of output ``j`` (``scale="mad"``: 1.4826 * MAD), and the
-       detection score is ``s = max_j |r_j| / scales_[j]``.
-    3. **Threshold.** ``calibration="quantile"``: the split-conformal,
-       finite-sample-corrected quantile, the ``ceil((n + 1)(1 -
-       false_alarm_rate))``-th smallest of the ``n`` out-of-fold scores, so a
-       fresh fault-free sample exceeds it with probability at most
-       ``false_alarm_rate`` (per-sample false-alarm rate).
-       ``calibration="block_max"``: the same rank among the maxima of
-       windows of ``block_length`` samples, so the probability of *any*
-       false alarm in a window of ``block_length`` samples is at most
-       ``false_alarm_rate`` (e.g. false alarms per shift; valid with
-       autocorrelated residuals). Multiplied by ``threshold_scale``.
-    4. **Refit** every model on all fault-free data; the out-of-fold
-       threshold is kept.
-
-    Detection: ``s`` above the threshold during ``min_alarm_duration``
-    consecutive samples (the persistence filter) raises an alarm, held for
-    ``alarm_hold`` samples, never within the first ``washout_`` samples
-    after a start. The persistence filter can only lower the false-alarm
-    rate below the calibrated one.
+    1. **Out-of-fold residuals.** For every fold of ``cv`` the generator is
+       fitted on the other folds and simulated on the held-out fold. A
+       model's residuals on its own training data are too small, a threshold
+       taken from them raises false alarms in operation; the out-of-fold
+       ones are honest.
+    2. **Scale.** ``scales_[j]``: a robust scale of the out-of-fold
+       residuals of residual ``j`` after the washout (``scale="mad"``:
+       1.4826 * MAD); ``z_j = (r_j - centers_[j]) / scales_[j]``.
+    3. **Evaluation** (``statistic``): ``"instant"`` ``|z_j|`` (no centring);
+       ``"ewma"`` the absolute exponentially weighted mean of ``z_j`` over an
+       effective ``window``; ``"cusum"`` the two-sided CUSUM of ``z_j`` with
+       allowance ``drift`` (Basseville & Nikiforov 1993). The accumulating
+       statistics see a small persistent shift (a sensor bias) that no single
+       sample shows, at the same false-alarm rate.
+    4. **Filters.** Zero during ``washout`` samples after every start, then
+       persistence (minimum over ``min_alarm_duration`` samples) and hold
+       (maximum over ``alarm_hold`` samples): exactly what alarms.
+    5. **Joint per-residual calibration** of that *filtered* statistic, out
+       of fold: each residual's value is mapped to its rank among its own
+       calibration values, the split-conformal rank ``k = ceil((n + 1)(1 -
+       false_alarm_rate))`` is taken of the largest rank over the
+       residuals, and each residual's threshold is its own value at that
+       common rank. The whole detector (any residual alarming) then meets
+       ``false_alarm_rate`` per sample (``calibration="quantile"``) or per
+       window of ``block_length`` samples (``"block_max"``; valid with
+       autocorrelated residuals), and one residual's tail never sets
+       another's band. Multiplied by ``threshold_scale``.
+    6. **Refit** the generator on all fault-free data.
 
     Parameters
     ----------
-    estimator : regressor, default=None
-        Model of one output from its inputs; cloned once per output (and per
-        fold). ``None`` means ``DynamicGMDHRegressor()``. Any sklearn
-        regressor works: if its ``fit`` / ``predict`` accept ``groups`` they
-        receive the segment ids of the data (a new id at every restart);
-        otherwise ``predict`` is called once per segment. A fitted attribute
-        ``washout_`` gives the samples to ignore after each start.
+    estimator : regressor or ResidualGenerator, default=None
+        Model of one output from its inputs, cloned once per residual (and
+        per fold); ``None`` means ``DynamicGMDHRegressor()``. Or a whole
+        unfitted :class:`ResidualGenerator` (then ``outputs`` must be
+        ``None``). A fitted attribute ``washout_`` of the models gives the
+        samples to ignore after each start.
     outputs : dict, list, str, int or None, default=None
-        Which columns of ``X`` are measured outputs, and the inputs of each
-        output's model:
-
-        - ``dict`` ``{output: [input, ...]}``, e.g. the seed's
-          ``{"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}``
-          (an output may be another output's input, never its own);
-        - list of outputs (or one output): each is modelled from all the
-          columns that are not outputs;
-        - ``None``: the last column is the output, all others its inputs.
-
-        Columns are names for a DataFrame ``X`` with string column names, and
-        integer positions otherwise (arrays). Residual columns are named
-        ``residual_<output>`` (``residual_x3`` for column 3 of an array).
+        Which columns of ``X`` are measured outputs and the inputs of each
+        model, as :class:`ResidualGenerator`'s ``outputs``: ``{output:
+        [inputs]}``, named residuals ``{name: (output, [inputs])}``, a list of
+        outputs (inputs: all other columns), or ``None`` (the last column is
+        the output). Residual columns are named ``residual_<name>``.
     cv : int, cross-validation generator or iterable, default=5
         Folds for the out-of-fold residuals. An int ``k`` makes ``k``
         contiguous blocks of the fault-free rows (never shuffled: rows are
@@ -184,97 +122,98 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         ``(train, test)`` row positions is applied to all rows of ``X`` and
         the faulty rows are then removed from each side.
     false_alarm_rate : float in (0, 0.5), default=0.01
-        Target false-alarm probability: per sample (``"quantile"``) or per
-        window of ``block_length`` samples (``"block_max"``).
+        Target false-alarm probability of the whole detector: per sample
+        (``"quantile"``) or per window of ``block_length`` samples
+        (``"block_max"``).
     calibration : {"quantile", "block_max"}, default="quantile"
         Threshold estimator, see above.
     block_length : int, default=100
         Window length (samples) of the block-maximum calibration; incomplete
         windows at the end of a held-out segment are not used.
+    statistic : {"instant", "ewma", "cusum"}, default="instant"
+        Residual evaluation, see above. ``"instant"`` is the seed's test;
+        the benchmark (:func:`gmdh_sklearn.damadics.benchmark_detector`)
+        selects its own by measurement, see its report.
+    window : int >= 1, default=30
+        Effective window (samples) of the EWMA (weight ``2 / (window +
+        1)``).
+    drift : float >= 0, default=0.5
+        CUSUM allowance in units of the residual scale (half the smallest
+        shift, in scales, to detect quickly).
     threshold_scale : float > 0, default=1.0
-        Multiplier of the calibrated threshold (a grid-searchable
+        Multiplier of the calibrated thresholds (a grid-searchable
         sensitivity knob: < 1 detects earlier and raises more false alarms).
     min_alarm_duration : int >= 1, default=1
-        Consecutive exceedances needed before an alarm (on-delay); an alarm
-        is then reported from the ``min_alarm_duration``-th exceeding sample
-        on.
+        Consecutive exceedances needed before an alarm (on-delay).
     alarm_hold : int >= 1, default=1
         Samples an alarm is held after its last (persistent) exceedance
-        (off-delay); 1 = no hold. A fault whose effect comes and goes with
-        the operating point (e.g. with a periodic set point) then gives one
-        sustained alarm instead of a train of alarms -- which matters for the
-        DAMADICS detection time, measured to the *last* rising edge. Each
-        false alarm lasts up to ``alarm_hold - 1`` samples longer: the
-        per-sample false-alarm rate can grow up to ``alarm_hold`` times,
-        the number of false-alarm episodes does not.
+        (off-delay); 1 = no hold. Calibrated with the rest, so a hold does
+        not raise the calibrated rate.
     washout : "auto" or int >= 0, default="auto"
         Samples after each start (of ``X``, of each group) excluded from
-        calibration and never alarmed. ``"auto"``: the largest ``washout_``
-        of the fitted models (0 if they have none).
+        calibration and never alarmed. ``"auto"``: the generator's
+        ``washout_`` (the largest of its models', 0 if none).
     scale : {"mad", "std"} or None, default="mad"
         Scale of each residual: 1.4826 * median absolute deviation, standard
-        deviation, or none (raw residuals, one common threshold).
+        deviation, or none (raw residuals).
     n_jobs : int, default=None
-        Folds (and the final refit) fitted in parallel with joblib; ``None``
-        means 1 unless in a ``joblib.parallel_config`` context.
+        Folds (and the final refit) fitted in parallel with joblib.
 
     Attributes
     ----------
+    generator_ : ResidualGenerator
+        Refit on all fault-free data.
     estimators_ : dict
-        Output name -> fitted model (refit on all fault-free data).
+        Residual name -> fitted model (``generator_.estimators_``).
     outputs_ : dict
-        Output name -> list of input names (the resolved ``outputs``).
-    scales_ : ndarray of shape (n_outputs,)
-        Residual scales, in the order of ``outputs_``.
-    calibrated_threshold_ : float
-        Out-of-fold threshold on the score ``s`` before ``threshold_scale``.
-    threshold_ : float
-        ``threshold_scale * calibrated_threshold_``: alarm when ``s >
-        threshold_`` (persistently).
-    thresholds_ : ndarray of shape (n_outputs,)
-        ``threshold_ * scales_``: the band of each residual in its own unit
-        (residual ``j`` fires when ``|r_j| > thresholds_[j]``).
+        Residual name -> list of input names.
+    scales_, centers_ : ndarray of shape (n_residuals,)
+        Residual scales and centres (zero for ``"instant"``).
+    calibrated_thresholds_ : ndarray of shape (n_residuals,)
+        Out-of-fold thresholds on each residual's filtered statistic (units
+        of its scale) before ``threshold_scale``.
+    statistic_thresholds_ : ndarray of shape (n_residuals,)
+        ``threshold_scale * calibrated_thresholds_``.
+    thresholds_ : ndarray of shape (n_residuals,)
+        ``statistic_thresholds_ * scales_``: the band of each residual's
+        statistic in the residual's own unit (for ``"instant"`` residual
+        ``j`` fires when ``|r_j| > thresholds_[j]``, persistently).
     offset_ : float
-        ``-threshold_``; ``decision_function = score_samples - offset_``.
+        ``-1.0``; ``decision_function = score_samples - offset_``.
     washout_ : int
         Washout used at prediction time.
-    oof_residuals_ : ndarray of shape (n_samples, n_outputs)
+    oof_residuals_ : ndarray of shape (n_samples, n_residuals)
         Out-of-fold residuals aligned with the rows of the training ``X``;
-        ``nan`` where a row was not used for calibration (faulty, washout,
-        or in no test fold).
+        ``nan`` where a row was not used (faulty, or in no test fold).
+    oof_statistics_ : ndarray of shape (n_samples, n_residuals)
+        Out-of-fold filtered statistics (``nan`` likewise and in the washout).
     oof_scores_ : ndarray of shape (n_samples,)
-        Out-of-fold scores ``s`` (``nan`` likewise).
+        ``max_j oof_statistics_[:, j] / calibrated_thresholds_[j]``.
     calibration_ : dict
-        ``method``, ``n_scores`` (samples or blocks), ``rank``,
-        ``false_alarm_rate``, ``block_length``, ``exact`` (``False`` when too
-        few scores to guarantee the rate), ``n_folds``, ``n_fault_free``.
+        ``method``, ``statistic``, ``n_scores`` (samples or windows that set
+        every threshold), ``n_samples`` (out-of-fold samples after the
+        washout), ``rank``, ``common_rank``, ``false_alarm_rate``,
+        ``block_length``, ``exact`` (``False``: too few windows or samples
+        for the rate, a warning was raised), ``n_folds``, ``n_fault_free``,
+        ``per_residual`` (name -> threshold and values used).
     n_features_in_ : int
-        Number of columns of ``X`` (inputs and outputs).
     feature_names_in_ : ndarray of shape (n_features_in_,)
-        Column names of ``X`` if it was a DataFrame with string names.
 
     See Also
     --------
+    ResidualGenerator : the residuals alone.
     gmdh_sklearn.metrics.detection_indices : DAMADICS indices of a decision.
-    gmdh_sklearn.metrics.make_detection_scorer : scorer for ``GridSearchCV``.
 
     Notes
     -----
-    Rows are time steps. ``groups`` (in ``fit`` and every prediction method)
-    marks separate experiments: models restart and the washout and the
-    persistence filter reset at every change of group. Rows removed as
-    faulty (``y != 0``) split the record too, so no model is simulated
-    across a gap.
+    Rows are time steps. ``groups`` marks separate experiments: models
+    restart and every statistic and filter resets at every change of
+    group. Rows removed as faulty (``y != 0``) split the record too.
 
-    ``X`` with NaN or infinity raises a ``ValueError`` in every method
-    (impute or drop such rows first, and mark the restart with ``groups``).
-
-    ``score_samples`` already includes the washout, the persistence filter
-    and the hold (it is ``-`` the maximum over the last ``alarm_hold``
-    samples of the minimum of ``s`` over the last ``min_alarm_duration``
-    samples, with ``s = 0`` during the washout), so
-    ``predict == where(decision_function < 0, -1, 1)`` exactly. The raw
-    per-sample residuals are ``transform(X)``.
+    ``score_samples`` is ``-max_j f_j / statistic_thresholds_[j]`` of the
+    filtered statistics ``f_j``, so ``predict`` alarms exactly where
+    ``decision_function < 0`` and where some residual alarms in
+    ``predict_residual_alarms``.
 
     Examples
     --------
@@ -303,6 +242,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         "false_alarm_rate": [Interval(Real, 0, 0.5, closed="neither")],
         "calibration": [StrOptions({"quantile", "block_max"})],
         "block_length": [Interval(Integral, 1, None, closed="left")],
+        "statistic": [StrOptions({"instant", "ewma", "cusum"})],
+        "window": [Interval(Integral, 1, None, closed="left")],
+        "drift": [Interval(Real, 0, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
         "min_alarm_duration": [Interval(Integral, 1, None, closed="left")],
         "alarm_hold": [Interval(Integral, 1, None, closed="left")],
@@ -320,6 +262,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         false_alarm_rate=0.01,
         calibration="quantile",
         block_length=100,
+        statistic="instant",
+        window=30,
+        drift=0.5,
         threshold_scale=1.0,
         min_alarm_duration=1,
         alarm_hold=1,
@@ -333,6 +278,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         self.false_alarm_rate = false_alarm_rate
         self.calibration = calibration
         self.block_length = block_length
+        self.statistic = statistic
+        self.window = window
+        self.drift = drift
         self.threshold_scale = threshold_scale
         self.min_alarm_duration = min_alarm_duration
         self.alarm_hold = alarm_hold
@@ -341,121 +289,61 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         self.n_jobs = n_jobs
 
     # ------------------------------------------------------------------ fit
-    def _column_names(self):
-        if hasattr(self, "feature_names_in_"):
-            return [str(c) for c in self.feature_names_in_]
-        return [f"x{i}" for i in range(self.n_features_in_)]
-
-    def _column_index(self, key, names):
-        """Position of column ``key`` (a name for DataFrames, an int otherwise)."""
-        if hasattr(self, "feature_names_in_"):
-            if isinstance(key, str) and key in names:
-                return names.index(key)
-            raise ValueError(
-                f"outputs refers to column {key!r}, which is not a column of X "
-                f"(columns: {names}). Fix `outputs` or pass an X that has it."
-            )
-        if isinstance(key, Integral) and not isinstance(key, bool):
-            p = self.n_features_in_
-            if -p <= key < p:
-                return int(key) % p
-            raise ValueError(
-                f"outputs refers to column {key}, but X has {p} columns "
-                f"(positions 0..{p - 1}). Fix `outputs` or pass an X that has it."
-            )
-        raise ValueError(
-            f"outputs refers to column {key!r}, but X has no column names (it "
-            "is not a DataFrame with string column names): use integer column "
-            "positions, or pass X as a DataFrame."
-        )
-
-    def _resolve_outputs(self):
-        names = self._column_names()
-        p = self.n_features_in_
-        spec = self.outputs
-        if spec is None:
-            spec = [p - 1]
-        elif isinstance(spec, (str, Integral)):
-            spec = [spec]
-        if isinstance(spec, dict):
-            if not spec:
-                raise ValueError("outputs is an empty dict; name at least one output.")
-            pairs = []
-            for out, ins in spec.items():
-                o = self._column_index(out, names)
-                if isinstance(ins, (str, Integral)):
-                    ins = [ins]
-                i = [self._column_index(c, names) for c in ins]
-                if not i:
-                    raise ValueError(
-                        f"output {names[o]!r} has no input columns; list at least "
-                        f"one input in outputs[{out!r}]."
-                    )
-                if o in i:
-                    raise ValueError(
-                        f"output {names[o]!r} is listed among its own inputs; "
-                        f"remove it from outputs[{out!r}]."
-                    )
-                if len(set(i)) != len(i):
-                    raise ValueError(
-                        f"outputs[{out!r}] lists an input twice; list each once."
-                    )
-                pairs.append((o, i))
-        else:
-            outs = [self._column_index(c, names) for c in spec]
-            if not outs:
-                raise ValueError("outputs is empty; name at least one output.")
-            ins = [c for c in range(p) if c not in outs]
-            if not ins:
+    def _generator(self):
+        if isinstance(self.estimator, ResidualGenerator):
+            if self.outputs is not None:
                 raise ValueError(
-                    f"outputs lists every column of X ({p} column(s)); leave at "
-                    "least one input column, or map outputs to inputs with a dict."
+                    "estimator is a ResidualGenerator, which holds its own "
+                    "outputs; pass outputs=None to FaultDetector."
                 )
-            pairs = [(o, ins) for o in outs]
-        out_cols = [o for o, _ in pairs]
-        if len(set(out_cols)) != len(out_cols):
-            raise ValueError("outputs lists an output twice; list each once.")
-        return pairs
+            return self.estimator
+        return ResidualGenerator(self.estimator, self.outputs)
 
-    def _validate_y_groups(self, y, groups, n):
+    def _validate_y(self, y, n):
         fault_free = np.ones(n, dtype=bool)
-        if y is not None:
-            labels = column_or_1d(np.asarray(y), warn=False)
-            if labels.shape[0] != n:
-                raise ValueError(
-                    f"y (fault labels) has {labels.shape[0]} entries but X has {n} "
-                    "rows; pass one label per row of X (0 = fault-free, nonzero = "
-                    "faulty), or y=None."
-                )
-            try:
-                if labels.dtype.kind not in "biufO":
-                    raise TypeError
-                labels = labels.astype(float)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"Unknown label type: y (fault labels) must be numeric or "
-                    f"boolean; got dtype {labels.dtype}. Use 0 for fault-free "
-                    "rows, nonzero for faulty ones."
-                ) from None
-            if not np.all(np.isfinite(labels)):
-                raise ValueError("y (fault labels) contains NaN or infinity.")
-            fault_free = labels == 0
-            if not fault_free.any():
-                raise ValueError(
-                    "y marks every row as faulty (nonzero); the detector needs "
-                    "fault-free rows (y == 0) to fit and calibrate."
-                )
+        if y is None:
+            return fault_free
+        labels = column_or_1d(np.asarray(y), warn=False)
+        if labels.shape[0] != n:
+            raise ValueError(
+                f"y (fault labels) has {labels.shape[0]} entries but X has {n} "
+                "rows; pass one label per row of X (0 = fault-free, nonzero = "
+                "faulty), or y=None."
+            )
+        try:
+            if labels.dtype.kind not in "biufO":
+                raise TypeError
+            labels = labels.astype(float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"Unknown label type: y (fault labels) must be numeric or "
+                f"boolean; got dtype {labels.dtype}. Use 0 for fault-free "
+                "rows, nonzero for faulty ones."
+            ) from None
+        if not np.all(np.isfinite(labels)):
+            raise ValueError("y (fault labels) contains NaN or infinity.")
+        fault_free = labels == 0
+        if not fault_free.any():
+            raise ValueError(
+                "y marks every row as faulty (nonzero); the detector needs "
+                "fault-free rows (y == 0) to fit and calibrate."
+            )
+        return fault_free
+
+    @staticmethod
+    def _check_groups(groups, n):
         if groups is not None:
-            groups = column_or_1d(np.asarray(groups), warn=False)
-            if groups.shape[0] != n:
+            arr = np.asarray(groups)
+            if arr.ndim == 1 and arr.shape[0] != n:
                 raise ValueError(
-                    f"groups has {groups.shape[0]} entries but X has {n} rows; "
+                    f"groups has {arr.shape[0]} entries but X has {n} rows; "
                     "pass one group label per row of X."
                 )
-        return fault_free, groups
+        return check_groups(groups, n)
 
     def _splits(self, X, groups, kept):
         """Train/test row positions of the fault-free rows, per fold."""
+        n = X.shape[0]
         if isinstance(self.cv, Integral):
             n_kept = kept.shape[0]
             k = int(self.cv)
@@ -471,13 +359,22 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 split = KFold(k).split(kept)
             folds = [(kept[tr], kept[te]) for tr, te in split]
         else:
-            is_kept = np.zeros(X.shape[0], dtype=bool)
+            is_kept = np.zeros(n, dtype=bool)
             is_kept[kept] = True
             cv = check_cv(self.cv)
             folds = []
-            for tr, te in cv.split(X, None, groups):
+            for i, (tr, te) in enumerate(cv.split(X, None, groups)):
                 tr = np.sort(np.asarray(tr))
                 te = np.sort(np.asarray(te))
+                for side, idx in (("train", tr), ("test", te)):
+                    if idx.size and (
+                        idx.dtype.kind not in "iu" or idx[0] < 0 or idx[-1] >= n
+                    ):
+                        raise ValueError(
+                            f"cv fold {i} has {side} indices outside the data "
+                            f"(rows 0..{n - 1}; got {idx[0]}..{idx[-1]}). Pass "
+                            "splits of row positions of this X, or a splitter."
+                        )
                 folds.append((tr[is_kept[tr]], te[is_kept[te]]))
         folds = [(tr, te) for tr, te in folds if tr.size and te.size]
         if not folds:
@@ -492,7 +389,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         prefer_skip_nested_validation=False
     )
     def fit(self, X, y=None, groups=None):
-        """Fit one model per output and calibrate the alarm threshold.
+        """Fit the residual generator and calibrate the alarm thresholds.
 
         Parameters
         ----------
@@ -520,53 +417,75 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 f"cv={self.cv} folds need at least {self.cv} samples; got "
                 f"n_samples={n}. Pass more data or a smaller cv."
             )
-        pairs = self._resolve_outputs()
-        fault_free, groups = self._validate_y_groups(y, groups, n)
+        names = (
+            [str(c) for c in self.feature_names_in_]
+            if hasattr(self, "feature_names_in_")
+            else None
+        )
+        generator = self._generator()
+        # resolve the outputs before any fit, so that a wrong mapping fails fast
+        probe = clone(generator)
+        probe.n_features_in_ = self.n_features_in_
+        if names is not None:
+            probe.feature_names_in_ = np.asarray(names, dtype=object)
+        probe._resolve_outputs()
+
+        fault_free = self._validate_y(y, n)
+        groups = self._check_groups(groups, n)
         kept = np.flatnonzero(fault_free)
         folds = self._splits(X, groups, kept)
 
-        estimator = _default_estimator() if self.estimator is None else self.estimator
-        tasks = [(tr, te) for tr, te in folds] + [(kept, None)]
-        results = Parallel(n_jobs=self.n_jobs)(
-            delayed(_fit_fold)(estimator, X, groups, pairs, tr, te) for tr, te in tasks
-        )
-        final_models = results[-1][0]
+        def segment_of(rows):
+            return segment_ids(rows, None if groups is None else groups[rows])
 
-        # calibration samples: held-out rows after the washout of each restart
-        parts, segs, rows = [], [], []
+        tasks = [*folds, (kept, None)]
+        results = Parallel(n_jobs=self.n_jobs)(
+            delayed(_fit_fold)(generator, X, names, segment_of, tr, te)
+            for tr, te in tasks
+        )
+        final = results[-1][0]
+
+        # held-out residuals of every fold, one segment per restart
+        parts, segs, rows, pos_all, wash_all = [], [], [], [], []
         seg_offset = 0
-        longest = 0
-        fold_results = zip(folds, results[:-1], strict=True)
-        for (_, test), (_, resid, fold_washout) in fold_results:
-            seg = segment_ids(test, None if groups is None else groups[test])
-            pos = position_in_segment(seg)
-            longest = max(longest, int(pos.max()) + 1)
-            washout = fold_washout if self.washout == "auto" else int(self.washout)
-            keep = pos >= washout
-            parts.append(resid[keep])
-            segs.append(seg[keep] + seg_offset)
-            rows.append(test[keep])
+        for (_, test), (gen, resid) in zip(folds, results[:-1], strict=True):
+            seg = segment_of(test)
+            washout = gen.washout_ if self.washout == "auto" else int(self.washout)
+            parts.append(resid)
+            segs.append(seg + seg_offset)
+            rows.append(test)
+            pos_all.append(position_in_segment(seg))
+            wash_all.append(np.full(test.shape[0], washout))
             seg_offset += int(seg[-1]) + 1
         resid = np.concatenate(parts)
-        if resid.shape[0] == 0:
-            raise ValueError(
-                f"No calibration samples: every held-out segment (longest "
-                f"{longest} samples) is shorter than the washout "
-                f"({washout} samples). Pass longer fault-free records, fewer "
-                "folds (cv), or a smaller washout."
-            )
         segment = np.concatenate(segs)
         rows = np.concatenate(rows)
+        pos = np.concatenate(pos_all)
+        wash = np.concatenate(wash_all)
+        used = pos >= wash
+        if not used.any():
+            raise ValueError(
+                f"No calibration samples: every held-out segment (longest "
+                f"{int(pos.max()) + 1} samples) is shorter than the washout "
+                f"({int(wash.max())} samples). Pass longer fault-free records, "
+                "fewer folds (cv), or a smaller washout."
+            )
 
-        self.scales_ = robust_scale(resid, self.scale)
-        scores = np.max(np.abs(resid) / self.scales_, axis=1)
-        threshold, info = calibrate_threshold(
-            scores,
-            segment,
+        self.scales_ = robust_scale(resid[used], self.scale)
+        if self.statistic == "instant":
+            self.centers_ = np.zeros(resid.shape[1])
+        else:
+            self.centers_ = np.median(resid[used], axis=0)
+        # the per-fold washout: zero the statistic where each fold washes out
+        stats = self._filtered(resid, segment, wash_mask=~used)
+        thresholds, info = calibrate_joint(
+            stats[used],
+            segment[used],
             false_alarm_rate=self.false_alarm_rate,
             method=self.calibration,
             block_length=self.block_length,
         )
+        unit = "windows" if self.calibration == "block_max" else "samples"
         if info["n_scores"] == 0:
             raise ValueError(
                 f"No complete window of block_length={self.block_length} samples "
@@ -574,64 +493,163 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 "block_length, fewer folds (cv), or longer records."
             )
         if not info["exact"]:
-            unit = "windows" if self.calibration == "block_max" else "samples"
+            # never silently the largest value: say so, and how to fix it
+            need = info["rank"]
             warnings.warn(
-                f"Only {info['n_scores']} calibration {unit}: the threshold for "
-                f"false_alarm_rate={self.false_alarm_rate} needs rank "
-                f"{info['rank']}; using the largest out-of-fold score (guaranteed "
-                f"rate 1/{info['n_scores'] + 1}). Pass more fault-free data or a "
-                "larger false_alarm_rate.",
+                f"Only {info['n_scores']} out-of-fold calibration {unit}: "
+                f"false_alarm_rate={self.false_alarm_rate} needs at least "
+                f"{need} (rank {need}); the thresholds are the largest "
+                f"out-of-fold values (guaranteed rate only "
+                f"1/{info['n_scores'] + 1}). Pass more or longer fault-free "
+                "records, a larger false_alarm_rate"
+                + (", or a smaller block_length" if unit == "windows" else "")
+                + ".",
                 UserWarning,
                 stacklevel=3,  # past the _fit_context wrapper, to the caller
             )
-        info.update(n_folds=len(folds), n_fault_free=int(kept.shape[0]))
+        shortest = self._shortest_segment(segment[used])
+        if self.statistic == "ewma" and self.window > shortest:
+            warnings.warn(
+                f"window={self.window} is longer than the shortest held-out "
+                f"segment after the washout ({shortest} samples); the EWMA "
+                "there never reaches its steady state. Pass a smaller window "
+                "or longer records.",
+                UserWarning,
+                stacklevel=3,
+            )
+        self._check_failed_groups(resid, used, rows, groups)
 
-        names = self._column_names()
-        self.outputs_ = {names[o]: [names[i] for i in ins] for o, ins in pairs}
-        self._pairs = pairs
-        self.estimators_ = dict(zip(self.outputs_, final_models, strict=True))
-        if self.washout == "auto":
-            self.washout_ = max(_model_washout(m) for m in final_models)
-        else:
-            self.washout_ = int(self.washout)
-        self.calibrated_threshold_ = threshold
-        self.threshold_ = float(self.threshold_scale * threshold)
-        self.thresholds_ = self.threshold_ * self.scales_
-        self.offset_ = -self.threshold_
-        self.oof_residuals_ = np.full((n, len(pairs)), np.nan)
+        thresholds = np.where(np.isfinite(thresholds), thresholds, 0.0)
+        self.generator_ = final
+        self.estimators_ = final.estimators_
+        self.outputs_ = final.outputs_
+        self.washout_ = final.washout_ if self.washout == "auto" else int(self.washout)
+        self.calibrated_thresholds_ = thresholds
+        self.statistic_thresholds_ = self.threshold_scale * thresholds
+        self.thresholds_ = self.statistic_thresholds_ * self.scales_
+        self.offset_ = -1.0
+        m = resid.shape[1]
+        self.oof_residuals_ = np.full((n, m), np.nan)
         self.oof_residuals_[rows] = resid
+        self.oof_statistics_ = np.full((n, m), np.nan)
+        self.oof_statistics_[rows[used]] = stats[used]
         self.oof_scores_ = np.full(n, np.nan)
-        self.oof_scores_[rows] = scores
+        self.oof_scores_[rows[used]] = np.max(
+            self._ratio(stats[used], thresholds), axis=1
+        )
+        info.update(
+            statistic=self.statistic,
+            n_samples=int(used.sum()),
+            n_folds=len(folds),
+            n_fault_free=int(kept.shape[0]),
+            per_residual={
+                name: {"threshold": float(t), f"n_{unit}": info["n_scores"]}
+                for name, t in zip(final.outputs_, thresholds, strict=True)
+            },
+        )
+        if self.statistic == "ewma":
+            info["window"] = int(self.window)
+        if self.statistic == "cusum":
+            info["drift"] = float(self.drift)
         self.calibration_ = info
         return self
 
-    # ---------------------------------------------------------- prediction
-    def _segments(self, groups, n):
-        if groups is None:
-            return np.zeros(n, dtype=np.intp)
-        groups = column_or_1d(np.asarray(groups), warn=False)
-        if groups.shape[0] != n:
-            raise ValueError(
-                f"groups has {groups.shape[0]} entries but X has {n} rows; pass "
-                "one group label per row of X."
-            )
-        return segment_ids(groups=groups)
+    @staticmethod
+    def _shortest_segment(segment):
+        if segment.size == 0:
+            return 0
+        return int(np.bincount(np.unique(segment, return_inverse=True)[1]).min())
 
+    def _check_failed_groups(self, resid, used, rows, groups):
+        """Warn when one experiment's out-of-fold residuals dwarf the others'.
+
+        A model that fails on one held-out record (e.g. trapped in a
+        saturated state) would otherwise silently widen that residual's band.
+        """
+        if groups is None:
+            return
+        g = groups[rows][used]
+        labels = np.unique(g)
+        if labels.shape[0] < 3:
+            return
+        r = np.abs(resid[used])
+        for j, name in enumerate(self._generator_names(resid.shape[1])):
+            peak = np.array([np.max(r[g == lab, j]) for lab in labels])
+            typical = np.median(peak)
+            bad = labels[peak > 5 * typical] if typical > 0 else labels[:0]
+            if bad.size:
+                warnings.warn(
+                    f"Out of fold, residual {name!r} peaks at "
+                    f"{float(peak.max()):.3g} on experiment(s) {bad.tolist()}, "
+                    f"more than 5x the median peak over experiments "
+                    f"({float(typical):.3g}): the model fails there and those "
+                    "records set its threshold. Check those records, identify on "
+                    "data that covers them, or leave them out.",
+                    UserWarning,
+                    stacklevel=4,
+                )
+
+    def _generator_names(self, m):
+        try:
+            gen = clone(self._generator())
+            gen.n_features_in_ = self.n_features_in_
+            if hasattr(self, "feature_names_in_"):
+                gen.feature_names_in_ = self.feature_names_in_
+            return [t[0] for t in gen._resolve_outputs()]
+        except ValueError:  # pragma: no cover
+            return [str(j) for j in range(m)]
+
+    # ------------------------------------------------------ the statistic
+    def _filtered(self, resid, segment, wash_mask=None):
+        """Filtered per-residual statistic of raw residuals (what alarms)."""
+        z = (resid - self.centers_) / self.scales_
+        if wash_mask is not None:
+            # fit: per-fold washouts, given as a mask
+            z = np.where(wash_mask[:, None], 0.0, z)
+            washout = 0
+        else:
+            washout = self.washout_
+        g = evaluate_residuals(
+            z,
+            segment,
+            statistic=self.statistic,
+            window=self.window,
+            drift=self.drift,
+            washout=washout,
+        )
+        if wash_mask is not None:
+            g[wash_mask] = 0.0
+        return persistent_scores(
+            g,
+            segment,
+            washout=washout,
+            min_duration=self.min_alarm_duration,
+            hold=self.alarm_hold,
+        )
+
+    @staticmethod
+    def _ratio(stats, thresholds):
+        tiny = np.finfo(float).tiny
+        return stats / np.maximum(thresholds, tiny)
+
+    # ---------------------------------------------------------- prediction
     def _residuals(self, X, groups):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        segment = self._segments(groups, X.shape[0])
-        resid = np.empty((X.shape[0], len(self._pairs)))
-        if X.shape[0] == 0:
-            return resid, segment
-        for j, (model, (o, ins)) in enumerate(
-            zip(self.estimators_.values(), self._pairs, strict=True)
-        ):
-            resid[:, j] = X[:, o] - _predict_model(model, X[:, ins], segment)
-        return resid, segment
+        groups = self._check_groups(groups, X.shape[0])
+        segment = (
+            np.zeros(X.shape[0], dtype=np.intp)
+            if groups is None
+            else segment_ids(groups=groups)
+        )
+        return self.generator_._residuals(X, segment), segment
+
+    def _statistics(self, X, groups):
+        resid, segment = self._residuals(X, groups)
+        return self._filtered(resid, segment)
 
     def transform(self, X, groups=None):
-        """Residuals ``measured - model`` of every output.
+        """Residuals ``measured - model`` of every residual.
 
         Parameters
         ----------
@@ -642,8 +660,8 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        residuals : ndarray of shape (n_samples, n_outputs)
-            Columns ``residual_<output>`` (see ``get_feature_names_out``); a
+        residuals : ndarray of shape (n_samples, n_residuals)
+            Columns ``residual_<name>`` (see ``get_feature_names_out``); a
             DataFrame with ``X``'s index after ``set_output(transform="pandas")``.
         """
         return self._residuals(X, groups)[0]
@@ -660,12 +678,12 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        residuals : ndarray of shape (n_samples, n_outputs)
+        residuals : ndarray of shape (n_samples, n_residuals)
         """
         return self.fit(X, y, groups=groups).transform(X, groups=groups)
 
     def get_feature_names_out(self, input_features=None):
-        """Names of the residual columns, ``residual_<output>``.
+        """Names of the residual columns, ``residual_<name>``.
 
         Parameters
         ----------
@@ -680,13 +698,27 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         _check_feature_names_in(self, input_features)
         return np.asarray([f"residual_{name}" for name in self.outputs_], dtype=object)
 
-    def score_samples(self, X, groups=None):
-        """Normality score, higher = more normal (``-s`` after the filters).
+    def evaluate(self, X, groups=None):
+        """Filtered statistic of every residual: what the alarms compare.
 
-        ``s = max_j |r_j| / scales_[j]``, set to 0 during the washout after
-        each start, then the persistence filter (minimum over the last
-        ``min_alarm_duration`` samples) and the hold (maximum over the last
-        ``alarm_hold`` samples).
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        statistics : ndarray of shape (n_samples, n_residuals)
+            Residual ``j`` alarms where it exceeds
+            ``statistic_thresholds_[j]``.
+        """
+        return self._statistics(X, groups)
+
+    def score_samples(self, X, groups=None):
+        """Normality score, higher = more normal.
+
+        ``-max_j f_j / statistic_thresholds_[j]`` of the filtered statistics
+        ``f_j`` (:meth:`evaluate`): below ``-1`` some residual alarms.
 
         Parameters
         ----------
@@ -697,15 +729,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         -------
         scores : ndarray of shape (n_samples,)
         """
-        resid, segment = self._residuals(X, groups)
-        s = np.max(np.abs(resid) / self.scales_, axis=1)
-        return -persistent_scores(
-            s,
-            segment,
-            washout=self.washout_,
-            min_duration=self.min_alarm_duration,
-            hold=self.alarm_hold,
-        )
+        f = self._statistics(X, groups)
+        if f.shape[0] == 0:
+            return np.zeros(0)
+        return -np.max(self._ratio(f, self.statistic_thresholds_), axis=1)
 
     def decision_function(self, X, groups=None):
         """``score_samples(X) - offset_``: negative = alarm.
@@ -751,14 +778,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         return self.fit(X, y, groups=groups).predict(X, groups=groups)
 
     def predict_residual_alarms(self, X, groups=None):
-        """Which residual fired: per-output alarms (the seed's DM_F / DM_X).
+        """Which residual fired: per-residual alarms (the seed's DM_F / DM_X).
 
-        Residual ``j`` alarms where ``|r_j| > thresholds_[j]`` during
-        ``min_alarm_duration`` consecutive samples, outside the washout (held
-        for ``alarm_hold`` samples).
-        ``predict`` alarms on the combined score, so a sample may be alarmed
-        by ``predict`` while no single residual persists (the exceedances
-        alternate between residuals).
+        Residual ``j`` alarms where its filtered statistic exceeds
+        ``statistic_thresholds_[j]``; ``predict`` alarms where any does.
 
         Parameters
         ----------
@@ -767,20 +790,13 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        alarms : ndarray of bool of shape (n_samples, n_outputs) or DataFrame
+        alarms : ndarray of bool of shape (n_samples, n_residuals) or DataFrame
             A DataFrame with ``X``'s index and columns
             ``get_feature_names_out()`` when ``X`` is a DataFrame.
         """
         index = getattr(X, "index", None) if hasattr(X, "iloc") else None
-        resid, segment = self._residuals(X, groups)
-        filtered = persistent_scores(
-            np.abs(resid) / self.scales_,
-            segment,
-            washout=self.washout_,
-            min_duration=self.min_alarm_duration,
-            hold=self.alarm_hold,
-        )
-        alarms = filtered > self.threshold_
+        f = self._statistics(X, groups)
+        alarms = self._ratio(f, self.statistic_thresholds_) > 1.0
         if index is None:
             return alarms
         import pandas as pd

@@ -212,3 +212,171 @@ def persistent_scores(scores, segment, *, washout=0, min_duration=1, hold=1):
         ]
         s = np.concatenate(parts)
     return s
+
+
+# ---------------------------------------------------------------------------
+# residual evaluation: per-sample statistics that accumulate evidence
+# ---------------------------------------------------------------------------
+def _cusum_kernel(z, starts, drift):
+    """Two-sided CUSUM ``max(S+, S-)`` of ``z`` restarted at ``starts``."""
+    n, m = z.shape
+    out = np.empty((n, m))
+    hi = np.zeros(m)
+    lo = np.zeros(m)
+    for k in range(n):
+        if starts[k]:
+            hi[:] = 0.0
+            lo[:] = 0.0
+        for j in range(m):
+            hi[j] = max(0.0, hi[j] + z[k, j] - drift[j])
+            lo[j] = max(0.0, lo[j] - z[k, j] - drift[j])
+            out[k, j] = max(hi[j], lo[j])
+    return out
+
+
+try:  # a time-stepping loop: compiled when numba is there, plain otherwise
+    from numba import njit
+
+    _cusum_kernel = njit(cache=True)(_cusum_kernel)
+except ImportError:  # pragma: no cover
+    pass
+
+
+def ewma_weight(window):
+    """EWMA weight ``lambda = 2 / (window + 1)`` of an effective window.
+
+    An EWMA with this weight has the same variance-reduction of white noise
+    as a moving mean of ``window`` samples: ``lambda / (2 - lambda) =
+    1 / window``.
+    """
+    return 2.0 / (float(window) + 1.0)
+
+
+def evaluate_residuals(
+    z, segment, *, statistic="instant", window=30, drift=0.5, washout=0
+):
+    """Per-residual evaluation statistic (non-negative, higher = more abnormal).
+
+    Parameters
+    ----------
+    z : ndarray of shape (n, m)
+        Normalised residuals ``(r - center) / scale``.
+    segment : ndarray of int of shape (n,)
+        Segment ids: every statistic restarts at a new segment.
+    statistic : {"instant", "ewma", "cusum"}
+        ``"instant"``: ``|z|``. ``"ewma"``: ``|e_k|`` with ``e_k = lambda
+        z_k + (1 - lambda) e_{k-1}``, ``e = 0`` before the first sample,
+        ``lambda = 2 / (window + 1)``. ``"cusum"``: two-sided CUSUM of a
+        mean shift, ``max(S+_k, S-_k)`` with ``S+_k = max(0, S+_{k-1} + z_k -
+        drift)`` and ``S-_k = max(0, S-_{k-1} - z_k - drift)``.
+    window : int
+        Effective window of the EWMA (samples).
+    drift : float or ndarray of shape (m,)
+        CUSUM allowance in units of ``z`` (half the shift to detect fast).
+    washout : int
+        Samples after every segment start that are set to 0 before the
+        recursion (the cold-start transient never enters the memory).
+
+    Returns
+    -------
+    g : ndarray of shape (n, m)
+    """
+    z = np.array(z, dtype=float)  # copy: washout zeroing must not leak out
+    if z.ndim == 1:
+        z = z[:, None]
+    pos = position_in_segment(segment)
+    z[pos < washout] = 0.0
+    if statistic == "instant" or z.shape[0] == 0:
+        return np.abs(z)
+    starts = pos == 0
+    if statistic == "ewma":
+        from scipy.signal import lfilter
+
+        lam = ewma_weight(window)
+        cuts = np.flatnonzero(starts[1:]) + 1
+        parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
+                 for part in np.split(z, cuts)]
+        return np.abs(np.concatenate(parts))
+    if statistic == "cusum":
+        drift = np.broadcast_to(np.asarray(drift, dtype=float), (z.shape[1],))
+        return _cusum_kernel(np.ascontiguousarray(z), starts, np.array(drift))
+    raise ValueError(f"unknown statistic {statistic!r}")
+
+
+def _ranks(values):
+    """1-based ranks of ``values`` (ties get the largest rank of the tie)."""
+    srt = np.sort(values)
+    return np.searchsorted(srt, values, side="right"), srt
+
+
+def calibrate_joint(
+    stats, segment, *, false_alarm_rate, method="quantile", block_length=100
+):
+    """Per-residual thresholds with a joint false-alarm rate.
+
+    Each residual's filtered statistic is mapped to its empirical rank among
+    its own calibration values (a per-residual probability-integral
+    transform), the detector's score is the largest of those ranks over the
+    residuals, and the split-conformal rank ``k = ceil((n + 1)(1 - alpha))``
+    is taken of that maximum. Residual ``j``'s threshold is its own value
+    at the resulting common rank ``r*``: a calibration unit raises an
+    alarm (some residual above its threshold) exactly when its maximum rank
+    exceeds ``r*``, so at most ``n - k`` of the ``n`` units alarm, and no
+    residual's tail sets another residual's band.
+
+    Parameters
+    ----------
+    stats : ndarray of shape (n, m)
+        Out-of-fold statistics *as they alarm* (after the evaluation,
+        persistence and hold filters), per residual.
+    segment : ndarray of int of shape (n,)
+    false_alarm_rate : float in (0, 0.5)
+        ``alpha``: per sample (``"quantile"``) or per window of
+        ``block_length`` samples (``"block_max"``).
+    method : {"quantile", "block_max"}
+    block_length : int
+
+    Returns
+    -------
+    thresholds : ndarray of shape (m,)
+        Alarm when a residual's statistic is strictly greater.
+    info : dict
+        ``method``, ``n_scores`` (samples or windows), ``rank`` (conformal
+        rank ``k``), ``common_rank`` (``r*``, per-residual rank of every
+        threshold), ``false_alarm_rate``, ``block_length``, ``exact``
+        (``False`` when ``k > n_scores``: too few units for the rate, the
+        largest value of each residual is used and the caller must warn).
+    """
+    stats = np.asarray(stats, dtype=float)
+    if stats.ndim == 1:
+        stats = stats[:, None]
+    m = stats.shape[1]
+    if method == "block_max":
+        values = np.column_stack(
+            [block_maxima(stats[:, j], segment, block_length) for j in range(m)]
+        ) if stats.shape[0] else np.zeros((0, m))
+    else:
+        values = stats
+    n = values.shape[0]
+    info = {
+        "method": method,
+        "n_scores": int(n),
+        "false_alarm_rate": float(false_alarm_rate),
+        "block_length": int(block_length) if method == "block_max" else None,
+    }
+    if n == 0:
+        info.update(rank=0, common_rank=0, exact=False)
+        return np.full(m, np.nan), info
+    ranks, sorted_vals = [], []
+    for j in range(m):
+        r, s = _ranks(values[:, j])
+        ranks.append(r)
+        sorted_vals.append(s)
+    joint = np.max(np.column_stack(ranks), axis=1)
+    k = conformal_rank(n, false_alarm_rate)
+    exact = k <= n
+    k_used = min(max(k, 1), n)
+    common = int(np.partition(joint, k_used - 1)[k_used - 1])
+    thresholds = np.array([s[common - 1] for s in sorted_vals])
+    info.update(rank=int(k), common_rank=common, exact=bool(exact))
+    return thresholds, info

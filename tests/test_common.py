@@ -10,7 +10,12 @@ import pytest
 from sklearn.linear_model import LinearRegression
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector, GMDHRegressor
+from gmdh_sklearn import (
+    DynamicGMDHRegressor,
+    FaultDetector,
+    GMDHRegressor,
+    ResidualGenerator,
+)
 from gmdh_sklearn.utils.estimator_checks import yield_dynamic_checks
 
 #: Estimator instances under test (fast settings, deterministic).
@@ -27,6 +32,7 @@ ESTIMATORS = [
     # too few for any dynamic network. The detector logic is model-agnostic;
     # tests/test_detector.py runs it with DynamicGMDHRegressor.
     FaultDetector(LinearRegression()),
+    ResidualGenerator(LinearRegression()),
 ]
 
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.

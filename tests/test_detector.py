@@ -117,7 +117,7 @@ def test_block_max_bounds_alarms_per_window(train):
     assert windows.mean() <= 2 * 0.05
     # per window, not per sample: a much higher threshold than the quantile
     quantile = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05)
-    assert det.threshold_ > quantile.fit(train).threshold_
+    assert np.all(det.thresholds_ > quantile.fit(train).thresholds_)
 
 
 @pytest.mark.parametrize(("faulty", "quiet"), [("y2", "y1"), ("y1", "y2")])
@@ -144,9 +144,12 @@ def test_persistence_filter_and_washout(fitted):
     assert np.all(short[500:503] == -1) and np.all(long_[495:510] == 1)
     assert np.all(long_[700:704] == 1) and np.all(long_[704:] == -1)
     # against a manual filter on the transform output
-    s = np.max(np.abs(det.transform(X)) / det.scales_, axis=1) > det.threshold_
+    # (persistence per residual, then any residual)
+    s = np.abs(det.transform(X)) > det.thresholds_
     s[: det.washout_] = False
-    manual = np.array([s[max(k - 4, 0) : k + 1].all() and k >= 4 for k in range(1000)])
+    manual = np.array(
+        [s[max(k - 4, 0) : k + 1].all(axis=0).any() and k >= 4 for k in range(1000)]
+    )
     assert_array_equal(long_ == -1, manual)
 
 
@@ -171,7 +174,8 @@ def test_washout_auto_and_groups_at_predict(fitted, train):
     assert fitted.washout_ == 40
     X = plant(400, seed=5)
     raw = np.max(np.abs(fitted.transform(X)) / fitted.scales_, axis=1)
-    assert raw[0] > 10 * fitted.threshold_  # the cold start really is large
+    # the cold start really is large
+    assert raw[0] > 10 * fitted.statistic_thresholds_.max()
     assert np.all(fitted.predict(X)[:40] == 1)
     groups = np.r_[np.zeros(200), np.ones(200)]
     pred = fitted.predict(X, groups=groups)
@@ -195,15 +199,19 @@ def test_decision_score_predict_consistency(fitted):
     assert_allclose(decision, scores - fitted.offset_)
     assert_array_equal(fitted.predict(X), np.where(decision < 0, -1, 1))
     assert fitted.predict(X).dtype.kind == "i"
-    assert fitted.offset_ == -fitted.threshold_
-    assert_allclose(fitted.thresholds_, fitted.threshold_ * fitted.scales_)
-    assert fitted.threshold_ == fitted.calibrated_threshold_
+    assert fitted.offset_ == -1.0
+    assert_allclose(fitted.thresholds_, fitted.statistic_thresholds_ * fitted.scales_)
+    assert_array_equal(fitted.statistic_thresholds_, fitted.calibrated_thresholds_)
+    # predict is the OR of the per-residual alarms
+    assert_array_equal(
+        fitted.predict(X) == -1, fitted.predict_residual_alarms(X).any(axis=1)
+    )
 
 
 def test_threshold_scale_multiplies(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, threshold_scale=1.5).fit(train)
-    assert det.threshold_ == pytest.approx(1.5 * fitted.calibrated_threshold_)
-    assert det.calibrated_threshold_ == pytest.approx(fitted.calibrated_threshold_)
+    assert_allclose(det.statistic_thresholds_, 1.5 * fitted.calibrated_thresholds_)
+    assert_allclose(det.calibrated_thresholds_, fitted.calibrated_thresholds_)
 
 
 def test_set_output_pandas_keeps_index(train):
@@ -248,7 +256,7 @@ def test_plain_linear_regression_arrays_default_outputs():
     assert np.mean(det.predict(Xf)[700:] == -1) > 0.99
     # list of outputs: inputs are all other columns
     det2 = FaultDetector(LinearRegression(), outputs=[3]).fit(X)
-    assert_allclose(det2.threshold_, det.threshold_)
+    assert_allclose(det2.thresholds_, det.thresholds_)
     assert FaultDetector(LinearRegression(), outputs=[2, 3]).fit(X).outputs_ == {
         "x2": ["x0", "x1"], "x3": ["x0", "x1"]}
 
@@ -265,12 +273,12 @@ def test_fault_labels_exclude_rows_and_split_the_record(train):
     ref = FaultDetector(FirstOrderOE(), OUTPUTS).fit(
         X[keep], groups=np.r_[np.zeros(1000), np.ones(1800)]
     )
-    assert det.threshold_ == pytest.approx(ref.threshold_)
+    assert_allclose(det.thresholds_, ref.thresholds_)
     assert_allclose(det.scales_, ref.scales_)
     assert det.calibration_["n_fault_free"] == 2800
     # and a threshold as if the fault were not there
     clean = FaultDetector(FirstOrderOE(), OUTPUTS).fit(train)
-    assert det.threshold_ == pytest.approx(clean.threshold_, rel=0.2)
+    assert_allclose(det.thresholds_, clean.thresholds_, rtol=0.2)
 
 
 def test_groups_make_group_folds(train):
@@ -292,7 +300,7 @@ def test_cv_splitter_and_iterable(train):
 
 def test_n_jobs_gives_identical_results(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, n_jobs=2).fit(train)
-    assert det.threshold_ == fitted.threshold_
+    assert_array_equal(det.thresholds_, fitted.thresholds_)
     assert_allclose(det.oof_residuals_, fitted.oof_residuals_)
 
 
@@ -316,7 +324,8 @@ def test_too_few_calibration_samples_warns(train):
     with pytest.warns(UserWarning, match="calibration samples"):
         det.fit(train.iloc[:600])
     assert not det.calibration_["exact"]
-    assert det.calibrated_threshold_ == np.nanmax(det.oof_scores_)
+    # never silently: the warning says so, and the thresholds are the maxima
+    assert_allclose(det.calibrated_thresholds_, np.nanmax(det.oof_statistics_, axis=0))
 
 
 def _three_scenarios():
@@ -338,18 +347,18 @@ def test_grid_search_with_detection_scorer():
     X, y, groups = _three_scenarios()
     search = GridSearchCV(
         FaultDetector(FirstOrderOE(), OUTPUTS, cv=3),
-        {"threshold_scale": [1.0, 50.0], "min_alarm_duration": [1, 3]},
+        {"threshold_scale": [1.0, 50.0], "false_alarm_rate": [0.01, 0.0005]},
         scoring=make_detection_scorer("f1", tolerance=20),
         cv=LeaveOneGroupOut(),
     )
     search.fit(X, y, groups=groups)
-    # threshold_scale=50 misses the 10-sigma faults; persistence removes the
-    # isolated false alarms: both faults found with no false alarm run (F1 = 1;
-    # the healthy fold has no event, F1 = zero_division = 0)
-    assert search.best_params_ == {"threshold_scale": 1.0, "min_alarm_duration": 3}
+    # threshold_scale=50 misses the 10-sigma faults (F1 = 0); at scale 1 both
+    # faults are found, with a few false-alarm blips at the calibrated rate
+    # (persistence is calibrated too, so it no longer lowers that rate)
+    assert search.best_params_["threshold_scale"] == 1.0
     best = search.best_index_
-    assert search.cv_results_["split1_test_score"][best] == 1.0
-    assert search.cv_results_["split2_test_score"][best] == 1.0
+    assert search.cv_results_["split1_test_score"][best] > 0.3
+    assert search.cv_results_["split2_test_score"][best] > 0.6
     assert np.all(search.cv_results_["mean_test_score"][[1, 3]] == 0.0)
 
 
@@ -447,7 +456,7 @@ def test_detector_properties(
     assert pred.shape == (n,) and set(np.unique(pred)) <= {-1, 1}
     assert np.all(pred[: washout + min_alarm_duration - 1] == 1)
     assert_allclose(det.decision_function(Xt), det.score_samples(Xt) - det.offset_)
-    assert np.isfinite(det.threshold_) and det.threshold_ >= 0
+    assert np.all(np.isfinite(det.thresholds_)) and np.all(det.thresholds_ >= 0)
     alarms = det.predict_residual_alarms(Xt)
     assert alarms.shape == (n, 1) and alarms.dtype == bool
     # one residual: its alarms are exactly predict's

@@ -1,0 +1,414 @@
+"""ResidualGenerator: models of measured outputs, named residual columns."""
+
+from numbers import Integral
+from typing import ClassVar
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context, clone
+from sklearn.utils._param_validation import HasMethods
+from sklearn.utils.metadata_routing import (
+    MetadataRouter,
+    MethodMapping,
+    _routing_enabled,
+    get_routing_for_object,
+    process_routing,
+)
+from sklearn.utils.parallel import Parallel, delayed
+from sklearn.utils.validation import (
+    _check_feature_names_in,
+    check_is_fitted,
+    validate_data,
+)
+
+from ._segments import check_groups, ids_to_bounds, segment_pairs
+
+__all__ = ["ResidualGenerator"]
+
+
+def _default_estimator():
+    from ._dynamic import DynamicGMDHRegressor
+
+    return DynamicGMDHRegressor()
+
+
+def _accepts(estimator, method, param):
+    """Whether ``estimator.<method>`` takes ``param``, by its metadata request.
+
+    With metadata routing disabled sklearn still records which metadata a
+    method accepts (request value ``None``); a model that accepts ``groups``
+    receives them, so that it restarts its state at every segment.
+    """
+    try:
+        requests = getattr(get_routing_for_object(estimator), method).requests
+    except AttributeError:  # pragma: no cover - objects without a request
+        return False
+    return param in requests
+
+
+def _fit_one(model, X, y, groups, routed):
+    if routed is not None:
+        model.fit(X, y, **routed)
+    elif groups is not None and _accepts(model, "fit", "groups"):
+        model.fit(X, y, groups=groups)
+    else:
+        model.fit(X, y)
+    return model
+
+
+def _predict_one(model, X, groups, routed):
+    """Free-run prediction restarted at every segment of ``groups``.
+
+    A model that does not take ``groups`` is called once per segment,
+    which resets any internal state the same way.
+    """
+    n = X.shape[0]
+    if routed is not None:
+        pred = model.predict(X, **routed)
+    elif groups is None:
+        pred = model.predict(X)
+    elif _accepts(model, "predict", "groups"):
+        pred = model.predict(X, groups=groups)
+    else:
+        pieces = [
+            np.ravel(model.predict(X[a:b])) for a, b in segment_pairs(
+                ids_to_bounds(groups)
+            )
+        ]
+        pred = np.concatenate(pieces) if pieces else np.zeros(0)
+    pred = np.asarray(pred, dtype=float)
+    if pred.ndim == 2 and pred.shape[1] == 1:
+        pred = pred[:, 0]
+    if pred.shape != (n,):
+        raise ValueError(
+            f"The estimator's predict returned shape {pred.shape} for {n} rows; "
+            "a residual generator needs one prediction per row (a single-output "
+            "regressor)."
+        )
+    return pred
+
+
+class ResidualGenerator(TransformerMixin, BaseEstimator):
+    """Models of measured outputs from their inputs; returns named residuals.
+
+    One clone of ``estimator`` per residual models a measured output from
+    its input columns; ``transform`` returns ``r = measured - model``
+    (a free-run simulation for a dynamic model), one named column per
+    residual. Two residuals may model the same output from different inputs
+    (structured residuals for fault isolation).
+
+    Parameters
+    ----------
+    estimator : regressor, default=None
+        Cloned once per residual. ``None`` means ``DynamicGMDHRegressor()``.
+        ``groups`` (experiment labels) reach its ``fit`` / ``predict`` by
+        scikit-learn's metadata routing: with routing enabled, as the
+        estimator requests them (``set_fit_request(groups=True)``); with
+        routing disabled, whenever the estimator's metadata request lists
+        ``groups`` as accepted. A model that does not take ``groups`` is
+        simulated once per segment (a restart at every change of label).
+    outputs : dict, list, str, int or None, default=None
+        Which columns of ``X`` are measured outputs, and the inputs of each
+        model:
+
+        - ``dict`` ``{output: [input, ...]}``, e.g. the seed's
+          ``{"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}``;
+          the residual is named after the output;
+        - ``dict`` ``{name: (output, [input, ...])}``: a *named* residual,
+          so that one output may have several models, e.g.
+          ``{"F_a": ("F", ["X", "P1"]), "F_b": ("F", ["X", "T1"])}``;
+        - list of outputs (or one output): each modelled from all the columns
+          that are not outputs;
+        - ``None``: the last column is the output, all others its inputs.
+
+        Columns are names for a DataFrame ``X`` with string column names, and
+        integer positions otherwise. Residual columns are named
+        ``residual_<name>`` (``residual_x3`` for column 3 of an array).
+    n_jobs : int, default=None
+        Models fitted in parallel with joblib.
+
+    Attributes
+    ----------
+    estimators_ : dict
+        Residual name -> fitted model.
+    outputs_ : dict
+        Residual name -> list of its model's input columns.
+    measured_ : dict
+        Residual name -> the measured output column it compares with.
+    n_features_in_ : int
+    feature_names_in_ : ndarray of shape (n_features_in_,)
+        Column names of ``X`` if it was a DataFrame with string names.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pandas as pd
+    >>> from sklearn.linear_model import LinearRegression
+    >>> from gmdh_sklearn import ResidualGenerator
+    >>> rng = np.random.default_rng(0)
+    >>> X = pd.DataFrame(rng.normal(size=(200, 2)), columns=["u1", "u2"])
+    >>> X["y"] = X["u1"] - 2 * X["u2"]
+    >>> gen = ResidualGenerator(LinearRegression()).fit(X)
+    >>> gen.get_feature_names_out().tolist()
+    ['residual_y']
+    >>> bool(np.abs(gen.transform(X)).max() < 1e-9)
+    True
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "estimator": [HasMethods(["fit", "predict"]), None],
+        "outputs": [dict, list, tuple, str, Integral, None],
+        "n_jobs": [Integral, None],
+    }
+    # the generator itself consumes groups: it restarts models that do not
+    __metadata_request__fit: ClassVar[dict] = {"groups": True}
+    __metadata_request__transform: ClassVar[dict] = {"groups": True}
+
+    def __init__(self, estimator=None, outputs=None, *, n_jobs=None):
+        self.estimator = estimator
+        self.outputs = outputs
+        self.n_jobs = n_jobs
+
+    # ---------------------------------------------------------- columns
+    def _column_names(self):
+        if hasattr(self, "feature_names_in_"):
+            return [str(c) for c in self.feature_names_in_]
+        return [f"x{i}" for i in range(self.n_features_in_)]
+
+    def _column_index(self, key, names):
+        """Position of column ``key`` (a name for DataFrames, an int otherwise)."""
+        if hasattr(self, "feature_names_in_"):
+            if isinstance(key, str) and key in names:
+                return names.index(key)
+            raise ValueError(
+                f"outputs refers to column {key!r}, which is not a column of X "
+                f"(columns: {names}). Fix `outputs` or pass an X that has it."
+            )
+        if isinstance(key, Integral) and not isinstance(key, bool):
+            p = self.n_features_in_
+            if -p <= key < p:
+                return int(key) % p
+            raise ValueError(
+                f"outputs refers to column {key}, but X has {p} columns "
+                f"(positions 0..{p - 1}). Fix `outputs` or pass an X that has it."
+            )
+        raise ValueError(
+            f"outputs refers to column {key!r}, but X has no column names (it "
+            "is not a DataFrame with string column names): use integer column "
+            "positions, or pass X as a DataFrame."
+        )
+
+    def _resolve_outputs(self):
+        """``[(name, output position, [input positions])]`` of every residual."""
+        names = self._column_names()
+        p = self.n_features_in_
+        spec = self.outputs
+        if spec is None:
+            # the last column, by name for a DataFrame, by position otherwise
+            spec = [names[-1] if hasattr(self, "feature_names_in_") else p - 1]
+        elif isinstance(spec, (str, Integral)):
+            spec = [spec]
+        triples = []
+        if isinstance(spec, dict):
+            if not spec:
+                raise ValueError("outputs is an empty dict; name at least one output.")
+            for key, ins in spec.items():
+                # {name: (output, [inputs])} names the residual; a tuple of
+                # input names is just the inputs of the output ``key``
+                named = (
+                    isinstance(ins, tuple)
+                    and len(ins) == 2
+                    and isinstance(ins[1], (list, tuple))
+                )
+                if named:
+                    out, ins = ins
+                    label = str(key)
+                else:
+                    out = key
+                    label = None
+                o = self._column_index(out, names)
+                if isinstance(ins, (str, Integral)):
+                    ins = [ins]
+                i = [self._column_index(c, names) for c in ins]
+                if not i:
+                    raise ValueError(
+                        f"output {names[o]!r} has no input columns; list at least "
+                        f"one input in outputs[{key!r}]."
+                    )
+                if o in i:
+                    raise ValueError(
+                        f"output {names[o]!r} is listed among its own inputs; "
+                        f"remove it from outputs[{key!r}]."
+                    )
+                if len(set(i)) != len(i):
+                    raise ValueError(
+                        f"outputs[{key!r}] lists an input twice; list each once."
+                    )
+                triples.append((names[o] if label is None else label, o, i))
+        else:
+            outs = [self._column_index(c, names) for c in spec]
+            if not outs:
+                raise ValueError("outputs is empty; name at least one output.")
+            ins = [c for c in range(p) if c not in outs]
+            if not ins:
+                raise ValueError(
+                    f"outputs lists every column of X ({p} column(s)); leave at "
+                    "least one input column, or map outputs to inputs with a dict."
+                )
+            triples = [(names[o], o, ins) for o in outs]
+        labels = [t[0] for t in triples]
+        if len(set(labels)) != len(labels):
+            raise ValueError(
+                "outputs names a residual twice; give each residual its own name "
+                "(e.g. {'F_a': ('F', [...]), 'F_b': ('F', [...])})."
+            )
+        return triples
+
+    # ------------------------------------------------------- routing
+    def get_metadata_routing(self):
+        """Metadata routing: ``groups`` of ``fit`` / ``predict`` / ``transform``
+        go to the wrapped estimator's ``fit`` / ``predict``.
+
+        Returns
+        -------
+        routing : MetadataRouter
+        """
+        estimator = _default_estimator() if self.estimator is None else self.estimator
+        return MetadataRouter(owner=self).add_self_request(self).add(
+            estimator=estimator,
+            method_mapping=MethodMapping()
+            .add(caller="fit", callee="fit")
+            .add(caller="transform", callee="predict"),
+        )
+
+    def _routed(self, method, groups):
+        """Routed params of the estimator's method, or ``None`` (legacy).
+
+        With routing enabled and the estimator's ``groups`` request set
+        (``set_fit_request(groups=...)``), sklearn's ``process_routing``
+        decides; otherwise the estimator gets ``groups`` when its metadata
+        request accepts them.
+        """
+        estimator = self.estimator
+        callee = "fit" if method == "fit" else "predict"
+        if estimator is None or not _routing_enabled():
+            return None
+        requests = getattr(get_routing_for_object(estimator), callee).requests
+        if requests.get("groups") is None:
+            return None
+        params = {} if groups is None else {"groups": groups}
+        routed = process_routing(self, method, **params)
+        return dict(routed["estimator"][callee])
+
+    # ------------------------------------------------------------ fit
+    @_fit_context(prefer_skip_nested_validation=False)
+    def fit(self, X, y=None, groups=None):
+        """Fit one model per residual.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Inputs and measured outputs, rows in time order.
+        y : None
+            Ignored (the outputs are columns of ``X``).
+        groups : array-like of shape (n_samples,), default=None
+            Experiment labels: models restart at every change.
+
+        Returns
+        -------
+        self : ResidualGenerator
+        """
+        X = validate_data(self, X, reset=True, dtype=np.float64, ensure_min_features=2)
+        groups = check_groups(groups, X.shape[0])
+        triples = self._resolve_outputs()
+        estimator = _default_estimator() if self.estimator is None else self.estimator
+        routed = self._routed("fit", groups)
+        models = Parallel(n_jobs=self.n_jobs)(
+            delayed(_fit_one)(clone(estimator), X[:, ins], X[:, o], groups, routed)
+            for _, o, ins in triples
+        )
+        names = self._column_names()
+        self._triples = triples
+        self.estimators_ = dict(zip([t[0] for t in triples], models, strict=True))
+        self.outputs_ = {label: [names[i] for i in ins] for label, _, ins in triples}
+        self.measured_ = {label: names[o] for label, o, _ in triples}
+        return self
+
+    @property
+    def washout_(self):
+        """Largest ``washout_`` of the fitted models (0 if they have none)."""
+        check_is_fitted(self, "estimators_")
+        values = [getattr(m, "washout_", 0) or 0 for m in self.estimators_.values()]
+        return int(max(values)) if values else 0
+
+    def transform(self, X, groups=None):
+        """Residuals ``measured - model``, one column per residual.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Columns as in ``fit``.
+        groups : array-like of shape (n_samples,), default=None
+            Experiment labels; models restart at every change.
+
+        Returns
+        -------
+        residuals : ndarray of shape (n_samples, n_residuals)
+            Columns ``get_feature_names_out()``; a DataFrame with ``X``'s
+            index after ``set_output(transform="pandas")``.
+        """
+        check_is_fitted(self, "estimators_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        groups = check_groups(groups, X.shape[0])
+        return self._residuals(X, groups)
+
+    def _residuals(self, X, groups):
+        """Residuals of validated ``X`` with validated segment labels."""
+        resid = np.empty((X.shape[0], len(self._triples)))
+        if X.shape[0] == 0:
+            return resid
+        routed = self._routed("transform", groups)
+        for j, (label, o, ins) in enumerate(self._triples):
+            model = self.estimators_[label]
+            resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
+        return resid
+
+    def fit_transform(self, X, y=None, groups=None):
+        """Fit, then return the residuals of ``X``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : None
+            Ignored.
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        residuals : ndarray of shape (n_samples, n_residuals)
+        """
+        return self.fit(X, groups=groups).transform(X, groups=groups)
+
+    def get_feature_names_out(self, input_features=None):
+        """Names of the residual columns, ``residual_<name>``.
+
+        Parameters
+        ----------
+        input_features : array-like of str, default=None
+            Only validated against the fitted column names.
+
+        Returns
+        -------
+        feature_names_out : ndarray of str objects
+        """
+        check_is_fitted(self, "estimators_")
+        _check_feature_names_in(self, input_features)
+        return np.asarray(
+            [f"residual_{name}" for name in self.outputs_], dtype=object
+        )
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.required = False
+        tags.input_tags.allow_nan = False
+        tags.transformer_tags.preserves_dtype = ["float64"]
+        return tags
