@@ -471,42 +471,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 "fewer folds (cv), or a smaller washout."
             )
 
-        self.scales_ = robust_scale(resid[used], self.scale)
-        if self.statistic == "instant":
-            self.centers_ = np.zeros(resid.shape[1])
-        else:
-            self.centers_ = np.median(resid[used], axis=0)
-        # the per-fold washout: zero the statistic where each fold washes out
-        stats = self._filtered(resid, segment, wash_mask=~used)
-        thresholds, info = calibrate_joint(
-            stats[used],
-            segment[used],
-            false_alarm_rate=self.false_alarm_rate,
-            method=self.calibration,
-            block_length=self.block_length,
-        )
-        unit = "windows" if self.calibration == "block_max" else "samples"
-        if info["n_scores"] == 0:
-            raise ValueError(
-                f"No complete window of block_length={self.block_length} samples "
-                "in any held-out segment after the washout; pass a smaller "
-                "block_length, fewer folds (cv), or longer records."
-            )
-        if not info["exact"]:
-            # never silently the largest value: say so, and how to fix it
-            need = info["rank"]
-            warnings.warn(
-                f"Only {info['n_scores']} out-of-fold calibration {unit}: "
-                f"false_alarm_rate={self.false_alarm_rate} needs at least "
-                f"{need} (rank {need}); the thresholds are the largest "
-                f"out-of-fold values (guaranteed rate only "
-                f"1/{info['n_scores'] + 1}). Pass more or longer fault-free "
-                "records, a larger false_alarm_rate"
-                + (", or a smaller block_length" if unit == "windows" else "")
-                + ".",
-                UserWarning,
-                stacklevel=3,  # past the _fit_context wrapper, to the caller
-            )
+        stats, thresholds, info = self._calibrate(resid, segment, used)
         shortest = self._shortest_segment(segment[used])
         if self.statistic == "ewma" and self.window > shortest:
             warnings.warn(
@@ -543,7 +508,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             n_folds=len(folds),
             n_fault_free=int(kept.shape[0]),
             per_residual={
-                name: {"threshold": float(t), f"n_{unit}": info["n_scores"]}
+                name: {
+                    "threshold": float(t),
+                    "n_windows" if self.calibration == "block_max" else "n_samples":
+                    info["n_scores"],
+                }
                 for name, t in zip(final.outputs_, thresholds, strict=True)
             },
         )
@@ -553,6 +522,51 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             info["drift"] = float(self.drift)
         self.calibration_ = info
         return self
+
+    def _calibrate(self, resid, segment, used):
+        """Scales, centres and per-residual thresholds from out-of-fold residuals.
+
+        ``used`` marks the samples past each held-out segment's washout.
+        Returns the filtered statistics, the thresholds and the info dict
+        (the caller warns and stores).
+        """
+        self.scales_ = robust_scale(resid[used], self.scale)
+        if self.statistic == "instant":
+            self.centers_ = np.zeros(resid.shape[1])
+        else:
+            self.centers_ = np.median(resid[used], axis=0)
+        # the per-fold washout: zero the statistic where each fold washes out
+        stats = self._filtered(resid, segment, wash_mask=~used)
+        thresholds, info = calibrate_joint(
+            stats[used],
+            segment[used],
+            false_alarm_rate=self.false_alarm_rate,
+            method=self.calibration,
+            block_length=self.block_length,
+        )
+        if info["n_scores"] == 0:
+            raise ValueError(
+                f"No complete window of block_length={self.block_length} samples "
+                "in any held-out segment after the washout; pass a smaller "
+                "block_length, fewer folds (cv), or longer records."
+            )
+        if not info["exact"]:
+            # never silently the largest value: say so, and how to fix it
+            unit = "windows" if self.calibration == "block_max" else "samples"
+            need = info["rank"]
+            warnings.warn(
+                f"Only {info['n_scores']} out-of-fold calibration {unit}: "
+                f"false_alarm_rate={self.false_alarm_rate} needs at least "
+                f"{need} (rank {need}); the thresholds are the largest "
+                f"out-of-fold values (guaranteed rate only "
+                f"1/{info['n_scores'] + 1}). Pass more or longer fault-free "
+                "records, a larger false_alarm_rate"
+                + (", or a smaller block_length" if unit == "windows" else "")
+                + ".",
+                UserWarning,
+                stacklevel=4,  # past _calibrate, fit and _fit_context
+            )
+        return stats, thresholds, info
 
     @staticmethod
     def _shortest_segment(segment):

@@ -208,7 +208,11 @@ class ResidualDisplay:
                 if isinstance(X, pd.DataFrame)
                 else np.arange(len(res))
             )
-        thresholds = _thresholds_of(detector, res.columns)
+        # one band per residual column, in the residual's unit (for an
+        # accumulating statistic it bounds that statistic, not each sample)
+        thresholds = dict(
+            zip(res.columns, map(float, detector.thresholds_), strict=True)
+        )
         alarms = None
         if hasattr(detector, "predict_residual_alarms"):
             alarms = detector.predict_residual_alarms(X)
@@ -265,23 +269,6 @@ class ResidualDisplay:
             axes[0].set_title(title)
         self.axes_, self.figure_ = axes, axes[0].figure
         return self
-
-
-def _thresholds_of(detector, columns):
-    thr = getattr(detector, "thresholds_", None)
-    if thr is None:
-        return {}
-    if isinstance(thr, pd.Series):
-        thr = thr.to_dict()
-    if isinstance(thr, dict):
-        out = {}
-        for c in columns:
-            key = c if c in thr else c.removeprefix("residual_")
-            if key in thr:
-                out[c] = float(thr[key])
-        return out
-    arr = np.asarray(thr, dtype=float).ravel()
-    return {c: float(v) for c, v in zip(columns, arr, strict=False)}
 
 
 _LABEL_CODE = {"": np.nan, "ND": 0.0, "DM_F": 1.0, "DM_X": 2.0, "DM_F,X": 3.0}

@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 
 from gmdh_sklearn.damadics._benchmark import parse_scenarios, summarize
 from gmdh_sklearn.damadics._scoring import (
-    hold_decision,
     permanent_detection,
     score_residual_alarms,
 )
@@ -151,28 +150,6 @@ def test_parse_scenarios():
 # ---------------------------------------------------------------- scoring ---
 
 
-def test_hold_decision_known_answer():
-    a = np.zeros(12, bool)
-    a[[2, 8]] = True
-    assert hold_decision(a, 0).tolist() == a.tolist()
-    assert np.flatnonzero(hold_decision(a, 3)).tolist() == [2, 3, 4, 5, 8, 9, 10, 11]
-    with pytest.raises(ValueError, match="hold"):
-        hold_decision(a, -1)
-    assert not hold_decision(np.zeros(5, bool), 10).any()
-
-
-@settings(max_examples=25, deadline=None)
-@given(bits=st.lists(st.booleans(), min_size=1, max_size=60), hold=st.integers(0, 20))
-def test_hold_decision_properties(bits, hold):
-    a = np.array(bits)
-    dd = hold_decision(a, hold)
-    assert dd.shape == a.shape
-    assert np.all(dd[a])  # never lower than the alarm
-    # high at k iff an alarm within the last `hold` samples
-    for k in range(a.size):
-        assert dd[k] == a[max(0, k - hold) : k + 1].any()
-
-
 def test_permanent_detection_cases():
     t = np.arange(10.0)
     assert permanent_detection(t >= 6, t, 5, 10) == 6.0
@@ -200,13 +177,14 @@ def test_score_residual_alarms_hand_made():
     # F residual alarms permanently from 903 s; X pulses once per 100-s cycle
     a_f = t >= 903
     a_x = (t >= 950) & ((t % 100) < 10)
+    # the detector's alarm hold of 100 s bridges the pulses
+    held_x = np.array([a_x[max(0, k - 100) : k + 1].any() for k in range(1500)])
     row = score_residual_alarms(
-        {"F": a_f, "X": a_x},
+        {"F": a_f, "X": held_x},
         t,
         300,
         900,
         1500,
-        hold=100,
         indices=_fake_indices,
         fault_strength=fs,
     )
@@ -216,7 +194,7 @@ def test_score_residual_alarms_hand_made():
     assert row["r_fd"] == 0.0
     assert row["r_td"] == pytest.approx(597 / 600)
     # without the hold the pulsing X residual does not detect on its own
-    row0 = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 900, 1500, hold=0)
+    row0 = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 900, 1500)
     assert row0["label"] == "DM_F"
 
 
@@ -230,7 +208,6 @@ def test_score_residual_alarms_not_detected_and_false_alarm():
         300,
         900,
         1500,
-        hold=10,
         indices=_fake_indices,
         fault_strength=fs,
     )
@@ -243,7 +220,6 @@ def test_score_residual_alarms_not_detected_and_false_alarm():
         300,
         900,
         1500,
-        hold=0,
         indices=_fake_indices,
         fault_strength=fs,
     )
@@ -254,26 +230,26 @@ def test_score_residual_alarms_alternating_residuals():
     t = np.arange(1000.0)
     a_f = (t >= 600) & ((t // 50) % 2 == 0)
     a_x = (t >= 600) & ((t // 50) % 2 == 1)
-    row = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 500, 1000, hold=0)
+    row = score_residual_alarms({"F": a_f, "X": a_x}, t, 300, 500, 1000)
     assert row["detected"] and row["t_edge"] == 600.0
     assert row["label"] == "DM_F,X"  # each covers half of the detected stretch
     # X only at the very end: permanent on its own, but credited to F
     row = score_residual_alarms(
-        {"F": t >= 600, "X": t >= 990}, t, 300, 500, 1000, hold=0
+        {"F": t >= 600, "X": t >= 990}, t, 300, 500, 1000
     )
     assert row["label"] == "DM_F"
     # neither reaches the share: the larger one is named
     a_f = (t >= 600) & (t % 100 < 70)
     a_x = (t >= 600) & (t % 100 >= 70)
     row = score_residual_alarms(
-        {"F": a_f, "X": a_x}, t, 300, 500, 1000, hold=0, min_share=0.99
+        {"F": a_f, "X": a_x}, t, 300, 500, 1000, min_share=0.99
     )
     assert row["label"] == "DM_F"
 
 
 def test_score_residual_alarms_length_check():
     with pytest.raises(ValueError, match="samples"):
-        score_residual_alarms({"F": np.zeros(5, bool)}, np.arange(6.0), 0, 2, 6, hold=0)
+        score_residual_alarms({"F": np.zeros(5, bool)}, np.arange(6.0), 0, 2, 6)
 
 
 def test_summarize_bars():
@@ -336,57 +312,17 @@ def test_permanent_detection_needs_one_hold_before_horizon():
     assert permanent_detection(dd, t, 900, 1500) == 1450.0
     assert permanent_detection(dd, t, 900, 1500, min_duration=100) is None
     assert permanent_detection(t >= 1300, t, 900, 1500, min_duration=100) == 1300.0
-    row = score_residual_alarms({"F": dd}, t, 300, 900, 1500, hold=0, min_duration=100)
+    row = score_residual_alarms({"F": dd}, t, 300, 900, 1500, min_duration=100)
     assert not row["detected"]
 
 
 def test_score_residual_alarms_uses_given_decision():
     t = np.arange(100.0)
     a = {"F": t >= 60, "X": np.zeros(100, bool)}
-    row = score_residual_alarms(a, t, 10, 50, 100, hold=0, decision=t >= 70)
+    row = score_residual_alarms(a, t, 10, 50, 100, decision=t >= 70)
     assert row["t_edge"] == 70.0 and row["label"] == "DM_F"
     with pytest.raises(ValueError, match="decision"):
-        score_residual_alarms(a, t, 10, 50, 100, hold=0, decision=np.zeros(5, bool))
-
-
-class _FakeDetector:
-    """Just the fitted attributes filtered_threshold_scale reads."""
-
-    def __init__(self, scores, calibrated):
-        self.oof_scores_ = scores
-        self.calibrated_threshold_ = calibrated
-
-
-def test_filtered_threshold_scale_known_answer():
-    from gmdh_sklearn.damadics._benchmark import (
-        BenchmarkConfig,
-        filtered_threshold_scale,
-    )
-
-    # 4 records x 1000 samples: base score 1, a one-sample spike of 10 in
-    # every 100-sample window, and a 3-sample plateau of 4 once per record.
-    n, length = 1000, 100
-    s = np.ones(4 * n)
-    s[50::100] = 10.0
-    for r in range(4):
-        s[r * n + 500 : r * n + 503] = 4.0
-    s[:20] = np.nan  # washout of the first record
-    groups = np.repeat(np.arange(4), n)
-    det = _FakeDetector(s, calibrated=10.0)
-    cfg = BenchmarkConfig(
-        min_alarm_duration=3, block_length=length, false_alarm_rate=0.02
-    )
-    info = filtered_threshold_scale(det, groups, cfg)
-    # spikes vanish under a 3-sample minimum, the plateaus survive: the
-    # largest window maxima are 4, the rank ceil(0.98 (n + 1)) picks 4 -> 0.4
-    assert info["scale"] == pytest.approx(0.4)
-    assert info["exact"] is False or info["n_windows"] >= 49
-    cfg = BenchmarkConfig(
-        min_alarm_duration=2, block_length=length, false_alarm_rate=0.2
-    )
-    info = filtered_threshold_scale(det, groups, cfg)
-    assert info["scale"] == pytest.approx(0.1)  # 80 % quantile of maxima = base 1
-    assert info["exact"] is True
+        score_residual_alarms(a, t, 10, 50, 100, decision=np.zeros(5, bool))
 
 
 def test_purpose_seeds_are_independent_of_counts():
@@ -405,17 +341,16 @@ def test_purpose_seeds_are_independent_of_counts():
 @given(
     f_bits=st.lists(st.booleans(), min_size=5, max_size=80),
     seed=st.integers(0, 10_000),
-    hold=st.integers(0, 15),
     t_from_frac=st.floats(0.1, 0.9),
 )
-def test_score_residual_alarms_properties(f_bits, seed, hold, t_from_frac):
+def test_score_residual_alarms_properties(f_bits, seed, t_from_frac):
     n = len(f_bits)
     rng = np.random.default_rng(seed)
     t = np.arange(n, dtype=float)
     t_from = float(int(t_from_frac * n))
     alarms = {"F": np.array(f_bits), "X": rng.random(n) > 0.7}
     copies = {k: v.copy() for k, v in alarms.items()}
-    row = score_residual_alarms(alarms, t, 0.0, t_from, float(n), hold=hold)
+    row = score_residual_alarms(alarms, t, 0.0, t_from, float(n))
     for k in alarms:  # inputs never modified
         np.testing.assert_array_equal(alarms[k], copies[k])
     assert row["dd"].shape == (n,)

@@ -50,6 +50,10 @@ simulate_tank_loop(duration_s, faults=None, *, setpoint=0.5, h0=0.9,
     The actuator inside DABLib's closed-loop tank process (Example IV).
 NOISE_STD
     Measurement-noise standard deviation (normalised units).
+PLANT_NOISE
+    Sensor-noise sigmas measured on the real actuator (``noise=PLANT_NOISE``).
+benchmark_detector(config=None, **overrides)
+    The unfitted FaultDetector of the ``gmdh-damadics`` benchmark.
 
 Output columns: ``CV, P1, P2, T1, X, F`` (plus ``L`` for the tank loop,
 ``Pz, CVI, Ps`` when ``extended=True``), ``fault`` (active fault id, 0 if
@@ -67,9 +71,11 @@ Examples
 True
 """
 
+from ._benchmark import benchmark_detector
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
 from ._scenarios import (
     NOISE_STD,
+    PLANT_NOISE,
     Scenario,
     dgen_inputs,
     fault_free_record,
@@ -84,9 +90,11 @@ __all__ = [
     "FAULTS",
     "MODES",
     "NOISE_STD",
+    "PLANT_NOISE",
     "FaultInfo",
     "FaultSchedule",
     "Scenario",
+    "benchmark_detector",
     "dgen_inputs",
     "fault_free_record",
     "fault_info",

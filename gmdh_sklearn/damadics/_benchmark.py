@@ -119,6 +119,14 @@ class BenchmarkConfig:
         ``"quantile"`` or ``"block_max"`` (see :class:`FaultDetector`).
     block_length : int
         Window (s) of the block-maximum calibration.
+    statistic : str
+        ``FaultDetector(statistic=...)``: residual evaluation (``"instant"``,
+        ``"ewma"``, ``"cusum"``), see :func:`benchmark_detector` for the
+        default and why.
+    window : int
+        EWMA window (samples).
+    drift : float
+        CUSUM allowance (residual scales).
     threshold_scale : float
         Multiplier on the calibrated thresholds.
     min_alarm_duration : int
@@ -126,15 +134,18 @@ class BenchmarkConfig:
     alarm_hold : int
         ``FaultDetector(alarm_hold=...)``: samples (s) an alarm is held after
         its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
+    noise : str
+        Sensor noise of every record the run simulates: ``"dablib"``
+        (DABLib's sigma :data:`NOISE_STD` on every transducer, the seed's
+        setting) or ``"plant"`` (:data:`PLANT_NOISE`: the noise measured on
+        the real actuator at the sugar factory, 0.05 of the range on F and
+        0.025 on X, DABLib's level on the inputs).
     washout : "auto" or int
         ``FaultDetector(washout=...)``: samples after every record start that
         the thresholds ignore and that never alarm. Default 60: the actuator
         start-up from rest (MODEL.md §3.0), which the identification records
         contain (see ``STARTUP_S``) but which is not normal operation; the
         residual generator's own washout (``"auto"``) is shorter.
-    calibrate_filtered : bool
-        Calibrate the threshold on the persistence-filtered out-of-fold
-        score (see :func:`filtered_threshold_scale`).
     model : str
         Residual generator: ``"dynamic"`` (DynamicGMDHRegressor, the seed's)
         or ``"static"`` (GMDHRegressor on inputs lagged 0…static_lags, for
@@ -172,7 +183,10 @@ class BenchmarkConfig:
     alarm_hold: int = 100
     washout: object = 60
     model: str = "dynamic"
-    calibrate_filtered: bool = True
+    statistic: str = "instant"
+    window: int = 30
+    drift: float = 0.5
+    noise: str = "dablib"
     table1: bool = True
     extra: dict = field(default_factory=dict)
 
@@ -286,7 +300,7 @@ def _log(progress, msg):
 STARTUP_S = 0
 
 
-def _records(n, duration, seeds, excitation):
+def _records(n, duration, seeds, excitation, noise=True):
     """Fault-free records concatenated, with one group label per record."""
     from . import fault_free_record
 
@@ -296,67 +310,27 @@ def _records(n, duration, seeds, excitation):
         if excitation == "mixed":
             exc = "dgen" if i % 2 == 0 else "random"
         df = fault_free_record(
-            int(duration) + STARTUP_S, excitation=exc, random_state=int(seed)
+            int(duration) + STARTUP_S, excitation=exc, random_state=int(seed),
+            noise=noise,
         ).iloc[STARTUP_S:]
         frames.append(df)
         groups.append(np.full(len(df), i))
     return frames, np.concatenate(groups)
 
 
+def _noise(config):
+    """The simulator's ``noise`` argument of a benchmark setting."""
+    from ._scenarios import PLANT_NOISE
+
+    if config.noise == "dablib":
+        return True
+    if config.noise == "plant":
+        return dict(PLANT_NOISE)
+    raise ValueError(f"noise must be 'dablib' or 'plant', got {config.noise!r}.")
+
+
 def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
-
-
-def filtered_threshold_scale(detector, groups, config):
-    """Threshold multiplier that calibrates the persistence-filtered score.
-
-    ``FaultDetector`` calibrates its threshold on the raw score ``s`` of the
-    out-of-fold residuals; its persistence filter (``min_alarm_duration``
-    consecutive exceedances) then only lowers the false-alarm rate. Here the
-    same calibration (block maxima over ``block_length`` windows, rank
-    ``ceil((n + 1)(1 - false_alarm_rate))``, as ``calibration="block_max"``)
-    is applied to the *filtered* out-of-fold score ``min`` over the last
-    ``min_alarm_duration`` samples, so the filtered alarms meet the target
-    rate instead of undershooting it. Fault-free, out-of-fold data only.
-
-    Returns
-    -------
-    info : dict
-        ``scale`` (filtered threshold / ``calibrated_threshold_``),
-        ``n_windows``, ``exact`` (False if too few windows for the rank: the
-        largest window maximum is used).
-    """
-    from scipy.ndimage import minimum_filter1d
-
-    d = int(config.min_alarm_duration)
-    length = int(config.block_length)
-    raw = np.asarray(detector.oof_scores_, dtype=float)
-    g = np.asarray(groups)
-    maxima = []
-    for label in pd.unique(g):
-        seg = raw[g == label]
-        used = np.flatnonzero(~np.isnan(seg))
-        if used.size < max(d, length):
-            continue
-        seg = np.nan_to_num(seg[used[0] :], nan=0.0)
-        f = minimum_filter1d(
-            seg, size=d, mode="constant", cval=0.0, origin=(d - 1) // 2
-        )
-        f[: d - 1] = 0.0
-        n_blocks = f.shape[0] // length
-        maxima.extend(f[: n_blocks * length].reshape(n_blocks, length).max(axis=1))
-    maxima = np.sort(np.asarray(maxima))
-    n = maxima.shape[0]
-    if n == 0:
-        return {"scale": 1.0, "n_windows": 0, "exact": False}
-    rank = int(np.ceil((n + 1) * (1.0 - config.false_alarm_rate)))
-    exact = rank <= n
-    thr = maxima[min(rank, n) - 1]
-    return {
-        "scale": float(thr / detector.calibrated_threshold_),
-        "n_windows": n,
-        "exact": bool(exact),
-    }
 
 
 def make_dynamic(config):
@@ -375,17 +349,52 @@ def make_dynamic(config):
     )
 
 
-def make_detector(config, estimator=None):
-    """The benchmark's FaultDetector (unfitted) for a configuration.
+def benchmark_detector(config=None, **overrides):
+    """The unfitted :class:`~gmdh_sklearn.FaultDetector` of the benchmark.
+
+    The detector the default ``gmdh-damadics`` run fits, with its estimator
+    (one :class:`~gmdh_sklearn.DynamicGMDHRegressor` per output in the
+    seed's structure ``F = r_F(X, P1, P2, T1)``, ``X = r_X(CV, P1, P2,
+    T1)``). Fitted on the benchmark's identification records with their
+    record labels as ``groups`` (``detector.fit(X[SIGNALS], groups=...)``)
+    it gives exactly the benchmark's thresholds: the benchmark builds its
+    detector with this function and calibrates nothing outside it.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+        Settings (``None``: the default run).
+    **overrides
+        :class:`~gmdh_sklearn.FaultDetector` parameters set on the result
+        (``set_params``), e.g. ``statistic="instant"`` or
+        ``estimator__n_d=2``.
+
+    Returns
+    -------
+    detector : FaultDetector
+        Unfitted.
+
+    Notes
+    -----
+    Evaluation and calibration: one cross-validation pass over whole
+    records (5 folds); per-residual thresholds calibrated jointly on the
+    statistic that alarms (after the persistence filter of
+    ``min_alarm_duration`` samples and the ``alarm_hold``), at a
+    ``false_alarm_rate`` per window of ``block_length`` samples.
 
     Examples
     --------
-    >>> from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, make_detector
-    >>> make_detector(BenchmarkConfig()).outputs["F"]
-    ['X', 'P1', 'P2', 'T1']
+    >>> from gmdh_sklearn.damadics import benchmark_detector
+    >>> det = benchmark_detector()
+    >>> det.outputs["F"], det.calibration
+    (['X', 'P1', 'P2', 'T1'], 'block_max')
+    >>> benchmark_detector(statistic="instant").statistic
+    'instant'
     """
     from .. import FaultDetector
 
+    config = BenchmarkConfig() if config is None else config
+    estimator = config.extra.get("estimator")
     if estimator is None and config.model == "static":
         from sklearn.pipeline import make_pipeline
 
@@ -398,20 +407,50 @@ def make_detector(config, estimator=None):
         )
     elif estimator is None:
         estimator = make_dynamic(config)
-    return FaultDetector(
+    detector = FaultDetector(
         estimator,
         outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
         cv=min(5, max(2, config.n_id_records)),
         false_alarm_rate=config.false_alarm_rate,
         calibration=config.calibration,
         block_length=config.block_length,
+        statistic=config.statistic,
+        window=config.window,
+        drift=config.drift,
         threshold_scale=config.threshold_scale,
         min_alarm_duration=config.min_alarm_duration,
         alarm_hold=config.alarm_hold,
         washout=config.washout,
-        # folds x outputs in parallel (the estimator itself stays serial)
+        # folds in parallel (the estimator itself stays serial)
         n_jobs=config.n_jobs,
     )
+    return detector.set_params(**overrides)
+
+
+def identification_data(config=None):
+    """The benchmark's identification records: ``(X, groups)``.
+
+    ``X`` holds the columns of :data:`SIGNALS` of ``config.n_id_records``
+    fault-free records one after another, ``groups`` the record of every row.
+    ``benchmark_detector(config).fit(X, groups=groups)`` is the benchmark's
+    detector.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    X : DataFrame
+    groups : ndarray of int
+    """
+    config = BenchmarkConfig() if config is None else config
+    id_seeds = _purpose_seeds(config)[0]
+    frames, groups = _records(
+        config.n_id_records, config.id_duration, id_seeds, config.excitation,
+        noise=_noise(config),
+    )
+    return _concat(frames)[SIGNALS], groups
 
 
 def residual_alarms(detector, df):
@@ -448,7 +487,6 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
         sc["t_on"],
         sc["t_from"],
         sc["t_hor"],
-        hold=0,
         indices=_indices,
         fault_strength=fs,
         decision=decision,
@@ -465,8 +503,9 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
             index=df.index,
         )
     )
-    thr = _thr_dict(detector)
+    thr = band_of(detector)
     pre = (t >= sc["t_on"]) & (t < sc["t_from"])
+    row["pre_fault_alarm"] = float(dd[pre].mean()) if pre.any() else np.nan
     # The last 600 s before the horizon: the fault at (nearly) full strength,
     # past the onset transient.
     post = (t >= max(sc["t_from"], sc["t_hor"] - 600.0)) & (t < sc["t_hor"])
@@ -498,16 +537,9 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     return out, extra
 
 
-def _thr_dict(detector):
-    thr = detector.thresholds_
-    if isinstance(thr, pd.Series):
-        thr = thr.to_dict()
-    if isinstance(thr, dict):
-        return {
-            k: float(thr.get(k, thr.get(f"residual_{k}"))) for k in detector.outputs
-        }
-    arr = np.asarray(thr, dtype=float).ravel()
-    return {k: float(arr[j]) for j, k in enumerate(detector.outputs)}
+def band_of(detector):
+    """``{output: band}`` of a fitted detector (its ``thresholds_``)."""
+    return dict(zip(detector.outputs_, map(float, detector.thresholds_), strict=True))
 
 
 def _scenario_objects(cells, config):
@@ -596,17 +628,20 @@ def run_benchmark(config=None, progress=None):
         f"{config.id_duration:.0f} s ({config.excitation} excitation)",
     )
     t0 = time.perf_counter()
+    noise = _noise(config)
     id_frames, id_groups = _records(
-        config.n_id_records, config.id_duration, id_seeds, config.excitation
+        config.n_id_records, config.id_duration, id_seeds, config.excitation,
+        noise=noise,
     )
     X_id = _concat(id_frames)
     va_frames, va_groups = _records(
-        config.n_valid_records, config.id_duration, val_seeds, config.excitation
+        config.n_valid_records, config.id_duration, val_seeds, config.excitation,
+        noise=noise,
     )
     X_va = _concat(va_frames)
     timings["simulate_identification_s"] = time.perf_counter() - t0
 
-    detector = make_detector(config, config.extra.get("estimator"))
+    detector = benchmark_detector(config)
     t1 = None
     preds = {}
     if config.table1:
@@ -630,22 +665,15 @@ def run_benchmark(config=None, progress=None):
     )
     t0 = time.perf_counter()
     detector.fit(X_id[SIGNALS], groups=id_groups)
-    calib = {"scale": 1.0, "n_windows": None, "exact": None}
-    if config.calibrate_filtered and config.min_alarm_duration > 1:
-        # The out-of-fold model error has short spikes that the persistence
-        # filter removes; calibrate the threshold of the *filtered* score on
-        # the same out-of-fold, fault-free data, then refit with that scale.
-        calib = filtered_threshold_scale(detector, id_groups, config)
-        detector.set_params(threshold_scale=config.threshold_scale * calib["scale"])
-        detector.fit(X_id[SIGNALS], groups=id_groups)
-        _log(
-            progress,
-            f"threshold scale for the persistence-filtered score: "
-            f"{calib['scale']:.3f} ({calib['n_windows']} windows)",
-        )
     timings["detector_fit_s"] = time.perf_counter() - t0
-    thr = _thr_dict(detector)
-    _log(progress, "thresholds: " + ", ".join(f"{k} {v:.4g}" for k, v in thr.items()))
+    thr = band_of(detector)
+    calib = dict(detector.calibration_)
+    _log(
+        progress,
+        "thresholds: "
+        + ", ".join(f"{k} {v:.4g}" for k, v in thr.items())
+        + f" ({calib['n_scores']} out-of-fold windows of {config.block_length} s)",
+    )
 
     # Fault-free validation scenarios: DGen inputs, the Step-I time zones,
     # no fault, seeds never used above.
@@ -655,21 +683,18 @@ def run_benchmark(config=None, progress=None):
     for seed in ff_seeds:
         from . import fault_free_record
 
-        df = fault_free_record(1500, excitation="dgen", random_state=int(seed))
+        df = fault_free_record(
+            1500, excitation="dgen", random_state=int(seed), noise=noise
+        )
         t = df.index.to_numpy(dtype=float)
         alarms = residual_alarms(detector, df)
         dd = detector.predict(df[SIGNALS]) == -1
-        # Raw exceedances (no hold) for the per-sample false-alarm rate.
-        detector.set_params(alarm_hold=1)
-        any_alarm = detector.predict(df[SIGNALS]) == -1
-        detector.set_params(alarm_hold=config.alarm_hold)
         zone = (t >= 300.0) & (t < 1500.0)
         edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
         val_rows.append(
             {
                 "seed": int(seed),
                 "r_fd": float(dd[zone].mean()),
-                "alarm_rate": float(any_alarm[zone].mean()),
                 "false_detections": len(edges),
                 **{f"alarm_rate_{k}": float(v[zone].mean()) for k, v in alarms.items()},
             }
@@ -694,7 +719,8 @@ def run_benchmark(config=None, progress=None):
     # Independent noise per scenario: 44 realisations of the fault-free
     # stretch [t_on, t_from) instead of one shared by all (DABLib's fixed seeds).
     frames = run_scenarios(
-        scen, n_jobs=config.n_jobs, random_state=scen_seed, independent_noise=True
+        scen, n_jobs=config.n_jobs, random_state=scen_seed, independent_noise=True,
+        noise=noise,
     )
     timings["simulate_scenarios_s"] = time.perf_counter() - t0
     frames = list(frames.values()) if isinstance(frames, dict) else list(frames)
@@ -757,14 +783,17 @@ def summarize(scen_df, validation, t1, timings, cells=None):
     mean_tdt_big = float(big["t_dt"].mean()) if len(big) else np.nan
     n_big = int((scen_df["mode"] == "B").sum()) if n else 0
     fdr = float(validation["r_fd"].mean()) if len(validation) else np.nan
+    pre = (
+        float(scen_df["pre_fault_alarm"].mean())
+        if n and "pre_fault_alarm" in scen_df
+        else np.nan
+    )
     out = {
         "n_scenarios": n,
         "n_detected": n_det,
         "seed_detected_same_scenarios": n_detected_seed(cells),
         "false_detection_rate": fdr,
-        "false_alarm_rate_samples": float(validation["alarm_rate"].mean())
-        if len(validation)
-        else np.nan,
+        "pre_fault_rate": pre,
         "n_false_detections": int(validation["false_detections"].sum())
         if len(validation)
         else 0,

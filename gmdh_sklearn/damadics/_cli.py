@@ -60,6 +60,13 @@ def build_parser():
         help="residual generator: dynamic GMDH (default, the seed's) or static GMDH "
         "on lagged inputs (for comparison)",
     )
+    p.add_argument(
+        "--plant-noise",
+        action="store_true",
+        help="plant-like setting: sensor noise measured on the real actuator "
+        "(0.05 of the range on F, 0.025 on X, DABLib's on the inputs) and "
+        "identification on mixed DGen/random-step records",
+    )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     # Hidden: a small configuration for tests and smoke runs.
@@ -83,6 +90,8 @@ def config_from_args(args):
         table1=not args.no_table1,
         model=args.model,
     )
+    if getattr(args, "plant_noise", False):
+        cfg.noise, cfg.excitation = "plant", "mixed"
     if args.model == "static":
         cfg.washout = 10  # lag transient plus margin; the pipeline has no washout_
     if args.quick:

@@ -56,8 +56,8 @@ def summary_lines(result):
         f"False detection rate on {s['n_ff_scenarios']} fault-free validation "
         "scenarios "
         f"(DD incl. {cfg.alarm_hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
-        f"({s['n_false_detections']} false detections; per-sample alarm rate "
-        f"{100 * s['false_alarm_rate_samples']:.3f} %)  [bar ≤ 1 %: "
+        f"({s['n_false_detections']} false detections; pre-fault zones of the "
+        f"scenarios: {100 * s.get('pre_fault_rate', np.nan):.2f} %)  [bar ≤ 1 %: "
         f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
     )
     n, nd, seed_n = s["n_scenarios"], s["n_detected"], s["seed_detected_same_scenarios"]
@@ -100,6 +100,31 @@ def summary_lines(result):
             f"{cfg.compressed_ramp:.0f} s (run with --full for 86 400 s)."
         )
     return lines
+
+
+def setting_name(cfg):
+    """One-line name of the noise/identification setting of a run."""
+    noise = "DABLib noise"
+    if cfg.noise == "plant":
+        noise = "plant-like noise (F 0.05, X 0.025)"
+    return f"{noise}, {cfg.excitation} identification"
+
+
+def settings_table(result):
+    """One row per setting run: detected/44, r_fd, mean t_dt (big)."""
+    s = result.summary
+    plant = result.config.noise == "plant"
+    cmd = "`gmdh-damadics" + (" --plant-noise`" if plant else "`")
+    return [
+        "| setting | command | detected | r_fd fault-free runs | r_fd pre-fault zones "
+        "| mean t_dt (big) |",
+        "| --- | --- | --- | --- | --- | --- |",
+        f"| {setting_name(result.config)} | {cmd} "
+        f"| {s['n_detected']}/{s['n_scenarios']} "
+        f"| {100 * s['false_detection_rate']:.2f} % "
+        f"| {100 * s.get('pre_fault_rate', np.nan):.2f} % "
+        f"| {_fmt_s(s['mean_t_dt_big'])} s |",
+    ]
 
 
 def table1_markdown(t1):
@@ -274,6 +299,10 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         *[f"- {line}" for line in summary_lines(result)],
         "",
+        "## Settings",
+        "",
+        *settings_table(result),
+        "",
         "## Diagnosis",
         "",
         *[f"- {line}" for line in diagnosis_lines(result)],
@@ -395,29 +424,22 @@ def setup_lines(result):
         f"seed {cfg.random_state}). " + _startup_sentence(),
         "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
-        f"- Thresholds: `FaultDetector(calibration={cfg.calibration!r}, "
+        f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
+        f"{cfg.statistic!r}, calibration={cfg.calibration!r}, "
         f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
-        f"threshold_scale={cfg.threshold_scale:g})` on out-of-fold residuals "
-        f"({det.calibration_.get('n_folds', '?')} folds of whole records, "
-        f"{det.calibration_.get('n_scores', '?')} windows, washout "
-        f"{det.washout_} samples): at most a {cfg.false_alarm_rate:g} chance of a "
-        f"false alarm per {cfg.block_length}-s window. "
-        + (
-            f"The threshold is then calibrated the same way on the "
-            f"persistence-filtered out-of-fold score (minimum over "
-            f"{cfg.min_alarm_duration} samples: the model error has short spikes "
-            f"that no alarm would follow), which scales it by "
-            f"{result.calibration['scale']:.3f} "
-            f"({result.calibration['n_windows']} windows"
-            + (
-                ""
-                if result.calibration.get("exact")
-                else ", rank beyond the data: max used"
-            )
-            + "). "
-            if result.calibration.get("n_windows")
-            else ""
-        )
+        f"min_alarm_duration={cfg.min_alarm_duration}, alarm_hold={cfg.alarm_hold}, "
+        f"threshold_scale={cfg.threshold_scale:g})`"
+        + (f", EWMA window {cfg.window} s" if cfg.statistic == "ewma" else "")
+        + (f", CUSUM drift {cfg.drift:g} scales" if cfg.statistic == "cusum" else "")
+        + ". One cross-validation pass "
+        f"({det.calibration_.get('n_folds', '?')} folds of whole records, washout "
+        f"{det.washout_} samples); per-residual thresholds calibrated jointly on "
+        "the statistic that alarms (after persistence and hold) over "
+        f"{det.calibration_.get('n_scores', '?')} out-of-fold windows "
+        f"(rank {det.calibration_.get('rank', '?')}"
+        + ("" if det.calibration_.get("exact", True) else ": too few, max used")
+        + f"): at most a {cfg.false_alarm_rate:g} chance of a false alarm of the "
+        f"whole detector per {cfg.block_length}-s window. "
         + f"Bands: {thr}.",
         f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
         f"for {cfg.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
@@ -435,6 +457,6 @@ def setup_lines(result):
 
 
 def _thresholds(result):
-    from ._benchmark import _thr_dict
+    from ._benchmark import band_of
 
-    return _thr_dict(result.detector)
+    return band_of(result.detector)

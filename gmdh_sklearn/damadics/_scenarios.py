@@ -45,6 +45,38 @@ __all__ = [
 NOISE_STD = math.sqrt(5e-9 / 0.0025)
 _SINE_50HZ = 0.0025  # amplitude of the 50 Hz part of the transducer noise
 
+#: Sensor-noise sigmas (normalised units) measured on one hour of the real
+#: actuator at the sugar factory (std of first differences / sqrt 2): 35x and
+#: 17x DABLib's on F and X; the inputs keep DABLib's level. Pass as
+#: ``noise=PLANT_NOISE`` to any simulator function.
+PLANT_NOISE = {"F": 0.05, "X": 0.025}
+
+
+def _check_noise(noise):
+    """``True``/``False``, or ``{measurement: sigma}`` (others: NOISE_STD)."""
+    if isinstance(noise, (bool, np.bool_)):
+        return bool(noise)
+    if isinstance(noise, dict):
+        bad = sorted(set(noise) - set(MEASURED_COLUMNS) - {"L"})
+        if bad:
+            raise ValueError(
+                f"noise names unknown measurement(s) {bad}; use "
+                f"{list(MEASURED_COLUMNS)} (the others keep NOISE_STD)."
+            )
+        out = {}
+        for k, v in noise.items():
+            v = float(v)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(
+                    f"noise[{k!r}] must be a finite sigma >= 0, got {v!r}."
+                )
+            out[k] = v
+        return out
+    raise ValueError(
+        "noise must be True, False or a dict {measurement: sigma} (normalised "
+        f"units, e.g. PLANT_NOISE), got {noise!r}."
+    )
+
 INPUT_COLUMNS = ("CV", "P1", "P2", "T1")
 MEASURED_COLUMNS = ("CV", "P1", "P2", "T1", "X", "F")
 #: physical span of each normalised measurement (MODEL §2.1)
@@ -264,7 +296,8 @@ def _measurements(rec, n, fault_specs, gens, noise, index, *, physical_units,
     for name, v in pre.items():
         # DGen outputs the undisturbed CV; the tank loop's CV is the controller output
         if noise and name != "CV":
-            v = np.clip(v + gens[name].normal(0.0, NOISE_STD, n), 0.0, 1.0)
+            sigma = noise.get(name, NOISE_STD) if isinstance(noise, dict) else NOISE_STD
+            v = np.clip(v + gens[name].normal(0.0, sigma, n), 0.0, 1.0)
         if physical_units:
             v = v * SPANS[name]
         out[name] = pd.Series(v, index=index)
@@ -373,10 +406,13 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
         an array of signed fault values, one per 1-s sample and held for
         that second (custom schedules, any mode), or a scalar (constant).
         Values must lie in the fault's range (:data:`FAULTS`).
-    noise : bool, default=True
+    noise : bool or dict, default=True
         Add the transducer noise (sigma :data:`NOISE_STD` per sensor,
         independent streams) to the measurements, and the noise of the CV
         transducer (plus its 50 Hz part) to the CV entering the actuator.
+        A dict ``{measurement: sigma}`` sets the sensor-noise level of the
+        named measurements (e.g. :data:`PLANT_NOISE`), the others keep
+        :data:`NOISE_STD`.
     random_state : None, int, numpy Generator or SeedSequence, default=None
         Seed of all noise streams; the same seed gives identical data.
     physical_units : bool, default=False
@@ -428,6 +464,7 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
         raise ValueError(
             f"interpolation must be 'linear' or 'zoh', got {interpolation!r}"
         )
+    noise = _check_noise(noise)
     u, index = _input_array(inputs, physical_units)
     n = u.shape[1]
     specs = _parse_faults(faults, n)
@@ -690,7 +727,8 @@ def run_scenario(scenario, *, noise=True, random_state=None, verbose=False):
     Parameters
     ----------
     scenario : Scenario
-    noise : bool, default=True
+    noise : bool or dict, default=True
+        As in :func:`simulate`.
     random_state : None, int, numpy Generator or SeedSequence, default=None
         Noise seed. The noise streams do not depend on the fault, so a
         fault-free run (:func:`fault_free_record`) with the same seed has
@@ -712,6 +750,7 @@ def run_scenario(scenario, *, noise=True, random_state=None, verbose=False):
     (18, 0.25)
     """
     sc = _check_scenario(scenario)
+    noise = _check_noise(noise)
     return _dgen_chunk([_scenario_item(sc)], [_seed_sequence(random_state)],
                        noise, verbose)[0]
 
@@ -727,7 +766,8 @@ def run_scenarios(scenarios, *, noise=True, n_jobs=None, random_state=None,
     Parameters
     ----------
     scenarios : iterable of Scenario
-    noise : bool, default=True
+    noise : bool or dict, default=True
+        As in :func:`simulate`.
     n_jobs : int or None, default=None
         joblib workers (None = 1 unless inside a ``joblib.parallel_config``).
     random_state : None, int, numpy Generator or SeedSequence, default=None
@@ -751,6 +791,7 @@ def run_scenarios(scenarios, *, noise=True, n_jobs=None, random_state=None,
     [950, 950]
     """
     scenarios = [_check_scenario(s) for s in scenarios]
+    noise = _check_noise(noise)
     if not scenarios:
         return []
     root = _seed_sequence(random_state)
@@ -810,7 +851,8 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
         P1 slowly varying in 3.3..3.7 MPa (knots every 60 s), P2 in
         2.55..2.65 MPa (knots every 20 s), T1 in 35..50 degC (knots every
         600 s), all smooth (monotone cubic between random knots).
-    noise : bool, default=True
+    noise : bool or dict, default=True
+        As in :func:`simulate`.
     random_state : None, int, numpy Generator or SeedSequence, default=None
         Seeds the noise and, for ``"random"``, the excitation.
     cv_range : tuple of float, default=(0.25, 0.9)
@@ -834,6 +876,7 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
     ((200, 8), 0)
     """
     n = _check_duration(duration_s)
+    noise = _check_noise(noise)
     if excitation not in ("dgen", "random"):
         raise ValueError(f"excitation must be 'dgen' or 'random', got {excitation!r}")
     root = _seed_sequence(random_state)

@@ -1,8 +1,9 @@
 """Scoring one Step-I scenario: decision signal, detection, DM_F / DM_X.
 
-The detector's alarms (after its persistence filter) become the benchmark's
-binary detection decision DD by an *alarm hold* (off-delay): DD stays high
-for ``hold`` seconds after the last alarm sample. Why: in the DGen setting
+The detector's alarms (after its persistence filter and its alarm hold,
+``FaultDetector(alarm_hold=...)``: an off-delay that keeps an alarm high for
+``alarm_hold`` seconds after the last exceedance) are the benchmark's binary
+detection decision DD. Why the hold: in the DGen setting
 several faults are visible only during part of the 100-s CV cycle (F' is
 clipped at 1 for about a quarter of it, and a clogged valve only differs at
 the top of its travel), so the raw alarm pulses once per cycle; an operator
@@ -20,7 +21,7 @@ is already high at ``t_from`` (a false alarm running into the fault) and
 never re-rises leaves ``t_dt`` undeterminable and does not count.
 
 Which residual: a residual is credited (``DM_F`` / ``DM_X`` / ``DM_F,X``)
-when the hold of its own alarms covers at least ``min_share`` (default half)
+when its own (held) alarms cover at least ``min_share`` (default half)
 of the detected stretch ``[t_edge, t_hor)`` — it saw the fault for most of
 the time the decision was up, not just a last blip. If no residual reaches
 the share on its own (they alternate), the one with the largest share is
@@ -30,38 +31,6 @@ named.
 import numpy as np
 
 from ._tables import detection_label
-
-
-def hold_decision(alarm, hold):
-    """Alarm with an off-delay: high until ``hold`` samples after each alarm.
-
-    Parameters
-    ----------
-    alarm : array-like of bool, shape (n_samples,)
-    hold : int
-        Samples the decision stays high after the last alarm sample
-        (0 = the alarm itself).
-
-    Returns
-    -------
-    dd : ndarray of bool, shape (n_samples,)
-
-    Examples
-    --------
-    >>> from gmdh_sklearn.damadics._scoring import hold_decision
-    >>> hold_decision([0, 1, 0, 0, 0, 0], 2).astype(int).tolist()
-    [0, 1, 1, 1, 0, 0]
-    """
-    a = np.asarray(alarm, dtype=bool).ravel()
-    hold = int(hold)
-    if hold < 0:
-        raise ValueError(f"hold must be >= 0 samples, got {hold}.")
-    if hold == 0 or not a.any():
-        return a.copy()
-    # Running "time since last alarm" through a cumulative max of indices.
-    idx = np.where(a, np.arange(a.size), -(hold + 1))
-    last = np.maximum.accumulate(idx)
-    return (np.arange(a.size) - last) <= hold
 
 
 def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
@@ -117,7 +86,6 @@ def score_residual_alarms(
     t_from,
     t_hor,
     *,
-    hold,
     indices=None,
     fault_strength=None,
     min_share=0.5,
@@ -130,13 +98,11 @@ def score_residual_alarms(
     ----------
     alarms : mapping
         ``{output: bool array}`` — each residual's alarms (after the
-        detector's persistence filter), e.g. ``{"F": a_F, "X": a_X}``.
+        detector's persistence filter and hold), e.g. ``{"F": a_F, "X": a_X}``.
     time : array-like of float
         Time stamps (s).
     t_on, t_from, t_hor : float
         Benchmark zones (MODEL.md §5.3).
-    hold : int
-        Alarm hold in samples (see :func:`hold_decision`).
     indices : callable, optional
         ``indices(dd, time, fault_strength, t_on, t_from, t_hor) -> dict``
         computing the DAMADICS indices of the decision (``t_dt``, ``r_fd``,
@@ -151,8 +117,7 @@ def score_residual_alarms(
         hold).
     decision : array-like of bool, optional
         The combined decision DD if the detector provides it (e.g.
-        ``FaultDetector.predict(X) == -1``, hold included); default: the
-        OR of ``alarms``, held for ``hold`` samples.
+        ``FaultDetector.predict(X) == -1``); default: the OR of ``alarms``.
 
     Returns
     -------
@@ -167,7 +132,7 @@ def score_residual_alarms(
     >>> from gmdh_sklearn.damadics._scoring import score_residual_alarms
     >>> t = np.arange(20.0)
     >>> a = {"F": t >= 12, "X": np.zeros(20, bool)}
-    >>> r = score_residual_alarms(a, t, 2, 10, 20, hold=0)
+    >>> r = score_residual_alarms(a, t, 2, 10, 20)
     >>> r["label"], r["t_edge"]  # X never alarmed: F alone is credited
     ('DM_F', 12.0)
     """
@@ -183,7 +148,7 @@ def score_residual_alarms(
     for v in arrs.values():
         combined |= v
     if decision is None:
-        dd = hold_decision(combined, hold)
+        dd = combined
     else:
         dd = np.asarray(decision, dtype=bool).ravel()
         if dd.shape[0] != t.shape[0]:
@@ -196,7 +161,7 @@ def score_residual_alarms(
     if detected:
         stretch = (t >= t_edge) & (t < t_hor)
         share = {
-            k: float(hold_decision(v, hold)[stretch].mean()) for k, v in arrs.items()
+            k: float(v[stretch].mean()) for k, v in arrs.items()
         }
         by = [k for k in names if share[k] >= min_share]
         if not by:
