@@ -236,7 +236,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     """
 
     _parameter_constraints: ClassVar[dict] = {
-        "estimator": [HasMethods(["fit", "predict"]), None],
+        "estimator": [
+            HasMethods(["fit", "predict"]),
+            HasMethods(["fit", "transform", "get_feature_names_out"]),
+            None,
+        ],
         "outputs": [dict, list, tuple, str, Integral, None],
         "cv": ["cv_object"],
         "false_alarm_rate": [Interval(Real, 0, 0.5, closed="neither")],

@@ -516,3 +516,194 @@ def test_metadata_routing_carries_groups_to_fit():
     # one fold per experiment; 3 fault-free stretches, washout after each
     assert info["n_folds"] == 3 and info["n_fault_free"] == 3300
     assert info["n_scores"] == 3300 - 3 * 40
+
+
+# ---------------------------------------------------------------------------
+# issue 8: bad input in the detector
+# ---------------------------------------------------------------------------
+def _h_record():
+    from gmdh_sklearn.damadics import fault_free_record
+
+    return fault_free_record(1500, random_state=0)[["CV", "P1", "P2", "T1", "X", "F"]]
+
+
+def test_issue8_case01_default_outputs_string_columns():
+    H = _h_record()
+    det = FaultDetector(LinearRegression()).fit(H)  # documented: last column
+    assert det.outputs_ == {"F": ["CV", "P1", "P2", "T1", "X"]}
+    assert det.get_feature_names_out().tolist() == ["residual_F"]
+    assert det.predict(H).shape == (1500,)
+
+
+def test_issue8_case02_nan_groups_rejected():
+    H = _h_record()
+    det = FaultDetector(LinearRegression()).fit(H)
+    bad = np.r_[np.zeros(750), np.full(750, np.nan)]
+    for method in (det.predict, det.transform, det.decision_function,
+                   det.predict_residual_alarms):
+        with pytest.raises(ValueError, match="missing or infinite label"):
+            method(H, groups=bad)
+    with pytest.raises(ValueError, match="missing or infinite label"):
+        FaultDetector(LinearRegression()).fit(H, groups=bad)
+    lists = np.empty(1500, dtype=object)
+    lists[:] = [[0]] * 1500
+    with pytest.raises(ValueError, match="unhashable"):
+        det.predict(H, groups=lists)
+
+
+def test_issue8_case13_cv_indices_outside_the_data():
+    H = _h_record()
+    cv = [(np.arange(100), np.arange(5000, 5100))]
+    with pytest.raises(ValueError, match="cv fold 0 has test indices outside"):
+        FaultDetector(LinearRegression(), ["F"], cv=cv).fit(H)
+    cv = [(np.arange(-5, 100), np.arange(200, 300))]
+    with pytest.raises(ValueError, match="train indices outside"):
+        FaultDetector(LinearRegression(), ["F"], cv=cv).fit(H)
+
+
+# ---------------------------------------------------------------------------
+# per-residual calibration, accumulating statistics
+# ---------------------------------------------------------------------------
+def test_one_residuals_tail_never_sets_anothers_band(train):
+    """A residual with a heavy out-of-fold tail keeps its own band."""
+    X = train.copy()
+    rng = np.random.default_rng(3)
+    spikes = rng.choice(3000, 60, replace=False)
+    X.loc[spikes, "y2"] += 0.5  # y2 has 25-sigma outliers, y1 none
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05).fit(X)
+    clean = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05).fit(train)
+    # y1's band is what it is without y2's outliers (within sampling noise)
+    assert det.statistic_thresholds_[0] == pytest.approx(
+        clean.statistic_thresholds_[0], rel=0.15
+    )
+    assert det.statistic_thresholds_[0] < 4  # not pulled to y2's 25 scales
+    # jointly: the whole detector meets the rate on the calibration data
+    oof = det.oof_statistics_
+    ok = ~np.isnan(oof[:, 0])
+    any_alarm = np.any(oof[ok] > det.statistic_thresholds_, axis=1)
+    assert any_alarm.mean() <= 0.05
+
+
+def test_calibrate_joint_known_answer():
+    from gmdh_sklearn._thresholds import calibrate_joint
+
+    a = np.arange(1.0, 11.0)  # residual 0: 1..10
+    b = 10 * a[::-1]  # residual 1: 100..10, reversed in time
+    seg = np.zeros(10, dtype=int)
+    thr, info = calibrate_joint(np.column_stack([a, b]), seg, false_alarm_rate=0.3)
+    # joint rank of each sample = max(rank_a, rank_b) = max(k, 11 - k), k=1..10
+    # -> sorted 6,6,7,7,8,8,9,9,10,10; conformal rank ceil(11 * 0.7) = 8 -> 9
+    assert info["rank"] == 8 and info["common_rank"] == 9
+    assert_allclose(thr, [9.0, 90.0])
+    assert info["n_scores"] == 10 and info["exact"]
+    # alarms on the calibration data: rank > 9 in either residual, 2 of 10
+    alarms = (a > thr[0]) | (b > thr[1])
+    assert alarms.sum() == 2
+
+
+def test_evaluate_residuals_known_answers():
+    from gmdh_sklearn._thresholds import evaluate_residuals
+
+    z = np.array([1.0, 1.0, 1.0, -3.0, 0.0, 2.0])
+    seg = np.array([0, 0, 0, 0, 1, 1])
+    assert_allclose(evaluate_residuals(z, seg)[:, 0], np.abs(z))
+    # EWMA with window 3 -> lambda 0.5, restarted at the new segment
+    e = evaluate_residuals(z, seg, statistic="ewma", window=3)[:, 0]
+    assert_allclose(e, [0.5, 0.75, 0.875, 1.0625, 0.0, 1.0])
+    # CUSUM with drift 0.5: S+ 0.5, 1, 1.5, 0 | 0, 1.5; S- 0, 0, 0, 2.5 | 0, 0
+    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5)[:, 0]
+    assert_allclose(c, [0.5, 1.0, 1.5, 2.5, 0.0, 1.5])
+    # washout: the memory starts after it
+    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5, washout=2)[:, 0]
+    assert_allclose(c, [0.0, 0.0, 0.5, 2.5, 0.0, 0.0])
+    assert z[3] == -3.0  # input not modified
+
+
+@pytest.mark.parametrize("statistic", ["ewma", "cusum"])
+def test_accumulating_statistic_meets_the_rate(train, statistic):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, statistic=statistic,
+                        calibration="block_max", block_length=100,
+                        false_alarm_rate=0.05).fit(train)
+    fresh = plant(40000, seed=11)
+    alarms = det.predict(fresh) == -1
+    windows = alarms[: 40000 // 100 * 100].reshape(-1, 100).any(axis=1)
+    assert windows.mean() <= 2 * 0.05
+    assert det.calibration_["statistic"] == statistic
+
+
+def test_small_bias_missed_by_instant_caught_by_accumulating():
+    """Package data with plant-like sensor noise (PLANT_NOISE): a persistent
+    flow-sensor bias of one noise sigma (-0.05, as injected in the real
+    record) is invisible per sample; an EWMA or a CUSUM, calibrated to the
+    same per-window false-alarm rate, catches it."""
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import PolynomialFeatures
+
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_record
+
+    cols = ["CV", "P1", "P2", "T1", "X", "F"]
+    train = pd.concat(
+        [fault_free_record(1200, random_state=s, noise=PLANT_NOISE)[cols]
+         for s in range(4)], ignore_index=True)
+    groups = np.repeat(np.arange(4), 1200)
+    test = fault_free_record(1800, random_state=9, noise=PLANT_NOISE)[cols]
+    test.loc[900:, "F"] -= PLANT_NOISE["F"]
+    common = {"outputs": {"F": ["X", "P1", "P2", "T1"]}, "cv": 4, "washout": 60,
+              "calibration": "block_max", "block_length": 300,
+              "false_alarm_rate": 0.1}
+    share = {}
+    for stat in ("instant", "ewma", "cusum"):
+        det = FaultDetector(
+            make_pipeline(PolynomialFeatures(3), LinearRegression()),
+            statistic=stat, window=60, drift=0.5, **common,
+        ).fit(train, groups=groups)
+        a = det.predict(test) == -1
+        share[stat] = (a[60:900].mean(), a[900:].mean())
+    assert share["instant"][1] < 0.05, share
+    assert share["ewma"][1] > 0.3, share
+    assert share["cusum"][1] > 0.8, share
+    assert all(pre < 0.02 for pre, _ in share.values()), share
+
+
+# ---------------------------------------------------------------------------
+# ResidualGenerator
+# ---------------------------------------------------------------------------
+def test_residual_generator_named_residuals_same_output(train):
+    from gmdh_sklearn import ResidualGenerator
+
+    gen = ResidualGenerator(
+        LinearRegression(),
+        {"y1_a": ("y1", ["u1"]), "y1_b": ("y1", ["u2"]), "y2": ["u2"]},
+    ).fit(train)
+    assert gen.get_feature_names_out().tolist() == [
+        "residual_y1_a", "residual_y1_b", "residual_y2"]
+    assert gen.measured_ == {"y1_a": "y1", "y1_b": "y1", "y2": "y2"}
+    r = gen.transform(train)
+    pred = gen.estimators_["y1_b"].predict(train[["u2"]].to_numpy())
+    assert_allclose(r[:, 1], train["y1"] - pred)
+    # the detector takes a generator whole
+    det = FaultDetector(gen, cv=3).fit(train)
+    assert det.get_feature_names_out().tolist() == gen.get_feature_names_out().tolist()
+    with pytest.raises(ValueError, match="outputs=None"):
+        FaultDetector(gen, OUTPUTS).fit(train)
+    with pytest.raises(ValueError, match="names a residual twice"):
+        ResidualGenerator(LinearRegression(), ["y1", "y1"]).fit(train)
+
+
+def test_residual_generator_routes_groups():
+    from gmdh_sklearn import ResidualGenerator
+
+    X = plant(1000, seed=12)
+    groups = np.r_[np.zeros(500), np.ones(500)]
+    gen = ResidualGenerator(FirstOrderOE(), OUTPUTS).fit(X, groups=groups)
+    # legacy (routing off): FirstOrderOE accepts groups, so it restarts at 500
+    assert_allclose(gen.transform(X, groups=groups)[500:], gen.transform(X.iloc[500:]))
+    with config_context(enable_metadata_routing=True):
+        est = FirstOrderOE().set_fit_request(groups=True).set_predict_request(
+            groups=True)
+        gen2 = ResidualGenerator(est, OUTPUTS).fit(X, groups=groups)
+        r2 = gen2.transform(X, groups=groups)
+    assert_allclose(r2, gen.transform(X, groups=groups))
+    # a model without groups is simulated once per segment
+    lin = ResidualGenerator(LinearRegression(), OUTPUTS).fit(X)
+    assert_allclose(lin.transform(X, groups=groups), lin.transform(X))
