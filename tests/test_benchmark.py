@@ -368,3 +368,27 @@ def test_parse_scenarios_numbers(nums):
     cells = step1_cells()
     got = parse_scenarios(",".join(map(str, nums)))
     assert got == [c for c in cells if c in {cells[k - 1] for k in nums}]
+
+
+def test_users_detector_is_the_benchmarks():
+    """benchmark_detector() fitted on the identification records gives exactly
+    the thresholds of the benchmark run (small configuration)."""
+    from gmdh_sklearn.damadics import benchmark_detector
+    from gmdh_sklearn.damadics._benchmark import (
+        BenchmarkConfig,
+        identification_data,
+        run_benchmark,
+    )
+
+    cfg = BenchmarkConfig(
+        n_id_records=2, id_duration=500, n_valid_records=1, n_ff_scenarios=1,
+        scenarios=[("f18", "B")], table1=False, max_layers=1, n_select=2,
+        block_length=100, false_alarm_rate=0.2,
+    )
+    res = run_benchmark(cfg)
+    X, groups = identification_data(cfg)
+    det = benchmark_detector(cfg).fit(X, groups=groups)
+    np.testing.assert_array_equal(det.thresholds_, res.detector.thresholds_)
+    assert det.calibration_["n_scores"] == res.detector.calibration_["n_scores"]
+    # overrides are FaultDetector parameters
+    assert benchmark_detector(cfg, statistic="cusum").statistic == "cusum"
