@@ -392,3 +392,25 @@ def test_users_detector_is_the_benchmarks():
     assert det.calibration_["n_scores"] == res.detector.calibration_["n_scores"]
     # overrides are FaultDetector parameters
     assert benchmark_detector(cfg, statistic="cusum").statistic == "cusum"
+
+
+def test_plant_noise_cli_option_and_simulator_levels():
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_record
+    from gmdh_sklearn.damadics._benchmark import _noise
+    from gmdh_sklearn.damadics._cli import build_parser, config_from_args
+
+    cfg = config_from_args(build_parser().parse_args(["--plant-noise"]))
+    assert cfg.noise == "plant" and cfg.excitation == "mixed"
+    assert _noise(cfg) == PLANT_NOISE
+    cfg = config_from_args(build_parser().parse_args([]))
+    assert cfg.noise == "dablib" and cfg.excitation == "dgen" and _noise(cfg) is True
+    # the level is per measurement; the same seed keeps the same streams
+    a = fault_free_record(3000, random_state=3, noise=False)
+    b = fault_free_record(3000, random_state=3, noise={"X": 0.025})
+    c = fault_free_record(3000, random_state=3)
+    assert np.std(b["X"] - a["X"]) == pytest.approx(0.025, rel=0.1)
+    np.testing.assert_array_equal(b["F"], c["F"])
+    with pytest.raises(ValueError, match="unknown measurement"):
+        fault_free_record(10, noise={"Q": 0.1})
+    with pytest.raises(ValueError, match="sigma >= 0"):
+        fault_free_record(10, noise={"F": -1.0})

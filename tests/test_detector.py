@@ -707,3 +707,17 @@ def test_residual_generator_routes_groups():
     # a model without groups is simulated once per segment
     lin = ResidualGenerator(LinearRegression(), OUTPUTS).fit(X)
     assert_allclose(lin.transform(X, groups=groups), lin.transform(X))
+
+
+def test_one_failed_experiment_warns_and_keeps_other_bands():
+    """A model that fails on one held-out record must not silently widen the
+    band: the detector names the record; the other residual's band is kept."""
+    X = plant(3000, seed=0)
+    X.loc[2200:2219, "y2"] += 1.0  # the model fails on record 4 (50 sigmas)
+    groups = np.repeat(np.arange(6), 500)
+    with pytest.warns(UserWarning, match=r"residual 'y2'.*experiment\(s\) \[4\]"):
+        det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(X, groups=groups)
+    clean = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(
+        plant(3000, seed=0), groups=groups
+    )
+    assert det.thresholds_[0] == pytest.approx(clean.thresholds_[0], rel=0.15)

@@ -54,6 +54,8 @@ PLANT_NOISE
     Sensor-noise sigmas measured on the real actuator (``noise=PLANT_NOISE``).
 benchmark_detector(config=None, **overrides)
     The unfitted FaultDetector of the ``gmdh-damadics`` benchmark.
+identification_data(config=None)
+    Its identification records ``(X, groups)``.
 
 Output columns: ``CV, P1, P2, T1, X, F`` (plus ``L`` for the tank loop,
 ``Pz, CVI, Ps`` when ``extended=True``), ``fault`` (active fault id, 0 if
@@ -71,7 +73,7 @@ Examples
 True
 """
 
-from ._benchmark import benchmark_detector
+from ._benchmark import benchmark_detector, identification_data
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
 from ._scenarios import (
     NOISE_STD,
@@ -98,6 +100,7 @@ __all__ = [
     "dgen_inputs",
     "fault_free_record",
     "fault_info",
+    "identification_data",
     "run_scenario",
     "run_scenarios",
     "simulate",
