@@ -22,6 +22,7 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from . import _bands
 from ._residuals import ResidualGenerator
 from ._segments import check_groups, segment_ids
 from ._thresholds import (
@@ -134,6 +135,15 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Residual evaluation, see above. ``"instant"`` is the seed's test;
         the benchmark (:func:`gmdh_sklearn.damadics.benchmark_detector`)
         selects its own by measurement, see its report.
+    band : {"constant", "adaptive"}, default="constant"
+        ``"constant"``: one band per residual. ``"adaptive"``: a band that
+        follows the operating point: each residual is divided by a model of
+        its local scale (a gradient-boosted regressor of the log of its
+        smoothed magnitude on the model's inputs, their change and the
+        model's prediction, never the measured output), cross-fitted over
+        the folds so that the normalised out-of-fold residuals stay honest,
+        then calibrated as above. The band at each sample is
+        :meth:`bands`.
     window : int >= 1, default=30
         Effective window (samples) of the EWMA (weight ``2 / (window +
         1)``).
@@ -168,7 +178,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     outputs_ : dict
         Residual name -> list of input names.
     scales_, centers_ : ndarray of shape (n_residuals,)
-        Residual scales and centres (zero for ``"instant"``).
+        Residual scales and centres (zero for ``"instant"`` with a constant
+        band).
+    scale_models_ : list of regressors or None
+        The local-scale model of each residual (``band="adaptive"``).
     calibrated_thresholds_ : ndarray of shape (n_residuals,)
         Out-of-fold thresholds on each residual's filtered statistic (units
         of its scale) before ``threshold_scale``.
@@ -247,6 +260,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         "calibration": [StrOptions({"quantile", "block_max"})],
         "block_length": [Interval(Integral, 1, None, closed="left")],
         "statistic": [StrOptions({"instant", "ewma", "cusum"})],
+        "band": [StrOptions({"constant", "adaptive"})],
         "window": [Interval(Integral, 1, None, closed="left")],
         "drift": [Interval(Real, 0, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
@@ -267,6 +281,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         calibration="quantile",
         block_length=100,
         statistic="instant",
+        band="constant",
         window=30,
         drift=0.5,
         threshold_scale=1.0,
@@ -283,6 +298,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         self.calibration = calibration
         self.block_length = block_length
         self.statistic = statistic
+        self.band = band
         self.window = window
         self.drift = drift
         self.threshold_scale = threshold_scale
@@ -450,9 +466,12 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         final = results[-1][0]
 
         # held-out residuals of every fold, one segment per restart
-        parts, segs, rows, pos_all, wash_all = [], [], [], [], []
+        parts, segs, rows, pos_all, wash_all, fold_all = [], [], [], [], [], []
         seg_offset = 0
-        for (_, test), (gen, resid) in zip(folds, results[:-1], strict=True):
+        for i, ((_, test), (gen, resid)) in enumerate(
+            zip(folds, results[:-1], strict=True)
+        ):
+            fold_all.append(np.full(test.shape[0], i))
             seg = segment_of(test)
             washout = gen.washout_ if self.washout == "auto" else int(self.washout)
             parts.append(resid)
@@ -466,6 +485,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         rows = np.concatenate(rows)
         pos = np.concatenate(pos_all)
         wash = np.concatenate(wash_all)
+        fold = np.concatenate(fold_all)
         used = pos >= wash
         if not used.any():
             raise ValueError(
@@ -475,7 +495,13 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
                 "fewer folds (cv), or a smaller washout."
             )
 
-        stats, thresholds, info = self._calibrate(resid, segment, used)
+        local = None
+        self.scale_models_ = None
+        if self.band == "adaptive":
+            local, self.scale_models_ = self._fit_bands(
+                X[rows], resid, segment, used, fold, final
+            )
+        stats, thresholds, info = self._calibrate(resid, segment, used, local)
         shortest = self._shortest_segment(segment[used])
         if self.statistic == "ewma" and self.window > shortest:
             warnings.warn(
@@ -527,7 +553,34 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         self.calibration_ = info
         return self
 
-    def _calibrate(self, resid, segment, used):
+    def _fit_bands(self, X, resid, segment, used, fold, generator):
+        """Cross-fitted relative local scales and the final scale models."""
+        local = np.ones_like(resid)
+        models = []
+        scales = robust_scale(resid[used], self.scale)
+        center = np.median(resid[used], axis=0)
+        for j, (_, o, ins) in enumerate(generator._triples):
+            feat = _bands.scale_features(X[:, ins], X[:, o] - resid[:, j], segment)
+            r = resid[used, j] - center[j]
+            local[used, j] = _bands.cross_fitted_scale(
+                feat[used], r, segment[used], fold[used], scales[j]
+            )
+            models.append(
+                _bands.fit_scale_model(feat[used], r, segment[used], scales[j])
+            )
+        return local, models
+
+    def _local_scale(self, X, resid, segment):
+        """Relative local scale of every residual at every sample."""
+        if self.scale_models_ is None:
+            return None
+        local = np.ones_like(resid)
+        for j, (_, o, ins) in enumerate(self.generator_._triples):
+            feat = _bands.scale_features(X[:, ins], X[:, o] - resid[:, j], segment)
+            local[:, j] = _bands.relative_scale(self.scale_models_[j], feat)
+        return local
+
+    def _calibrate(self, resid, segment, used, local=None):
         """Scales, centres and per-residual thresholds from out-of-fold residuals.
 
         ``used`` marks the samples past each held-out segment's washout.
@@ -535,12 +588,12 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         (the caller warns and stores).
         """
         self.scales_ = robust_scale(resid[used], self.scale)
-        if self.statistic == "instant":
+        if self.statistic == "instant" and self.band == "constant":
             self.centers_ = np.zeros(resid.shape[1])
         else:
             self.centers_ = np.median(resid[used], axis=0)
         # the per-fold washout: zero the statistic where each fold washes out
-        stats = self._filtered(resid, segment, wash_mask=~used)
+        stats = self._filtered(resid, segment, wash_mask=~used, local=local)
         thresholds, info = calibrate_joint(
             stats[used],
             segment[used],
@@ -618,9 +671,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             return [str(j) for j in range(m)]
 
     # ------------------------------------------------------ the statistic
-    def _filtered(self, resid, segment, wash_mask=None):
+    def _filtered(self, resid, segment, wash_mask=None, local=None):
         """Filtered per-residual statistic of raw residuals (what alarms)."""
         z = (resid - self.centers_) / self.scales_
+        if local is not None:
+            z = z / local
         if wash_mask is not None:
             # fit: per-fold washouts, given as a mask
             z = np.where(wash_mask[:, None], 0.0, z)
@@ -660,11 +715,34 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             if groups is None
             else segment_ids(groups=groups)
         )
-        return self.generator_._residuals(X, segment), segment
+        return self.generator_._residuals(X, segment), segment, X
 
     def _statistics(self, X, groups):
-        resid, segment = self._residuals(X, groups)
-        return self._filtered(resid, segment)
+        resid, segment, X = self._residuals(X, groups)
+        local = self._local_scale(X, resid, segment)
+        return self._filtered(resid, segment, local=local)
+
+    def bands(self, X, groups=None):
+        """Band of every residual's statistic at every sample, in its unit.
+
+        Constant (``thresholds_``) for ``band="constant"``; with
+        ``band="adaptive"`` ``thresholds_`` times the predicted local scale
+        (relative to the global one) at each sample.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        bands : ndarray of shape (n_samples, n_residuals)
+        """
+        resid, segment, X = self._residuals(X, groups)
+        local = self._local_scale(X, resid, segment)
+        if local is None:
+            return np.broadcast_to(self.thresholds_, resid.shape).copy()
+        return local * self.thresholds_
 
     def transform(self, X, groups=None):
         """Residuals ``measured - model`` of every residual.

@@ -721,3 +721,29 @@ def test_one_failed_experiment_warns_and_keeps_other_bands():
         plant(3000, seed=0), groups=groups
     )
     assert det.thresholds_[0] == pytest.approx(clean.thresholds_[0], rel=0.15)
+
+
+def _heteroscedastic_plant(n, seed):
+    df = plant(n, seed, noise=0.0)
+    rng = np.random.default_rng(seed + 100)
+    df["y1"] += 0.02 * rng.normal(size=n)
+    df["y2"] += (0.005 + 0.08 * (df["u2"] > 0.3)) * rng.normal(size=n)
+    return df
+
+
+def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
+    train = _heteroscedastic_plant(6000, 0)
+    kw = {"calibration": "block_max", "block_length": 100, "false_alarm_rate": 0.05}
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, band="adaptive", **kw).fit(train)
+    fresh = _heteroscedastic_plant(40000, 1)
+    alarms = det.predict(fresh) == -1
+    windows = alarms[: 40000 // 100 * 100].reshape(-1, 100).any(axis=1)
+    assert windows.mean() <= 2 * 0.05
+    bands = det.bands(fresh)
+    noisy = (fresh["u2"] > 0.3).to_numpy()
+    # y2's band is wider where its noise is, y1's (homoscedastic) barely moves
+    assert np.median(bands[noisy, 1]) > 1.3 * np.median(bands[~noisy, 1])
+    assert np.median(bands[noisy, 0]) < 1.2 * np.median(bands[~noisy, 0])
+    const = FaultDetector(FirstOrderOE(), OUTPUTS, **kw).fit(train)
+    assert_allclose(const.bands(fresh), np.broadcast_to(const.thresholds_, (40000, 2)))
+    assert len(det.scale_models_) == 2 and const.scale_models_ is None

@@ -123,6 +123,9 @@ class BenchmarkConfig:
         ``FaultDetector(statistic=...)``: residual evaluation (``"instant"``,
         ``"ewma"``, ``"cusum"``), see :func:`benchmark_detector` for the
         default and why.
+    band : str
+        ``FaultDetector(band=...)``: ``"adaptive"`` (a band that follows the
+        operating point, the default) or ``"constant"``.
     window : int
         EWMA window (samples).
     drift : float
@@ -179,11 +182,12 @@ class BenchmarkConfig:
     calibration: str = "block_max"
     block_length: int = 600
     threshold_scale: float = 1.0
-    min_alarm_duration: int = 3
+    min_alarm_duration: int = 1
     alarm_hold: int = 100
     washout: object = 60
     model: str = "dynamic"
     statistic: str = "instant"
+    band: str = "adaptive"
     window: int = 30
     drift: float = 0.5
     noise: str = "dablib"
@@ -382,6 +386,21 @@ def benchmark_detector(config=None, **overrides):
     ``min_alarm_duration`` samples and the ``alarm_hold``), at a
     ``false_alarm_rate`` per window of ``block_length`` samples.
 
+    Why these defaults (measured on one cross-validation pass of the
+    default identification records, then scored on the 40 fault-free
+    validation runs and the 44 Step-I scenarios, seed 0): with constant
+    bands the instant test detected 36 of 44 at r_fd 0.21 % (fault-free
+    runs); EWMA (windows 5-80 s) and CUSUM (drift 0.5-4 scales) detected no
+    more (34-36) and raised r_fd to 0.5-2.5 %: in the DGen setting the model
+    error repeats with the set-point cycle, so a fault shows as short,
+    large excursions at the phases where the model is otherwise accurate,
+    not as a persistent shift. An adaptive band (``band="adaptive"``) is
+    narrow exactly there; with it and no persistence filter the instant
+    test detected 37 of 44 at r_fd 0.70 % (fault-free runs) and 0.38 %
+    (pre-fault zones), mean t_dt (big) 0.8 s. With plant-like noise and
+    mixed identification the accumulating CUSUM detected the most (23 of
+    44 against 8) but at r_fd 4.2 %; see the report.
+
     Examples
     --------
     >>> from gmdh_sklearn.damadics import benchmark_detector
@@ -415,6 +434,7 @@ def benchmark_detector(config=None, **overrides):
         calibration=config.calibration,
         block_length=config.block_length,
         statistic=config.statistic,
+        band=config.band,
         window=config.window,
         drift=config.drift,
         threshold_scale=config.threshold_scale,

@@ -425,7 +425,7 @@ def setup_lines(result):
         "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
-        f"{cfg.statistic!r}, calibration={cfg.calibration!r}, "
+        f"{cfg.statistic!r}, band={cfg.band!r}, calibration={cfg.calibration!r}, "
         f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
         f"min_alarm_duration={cfg.min_alarm_duration}, alarm_hold={cfg.alarm_hold}, "
         f"threshold_scale={cfg.threshold_scale:g})`"

@@ -1,0 +1,116 @@
+"""Adaptive residual bands: a model of each residual's local scale.
+
+A residual generator's error is not the same everywhere: it is largest in
+the transients and in the corners of the operating range, smallest in the
+steady parts. A constant band is set by the worst phase. Here the local
+scale of residual ``j`` at sample ``k`` is predicted from what the model
+sees (its inputs, their recent change, its own prediction), never from the
+measured output itself (a fault there would widen its own band), by a
+gradient-boosted regressor of the log of the smoothed residual magnitude.
+The detector divides the residual by that scale before its usual
+calibration; cross-fitting keeps the normalised out-of-fold residuals
+honest (each fold's scale comes from a model fitted on the other folds).
+"""
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+from threadpoolctl import threadpool_limits
+
+from ._thresholds import position_in_segment
+
+#: Half-width (samples) of the centred window that smooths the target.
+_SMOOTH = 5
+#: Lower bound of the local scale, relative to the residual's global scale:
+#: a band never shrinks below a fifth of the constant one.
+_FLOOR = 0.2
+
+
+def scale_features(U, prediction, segment):
+    """Features of the local-scale model: inputs, their change, the prediction.
+
+    Parameters
+    ----------
+    U : ndarray of shape (n, p)
+        The residual's model inputs.
+    prediction : ndarray of shape (n,)
+        The model's output (measured output minus residual).
+    segment : ndarray of int of shape (n,)
+
+    Returns
+    -------
+    features : ndarray of shape (n, 2 p + 1)
+        ``U``, ``|U(k) - U(k-1)|`` (0 at a segment start) and the prediction.
+    """
+    U = np.asarray(U, dtype=float)
+    dU = np.zeros_like(U)
+    if U.shape[0] > 1:
+        dU[1:] = np.abs(np.diff(U, axis=0))
+    dU[position_in_segment(segment) == 0] = 0.0
+    return np.column_stack([U, dU, prediction])
+
+
+def log_local_scale(resid, segment):
+    """Target: log of the centred moving RMS of a residual, per segment."""
+    r2 = np.asarray(resid, dtype=float) ** 2
+    out = np.empty_like(r2)
+    cuts = np.flatnonzero(np.diff(segment)) + 1
+    start = 0
+    for part in np.split(r2, cuts):
+        stop = start + part.shape[0]
+        out[start:stop] = uniform_filter1d(part, 2 * _SMOOTH + 1, mode="nearest")
+        start = stop
+    return 0.5 * np.log(out + np.finfo(float).tiny)
+
+
+def _model(random_state=0):
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    return HistGradientBoostingRegressor(
+        max_iter=100, max_leaf_nodes=15, learning_rate=0.1, random_state=random_state
+    )
+
+
+def fit_scale_model(features, resid, segment, scale):
+    """Fit the local-scale model of one residual (rows already selected)."""
+    model = _model()
+    # one thread: these small fits run inside joblib workers and next to the
+    # residual generators; OpenMP threads on top of them only contend
+    with threadpool_limits(limits=1, user_api="openmp"):
+        model.fit(features, log_local_scale(resid, segment) - np.log(scale))
+    return model
+
+
+def relative_scale(model, features):
+    """Predicted local scale relative to the global one, floored."""
+    with threadpool_limits(limits=1, user_api="openmp"):
+        pred = model.predict(features)
+    return np.maximum(np.exp(pred), _FLOOR)
+
+
+def cross_fitted_scale(features, resid, segment, fold, scale):
+    """Out-of-fold relative local scale: fold ``i`` predicted by a model fitted
+    on the other folds.
+
+    Parameters
+    ----------
+    features : ndarray of shape (n, q)
+    resid : ndarray of shape (n,)
+        Centred out-of-fold residuals (washout rows removed).
+    segment, fold : ndarray of int of shape (n,)
+    scale : float
+        The residual's global scale.
+
+    Returns
+    -------
+    rel : ndarray of shape (n,)
+    """
+    rel = np.ones(resid.shape[0])
+    for f in np.unique(fold):
+        test = fold == f
+        if test.all():
+            continue
+        model = fit_scale_model(
+            features[~test], resid[~test], segment[~test], scale
+        )
+        rel[test] = relative_scale(model, features[test])
+    return rel
