@@ -1,8 +1,9 @@
 """Threshold calibration and alarm logic for residual-based fault detection.
 
 Pure functions on arrays (no estimators): segments of a time-ordered record,
-robust residual scales, the split-conformal quantile and its block-maximum
-variant, and the alarm filters (washout, persistence) that
+robust residual scales, the evaluation statistics (instant, EWMA, CUSUM),
+the split-conformal per-residual joint calibration and its block-maximum
+variant, and the alarm filters (washout, persistence, hold) that
 :class:`~gmdh_sklearn.FaultDetector` applies.
 
 Throughout, ``segment`` is an integer array, one entry per sample, that
@@ -100,64 +101,6 @@ def block_maxima(scores, segment, block_length):
     )
     starts = np.flatnonzero(np.r_[True, block_key[1:] != block_key[:-1]])
     return np.maximum.reduceat(scores[keep], starts)
-
-
-def calibrate_threshold(
-    scores, segment, *, false_alarm_rate, method="quantile", block_length=100
-):
-    """Threshold on fault-free scores at a target false-alarm rate.
-
-    Parameters
-    ----------
-    scores : ndarray of shape (n,)
-        Out-of-fold fault-free detection scores (higher = more abnormal).
-    segment : ndarray of int of shape (n,)
-        Segment ids of the scores (see :func:`segment_ids`).
-    false_alarm_rate : float in (0, 0.5)
-        ``alpha``.
-    method : {"quantile", "block_max"}
-        ``"quantile"``: the ``k = ceil((n + 1)(1 - alpha))``-th smallest score
-        (split-conformal): a new fault-free sample exceeds it with
-        probability ``<= alpha`` if scores are exchangeable (the per-sample
-        false-alarm rate). ``"block_max"``: the same rank among the maxima of
-        windows of ``block_length`` samples: the probability of *any* alarm
-        in a window is ``<= alpha`` (e.g. false alarms per shift); it is
-        robust to autocorrelated residuals since it calibrates the maximum.
-    block_length : int
-        Window length for ``"block_max"``.
-
-    Returns
-    -------
-    threshold : float
-        Alarm when a score is strictly greater than it.
-    info : dict
-        ``method``, ``n_scores`` (samples or blocks used), ``rank``,
-        ``false_alarm_rate``, ``block_length`` and ``exact`` -- ``False`` when
-        ``rank > n_scores``: too few scores to guarantee ``alpha``, the
-        largest score is used (the achievable guarantee is
-        ``1 / (n_scores + 1)``).
-    """
-    scores = np.asarray(scores, dtype=float)
-    if method == "block_max":
-        values = block_maxima(scores, segment, block_length)
-    else:
-        values = scores
-    n = values.shape[0]
-    info = {
-        "method": method,
-        "n_scores": int(n),
-        "false_alarm_rate": float(false_alarm_rate),
-        "block_length": int(block_length) if method == "block_max" else None,
-    }
-    if n == 0:
-        info.update(rank=0, exact=False)
-        return np.nan, info
-    k = conformal_rank(n, false_alarm_rate)
-    exact = k <= n
-    k_used = min(max(k, 1), n)
-    threshold = float(np.partition(values, k_used - 1)[k_used - 1])
-    info.update(rank=int(k), exact=bool(exact))
-    return threshold, info
 
 
 def persistent_scores(scores, segment, *, washout=0, min_duration=1, hold=1):

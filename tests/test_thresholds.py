@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from gmdh_sklearn._thresholds import (
     MAD_TO_SIGMA,
     block_maxima,
-    calibrate_threshold,
+    calibrate_joint,
     conformal_rank,
     persistent_scores,
     position_in_segment,
@@ -65,13 +65,13 @@ def test_calibrate_quantile_known_answer():
     rng = np.random.default_rng(1)
     scores = rng.permutation(np.arange(1.0, 101.0))
     seg = np.zeros(100, dtype=int)
-    thr, info = calibrate_threshold(scores, seg, false_alarm_rate=0.1)
-    # k = ceil(101 * 0.9) = 91 -> the 91st smallest score
-    assert thr == 91.0
+    thr, info = calibrate_joint(scores, seg, false_alarm_rate=0.1)
+    # one residual: k = ceil(101 * 0.9) = 91 -> the 91st smallest score
+    assert thr[0] == 91.0
     assert info["rank"] == 91 and info["n_scores"] == 100 and info["exact"]
     # too few scores for the rank: largest score, flagged
-    thr, info = calibrate_threshold(scores[:50], seg[:50], false_alarm_rate=0.01)
-    assert thr == scores[:50].max() and not info["exact"]
+    thr, info = calibrate_joint(scores[:50], seg[:50], false_alarm_rate=0.01)
+    assert thr[0] == scores[:50].max() and not info["exact"]
 
 
 def test_calibrate_block_max_known_answer():
@@ -79,16 +79,16 @@ def test_calibrate_block_max_known_answer():
     scores = np.arange(50.0)
     seg = np.r_[np.zeros(25, int), np.ones(25, int)]
     assert_array_equal(block_maxima(scores, seg, 10), [9, 19, 34, 44])
-    thr, info = calibrate_threshold(
+    thr, info = calibrate_joint(
         scores, seg, false_alarm_rate=0.2, method="block_max", block_length=10
     )
     # rank ceil(5 * 0.8) = 4 of the 4 maxima
-    assert thr == 44 and info["n_scores"] == 4 and info["exact"]
+    assert thr[0] == 44 and info["n_scores"] == 4 and info["exact"]
     assert info["block_length"] == 10
-    thr, info = calibrate_threshold(
+    thr, info = calibrate_joint(
         scores, seg, false_alarm_rate=0.2, method="block_max", block_length=30
     )
-    assert info["n_scores"] == 0 and np.isnan(thr)
+    assert info["n_scores"] == 0 and np.isnan(thr[0])
 
 
 def test_quantile_coverage_is_finite_sample_exact():
