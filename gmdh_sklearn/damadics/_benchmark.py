@@ -398,8 +398,12 @@ def benchmark_detector(config=None, **overrides):
     narrow exactly there; with it and no persistence filter the instant
     test detected 37 of 44 at r_fd 0.70 % (fault-free runs) and 0.38 %
     (pre-fault zones), mean t_dt (big) 0.8 s. With plant-like noise and
-    mixed identification the accumulating CUSUM detected the most (23 of
-    44 against 8) but at r_fd 4.2 %; see the report.
+    mixed identification (``gmdh-damadics --plant-noise``) the model fails on
+    some random-step records and the instant test saw little: 8 of 44
+    (constant band) or 10 (adaptive), at r_fd 0.6 % / 0 %; EWMA 11-15;
+    the accumulating two-sided CUSUM (drift 0.5) detected the most, 23 of 44
+    at r_fd 4.2 % (constant) and 25 at 1.3 % (adaptive): that setting's CLI
+    option uses it.
 
     Examples
     --------

@@ -64,8 +64,8 @@ def build_parser():
         "--plant-noise",
         action="store_true",
         help="plant-like setting: sensor noise measured on the real actuator "
-        "(0.05 of the range on F, 0.025 on X, DABLib's on the inputs) and "
-        "identification on mixed DGen/random-step records",
+        "(0.05 of the range on F, 0.025 on X, DABLib's on the inputs), "
+        "identification on mixed DGen/random-step records, CUSUM evaluation",
     )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
@@ -91,7 +91,8 @@ def config_from_args(args):
         model=args.model,
     )
     if getattr(args, "plant_noise", False):
-        cfg.noise, cfg.excitation = "plant", "mixed"
+        # the CUSUM detected most in this setting (see benchmark_detector)
+        cfg.noise, cfg.excitation, cfg.statistic = "plant", "mixed", "cusum"
     if args.model == "static":
         cfg.washout = 10  # lag transient plus margin; the pipeline has no washout_
     if args.quick:
