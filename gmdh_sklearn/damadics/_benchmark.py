@@ -832,6 +832,9 @@ def summarize(scen_df, validation, t1, timings, cells=None):
         for o, g in t1.groupby("output"):
             best[o] = g.loc[g["SSE_v"].idxmin(), "model"]
         out["table1_best_valid"] = best
+        mlp = t1[(t1["output"] == "F") & t1["model"].str.startswith("MLP")]
+        if len(mlp) and "fit_s" in mlp:
+            out["mlp_fit_s_F"] = float(mlp["fit_s"].iloc[0])
         out["table1_dynamic_best"] = all(v == "dynamic GMDH" for v in best.values())
     return out
 

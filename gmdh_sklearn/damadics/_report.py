@@ -64,8 +64,7 @@ def summary_lines(result):
     lines.append(
         f"Detected scenarios: {nd} of {n} (seed paper: {seed_n} of the same {n})"
         + (
-            f"  [bar ≥ 31: {'PASS' if nd >= 31 else 'FAIL'}; goal ≥ 38: "
-            f"{'met' if nd >= 38 else 'not met'}]"
+            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; seed 31]"
             if n == 44
             else ""
         )
@@ -86,11 +85,14 @@ def summary_lines(result):
             "both: "
             f"{'PASS' if s['table1_dynamic_best'] else 'FAIL'}]"
         )
+    mlp = s.get("mlp_fit_s_F", np.nan)
     lines.append(
         f"Runtime: {s['runtime_s']:.1f} s (n_jobs={cfg.n_jobs})"
         + (
-            f"  [bar ≤ 300 s: {'PASS' if s['runtime_s'] <= 300 else 'FAIL'}]"
-            if n == 44 and not cfg.full
+            f" = {s['runtime_s'] / mlp:.0f} × the MLP fit for F in Table 1 "
+            f"({mlp:.2f} s)  [bar ≤ 25 ×: "
+            f"{'PASS' if s['runtime_s'] <= 25 * mlp else 'FAIL'}]"
+            if n == 44 and not cfg.full and np.isfinite(mlp)
             else ""
         )
     )
@@ -362,18 +364,31 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
 def diagnosis_lines(result):
     """What limits detection, from this run's own numbers."""
     out = []
-    noise = 1.414e-3  # DABLib transducer noise sigma at 1 s (MODEL.md §3.7)
+    from ._scenarios import NOISE_STD, PLANT_NOISE
+
+    cfg = result.config
     thr = _thresholds(result)
+
+    def sigma(k):
+        return PLANT_NOISE.get(k, NOISE_STD) if cfg.noise == "plant" else NOISE_STD
+
+    adaptive = getattr(cfg, "band", "constant") == "adaptive"
     out.append(
-        "Threshold bands: "
+        ("Threshold bands at the residual's global scale: " if adaptive
+         else "Threshold bands: ")
         + ", ".join(
-            f"±{v:.3f} on {k} (= {v / noise:.0f} σ of the sensor noise)"
+            f"±{v:.3f} on {k} (= {v / sigma(k):.0f} σ of the sensor noise)"
             for k, v in thr.items()
         )
-        + ". The band is set by the largest persistent out-of-fold model error on "
-        "fault-free data, which repeats with the DGen cycle (deterministic model "
-        "error, not "
-        "noise)."
+        + (
+            "; the adaptive band scales them with the predicted local size of the "
+            "model error (narrow where the model is accurate, wide in the phases of "
+            "the DGen cycle where it is not)."
+            if adaptive
+            else ". The band is set by the largest persistent out-of-fold model "
+            "error on fault-free data, which repeats with the DGen cycle "
+            "(deterministic model error, not noise)."
+        )
     )
     t1 = result.table1
     if t1 is not None and len(t1):
