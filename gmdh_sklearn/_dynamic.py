@@ -8,7 +8,6 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
-from sklearn.metrics import r2_score
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
     _check_sample_weight,
@@ -26,6 +25,7 @@ from ._dynamic_neurons import (
 )
 from ._segments import segment_bounds
 from ._synthesis import grow_network, layer_outputs, predict_network
+from ._validation import check_spread, check_target, is_constant, r2_score_scaled
 
 #: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
 #: absurd inputs saturate the neurons instead of overflowing to NaN.
@@ -371,7 +371,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         X : array-like of shape (n_samples, n_features)
             Input signals; rows are consecutive time steps.
         y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-            Measured output signal(s).
+            Measured output signal(s). Float, int and bool targets, 2-D
+            columns and sparse matrices are taken as scikit-learn's
+            regressors take them; text is rejected. A column whose range is
+            below ``1e-12`` of its magnitude is constant.
         groups : array-like of shape (n_samples,), default=None
             Experiment label of each row. Each run of equal consecutive labels
             is a separate sequence: filter state resets at its start and its
@@ -384,9 +387,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         -------
         self : DynamicGMDHRegressor
         """
-        X, y = validate_data(
-            self, X, y, multi_output=True, y_numeric=True, dtype=np.float64
-        )
+        X, y = validate_data(self, X, y, multi_output=True, dtype=np.float64)
+        y = check_target(y)
+        check_spread(y, "y")
         n = X.shape[0]
         segments = segment_bounds(groups, n)
         # also rejects negative or all-zero weights with a clear message
@@ -411,16 +414,17 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         train_w, select_w = self._split(segments, sw)
         self._check_enough_samples(n, segments, train_w, select_w, X.shape[1])
 
-        x_min, x_max = X.min(axis=0), X.max(axis=0)
-        self.x_center_ = (x_max + x_min) / 2
-        half = (x_max - x_min) / 2
+        # halves first: exact, and free of overflow for any finite X
+        x_min, x_max = X.min(axis=0) / 2, X.max(axis=0) / 2
+        self.x_center_ = x_max + x_min
+        half = x_max - x_min
         self.x_scale_ = np.where(half > 0, half, 1.0)
         Xs = self._scale_X(X)
 
         # the target range of the samples that are fitted (zero weights may
         # mark corrupted measurements)
         y_min, y_max = Y[sw > 0].min(axis=0), Y[sw > 0].max(axis=0)
-        if np.any(y_max <= y_min):
+        if np.any(is_constant(Y, sw)):
             raise ValueError(
                 "y is constant (in at least one output column): there is no "
                 "dynamics to identify; check the target column"
@@ -576,9 +580,14 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 "sequences or set washout to a smaller int"
             )
         keep = valid_rows(len(y_pred), segments, self.washout_)
-        y = np.asarray(y)
+        y = check_target(y)
+        if len(y) != len(y_pred):
+            raise ValueError(
+                f"y has {len(y)} rows but X has {len(y_pred)}; pass the measured "
+                "output of the same time steps as X"
+            )
         sw = None if sample_weight is None else np.asarray(sample_weight)[keep]
-        return r2_score(y[keep], y_pred[keep], sample_weight=sw)
+        return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sw)
 
     # ------------------------------------------------------------------
     def summary(self):

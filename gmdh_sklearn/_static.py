@@ -16,6 +16,13 @@ from sklearn.utils.validation import (
 
 from ._static_neurons import STATIC_KINDS
 from ._synthesis import CRITERIA, SELECTIONS, grow_network, predict_network
+from ._validation import (
+    check_spread,
+    check_target,
+    is_constant,
+    r2_score_scaled,
+    weighted_mean_std,
+)
 
 
 def _check_output_range(output_range):
@@ -209,7 +216,12 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         X : array-like of shape (n_samples, n_features)
             Training data; NaN and infinite values are rejected.
         y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-            Target; one network is grown per output column.
+            Target; one network is grown per output column. Float, int and
+            bool targets, 2-D columns and sparse matrices are taken as
+            scikit-learn's regressors take them; text is rejected. Any finite
+            data whose range float64 can represent fits (the scaling is
+            computed free of overflow); a target whose range is below
+            ``1e-12`` of its magnitude is constant.
         sample_weight : array-like of shape (n_samples,), default=None
             Non-negative weights of the least squares, the criteria and the
             input scaling. An integer weight is equivalent to repeating the
@@ -226,10 +238,13 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             X,
             y,
             dtype=np.float64,
-            y_numeric=True,
+            accept_sparse=False,
             multi_output=True,
             ensure_min_samples=2,
         )
+        y = check_target(y)
+        check_spread(X, "X")
+        check_spread(y, "y")
         sw = _check_sample_weight(sample_weight, X, ensure_non_negative=True)
         kind = self._kind()
         if self.neuron == "tanh":
@@ -242,8 +257,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         Y = y.reshape(len(y), -1)
         used = sw > 0
         Yu = Y[used]
-        spread = np.ptp(Yu, axis=0)
-        if np.any(spread <= 1e-12 * np.maximum(1.0, np.abs(Yu).max(axis=0))):
+        if np.any(is_constant(Yu)):
             raise ValueError(
                 "y is constant (for at least one output): a GMDH network "
                 "needs a varying target; check the target column, or predict "
@@ -252,8 +266,8 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         rng = check_random_state(self.random_state)
         weight, select = self._split(X, Y, sw, rng)
 
-        self.x_mean_ = np.average(X, axis=0, weights=sw)
-        x_scale = np.sqrt(np.average((X - self.x_mean_) ** 2, axis=0, weights=sw))
+        # statistics free of overflow (1e300) and underflow (1e-300)
+        self.x_mean_, x_scale = weighted_mean_std(X, sw)
         self.x_scale_ = np.where(x_scale > 0, x_scale, 1.0)
         Zs = (X - self.x_mean_) / self.x_scale_
         if self.neuron == "tanh":
@@ -261,10 +275,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             self.y_scale_ = (y_max - y_min) / (out_hi - out_lo)
             self.y_offset_ = y_min - out_lo * self.y_scale_
         else:
-            self.y_offset_ = np.average(Y, axis=0, weights=sw)
-            self.y_scale_ = np.sqrt(
-                np.average((Y - self.y_offset_) ** 2, axis=0, weights=sw)
-            )
+            self.y_offset_, self.y_scale_ = weighted_mean_std(Y, sw)
         Ys = (Y - self.y_offset_) / self.y_scale_
 
         self.networks_ = [
@@ -353,6 +364,26 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         Y = np.column_stack([predict_network(net, kind, Zs) for net in self.networks_])
         Y = Y * self.y_scale_ + self.y_offset_
         return Y[:, 0] if self._y_ndim == 1 else Y
+
+    def score(self, X, y, sample_weight=None):
+        """R² of :meth:`predict` (uniform average over outputs).
+
+        As :meth:`sklearn.base.RegressorMixin.score`, computed on the target
+        divided by a power of two of its magnitude so that it does not
+        overflow for targets near the ends of the float64 range.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
+        sample_weight : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        score : float
+        """
+        y_pred = self.predict(X)
+        return r2_score_scaled(check_target(y), y_pred, sample_weight=sample_weight)
 
     def summary(self):
         """Kept neurons of the pruned network(s), one row per neuron.
