@@ -145,7 +145,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
         ``tanh(v^T u + b)`` neurons.
     n_select : int, default=8
-        Neurons kept per layer (the population size of the selection).
+        Neurons kept per layer (the population size of the selection). A
+        layer holds at most 100 000 candidates, as in
+        :class:`~gmdh_sklearn.GMDHRegressor` (capped with a warning).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.

@@ -86,7 +86,11 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         (at most ``n_select``); ``"soft"`` keeps the best one and fills the
         remaining places by binary tournaments.
     n_select : int, default=10
-        Neurons kept per layer.
+        Neurons kept per layer. A layer holds at most 100 000 candidates
+        (``gmdh_sklearn._synthesis.MAX_CANDIDATES``): beyond that, only the
+        best neurons of the layer below that fit within the limit feed it,
+        with a warning; a first layer beyond it (``C(n_features, p)``) is an
+        error.
     max_layers : int, default=10
         Maximum number of layers.
     tol : float, default=1e-3

@@ -92,6 +92,13 @@ admissible candidate), or after ``max_layers``. The output neuron is the
 best neuron of the last improving layer, and pruning keeps only the neurons
 that feed it (seed Fig. 3).
 
+Cost guard: the candidate count of a layer is known before it is built
+(:func:`n_candidates`). Layer 1 holding more than :data:`MAX_CANDIDATES`
+(100 000) raises a ``ValueError`` (lower ``p`` or select features); a
+later layer that would exceed it is fed only by the best neurons of the
+layer below that keep it within the limit, with a ``UserWarning`` naming
+the fix (lower ``n_select`` or ``p``).
+
 Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
 (a function of the data shape, never of ``n_jobs``); chunks go through
 ``joblib.Parallel`` and run with BLAS limited to one thread
@@ -103,7 +110,9 @@ Workers return only ``(params, Q)``; kept neurons are evaluated once in the
 parent to feed the next layer.
 """
 
+import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -117,6 +126,10 @@ SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
 _TOURNAMENT_SIZE = 2
+#: Most candidate neurons of one layer. Layer 1 beyond it is an error (lower
+#: ``p`` or select features first); a later layer is capped with a warning by
+#: feeding it only the best neurons of the layer below (lower ``n_select``).
+MAX_CANDIDATES = 100_000
 
 
 @dataclass
@@ -167,6 +180,42 @@ def candidate_combos(m, p, n_neurons=None):
     if n_neurons is not None and n_neurons < m:
         combos = combos[combos[:, 0] < n_neurons]
     return combos
+
+
+def n_candidates(n_neurons, m, p, admix_inputs):
+    """Candidates of a layer fed by ``n_neurons`` neurons (and ``m`` features
+    when ``admix_inputs``), as :func:`candidate_combos` would enumerate them."""
+    total = n_neurons + (m if admix_inputs else 0)
+    q = min(p, total)
+    return math.comb(total, q) - (math.comb(m, q) if admix_inputs else 0)
+
+
+def _inputs_within_limit(n_kept, m, p, admix_inputs, layer, n_select):
+    """How many of the ``n_kept`` best neurons may feed layer ``layer``."""
+    wanted = n_candidates(n_kept, m, p, admix_inputs)
+    if wanted <= MAX_CANDIDATES:
+        return n_kept
+    lo, hi = 0, n_kept  # the count grows with the neurons: bisect
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if n_candidates(mid, m, p, admix_inputs) <= MAX_CANDIDATES:
+            lo = mid
+        else:
+            hi = mid - 1
+    what = (
+        f"only the best {lo} of the {n_kept} neurons kept in layer {layer - 1} "
+        "feed it"
+        if lo
+        else "growth stops here"
+    )
+    warnings.warn(
+        f"layer {layer} would hold {wanted:,} candidate neurons (n_select="
+        f"{n_select}, p={p}), more than the limit of {MAX_CANDIDATES:,}: {what}. "
+        "Lower n_select or p to grow the network uncapped.",
+        UserWarning,
+        stacklevel=4,
+    )
+    return lo
 
 
 def _chunks(combos, kind, n_samples):
@@ -359,6 +408,13 @@ def grow_network(
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
+                if math.comb(m, min(p, m)) > MAX_CANDIDATES:
+                    raise ValueError(
+                        f"layer 1 would hold {math.comb(m, min(p, m)):,} candidate "
+                        f"neurons (every {p}-combination of {m} features), more "
+                        f"than the limit of {MAX_CANDIDATES:,}; lower p, or select "
+                        "fewer features first"
+                    )
                 refs, Zl, combos = feature_refs, Z, candidate_combos(m, p)
             else:
                 refs = np.stack(
@@ -427,11 +483,17 @@ def grow_network(
                 break
             best, best_layer = q_min, layer
             if layer < max_layers:
+                # the next layer's size is known before it is built: cap it
+                n_prev = _inputs_within_limit(
+                    len(kept), m, p, admix_inputs, layer + 1, n_select
+                )
+                if n_prev == 0:
+                    break
+                kept = kept[:n_prev]  # best first
                 with _single_thread(), np.errstate(all="ignore"):
                     prev_out = kind.evaluate(
                         Zl, combos[kept], params[kept], segments
                     )
-                n_prev = len(kept)
     return Network(
         layers=_prune(grown[:best_layer]),
         layer_criteria=np.asarray(layer_criteria),

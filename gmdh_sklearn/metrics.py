@@ -24,6 +24,8 @@ from sklearn.metrics import make_scorer
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 from sklearn.utils.validation import check_consistent_length, column_or_1d
 
+from ._segments import check_groups, segment_ids
+
 __all__ = [
     "DetectionIndices",
     "EventDetection",
@@ -159,8 +161,9 @@ class DetectionIndices:
         "decision": ["array-like"],
         "fault_strength": ["array-like"],
         "t": ["array-like", None],
-        "t_on": [Real],
-        "t_hor": [Real, None],
+        # finite times: a NaN zone bound would silently mean "no zone"
+        "t_on": [Interval(Real, None, None, closed="neither")],
+        "t_hor": [Interval(Real, None, None, closed="neither"), None],
     },
     prefer_skip_nested_validation=True,
 )
@@ -213,11 +216,12 @@ def detection_indices(decision, fault_strength, t=None, *, t_on=300.0, t_hor=Non
         Strictly increasing sample times in seconds. ``None`` means
         ``0, 1, 2, ...`` (DGen's 1 Hz records starting at 0 s).
     t_on : float, default=300.0
-        End of the set-up zone (Step I: 300 s).
+        End of the set-up zone (Step I: 300 s); finite.
     t_hor : float, default=None
         Horizon; ``None`` = end of the data. Step I: 1500 s (abrupt), 2400 s
         (incipient short), 5100 s (incipient medium), 85500 s (incipient
-        long). Clipped to the end of the data.
+        long). Finite, greater than ``t_on``; clipped to the end of the
+        data.
 
     Returns
     -------
@@ -425,8 +429,8 @@ def event_detection(y_true, y_alarm, *, tolerance=None, groups=None, zero_divisi
         Largest detection delay in samples still counted as a detection;
         ``None`` = any time during the event.
     groups : array-like of shape (n_samples,), default=None
-        Experiment labels: events and alarm runs never cross a change of
-        group.
+        Experiment labels, one hashable, non-missing label per sample:
+        events and alarm runs never cross a change of group.
     zero_division : float in [0, 1], default=0.0
         Value of precision / recall with an empty denominator.
 
@@ -452,14 +456,8 @@ def event_detection(y_true, y_alarm, *, tolerance=None, groups=None, zero_divisi
     alarm = _as_binary(y_alarm, "y_alarm")
     check_consistent_length(labels, alarm)
     n = labels.shape[0]
-    if groups is None:
-        segment = np.zeros(n, dtype=np.intp)
-    else:
-        groups = column_or_1d(np.asarray(groups), warn=False)
-        check_consistent_length(labels, groups)
-        segment = np.zeros(n, dtype=np.intp)
-        if n > 1:
-            segment[1:] = np.cumsum(groups[1:] != groups[:-1])
+    # one run id per row; check_groups rejects missing and unhashable labels
+    segment = segment_ids(groups=check_groups(groups, n), n_samples=n)
 
     starts, ends = _runs(labels != 0, segment)
     # last index of the group that contains each event start
