@@ -2,10 +2,12 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from gmdh_sklearn.damadics import _cli
 from gmdh_sklearn.damadics._cli import build_parser, config_from_args, main
 
 
@@ -19,6 +21,14 @@ def report(tmp_path_factory):
     stdout, stderr = io.StringIO(), io.StringIO()
     cap.setattr(sys, "stdout", stdout)
     cap.setattr(sys, "stderr", stderr)
+    results = []
+
+    def run_and_keep(*args, **kwargs):
+        results.append(_cli.run_benchmark_original(*args, **kwargs))
+        return results[-1]
+
+    cap.setattr(_cli, "run_benchmark_original", _cli.run_benchmark, raising=False)
+    cap.setattr(_cli, "run_benchmark", run_and_keep)
     try:
         status = main(
             [
@@ -35,11 +45,11 @@ def report(tmp_path_factory):
         )
     finally:
         cap.undo()
-    return out, status, stdout.getvalue(), stderr.getvalue()
+    return out, status, stdout.getvalue(), stderr.getvalue(), results[0]
 
 
 def test_cli_writes_report_csvs_and_pngs(report):
-    out, status, _, _ = report
+    out, status, _, _, _ = report
     assert status == 0
     for name in (
         "report.md",
@@ -72,7 +82,7 @@ def test_cli_writes_report_csvs_and_pngs(report):
 
 
 def test_cli_prints_tables_and_summary(report):
-    out, _, stdout, stderr = report
+    out, _, stdout, stderr, _ = report
     assert "## Table 1" in stdout and "dynamic GMDH" in stdout
     assert "## Table 2" in stdout and "| f18 |" in stdout
     assert "Detected scenarios:" in stdout and "False detection rate" in stdout
@@ -83,13 +93,36 @@ def test_cli_prints_tables_and_summary(report):
     assert "--scenarios f18,f19" in text  # the command is recorded
 
 
+def _exit_line(capsys, argv):
+    """Exit status and stderr of an invalid command line."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    return exc.value.code, err
+
+
 def test_cli_quiet_and_bad_arguments(tmp_path, capsys):
-    with pytest.raises(SystemExit, match="--scenarios"):
-        main(["--scenarios", "f3B", "--out", str(tmp_path)])
-    with pytest.raises(SystemExit):
-        main(["--n-jobs", "x"])
-    with pytest.raises(SystemExit, match="n-jobs"):
-        main(["--n-jobs", "0", "--out", str(tmp_path)])
+    for argv, match in [
+        (["--scenarios", "f3B"], "--scenarios: DGen defines no mode B"),
+        (["--n-jobs", "x"], "--n-jobs: invalid int value"),
+        (["--n-jobs", "0"], "--n-jobs: must be a positive number"),
+    ]:
+        code, err = _exit_line(capsys, [*argv, "--out", str(tmp_path)])
+        assert code == 2 and match in err and err.count("\n") == 1, err
+
+
+def test_cli_report_falls_back_when_writing_fails(report, tmp_path, capsys):
+    *_, result = report
+    (tmp_path / "report.md").mkdir()  # the report file cannot be written
+    where, status = _cli._write_report_or_fallback(
+        result, tmp_path, command="gmdh-damadics", figures=False
+    )
+    err = capsys.readouterr().err
+    assert status == 1 and where != str(tmp_path)
+    assert f"the results are written to {where} instead" in err
+    text = (Path(where) / "report.md").read_text()
+    assert "## Table 2" in text
+    assert len(pd.read_csv(Path(where) / "scenarios.csv")) == 7
 
 
 def test_parser_defaults():

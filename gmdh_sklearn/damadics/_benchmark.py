@@ -204,7 +204,8 @@ def parse_scenarios(spec):
         Comma-separated items; each is a fault (``"f18"`` = all its modes),
         a fault with a mode (``"f18B"``, ``"f18:big"``, ``"f18-I"``) or a
         scenario number 1…44 in table order (f1 S, f1 M, f1 B, f2 B, f2 I, …).
-        ``None`` or ``"all"`` selects all 44.
+        ``None`` or ``"all"`` selects all 44; an empty list (``""``,
+        ``","``) is an error.
 
     Returns
     -------
@@ -214,8 +215,8 @@ def parse_scenarios(spec):
     Raises
     ------
     ValueError
-        For an unknown fault, mode or number, or a mode DGen does not
-        define for the fault.
+        For an empty list, an unknown fault, mode or number, or a mode DGen
+        does not define for the fault.
 
     Examples
     --------
@@ -226,8 +227,13 @@ def parse_scenarios(spec):
     [('f1', 'S'), ('f19', 'B')]
     """
     cells = step1_cells()
-    if spec is None or str(spec).strip().lower() in ("", "all"):
+    if spec is None or str(spec).strip().lower() == "all":
         return cells
+    if not str(spec).replace(",", "").strip():
+        raise ValueError(
+            f"The scenario list {spec!r} names no scenario; name at least one "
+            "(e.g. 'f18B' or '1,29'), or 'all' (the default) for all 44."
+        )
     chosen = set()
     for raw in str(spec).split(","):
         item = raw.strip()

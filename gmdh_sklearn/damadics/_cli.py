@@ -3,19 +3,36 @@
 Runs the whole pipeline of :mod:`gmdh_sklearn.damadics._benchmark`, prints
 Table 1, Table 2 (beside the seed's) and a summary on stdout, progress on
 stderr, and writes a report folder (``report.md``, CSV tables, PNG figures).
+
+Every argument is checked before any work (:func:`validate_args`): a bad
+one ends the command with exit status 2 and one line on stderr. Should the
+report still fail to be written at the end, it goes to a fallback folder
+that the message names, so a long run is never lost.
 """
 
 import argparse
 import os
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from ._benchmark import BenchmarkConfig, parse_scenarios, run_benchmark
+
+#: Seeds reach numpy's and scikit-learn's RandomState, which takes 32 bits.
+_MAX_SEED = 2**32 - 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr, exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser():
     """The argument parser of ``gmdh-damadics``."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="gmdh-damadics",
         description=(
             "Fault detection on the DAMADICS valve-actuator benchmark with dynamic "
@@ -67,6 +84,106 @@ def build_parser():
     return p
 
 
+def validate_args(parser, args):
+    """Check every argument before any work; errors go through ``parser.error``.
+
+    Checks the seed (0 … 2**32 - 1), ``--n-jobs`` (non-zero; a negative
+    value, joblib's "all cores but ``|n| - 1``", at least ``-cpu_count``),
+    the scenario list (parsed; empty or all-comma lists are errors) and the
+    report folder: a non-empty path that is not an existing file, created
+    if missing, and writable (a file is created in it and removed).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser of :func:`build_parser` (its ``error`` exits with 2).
+    args : argparse.Namespace
+        Parsed arguments; not modified.
+    """
+    if not 0 <= args.seed <= _MAX_SEED:
+        parser.error(
+            f"argument --seed: must be an integer in 0 … {_MAX_SEED}, got {args.seed}"
+        )
+    cores = os.cpu_count() or 1
+    n_jobs = args.n_jobs
+    if n_jobs is not None and not (n_jobs >= 1 or -cores <= n_jobs <= -1):
+        parser.error(
+            f"argument --n-jobs: must be a positive number of workers, or -1 … "
+            f"-{cores} (all cores, all but one, …), got {args.n_jobs}"
+        )
+    if args.scenarios is not None:
+        try:
+            parse_scenarios(args.scenarios)
+        except ValueError as exc:
+            parser.error(f"argument --scenarios: {exc}")
+    _check_out(parser, args.out)
+
+
+def _check_out(parser, out):
+    """The report folder exists (created here if missing) and is writable."""
+    if not str(out).strip():
+        parser.error("argument --out: the report folder is an empty path; name one")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        parser.error(
+            f"argument --out: {out} exists and is not a folder; name a new or an "
+            "existing folder for the report"
+        )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        parser.error(
+            f"argument --out: cannot write the report into {out} "
+            f"({exc.strerror or exc}); choose a writable folder"
+        )
+
+
+def parse_args(argv=None):
+    """Parse and validate the arguments of ``gmdh-damadics``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    args : argparse.Namespace
+        Checked by :func:`validate_args` (the report folder exists).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    validate_args(parser, args)
+    return args
+
+
+def _write_report_or_fallback(result, out, *, command, figures):
+    """Write the report into ``out``; if that fails, into a fallback folder.
+
+    Returns the folder written and the exit status (0, or 1 after a fallback).
+    """
+    from ._report import write_report
+
+    try:
+        write_report(result, out, command=command, figures=figures)
+        return str(out), 0
+    except Exception as exc:  # whatever failed, the computed results must survive
+        fallback = tempfile.mkdtemp(prefix="gmdh-damadics-report-")
+        print(
+            f"gmdh-damadics: error: writing the report to {out} failed "
+            f"({type(exc).__name__}: {exc}); the results are written to "
+            f"{fallback} instead",
+            file=sys.stderr,
+        )
+    try:
+        write_report(result, fallback, command=command, figures=figures)
+    except Exception:  # e.g. the figure backend: keep at least the tables
+        write_report(result, fallback, command=command, figures=False)
+    return fallback, 1
+
+
 def config_from_args(args):
     """Translate parsed arguments into a :class:`BenchmarkConfig`."""
     try:
@@ -104,7 +221,8 @@ def main(argv=None):
     Returns
     -------
     status : int
-        0 on success.
+        0 on success; 1 when the report had to go to a fallback folder.
+        Invalid arguments exit with status 2 before any work.
 
     Examples
     --------
@@ -112,8 +230,7 @@ def main(argv=None):
     >>> main(["--scenarios", "f18B", "--quick", "--out", "/tmp/r"])  # doctest: +SKIP
     0
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_args(argv)
     cfg = config_from_args(args)
     t0 = time.perf_counter()
 
@@ -134,11 +251,13 @@ def main(argv=None):
     # Wall clock of the whole command so far (numba compilation included).
     result.summary["runtime_s"] = result.timings["wall_s"] = time.perf_counter() - t0
 
-    from ._report import summary_lines, table1_markdown, table2_markdown, write_report
+    from ._report import summary_lines, table1_markdown, table2_markdown
 
     command = "gmdh-damadics " + " ".join(argv if argv is not None else sys.argv[1:])
     progress(f"writing report to {args.out}")
-    write_report(result, args.out, command=command.strip(), figures=not args.no_figures)
+    report_dir, status = _write_report_or_fallback(
+        result, args.out, command=command.strip(), figures=not args.no_figures
+    )
     out = sys.stdout
     print(
         "## Table 1 — SSE on training / validation data (output scaled to [-0.8, "
@@ -155,8 +274,8 @@ def main(argv=None):
     print("\n## Summary\n", file=out)
     for line in summary_lines(result):
         print(f"- {line}", file=out)
-    print(f"\nReport: {os.path.join(args.out, 'report.md')}", file=out)
-    return 0
+    print(f"\nReport: {os.path.join(report_dir, 'report.md')}", file=out)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover
