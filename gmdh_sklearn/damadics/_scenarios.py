@@ -12,6 +12,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ from ._faults import (
 
 __all__ = [
     "NOISE_STD",
+    "LongSimulationWarning",
     "Scenario",
     "dgen_inputs",
     "fault_free_record",
@@ -61,6 +63,31 @@ DGEN_SINES = np.array([
 ])
 
 _BLOCK_S = 500  # seconds of simulated time per kernel call
+#: Runs longer than this (simulated s) time their second block and, when the
+#: whole run is estimated to take more than _LONG_WALL_S of wall clock, warn
+#: once with the estimate (the first block may include numba's compilation).
+_LONG_S = 3600
+_LONG_WALL_S = 60.0
+_PROGRESS_EVERY_S = 5.0  # wall seconds between two verbose progress lines
+
+
+class LongSimulationWarning(UserWarning):
+    """A simulation is estimated to take long (see :func:`simulate`)."""
+
+
+def _estimate_line(label, n_max, rate):
+    """One line: what is simulated, how long it will take, what to do."""
+    wall = n_max / rate
+    when = (
+        f"{wall:.0f} s" if wall < 90
+        else f"{wall / 60:.0f} min" if wall < 5400
+        else f"{wall / 3600:.1f} h"
+    )
+    return (
+        f"{label}: {n_max:,} s ({n_max / 86400:.1f} days) of actuator time take "
+        f"about {when} of wall clock at the measured {rate:,.0f} simulated s per "
+        "s; pass verbose=True for progress, or simulate a shorter duration_s"
+    )
 
 
 # -----------------------------------------------------------------------------
@@ -211,7 +238,7 @@ def _lane_arrays(lane_faults, n_max):
 
 def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
                 cv_row, noise, process=0, setpoint=0.5, h0=0.9, verbose=False,
-                label="simulation"):
+                label="simulation", estimate=0):
     """Integrate all lanes; returns the raw records (n_lanes, n_max, N_REC)."""
     n_samples = np.asarray(n_samples, dtype=np.int64)
     n_lanes = n_samples.shape[0]
@@ -222,7 +249,7 @@ def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
     tank = np.array([setpoint, 0.0])
     n_rows = len(cv_gens)
     spb = _act.STEPS_PER_S
-    t_start = time.perf_counter()
+    t_start = t_block = t_printed = time.perf_counter()
     for s0 in range(0, n_max, _BLOCK_S):
         s1 = min(n_max, s0 + _BLOCK_S)
         k0, k1 = s0 * spb, s1 * spb
@@ -238,10 +265,20 @@ def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
         _act._advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault,
                       farr, cv_noise, cv_row if noise else np.zeros_like(cv_row),
                       n_samples, process, tank, rec, _act.TABLES)
-        if verbose:
-            el = time.perf_counter() - t_start
+        now = time.perf_counter()
+        # estimate: 0 = none, else the stack level of the user's call
+        if estimate and n_max > _LONG_S and s0 == _BLOCK_S:
+            rate = (s1 - s0) / max(now - t_block, 1e-9)
+            if n_max / rate > _LONG_WALL_S:
+                warnings.warn(_estimate_line(label, n_max, rate),
+                              LongSimulationWarning, stacklevel=estimate)
+        t_block = now
+        if verbose and (s0 == 0 or s1 == n_max
+                        or now - t_printed >= _PROGRESS_EVERY_S):
+            t_printed = now
             print(f"[damadics] {label}: {s1}/{n_max} s simulated "
-                  f"({100 * s1 / n_max:.0f} %), {el:.1f} s wall", file=sys.stderr)
+                  f"({100 * s1 / n_max:.0f} %), {now - t_start:.1f} s wall",
+                  file=sys.stderr)
     return rec
 
 
@@ -390,7 +427,8 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
         ``CVI`` (positioner controller output, (CVI+1)/2) and ``Ps``
         (chamber pressure / 1 MPa, with fault f14), noise-free as in DABLib.
     verbose : bool, default=False
-        Print progress to stderr every 500 simulated seconds.
+        Print progress to stderr: after the first and the last 500 simulated
+        seconds, and in between at most every 5 s of wall clock.
 
     Returns
     -------
@@ -410,6 +448,14 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
     ValueError
         Missing columns, NaN/inf or out-of-span inputs, unknown fault id,
         fault values outside their range.
+
+    Warns
+    -----
+    LongSimulationWarning
+        (in ``gmdh_sklearn.damadics._scenarios``) For runs beyond an hour of
+        simulated time (3600 samples) whose wall clock, estimated from the
+        speed of the second 500-s block, exceeds a minute: one line with the estimate (a day of actuator time takes
+        tens of seconds, ``10**7`` s most of an hour).
 
     Examples
     --------
@@ -434,7 +480,8 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
     gens = _noise_generators(_seed_sequence(random_state))
     mode = _act.IN_LINEAR if interpolation == "linear" else _act.IN_ZOH
     rec = _run_kernel(mode, u, DGEN_SINES, [specs], [n], [gens["CV"]],
-                      np.zeros(1, dtype=np.int64), noise, verbose=verbose)
+                      np.zeros(1, dtype=np.int64), noise, verbose=verbose,
+                      estimate=3)
     return _measurements(rec[0], n, specs, gens, noise, index,
                          physical_units=physical_units, extended=extended,
                          tank=False)
@@ -646,7 +693,7 @@ def step1_scenarios():
     return [Scenario(f, m) for f, m in _STEP1]
 
 
-def _dgen_chunk(items, seeds, noise, verbose):
+def _dgen_chunk(items, seeds, noise, verbose, estimate=0):
     """Run DGen lanes in one kernel call; one DataFrame per (specs, n, scenario)."""
     gens = [_noise_generators(s) for s in seeds]
     # lanes with the same seed share the CV-noise row (identical streams)
@@ -663,7 +710,7 @@ def _dgen_chunk(items, seeds, noise, verbose):
         if len(items) == 1 else f"{len(items)} scenarios"
     rec = _run_kernel(_act.IN_SINES, np.zeros((4, 1)), DGEN_SINES, specs, n,
                       cv_gens, np.asarray(cv_row, dtype=np.int64), noise,
-                      verbose=verbose, label=label)
+                      verbose=verbose, label=label, estimate=estimate)
     out = []
     for ln, (sp, nl, sc) in enumerate(items):
         df = _measurements(rec[ln], nl, sp, gens[ln], noise, _time_index(nl),
@@ -820,6 +867,8 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
     hold_s : tuple of int, default=(10, 60)
         Minimum and maximum hold time of a CV level, s.
     verbose : bool, default=False
+        Progress on stderr, and the estimate for long runs, as
+        :func:`simulate`.
 
     Returns
     -------
@@ -838,7 +887,7 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
         raise ValueError(f"excitation must be 'dgen' or 'random', got {excitation!r}")
     root = _seed_sequence(random_state)
     if excitation == "dgen":
-        return _dgen_chunk([({}, n, None)], [root], noise, verbose)[0]
+        return _dgen_chunk([({}, n, None)], [root], noise, verbose, 4)[0]
     lo, hi = (float(v) for v in cv_range)
     if not 0.0 <= lo < hi <= 1.0:
         raise ValueError(
@@ -925,7 +974,7 @@ def simulate_tank_loop(duration_s, faults=None, *, setpoint=0.5, h0=0.9, t1=43.0
     rec = _run_kernel(_act.IN_ZOH, u, DGEN_SINES, [specs], [n], [gens["CV"]],
                       np.zeros(1, dtype=np.int64), noise, process=1,
                       setpoint=float(setpoint), h0=float(h0), verbose=verbose,
-                      label="tank loop")
+                      label="tank loop", estimate=3)
     return _measurements(rec[0], n, specs, gens, noise, _time_index(n),
                          physical_units=physical_units, extended=extended,
                          tank=True)
