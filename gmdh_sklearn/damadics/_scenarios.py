@@ -454,8 +454,9 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
     LongSimulationWarning
         (in ``gmdh_sklearn.damadics._scenarios``) For runs beyond an hour of
         simulated time (3600 samples) whose wall clock, estimated from the
-        speed of the second 500-s block, exceeds a minute: one line with the estimate (a day of actuator time takes
-        tens of seconds, ``10**7`` s most of an hour).
+        speed of the second 500-s block, exceeds a minute: one line with the
+        estimate (a day of actuator time takes tens of seconds, ``10**7`` s
+        most of an hour).
 
     Examples
     --------
