@@ -67,6 +67,7 @@ _BLOCK_S = 500  # seconds of simulated time per kernel call
 #: whole run is estimated to take more than _LONG_WALL_S of wall clock, warn
 #: once with the estimate (the first block may include numba's compilation).
 _LONG_S = 3600
+_MAX_DURATION_S = 10**8  # the raw record alone takes ~10 GB
 _LONG_WALL_S = 60.0
 _PROGRESS_EVERY_S = 5.0  # wall seconds between two verbose progress lines
 
@@ -105,6 +106,12 @@ def _check_duration(duration_s):
     if duration_s != int(duration_s):
         raise ValueError(
             f"duration_s must be a whole number of seconds, got {duration_s!r}"
+        )
+    if duration_s > _MAX_DURATION_S:
+        raise ValueError(
+            f"duration_s={int(duration_s):,} s is more than the {_MAX_DURATION_S:,} s "
+            "(3.2 years; ~100 bytes of record per second) one run may hold; "
+            "simulate the record in pieces"
         )
     return int(duration_s)
 
@@ -603,7 +610,13 @@ class Scenario:
         elif self.t_hor is None:
             set_(self, "t_hor", self.t_from + self.t_fd + 600.0)
         for name in ("t_on", "t_from", "t_fd", "t_hor"):
-            set_(self, name, float(getattr(self, name)))
+            value = float(getattr(self, name))
+            if not math.isfinite(value):  # NaN fails every order check below
+                raise ValueError(
+                    f"Scenario.{name} must be a finite number of seconds, got "
+                    f"{value}"
+                )
+            set_(self, name, value)
         if self.duration is None:
             set_(self, "duration", math.ceil(self.t_hor))
         set_(self, "duration", _check_duration(self.duration))
