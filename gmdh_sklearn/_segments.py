@@ -55,7 +55,13 @@ def check_groups(groups, n_samples, *, name="groups"):
             f"{name} must be a dense 1-D array of labels, got a sparse matrix; "
             f"{_GROUPS_HELP}"
         )
-    arr = np.asarray(groups)
+    try:
+        arr = np.asarray(groups)
+    except ValueError:  # ragged nested sequences
+        raise ValueError(
+            f"{name} must be a 1-D array with one hashable label per row, got a "
+            f"nested sequence of uneven lengths; {_GROUPS_HELP}"
+        ) from None
     if arr.ndim == 2 and 1 in arr.shape and arr.size == n_samples:
         arr = arr.ravel()
     if arr.ndim != 1 or arr.shape[0] != n_samples:
