@@ -25,7 +25,13 @@ from ._dynamic_neurons import (
 )
 from ._segments import segment_bounds
 from ._synthesis import grow_network, layer_outputs, predict_network
-from ._validation import check_spread, check_target, is_constant, r2_score_scaled
+from ._validation import (
+    check_spread,
+    check_target,
+    is_constant,
+    pow2_unit,
+    r2_score_scaled,
+)
 
 #: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
 #: absurd inputs saturate the neurons instead of overflowing to NaN.
@@ -433,7 +439,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             )
         self.y_min_, self.y_max_ = y_min, y_max
         self.output_range_ = (lo, hi)
-        Ys = lo + (Y - y_min) * (hi - lo) / (y_max - y_min)
+        # in units of a power of two of |y| (exact): no overflow near 1e308
+        unit = pow2_unit(Y)
+        Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
 
         self.networks_ = []
         self.refined_ = []
@@ -536,7 +544,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         out = np.column_stack(
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
         )
-        Y = self.y_min_ + (out - lo) * (self.y_max_ - self.y_min_) / (hi - lo)
+        unit = pow2_unit(np.vstack([self.y_min_, self.y_max_]))  # as in fit
+        y_min, y_max = self.y_min_ / unit, self.y_max_ / unit
+        with np.errstate(over="ignore"):  # beyond float64 only past the range
+            Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
         return (Y[:, 0] if self._y_1d else Y), segments
 
     def predict(self, X, groups=None):

@@ -99,7 +99,9 @@ def _check_duration(duration_s):
         duration_s, (int, float, np.integer, np.floating)
     ):
         raise ValueError(f"duration_s must be a number of seconds, got {duration_s!r}")
-    if not np.isfinite(duration_s) or duration_s < 1:
+    # a Python int may exceed what numpy's isfinite takes: it is finite
+    finite = isinstance(duration_s, int) or math.isfinite(duration_s)
+    if not finite or duration_s < 1:
         raise ValueError(
             f"duration_s must be a finite number of seconds >= 1, got {duration_s!r}"
         )

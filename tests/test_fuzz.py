@@ -1,0 +1,509 @@
+"""Property-based fuzzing of every public entry point (issue 8).
+
+Each call gets hostile but realistic input: extreme magnitudes, NaN and inf,
+text, bool, int and sparse targets, missing and unhashable group labels,
+empty or out-of-order times, odd parameters, odd command lines. Whatever
+it gets, a call either returns valid output (finite, aligned with its input,
+of the right shape, input unmodified) or raises a ``ValueError`` with a
+message; any other exception, and any ``RuntimeWarning`` (an overflow is
+not an answer), fails. The cases of the issue's table seed the search
+(``@example``). Deterministic (``derandomize``), and the whole module runs
+in well under 60 s.
+"""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, event, example, given, settings
+from hypothesis import strategies as st
+from scipy.sparse import csr_matrix
+from sklearn.base import BaseEstimator
+from sklearn.linear_model import LinearRegression
+
+from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector, GMDHRegressor
+from gmdh_sklearn.damadics import (
+    FaultSchedule,
+    Scenario,
+    _cli,
+    dgen_inputs,
+    fault_free_record,
+    run_scenario,
+    simulate,
+)
+from gmdh_sklearn.metrics import (
+    detection_indices,
+    event_detection,
+    make_detection_scorer,
+)
+
+FUZZ = settings(
+    max_examples=25,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+
+def attempt(f, *args, **kwargs):
+    """``(True, result)``, or ``(False, error)`` for a ValueError with a message.
+
+    RuntimeWarnings (overflow, invalid values) are errors here.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        name = getattr(f, "__name__", type(f).__name__)
+        try:
+            result = f(*args, **kwargs)
+        except ValueError as exc:
+            assert str(exc).strip(), f"ValueError without a message from {f}"
+            event(f"{name}: ValueError")
+            return False, exc
+        event(f"{name}: ok")
+        return True, result
+
+
+def assert_finite_aligned(pred, n, n_out=None):
+    pred = np.asarray(pred)
+    assert pred.shape[0] == n
+    if n_out is not None:
+        assert pred.shape[1:] == (() if n_out == 0 else (n_out,))
+    assert np.all(np.isfinite(pred))
+
+
+# ---------------------------------------------------------------------------
+# strategies
+# ---------------------------------------------------------------------------
+MAGNITUDES = st.sampled_from([1.0, 1.0, 1e-300, 1e-150, 1e150, 1e300])
+POISON = st.sampled_from([None, None, None, None, np.nan, np.inf, -np.inf])
+
+
+@st.composite
+def regression_data(draw, max_rows=60):
+    """X, y of a smooth function, scaled, with optional poison and target type."""
+    n = draw(st.one_of(st.integers(1, 8), st.integers(20, max_rows)))
+    m = draw(st.integers(1, 4))
+    seed = draw(st.integers(0, 2**16))
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1, 1, (n, m)) * draw(MAGNITUDES)
+    base = np.tanh(X[:, 0] / np.max(np.abs(X[:, 0]), initial=1e-300) + 0.3)
+    y = (base + 0.05 * rng.standard_normal(n)) * draw(MAGNITUDES)
+    poison = draw(POISON)
+    if poison is not None and draw(st.booleans()):
+        X[draw(st.integers(0, n - 1)), draw(st.integers(0, m - 1))] = poison
+    elif poison is not None:
+        y[draw(st.integers(0, n - 1))] = poison
+    kind = draw(
+        st.sampled_from(
+            ["float", "float", "float", "bool", "int", "column", "sparse",
+             "text", "numeric_text", "constant", "object"]
+        )
+    )
+    if kind == "bool":
+        y = y > np.median(y)
+    elif kind == "int":
+        y = np.round(np.nan_to_num(y / np.max(np.abs(y[np.isfinite(y)]),
+                                              initial=1) * 5)).astype(np.int64)
+    elif kind == "column":
+        y = y[:, None]
+    elif kind == "sparse":
+        y = csr_matrix(np.nan_to_num(y)[:, None])
+    elif kind == "text":
+        y = np.where(y > 0, "up", "down")
+    elif kind == "numeric_text":
+        y = y.astype(str)
+    elif kind == "constant":
+        y = np.full(n, 1e6) + 1e-12 * y
+    elif kind == "object":
+        y = y.astype(object)
+    return X, y
+
+
+GROUP_KINDS = st.sampled_from(
+    ["none", "none", "two", "strings", "nan", "none_label", "unhashable", "short"]
+)
+
+
+def groups_for(kind, n):
+    """Per-row labels of one kind; several kinds are invalid on purpose."""
+    if kind == "none":
+        return None
+    half = np.r_[np.zeros(n // 2), np.ones(n - n // 2)]
+    if kind == "two":
+        return half
+    if kind == "nan":
+        return np.where(half > 0, np.nan, 0.0)
+    if kind == "none_label" and n:
+        g = half.astype(object)
+        g[-1] = None
+        return g
+    if kind == "unhashable":
+        g = np.empty(n, dtype=object)
+        g[:] = [[int(v)] for v in half]
+        return g
+    if kind == "short":
+        return half[1:]
+    return np.where(half > 0, "run b", "run a")
+
+
+def copy_of(a):
+    return a.copy() if hasattr(a, "copy") else a
+
+
+def assert_unchanged(before, after):
+    if hasattr(before, "toarray"):
+        before, after = before.toarray(), after.toarray()
+    np.testing.assert_array_equal(np.asarray(before), np.asarray(after))
+
+
+# ---------------------------------------------------------------------------
+# estimators
+# ---------------------------------------------------------------------------
+@FUZZ
+@given(
+    data=regression_data(),
+    neuron=st.sampled_from(["quadratic", "linear", "linear_cov", "tanh"]),
+    p=st.integers(1, 4),
+    n_select=st.sampled_from([1, 3, 10, 10000]),
+    criterion=st.sampled_from(["regularity", "symmetric_regularity", "press"]),
+    validation_fraction=st.floats(0.05, 0.95),
+)
+def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
+                               validation_fraction):
+    X, y = data
+    X0, y0 = X.copy(), copy_of(y)
+    model = GMDHRegressor(
+        neuron,
+        p=p,
+        n_select=n_select,
+        criterion=criterion,
+        validation_fraction=validation_fraction,
+        max_layers=4,
+        random_state=0,
+    )
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "layer .* would hold", UserWarning)
+        ok, _ = attempt(model.fit, X, y)
+    assert_unchanged(X0, X)
+    assert_unchanged(y0, y)
+    if not ok:
+        return
+    n_out = 1 if np.ndim(y) == 2 else 0
+    ok, pred = attempt(model.predict, X)
+    assert ok, pred
+    assert_finite_aligned(pred, len(X), n_out)
+    ok, score = attempt(model.score, X, y)
+    assert ok and np.isfinite(score), score
+
+
+@FUZZ
+@given(
+    data=regression_data(max_rows=80),
+    neuron=st.sampled_from(["iir", "output_feedback", "activation_feedback", "narx"]),
+    n_d=st.integers(0, 3),
+    p=st.integers(1, 3),
+    washout=st.sampled_from(["auto", 0, 5, 1000]),
+    groups_kind=GROUP_KINDS,
+)
+@example(  # case 2: NaN labels make every NaN row its own sequence
+    data=(np.linspace(-1, 1, 40)[:, None], np.sin(np.linspace(0, 6, 40))),
+    neuron="iir", n_d=1, p=2, washout="auto", groups_kind="nan",
+).via("issue 8 case 2")
+def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind):
+    X, y = data
+    groups = groups_for(groups_kind, len(X))
+    X0, y0, g0 = X.copy(), copy_of(y), copy_of(groups)
+    model = DynamicGMDHRegressor(
+        n_d=n_d, n_select=3, neuron=neuron, p=p, max_layers=2, washout=washout,
+        refinement="none",
+    )
+    ok, _ = attempt(model.fit, X, y, groups=groups)
+    assert_unchanged(X0, X)
+    assert_unchanged(y0, y)
+    if groups is not None:
+        assert_unchanged(g0, groups)
+    if not ok:
+        return
+    n_out = 1 if np.ndim(y) == 2 else 0
+    ok, pred = attempt(model.predict, X, groups=groups)
+    assert ok, pred
+    assert_finite_aligned(pred, len(X), n_out)
+    ok, score = attempt(model.score, X, y, groups=groups)
+    if ok:
+        assert np.isfinite(score)
+
+
+# ---------------------------------------------------------------------------
+# detector (explicit outputs, default cv)
+# ---------------------------------------------------------------------------
+@FUZZ
+@given(
+    n=st.integers(1, 120),
+    scale=MAGNITUDES,
+    poison=POISON,
+    far=st.sampled_from([0.01, 0.05, 0.2]),
+    two_runs=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_fuzz_detector_methods(n, scale, poison, far, two_runs, seed):
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-1, 1, (n, 2)) * scale
+    X = pd.DataFrame(
+        {"u0": u[:, 0], "u1": u[:, 1],
+         "y": u[:, 0] - 0.5 * u[:, 1] + 0.01 * scale * rng.standard_normal(n)}
+    )
+    if poison is not None:
+        X.iloc[rng.integers(n), rng.integers(3)] = poison
+    groups = np.repeat([0, 1], [n // 2, n - n // 2]) if two_runs else None
+    X0 = X.copy()
+    det = FaultDetector(LinearRegression(), {"y": ["u0", "u1"]}, false_alarm_rate=far)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # few calibration windows
+        ok, _ = attempt(det.fit, X, groups=groups)
+        pd.testing.assert_frame_equal(X, X0)
+        if not ok:
+            return
+        for method in ("transform", "score_samples", "decision_function", "predict"):
+            ok, out = attempt(getattr(det, method), X, groups=groups)
+            assert ok, (method, out)
+            out = np.asarray(out)
+            assert out.shape[0] == n, method
+            if method == "predict":
+                assert set(np.unique(out)) <= {-1, 1}
+            elif method != "transform":
+                # NaN marks the washout; everything else is finite
+                assert not np.any(np.isinf(out)), method
+
+
+# ---------------------------------------------------------------------------
+# metrics
+# ---------------------------------------------------------------------------
+times = st.one_of(
+    st.none(), st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.integers(-10, 200).map(float),
+)
+
+
+@FUZZ
+@given(
+    n=st.integers(0, 120),
+    onset=st.integers(0, 130),
+    decision_kind=st.sampled_from(["bool", "01", "pm1", "float", "nan"]),
+    t_on=times,
+    t_hor=times,
+    t_kind=st.sampled_from(["none", "regular", "shuffled", "nan"]),
+    seed=st.integers(0, 2**16),
+)
+@example(n=100, onset=50, decision_kind="bool", t_on=np.nan, t_hor=None,
+         t_kind="none", seed=0).via("issue 8 case 9")
+@example(n=100, onset=50, decision_kind="bool", t_on=0.0, t_hor=np.nan,
+         t_kind="none", seed=0).via("issue 8 case 9")
+def test_fuzz_detection_indices(n, onset, decision_kind, t_on, t_hor, t_kind, seed):
+    rng = np.random.default_rng(seed)
+    dd = rng.random(n) < 0.3
+    decision = {
+        "bool": dd, "01": dd.astype(int), "pm1": np.where(dd, -1, 1),
+        "float": dd.astype(float), "nan": np.where(dd, np.nan, 0.0),
+    }[decision_kind]
+    fs = (np.arange(n) >= onset) * 0.5
+    t = {
+        "none": None, "regular": np.arange(n) * 2.0,
+        "shuffled": rng.permutation(n).astype(float),
+        "nan": np.r_[np.arange(n - 1.0), np.nan][:n],
+    }[t_kind]
+    kwargs = {} if t_on is None else {"t_on": t_on}
+    ok, res = attempt(detection_indices, decision, fs, t, t_hor=t_hor, **kwargs)
+    if not ok:
+        return
+    for name in ("t_dt", "r_fd", "r_td", "fs_d"):
+        v = getattr(res, name)
+        assert v == -1.0 or (np.isfinite(v) and v >= 0), (name, v)
+    for name in ("r_fd", "r_td"):
+        assert getattr(res, name) <= 1.0
+    assert np.isfinite(res.t_on) and np.isfinite(res.t_hor)
+    assert res.t_hor > res.t_on
+
+
+@FUZZ
+@given(
+    n=st.integers(0, 150),
+    tolerance=st.one_of(st.none(), st.integers(0, 200)),
+    seed=st.integers(0, 2**16),
+    groups_kind=GROUP_KINDS,
+)
+@example(n=140, tolerance=None, seed=0, groups_kind="nan").via("issue 8 case 2")
+def test_fuzz_event_detection(n, tolerance, seed, groups_kind):
+    rng = np.random.default_rng(seed)
+    labels = (rng.random(n) < 0.2).astype(float)
+    alarms = rng.random(n) < 0.2
+    groups = groups_for(groups_kind, n)
+    ok, res = attempt(event_detection, labels, alarms, tolerance=tolerance,
+                      groups=groups)
+    if not ok:
+        return
+    for name in ("precision", "recall", "f1", "false_alarm_rate"):
+        assert 0.0 <= getattr(res, name) <= 1.0
+    assert len(res.delays) == res.n_events <= n
+    assert res.n_detected <= res.n_events
+    # the scorer built on it takes the same labels
+    scorer = make_detection_scorer(tolerance=tolerance)
+    predictor = _Constant(np.where(alarms, -1, 1))
+    ok, value = attempt(scorer, predictor, np.zeros((n, 1)), labels)
+    assert (not ok) or 0.0 <= value <= 1.0
+
+
+class _Constant(BaseEstimator):
+    """A fitted 'detector' returning fixed predictions (for the scorer)."""
+
+    def __init__(self, pred):
+        self.pred = pred
+
+    def fit(self, X, y=None):
+        return self
+
+    def predict(self, X):
+        return self.pred
+
+
+# ---------------------------------------------------------------------------
+# simulator
+# ---------------------------------------------------------------------------
+durations = st.one_of(
+    st.integers(-3, 40), st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.5, 10.0, 10**9, True, "60"]),
+)
+seeds = st.one_of(st.none(), st.integers(-5, 2**64), st.sampled_from([1.5, "0"]))
+
+
+@FUZZ
+@given(duration=durations, random_state=seeds,
+       excitation=st.sampled_from(["dgen", "random", "sine"]))
+@example(duration=10**7 * 1000, random_state=0, excitation="dgen").via("case 15")
+def test_fuzz_fault_free_record_and_inputs(duration, random_state, excitation):
+    ok, df = attempt(fault_free_record, duration, excitation=excitation,
+                     random_state=random_state)
+    if ok:
+        assert len(df) == int(duration)
+        assert np.all(np.isfinite(df[["CV", "P1", "P2", "T1", "X", "F"]]))
+    ok, u = attempt(dgen_inputs, duration)
+    if ok:
+        assert len(u) == int(duration) and np.all(np.isfinite(u))
+
+
+@FUZZ
+@given(
+    n=st.integers(0, 30),
+    value=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                    st.sampled_from([0.5, 0.0, 1.0])),
+    column=st.sampled_from(["CV", "P1", "P2", "T1", None]),
+    fault=st.one_of(st.none(), st.integers(-1, 21), st.sampled_from(["f13", "x"])),
+    strength=st.one_of(st.floats(-2, 2), st.sampled_from([np.nan, 0.5])),
+    interpolation=st.sampled_from(["linear", "zoh", "cubic"]),
+)
+def test_fuzz_simulate(n, value, column, fault, strength, interpolation):
+    inputs = pd.DataFrame({"CV": np.full(n, 0.6), "P1": 0.875, "P2": 0.65,
+                           "T1": 0.215})
+    if column is not None and n:
+        inputs.loc[n // 2, column] = value
+    elif column is None:
+        inputs = inputs.drop(columns="T1")
+    before = inputs.copy()
+    faults = None if fault is None else {fault: strength}
+    ok, df = attempt(simulate, inputs, faults, random_state=0,
+                     interpolation=interpolation)
+    pd.testing.assert_frame_equal(inputs, before)
+    if ok:
+        assert len(df) == n and df.index.equals(inputs.index)
+        assert np.all(np.isfinite(df[["X", "F"]]))
+
+
+@FUZZ
+@given(
+    fault=st.one_of(st.integers(-1, 21), st.sampled_from(["f2", "f99"])),
+    mode=st.sampled_from(["small", "medium", "big", "incipient", "huge"]),
+    t_from=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                     st.sampled_from([20.0, 900.0])),
+    t_fd=st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True)),
+    schedule_t=st.floats(allow_nan=True, allow_infinity=True),
+)
+def test_fuzz_scenarios_and_schedules(fault, mode, t_from, t_fd, schedule_t):
+    ok, sc = attempt(Scenario, fault, mode, t_on=10.0, t_from=t_from, t_fd=t_fd)
+    if ok:
+        assert 0 <= sc.t_on <= sc.t_from < sc.t_hor and np.isfinite(sc.t_hor)
+        if sc.duration <= 200:
+            ok, df = attempt(run_scenario, sc, random_state=0)
+            assert ok, df
+            assert len(df) == sc.duration and np.all(np.isfinite(df["F"]))
+    ok, fs = attempt(FaultSchedule, 0.5, t_from=schedule_t)
+    if ok:
+        assert np.isfinite(fs.t_from)
+
+
+# ---------------------------------------------------------------------------
+# command line
+# ---------------------------------------------------------------------------
+OPTIONS = {
+    "--seed": st.sampled_from(["0", "-1", "3", str(2**32), "x", "1e3", ""]),
+    "--n-jobs": st.sampled_from(["1", "0", "-1", "-100", "2", "two"]),
+    "--scenarios": st.sampled_from(
+        ["", ",", " , ", "f18B", "f3B", "1,44", "45", "all", "f1,,f2", "f20"]
+    ),
+    "--out": st.sampled_from(["new", "new/deeper", "", "file.txt", "file.txt/x",
+                              "existing"]),
+    "--model": st.sampled_from(["dynamic", "static", "neural"]),
+}
+FLAGS = ["--full", "--quiet", "--no-table1", "--no-figures", "--quick"]
+
+
+@FUZZ
+@given(
+    items=st.lists(
+        st.one_of(
+            st.sampled_from(sorted(OPTIONS)).flatmap(
+                lambda o: OPTIONS[o].map(lambda v, o=o: [o, v])
+            ),
+            st.sampled_from(FLAGS).map(lambda f: [f]),
+            st.sampled_from([["--bogus"], ["stray"]]),
+        ),
+        max_size=5,
+    )
+)
+@example(items=[["--scenarios", ","]]).via("issue 8 case 7")
+@example(items=[["--seed", "-1"]]).via("issue 8 case 8")
+@example(items=[["--scenarios", ""], ["--out", ""]]).via("issue 8 case 14")
+@example(items=[["--out", "file.txt"]]).via("issue 8 case 3")
+def test_fuzz_cli_argument_parsing(items, tmp_path_factory):
+    base = tmp_path_factory.mktemp("cli")
+    (base / "file.txt").write_text("x")
+    (base / "existing").mkdir()
+    argv = ["--out", str(base / "default")]
+    for item in items:
+        if item[0] == "--out" and item[1]:
+            item = ["--out", str(base / item[1])]
+        argv.extend(item)
+    with pytest.MonkeyPatch.context() as mp:
+        err = []
+        mp.setattr(_cli._Parser, "exit", _record_exit(err))
+        try:
+            args = _cli.parse_args(argv)
+        except SystemExit as exc:
+            assert exc.code == 2
+            assert len(err) == 1 and err[0].count("\n") == 1, err
+            assert err[0].startswith("gmdh-damadics: error: ")
+            return
+    # accepted: every value is one the pipeline can use
+    assert 0 <= args.seed < 2**32
+    assert args.n_jobs is None or args.n_jobs != 0
+    assert (base / args.out.split(str(base) + "/")[-1]).is_dir()
+    cfg = _cli.config_from_args(args)
+    assert cfg.scenarios is None or len(cfg.scenarios) >= 1
+
+
+def _record_exit(store):
+    def exit_(self, status=0, message=None):
+        store.append(message or "")
+        raise SystemExit(status)
+
+    return exit_
