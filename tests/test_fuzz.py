@@ -39,7 +39,7 @@ from gmdh_sklearn.metrics import (
 )
 
 FUZZ = settings(
-    max_examples=25,
+    max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", 25)),
     deadline=None,
     derandomize=True,
     database=None,
@@ -155,7 +155,13 @@ def copy_of(a):
 def assert_unchanged(before, after):
     if hasattr(before, "toarray"):
         before, after = before.toarray(), after.toarray()
-    np.testing.assert_array_equal(np.asarray(before), np.asarray(after))
+    before, after = np.asarray(before), np.asarray(after)
+    if before.dtype == object:  # NaN != NaN: compare the printed labels
+        assert after.dtype == object and list(map(repr, before)) == list(
+            map(repr, after)
+        )
+    else:
+        np.testing.assert_array_equal(before, after)
 
 
 # ---------------------------------------------------------------------------
@@ -241,7 +247,8 @@ def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind):
 @FUZZ
 @given(
     n=st.integers(1, 120),
-    scale=MAGNITUDES,
+    # the wrapped LinearRegression squares its data: beyond 1e150 it overflows
+    scale=st.sampled_from([1.0, 1e-100, 1e100]),
     poison=POISON,
     far=st.sampled_from([0.01, 0.05, 0.2]),
     two_runs=st.booleans(),
