@@ -599,8 +599,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 f"y has {len(y)} rows but X has {len(y_pred)}; pass the measured "
                 "output of the same time steps as X"
             )
-        sw = None if sample_weight is None else np.asarray(sample_weight)[keep]
-        return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sw)
+        if sample_weight is not None:
+            sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
+        return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
 
     # ------------------------------------------------------------------
     def summary(self):

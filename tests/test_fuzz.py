@@ -148,6 +148,20 @@ def groups_for(kind, n):
     return np.where(half > 0, "run b", "run a")
 
 
+WEIGHT_KINDS = ["none", "none", "ones", "random", "zeros", "negative", "nan", "short"]
+
+
+def weights_for(kind, n):
+    """Sample weights of one kind; several kinds are invalid on purpose."""
+    rng = np.random.default_rng(n)
+    w = {
+        "none": None, "ones": np.ones(n), "random": rng.uniform(0, 3, n),
+        "zeros": np.zeros(n), "negative": -np.ones(n),
+        "nan": np.r_[np.nan, np.ones(max(n - 1, 0))][:n], "short": np.ones(n + 1),
+    }[kind]
+    return w
+
+
 def copy_of(a):
     return a.copy() if hasattr(a, "copy") else a
 
@@ -175,10 +189,18 @@ def assert_unchanged(before, after):
     n_select=st.sampled_from([1, 3, 10, 10000]),
     criterion=st.sampled_from(["regularity", "symmetric_regularity", "press"]),
     validation_fraction=st.floats(0.05, 0.95),
+    weight_kind=st.sampled_from(WEIGHT_KINDS),
 )
+@example(  # case 6: n_select=10000 (capped at 100 000 candidates per layer)
+    data=(np.random.RandomState(0).uniform(-1, 1, (300, 3)),
+          np.linspace(0, 1, 300) ** 2),
+    neuron="quadratic", p=2, n_select=10000, criterion="regularity",
+    validation_fraction=0.3, weight_kind="none",
+).via("issue 8 case 6")
 def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
-                               validation_fraction):
+                               validation_fraction, weight_kind):
     X, y = data
+    sample_weight = weights_for(weight_kind, len(X))
     X0, y0 = X.copy(), copy_of(y)
     model = GMDHRegressor(
         neuron,
@@ -191,7 +213,7 @@ def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
     )
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "layer .* would hold", UserWarning)
-        ok, _ = attempt(model.fit, X, y)
+        ok, _ = attempt(model.fit, X, y, sample_weight=sample_weight)
     assert_unchanged(X0, X)
     assert_unchanged(y0, y)
     if not ok:
@@ -200,7 +222,7 @@ def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
     ok, pred = attempt(model.predict, X)
     assert ok, pred
     assert_finite_aligned(pred, len(X), n_out)
-    ok, score = attempt(model.score, X, y)
+    ok, score = attempt(model.score, X, y, sample_weight=sample_weight)
     assert ok and np.isfinite(score), score
 
 
@@ -212,20 +234,23 @@ def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
     p=st.integers(1, 3),
     washout=st.sampled_from(["auto", 0, 5, 1000]),
     groups_kind=GROUP_KINDS,
+    weight_kind=st.sampled_from(WEIGHT_KINDS),
 )
 @example(  # case 2: NaN labels make every NaN row its own sequence
     data=(np.linspace(-1, 1, 40)[:, None], np.sin(np.linspace(0, 6, 40))),
-    neuron="iir", n_d=1, p=2, washout="auto", groups_kind="nan",
+    neuron="iir", n_d=1, p=2, washout="auto", groups_kind="nan", weight_kind="none",
 ).via("issue 8 case 2")
-def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind):
+def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind,
+                                weight_kind):
     X, y = data
     groups = groups_for(groups_kind, len(X))
+    sample_weight = weights_for(weight_kind, len(X))
     X0, y0, g0 = X.copy(), copy_of(y), copy_of(groups)
     model = DynamicGMDHRegressor(
         n_d=n_d, n_select=3, neuron=neuron, p=p, max_layers=2, washout=washout,
         refinement="none",
     )
-    ok, _ = attempt(model.fit, X, y, groups=groups)
+    ok, _ = attempt(model.fit, X, y, groups=groups, sample_weight=sample_weight)
     assert_unchanged(X0, X)
     assert_unchanged(y0, y)
     if groups is not None:
@@ -236,7 +261,8 @@ def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind):
     ok, pred = attempt(model.predict, X, groups=groups)
     assert ok, pred
     assert_finite_aligned(pred, len(X), n_out)
-    ok, score = attempt(model.score, X, y, groups=groups)
+    ok, score = attempt(model.score, X, y, groups=groups,
+                        sample_weight=sample_weight)
     if ok:
         assert np.isfinite(score)
 
