@@ -46,16 +46,21 @@ def build_parser():
     p.add_argument(
         "--out",
         default="damadics-report",
-        help="report folder (created; default: %(default)s)",
+        help="report folder: created if missing, must be writable, must not be "
+        "an existing file (default: %(default)s)",
     )
     p.add_argument(
         "--n-jobs",
         type=int,
         default=None,
-        help="parallel workers for the scenario simulations (default: all cores)",
+        help="parallel workers for the scenario simulations, > 0 or joblib's -1 "
+        "(all cores), -2 (all but one), … (default: all cores)",
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="master random seed (default: 0)"
+        "--seed",
+        type=int,
+        default=0,
+        help="master random seed, 0 … 2**32 - 1 (default: 0)",
     )
     p.add_argument(
         "--full",
