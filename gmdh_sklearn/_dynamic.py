@@ -36,6 +36,7 @@ from ._validation import (
 #: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
 #: absurd inputs saturate the neurons instead of overflowing to NaN.
 _INPUT_CLIP = 1e6
+_FLOAT_MAX = np.finfo(np.float64).max
 #: The "auto" washout lets each layer's slowest mode decay to this fraction.
 _WASHOUT_DECAY = 0.01
 
@@ -548,6 +549,8 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         y_min, y_max = self.y_min_ / unit, self.y_max_ / unit
         with np.errstate(over="ignore"):  # beyond float64 only past the range
             Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
+        # a target at the end of float64 may be overshot: saturate there
+        Y = np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
         return (Y[:, 0] if self._y_1d else Y), segments
 
     def predict(self, X, groups=None):

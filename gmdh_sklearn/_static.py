@@ -366,7 +366,10 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         Zs = (X - self.x_mean_) / self.x_scale_
         kind = self._kind()
         Y = np.column_stack([predict_network(net, kind, Zs) for net in self.networks_])
-        Y = Y * self.y_scale_ + self.y_offset_
+        with np.errstate(over="ignore"):
+            Y = Y * self.y_scale_ + self.y_offset_
+        # a target at the end of float64 may be overshot: saturate there
+        Y = np.clip(Y, -np.finfo(np.float64).max, np.finfo(np.float64).max)
         return Y[:, 0] if self._y_ndim == 1 else Y
 
     def score(self, X, y, sample_weight=None):

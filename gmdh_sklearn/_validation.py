@@ -133,12 +133,14 @@ def r2_score_scaled(y_true, y_pred, sample_weight=None):
     """:func:`sklearn.metrics.r2_score` (uniform average) free of overflow.
 
     R² is invariant to a common scale of ``y_true`` and ``y_pred``; both are
-    divided by the power of two of ``y_true``'s magnitude per output, so a
+    divided by the power of two of their largest magnitude per output, so a
     target of ``1e300`` scores as one of ``1``.
     """
     y_true = np.asarray(y_true, dtype=np.float64)
     y_pred = np.asarray(y_pred, dtype=np.float64)
-    unit = pow2_unit(y_true.reshape(len(y_true), -1))
+    unit = pow2_unit(
+        np.vstack([y_true.reshape(len(y_true), -1), y_pred.reshape(len(y_pred), -1)])
+    )
     if y_true.ndim == 1:
         unit = unit[0]
     return r2_score(y_true / unit, y_pred / unit, sample_weight=sample_weight)

@@ -104,8 +104,10 @@ def regression_data(draw, max_rows=60):
     if kind == "bool":
         y = y > np.median(y)
     elif kind == "int":
-        y = np.round(np.nan_to_num(y / np.max(np.abs(y[np.isfinite(y)]),
-                                              initial=1) * 5)).astype(np.int64)
+        with np.errstate(invalid="ignore"):
+            y = np.round(np.nan_to_num(
+                y / np.max(np.abs(y[np.isfinite(y)]), initial=1) * 5
+            )).clip(-5, 5).astype(np.int64)
     elif kind == "column":
         y = y[:, None]
     elif kind == "sparse":
