@@ -146,18 +146,9 @@ def _check_out(parser, out):
 
 
 def parse_args(argv=None):
-    """Parse and validate the arguments of ``gmdh-damadics``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments (default: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    args : argparse.Namespace
-        Checked by :func:`validate_args` (the report folder exists).
-    """
+    """Parse ``argv`` (as :func:`main` takes it) and check it with
+    :func:`validate_args`; returns the ``argparse.Namespace``, whose report
+    folder then exists. Invalid arguments exit with status 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     validate_args(parser, args)
