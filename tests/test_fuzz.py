@@ -7,10 +7,12 @@ it gets, a call either returns valid output (finite, aligned with its input,
 of the right shape, input unmodified) or raises a ``ValueError`` with a
 message; any other exception, and any ``RuntimeWarning`` (an overflow is
 not an answer), fails. The cases of the issue's table seed the search
-(``@example``). Deterministic (``derandomize``), and the whole module runs
-in well under 60 s.
+(``@example``). Deterministic (``derandomize``): 100 examples per entry
+point, the whole module in well under 60 s; ``FUZZ_EXAMPLES=1500`` searches
+longer (the run before this suite was committed).
 """
 
+import os
 import warnings
 
 import numpy as np
@@ -39,7 +41,7 @@ from gmdh_sklearn.metrics import (
 )
 
 FUZZ = settings(
-    max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", 25)),
+    max_examples=int(os.environ.get("FUZZ_EXAMPLES", 100)),
     deadline=None,
     derandomize=True,
     database=None,
@@ -405,9 +407,10 @@ class _Constant(BaseEstimator):
 # ---------------------------------------------------------------------------
 # simulator
 # ---------------------------------------------------------------------------
+# (a whole float of 1e7 would really simulate for most of an hour)
 durations = st.one_of(
-    st.integers(-3, 40), st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0.5, 10.0, 10**9, True, "60"]),
+    st.integers(-3, 40), st.floats(-1e3, 60.0),
+    st.sampled_from([0.5, 10.0, np.nan, np.inf, -np.inf, 10**9, 2**70, True, "60"]),
 )
 seeds = st.one_of(st.none(), st.integers(-5, 2**64), st.sampled_from([1.5, "0"]))
 
