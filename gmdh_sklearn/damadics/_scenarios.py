@@ -375,20 +375,21 @@ def _input_array(inputs, physical_units):
     u = np.vstack(cols)
     limits = ((1.0, "CV"), (4e6, "P1"), (4e6, "P2"), (200.0, "T1"))
     scale = np.array([1.0, 4e6, 4e6, 200.0])
-    if not physical_units:
-        u = u * scale[:, None]
+    # the span is checked before scaling, so that absurd values cannot overflow
     for i, (hi, c) in enumerate(limits):
         lo_v, hi_v = u[i].min(), u[i].max()
         div = 1.0 if physical_units else scale[i]
-        if lo_v < 0.0 or hi_v > hi * (1 + 1e-12):
+        if lo_v < 0.0 or hi_v > hi / div * (1 + 1e-12):
             unit = {"CV": "0..1", "P1": "Pa", "P2": "Pa", "T1": "degC"}[c]
             span = f"[0, {hi:g}] {unit}" if physical_units else "[0, 1] (normalised)"
             raise ValueError(
                 f"input {c} outside its transducer span {span}: "
-                f"min {lo_v / div:g}, max {hi_v / div:g}. "
+                f"min {lo_v:g}, max {hi_v:g}. "
                 + ("Pass physical_units=True for Pa / degC."
                    if not physical_units else "Use Pa for P1, P2 and degC for T1.")
             )
+    if not physical_units:
+        u = u * scale[:, None]
     if index is None:
         index = _time_index(n)
     return np.ascontiguousarray(u), index
