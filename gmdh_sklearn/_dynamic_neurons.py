@@ -41,7 +41,7 @@ a feedback regressor (the next ``n_d`` rows), but not its inputs, nor its
 place in the simulation.
 """
 
-from itertools import combinations_with_replacement
+from itertools import combinations_with_replacement, pairwise
 
 import numpy as np
 from numba import njit
@@ -64,6 +64,11 @@ _CACHE_ELEMENTS = 1 << 23
 _IV_PASSES = 2
 #: Slowest pole an output-error refinement may move a neuron to.
 _OE_MAX_POLE = 0.99
+#: Rows per block of the NARX designs (a block's designs stay in cache).
+_NARX_BLOCK = 2048
+#: Rows of free run before each scored block in the NARX screening pass
+#: (ten times the longest washout measured on the DAMADICS networks).
+_SCREEN_WARMUP = 600
 #: Operating points at which feedback neurons are linearised for stability.
 _LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
 
@@ -816,71 +821,64 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
 # ---------------------------------------------------------------------------
 # polynomial NARX neuron
 # ---------------------------------------------------------------------------
-@njit(cache=True)
-def _narx_loop(U, coef, terms, seg, n_d, linear, lo, hi):
-    """Free-run y(k) = act(sum_t coef_t prod_i r_{terms[t, i]}(k) + b).
+@njit(cache=True, nogil=True)
+def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
+    """Free-run y(k) = act(sum_g C[k, c, g] m_g(y(k-1), .., y(k-n_d))).
 
-    ``U`` is (n_candidates, n_samples, q); ``r(k)`` is ``[u_1(k..k-n_d), ..,
-    u_q(k..k-n_d), y(k-1..k-n_d)]`` with lags clamped at the segment start
-    and the fed-back outputs started at rest (the output iterated on the
-    held first input). ``act`` is tanh, or a clip to [lo, hi] where
-    ``linear[c]`` is true.
+    The NARX polynomial is grouped by its monomials ``m_g`` of the fed-back
+    outputs: ``C[k, c, g]`` is the polynomial in the inputs that multiplies
+    ``m_g`` (computed outside the loop, one GEMM), ``y_terms`` lists the lags
+    (0-based: 0 is ``y(k-1)``, -1 pads) of each ``m_g`` and the last column
+    of ``C`` multiplies 1. The outputs start at rest (iterated on the held
+    first input); ``act`` is tanh, or a clip to [lo, hi] where ``linear[c]``.
     """
-    n_cand, n, q = U.shape
-    n_terms, width = terms.shape
-    n_in = q * (n_d + 1)
+    n, n_cand, n_groups = C.shape
+    n_y, width = y_terms.shape
     out = np.empty((n_cand, n))
-    r = np.empty(n_in + n_d)
+    hist = np.zeros(max(n_d, 1))
     for c in range(n_cand):
         lin = linear[c]
         for s in range(seg.shape[0] - 1):
             a, b = seg[s], seg[s + 1]
             if b <= a:
                 continue
-            for k in range(a, b):
-                for i in range(q):
-                    for j in range(n_d + 1):
-                        r[i * (n_d + 1) + j] = U[c, max(k - j, a), i]
-                if k == a:
-                    # rest state for the held first input
-                    y0 = 0.0
-                    for _ in range(2000):
-                        for j in range(n_d):
-                            r[n_in + j] = y0
-                        acc = coef[c, n_terms]
-                        for t in range(n_terms):
-                            prod = coef[c, t]
-                            for w in range(width):
-                                if terms[t, w] >= 0:
-                                    prod *= r[terms[t, w]]
-                            acc += prod
-                        y1 = min(max(acc, lo), hi) if lin else np.tanh(acc)
-                        done = abs(y1 - y0) < 1e-12
-                        y0 = y1
-                        if done:
-                            break
-                    for j in range(n_d):
-                        r[n_in + j] = y0
-                else:
-                    # r[n_in:] still holds y(k-2..k-nd-1): shift in y(k-1)
-                    for j in range(n_d - 1, 0, -1):
-                        r[n_in + j] = r[n_in + j - 1]
-                    if n_d:
-                        r[n_in] = out[c, k - 1]
-                acc = coef[c, n_terms]
-                for t in range(n_terms):
-                    prod = coef[c, t]
+            # rest state for the held first input
+            y0 = 0.0
+            for _ in range(2000):
+                acc = C[a, c, n_groups - 1]
+                for g in range(n_y):
+                    prod = C[a, c, g]
                     for w in range(width):
-                        if terms[t, w] >= 0:
-                            prod *= r[terms[t, w]]
+                        if y_terms[g, w] >= 0:
+                            prod *= y0
+                    acc += prod
+                y1 = min(max(acc, lo), hi) if lin else np.tanh(acc)
+                done = abs(y1 - y0) < 1e-12
+                y0 = y1
+                if done:
+                    break
+            for j in range(n_d):
+                hist[j] = y0
+            for k in range(a, b):
+                if k > a and n_d:
+                    for j in range(n_d - 1, 0, -1):
+                        hist[j] = hist[j - 1]
+                    hist[0] = out[c, k - 1]
+                acc = C[k, c, n_groups - 1]
+                for g in range(n_y):
+                    prod = C[k, c, g]
+                    for w in range(width):
+                        lg = y_terms[g, w]
+                        if lg >= 0:
+                            prod *= hist[lg]
                     acc += prod
                 out[c, k] = min(max(acc, lo), hi) if lin else np.tanh(acc)
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _monomial_design(R, terms):
-    """``[prod_i R[:, terms[t, i]] for t] + [1]``: the NARX design, (n, T + 1)."""
+    """``[prod_i R[:, terms[t, i]] for t] + [1]``: monomials, (n, T + 1)."""
     n = R.shape[0]
     n_terms, width = terms.shape
     Phi = np.empty((n, n_terms + 1))
@@ -893,6 +891,78 @@ def _monomial_design(R, terms):
             Phi[k, t] = prod
         Phi[k, n_terms] = 1.0
     return Phi
+
+
+@njit(cache=True, nogil=True)
+def _input_monomials(U, starts, n_d, parent, factor, rows=None):
+    """Monomials of the lagged inputs ``u_i(k - j)`` (input-major), + [1].
+
+    ``U`` is (n, q); lags are clamped at each row's segment start
+    (``starts``); regressor ``i * (n_d + 1) + j`` is ``u_i(k - j)``.
+    Monomial ``t`` is monomial ``parent[t]`` (the last column, 1, for
+    degree one) times regressor ``factor[t]``: one product per entry.
+    Computed on ``rows`` (default: all), one output row each.
+    """
+    n, q = U.shape
+    n_out = n if rows is None else rows.shape[0]
+    n_terms = parent.shape[0]
+    r = np.empty(q * (n_d + 1))
+    D = np.empty((n_out, n_terms + 1))
+    for i in range(n_out):
+        k = i if rows is None else rows[i]
+        for m in range(q):
+            for j in range(n_d + 1):
+                r[m * (n_d + 1) + j] = U[max(k - j, starts[k]), m]
+        D[i, n_terms] = 1.0
+        for t in range(n_terms):
+            D[i, t] = D[i, parent[t]] * r[factor[t]]
+    return D
+
+
+@njit(cache=True, nogil=True)
+def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets):
+    """``[sw_i Du[du_rows_i, u_pos[t]] Dy[dy_rows_i, y_pos[t]] | targets]``.
+
+    The weighted design with the (already weighted) targets appended, so
+    that one symmetric rank-k update gives the normal equations and their
+    right-hand sides.
+    """
+    n_terms = u_pos.shape[0]
+    n_t = targets.shape[1]
+    Phi = np.empty((du_rows.shape[0], n_terms + n_t))
+    for i in range(du_rows.shape[0]):
+        a, b = du_rows[i], dy_rows[i]
+        for t in range(n_terms):
+            Phi[i, t] = sw[i] * Du[a, u_pos[t]] * Dy[b, y_pos[t]]
+        for t in range(n_t):
+            Phi[i, n_terms + t] = targets[i, t]
+    return Phi
+
+
+def _warmup_windows(scored, segments, warmup):
+    """Rows of every scored block with up to ``warmup`` rows before it.
+
+    Blocks of one segment closer than ``warmup`` merge into one window; a
+    window never crosses a segment start. Returns the rows (increasing) and
+    the window boundaries as segments of the sub-array.
+    """
+    seg = np.asarray(segments, dtype=np.intp)
+    windows = []
+    for a, b in pairwise(seg):
+        edge = np.diff(np.concatenate([[0], scored[a:b].astype(np.int8), [0]]))
+        for s0, e0 in zip(
+            np.flatnonzero(edge == 1) + a, np.flatnonzero(edge == -1) + a, strict=True
+        ):
+            w0 = max(s0 - warmup, a)
+            if windows and windows[-1][0] >= a and w0 <= windows[-1][1]:
+                windows[-1][1] = e0
+            else:
+                windows.append([w0, e0])
+    if not windows:
+        return np.zeros(0, dtype=np.intp), np.zeros(1, dtype=np.int64)
+    rows = np.concatenate([np.arange(w0, e0) for w0, e0 in windows])
+    lengths = [e0 - w0 for w0, e0 in windows]
+    return rows, np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
 
 
 class NARXKind(NeuronKind):
@@ -938,6 +1008,9 @@ class NARXKind(NeuronKind):
     name = "narx"
     dynamic = True
     supports_press = False
+    #: the kernels are nogil numba loops and BLAS calls: threads share the
+    #: layer inputs instead of copying them to worker processes
+    parallel_prefer = "threads"
 
     def __init__(self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0)):
         if activation not in ("tanh", "linear", "auto"):
@@ -999,103 +1072,212 @@ class NARXKind(NeuronKind):
         return self.terms(q).shape[0] + 1
 
     def chunk_size(self, n_samples, q):
-        # a chunk holds (n_samples, 2 * chunk) simulations; few large tasks
-        # keep joblib's per-task cost small against the per-candidate Grams
-        return int(np.clip((1 << 24) // max(1, n_samples * self.n_params(q)), 4, 64))
+        # candidates are fitted one by one (tens of ms each on long records):
+        # small chunks balance the threads; memory is a few designs per chunk
+        return int(np.clip((1 << 23) // max(1, n_samples * self.n_params(q)), 2, 64))
 
     # -- design ------------------------------------------------------------
-    def _regressors(self, Zc, y, segments, starts):
-        """``[u lags | measured y lags]`` of one candidate, shape (n, n_reg)."""
-        n = Zc.shape[0]
-        cols = [Zc[lag_index(n, segments, j, starts)] for j in range(self.n_d + 1)]
-        lagged = np.stack(cols, axis=2).reshape(n, -1)  # input-major, as the loop
-        fb = [y[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)]
-        return np.column_stack([lagged, *fb]) if fb else lagged
+    def _split(self, q):
+        """The monomials split into an input part times an output part.
 
-    @staticmethod
-    def _monomials(R, terms):
-        return _monomial_design(np.ascontiguousarray(R), terms)
+        Every monomial of ``[u lags | y lags]`` is a monomial of the input
+        lags (``u_chain = (parent, factor)``, see :func:`_input_monomials`)
+        times one of the fed-back outputs (``y_terms``, lags 0-based, -1
+        pads); ``u_pos[t]`` / ``y_pos[t]`` are
+        the columns of term ``t`` (the bias last) in the two monomial
+        designs, whose last column is the constant 1.
+        """
+        key = ("split", q)
+        if key not in self._terms_cache:
+            n_in = q * (self.n_d + 1)
+            width = max(self.degree, 1)
+            u_list, y_list, u_pos, y_pos = {}, {}, [], []
+            for row in self.terms(q):
+                u = tuple(int(i) for i in row if 0 <= i < n_in)
+                v = tuple(int(i) - n_in for i in row if i >= n_in)
+                u_pos.append(u_list.setdefault(u, len(u_list)) if u else -1)
+                y_pos.append(y_list.setdefault(v, len(y_list)) if v else -1)
+
+            def table(d):
+                rows = [list(k) + [-1] * (width - len(k)) for k in d]
+                return np.asarray(rows, dtype=np.int64).reshape(-1, width)
+
+            n_u, n_y = len(u_list), len(y_list)
+            u_pos = np.array([n_u if i < 0 else i for i in u_pos] + [n_u], np.intp)
+            y_pos = np.array([n_y if i < 0 else i for i in y_pos] + [n_y], np.intp)
+            # every monomial's prefix is a monomial too (the constant for
+            # degree one): the input design is built by one product each
+            parent = np.array([u_list.get(u[:-1], n_u) for u in u_list], np.int64)
+            factor = np.array([u[-1] for u in u_list], np.int64)
+            self._terms_cache[key] = (
+                (parent, factor), table(y_list), u_pos, y_pos
+            )
+        return self._terms_cache[key]
+
+    def _output_monomials(self, y, segments, starts, y_terms):
+        """Monomials of the measured past outputs (lags clamped), + [1]."""
+        n = y.shape[0]
+        lags = [y[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)]
+        Y = np.column_stack(lags) if lags else np.zeros((n, 0))
+        return _monomial_design(Y, y_terms)
+
+    def _simulate(self, U, starts, coef, linear, q, segments):
+        """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
+
+        The input part of every group of the polynomial is a GEMM of the
+        input monomials (built block by block, in cache) over the record;
+        only the recursion in the fed-back outputs is a loop.
+        """
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        k = coef.shape[0]
+        n = U.shape[0]
+        finite = np.all(np.isfinite(coef), axis=1)
+        n_u = u_chain[0].size + 1
+        W = np.zeros((n_u, k, y_terms.shape[0] + 1))
+        W[u_pos, :, y_pos] = np.where(finite[:, None], coef, 0.0).T
+        W = W.reshape(n_u, -1)
+        C = np.empty((n, W.shape[1]))
+        for a in range(0, n, _NARX_BLOCK):
+            r = np.arange(a, min(n, a + _NARX_BLOCK))
+            C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
+        out = _narx_loop(
+            C.reshape(n, k, -1),
+            y_terms,
+            np.asarray(segments, dtype=np.int64),
+            self.n_d,
+            np.asarray(linear, dtype=np.bool_),
+            *self.bounds,
+        )
+        out[~finite] = np.nan
+        return out
 
     def fit(self, Z, y, combos, weight, segments, alpha):
-        return self._fit_simulate(Z, y, combos, weight, segments, alpha)[0]
+        return self._fit_simulate(Z, y, combos, weight, None, segments, alpha)[0]
 
-    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+    def screen_stride(self, n_fitted, q):
+        """Row stride of the screening fit: about 25 fitted rows per parameter
+        and at least 2000 rows (1 when the data are too few to subsample)."""
+        return max(1, n_fitted // max(2000, 25 * self.n_params(q)))
+
+    def fit_score(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+    ):
+        """As :meth:`NeuronKind.fit_score`, with a cheap screening mode.
+
+        ``row_stride > 1`` screens: the normal equations use every
+        ``row_stride``-th fitted row only, and the free run covers only each
+        scored block of rows with the ``_SCREEN_WARMUP`` rows before it
+        (started at rest there: a run that forgets its start within the
+        warm-up scores as the full one); the activation of ``"auto"`` is
+        chosen on those warm-up rows.
+        """
         y = np.asarray(y, dtype=float)
-        params, out = self._fit_simulate(Z, y, combos, weight, segments, alpha)
-        if out is None:
-            out = self.evaluate(Z, combos, params, segments)
-        return params, score_weights.T @ np.square(out - y[:, None])
+        return self._fit_simulate(
+            Z, y, combos, weight, score_weights, segments, alpha, row_stride
+        )[:2]
 
-    def _fit_simulate(self, Z, y, combos, weight, segments, alpha):
-        """Parameters, and their free-run output when it was computed anyway."""
+    def _fit_simulate(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+    ):
+        """Parameters, their scores (or None) and the free run (or None)."""
         Z = np.asarray(Z, dtype=float)
         y = np.asarray(y, dtype=float)
         combos = np.asarray(combos, dtype=np.intp)
         n = Z.shape[0]
+        c, q = combos.shape
         starts = segment_starts(n, segments)
         w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
         zero = np.asarray(weight) <= 0
         for j in range(1, self.n_d + 1):
             w[zero[lag_index(n, segments, j, starts)]] = 0.0
         rows = np.flatnonzero(w > 0)
-        # targets of the linear unit and (through atanh) of tanh
-        T = np.column_stack([y[rows], _atanh_target(y[rows])])
-        sw = np.sqrt(w[rows])
-        Tw = T * sw[:, None]
-        terms = self.terms(combos.shape[1])
-        P = terms.shape[0] + 1
-        c = combos.shape[0]
+        screen = row_stride > 1 and score_weights is not None
+        fit_rows = rows[:: int(row_stride)] if screen else rows
+        if screen:
+            sim_rows, sim_seg = _warmup_windows(
+                score_weights.any(axis=1), segments, _SCREEN_WARMUP
+            )
+        else:
+            sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
+        sim_starts = segment_starts(sim_rows.size, sim_seg)
+        sw = np.sqrt(w[fit_rows])
+        # targets of the linear unit (column 0) and, through atanh, of tanh
+        acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
+        linear = np.array([a == 0 for a in acts])
+        Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
+        Tw *= sw[:, None]
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        Dy = self._output_monomials(y, segments, starts, y_terms)
         fitted = Z[rows][:, combos]  # (rows, c, q)
         ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
-        A = np.empty((c, P, P))
-        b = np.empty((c, 2, P))
+        P = u_pos.size
+        k = len(acts)
+        params = np.empty((c, k, P + 1 + 2 * q))
+        out = np.empty((c, k, sim_rows.size))
         for i, combo in enumerate(combos):
-            R = self._regressors(Z[:, combo], y, segments, starts)[rows]
-            # sqrt-weighted design: Ps.T @ Ps is one symmetric rank-k update
-            Ps = self._monomials(R, terms) * sw[:, None]
-            A[i] = Ps.T @ Ps
-            b[i] = (Ps.T @ Tw).T
-        if self.activation != "auto":
-            j = 0 if self.activation == "linear" else 1
-            theta = _DynamicKind._solve(A, b[:, j], alpha)
-            return np.column_stack([theta, np.full(c, 1.0 - j), ranges]), None
-        # the same normal equations serve both units
-        theta = _DynamicKind._solve(
-            np.repeat(A, 2, axis=0), b.reshape(2 * c, P), alpha
-        )
-        params = np.column_stack(
-            [theta, np.tile([1.0, 0.0], c), np.repeat(ranges, 2, axis=0)]
-        )
-        out = self.evaluate(Z, np.repeat(combos, 2, axis=0), params, segments)
-        err = w[rows] @ np.square(out[rows] - y[rows, None])
-        err = np.where(np.isfinite(err), err, np.inf).reshape(c, 2)
-        pick = np.arange(c) * 2 + np.argmin(err, axis=1)
-        return params[pick], out[:, pick]
+            # fitted on the clipped inputs it will be simulated with
+            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
+            # row blocks keep every design in cache; the input monomials
+            # are cheap to recompute for the simulation pass
+            G = np.zeros((P + k, P + k))
+            for a in range(0, fit_rows.size, _NARX_BLOCK):
+                r = fit_rows[a : a + _NARX_BLOCK]
+                Du = _input_monomials(U, starts, self.n_d, *u_chain, r)
+                Ps = _product_design(
+                    Du, np.arange(r.size), Dy, r, u_pos, y_pos, sw[a : a + _NARX_BLOCK],
+                    Tw[a : a + _NARX_BLOCK],
+                )
+                G += Ps.T @ Ps
+            theta = _DynamicKind._solve(
+                np.broadcast_to(G[:P, :P], (k, P, P)), G[P:, :P], alpha
+            )
+            params[i] = np.column_stack(
+                [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
+            )
+            out[i] = self._simulate(
+                U[sim_rows], sim_starts, theta, linear, q, sim_seg
+            )
+        if k > 1:
+            on = w[sim_rows] > 0
+            if not on.any():  # no fitted row in the screened window
+                on = score_weights[sim_rows].any(axis=1)
+            ys = y[sim_rows][on]
+            err = np.square(out[:, :, on] - ys) @ w[sim_rows][on]
+            err = np.where(np.isfinite(err), err, np.inf)
+            pick = np.argmin(err, axis=1)
+        else:
+            pick = np.zeros(c, dtype=np.intp)
+        sel = np.arange(c)
+        params, out = params[sel, pick], out[sel, pick].T
+        scores = None
+        if score_weights is not None:
+            resid = np.square(out - y[sim_rows, None])
+            scores = score_weights[sim_rows].T @ resid
+        return params, scores, None if screen else out
 
     def evaluate(self, Z, combos, params, segments):
         Z = np.asarray(Z, dtype=float)
         combos = np.asarray(combos, dtype=np.intp)
         params = np.atleast_2d(np.asarray(params, dtype=float))
+        n = Z.shape[0]
         q = combos.shape[1]
         P = self.n_params(q)
-        U = np.transpose(Z[:, combos], (1, 0, 2))
-        if params.shape[1] == P + 1 + 2 * q:
-            lo = params[:, None, P + 1 : P + 1 + q]
-            hi = params[:, None, P + 1 + q :]
-            U = np.clip(U, lo, hi)
-        U = np.ascontiguousarray(U)
-        coef = np.ascontiguousarray(np.where(np.isfinite(params), params, 0.0))
-        out = _narx_loop(
-            U,
-            coef[:, :P],
-            self.terms(combos.shape[1]),
-            np.asarray(segments, dtype=np.int64),
-            self.n_d,
-            params[:, P] > 0.5,
-            *self.bounds,
-        )
-        out[~np.all(np.isfinite(params), axis=1)] = np.nan
-        return out.T
+        starts = segment_starts(n, segments)
+        clip = params.shape[1] == P + 1 + 2 * q
+        out = np.empty((n, combos.shape[0]))
+        for i, combo in enumerate(combos):
+            U = Z[:, combo]
+            if clip:
+                U = np.clip(U, params[i, P + 1 : P + 1 + q], params[i, P + 1 + q :])
+            out[:, i] = self._simulate(
+                np.ascontiguousarray(U),
+                starts,
+                params[i : i + 1, :P],
+                params[i : i + 1, P] > 0.5,
+                q,
+                segments,
+            )[0]
+        return out
 
     # -- stability ---------------------------------------------------------
     def _q_of(self, n_columns):

@@ -72,6 +72,16 @@ class NeuronKind:
         """
         return max(1, min(512, (1 << 21) // max(1, n_samples * self.n_params(q))))
 
+    def screen_stride(self, n_fitted, q):
+        """Row stride of a cheap screening fit; 1 (the default) for none.
+
+        A kind whose full fit is costly returns ``s > 1`` and accepts
+        ``fit_score(..., row_stride=s)``: the same fit on every ``s``-th
+        fitted row, scored on every row. The engine then scores every
+        candidate that way first and only a shortlist in full.
+        """
+        return 1
+
     def fit(self, Z, y, combos, weight, segments, alpha):
         """Estimate the parameters of every candidate.
 

@@ -3,12 +3,12 @@
 This module is the engine shared by every GMDH estimator of the package. It
 is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
 it never looks inside a kind, it only calls ``kind.n_params``,
-``kind.chunk_size``, ``kind.fit_score``, ``kind.fit_press``, ``kind.fit``,
-``kind.evaluate`` and ``kind.admissible`` (and reads the
-``kind.parallel_prefer`` hint) with the array conventions documented in
-:mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
-multi-output are the estimator's job; the engine sees one target in working
-units.
+``kind.chunk_size``, ``kind.screen_stride``, ``kind.fit_score``,
+``kind.fit_press``, ``kind.fit``, ``kind.evaluate`` and
+``kind.admissible`` (and reads the ``kind.parallel_prefer`` hint) with
+the array conventions documented in :mod:`gmdh_sklearn._neurons`.
+Scaling, the train/selection split and multi-output are the estimator's
+job; the engine sees one target in working units.
 
 API
 ---
@@ -70,6 +70,15 @@ Algorithm (one layer)
 
    A candidate that is not ``kind.admissible`` or whose ``Q`` is not finite
    gets ``Q = inf`` and never survives selection.
+
+   Screening: when the kind offers a cheap approximate fit
+   (``kind.screen_stride(n_fitted, q) > 1``, e.g. the polynomial NARX
+   neurons on long records) and a layer has more than
+   ``shortlist_size(n_select) = 2 n_select + 4`` candidates, every candidate
+   is first scored by ``kind.fit_score(..., row_stride=s)`` (fitted on every
+   ``s``-th row) with the selection-part SSE; only the ``shortlist_size``
+   best are then fitted and scored in full as above, the others get
+   ``Q = inf``. Not used with ``press``.
 4. Selection among admissible candidates (ties broken by candidate order):
 
    * ``"constant"``: the ``n_select`` candidates with the lowest ``Q``.
@@ -116,6 +125,8 @@ CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
+#: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
+_SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
 
 
@@ -186,10 +197,22 @@ def _single_thread():
     return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
-def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion):
-    """Parameters and external criterion of a chunk of candidates."""
+def _score_chunk(
+    kind, Z, y, combos, weight, select, segments, alpha, criterion, stride=1
+):
+    """Parameters and external criterion of a chunk of candidates.
+
+    ``stride > 1`` is the screening pass: the kind fits on every
+    ``stride``-th row only and the criterion is the selection-part SSE.
+    """
     with _single_thread(), np.errstate(all="ignore"):
-        if criterion == "regularity":
+        if stride > 1:
+            params, sse = kind.fit_score(
+                Z, y, combos, weight, select[:, None], segments, alpha,
+                row_stride=stride,
+            )
+            crit = sse[0]
+        elif criterion == "regularity":
             params, sse = kind.fit_score(
                 Z, y, combos, weight, select[:, None], segments, alpha
             )
@@ -206,6 +229,35 @@ def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion)
             params, crit = kind.fit_press(Z, y, combos, weight, segments, alpha)
         ok = np.asarray(kind.admissible(params), dtype=bool) & np.isfinite(crit)
     return params, np.where(ok, crit, np.inf)
+
+
+def shortlist_size(n_select):
+    """Candidates a screened layer scores in full (see the module docstring)."""
+    return 2 * n_select + _SHORTLIST_MARGIN
+
+
+def _screen(
+    parallel, kind, Z, y, combos, weight, select, segments, alpha, criterion,
+    n_train, n_select,
+):
+    """Indices of the candidates to score in full, in candidate order."""
+    everyone = np.arange(len(combos))
+    stride = kind.screen_stride(n_train, combos.shape[1])
+    keep = shortlist_size(n_select)
+    if stride <= 1 or criterion == "press" or len(combos) <= keep:
+        return everyone
+    results = parallel(
+        delayed(_score_chunk)(
+            kind, Z, y, chunk, weight, select, segments, alpha, criterion, stride
+        )
+        for chunk in _chunks(combos, kind, len(y))
+    )
+    crit = np.concatenate([r[1] for r in results])
+    finite = np.flatnonzero(np.isfinite(crit))
+    if finite.size == 0:
+        return everyone
+    best = finite[np.argsort(crit[finite], kind="stable")[:keep]]
+    return np.sort(best)
 
 
 def select_neurons(crit, selection, n_select, rng, selection_tol=0.1):
@@ -383,14 +435,21 @@ def grow_network(
                         "validation_fraction"
                     )
                 break
+            cand = _screen(
+                parallel, kind, Zl, y, combos, weight, select, segments, alpha,
+                criterion, n_train, n_select,
+            )
             results = parallel(
                 delayed(_score_chunk)(
                     kind, Zl, y, chunk, weight, select, segments, alpha, criterion
                 )
-                for chunk in _chunks(combos, kind, n)
+                for chunk in _chunks(combos[cand], kind, n)
             )
-            params = np.concatenate([r[0] for r in results])
-            crit = np.concatenate([r[1] for r in results])
+            params_c = np.concatenate([r[0] for r in results])
+            params = np.full((len(combos), params_c.shape[1]), np.nan)
+            params[cand] = params_c
+            crit = np.full(len(combos), np.inf)
+            crit[cand] = np.concatenate([r[1] for r in results])
             if not np.any(np.isfinite(crit)):
                 if layer == 1:
                     raise ValueError(
