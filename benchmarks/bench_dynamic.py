@@ -6,7 +6,10 @@ Run from the repository root::
 
 Prints markdown: a known-answer recovery, three plants (multi-input Wiener,
 Narendra-Parthasarathy nonlinear output feedback, output-error IIR+tanh),
-each driven by APRBS inputs with measurement noise, and a scaling run.
+each driven by APRBS inputs with measurement noise, a scaling run (with
+``n_jobs=1`` against ``n_jobs=2`` on the same record), and the DAMADICS
+residual generators in leave-one-record-out free run on the benchmark's
+``excitation="mixed"`` identification records.
 
 Protocol for the plants: 6000 samples; the models are identified on the
 first 4000 and every model is *simulated in free run* (parallel model: from
@@ -30,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.signal import lfilter
+from sklearn.base import clone
 from sklearn.linear_model import RidgeCV
 from sklearn.metrics import r2_score
 from sklearn.neural_network import MLPRegressor
@@ -267,21 +271,88 @@ def scaling():
         (100_000, 20, {"refinement": "none"}),
         (100_000, 20, {"n_jobs": 2}),
     ]
+    data, first = {}, {}
     for n, m, kw in runs:
-        X = np.column_stack([aprbs(n, rng) for _ in range(m)])
-        y = np.tanh(
-            lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
-            + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
-        ) + 0.02 * rng.standard_normal(n)
+        if (n, m) not in data:  # the same record for every setting of a size
+            X = np.column_stack([aprbs(n, rng) for _ in range(m)])
+            y = np.tanh(
+                lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
+                + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
+            ) + 0.02 * rng.standard_normal(n)
+            data[(n, m)] = X, y
+        X, y = data[(n, m)]
         model = DynamicGMDHRegressor(**kw)
         t = fit_timed(model, X, y)
         out[(n, m, tuple(kw.items()))] = t
         label = ", ".join(f"{k}={v}" for k, v in kw.items()) or "default"
+        pred = model.predict(X)
+        if set(kw) <= {"n_jobs"}:
+            same = first.setdefault((n, m), pred)
+            out[("same", n, m, tuple(kw.items()))] = bool(np.array_equal(same, pred))
         print(
             f"| {n} | {m} | {label} | {t:.2f} | {model.n_layers_} | "
             f"{model.score(X, y):.4f} |"
         )
     return out
+
+
+#: Samples after a record start left out of the DAMADICS errors: the
+#: actuator start-up, the fault detector's ``washout`` in the benchmark.
+DAMADICS_WASHOUT = 60
+
+
+def damadics_mixed(n_jobs=2):
+    """Leave-one-record-out free run on the benchmark's mixed records.
+
+    The ten ``excitation="mixed"`` identification records of the DAMADICS
+    benchmark (``BenchmarkConfig(excitation="mixed")``: DGen records and
+    random CV-step records alternating, 3300 s each); for each record, the
+    benchmark's network is fitted on the other nine and simulated in free
+    run on it. Errors in units of the output's range over the ten records,
+    after the first ``DAMADICS_WASHOUT`` samples.
+    """
+    from gmdh_sklearn.damadics._benchmark import (
+        SEED_OUTPUTS,
+        BenchmarkConfig,
+        _purpose_seeds,
+        _records,
+        make_dynamic,
+    )
+
+    config = BenchmarkConfig(excitation="mixed")
+    seeds = _purpose_seeds(config)[0]
+    frames, groups = _records(
+        config.n_id_records, config.id_duration, seeds, config.excitation
+    )
+    model = make_dynamic(config).set_params(n_jobs=n_jobs)
+    print(
+        "\n### DAMADICS, mixed excitation: leave-one-record-out free run\n\n"
+        f"`{model!r}` (the benchmark's residual generator) fitted on 9 of the "
+        "10 `excitation='mixed'` identification records, simulated on the "
+        f"held-out one; errors in units of the output's range, after the first "
+        f"{DAMADICS_WASHOUT} s of the record.\n"
+    )
+    print("| held out | excitation | output | rms error | max abs error | fit [s] |")
+    print("|---:|---|---|---:|---:|---:|")
+    result = {}
+    for out, ins in SEED_OUTPUTS.items():
+        U = np.concatenate([f[ins].to_numpy(float) for f in frames])
+        y = np.concatenate([f[out].to_numpy(float) for f in frames])
+        span = y.max() - y.min()
+        rms, worst = [], []
+        for r in range(len(frames)):
+            train = groups != r
+            m = clone(model)
+            t = fit_timed(m, U[train], y[train], groups=groups[train])
+            err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
+            rms.append(float(np.sqrt(np.mean(err**2))))
+            worst.append(float(np.abs(err).max()))
+            exc = "dgen" if r % 2 == 0 else "random"
+            print(
+                f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} | {t:.1f} |"
+            )
+        result[out] = np.asarray(rms), np.asarray(worst)
+    return result
 
 
 def main():
@@ -304,6 +375,7 @@ def main():
     )
     oe, _ = run_plant("Output-error plant (IIR + tanh + white noise)", oe_plant, 3)
     times = scaling()
+    mixed = damadics_mixed()
 
     print("\n### What the refinements buy (iir neurons, against plain LS)\n")
     print("| plant | refinement | RRSE change | fit time ratio |")
@@ -347,8 +419,26 @@ def main():
         )
     t100 = times[(100_000, 20, ())]
     checks.append((f"100k x 20, n_d=2, default: fit {t100:.2f} s <= 10 s", t100 <= 10))
+    t2 = times[(100_000, 20, (("n_jobs", 2),))]
+    same = times[("same", 100_000, 20, (("n_jobs", 2),))]
+    checks.append(
+        (
+            f"100k x 20: n_jobs=2 {t2:.2f} s, {t100 / t2:.2f}x faster than n_jobs=1 "
+            f"(>= 1.3x), identical predictions: {same}",
+            t100 >= 1.3 * t2 and same,
+        )
+    )
     t20 = times[(20_000, 4, ())]
     checks.append((f"20k x 4, n_d=2, default: fit {t20:.2f} s < 2 s", t20 < 2))
+    for out, (rms, worst) in mixed.items():
+        ratio = rms.max() / np.median(rms)
+        checks.append(
+            (
+                f"DAMADICS mixed, {out}: worst held-out rms {ratio:.2f}x the median "
+                f"(<= 3x), max |error| {worst.max():.3f} of the range (<= 0.1)",
+                ratio <= 3 and worst.max() <= 0.1,
+            )
+        )
     for text, ok in checks:
         print(f"- [{'x' if ok else ' '}] {text}")
 

@@ -69,6 +69,11 @@ _NARX_BLOCK = 2048
 #: Rows of free run before each scored block in the NARX screening pass
 #: (ten times the longest washout measured on the DAMADICS networks).
 _SCREEN_WARMUP = 600
+#: Restarts, window and tolerance (fraction of the output range) of the
+#: NARX trap probe (:func:`_narx_forgets`).
+_PROBE_RESTARTS = 100
+_PROBE_WINDOW = 60
+_PROBE_TOL = 0.02
 #: Operating points at which feedback neurons are linearised for stability.
 _LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
 
@@ -107,7 +112,7 @@ def _atanh_target(y):
 # ---------------------------------------------------------------------------
 # compiled recursion for output-feedback neurons
 # ---------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _feedback_loop(x, coef, term_lags, seg, n_d):
     """Free-run y(k) = tanh(x(k) + sum_f coef_f prod_i y(k - term_lags[f, i])).
 
@@ -195,6 +200,9 @@ class _DynamicKind(NeuronKind):
 
     dynamic = True
     supports_press = False
+    #: BLAS, lfilter and the nogil feedback loop release the GIL: threads
+    #: share the (long) layer inputs instead of copying them to processes
+    parallel_prefer = "threads"
     #: feedback columns are built from atanh(y) (True) or from y (False)
     feedback_on_preactivation = True
 
@@ -852,7 +860,7 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
                         if y_terms[g, w] >= 0:
                             prod *= y0
                     acc += prod
-                y1 = min(max(acc, lo), hi) if lin else np.tanh(acc)
+                y1 = min(max(acc if lin else np.tanh(acc), lo), hi)
                 done = abs(y1 - y0) < 1e-12
                 y0 = y1
                 if done:
@@ -872,8 +880,55 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
                         if lg >= 0:
                             prod *= hist[lg]
                     acc += prod
-                out[c, k] = min(max(acc, lo), hi) if lin else np.tanh(acc)
+                out[c, k] = min(max(acc if lin else np.tanh(acc), lo), hi)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, window, tol):
+    """Whether each candidate forgets an initial state at either bound.
+
+    From every row of ``rows`` (whose segment has ``window`` more rows) the
+    recursion of :func:`_narx_loop` is restarted with every fed-back output
+    at ``lo`` and at ``hi``; a candidate forgets when after ``window`` steps
+    each restart is within ``tol`` of the uninterrupted run ``warm`` (c, n).
+    A candidate that stays at a bound (an attractor the data never visit:
+    a "trapped" free run) does not.
+    """
+    _, n_cand, n_groups = C.shape
+    n_y, width = y_terms.shape
+    ok = np.ones(n_cand, dtype=np.bool_)
+    hist = np.zeros(max(n_d, 1))
+    for c in range(n_cand):
+        lin = linear[c]
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
+            for y0 in (lo, hi):
+                for j in range(n_d):
+                    hist[j] = y0
+                yk = y0
+                for k in range(r, r + window):
+                    if k > r and n_d:
+                        for j in range(n_d - 1, 0, -1):
+                            hist[j] = hist[j - 1]
+                        hist[0] = yk
+                    acc = C[k, c, n_groups - 1]
+                    for g in range(n_y):
+                        prod = C[k, c, g]
+                        for w in range(width):
+                            lg = y_terms[g, w]
+                            if lg >= 0:
+                                prod *= hist[lg]
+                        acc += prod
+                    yk = min(max(acc if lin else np.tanh(acc), lo), hi)
+                if not abs(yk - warm[c, r + window - 1]) <= tol:
+                    ok[c] = False
+                    break
+            if not ok[c]:
+                break
+    return ok
 
 
 @njit(cache=True, nogil=True)
@@ -1121,12 +1176,14 @@ class NARXKind(NeuronKind):
         Y = np.column_stack(lags) if lags else np.zeros((n, 0))
         return _monomial_design(Y, y_terms)
 
-    def _simulate(self, U, starts, coef, linear, q, segments):
+    def _simulate(self, U, starts, coef, linear, q, segments, probe=False):
         """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
 
         The input part of every group of the polynomial is a GEMM of the
         input monomials (built block by block, in cache) over the record;
-        only the recursion in the fed-back outputs is a loop.
+        only the recursion in the fed-back outputs is a loop. With ``probe``
+        also returns whether each run forgets a start at either output bound
+        (:func:`_narx_forgets`).
         """
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         k = coef.shape[0]
@@ -1140,16 +1197,20 @@ class NARXKind(NeuronKind):
         for a in range(0, n, _NARX_BLOCK):
             r = np.arange(a, min(n, a + _NARX_BLOCK))
             C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
-        out = _narx_loop(
-            C.reshape(n, k, -1),
-            y_terms,
-            np.asarray(segments, dtype=np.int64),
-            self.n_d,
-            np.asarray(linear, dtype=np.bool_),
-            *self.bounds,
-        )
+        C = C.reshape(n, k, -1)
+        seg = np.asarray(segments, dtype=np.int64)
+        linear = np.asarray(linear, dtype=np.bool_)
+        out = _narx_loop(C, y_terms, seg, self.n_d, linear, *self.bounds)
         out[~finite] = np.nan
-        return out
+        if not probe:
+            return out
+        lo, hi = self.bounds
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        forgets = _narx_forgets(
+            C, y_terms, seg, self.n_d, linear, lo, hi, out, rows,
+            _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+        )
+        return out, forgets & finite
 
     def fit(self, Z, y, combos, weight, segments, alpha):
         return self._fit_simulate(Z, y, combos, weight, None, segments, alpha)[0]
@@ -1214,6 +1275,7 @@ class NARXKind(NeuronKind):
         k = len(acts)
         params = np.empty((c, k, P + 1 + 2 * q))
         out = np.empty((c, k, sim_rows.size))
+        forgets = np.empty((c, k), dtype=bool)
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
             U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
@@ -1234,8 +1296,8 @@ class NARXKind(NeuronKind):
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            out[i] = self._simulate(
-                U[sim_rows], sim_starts, theta, linear, q, sim_seg
+            out[i], forgets[i] = self._simulate(
+                U[sim_rows], sim_starts, theta, linear, q, sim_seg, probe=True
             )
         if k > 1:
             on = w[sim_rows] > 0
@@ -1243,7 +1305,7 @@ class NARXKind(NeuronKind):
                 on = score_weights[sim_rows].any(axis=1)
             ys = y[sim_rows][on]
             err = np.square(out[:, :, on] - ys) @ w[sim_rows][on]
-            err = np.where(np.isfinite(err), err, np.inf)
+            err = np.where(np.isfinite(err) & forgets, err, np.inf)
             pick = np.argmin(err, axis=1)
         else:
             pick = np.zeros(c, dtype=np.intp)
@@ -1253,6 +1315,8 @@ class NARXKind(NeuronKind):
         if score_weights is not None:
             resid = np.square(out - y[sim_rows, None])
             scores = score_weights[sim_rows].T @ resid
+            # a free run that can be trapped at a bound never survives
+            scores[:, ~forgets[sel, pick]] = np.inf
         return params, scores, None if screen else out
 
     def evaluate(self, Z, combos, params, segments):
