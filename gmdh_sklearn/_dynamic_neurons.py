@@ -72,7 +72,7 @@ _SCREEN_WARMUP = 600
 #: Restarts, window and tolerance (fraction of the output range) of the
 #: NARX trap probe (:func:`_narx_forgets`).
 _PROBE_RESTARTS = 100
-_PROBE_WINDOW = 60
+_PROBE_WINDOW = 120
 _PROBE_TOL = 0.02
 #: Operating points at which feedback neurons are linearised for stability.
 _LINEARISATION_GRID = np.linspace(-0.9, 0.9, 7)
@@ -830,6 +830,21 @@ def refine_output_error(kind, Z, y, combo, params, weight, segments, max_nfev=No
 # polynomial NARX neuron
 # ---------------------------------------------------------------------------
 @njit(cache=True, nogil=True)
+def _narx_step(C, k, c, y_terms, hist, lin, lo, hi):
+    """One output ``act(sum_g C[k, c, g] m_g(hist))``, clipped to [lo, hi]."""
+    n_y, width = y_terms.shape
+    acc = C[k, c, n_y]
+    for g in range(n_y):
+        prod = C[k, c, g]
+        for w in range(width):
+            lg = y_terms[g, w]
+            if lg >= 0:
+                prod *= hist[lg]
+        acc += prod
+    return min(max(acc if lin else np.tanh(acc), lo), hi)
+
+
+@njit(cache=True, nogil=True)
 def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
     """Free-run y(k) = act(sum_g C[k, c, g] m_g(y(k-1), .., y(k-n_d))).
 
@@ -838,10 +853,10 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
     ``m_g`` (computed outside the loop, one GEMM), ``y_terms`` lists the lags
     (0-based: 0 is ``y(k-1)``, -1 pads) of each ``m_g`` and the last column
     of ``C`` multiplies 1. The outputs start at rest (iterated on the held
-    first input); ``act`` is tanh, or a clip to [lo, hi] where ``linear[c]``.
+    first input); ``act`` is tanh, or the identity where ``linear[c]``, and
+    the output is clipped to [lo, hi], the range it was fitted on.
     """
-    n, n_cand, n_groups = C.shape
-    n_y, width = y_terms.shape
+    n, n_cand, _ = C.shape
     out = np.empty((n_cand, n))
     hist = np.zeros(max(n_d, 1))
     for c in range(n_cand):
@@ -853,34 +868,19 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
             # rest state for the held first input
             y0 = 0.0
             for _ in range(2000):
-                acc = C[a, c, n_groups - 1]
-                for g in range(n_y):
-                    prod = C[a, c, g]
-                    for w in range(width):
-                        if y_terms[g, w] >= 0:
-                            prod *= y0
-                    acc += prod
-                y1 = min(max(acc if lin else np.tanh(acc), lo), hi)
+                hist[:] = y0
+                y1 = _narx_step(C, a, c, y_terms, hist, lin, lo, hi)
                 done = abs(y1 - y0) < 1e-12
                 y0 = y1
                 if done:
                     break
-            for j in range(n_d):
-                hist[j] = y0
+            hist[:] = y0
             for k in range(a, b):
                 if k > a and n_d:
                     for j in range(n_d - 1, 0, -1):
                         hist[j] = hist[j - 1]
                     hist[0] = out[c, k - 1]
-                acc = C[k, c, n_groups - 1]
-                for g in range(n_y):
-                    prod = C[k, c, g]
-                    for w in range(width):
-                        lg = y_terms[g, w]
-                        if lg >= 0:
-                            prod *= hist[lg]
-                    acc += prod
-                out[c, k] = min(max(acc if lin else np.tanh(acc), lo), hi)
+                out[c, k] = _narx_step(C, k, c, y_terms, hist, lin, lo, hi)
     return out
 
 
@@ -895,34 +895,23 @@ def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, window, tol)
     A candidate that stays at a bound (an attractor the data never visit:
     a "trapped" free run) does not.
     """
-    _, n_cand, n_groups = C.shape
-    n_y, width = y_terms.shape
+    n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
     for c in range(n_cand):
-        lin = linear[c]
         for r in rows:
             s = np.searchsorted(seg, r, side="right") - 1
             if r + window > seg[s + 1]:
                 continue
             for y0 in (lo, hi):
-                for j in range(n_d):
-                    hist[j] = y0
+                hist[:] = y0
                 yk = y0
                 for k in range(r, r + window):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
-                    acc = C[k, c, n_groups - 1]
-                    for g in range(n_y):
-                        prod = C[k, c, g]
-                        for w in range(width):
-                            lg = y_terms[g, w]
-                            if lg >= 0:
-                                prod *= hist[lg]
-                        acc += prod
-                    yk = min(max(acc if lin else np.tanh(acc), lo), hi)
+                    yk = _narx_step(C, k, c, y_terms, hist, linear[c], lo, hi)
                 if not abs(yk - warm[c, r + window - 1]) <= tol:
                     ok[c] = False
                     break
@@ -1315,8 +1304,12 @@ class NARXKind(NeuronKind):
         if score_weights is not None:
             resid = np.square(out - y[sim_rows, None])
             scores = score_weights[sim_rows].T @ resid
-            # a free run that can be trapped at a bound never survives
-            scores[:, ~forgets[sel, pick]] = np.inf
+            # a free run that can be trapped at a bound ranks after every
+            # other candidate (the penalty exceeds any bounded run's error)
+            lo, hi = self.bounds
+            trapped = ~forgets[sel, pick]
+            penalty = score_weights[sim_rows].sum(axis=0) * (hi - lo) ** 2
+            scores[:, trapped] += penalty[:, None]
         return params, scores, None if screen else out
 
     def evaluate(self, Z, combos, params, segments):
