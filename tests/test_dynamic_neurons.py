@@ -10,6 +10,9 @@ from gmdh_sklearn._dynamic_neurons import (
     IIRKind,
     NARXKind,
     OutputFeedbackKind,
+    _narx_forgets,
+    _narx_loop,
+    _warmup_windows,
     lag_index,
     refine_output_error,
     segment_starts,
@@ -383,3 +386,50 @@ def test_narx_rejects_bad_activation_and_nonfinite():
     p = np.zeros((2, kind.n_params(2) + 1))
     p[1, 3] = np.nan
     assert kind.admissible(p).tolist() == [True, False]
+
+
+def test_narx_trap_probe_flags_a_sticky_bound():
+    """A run that stays at an output bound once there does not forget it."""
+    kind = NARXKind(n_d=1, degree=1, activation="linear", bounds=(-0.8, 0.8))
+    n = 400
+    seg = np.array([0, n], dtype=np.int64)
+    u = 0.1 * np.sin(np.arange(n) / 7.0)
+    # y(k) = g y(k-1) + u(k): g = 0.5 contracts, g = 1.5 sticks at a bound
+    C = np.zeros((n, 2, 2))
+    C[:, :, 0] = [0.5, 1.5]
+    C[:, :, 1] = u[:, None]
+    terms = kind._split(1)[1]
+    lin = np.array([True, True])
+    warm = _narx_loop(C, terms, seg, 1, lin, -0.8, 0.8)
+    rows = np.arange(0, n, 50, dtype=np.int64)
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, 60, 0.03)
+    assert ok.tolist() == [True, False]
+
+
+def test_warmup_windows_cover_scored_blocks():
+    scored = np.zeros(30, dtype=bool)
+    scored[[6, 7, 8, 12, 13, 27, 28, 29]] = True
+    rows, seg = _warmup_windows(scored, np.array([0, 20, 30]), 3)
+    # 3 rows before each block, blocks closer than that merge, never
+    # crossing the segment start at 20
+    assert rows.tolist() == [3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 24, 25, 26, 27,
+                             28, 29]
+    assert seg.tolist() == [0, 11, 17]
+
+
+def test_narx_screening_keeps_n_jobs_independence():
+    """Screened layers (long record) give the same model for any n_jobs."""
+    from gmdh_sklearn import DynamicGMDHRegressor
+
+    rng = np.random.default_rng(5)
+    n = 9000
+    X = np.column_stack([aprbs(n, rng) for _ in range(5)])
+    y = np.tanh(0.6 * X[:, 0] - 0.4 * X[:, 2] * X[:, 3])
+    y[1:] = 0.5 * y[:-1] + 0.5 * y[1:]
+    kw = {"neuron": "narx_auto", "n_d": 1, "degree": 2, "n_select": 2, "max_layers": 2}
+    kind = NARXKind(1, 2, "auto")
+    assert kind.screen_stride(int(0.7 * n), 2) > 1  # the screening pass runs
+    a = DynamicGMDHRegressor(**kw, n_jobs=1).fit(X, y)
+    b = DynamicGMDHRegressor(**kw, n_jobs=2).fit(X, y)
+    np.testing.assert_array_equal(a.predict(X), b.predict(X))
+    assert a.score(X, y) > 0.8
