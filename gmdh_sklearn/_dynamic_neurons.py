@@ -1037,6 +1037,18 @@ class NARXKind(NeuronKind):
     transient or under a fault, freezes the neuron at its edge rather than driving
     it into a spurious, saturated state).
 
+    The output of either activation is clipped to ``bounds`` (the range of
+    the fitted target), so the fed-back outputs never leave the support the
+    polynomial was fitted on. A candidate whose free run does not forget a
+    start at either bound within ``_PROBE_WINDOW`` steps (restarts at 100
+    rows; an attractor at the bound traps the free run after a transient)
+    is ranked after every other candidate. On long records the engine
+    screens candidates first (:meth:`screen_stride`, :meth:`fit_score`
+    with ``row_stride``) and fits a shortlist in full. The free run itself
+    groups the polynomial by the monomials of the fed-back outputs: their
+    input-polynomial coefficients are one GEMM over the record and only a
+    short polynomial in ``y(k-1..k-nd)`` is evaluated per step.
+
     Stability is judged on the feedback linearised at operating points
     where every regressor equals ``y*`` for ``y*`` on a grid over
     ``[-0.9, 0.9]`` (as for :class:`OutputFeedbackKind`); it sets the
