@@ -4,6 +4,8 @@ Run from the repository root::
 
     python benchmarks/bench_table1.py [--n-jobs N] [--excitation dgen]
 
+(``--n-jobs`` defaults to all cores, as ``gmdh-damadics`` does.)
+
 Builds the benchmark's identification and validation records exactly as
 ``gmdh-damadics`` does (``BenchmarkConfig()`` defaults, 10 x 3300 s
 identification, 2 x 3300 s validation) and prints the Table-1 rows
@@ -34,7 +36,10 @@ from gmdh_sklearn.damadics._table1 import table1
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n-jobs", type=int, default=None)
+    ap.add_argument(
+        "--n-jobs", type=int, default=os.cpu_count(),
+        help="workers of the dynamic GMDH fits (default: all cores, as gmdh-damadics)",
+    )
     ap.add_argument("--excitation", default="dgen")
     ap.add_argument("--random-state", type=int, default=0)
     args = ap.parse_args(argv)
@@ -62,7 +67,7 @@ def main(argv=None):
     print("# DAMADICS Table 1 (identification quality, free run)\n")
     print(
         f"Command: `python benchmarks/bench_table1.py"
-        f"{'' if args.n_jobs is None else f' --n-jobs {args.n_jobs}'}"
+        f" --n-jobs {args.n_jobs}"
         f"{'' if args.excitation == 'dgen' else f' --excitation {args.excitation}'}`"
     )
     print(

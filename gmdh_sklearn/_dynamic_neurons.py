@@ -1303,7 +1303,11 @@ class NARXKind(NeuronKind):
         if k > 1:
             on = w[sim_rows] > 0
             if not on.any():  # no fitted row in the screened window
-                on = score_weights[sim_rows].any(axis=1)
+                on = (
+                    np.ones(sim_rows.size, dtype=bool)
+                    if score_weights is None
+                    else score_weights[sim_rows].any(axis=1)
+                )
             ys = y[sim_rows][on]
             err = np.square(out[:, :, on] - ys) @ w[sim_rows][on]
             err = np.where(np.isfinite(err) & forgets, err, np.inf)
