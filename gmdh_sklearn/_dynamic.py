@@ -8,7 +8,6 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
-from sklearn.metrics import r2_score
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
     _check_sample_weight,
@@ -26,10 +25,18 @@ from ._dynamic_neurons import (
 )
 from ._segments import segment_bounds
 from ._synthesis import grow_network, layer_outputs, predict_network
+from ._validation import (
+    check_spread,
+    check_target,
+    is_constant,
+    pow2_unit,
+    r2_score_scaled,
+)
 
 #: Scaled inputs are clipped to this magnitude (1e6 training ranges) so that
 #: absurd inputs saturate the neurons instead of overflowing to NaN.
 _INPUT_CLIP = 1e6
+_FLOAT_MAX = np.finfo(np.float64).max
 #: The "auto" washout lets each layer's slowest mode decay to this fraction.
 _WASHOUT_DECAY = 0.01
 
@@ -145,7 +152,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
         ``tanh(v^T u + b)`` neurons.
     n_select : int, default=8
-        Neurons kept per layer (the population size of the selection).
+        Neurons kept per layer (the population size of the selection). A
+        layer holds at most 100 000 candidates, as in
+        :class:`~gmdh_sklearn.GMDHRegressor` (capped with a warning).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.
@@ -371,7 +380,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         X : array-like of shape (n_samples, n_features)
             Input signals; rows are consecutive time steps.
         y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-            Measured output signal(s).
+            Measured output signal(s). Float, int and bool targets, 2-D
+            columns and sparse matrices are taken as scikit-learn's
+            regressors take them; text is rejected. A column whose range is
+            below ``1e-12`` of its magnitude is constant.
         groups : array-like of shape (n_samples,), default=None
             Experiment label of each row. Each run of equal consecutive labels
             is a separate sequence: filter state resets at its start and its
@@ -384,9 +396,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         -------
         self : DynamicGMDHRegressor
         """
-        X, y = validate_data(
-            self, X, y, multi_output=True, y_numeric=True, dtype=np.float64
-        )
+        X, y = validate_data(self, X, y, multi_output=True, dtype=np.float64)
+        y = check_target(y)
+        check_spread(y, "y")
         n = X.shape[0]
         segments = segment_bounds(groups, n)
         # also rejects negative or all-zero weights with a clear message
@@ -411,23 +423,26 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         train_w, select_w = self._split(segments, sw)
         self._check_enough_samples(n, segments, train_w, select_w, X.shape[1])
 
-        x_min, x_max = X.min(axis=0), X.max(axis=0)
-        self.x_center_ = (x_max + x_min) / 2
-        half = (x_max - x_min) / 2
+        # halves first: exact, and free of overflow for any finite X
+        x_min, x_max = X.min(axis=0) / 2, X.max(axis=0) / 2
+        self.x_center_ = x_max + x_min
+        half = x_max - x_min
         self.x_scale_ = np.where(half > 0, half, 1.0)
         Xs = self._scale_X(X)
 
         # the target range of the samples that are fitted (zero weights may
         # mark corrupted measurements)
         y_min, y_max = Y[sw > 0].min(axis=0), Y[sw > 0].max(axis=0)
-        if np.any(y_max <= y_min):
+        if np.any(is_constant(Y, sw)):
             raise ValueError(
                 "y is constant (in at least one output column): there is no "
                 "dynamics to identify; check the target column"
             )
         self.y_min_, self.y_max_ = y_min, y_max
         self.output_range_ = (lo, hi)
-        Ys = lo + (Y - y_min) * (hi - lo) / (y_max - y_min)
+        # in units of a power of two of |y| (exact): no overflow near 1e308
+        unit = pow2_unit(Y)
+        Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
 
         self.networks_ = []
         self.refined_ = []
@@ -530,7 +545,12 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         out = np.column_stack(
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
         )
-        Y = self.y_min_ + (out - lo) * (self.y_max_ - self.y_min_) / (hi - lo)
+        unit = pow2_unit(np.vstack([self.y_min_, self.y_max_]))  # as in fit
+        y_min, y_max = self.y_min_ / unit, self.y_max_ / unit
+        with np.errstate(over="ignore"):  # beyond float64 only past the range
+            Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
+        # a target at the end of float64 may be overshot: saturate there
+        Y = np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
         return (Y[:, 0] if self._y_1d else Y), segments
 
     def predict(self, X, groups=None):
@@ -576,9 +596,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 "sequences or set washout to a smaller int"
             )
         keep = valid_rows(len(y_pred), segments, self.washout_)
-        y = np.asarray(y)
-        sw = None if sample_weight is None else np.asarray(sample_weight)[keep]
-        return r2_score(y[keep], y_pred[keep], sample_weight=sw)
+        y = check_target(y)
+        if len(y) != len(y_pred):
+            raise ValueError(
+                f"y has {len(y)} rows but X has {len(y_pred)}; pass the measured "
+                "output of the same time steps as X"
+            )
+        if sample_weight is not None:
+            sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
+        return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
 
     # ------------------------------------------------------------------
     def summary(self):

@@ -3,12 +3,12 @@
 This module is the engine shared by every GMDH estimator of the package. It
 is generic over neuron kinds (:class:`gmdh_sklearn._neurons.NeuronKind`):
 it never looks inside a kind, it only calls ``kind.n_params``,
-``kind.chunk_size``, ``kind.fit_score``, ``kind.fit_press``, ``kind.fit``,
-``kind.evaluate`` and ``kind.admissible`` (and reads the
-``kind.parallel_prefer`` hint) with the array conventions documented in
-:mod:`gmdh_sklearn._neurons`. Scaling, the train/selection split and
-multi-output are the estimator's job; the engine sees one target in working
-units.
+``kind.chunk_size``, ``kind.screen_stride``, ``kind.fit_score``,
+``kind.fit_press``, ``kind.fit``, ``kind.evaluate`` and
+``kind.admissible`` (and reads the ``kind.parallel_prefer`` hint) with
+the array conventions documented in :mod:`gmdh_sklearn._neurons`.
+Scaling, the train/selection split and multi-output are the estimator's
+job; the engine sees one target in working units.
 
 API
 ---
@@ -70,6 +70,15 @@ Algorithm (one layer)
 
    A candidate that is not ``kind.admissible`` or whose ``Q`` is not finite
    gets ``Q = inf`` and never survives selection.
+
+   Screening: when the kind offers a cheap approximate fit
+   (``kind.screen_stride(n_fitted, q) > 1``, e.g. the polynomial NARX
+   neurons on long records) and a layer has more than
+   ``shortlist_size(n_select) = 2 n_select + 4`` candidates, every candidate
+   is first scored by ``kind.fit_score(..., row_stride=s)`` (fitted on every
+   ``s``-th row) with the selection-part SSE; only the ``shortlist_size``
+   best are then fitted and scored in full as above, the others get
+   ``Q = inf``. Not used with ``press``.
 4. Selection among admissible candidates (ties broken by candidate order):
 
    * ``"constant"``: the ``n_select`` candidates with the lowest ``Q``.
@@ -92,6 +101,13 @@ admissible candidate), or after ``max_layers``. The output neuron is the
 best neuron of the last improving layer, and pruning keeps only the neurons
 that feed it (seed Fig. 3).
 
+Cost guard: the candidate count of a layer is known before it is built
+(:func:`n_candidates`). Layer 1 holding more than :data:`MAX_CANDIDATES`
+(100 000) raises a ``ValueError`` (lower ``p`` or select features); a
+later layer that would exceed it is fed only by the best neurons of the
+layer below that keep it within the limit, with a ``UserWarning`` naming
+the fix (lower ``n_select`` or ``p``).
+
 Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
 (a function of the data shape, never of ``n_jobs``); chunks go through
 ``joblib.Parallel`` and run with BLAS limited to one thread
@@ -103,7 +119,9 @@ Workers return only ``(params, Q)``; kept neurons are evaluated once in the
 parent to feed the next layer.
 """
 
+import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -116,7 +134,13 @@ CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
+#: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
+_SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
+#: Most candidate neurons of one layer. Layer 1 beyond it is an error (lower
+#: ``p`` or select features first); a later layer is capped with a warning by
+#: feeding it only the best neurons of the layer below (lower ``n_select``).
+MAX_CANDIDATES = 100_000
 
 
 @dataclass
@@ -169,6 +193,42 @@ def candidate_combos(m, p, n_neurons=None):
     return combos
 
 
+def n_candidates(n_neurons, m, p, admix_inputs):
+    """Candidates of a layer fed by ``n_neurons`` neurons (and ``m`` features
+    when ``admix_inputs``), as :func:`candidate_combos` would enumerate them."""
+    total = n_neurons + (m if admix_inputs else 0)
+    q = min(p, total)
+    return math.comb(total, q) - (math.comb(m, q) if admix_inputs else 0)
+
+
+def _inputs_within_limit(n_kept, m, p, admix_inputs, layer, n_select):
+    """How many of the ``n_kept`` best neurons may feed layer ``layer``."""
+    wanted = n_candidates(n_kept, m, p, admix_inputs)
+    if wanted <= MAX_CANDIDATES:
+        return n_kept
+    lo, hi = 0, n_kept  # the count grows with the neurons: bisect
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if n_candidates(mid, m, p, admix_inputs) <= MAX_CANDIDATES:
+            lo = mid
+        else:
+            hi = mid - 1
+    what = (
+        f"only the best {lo} of the {n_kept} neurons kept in layer {layer - 1} "
+        "feed it"
+        if lo
+        else "growth stops here"
+    )
+    warnings.warn(
+        f"layer {layer} would hold {wanted:,} candidate neurons (n_select="
+        f"{n_select}, p={p}), more than the limit of {MAX_CANDIDATES:,}: {what}. "
+        "Lower n_select or p to grow the network uncapped.",
+        UserWarning,
+        stacklevel=4,
+    )
+    return lo
+
+
 def _chunks(combos, kind, n_samples):
     size = int(np.clip(kind.chunk_size(n_samples, combos.shape[1]), 1, _MAX_CHUNK))
     return [combos[i : i + size] for i in range(0, len(combos), size)]
@@ -186,10 +246,22 @@ def _single_thread():
     return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
-def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion):
-    """Parameters and external criterion of a chunk of candidates."""
+def _score_chunk(
+    kind, Z, y, combos, weight, select, segments, alpha, criterion, stride=1
+):
+    """Parameters and external criterion of a chunk of candidates.
+
+    ``stride > 1`` is the screening pass: the kind fits on every
+    ``stride``-th row only and the criterion is the selection-part SSE.
+    """
     with _single_thread(), np.errstate(all="ignore"):
-        if criterion == "regularity":
+        if stride > 1:
+            params, sse = kind.fit_score(
+                Z, y, combos, weight, select[:, None], segments, alpha,
+                row_stride=stride,
+            )
+            crit = sse[0]
+        elif criterion == "regularity":
             params, sse = kind.fit_score(
                 Z, y, combos, weight, select[:, None], segments, alpha
             )
@@ -206,6 +278,35 @@ def _score_chunk(kind, Z, y, combos, weight, select, segments, alpha, criterion)
             params, crit = kind.fit_press(Z, y, combos, weight, segments, alpha)
         ok = np.asarray(kind.admissible(params), dtype=bool) & np.isfinite(crit)
     return params, np.where(ok, crit, np.inf)
+
+
+def shortlist_size(n_select):
+    """Candidates a screened layer scores in full (see the module docstring)."""
+    return 2 * n_select + _SHORTLIST_MARGIN
+
+
+def _screen(
+    parallel, kind, Z, y, combos, weight, select, segments, alpha, criterion,
+    n_train, n_select,
+):
+    """Indices of the candidates to score in full, in candidate order."""
+    everyone = np.arange(len(combos))
+    stride = kind.screen_stride(n_train, combos.shape[1])
+    keep = shortlist_size(n_select)
+    if stride <= 1 or criterion == "press" or len(combos) <= keep:
+        return everyone
+    results = parallel(
+        delayed(_score_chunk)(
+            kind, Z, y, chunk, weight, select, segments, alpha, criterion, stride
+        )
+        for chunk in _chunks(combos, kind, len(y))
+    )
+    crit = np.concatenate([r[1] for r in results])
+    finite = np.flatnonzero(np.isfinite(crit))
+    if finite.size == 0:
+        return everyone
+    best = finite[np.argsort(crit[finite], kind="stable")[:keep]]
+    return np.sort(best)
 
 
 def select_neurons(crit, selection, n_select, rng, selection_tol=0.1):
@@ -359,6 +460,13 @@ def grow_network(
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
+                if math.comb(m, min(p, m)) > MAX_CANDIDATES:
+                    raise ValueError(
+                        f"layer 1 would hold {math.comb(m, min(p, m)):,} candidate "
+                        f"neurons (every {p}-combination of {m} features), more "
+                        f"than the limit of {MAX_CANDIDATES:,}; lower p, or select "
+                        "fewer features first"
+                    )
                 refs, Zl, combos = feature_refs, Z, candidate_combos(m, p)
             else:
                 refs = np.stack(
@@ -383,14 +491,21 @@ def grow_network(
                         "validation_fraction"
                     )
                 break
+            cand = _screen(
+                parallel, kind, Zl, y, combos, weight, select, segments, alpha,
+                criterion, n_train, n_select,
+            )
             results = parallel(
                 delayed(_score_chunk)(
                     kind, Zl, y, chunk, weight, select, segments, alpha, criterion
                 )
-                for chunk in _chunks(combos, kind, n)
+                for chunk in _chunks(combos[cand], kind, n)
             )
-            params = np.concatenate([r[0] for r in results])
-            crit = np.concatenate([r[1] for r in results])
+            params_c = np.concatenate([r[0] for r in results])
+            params = np.full((len(combos), params_c.shape[1]), np.nan)
+            params[cand] = params_c
+            crit = np.full(len(combos), np.inf)
+            crit[cand] = np.concatenate([r[1] for r in results])
             if not np.any(np.isfinite(crit)):
                 if layer == 1:
                     raise ValueError(
@@ -427,11 +542,17 @@ def grow_network(
                 break
             best, best_layer = q_min, layer
             if layer < max_layers:
+                # the next layer's size is known before it is built: cap it
+                n_prev = _inputs_within_limit(
+                    len(kept), m, p, admix_inputs, layer + 1, n_select
+                )
+                if n_prev == 0:
+                    break
+                kept = kept[:n_prev]  # best first
                 with _single_thread(), np.errstate(all="ignore"):
                     prev_out = kind.evaluate(
                         Zl, combos[kept], params[kept], segments
                     )
-                n_prev = len(kept)
     return Network(
         layers=_prune(grown[:best_layer]),
         layer_criteria=np.asarray(layer_criteria),

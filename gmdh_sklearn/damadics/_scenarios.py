@@ -12,6 +12,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ from ._faults import (
 
 __all__ = [
     "NOISE_STD",
+    "LongSimulationWarning",
     "Scenario",
     "dgen_inputs",
     "fault_free_record",
@@ -93,6 +95,32 @@ DGEN_SINES = np.array([
 ])
 
 _BLOCK_S = 500  # seconds of simulated time per kernel call
+#: Runs longer than this (simulated s) time their second block and, when the
+#: whole run is estimated to take more than _LONG_WALL_S of wall clock, warn
+#: once with the estimate (the first block may include numba's compilation).
+_LONG_S = 3600
+_MAX_DURATION_S = 10**8  # the raw record alone takes ~10 GB
+_LONG_WALL_S = 60.0
+_PROGRESS_EVERY_S = 5.0  # wall seconds between two verbose progress lines
+
+
+class LongSimulationWarning(UserWarning):
+    """A simulation is estimated to take long (see :func:`simulate`)."""
+
+
+def _estimate_line(label, n_max, rate):
+    """One line: what is simulated, how long it will take, what to do."""
+    wall = n_max / rate
+    when = (
+        f"{wall:.0f} s" if wall < 90
+        else f"{wall / 60:.0f} min" if wall < 5400
+        else f"{wall / 3600:.1f} h"
+    )
+    return (
+        f"{label}: {n_max:,} s ({n_max / 86400:.1f} days) of actuator time take "
+        f"about {when} of wall clock at the measured {rate:,.0f} simulated s per "
+        "s; pass verbose=True for progress, or simulate a shorter duration_s"
+    )
 
 
 # -----------------------------------------------------------------------------
@@ -103,13 +131,21 @@ def _check_duration(duration_s):
         duration_s, (int, float, np.integer, np.floating)
     ):
         raise ValueError(f"duration_s must be a number of seconds, got {duration_s!r}")
-    if not np.isfinite(duration_s) or duration_s < 1:
+    # a Python int may exceed what numpy's isfinite takes: it is finite
+    finite = isinstance(duration_s, int) or math.isfinite(duration_s)
+    if not finite or duration_s < 1:
         raise ValueError(
             f"duration_s must be a finite number of seconds >= 1, got {duration_s!r}"
         )
     if duration_s != int(duration_s):
         raise ValueError(
             f"duration_s must be a whole number of seconds, got {duration_s!r}"
+        )
+    if duration_s > _MAX_DURATION_S:
+        raise ValueError(
+            f"duration_s={int(duration_s):,} s is more than the {_MAX_DURATION_S:,} s "
+            "(3.2 years; ~100 bytes of record per second) one run may hold; "
+            "simulate the record in pieces"
         )
     return int(duration_s)
 
@@ -243,7 +279,7 @@ def _lane_arrays(lane_faults, n_max):
 
 def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
                 cv_row, noise, process=0, setpoint=0.5, h0=0.9, verbose=False,
-                label="simulation"):
+                label="simulation", estimate=0):
     """Integrate all lanes; returns the raw records (n_lanes, n_max, N_REC)."""
     n_samples = np.asarray(n_samples, dtype=np.int64)
     n_lanes = n_samples.shape[0]
@@ -254,7 +290,7 @@ def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
     tank = np.array([setpoint, 0.0])
     n_rows = len(cv_gens)
     spb = _act.STEPS_PER_S
-    t_start = time.perf_counter()
+    t_start = t_block = t_printed = time.perf_counter()
     for s0 in range(0, n_max, _BLOCK_S):
         s1 = min(n_max, s0 + _BLOCK_S)
         k0, k1 = s0 * spb, s1 * spb
@@ -270,10 +306,20 @@ def _run_kernel(in_mode, u_in, sines, lane_faults, n_samples, cv_gens,
         _act._advance(state, k0, k1, in_mode, u_in, sines, fpar, fidx, nfault,
                       farr, cv_noise, cv_row if noise else np.zeros_like(cv_row),
                       n_samples, process, tank, rec, _act.TABLES)
-        if verbose:
-            el = time.perf_counter() - t_start
+        now = time.perf_counter()
+        # estimate: 0 = none, else the stack level of the user's call
+        if estimate and n_max > _LONG_S and s0 == _BLOCK_S:
+            rate = (s1 - s0) / max(now - t_block, 1e-9)
+            if n_max / rate > _LONG_WALL_S:
+                warnings.warn(_estimate_line(label, n_max, rate),
+                              LongSimulationWarning, stacklevel=estimate)
+        t_block = now
+        if verbose and (s0 == 0 or s1 == n_max
+                        or now - t_printed >= _PROGRESS_EVERY_S):
+            t_printed = now
             print(f"[damadics] {label}: {s1}/{n_max} s simulated "
-                  f"({100 * s1 / n_max:.0f} %), {el:.1f} s wall", file=sys.stderr)
+                  f"({100 * s1 / n_max:.0f} %), {now - t_start:.1f} s wall",
+                  file=sys.stderr)
     return rec
 
 
@@ -362,20 +408,21 @@ def _input_array(inputs, physical_units):
     u = np.vstack(cols)
     limits = ((1.0, "CV"), (4e6, "P1"), (4e6, "P2"), (200.0, "T1"))
     scale = np.array([1.0, 4e6, 4e6, 200.0])
-    if not physical_units:
-        u = u * scale[:, None]
+    # the span is checked before scaling, so that absurd values cannot overflow
     for i, (hi, c) in enumerate(limits):
         lo_v, hi_v = u[i].min(), u[i].max()
         div = 1.0 if physical_units else scale[i]
-        if lo_v < 0.0 or hi_v > hi * (1 + 1e-12):
+        if lo_v < 0.0 or hi_v > hi / div * (1 + 1e-12):
             unit = {"CV": "0..1", "P1": "Pa", "P2": "Pa", "T1": "degC"}[c]
             span = f"[0, {hi:g}] {unit}" if physical_units else "[0, 1] (normalised)"
             raise ValueError(
                 f"input {c} outside its transducer span {span}: "
-                f"min {lo_v / div:g}, max {hi_v / div:g}. "
+                f"min {lo_v:g}, max {hi_v:g}. "
                 + ("Pass physical_units=True for Pa / degC."
                    if not physical_units else "Use Pa for P1, P2 and degC for T1.")
             )
+    if not physical_units:
+        u = u * scale[:, None]
     if index is None:
         index = _time_index(n)
     return np.ascontiguousarray(u), index
@@ -426,7 +473,8 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
         ``CVI`` (positioner controller output, (CVI+1)/2) and ``Ps``
         (chamber pressure / 1 MPa, with fault f14), noise-free as in DABLib.
     verbose : bool, default=False
-        Print progress to stderr every 500 simulated seconds.
+        Print progress to stderr: after the first and the last 500 simulated
+        seconds, and in between at most every 5 s of wall clock.
 
     Returns
     -------
@@ -446,6 +494,15 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
     ValueError
         Missing columns, NaN/inf or out-of-span inputs, unknown fault id,
         fault values outside their range.
+
+    Warns
+    -----
+    LongSimulationWarning
+        (in ``gmdh_sklearn.damadics._scenarios``) For runs beyond an hour of
+        simulated time (3600 samples) whose wall clock, estimated from the
+        speed of the second 500-s block, exceeds a minute: one line with the
+        estimate (a day of actuator time takes tens of seconds, ``10**7`` s
+        most of an hour).
 
     Examples
     --------
@@ -471,7 +528,8 @@ def simulate(inputs, faults=None, *, noise=True, random_state=None,
     gens = _noise_generators(_seed_sequence(random_state))
     mode = _act.IN_LINEAR if interpolation == "linear" else _act.IN_ZOH
     rec = _run_kernel(mode, u, DGEN_SINES, [specs], [n], [gens["CV"]],
-                      np.zeros(1, dtype=np.int64), noise, verbose=verbose)
+                      np.zeros(1, dtype=np.int64), noise, verbose=verbose,
+                      estimate=3)
     return _measurements(rec[0], n, specs, gens, noise, index,
                          physical_units=physical_units, extended=extended,
                          tank=False)
@@ -592,7 +650,13 @@ class Scenario:
         elif self.t_hor is None:
             set_(self, "t_hor", self.t_from + self.t_fd + 600.0)
         for name in ("t_on", "t_from", "t_fd", "t_hor"):
-            set_(self, name, float(getattr(self, name)))
+            value = float(getattr(self, name))
+            if not math.isfinite(value):  # NaN fails every order check below
+                raise ValueError(
+                    f"Scenario.{name} must be a finite number of seconds, got "
+                    f"{value}"
+                )
+            set_(self, name, value)
         if self.duration is None:
             set_(self, "duration", math.ceil(self.t_hor))
         set_(self, "duration", _check_duration(self.duration))
@@ -683,7 +747,7 @@ def step1_scenarios():
     return [Scenario(f, m) for f, m in _STEP1]
 
 
-def _dgen_chunk(items, seeds, noise, verbose):
+def _dgen_chunk(items, seeds, noise, verbose, estimate=0):
     """Run DGen lanes in one kernel call; one DataFrame per (specs, n, scenario)."""
     gens = [_noise_generators(s) for s in seeds]
     # lanes with the same seed share the CV-noise row (identical streams)
@@ -700,7 +764,7 @@ def _dgen_chunk(items, seeds, noise, verbose):
         if len(items) == 1 else f"{len(items)} scenarios"
     rec = _run_kernel(_act.IN_SINES, np.zeros((4, 1)), DGEN_SINES, specs, n,
                       cv_gens, np.asarray(cv_row, dtype=np.int64), noise,
-                      verbose=verbose, label=label)
+                      verbose=verbose, label=label, estimate=estimate)
     out = []
     for ln, (sp, nl, sc) in enumerate(items):
         df = _measurements(rec[ln], nl, sp, gens[ln], noise, _time_index(nl),
@@ -862,6 +926,8 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
     hold_s : tuple of int, default=(10, 60)
         Minimum and maximum hold time of a CV level, s.
     verbose : bool, default=False
+        Progress on stderr, and the estimate for long runs, as
+        :func:`simulate`.
 
     Returns
     -------
@@ -881,7 +947,7 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
         raise ValueError(f"excitation must be 'dgen' or 'random', got {excitation!r}")
     root = _seed_sequence(random_state)
     if excitation == "dgen":
-        return _dgen_chunk([({}, n, None)], [root], noise, verbose)[0]
+        return _dgen_chunk([({}, n, None)], [root], noise, verbose, 4)[0]
     lo, hi = (float(v) for v in cv_range)
     if not 0.0 <= lo < hi <= 1.0:
         raise ValueError(
@@ -968,7 +1034,7 @@ def simulate_tank_loop(duration_s, faults=None, *, setpoint=0.5, h0=0.9, t1=43.0
     rec = _run_kernel(_act.IN_ZOH, u, DGEN_SINES, [specs], [n], [gens["CV"]],
                       np.zeros(1, dtype=np.int64), noise, process=1,
                       setpoint=float(setpoint), h0=float(h0), verbose=verbose,
-                      label="tank loop")
+                      label="tank loop", estimate=3)
     return _measurements(rec[0], n, specs, gens, noise, _time_index(n),
                          physical_units=physical_units, extended=extended,
                          tank=True)
