@@ -9,7 +9,8 @@ Prints markdown tables (commit them as ``benchmarks/results/static.md``):
    polynomial + RidgeCV, MLPRegressor(64, 64) and
    HistGradientBoostingRegressor, all in the same run.
 3. Scaling: ``make_friedman1(n, n_features=20)`` at 10k, 30k, 100k samples
-   with ``n_select=20``.
+   with ``n_select=20`` (otherwise defaults: p="auto" takes 3-input neurons,
+   whose layers of C(40, 3) candidates are screened on a row subsample).
 4. ``n_jobs=1`` against ``n_jobs=2`` on the 100k case.
 
 Fit times are the best of ``--repeats`` runs (the machine is shared, the
@@ -34,8 +35,8 @@ from sklearn.preprocessing import PolynomialFeatures, StandardScaler
 
 from gmdh_sklearn import GMDHRegressor
 
-#: The documented high-accuracy setting (three-input neurons, admixed inputs).
-P3 = {"p": 3, "n_select": 8, "max_layers": 6, "alpha": 1e-4}
+#: The defaults before ``p="auto"`` (Ivakhnenko's two-input neurons).
+P2 = {"p": 2, "n_select": 10, "max_layers": 10, "alpha": 1e-6}
 
 
 def best_fit_time(make, X, y, repeats):
@@ -54,9 +55,12 @@ def known_answer():
     X = rng.uniform(-1, 1, size=(800, 10))
     u, v = X[:, 3], X[:, 7]
     y = 1 + 2 * u - v + 0.5 * u**2 - 1.5 * v**2 + 3 * u * v
-    reg = GMDHRegressor(random_state=0).fit(X[:600], y[:600])
+    reg = GMDHRegressor(p=2, random_state=0).fit(X[:600], y[:600])
     inputs = reg.summary().iloc[-1]["inputs"]
-    print("## Known answer: y = 1 + 2 x3 - x7 + 0.5 x3² - 1.5 x7² + 3 x3 x7\n")
+    print(
+        "## Known answer: y = 1 + 2 x3 - x7 + 0.5 x3² - 1.5 x7² + 3 x3 x7, "
+        "GMDHRegressor(p=2)\n"
+    )
     print("| test R² | layers | output neuron inputs |")
     print("|---:|---:|---|")
     print(f"| {reg.score(X[600:], y[600:]):.6f} | {reg.n_layers_} | {inputs} |\n")
@@ -66,20 +70,18 @@ def friedman(repeats):
     X, y = make_friedman1(n_samples=2000, n_features=10, noise=1.0, random_state=0)
     Xtr, ytr, Xte, yte = X[:1500], y[:1500], X[1500:], y[1500:]
     models = {
-        "GMDHRegressor() (default: p=2, admix on)": lambda: GMDHRegressor(
-            random_state=0
-        ),
-        "GMDHRegressor(admix_inputs=False) (classical MIA)": lambda: GMDHRegressor(
+        "GMDHRegressor() (defaults: p='auto' -> 3, n_select=8, max_layers=6, "
+        "alpha=1e-4, admix on)": lambda: GMDHRegressor(random_state=0),
+        "GMDHRegressor(admix_inputs=False)": lambda: GMDHRegressor(
             admix_inputs=False, random_state=0
         ),
-        "GMDHRegressor(p=3, n_select=8, max_layers=6, alpha=1e-4)": lambda: (
-            GMDHRegressor(**P3, random_state=0)
+        "GMDHRegressor(criterion='press')": lambda: GMDHRegressor(
+            criterion="press", random_state=0
         ),
-        "same, admix_inputs=False": lambda: GMDHRegressor(
-            **P3, admix_inputs=False, random_state=0
-        ),
-        "GMDHRegressor(criterion='press', p=3, ...)": lambda: GMDHRegressor(
-            **P3, criterion="press", random_state=0
+        "GMDHRegressor(p=2, n_select=10, max_layers=10, alpha=1e-6) "
+        "(the former defaults)": lambda: GMDHRegressor(**P2, random_state=0),
+        "same, admix_inputs=False (classical MIA)": lambda: GMDHRegressor(
+            **P2, admix_inputs=False, random_state=0
         ),
         "LinearRegression": LinearRegression,
         "PolynomialFeatures(2) + RidgeCV": lambda: make_pipeline(
@@ -94,17 +96,19 @@ def friedman(repeats):
         ),
     }
     print("## make_friedman1(2000, 10, noise=1): fit on 1500, test on 500\n")
-    print("| model | test R² | fit time (s) | layers |")
-    print("|---|---:|---:|---:|")
+    print("| model | test R² | fit time (s) | layers | p |")
+    print("|---|---:|---:|---:|---:|")
     for name, make in models.items():
         t, model = best_fit_time(make, Xtr, ytr, repeats)
         layers = getattr(model, "n_layers_", "")
-        print(f"| {name} | {model.score(Xte, yte):.4f} | {t:.3f} | {layers} |")
+        p = getattr(model, "p_", "")
+        print(f"| {name} | {model.score(Xte, yte):.4f} | {t:.3f} | {layers} | {p} |")
     print()
 
 
 def scaling(repeats):
     print("## Scaling: make_friedman1(n, 20 features), GMDHRegressor(n_select=20)\n")
+    print("(defaults otherwise: p='auto' -> 3)\n")
     print("| samples | fit time (s) | µs per sample | layers | train R² |")
     print("|---:|---:|---:|---:|---:|")
     data = {}

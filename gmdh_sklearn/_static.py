@@ -24,6 +24,10 @@ from ._validation import (
     weighted_mean_std,
 )
 
+#: ``p="auto"`` takes 3-input neurons from this many training samples per
+#: parameter of such a neuron on (fewer: p=2, whose neurons need fewer).
+AUTO_P_SAMPLES_PER_PARAM = 10
+
 
 def _check_output_range(output_range):
     try:
@@ -61,12 +65,19 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         drops the second-order terms, ``"linear_cov"`` keeps only the cross
         term; ``"tanh"`` is ``tanh(a0 + a1 u1 + a2 u2)``, fitted on
         ``atanh(y)`` with the target scaled to ``output_range``.
-    p : int, default=2
+    p : int or "auto", default="auto"
         Inputs per neuron. With fewer layer inputs than ``p`` one neuron takes
-        them all (so a single feature works). ``p=3`` is more expressive
-        (10-term neurons) and costs several times more per layer; with
-        ``n_select=8, max_layers=6, alpha=1e-4`` it reaches a test R² of 0.92
-        on Friedman #1 in under 0.1 s (``benchmarks/results/static.md``).
+        them all (so a single feature works). ``"auto"``: 3 when the
+        training part holds at least :data:`AUTO_P_SAMPLES_PER_PARAM` (10)
+        samples per parameter of a 3-input neuron (100 for ``"quadratic"``),
+        else 2; the value used is ``p_``. Three-input quadratic neurons (10
+        terms) are more expressive than Ivakhnenko's two-input ones: with the
+        defaults the network reaches a test R² of 0.92 on Friedman #1 in
+        under 0.1 s, where ``p=2`` stays at 0.89
+        (``benchmarks/results/static.md``). A layer of ``C(m, 3)`` such
+        candidates on long data is first ranked by a fit on a subsample of
+        about 2000 training rows; only the best ``2 n_select + 4`` are fitted
+        on all rows (see :mod:`gmdh_sklearn._synthesis`, screening).
     validation_fraction : float in (0, 1), default=0.3
         Share of the (weighted) samples forming the selection part on which
         the ``regularity`` criteria score the neurons. Ignored by ``press``.
@@ -85,18 +96,18 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         ``"optimal"`` keeps those within 10 % of the layer's best criterion
         (at most ``n_select``); ``"soft"`` keeps the best one and fills the
         remaining places by binary tournaments.
-    n_select : int, default=10
+    n_select : int, default=8
         Neurons kept per layer. A layer holds at most 100 000 candidates
         (``gmdh_sklearn._synthesis.MAX_CANDIDATES``): beyond that, only the
         best neurons of the layer below that fit within the limit feed it,
         with a warning; a first layer beyond it (``C(n_features, p)``) is an
         error.
-    max_layers : int, default=10
+    max_layers : int, default=6
         Maximum number of layers.
     tol : float, default=1e-3
         A layer counts as an improvement when its best criterion is lower
         than the best so far by more than ``tol`` times the latter.
-    alpha : float, default=1e-6
+    alpha : float, default=1e-4
         Ridge term of every neuron's least squares, relative to the mean
         diagonal of its normal equations.
     admix_inputs : bool, default=True
@@ -126,6 +137,8 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         :mod:`gmdh_sklearn._synthesis`).
     network_ : Network
         The network of the first (for 1-D ``y``, the only) output.
+    p_ : int
+        Inputs per neuron used (``p``, or its ``"auto"`` choice).
     n_layers_ : int
         Layers of the (first) pruned network.
     layer_criteria_ : ndarray
@@ -146,13 +159,16 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
     >>> reg = GMDHRegressor(random_state=0).fit(X, y)
     >>> round(reg.score(X, y), 6)
     1.0
-    >>> reg.n_layers_, reg.summary().loc[0, "inputs"]
-    (1, 'x0, x3')
+    >>> reg.p_
+    3
+    >>> two = GMDHRegressor(p=2, random_state=0).fit(X, y)
+    >>> two.summary().loc[0, "inputs"]  # the best first-layer neuron
+    'x0, x3'
     """
 
     _parameter_constraints: ClassVar[dict] = {
         "neuron": [StrOptions(set(STATIC_KINDS))],
-        "p": [Interval(Integral, 1, None, closed="left")],
+        "p": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
         "shuffle": ["boolean"],
         "criterion": [StrOptions(set(CRITERIA))],
@@ -172,15 +188,15 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         self,
         neuron="quadratic",
         *,
-        p=2,
+        p="auto",
         validation_fraction=0.3,
         shuffle=True,
         criterion="regularity",
         selection="constant",
-        n_select=10,
-        max_layers=10,
+        n_select=8,
+        max_layers=6,
         tol=1e-3,
-        alpha=1e-6,
+        alpha=1e-4,
         admix_inputs=True,
         n_jobs=None,
         verbose=0,
@@ -210,6 +226,12 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
 
     def _kind(self):
         return STATIC_KINDS[self.neuron]()
+
+    def _resolve_p(self, kind, weight):
+        if self.p != "auto":
+            return int(self.p)
+        n_fitted = int(np.count_nonzero(weight > 0))
+        return 3 if n_fitted >= AUTO_P_SAMPLES_PER_PARAM * kind.n_params(3) else 2
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y, sample_weight=None):
@@ -281,6 +303,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         else:
             self.y_offset_, self.y_scale_ = weighted_mean_std(Y, sw)
         Ys = (Y - self.y_offset_) / self.y_scale_
+        self.p_ = self._resolve_p(kind, weight)
 
         self.networks_ = [
             grow_network(
@@ -292,7 +315,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
                 criterion=self.criterion,
                 selection=self.selection,
                 n_select=self.n_select,
-                p=self.p,
+                p=self.p_,
                 max_layers=self.max_layers,
                 tol=self.tol,
                 alpha=self.alpha,

@@ -54,6 +54,9 @@ _ROW_BLOCK = 4096
 _PLANS = {}
 # Elements of a (candidates x samples x params) design stack per chunk.
 _DESIGN_ELEMENTS = 1 << 21
+#: Fitted rows a screening pass works on (at most): ranking candidates needs
+#: far fewer rows than fitting the kept ones.
+_SCREEN_ROWS = 2000
 
 
 def _ridge(G, alpha):
@@ -193,7 +196,23 @@ class _Polynomial(NeuronKind):
             out += tmp
         return self._link(out).T
 
-    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+    def screen_stride(self, n_fitted, q):
+        # Only the 10-term (p >= 3) neurons: their layers hold C(m, 3)
+        # candidates, and a full fit of each is what made p=3 costly on long
+        # data; p <= 2 layers are cheap enough to score in full.
+        if q < 3:
+            return 1
+        return max(1, n_fitted // _SCREEN_ROWS)
+
+    def fit_score(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+    ):
+        if row_stride > 1:
+            # the screening pass: fit and score on every row_stride-th row
+            every = np.zeros(len(y))
+            every[::row_stride] = 1.0
+            weight = weight * every
+            score_weights = score_weights * every[:, None]
         if self._moments_ok(combos.shape[1]):
             return self._moment_fit(Z, y, combos, weight, score_weights, alpha)
         params = self.fit(Z, y, combos, weight, segments, alpha)

@@ -185,7 +185,9 @@ def test_case05_constancy_is_relative(data):
 def test_case06_candidate_count_capped(data):
     X, y = data
     with pytest.warns(UserWarning, match=r"layer 5 would hold 14,903,067 candidate"):
-        model = GMDHRegressor(n_select=10000, max_layers=5, random_state=0).fit(X, y)
+        model = GMDHRegressor(
+            p=2, n_select=10000, max_layers=5, random_state=0
+        ).fit(X, y)
     counts = [h["n_candidates"] for h in model.network_.history]
     assert counts[:4] == [3, 12, 102, 5457]
     assert len(counts) == 5 and counts[4] <= synthesis.MAX_CANDIDATES

@@ -32,7 +32,8 @@ def test_known_ivakhnenko_polynomial_is_recovered():
     rng = np.random.RandomState(0)
     X = rng.uniform(-1, 1, size=(800, 10))
     y = _ivakhnenko(X)
-    reg = GMDHRegressor(random_state=0).fit(X[:600], y[:600])
+    # Ivakhnenko's two-input polynomial is exactly one p=2 neuron
+    reg = GMDHRegressor(p=2, random_state=0).fit(X[:600], y[:600])
     assert reg.score(X[600:], y[600:]) > 0.999
     out = reg.network_.layers[-1]
     np.testing.assert_array_equal(out.sources[0], [[0, 3], [0, 7]])
@@ -108,7 +109,7 @@ def test_fitted_attributes_and_summary(friedman):
     names = set(cols) | set(table["neuron"])
     for inputs in table["inputs"]:
         assert set(inputs.split(", ")) <= names
-    assert table["n_params"].eq(6).all()
+    assert table["n_params"].eq({2: 6, 3: 10}[reg.p_]).all()
     assert table.iloc[-1]["layer"] == reg.n_layers_
 
 
