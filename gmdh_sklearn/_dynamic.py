@@ -24,7 +24,12 @@ from ._dynamic_neurons import (
     valid_rows,
 )
 from ._segments import segment_bounds
-from ._synthesis import grow_network, layer_outputs, predict_network
+from ._synthesis import (
+    grow_network,
+    layer_outputs,
+    predict_network,
+    prune_network,
+)
 from ._validation import (
     check_spread,
     check_target,
@@ -51,6 +56,11 @@ NEURONS = (
     "narx_auto",
 )
 REFINEMENTS = ("none", "iv", "oe", "iv+oe")
+OUTPUT_MAPS = ("affine", "none")
+#: Stretches of the output neuron's target tried by the "affine" output map:
+#: the scaled target (in ``output_range``) times each, so that the neuron's
+#: tanh may reach into the saturation the ``output_range`` margin keeps out.
+_MAP_STRETCHES = (1.0, 1.1, 1.2, 1.25, 1.3)
 
 
 def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.0)):
@@ -229,6 +239,22 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         the training part (``scipy.optimize.least_squares`` from the LS
         solution), kept only if it lowers the selection criterion of the
         network output; slower (seconds). ``"iv+oe"``: both.
+    output_map : {"affine", "none"}, default="affine"
+        ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron.
+        ``output_range`` keeps the scaled target inside tanh's range, so a
+        plant that is itself tanh of a filter cannot be matched by a plain
+        neuron. The output neuron of the network cut at every grown depth
+        is refitted (LS through ``atanh``, as every neuron, plus the kind's
+        refinement) on the target stretched by 1 to 1.3, the equations
+        weighted by ``(1 - t^2)^2`` against the noise ``atanh`` amplifies
+        near saturation; ``a, b`` are then LS on its free-run output over
+        the training part. The cut and stretch with the lowest selection
+        criterion are kept only if it is below the network's without a map
+        (so the map never raises it; it may shorten the network). On the
+        IIR + tanh plant it brings the free-run RRSE from 1.64x to 1.04x the
+        noise floor (``benchmarks/results/dynamic.md``). Not for the
+        ``"narx"`` kinds (their output is clipped to the range instead).
+        ``"none"``: the seed's network output.
     n_jobs : int, default=None
         Joblib workers over chunks of candidates; results do not depend on it.
     verbose : int, default=0
@@ -257,6 +283,9 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         ``(n_neurons, n_d)``, in the row order of :meth:`summary`.
     max_pole_modulus_ : float
         Modulus of the slowest pole of the whole model (< 1: stable).
+    output_map_ : ndarray of shape (n_outputs, 2)
+        Gain ``a`` and offset ``b`` of each output (``[1, 0]``: no map), in
+        the scaled units of ``output_range_``.
     refined_ : list of bool
         Per output, whether the ``"oe"`` refinement was kept.
     x_center_, x_scale_ : ndarray of shape (n_features,)
@@ -303,6 +332,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         "admix_inputs": ["boolean"],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "refinement": [StrOptions(set(REFINEMENTS))],
+        "output_map": [StrOptions(set(OUTPUT_MAPS))],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
         "random_state": ["random_state"],
@@ -325,6 +355,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         admix_inputs=False,
         washout="auto",
         refinement="iv",
+        output_map="affine",
         n_jobs=None,
         verbose=0,
         random_state=None,
@@ -344,6 +375,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         self.admix_inputs = admix_inputs
         self.washout = washout
         self.refinement = refinement
+        self.output_map = output_map
         self.n_jobs = n_jobs
         self.verbose = verbose
         self.random_state = random_state
@@ -446,6 +478,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
 
         self.networks_ = []
         self.refined_ = []
+        maps = []
         for j in range(self.n_outputs_):
             net = grow_network(
                 Xs,
@@ -473,8 +506,17 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 net, refined = _refine_network(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
                 )
+            gain_offset = (1.0, 0.0)
+            if self.output_map == "affine" and not isinstance(self.kind_, NARXKind):
+                net, gain_offset = _fit_output_map(
+                    net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
+                    self.alpha,
+                )
+            net.grown = []  # needed by the output map only
             self.networks_.append(net)
             self.refined_.append(refined)
+            maps.append(gain_offset)
+        self.output_map_ = np.array(maps, dtype=float)
 
         if isinstance(self.kind_, NARXKind):
             # 1 % of the output range, as the pole rule's 1 % decay
@@ -545,6 +587,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         out = np.column_stack(
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
         )
+        out = out * self.output_map_[:, 0] + self.output_map_[:, 1]
         unit = pow2_unit(np.vstack([self.y_min_, self.y_max_]))  # as in fit
         y_min, y_max = self.y_min_ / unit, self.y_max_ / unit
         with np.errstate(over="ignore"):  # beyond float64 only past the range
@@ -680,5 +723,77 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
         return float(select_w @ np.square(out - y))
 
     if crit(new) < crit(net):
+        new.grown = []  # the unrefined layers
         return new, True
     return net, False
+
+
+def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
+    """Output neuron refitted with a gain and offset after its activation.
+
+    The scaled target lies in ``output_range`` (inside ``(-1, 1)`` so that
+    ``atanh`` is finite), so a plant that is itself ``tanh`` of a filter is
+    matched by no neuron's ``tanh``: that needs the target's saturation. The
+    output neuron of the network cut at every grown depth (the best neuron
+    of that layer) is refitted as every neuron is (LS through the inverse
+    activation, plus the kind's refinement) on the stretched target ``c y``
+    for each ``c`` of :data:`_MAP_STRETCHES`, each equation weighted by
+    ``(1 - (c y)^2)^2``: ``atanh`` amplifies the noise on ``y`` by
+    ``1 / (1 - (c y)^2)``, and unweighted LS lets the samples near
+    saturation dominate. The gain ``a`` and offset ``b`` of
+    ``a tanh(.) + b`` are then the weighted least squares fit of ``y`` on
+    the neuron's free-run output over the training part. The depth and
+    stretch of lowest selection SSE are kept, and only when that SSE is
+    below the unchanged network's.
+
+    Returns
+    -------
+    net : Network
+        The network (without its ``grown`` layers), a new one when a map
+        was kept.
+    gain_offset : tuple of float
+        ``(a, b)``; ``(1.0, 0.0)`` for the unchanged network.
+    """
+    fit_w = train_w * valid_rows(Z.shape[0], segments, kind.max_lag)
+    design_w = np.sqrt(fit_w)
+
+    def gain_offset(o):
+        A = np.column_stack([o, np.ones_like(o)]) * design_w[:, None]
+        (a, b), *_ = np.linalg.lstsq(A, design_w * y, rcond=None)
+        return float(select_w @ np.square(a * o + b - y)), (float(a), float(b))
+
+    unchanged = copy.copy(net)
+    unchanged.grown = []
+    out = predict_network(net, kind, Z, segments)
+    best_crit = float(select_w @ np.square(out - y))
+    start = None
+    # an output-error refined network has no grown layers that match it
+    cuts = [prune_network(net, d) for d in range(1, len(net.grown) + 1)] or [net]
+    for cut in cuts:
+        outputs = [Z, *layer_outputs(cut, kind, Z, segments)[:-1]]
+        last = cut.layers[-1]
+        uniq, inv = np.unique(last.sources.reshape(-1, 2), axis=0, return_inverse=True)
+        Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
+        combo = inv.reshape(last.sources.shape[:2]).astype(np.intp)[:1]
+        for c in _MAP_STRETCHES:
+            # noise on y is amplified by 1 / (1 - t^2) through atanh: weight
+            # the equations by its inverse square
+            slope = np.clip(1.0 - np.square(c * y), 0.0, None)
+            with np.errstate(all="ignore"):
+                params = kind.fit(
+                    Zl, c * y, combo, train_w * np.square(slope), segments, alpha
+                )
+                if not kind.admissible(params)[0]:
+                    continue
+                o = kind.evaluate(Zl, combo, params, segments)[:, 0]
+            crit, ab = gain_offset(o)
+            if np.isfinite(crit) and (start is None or crit < start[0]):
+                start = (crit, ab, params, cut)
+    if start is None:
+        return unchanged, (1.0, 0.0)
+    crit, (a, b), params, cut = start[:4]
+    if not crit < best_crit:
+        return unchanged, (1.0, 0.0)
+    new = copy.deepcopy(cut)
+    new.layers[-1].params = np.asarray(params, dtype=float).reshape(1, -1)
+    return new, (a, b)

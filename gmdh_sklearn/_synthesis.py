@@ -165,6 +165,10 @@ class Network:
     n_inputs: int
     criterion: str
     history: list = field(default_factory=list)
+    #: The unpruned kept neurons of every layer up to the output layer, for
+    #: a caller that revisits the choice of the output (an estimator may
+    #: drop them once fitted).
+    grown: list = field(default_factory=list, repr=False)
 
     @property
     def n_layers(self):
@@ -559,6 +563,18 @@ def grow_network(
         n_inputs=m,
         criterion=criterion,
         history=history,
+        grown=grown[:best_layer],
+    )
+
+
+def prune_network(network, n_layers):
+    """The network whose output is the best neuron of layer ``n_layers``."""
+    return Network(
+        layers=_prune(network.grown[:n_layers]),
+        layer_criteria=network.layer_criteria,
+        n_inputs=network.n_inputs,
+        criterion=network.criterion,
+        history=network.history,
     )
 
 

@@ -80,13 +80,51 @@ def test_oe_plant_refinements_reduce_noise_bias():
     U, y0, y = oe_plant(4000, 2)
     tail = slice(3000, None)
 
-    def err(refinement):
-        m = DynamicGMDHRegressor(refinement=refinement).fit(U[:3000], y[:3000])
+    def err(refinement, output_map="none"):
+        m = DynamicGMDHRegressor(refinement=refinement, output_map=output_map)
+        m.fit(U[:3000], y[:3000])
         return np.mean((m.predict(U)[tail] - y0[tail]) ** 2)
 
+    # the refinements alone (no output map, which refits the output neuron)
     none, iv, oe = err("none"), err("iv"), err("oe")
     assert iv < none
     assert oe < none
+    assert err("none", "affine") < none
+
+
+def tanh_iir_plant(n, seed, noise=0.02):
+    """Output exactly tanh of one 2nd-order IIR filter of two inputs, ±1."""
+    rng = np.random.default_rng(seed)
+    U = np.column_stack([aprbs(n, rng) for _ in range(2)])
+    a = [1, -1.2, 0.45]  # poles 0.6 ± 0.3j
+    s = lfilter([0, 0.25, 0.15], a, U[:, 0]) - lfilter([0, 0.2], a, U[:, 1])
+    y0 = np.tanh(s)
+    return U, y0, y0 + noise * rng.standard_normal(n)
+
+
+def test_output_map_matches_tanh_plant():
+    """With the affine output map one neuron can equal the plant: free-run
+    RRSE within 1.15x the noise floor (1.64x without the map)."""
+    U, y0, y = tanh_iir_plant(6000, 4)
+    te = slice(4000, None)
+    denom = np.sum((y[te] - y[te].mean()) ** 2)
+    floor = np.sqrt(np.sum((y[te] - y0[te]) ** 2) / denom)
+
+    def ratio(model):
+        pred = model.fit(U[:4000], y[:4000]).predict(U)[te]
+        return np.sqrt(np.sum((y[te] - pred) ** 2) / denom) / floor
+
+    model = DynamicGMDHRegressor()
+    assert ratio(model) <= 1.15
+    assert model.n_layers_ == 1
+    gain, offset = model.output_map_[0]
+    # the scaled target spans 0.8 of tanh's range: gain near 0.8 / max|y|
+    assert 0.7 < gain < 0.9 and abs(offset) < 0.02
+    np.testing.assert_allclose(
+        np.sort_complex(model.poles_[0]), np.sort_complex([0.6 - 0.3j, 0.6 + 0.3j]),
+        atol=0.03,
+    )
+    assert ratio(DynamicGMDHRegressor(output_map="none")) > 1.4
 
 
 def test_output_feedback_poly_fits_nonlinear_feedback_plant():

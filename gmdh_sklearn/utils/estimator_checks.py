@@ -180,7 +180,10 @@ def check_nd0_equals_static(name, estimator):
       clip each neuron input to its range on the fitting rows (a guard for
       polynomials off their support) and the dynamic ones do not (a residual
       generator must see a fault drive its inputs out of range); on such data
-      no layer's input leaves that range, so the clipping is inactive.
+      no layer's input leaves that range, so the clipping is inactive;
+    * ``output_map="none"`` for the dynamic model, when it has that
+      parameter (the static model has no gain and offset after the output
+      neuron's activation).
 
     Applies to estimators with an ``n_d`` parameter; the static model gets
     the shared structural parameters of the dynamic one.
@@ -195,7 +198,10 @@ def check_nd0_equals_static(name, estimator):
     n_sel = min(max(round(params.get("validation_fraction", 0.3) * n), 1), n - 1)
     repeat = np.arange(n_sel) % (n - n_sel)
     X[n - n_sel :], y[n - n_sel :] = X[repeat], y[repeat]
-    dyn = clone(estimator).set_params(n_d=0, alpha=0.0).fit(X, y)
+    dyn = clone(estimator).set_params(n_d=0, alpha=0.0)
+    if "output_map" in params:
+        dyn.set_params(output_map="none")
+    dyn.fit(X, y)
     static_params = {k: params[k] for k in _SHARED if k in params}
     static = GMDHRegressor(
         neuron="tanh", shuffle=False, alpha=0.0, **static_params
