@@ -9,7 +9,9 @@ Narendra-Parthasarathy nonlinear output feedback, output-error IIR+tanh),
 each driven by APRBS inputs with measurement noise, a scaling run (with
 ``n_jobs=1`` against ``n_jobs=2`` on the same record), and the DAMADICS
 residual generators in leave-one-record-out free run on the benchmark's
-``excitation="mixed"`` identification records.
+``excitation="mixed"`` identification records; a hard-plant section (the
+IIR + tanh plant at amplitude ±1, MLP-NARX beside it), also alone with
+``python benchmarks/bench_dynamic.py --hard-plants``.
 
 Protocol for the plants: 6000 samples; the models are identified on the
 first 4000 and every model is *simulated in free run* (parallel model: from
@@ -88,6 +90,15 @@ def oe_plant(rng, noise=0.05):
     s = lfilter([0.3, 0.2], [1, -1.2, 0.5], U[:, 0]) + lfilter(
         [0, -0.4], [1, -1.2, 0.5], U[:, 1]
     )
+    y0 = np.tanh(s)
+    return U, y0, y0 + noise * rng.standard_normal(N)
+
+
+def tanh_iir_plant(rng, noise=0.02):
+    """Output exactly tanh of one 2nd-order IIR filter of two inputs, ±1."""
+    U = np.column_stack([aprbs(N, rng) for _ in range(2)])
+    a = [1, -1.2, 0.45]  # poles 0.6 ± 0.3j
+    s = lfilter([0, 0.25, 0.15], a, U[:, 0]) - lfilter([0, 0.2], a, U[:, 1])
     y0 = np.tanh(s)
     return U, y0, y0 + noise * rng.standard_normal(N)
 
@@ -355,8 +366,67 @@ def damadics_mixed(n_jobs=2):
     return result
 
 
+HARD_VARIANTS = [
+    (DEFAULT + ", output_map=affine (default)", {}),
+    ("dyn. GMDH iir, output_map=none (the seed's output)", {"output_map": "none"}),
+    ("dyn. GMDH iir, refinement=oe", {"refinement": "oe"}),
+]
+
+
+def hard_plants():
+    """Hard-plant section: the IIR + tanh plant at amplitude ±1."""
+    title = "Hard plant: tanh of one 2nd-order IIR filter of two inputs (±1, σ 0.02)"
+    rng = np.random.default_rng(4)
+    U, y0, y = tanh_iir_plant(rng)
+    te = slice(N_ID, N)
+    denom = np.sum((y[te] - y[te].mean()) ** 2)
+    floor = np.sqrt(np.sum((y[te] - y0[te]) ** 2) / denom)
+    rows = []
+    for name, kw in HARD_VARIANTS:
+        model = DynamicGMDHRegressor(**kw)
+        t = fit_timed(model, U[:N_ID], y[:N_ID])
+        gain, offset = model.output_map_[0]
+        note = f"{model.n_layers_} layer(s), gain {gain:.3f}, offset {offset:+.4f}"
+        rows.append((name, t, model.predict(U), note))
+    for name, t, pred in run_baselines(U, y):
+        if name.startswith("MLP"):
+            rows.append((name, t, pred, ""))
+    print(f"\n### {title}\n")
+    print(f"noise floor RRSE (true plant vs measurement): {floor:.4f}\n")
+    print("| model | fit [s] | free-run R² | RRSE | RRSE / floor | notes |")
+    print("|---|---:|---:|---:|---:|---|")
+    ratios = {}
+    for name, t, pred, note in rows:
+        p = pred[te]
+        if not np.all(np.isfinite(p)):
+            print(f"| {name} | {t:.3f} | | | | diverged in free run |")
+            continue
+        rrse = np.sqrt(np.sum((y[te] - p) ** 2) / denom)
+        ratios[name] = rrse / floor
+        print(
+            f"| {name} | {t:.3f} | {r2_score(y[te], p):.4f} | {rrse:.4f} "
+            f"| {rrse / floor:.3f} | {note} |"
+        )
+    ratio = ratios[HARD_VARIANTS[0][0]]
+    print(
+        f"\n- [{'x' if ratio <= 1.15 else ' '}] IIR + tanh plant: default "
+        f"RRSE / floor {ratio:.3f} <= 1.15"
+    )
+    return ratios
+
+
 def main():
     import os
+
+    if "--hard-plants" in sys.argv:
+        load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+        print(
+            "## Dynamic GMDH benchmark: hard plants\n\ncommand: `python "
+            "benchmarks/bench_dynamic.py --hard-plants`; machine: "
+            f"{os.cpu_count()} cores (shared: load average {load} at the start)"
+        )
+        hard_plants()
+        return
 
     print("## Dynamic GMDH benchmark\n")
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
@@ -374,6 +444,7 @@ def main():
         "Narendra–Parthasarathy plant (nonlinear output feedback)", narendra_plant, 2
     )
     oe, _ = run_plant("Output-error plant (IIR + tanh + white noise)", oe_plant, 3)
+    hard_plants()
     times = scaling()
     mixed = damadics_mixed()
 
