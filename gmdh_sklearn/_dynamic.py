@@ -60,7 +60,7 @@ OUTPUT_MAPS = ("affine", "none")
 #: Stretches of the output neuron's target tried by the "affine" output map:
 #: the scaled target (in ``output_range``) times each, so that the neuron's
 #: tanh may reach into the saturation the ``output_range`` margin keeps out.
-_MAP_STRETCHES = (1.0, 1.1, 1.2, 1.25, 1.3)
+_MAP_STRETCHES = (1.0, 1.15, 1.3)
 
 
 def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.0)):
@@ -245,7 +245,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         plant that is itself tanh of a filter cannot be matched by a plain
         neuron. The output neuron of the network cut at every grown depth
         is refitted (LS through ``atanh``, as every neuron, plus the kind's
-        refinement) on the target stretched by 1 to 1.3, the equations
+        refinement) on the target stretched by 1, 1.15 and 1.3, the equations
         weighted by ``(1 - t^2)^2`` against the noise ``atanh`` amplifies
         near saturation; ``a, b`` are then LS on its free-run output over
         the training part. The cut and stretch with the lowest selection
