@@ -27,8 +27,10 @@ from sklearn.utils.validation import check_consistent_length, column_or_1d
 __all__ = [
     "DetectionIndices",
     "EventDetection",
+    "IsolationIndices",
     "detection_indices",
     "event_detection",
+    "isolation_indices",
     "make_detection_scorer",
 ]
 
@@ -580,3 +582,218 @@ def make_detection_scorer(metric="f1", *, tolerance=None, zero_division=0.0):
         tolerance=tolerance,
         zero_division=zero_division,
     )
+
+
+# ---------------------------------------------------------------------------
+# DAMADICS / PICalc isolation indices
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IsolationIndices:
+    """DAMADICS isolation indices of one scenario (see :func:`isolation_indices`).
+
+    ``-1.0`` means "not determinable" (PICalc convention): every index is
+    ``-1`` unless the detection decision latched a rising edge in the fault
+    zone.
+
+    Attributes
+    ----------
+    isolated : bool
+        A rising edge of ``PID`` was latched after the detection and ``PID``
+        stays high from the last such edge to ``t_hor``.
+    t_it : float
+        Isolation time: from ``t_from`` to the last latched rising edge of
+        ``PID``; ``-1`` if none.
+    r_fi : float
+        False isolation rate: time with ``PID`` high in the fault-free part
+        of the benchmark zone over its length; ``-1`` unless an isolation
+        edge was latched.
+    r_ti : float
+        True isolation rate: time with ``PID`` high in the fault zone, from
+        the first latched edge on, over the fault zone's length; ``-1``
+        unless an isolation edge was latched.
+    r_mi : float
+        Mismatch isolation rate: integral of ``CID`` after the detection
+        over ``t_hor - t_on``; ``-1`` unless detected.
+    fs_i : float
+        Fault strength at the last latched rising edge of ``PID``; ``-1`` if
+        none.
+    dacc : float
+        Diagnosis accuracy ``1 / L`` of the diagnosis declared at ``t_hor``
+        (``L`` faults indicated) when ``isolated``; ``0`` when detected but
+        not isolated; ``-1`` unless detected.
+    detected : bool
+        Whether the detection decision latched an edge in the fault zone.
+    """
+
+    isolated: bool
+    t_it: float
+    r_fi: float
+    r_ti: float
+    r_mi: float
+    fs_i: float
+    dacc: float
+    detected: bool
+
+    def to_dict(self):
+        """The indices as a plain ``dict`` (one row of a results table)."""
+        return asdict(self)
+
+
+def _as_count(values, name):
+    arr = _as_finite_1d(values, name)
+    if np.any(arr < 0) or np.any(arr != np.round(arr)):
+        raise ValueError(f"{name} must hold non-negative integer counts.")
+    return arr
+
+
+@validate_params(
+    {
+        "detection": ["array-like"],
+        "isolation": ["array-like"],
+        "fault_strength": ["array-like"],
+        "t": ["array-like", None],
+        "complementary": ["array-like", None],
+        "n_indicated": ["array-like", None],
+        "t_on": [Real],
+        "t_hor": [Real, None],
+    },
+    prefer_skip_nested_validation=True,
+)
+def isolation_indices(
+    detection,
+    isolation,
+    fault_strength,
+    t=None,
+    *,
+    complementary=None,
+    n_indicated=None,
+    t_on=300.0,
+    t_hor=None,
+):
+    """DAMADICS isolation indices of one scenario, with PICalc's conventions.
+
+    The signals of an FDI method (benchmark definition, Appendix I): the
+    detection decision ``DD``, the primary isolation decision ``PID`` (high
+    while the declared diagnosis contains the simulated fault), ``CID`` (how
+    many complementary elementary diagnoses -- not containing the simulated
+    fault -- are indicated) and ``L``, the number of faults indicated.
+    Samples are zero-order-hold values and the zones are those of
+    :func:`detection_indices` (``BZ = t_on <= t < t_hor``, ``BZ-fault = BZ &
+    fs != 0``, ``t_from`` / ``t_to`` measured from ``fs``).
+
+    Gate
+        Isolation is evaluated only after a detection (PICalc replaces the
+        ``BZ`` gate by ``t_dt >= 0``): from the first rising edge of ``DD``
+        latched in ``BZ-fault`` on. Without such an edge every index is
+        ``-1`` and ``isolated`` is ``False``.
+    Isolation time ``t_it`` and sensitivity ``fs_i``
+        latched at every rising edge of ``PID`` (``PID[-1]`` counts as low)
+        inside ``BZ-fault`` and the gate; the last one counts:
+        ``t_it = t[k] - t_from``, ``fs_i = fs[k]``; ``-1`` if none.
+    ``isolated``
+        ``t_it`` latched and ``PID`` high on the last sample before
+        ``t_hor`` (so high from the last edge to ``t_hor``).
+    False / true isolation rates
+        ``r_fi = integral(PID over BZ-fault-free) / [(t_from - t_on) +
+        (t_hor - t_to if t_to is defined)]`` and ``r_ti = integral(PID over
+        BZ-fault, from the first latched PID edge on) / ((t_to or t_hor) -
+        t_from)``, as ``r_fd`` / ``r_td``; ``-1`` unless ``t_it`` latched
+        (or with a zero denominator).
+    Mismatch isolation rate
+        ``r_mi = integral(CID over BZ, after the detection) / (t_hor - t_on)``
+        (0 ... N-2 for N elementary diagnoses).
+    Diagnosis accuracy
+        ``dacc = 1 / L`` at the last sample before ``t_hor`` if ``isolated``
+        (the permanent diagnosis), ``0`` if detected but not isolated (the
+        final diagnosis misses the fault), ``-1`` if not detected.
+
+    Parameters
+    ----------
+    detection : array-like of shape (n_samples,)
+        Binary detection decision ``DD``.
+    isolation : array-like of shape (n_samples,)
+        Binary primary isolation decision ``PID``.
+    fault_strength : array-like of shape (n_samples,)
+        Fault strength ``fs`` (nonzero = fault active).
+    t : array-like of shape (n_samples,), default=None
+        Strictly increasing sample times (s); ``None`` = ``0, 1, 2, ...``.
+    complementary : array-like of shape (n_samples,), default=None
+        ``CID``, non-negative integers; ``None`` = 0 everywhere.
+    n_indicated : array-like of shape (n_samples,), default=None
+        ``L``, faults in the declared diagnosis (the fault-free decision
+        counts as one, as PICalc's ``FFID``); ``None`` = 1 everywhere.
+    t_on : float, default=300.0
+        End of the set-up zone.
+    t_hor : float, default=None
+        Horizon; ``None`` = end of the data (clipped to it).
+
+    Returns
+    -------
+    indices : IsolationIndices
+
+    See Also
+    --------
+    detection_indices : the detection indices, and the zones.
+    gmdh_sklearn.FaultIsolator : an isolator whose decisions these score.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.metrics import isolation_indices
+    >>> fs = np.r_[np.zeros(900), np.full(600, 0.5)]
+    >>> dd = np.r_[np.zeros(905), np.ones(595)]
+    >>> pid = np.r_[np.zeros(960), np.ones(540)]         # isolated after 60 s
+    >>> cid = np.r_[np.zeros(930), np.ones(30), np.zeros(540)]  # wrong 30 s
+    >>> ind = isolation_indices(dd, pid, fs, complementary=cid,
+    ...                         n_indicated=np.full(1500, 2), t_hor=1500)
+    >>> ind.isolated, ind.t_it, ind.r_ti, ind.r_mi, ind.dacc
+    (True, 60.0, 0.9, 0.025, 0.5)
+    """
+    dd = _as_binary(detection, "detection")
+    pid = _as_binary(isolation, "isolation")
+    fs = _as_finite_1d(fault_strength, "fault_strength")
+    check_consistent_length(dd, pid, fs)
+    n = dd.shape[0]
+    cid = (
+        np.zeros(n)
+        if complementary is None
+        else _as_count(complementary, "complementary")
+    )
+    n_ind = np.ones(n) if n_indicated is None else _as_count(n_indicated, "n_indicated")
+    check_consistent_length(dd, cid, n_ind)
+    det = detection_indices(dd, fs, t, t_on=t_on, t_hor=t_hor)
+    if not det.detected:
+        nd = _NOT_DETERMINABLE
+        return IsolationIndices(False, nd, nd, nd, nd, nd, nd, False)
+    t = np.arange(n, dtype=float) if t is None else _as_finite_1d(t, "t")
+    step = np.diff(t)
+    dt = np.append(step, float(np.median(step)) if n > 1 else 1.0)
+    bz = (t >= det.t_on) & (t < det.t_hor)
+    bz_fault = bz & (fs != 0)
+    bz_free = bz & (fs == 0)
+    prev = np.zeros(n, dtype=bool)
+    prev[1:] = dd[:-1]
+    gate = np.arange(n) >= np.flatnonzero(dd & ~prev & bz_fault)[0]
+    prev[1:] = pid[:-1]
+    edges = np.flatnonzero(pid & ~prev & bz_fault & gate)
+    r_mi = float(np.sum((cid * dt)[bz & gate]) / (det.t_hor - det.t_on))
+    last = np.flatnonzero(bz)[-1]
+    if edges.size == 0:
+        nd = _NOT_DETERMINABLE
+        return IsolationIndices(False, nd, nd, nd, r_mi, nd, 0.0, True)
+    t_it = float(t[edges[-1]] - det.t_from)
+    fs_i = float(fs[edges[-1]])
+    pid_time = np.where(pid, dt, 0.0)
+    t_to = det.t_to
+    fi_den = (det.t_from - det.t_on) + (0.0 if np.isnan(t_to) else det.t_hor - t_to)
+    r_fi = float(pid_time[bz_free].sum() / fi_den) if fi_den > 0 else _NOT_DETERMINABLE
+    ti_den = (det.t_hor if np.isnan(t_to) else t_to) - det.t_from
+    latched = np.arange(n) >= edges[0]
+    r_ti = (
+        float(pid_time[bz_fault & latched].sum() / ti_den)
+        if ti_den > 0
+        else _NOT_DETERMINABLE
+    )
+    isolated = bool(pid[last])
+    dacc = 1.0 / max(float(n_ind[last]), 1.0) if isolated else 0.0
+    return IsolationIndices(isolated, t_it, r_fi, r_ti, r_mi, fs_i, dacc, True)
