@@ -6,6 +6,7 @@ simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`
 
 from ._detector import FaultDetector
 from ._dynamic import DynamicGMDHRegressor
+from ._isolator import FaultIsolator
 from ._static import GMDHRegressor
 
 __version__ = "0.1.0"
@@ -13,6 +14,7 @@ __version__ = "0.1.0"
 __all__ = [
     "DynamicGMDHRegressor",
     "FaultDetector",
+    "FaultIsolator",
     "GMDHRegressor",
     "__version__",
 ]

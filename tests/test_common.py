@@ -8,9 +8,15 @@ reason}}``). GMDHRegressor passes every check with no expected failure.
 
 import pytest
 from sklearn.linear_model import LinearRegression
+from sklearn.tree import DecisionTreeClassifier
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector, GMDHRegressor
+from gmdh_sklearn import (
+    DynamicGMDHRegressor,
+    FaultDetector,
+    FaultIsolator,
+    GMDHRegressor,
+)
 from gmdh_sklearn.utils.estimator_checks import yield_dynamic_checks
 
 #: Estimator instances under test (fast settings, deterministic).
@@ -27,6 +33,13 @@ ESTIMATORS = [
     # too few for any dynamic network. The detector logic is model-agnostic;
     # tests/test_detector.py runs it with DynamicGMDHRegressor.
     FaultDetector(LinearRegression()),
+    # The checks' rows are i.i.d. samples, not time: one-sample windows and
+    # no smoothing make every row its own sample (tests/test_isolator.py
+    # checks the windows); a tree instead of the default gradient boosting
+    # keeps the ~55 checks under a second. No expected failure.
+    FaultIsolator(
+        classifier=DecisionTreeClassifier(random_state=0), windows=(1,), smoothing=1
+    ),
 ]
 
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.

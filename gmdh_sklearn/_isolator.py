@@ -1,0 +1,590 @@
+"""FaultIsolator: which fault it is, from windows of residuals and inputs."""
+
+from numbers import Integral, Real
+from typing import ClassVar
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
+from sklearn.exceptions import NotFittedError
+from sklearn.metrics import accuracy_score
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
+from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._segments import bounds_to_ids, check_groups, ids_to_bounds, segment_bounds
+
+__all__ = ["FaultIsolator"]
+
+
+# ---------------------------------------------------------------------------
+# kernels: windows over segments (pure functions)
+# ---------------------------------------------------------------------------
+def _window_starts(segment, w):
+    """First row of the trailing window of ``w`` rows, cut at segment starts."""
+    n = segment.shape[0]
+    k = np.arange(n)
+    bounds = ids_to_bounds(segment)
+    seg_start = np.repeat(bounds[:-1], np.diff(bounds))
+    return np.maximum(k - w + 1, seg_start)
+
+
+def _rolling_mean(A, lo):
+    """Mean of ``A[lo[k] : k + 1]`` for every row ``k`` (``A`` 2-D)."""
+    cs = np.vstack([np.zeros((1, A.shape[1])), np.cumsum(A, axis=0)])
+    k = np.arange(A.shape[0])
+    return (cs[k + 1] - cs[lo]) / (k + 1 - lo)[:, None]
+
+
+def window_features(inputs, residuals, segment, windows):
+    """Window features of residuals and inputs, one row per sample (causal).
+
+    Every statistic at row ``k`` uses rows ``max(k - w + 1, s) ... k`` only,
+    ``s`` the first row of ``k``'s segment, so a record shorter than a window
+    gets the statistics of what it has (a window of 1 row at its start).
+
+    Parameters
+    ----------
+    inputs : ndarray of shape (n, p)
+        Measured signals (the operating point).
+    residuals : ndarray of shape (n, q)
+        Scaled residuals (``q`` may be 0).
+    segment : ndarray of int of shape (n,)
+        Run ids; windows never cross a change.
+    windows : sequence of int
+        Window lengths in samples.
+
+    Returns
+    -------
+    features : ndarray of shape (n, n_features)
+    names : list of str
+    """
+    p, q = inputs.shape[1], residuals.shape[1]
+    r_names = [f"r{j}" for j in range(q)]
+    x_names = [f"x{j}" for j in range(p)]
+    cols, names = [residuals, inputs], [*r_names, *x_names]
+    means = {}
+    for w in windows:
+        lo = _window_starts(segment, w)
+        both = np.hstack([residuals, inputs])
+        m = _rolling_mean(both, lo)
+        sq = _rolling_mean(both**2, lo)
+        sd = np.sqrt(np.maximum(sq - m**2, 0.0))
+        # rate of change: this window's mean minus the previous window's
+        prev = np.maximum(np.arange(len(lo)) - w, lo)
+        rate = m[:, :q] - m[prev, :q]
+        cols += [m, sd, rate]
+        names += [f"mean{w}_{c}" for c in r_names + x_names]
+        names += [f"std{w}_{c}" for c in r_names + x_names]
+        names += [f"rate{w}_{c}" for c in r_names]
+        means[w] = (m, sd, lo)
+    w = max(windows)
+    m, sd, lo = means[w]
+    if q:
+        # direction and length of the mean residual vector: the signature
+        rm = m[:, :q]
+        for i in range(q):
+            for j in range(i + 1, q):
+                cols.append(np.arctan2(rm[:, i], rm[:, j])[:, None])
+                names.append(f"angle{w}_{r_names[i]}_{r_names[j]}")
+        cols.append(np.sqrt(np.sum(rm**2, axis=1))[:, None])
+        names.append(f"norm{w}")
+        # how each residual moves with each signal (operating-point relation)
+        prod = _rolling_mean(
+            (residuals[:, :, None] * inputs[:, None, :]).reshape(len(lo), q * p), lo
+        ).reshape(len(lo), q, p)
+        cov = prod - rm[:, :, None] * m[:, None, q:]
+        den = sd[:, :q, None] * sd[:, None, q:]
+        corr = np.divide(cov, den, out=np.zeros_like(cov), where=den > 1e-12)
+        cols.append(corr.reshape(len(lo), q * p))
+        names += [f"corr{w}_{a}_{b}" for a in r_names for b in x_names]
+    return np.hstack(cols), names
+
+
+def merge_diagnoses(confusion, threshold):
+    """Elementary diagnoses from a confusion matrix by agglomerative merging.
+
+    Starting from one diagnosis per class, the two diagnoses ``A``, ``B``
+    with the largest mutual confusion ``S(A, B) = (n(A -> B) + n(B -> A)) /
+    (n(A) + n(B))`` are merged while ``S >= threshold``; ``n(A -> B)`` counts
+    the samples of the classes in ``A`` predicted as a class in ``B``, and
+    ``n(A)`` all samples of ``A``'s classes.
+
+    Parameters
+    ----------
+    confusion : ndarray of shape (n_classes, n_classes)
+        Counts, rows = true class, columns = predicted class.
+    threshold : float
+        Smallest mutual confusion that merges.
+
+    Returns
+    -------
+    diagnoses : list of list of int
+        Class indices of each diagnosis, sorted by their smallest index.
+    """
+    groups = [[i] for i in range(confusion.shape[0])]
+    while len(groups) > 1:
+        best, pair = -1.0, None
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                A, B = groups[a], groups[b]
+                n = confusion[A].sum() + confusion[B].sum()
+                if n == 0:
+                    continue
+                s = (confusion[np.ix_(A, B)].sum() + confusion[np.ix_(B, A)].sum()) / n
+                if s > best:
+                    best, pair = s, (a, b)
+        if pair is None or best < threshold:
+            break
+        a, b = pair
+        groups[a] = sorted(groups[a] + groups[b])
+        del groups[b]
+    return sorted(groups, key=min)
+
+
+def _py(value):
+    """A numpy scalar as the Python scalar (labels in ``diagnoses_``)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+class FaultIsolator(ClassifierMixin, BaseEstimator):
+    """Fault isolation: which fault, from windows of residuals and inputs.
+
+    A classifier over window features of a fault detector's residuals and of
+    the measured signals, gated by the detector's alarm: the declared
+    diagnosis is "OK" while the detector does not alarm, and a group of
+    faults (an *elementary diagnosis*) while it does.
+
+    Features (per sample, causal, windows cut at every record start; see
+    :func:`window_features`): the residuals ``r_j = transform(X)`` of the
+    detector divided by their robust scale on the fault-free training rows,
+    and the columns of ``X``; for every window ``w`` in ``windows`` the mean
+    and standard deviation of each residual and signal and the change of
+    each residual's mean over the window (rate); over the longest window
+    the angle of each pair of mean residuals (``arctan2``: the signature's
+    direction, i.e. signs and ratio), the length of the mean residual vector
+    and the correlation of each residual with each signal (how the fault
+    effect depends on the operating point, e.g. on ``CV`` or ``X``); and
+    the current values.
+
+    Fitting:
+
+    1. The detector: used as is if it is fitted (wrap it in
+       ``sklearn.frozen.FrozenEstimator`` to keep it fitted under ``clone``,
+       e.g. in ``GridSearchCV``), else a clone is fitted on ``X`` with the
+       fault labels ``y != ok_label`` (it drops the faulty rows itself).
+    2. The training rows: the rows where the detector alarms (the rows the
+       classifier will see in operation), every ``train_stride``-th of them;
+       all rows without a detector.
+    3. Out-of-fold probabilities over ``cv`` folds (whole records, i.e.
+       ``groups``, stratified by label when ``groups`` is given), their
+       confusion matrix ``confusion_``, and the elementary diagnoses
+       ``diagnoses_`` from it (:func:`merge_diagnoses` with
+       ``merge_threshold``): faults the features cannot tell apart on
+       held-out records share one diagnosis.
+    4. The classifier refitted on all training rows.
+
+    Declared diagnosis (``predict_diagnosis``). While the detector alarms,
+    the class probabilities are averaged over the last ``smoothing`` samples
+    of the alarm episode (its start resets the average), each diagnosis
+    gets the sum of its classes' averaged probabilities, and the diagnosis
+    with the largest sum is declared. Outside alarms the diagnosis that
+    contains ``ok_label`` is declared (``ok_label`` alone if no diagnosis
+    holds it). ``predict`` returns the most probable class *inside* the
+    declared diagnosis, so the predicted label always belongs to it.
+
+    A fault never seen in ``fit`` is not an error: the isolator declares the
+    known diagnosis whose features it resembles most, or "OK" while the
+    detector does not alarm; ``predict_proba`` still sums to 1 over
+    ``classes_``.
+
+    Parameters
+    ----------
+    detector : estimator or None, default=None
+        A :class:`~gmdh_sklearn.FaultDetector` (or any estimator with
+        ``transform(X, groups=None)`` giving residuals and ``predict(X,
+        groups=None)`` giving -1 on alarm). ``None``: no residuals and no
+        gating, the features come from ``X`` alone and every sample is
+        classified.
+    classifier : classifier or None, default=None
+        Any classifier with ``predict_proba``; ``None`` means
+        ``HistGradientBoostingClassifier(random_state=random_state)``.
+    windows : tuple of int, default=(30, 120)
+        Feature window lengths (samples).
+    smoothing : int >= 1, default=60
+        Samples over which the probabilities are averaged inside an alarm
+        episode (1 = none). Without a detector each record is one episode.
+    merge_threshold : float in (0, 1], default=0.2
+        Mutual out-of-fold confusion from which two diagnoses are merged
+        (1 keeps every class apart unless perfectly confused).
+    cv : int >= 2, default=3
+        Folds for the out-of-fold confusion (fewer if a class has fewer
+        groups / samples; with fewer than 2, every class is its own
+        diagnosis and ``confusion_`` is ``None``).
+    train_stride : int >= 1, default=1
+        Keep every ``train_stride``-th training row (neighbouring rows carry
+        nearly the same window features; a stride makes training cheaper).
+    ok_label : "auto", int or str, default="auto"
+        Label of fault-free rows: ``"OK"`` for string labels, 0 otherwise.
+    random_state : int, RandomState or None, default=None
+        Seed of the default classifier.
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_classes,)
+        Labels seen in ``fit`` (and ``ok_label`` when a detector gates).
+    detector_ : estimator or None
+        The detector used (the given fitted one, or the fitted clone).
+    classifier_ : classifier
+        Fitted on the training rows' features.
+    ok_label_ : int or str
+        The resolved ``ok_label``.
+    residual_scale_ : ndarray of shape (n_residuals,)
+        1.4826 * MAD of each residual on the fault-free, non-alarmed rows.
+    feature_names_ : list of str
+        Names of the window features (``r<j>`` = residual ``j``, ``x<j>`` =
+        column ``j`` of ``X``).
+    confusion_ : ndarray of shape (n_classes, n_classes) or None
+        Out-of-fold confusion counts of the per-sample argmax (rows = true).
+    diagnoses_ : list of tuple
+        The elementary diagnoses: tuples of labels of ``classes_``.
+    n_train_rows_ : int
+        Rows the classifier was fitted on.
+    n_features_in_ : int
+    feature_names_in_ : ndarray of str
+        When ``X`` is a DataFrame with string column names.
+
+    See Also
+    --------
+    gmdh_sklearn.FaultDetector : the detector whose residuals and alarms
+        the isolator uses.
+    gmdh_sklearn.metrics.isolation_indices : DAMADICS isolation indices of
+        the declared diagnoses.
+
+    Notes
+    -----
+    Rows are time steps; ``groups`` (in ``fit`` and every prediction
+    method, routed by metadata routing) marks separate records. Windows,
+    alarm episodes and the detector's models restart at every change.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn import FaultIsolator
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.repeat([0, 1, 2], 200)
+    >>> X = rng.normal(size=(600, 2)) + np.c_[y == 1, y == 2] * 3.0
+    >>> iso = FaultIsolator(windows=(5,), smoothing=1, random_state=0)
+    >>> iso.fit(X, y, groups=np.repeat(np.arange(6), 100)).diagnoses_
+    [(0,), (1,), (2,)]
+    >>> float(iso.score(X, y, groups=np.repeat(np.arange(6), 100))) > 0.95
+    True
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "detector": [HasMethods(["transform", "predict"]), None],
+        "classifier": [HasMethods(["fit", "predict_proba"]), None],
+        "windows": [tuple, list],
+        "smoothing": [Interval(Integral, 1, None, closed="left")],
+        "merge_threshold": [Interval(Real, 0, 1, closed="right")],
+        "cv": [Interval(Integral, 2, None, closed="left")],
+        "train_stride": [Interval(Integral, 1, None, closed="left")],
+        "ok_label": [Integral, str],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        detector=None,
+        classifier=None,
+        *,
+        windows=(30, 120),
+        smoothing=60,
+        merge_threshold=0.2,
+        cv=3,
+        train_stride=1,
+        ok_label="auto",
+        random_state=None,
+    ):
+        self.detector = detector
+        self.classifier = classifier
+        self.windows = windows
+        self.smoothing = smoothing
+        self.merge_threshold = merge_threshold
+        self.cv = cv
+        self.train_stride = train_stride
+        self.ok_label = ok_label
+        self.random_state = random_state
+
+    # ------------------------------------------------------------- helpers
+    def _check_windows(self):
+        w = list(self.windows)
+        if not w or not all(isinstance(v, Integral) and v >= 1 for v in w):
+            raise ValueError(
+                f"windows must be a non-empty tuple of ints >= 1 (samples); got "
+                f"{self.windows!r}."
+            )
+        return tuple(int(v) for v in w)
+
+    def _segment(self, groups, n):
+        groups = check_groups(groups, n)
+        return bounds_to_ids(segment_bounds(groups, n))
+
+    def _detector_outputs(self, X, groups, n):
+        """Residuals (n, q) and alarms (n,) of the detector (none without)."""
+        if self.detector_ is None:
+            return np.zeros((n, 0)), np.ones(n, dtype=bool)
+        resid = np.asarray(self.detector_.transform(X, groups=groups), dtype=float)
+        alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
+        return resid.reshape(n, -1), alarm
+
+    def _features(self, Xv, resid, segment):
+        scaled = resid / self.residual_scale_
+        return window_features(Xv, scaled, segment, self.windows_)[0]
+
+    # ----------------------------------------------------------------- fit
+    @_fit_context(prefer_skip_nested_validation=False)
+    def fit(self, X, y, groups=None):
+        """Fit on labelled records (fault-free and faulty).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Measured signals, rows = time steps, columns as the detector
+            expects.
+        y : array-like of shape (n_samples,)
+            Fault label per sample (``ok_label`` where fault-free).
+        groups : array-like of shape (n_samples,), default=None
+            Record labels (windows restart, folds are whole records).
+
+        Returns
+        -------
+        self : FaultIsolator
+        """
+        self.windows_ = self._check_windows()
+        X_in = X
+        Xv, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
+        n = Xv.shape[0]
+        groups = check_groups(groups, n)
+        segment = bounds_to_ids(segment_bounds(groups, n))
+        if self.ok_label == "auto":
+            self.ok_label_ = "OK" if y.dtype.kind in "OUS" else 0
+        else:
+            self.ok_label_ = self.ok_label
+        labels = np.unique(y)
+        if labels.shape[0] < 2:
+            raise ValueError(
+                f"FaultIsolator needs at least 2 classes in y; got 1 class "
+                f"({labels.tolist()[0]!r}). Add fault-free records (label "
+                f"{self.ok_label_!r}) and records of at least one fault."
+            )
+        ok = y == self.ok_label_
+        self.detector_ = self._resolve_detector(X_in, ok, groups)
+        resid, alarm = self._detector_outputs(X_in, groups, n)
+        calm = ok & ~alarm if self.detector_ is not None else ok
+        ref = resid[calm] if calm.any() else resid
+        med = np.median(ref, axis=0) if ref.shape[0] else np.zeros(resid.shape[1])
+        mad = 1.4826 * np.median(np.abs(ref - med), axis=0) if ref.shape[0] else med
+        self.residual_scale_ = np.where(mad > 0, mad, 1.0)
+        features = self._features(Xv, resid, segment)
+        self.feature_names_ = window_features(
+            Xv[:1], resid[:1] / self.residual_scale_, segment[:1], self.windows_
+        )[1]
+
+        rows = np.flatnonzero(alarm)[:: self.train_stride]
+        y_train = y[rows]
+        train_labels = np.unique(y_train)
+        if train_labels.shape[0] < 2:
+            raise ValueError(
+                f"The detector alarms on rows of only {train_labels.shape[0]} "
+                f"class(es) ({train_labels.tolist()}); the isolator learns "
+                "from alarmed rows. Add faulty records with stronger faults, or "
+                "records of more faults."
+            )
+        classes = labels
+        if self.detector_ is not None and self.ok_label_ not in set(labels.tolist()):
+            classes = np.unique(np.r_[labels, np.asarray([self.ok_label_])])
+        self.classes_ = classes
+        F = features[rows]
+        g_train = None if groups is None else groups[rows]
+        classifier = self._make_classifier()
+        proba = self._out_of_fold(classifier, F, y_train, g_train)
+        if proba is None:
+            self.confusion_ = None
+            self.diagnoses_ = [(c,) for c in self.classes_.tolist()]
+        else:
+            idx = np.searchsorted(self.classes_, y_train)
+            pred = np.argmax(proba, axis=1)
+            k = self.classes_.shape[0]
+            conf = np.zeros((k, k), dtype=np.int64)
+            np.add.at(conf, (idx, pred), 1)
+            self.confusion_ = conf
+            groups_idx = merge_diagnoses(conf, self.merge_threshold)
+            self.diagnoses_ = [
+                tuple(_py(self.classes_[i]) for i in g) for g in groups_idx
+            ]
+        self.classifier_ = clone(classifier).fit(F, y_train)
+        self.n_train_rows_ = int(rows.shape[0])
+        return self
+
+    def _make_classifier(self):
+        if self.classifier is not None:
+            return clone(self.classifier)
+        from sklearn.ensemble import HistGradientBoostingClassifier
+
+        return HistGradientBoostingClassifier(random_state=self.random_state)
+
+    def _resolve_detector(self, X, ok, groups):
+        if self.detector is None:
+            return None
+        try:
+            check_is_fitted(self.detector)
+            return self.detector
+        except NotFittedError:
+            pass
+        if not ok.any():
+            raise ValueError(
+                f"The detector is not fitted and y has no fault-free row (label "
+                f"{self.ok_label_!r}) to fit it on; pass a fitted detector or "
+                "add fault-free records."
+            )
+        return clone(self.detector).fit(X, (~ok).astype(int), groups=groups)
+
+    def _out_of_fold(self, classifier, F, y, groups):
+        """Out-of-fold probabilities aligned with ``classes_`` (or ``None``)."""
+        _, counts = np.unique(y, return_counts=True)
+        if groups is not None:
+            per_class = [np.unique(groups[y == c]).shape[0] for c in np.unique(y)]
+            n_splits = min(self.cv, min(per_class))
+            splitter = StratifiedGroupKFold(n_splits) if n_splits >= 2 else None
+        else:
+            n_splits = min(self.cv, int(counts.min()))
+            splitter = StratifiedKFold(n_splits) if n_splits >= 2 else None
+        if splitter is None:
+            return None
+        proba = np.zeros((F.shape[0], self.classes_.shape[0]))
+        for train, test in splitter.split(F, y, groups):
+            model = clone(classifier).fit(F[train], y[train])
+            cols = np.searchsorted(self.classes_, model.classes_)
+            proba[np.ix_(test, cols)] = model.predict_proba(F[test])
+        return proba
+
+    # ---------------------------------------------------------- prediction
+    def _declare(self, X, groups):
+        """Smoothed probabilities (n, k) and declared diagnosis index (n,)."""
+        check_is_fitted(self)
+        X_in = X
+        Xv = validate_data(self, X, reset=False, dtype=np.float64)
+        n = Xv.shape[0]
+        k = self.classes_.shape[0]
+        groups = check_groups(groups, n)
+        segment = bounds_to_ids(segment_bounds(groups, n))
+        if n == 0:
+            return np.zeros((0, k)), np.zeros(0, dtype=np.intp)
+        resid, alarm = self._detector_outputs(X_in, groups, n)
+        proba = np.zeros((n, k))
+        ok_col = int(np.searchsorted(self.classes_, self.ok_label_))
+        has_ok = ok_col < k and self.classes_[ok_col] == self.ok_label_
+        if alarm.any():
+            F = self._features(Xv, resid, segment)[alarm]
+            cols = np.searchsorted(self.classes_, self.classifier_.classes_)
+            raw = np.zeros((F.shape[0], k))
+            raw[:, cols] = self.classifier_.predict_proba(F)
+            # alarm episodes: runs of alarm inside a segment
+            full = np.zeros((n, k))
+            full[alarm] = raw
+            episode = segment * 2 + alarm
+            episode = np.cumsum(np.r_[True, episode[1:] != episode[:-1]])
+            lo = _window_starts(episode, self.smoothing)
+            proba[alarm] = _rolling_mean(full, lo)[alarm]
+        if has_ok:
+            proba[~alarm, ok_col] = 1.0
+        member = np.zeros((k, len(self.diagnoses_)))
+        for d, diag in enumerate(self.diagnoses_):
+            member[np.searchsorted(self.classes_, np.asarray(diag)), d] = 1.0
+        declared = np.argmax(proba @ member, axis=1)
+        if has_ok:
+            ok_diag = int(np.argmax(member[ok_col]))
+            declared[~alarm] = ok_diag
+        return proba, declared
+
+    def predict_proba(self, X, groups=None):
+        """Class probabilities, smoothed inside alarm episodes.
+
+        Outside alarms the probability of ``ok_label`` is 1.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        proba : ndarray of shape (n_samples, n_classes)
+            Columns in the order of ``classes_``; rows sum to 1.
+        """
+        return self._declare(X, groups)[0]
+
+    def predict(self, X, groups=None):
+        """Most probable class inside the declared diagnosis, per sample.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        labels : ndarray of shape (n_samples,)
+            ``ok_label_`` while the detector does not alarm.
+        """
+        proba, declared = self._declare(X, groups)
+        mask = np.zeros((len(self.diagnoses_), self.classes_.shape[0]), dtype=bool)
+        for d, diag in enumerate(self.diagnoses_):
+            mask[d, np.searchsorted(self.classes_, np.asarray(diag))] = True
+        inside = np.where(mask[declared], proba, -1.0)
+        return self.classes_[np.argmax(inside, axis=1)]
+
+    def predict_diagnosis(self, X, groups=None):
+        """Declared elementary diagnosis per sample, labels joined by ``|``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        diagnosis : ndarray of str objects of shape (n_samples,)
+            E.g. ``"f1|f15"``; the diagnosis holding ``ok_label`` while the
+            detector does not alarm.
+        """
+        declared = self._declare(X, groups)[1]
+        names = np.asarray(
+            ["|".join(str(c) for c in diag) for diag in self.diagnoses_], dtype=object
+        )
+        return names[declared] if declared.size else np.zeros(0, dtype=object)
+
+    def score(self, X, y, groups=None, sample_weight=None):
+        """Accuracy of ``predict(X, groups)`` against ``y``.
+
+        Labels of ``y`` never seen in ``fit`` simply count as errors.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,)
+        groups : array-like of shape (n_samples,), default=None
+        sample_weight : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        score : float
+        """
+        return accuracy_score(y, self.predict(X, groups), sample_weight=sample_weight)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = False
+        return tags
