@@ -20,13 +20,15 @@ __all__ = ["FaultIsolator"]
 # ---------------------------------------------------------------------------
 # kernels: windows over segments (pure functions)
 # ---------------------------------------------------------------------------
+def _segment_starts(segment):
+    """First row of each row's segment."""
+    bounds = ids_to_bounds(segment)
+    return np.repeat(bounds[:-1], np.diff(bounds))
+
+
 def _window_starts(segment, w):
     """First row of the trailing window of ``w`` rows, cut at segment starts."""
-    n = segment.shape[0]
-    k = np.arange(n)
-    bounds = ids_to_bounds(segment)
-    seg_start = np.repeat(bounds[:-1], np.diff(bounds))
-    return np.maximum(k - w + 1, seg_start)
+    return np.maximum(np.arange(segment.shape[0]) - w + 1, _segment_starts(segment))
 
 
 def _rolling_mean(A, lo):
@@ -64,6 +66,7 @@ def window_features(inputs, residuals, segment, windows):
     x_names = [f"x{j}" for j in range(p)]
     cols, names = [residuals, inputs], [*r_names, *x_names]
     means = {}
+    seg_start = _segment_starts(segment)
     for w in windows:
         lo = _window_starts(segment, w)
         both = np.hstack([residuals, inputs])
@@ -71,7 +74,7 @@ def window_features(inputs, residuals, segment, windows):
         sq = _rolling_mean(both**2, lo)
         sd = np.sqrt(np.maximum(sq - m**2, 0.0))
         # rate of change: this window's mean minus the previous window's
-        prev = np.maximum(np.arange(len(lo)) - w, lo)
+        prev = np.maximum(np.arange(len(lo)) - w, seg_start)
         rate = m[:, :q] - m[prev, :q]
         cols += [m, sd, rate]
         names += [f"mean{w}_{c}" for c in r_names + x_names]
@@ -209,6 +212,12 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     classifier : classifier or None, default=None
         Any classifier with ``predict_proba``; ``None`` means
         ``HistGradientBoostingClassifier(random_state=random_state)``.
+    residual_generators : list of estimators, default=()
+        Further residuals for the features only (not for the alarm): each
+        has ``transform(X, groups=None)`` (e.g. a ``FaultDetector`` with
+        other ``outputs``, such as ``F`` modelled from ``CV`` instead of
+        ``X``). Fitted ones are used as is, others are fitted like the
+        detector. Their columns follow the detector's residuals.
     windows : tuple of int, default=(30, 120)
         Feature window lengths (samples).
     smoothing : int >= 1, default=60
@@ -235,6 +244,8 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         Labels seen in ``fit`` (and ``ok_label`` when a detector gates).
     detector_ : estimator or None
         The detector used (the given fitted one, or the fitted clone).
+    residual_generators_ : list of estimators
+        The further residual generators used.
     classifier_ : classifier
         Fitted on the training rows' features.
     ok_label_ : int or str
@@ -284,6 +295,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     _parameter_constraints: ClassVar[dict] = {
         "detector": [HasMethods(["transform", "predict"]), None],
         "classifier": [HasMethods(["fit", "predict_proba"]), None],
+        "residual_generators": [list, tuple],
         "windows": [tuple, list],
         "smoothing": [Interval(Integral, 1, None, closed="left")],
         "merge_threshold": [Interval(Real, 0, 1, closed="right")],
@@ -298,6 +310,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         detector=None,
         classifier=None,
         *,
+        residual_generators=(),
         windows=(30, 120),
         smoothing=60,
         merge_threshold=0.2,
@@ -308,6 +321,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     ):
         self.detector = detector
         self.classifier = classifier
+        self.residual_generators = residual_generators
         self.windows = windows
         self.smoothing = smoothing
         self.merge_threshold = merge_threshold
@@ -332,11 +346,17 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
 
     def _detector_outputs(self, X, groups, n):
         """Residuals (n, q) and alarms (n,) of the detector (none without)."""
+        parts = [
+            np.asarray(g.transform(X, groups=groups), dtype=float).reshape(n, -1)
+            for g in self.residual_generators_
+        ]
         if self.detector_ is None:
-            return np.zeros((n, 0)), np.ones(n, dtype=bool)
-        resid = np.asarray(self.detector_.transform(X, groups=groups), dtype=float)
-        alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
-        return resid.reshape(n, -1), alarm
+            alarm = np.ones(n, dtype=bool)
+        else:
+            resid = self.detector_.transform(X, groups=groups)
+            parts.insert(0, np.asarray(resid, dtype=float).reshape(n, -1))
+            alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
+        return (np.hstack(parts) if parts else np.zeros((n, 0))), alarm
 
     def _features(self, Xv, resid, segment):
         scaled = resid / self.residual_scale_
@@ -380,7 +400,10 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
                 f"{self.ok_label_!r}) and records of at least one fault."
             )
         ok = y == self.ok_label_
-        self.detector_ = self._resolve_detector(X_in, ok, groups)
+        self.detector_ = self._resolve(self.detector, X_in, ok, groups)
+        self.residual_generators_ = [
+            self._resolve(g, X_in, ok, groups) for g in self.residual_generators
+        ]
         resid, alarm = self._detector_outputs(X_in, groups, n)
         calm = ok & ~alarm if self.detector_ is not None else ok
         ref = resid[calm] if calm.any() else resid
@@ -435,12 +458,13 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
 
         return HistGradientBoostingClassifier(random_state=self.random_state)
 
-    def _resolve_detector(self, X, ok, groups):
-        if self.detector is None:
+    def _resolve(self, detector, X, ok, groups):
+        """A fitted detector as is, else a clone fitted on the fault-free rows."""
+        if detector is None:
             return None
         try:
-            check_is_fitted(self.detector)
-            return self.detector
+            check_is_fitted(detector)
+            return detector
         except NotFittedError:
             pass
         if not ok.any():
@@ -449,7 +473,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
                 f"{self.ok_label_!r}) to fit it on; pass a fitted detector or "
                 "add fault-free records."
             )
-        return clone(self.detector).fit(X, (~ok).astype(int), groups=groups)
+        return clone(detector).fit(X, (~ok).astype(int), groups=groups)
 
     def _out_of_fold(self, classifier, F, y, groups):
         """Out-of-fold probabilities aligned with ``classes_`` (or ``None``)."""

@@ -1,0 +1,487 @@
+"""DAMADICS fault isolation: training records disjoint from the test, Table 3.
+
+* :func:`isolation_training_data` simulates labelled training records:
+  every fault of the library at strengths drawn from a range (not the test's
+  0.25 / 0.5 / 0.75), abrupt and ramped, on DGen inputs started at a random
+  phase and on mixed inputs (DGen plus random set-point steps), and
+  fault-free records; all noise seeds come from a stream of the master seed
+  that the Step-I benchmark never draws from (:data:`ISOLATION_STREAM`).
+* :func:`make_isolator` is the benchmark's :class:`~gmdh_sklearn.FaultIsolator`.
+* :func:`table3` scores a trained isolator on the Step-I runs: one row per
+  scenario with the DAMADICS isolation indices, the scenario-level
+  confusion, and the isolability structure measured from the residual
+  signatures. :func:`plot_isolation_confusion` draws the confusion matrix.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+#: Child ``spawn_key`` of ``SeedSequence(random_state)`` that seeds the
+#: isolation training records. The benchmark's own streams are children
+#: 0-3 of the same root (identification, Table-1 validation, fault-free
+#: validation, scenarios), so these seeds never coincide with theirs.
+ISOLATION_STREAM = 1010
+
+#: Measured signals (the basic DAMADICS set), as the detector sees them.
+SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
+
+#: Column names of Table 3, in order.
+TABLE3_COLUMNS = [
+    "isolated",
+    "diagnosis",
+    "t_it",
+    "r_fi",
+    "r_ti",
+    "r_mi",
+    "fs_i",
+    "dacc",
+]
+
+
+@dataclass
+class IsolationTrainingConfig:
+    """How the isolation training records are built (all seeded).
+
+    Attributes
+    ----------
+    random_state : int
+        Master seed (the benchmark's); the records use the child stream
+        :data:`ISOLATION_STREAM`.
+    faults : tuple of int
+        Faults simulated (default all 19).
+    n_per_fault : int
+        Faulty records per fault: alternately abrupt and ramped.
+    n_fault_free : int
+        Fault-free records.
+    duration : int
+        Record length (s).
+    t_from : tuple of float
+        Range of the fault start (s).
+    strength : tuple of float
+        Range of the fault strength (uniform; DGen's direction).
+    ramp : tuple of float
+        Range of the ramp time ``t_fd`` (s to strength 1) of ramped faults.
+    mixed_share : float
+        Share of records on mixed inputs (DGen plus random CV steps of
+        +/- ``mixed_cv``); the others run on DGen started at a random phase
+        (offset up to ``max_phase`` s).
+    mixed_cv : float
+        Amplitude of the random set-point steps added to DGen's CV.
+    max_phase : int
+        Largest DGen time offset (s).
+    n_jobs : int or None
+        joblib workers for the simulations.
+    """
+
+    random_state: int = 0
+    faults: tuple = tuple(range(1, 20))
+    n_per_fault: int = 4
+    n_fault_free: int = 6
+    duration: int = 1500
+    t_from: tuple = (400.0, 800.0)
+    strength: tuple = (0.15, 1.0)
+    ramp: tuple = (300.0, 1800.0)
+    mixed_share: float = 1 / 3
+    mixed_cv: float = 0.05
+    max_phase: int = 3000
+    n_jobs: int | None = None
+
+
+def isolation_seed_sequence(random_state):
+    """The seed stream of the isolation training data for a master seed."""
+    return np.random.SeedSequence(int(random_state), spawn_key=(ISOLATION_STREAM,))
+
+
+def _record_plan(config):
+    """One dict per record: fault, schedule, excitation, phase, noise seed."""
+    ss = isolation_seed_sequence(config.random_state)
+    draw_ss, noise_ss = ss.spawn(2)
+    rng = np.random.default_rng(draw_ss)
+    faults = [f for f in config.faults for _ in range(config.n_per_fault)]
+    faults += [0] * config.n_fault_free
+    seeds = [int(c.generate_state(1)[0]) for c in noise_ss.spawn(len(faults))]
+    plan = []
+    for i, (fault, seed) in enumerate(zip(faults, seeds, strict=True)):
+        plan.append(
+            {
+                "record": i,
+                "fault": int(fault),
+                "ramped": bool(i % 2),
+                "strength": float(rng.uniform(*config.strength)),
+                "t_from": float(np.round(rng.uniform(*config.t_from))),
+                "t_fd": float(np.round(rng.uniform(*config.ramp))),
+                "mixed": bool(rng.random() < config.mixed_share),
+                "phase": int(rng.integers(0, config.max_phase + 1)),
+                "cv_seed": int(rng.integers(2**31)),
+                "seed": seed,
+            }
+        )
+    return plan
+
+
+def _simulate_record(item, config):
+    from ..utils import aprbs
+    from . import FaultSchedule, dgen_inputs, fault_info, simulate
+
+    n = int(config.duration)
+    inputs = dgen_inputs(n + item["phase"]).iloc[item["phase"] :].reset_index(drop=True)
+    if item["mixed"]:
+        step = aprbs(
+            n,
+            random_state=item["cv_seed"],
+            low=-config.mixed_cv,
+            high=config.mixed_cv,
+            hold=(20, 120),
+        )
+        inputs["CV"] = np.clip(inputs["CV"].to_numpy() + step, 0.0, 1.0)
+    faults = None
+    if item["fault"]:
+        info = fault_info(item["fault"])
+        faults = {
+            item["fault"]: FaultSchedule(
+                item["strength"],
+                direction=info.direction,
+                t_from=item["t_from"],
+                t_fd=item["t_fd"] if item["ramped"] else 0.0,
+            )
+        }
+    return simulate(inputs, faults, random_state=item["seed"])
+
+
+def isolation_training_data(config=None):
+    """Labelled training records for the isolator, disjoint from the test.
+
+    Parameters
+    ----------
+    config : IsolationTrainingConfig, optional
+
+    Returns
+    -------
+    X : DataFrame
+        Columns :data:`SIGNALS`, the records one after another.
+    y : ndarray of str objects
+        ``"f<k>"`` where fault ``k`` is active (nonzero strength), ``"OK"``
+        elsewhere (also before the fault starts).
+    groups : ndarray of int
+        Record number per row.
+    info : dict
+        ``plan`` (a DataFrame, one row per record: fault, ramped, strength,
+        t_from, t_fd, mixed, phase, seed), ``simulated_s`` and ``wall_s``.
+    """
+    from joblib import Parallel, delayed
+
+    config = IsolationTrainingConfig() if config is None else config
+    t0 = time.perf_counter()
+    plan = _record_plan(config)
+    frames = Parallel(n_jobs=config.n_jobs)(
+        delayed(_simulate_record)(item, config) for item in plan
+    )
+    X = pd.concat([f[SIGNALS] for f in frames], ignore_index=True)
+    fault = np.concatenate([f["fault"].to_numpy() for f in frames])
+    strength = np.concatenate([f["fault_strength"].to_numpy() for f in frames])
+    y = np.where(strength != 0, np.char.add("f", fault.astype(str)), "OK").astype(
+        object
+    )
+    groups = np.repeat(np.arange(len(frames)), [len(f) for f in frames])
+    info = {
+        "plan": pd.DataFrame(plan),
+        "simulated_s": float(len(X)),
+        "wall_s": time.perf_counter() - t0,
+    }
+    return X, y, groups, info
+
+
+def make_isolator(detector, random_state=0, **params):
+    """The benchmark's FaultIsolator around a fitted detector.
+
+    The detector is wrapped in ``FrozenEstimator`` (kept fitted, never
+    refitted); training rows are taken every 5 s (``train_stride=5``).
+    Other keyword arguments go to :class:`~gmdh_sklearn.FaultIsolator`.
+    """
+    from sklearn.frozen import FrozenEstimator
+
+    from .. import FaultIsolator
+
+    params = {"train_stride": 5, **params}
+    return FaultIsolator(FrozenEstimator(detector), random_state=random_state, **params)
+
+
+# ---------------------------------------------------------------------------
+# Table 3
+# ---------------------------------------------------------------------------
+@dataclass
+class IsolationResult:
+    """Table 3 and what goes with it (see :func:`table3`).
+
+    Attributes
+    ----------
+    table : DataFrame
+        Index ``(fault, mode)``, columns exactly :data:`TABLE3_COLUMNS`.
+    detected : Series of bool
+        Whether the detection decision latched an edge (same index).
+    confusion : DataFrame
+        Scenarios per true fault (rows) and declared diagnosis at ``t_hor``
+        (columns).
+    signatures : DataFrame
+        Per scenario, the mean scaled residuals while the detector alarms in
+        the fault zone (``sig_<residual>``) and the isolator's diagnosis of
+        the true fault.
+    structure : list of str
+        One sentence per elementary diagnosis with several faults: which
+        faults, and why, from the measured signatures and out-of-fold
+        confusion.
+    summary : dict
+        ``n_scenarios``, ``n_detected``, ``n_isolated`` (diagnosis of at most
+        ``max_faults`` faults), ``mean_dacc_detected``, ``mean_r_mi_detected``,
+        ``n_diagnoses``, ``diagnoses``.
+    """
+
+    table: pd.DataFrame
+    detected: pd.Series
+    confusion: pd.DataFrame
+    signatures: pd.DataFrame
+    structure: list
+    summary: dict
+    traces: dict = field(default_factory=dict)
+
+
+def _members(diagnosis):
+    return str(diagnosis).split("|")
+
+
+def _isolation_signals(diagnosis, fault, ok_label):
+    """PID, CID and L per sample from declared diagnoses and the true fault."""
+    parts = [_members(d) for d in diagnosis]
+    pid = np.array([fault in p for p in parts])
+    is_ok = np.array([ok_label in p and fault not in p for p in parts])
+    cid = (~pid & ~is_ok).astype(float)
+    n_ind = np.array([len(p) for p in parts], dtype=float)
+    return pid, cid, n_ind
+
+
+def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
+    """Table 3: DAMADICS isolation indices of every Step-I scenario.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        The fitted detector whose decision ``predict(X) == -1`` is ``DD``.
+    scenarios : sequence of Scenario
+        The Step-I scenarios (their ``t_on``, ``t_hor``).
+    frames : sequence of DataFrame
+        Their simulated runs (as :func:`~gmdh_sklearn.damadics.run_scenarios`
+        returns), in the same order.
+    isolator : FaultIsolator
+        Fitted; its declared diagnosis gives ``PID`` (the diagnosis holds the
+        simulated fault), ``CID`` (1 while a fault diagnosis without it is
+        declared, 0 otherwise: one diagnosis is declared at a time) and ``L``
+        (faults in the declared diagnosis).
+    max_faults : int, default=3
+        A scenario counts in ``summary["n_isolated"]`` when ``isolated`` and
+        its final diagnosis holds at most this many faults.
+    keep : collection of (fault, mode), default=()
+        Scenarios whose time traces are kept in ``traces``.
+
+    Returns
+    -------
+    result : IsolationResult
+    """
+    from ..metrics import isolation_indices
+    from ._benchmark import _MODE_CODE
+
+    ok = str(isolator.ok_label_)
+    rows, det, sig_rows, traces = [], [], [], {}
+    keys = []
+    for sc, df in zip(scenarios, frames, strict=True):
+        fault, mode = f"f{int(sc.fault)}", _MODE_CODE[sc.mode]
+        X = df[SIGNALS]
+        t = df.index.to_numpy(dtype=float)
+        fs = df["fault_strength"].to_numpy(dtype=float)
+        dd = detector.predict(X) == -1
+        diagnosis = isolator.predict_diagnosis(X)
+        pid, cid, n_ind = _isolation_signals(diagnosis, fault, ok)
+        ind = isolation_indices(
+            dd,
+            pid,
+            fs,
+            t,
+            complementary=cid,
+            n_indicated=n_ind,
+            t_on=sc.t_on,
+            t_hor=sc.t_hor,
+        )
+        last = np.flatnonzero(t < sc.t_hor)[-1]
+        row = ind.to_dict()
+        row["diagnosis"] = str(diagnosis[last])
+        rows.append({c: row[c] for c in TABLE3_COLUMNS})
+        det.append(ind.detected)
+        keys.append((fault, mode))
+        resid = np.asarray(detector.transform(X), dtype=float)
+        names = [
+            str(n).removeprefix("residual_") for n in detector.get_feature_names_out()
+        ]
+        zone = dd & (fs != 0) & (t < sc.t_hor)
+        scale = isolator.residual_scale_[: resid.shape[1]]
+        sig = (
+            resid[zone].mean(axis=0) / scale
+            if zone.any()
+            else np.full(len(names), np.nan)
+        )
+        sig_rows.append({f"sig_{n}": float(v) for n, v in zip(names, sig, strict=True)})
+        if (fault, mode) in keep:
+            traces[(fault, mode)] = {
+                "time": t,
+                "residuals": pd.DataFrame(resid, columns=names, index=df.index),
+                "dd": dd,
+                "diagnosis": diagnosis,
+                "pid": pid,
+            }
+    index = pd.MultiIndex.from_tuples(keys, names=["fault", "mode"])
+    table = pd.DataFrame(rows, index=index, columns=TABLE3_COLUMNS)
+    detected = pd.Series(det, index=index, name="detected")
+    truth = table.index.get_level_values("fault")
+    confusion = pd.crosstab(
+        pd.Series(truth, name="fault"),
+        pd.Series(table["diagnosis"].to_numpy(), name="diagnosis"),
+    )
+    diag_of = {c: "|".join(str(x) for x in d) for d in isolator.diagnoses_ for c in d}
+    signatures = pd.DataFrame(sig_rows, index=index)
+    signatures["diagnosis_of_fault"] = [diag_of.get(f, "(unseen)") for f in truth]
+    structure = isolability_structure(isolator, signatures)
+    summary = _summary(table, detected, isolator, max_faults)
+    return IsolationResult(
+        table, detected, confusion, signatures, structure, summary, traces
+    )
+
+
+def _summary(table, detected, isolator, max_faults):
+    det = table[detected.to_numpy()]
+    small = det["diagnosis"].map(lambda d: len(_members(d)) <= max_faults)
+    return {
+        "n_scenarios": len(table),
+        "n_detected": int(detected.sum()),
+        "n_isolated": int((det["isolated"] & small).sum()),
+        "n_isolated_any_size": int(det["isolated"].sum()),
+        "mean_dacc_detected": float(det["dacc"].mean()) if len(det) else np.nan,
+        "mean_r_mi_detected": float(det["r_mi"].mean()) if len(det) else np.nan,
+        "n_diagnoses": len(isolator.diagnoses_),
+        "diagnoses": ["|".join(str(c) for c in d) for d in isolator.diagnoses_],
+    }
+
+
+def isolability_structure(isolator, signatures):
+    """Which faults share an elementary diagnosis, and why (measured).
+
+    For every diagnosis with several labels: the out-of-fold share of each
+    member's training rows declared as another member (``confusion_``), and
+    the members' mean scaled residual signatures on the Step-I runs.
+
+    Parameters
+    ----------
+    isolator : FaultIsolator
+        Fitted.
+    signatures : DataFrame
+        As in :class:`IsolationResult` (columns ``sig_<residual>``).
+
+    Returns
+    -------
+    lines : list of str
+    """
+    classes = [str(c) for c in isolator.classes_]
+    conf = isolator.confusion_
+    sig_cols = [c for c in signatures.columns if c.startswith("sig_")]
+    faults = signatures.index.get_level_values("fault")
+    lines = []
+    for diag in isolator.diagnoses_:
+        if len(diag) < 2:
+            continue
+        members = [str(c) for c in diag]
+        parts = []
+        if conf is not None:
+            idx = [classes.index(m) for m in members]
+            for i, m in zip(idx, members, strict=True):
+                n = conf[i].sum()
+                other = conf[i, idx].sum() - conf[i, i]
+                if n:
+                    parts.append(f"{m}: {100 * other / n:.0f} % of its rows")
+        sigs = []
+        for m in members:
+            s = signatures[faults == m][sig_cols].mean()
+            if s.notna().any():
+                vals = ", ".join(
+                    f"{c.removeprefix('sig_')} {v:+.1f}" for c, v in s.items()
+                )
+                sigs.append(f"{m} ({vals})")
+            else:
+                sigs.append(f"{m} (never alarmed on Step I)")
+        lines.append(
+            f"{{{', '.join(members)}}}: out of fold declared as another member -- "
+            + ("; ".join(parts) if parts else "n/a")
+            + ". Mean scaled residuals while alarmed on Step I: "
+            + "; ".join(sigs)
+            + "."
+        )
+    return lines
+
+
+def plot_isolation_confusion(result, ax=None):
+    """Confusion-matrix figure: true fault against declared diagnosis.
+
+    Parameters
+    ----------
+    result : IsolationResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    ax : matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    conf = result.confusion
+    order = sorted(conf.index, key=lambda f: int(str(f)[1:]))
+    conf = conf.reindex(order)
+    if ax is None:
+        _, ax = plt.subplots(
+            figsize=(1.0 + 0.45 * conf.shape[1], 1.0 + 0.35 * conf.shape[0])
+        )
+    ax.imshow(conf.to_numpy(), cmap="Blues", aspect="auto")
+    ax.set_xticks(range(conf.shape[1]), conf.columns, rotation=90)
+    ax.set_yticks(range(conf.shape[0]), conf.index)
+    for (i, j), v in np.ndenumerate(conf.to_numpy()):
+        if v:
+            ax.text(j, i, str(v), ha="center", va="center", fontsize=7)
+    ax.set_xlabel("declared diagnosis at t_hor")
+    ax.set_ylabel("true fault")
+    ax.set_title("Step I: true fault vs declared diagnosis (scenarios)")
+    return ax
+
+
+def isolation_markdown(result, training_info=None, timings=None):
+    """Markdown of Table 3, the summary and the isolability structure."""
+    lines = ["## Table 3: fault isolation (DAMADICS isolation indices)", ""]
+    s = result.summary
+    lines += [
+        f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "
+        f"t_hor): **{s['n_isolated']} / {s['n_scenarios']}** "
+        f"(detected: {s['n_detected']})",
+        f"- mean dacc over detected: **{s['mean_dacc_detected']:.3f}**",
+        f"- mean r_mi over detected: **{s['mean_r_mi_detected']:.3f}**",
+        f"- elementary diagnoses ({s['n_diagnoses']}): "
+        + ", ".join(f"`{d}`" for d in s["diagnoses"]),
+    ]
+    if timings:
+        lines += [
+            "- timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())
+        ]
+    lines += [
+        "",
+        result.table.reset_index().to_markdown(index=False, floatfmt=".3g"),
+        "",
+    ]
+    lines += ["### Isolability structure (measured)", ""]
+    lines += [f"- {line}" for line in result.structure] or ["- every fault isolable"]
+    return "\n".join(lines) + "\n"
