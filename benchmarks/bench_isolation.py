@@ -27,6 +27,7 @@ Usage::
 
 import argparse
 import os
+import pickle
 import time
 
 import numpy as np
@@ -97,6 +98,7 @@ def main(argv=None):
         isolation_training_data,
         make_isolator,
         plot_isolation_confusion,
+        scenario_table_markdown,
         table3,
     )
 
@@ -104,17 +106,28 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--figure", default=None, help="confusion-matrix PNG path")
     ap.add_argument("--no-extra", action="store_true", help="skip the 3rd residual")
+    ap.add_argument(
+        "--cache",
+        default=None,
+        help="pickle of (detector, default-run wall time): reused if present",
+    )
     args = ap.parse_args(argv)
 
     cfg = _build(args.quick)
-    t0 = time.perf_counter()
-    bench = run_benchmark(cfg)
+    if args.cache and os.path.exists(args.cache):
+        with open(args.cache, "rb") as fh:
+            detector, t_default = pickle.load(fh)
+    else:
+        t0 = time.perf_counter()
+        detector = run_benchmark(cfg).detector
+        t_default = time.perf_counter() - t0
+        if args.cache:
+            with open(args.cache, "wb") as fh:
+                pickle.dump((detector, t_default), fh)
     # HistGradientBoosting's OpenMP threads spin against the other jobs of a
     # shared 2-core machine (measured 100x slower on small fits); the
     # isolation phase runs with one OpenMP thread.
     limits = threadpool_limits(1, user_api="openmp")
-    t_default = time.perf_counter() - t0
-    detector = bench.detector
     scen, frames = _step1_runs(cfg)
 
     t0 = time.perf_counter()
@@ -175,7 +188,7 @@ def main(argv=None):
     )
     print(isolation_markdown(res))
     print("### Signatures (mean scaled residuals while alarmed, Step I)\n")
-    print(res.signatures.reset_index().to_markdown(index=False, floatfmt=".2f"))
+    print(scenario_table_markdown(res.signatures))
     print()
     if not args.no_extra:
         t0 = time.perf_counter()

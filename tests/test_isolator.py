@@ -228,3 +228,106 @@ def test_residual_generators_add_features(fitted):
     assert iso3.residual_scale_.shape == (3,)
     assert len(iso3.feature_names_) > len(iso.feature_names_)
     assert iso3.residual_generators_[0] is not gen  # fitted clone
+
+
+# ---------------------------------------------------------------------------
+# DAMADICS: training records disjoint from the test, Table 3
+# ---------------------------------------------------------------------------
+SMALL = {
+    "faults": (1, 18),
+    "n_per_fault": 2,
+    "n_fault_free": 1,
+    "duration": 600,
+    "t_from": (200.0, 300.0),
+    "ramp": (200.0, 400.0),
+}
+
+
+def test_isolation_seeds_are_disjoint_from_the_benchmark_streams():
+    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, _purpose_seeds
+    from gmdh_sklearn.damadics._isolation import IsolationTrainingConfig, _record_plan
+
+    for seed in (0, 1, 2):
+        plan = _record_plan(IsolationTrainingConfig(random_state=seed))
+        ours = {p["seed"] for p in plan}
+        cfg = BenchmarkConfig(random_state=seed)
+        ident, valid, ff, scen = _purpose_seeds(cfg)
+        assert not ours & {*ident, *valid, *ff, scen}
+        assert len(ours) == len(plan)  # one noise seed per record
+        strengths = np.array([p["strength"] for p in plan])
+        assert strengths.min() >= 0.15 and strengths.max() <= 1.0
+        assert not np.isin(strengths, (0.25, 0.5, 0.75)).any()
+        assert {p["ramped"] for p in plan} == {True, False}
+        assert {p["mixed"] for p in plan} == {True, False}
+        assert sum(p["fault"] == 0 for p in plan) == 6
+
+
+def test_isolation_training_data_labels_and_ramps():
+    from gmdh_sklearn.damadics._isolation import (
+        IsolationTrainingConfig,
+        isolation_training_data,
+    )
+
+    config = IsolationTrainingConfig(random_state=3, **SMALL)
+    X, y, groups, info = isolation_training_data(config)
+    assert list(X.columns) == ["CV", "P1", "P2", "T1", "X", "F"]
+    assert len(X) == len(y) == len(groups) == 5 * 600
+    assert set(y) == {"OK", "f1", "f18"}
+    plan = info["plan"]
+    for rec, item in plan.iterrows():
+        lab = y[groups == rec]
+        onset = int(np.ceil(item["t_from"]))
+        if item["fault"] == 0:
+            assert set(lab) == {"OK"}
+            continue
+        # the label follows the fault strength: OK before the fault
+        assert set(lab[: onset - 1]) == {"OK"}
+        assert set(lab[onset + 1 :]) == {f"f{item['fault']}"}
+    # the same configuration gives the same data
+    X2, y2, _, _ = isolation_training_data(config)
+    pd.testing.assert_frame_equal(X, X2)
+    assert (y == y2).all()
+
+
+def test_table3_columns_summary_and_figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from gmdh_sklearn.damadics import Scenario, run_scenarios
+    from gmdh_sklearn.damadics._isolation import (
+        TABLE3_COLUMNS,
+        IsolationTrainingConfig,
+        isolation_markdown,
+        isolation_training_data,
+        make_isolator,
+        plot_isolation_confusion,
+        table3,
+    )
+
+    X, y, groups, _ = isolation_training_data(
+        IsolationTrainingConfig(random_state=4, **SMALL)
+    )
+    lags = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}
+    det = FaultDetector(LinearRegression(), outputs=lags, washout=60, alarm_hold=50)
+    det.fit(X[y == "OK"], groups=groups[y == "OK"])
+    iso = make_isolator(det, cv=2, windows=(10, 30), smoothing=20)
+    iso.set_params(classifier=HistGradientBoostingClassifier(max_iter=20))
+    iso.fit(X, y, groups=groups)
+    scen = [Scenario(1, "big", duration=1200), Scenario(18, "big", duration=1200)]
+    scen = [s.__class__(s.fault, s.mode, t_hor=1200.0) for s in scen]
+    frames = run_scenarios(scen, random_state=5, independent_noise=True)
+    res = table3(det, scen, frames, iso, keep={("f18", "B")})
+    assert list(res.table.columns) == TABLE3_COLUMNS
+    assert list(res.table.index) == [("f1", "B"), ("f18", "B")]
+    assert res.detected.all()
+    for _, row in res.table.iterrows():
+        members = row["diagnosis"].split("|")
+        assert row["diagnosis"] in res.summary["diagnoses"] or members == ["OK"]
+        assert row["dacc"] == (1 / len(members) if row["isolated"] else 0.0)
+    s = res.summary
+    assert s["n_isolated"] <= s["n_isolated_any_size"] <= s["n_detected"] == 2
+    assert res.confusion.to_numpy().sum() == 2
+    assert set(res.traces) == {("f18", "B")}
+    assert "Table 3" in isolation_markdown(res)
+    ax = plot_isolation_confusion(res)
+    assert ax.get_xlabel() == "declared diagnosis at t_hor"

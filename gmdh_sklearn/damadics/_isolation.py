@@ -460,6 +460,15 @@ def plot_isolation_confusion(result, ax=None):
     return ax
 
 
+def scenario_table_markdown(table):
+    """A per-scenario table (index ``(fault, mode)``) as markdown."""
+    from ._tables import to_markdown
+
+    view = table.copy()
+    view.index = [f"{f} {m}" for f, m in table.index]
+    return to_markdown(view, "scenario")
+
+
 def isolation_markdown(result, training_info=None, timings=None):
     """Markdown of Table 3, the summary and the isolability structure."""
     lines = ["## Table 3: fault isolation (DAMADICS isolation indices)", ""]
@@ -477,11 +486,7 @@ def isolation_markdown(result, training_info=None, timings=None):
         lines += [
             "- timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())
         ]
-    lines += [
-        "",
-        result.table.reset_index().to_markdown(index=False, floatfmt=".3g"),
-        "",
-    ]
+    lines += ["", scenario_table_markdown(result.table), ""]
     lines += ["### Isolability structure (measured)", ""]
     lines += [f"- {line}" for line in result.structure] or ["- every fault isolable"]
     return "\n".join(lines) + "\n"
