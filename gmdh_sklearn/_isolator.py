@@ -495,6 +495,13 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         return proba
 
     # ---------------------------------------------------------- prediction
+    def _membership(self):
+        """``(n_classes, n_diagnoses)`` 0/1 matrix: class in diagnosis."""
+        member = np.zeros((self.classes_.shape[0], len(self.diagnoses_)))
+        for d, diag in enumerate(self.diagnoses_):
+            member[np.searchsorted(self.classes_, np.asarray(diag)), d] = 1.0
+        return member
+
     def _declare(self, X, groups):
         """Smoothed probabilities (n, k) and declared diagnosis index (n,)."""
         check_is_fitted(self)
@@ -524,9 +531,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             proba[alarm] = _rolling_mean(full, lo)[alarm]
         if has_ok:
             proba[~alarm, ok_col] = 1.0
-        member = np.zeros((k, len(self.diagnoses_)))
-        for d, diag in enumerate(self.diagnoses_):
-            member[np.searchsorted(self.classes_, np.asarray(diag)), d] = 1.0
+        member = self._membership()
         declared = np.argmax(proba @ member, axis=1)
         if has_ok:
             ok_diag = int(np.argmax(member[ok_col]))
@@ -564,10 +569,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             ``ok_label_`` while the detector does not alarm.
         """
         proba, declared = self._declare(X, groups)
-        mask = np.zeros((len(self.diagnoses_), self.classes_.shape[0]), dtype=bool)
-        for d, diag in enumerate(self.diagnoses_):
-            mask[d, np.searchsorted(self.classes_, np.asarray(diag))] = True
-        inside = np.where(mask[declared], proba, -1.0)
+        inside = np.where(self._membership().T[declared] > 0, proba, -1.0)
         return self.classes_[np.argmax(inside, axis=1)]
 
     def predict_diagnosis(self, X, groups=None):
