@@ -1,5 +1,6 @@
 """FaultIsolator: which fault it is, from windows of residuals and inputs."""
 
+import warnings
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -227,9 +228,10 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         Mutual out-of-fold confusion from which two diagnoses are merged
         (1 keeps every class apart unless perfectly confused).
     cv : int >= 2, default=3
-        Folds for the out-of-fold confusion (fewer if a class has fewer
-        groups / samples; with fewer than 2, every class is its own
-        diagnosis and ``confusion_`` is ``None``).
+        Folds for the out-of-fold confusion (fewer if there are fewer
+        records / samples; with fewer than 2, every class is its own
+        diagnosis and ``confusion_`` is ``None``). A class seen in fewer
+        records than folds is held out with its records like the others.
     train_stride : int >= 1, default=1
         Keep every ``train_stride``-th training row (neighbouring rows carry
         nearly the same window features; a stride makes training cheaper).
@@ -478,17 +480,23 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     def _out_of_fold(self, classifier, F, y, groups):
         """Out-of-fold probabilities aligned with ``classes_`` (or ``None``)."""
         _, counts = np.unique(y, return_counts=True)
+        # A class seen in fewer records than folds is held out with its
+        # records like any other: its rows are then predicted by a model
+        # that never saw it, which is what its confusion should measure.
         if groups is not None:
-            per_class = [np.unique(groups[y == c]).shape[0] for c in np.unique(y)]
-            n_splits = min(self.cv, min(per_class))
+            n_splits = min(self.cv, np.unique(groups).shape[0])
             splitter = StratifiedGroupKFold(n_splits) if n_splits >= 2 else None
         else:
-            n_splits = min(self.cv, int(counts.min()))
+            n_splits = min(self.cv, int(counts.max()))
             splitter = StratifiedKFold(n_splits) if n_splits >= 2 else None
         if splitter is None:
             return None
         proba = np.zeros((F.shape[0], self.classes_.shape[0]))
-        for train, test in splitter.split(F, y, groups):
+        with warnings.catch_warnings():
+            # "The least populated class has only k members": see above
+            warnings.simplefilter("ignore", UserWarning)
+            splits = list(splitter.split(F, y, groups))
+        for train, test in splits:
             model = clone(classifier).fit(F[train], y[train])
             cols = np.searchsorted(self.classes_, model.classes_)
             proba[np.ix_(test, cols)] = model.predict_proba(F[test])

@@ -331,3 +331,14 @@ def test_table3_columns_summary_and_figure():
     assert "Table 3" in isolation_markdown(res)
     ax = plot_isolation_confusion(res)
     assert ax.get_xlabel() == "declared diagnosis at t_hor"
+
+
+def test_out_of_fold_confusion_with_a_class_in_one_record_only():
+    X, y, g = _data(["OK", "OK", "a", "b", "a", "b", "c"], seed=12)
+    iso = _isolator().fit(X, y, groups=g)
+    assert iso.confusion_ is not None
+    # "c" is only ever predicted by models that never saw it: its rows go
+    # to the look-alike "a", so the two share a diagnosis
+    c = list(iso.classes_).index("c")
+    assert iso.confusion_[c, c] == 0
+    assert ("a", "c") in iso.diagnoses_
