@@ -111,7 +111,16 @@ def main(argv=None):
         default=None,
         help="pickle of (detector, default-run wall time): reused if present",
     )
+    ap.add_argument(
+        "--merge-threshold",
+        type=float,
+        default=None,
+        help="FaultIsolator(merge_threshold=...) (default: make_isolator's)",
+    )
     args = ap.parse_args(argv)
+    iso_params = {}
+    if args.merge_threshold is not None:
+        iso_params["merge_threshold"] = args.merge_threshold
 
     cfg = _build(args.quick)
     if args.cache and os.path.exists(args.cache):
@@ -148,8 +157,23 @@ def main(argv=None):
     print("# DAMADICS fault isolation (Table 3)\n")
     print(
         f"Command: `nice -n 10 python benchmarks/bench_isolation.py"
-        f"{' --quick' if args.quick else ''}`; machine: 2 cores, measured while "
-        "other jobs loaded the machine (timings 2-3x a quiet machine).\n"
+        f"{' --quick' if args.quick else ''}"
+        f"{' --no-extra' if args.no_extra else ''}"
+        + (
+            f" --merge-threshold {args.merge_threshold}"
+            if args.merge_threshold is not None
+            else ""
+        )
+        + (" --cache PATH" if args.cache else "")
+        + "`; machine: 2 cores, measured while other jobs loaded the machine "
+        "(the default run takes ~200 s on the quiet machine; both wall times "
+        "below are from this loaded machine"
+        + (
+            ", the default run's from the run that wrote the cache"
+            if args.cache
+            else ""
+        )
+        + ").\n"
     )
     print(
         f"Training set: {len(plan)} records x {tcfg.duration} s "
@@ -201,6 +225,7 @@ def main(argv=None):
             detector,
             random_state=cfg.random_state,
             residual_generators=[FrozenEstimator(gen)],
+            **iso_params,
         ).fit(X, y, groups=groups)
         res3 = table3(detector, scen, frames, iso3)
         t3 = time.perf_counter() - t0

@@ -105,14 +105,15 @@ def window_features(inputs, residuals, segment, windows):
     return np.hstack(cols), names
 
 
-def merge_diagnoses(confusion, threshold):
+def merge_diagnoses(confusion, threshold, max_size=None):
     """Elementary diagnoses from a confusion matrix by agglomerative merging.
 
     Starting from one diagnosis per class, the two diagnoses ``A``, ``B``
     with the largest mutual confusion ``S(A, B) = (n(A -> B) + n(B -> A)) /
     (n(A) + n(B))`` are merged while ``S >= threshold``; ``n(A -> B)`` counts
     the samples of the classes in ``A`` predicted as a class in ``B``, and
-    ``n(A)`` all samples of ``A``'s classes.
+    ``n(A)`` all samples of ``A``'s classes. A merge that would exceed
+    ``max_size`` classes is not made.
 
     Parameters
     ----------
@@ -120,6 +121,8 @@ def merge_diagnoses(confusion, threshold):
         Counts, rows = true class, columns = predicted class.
     threshold : float
         Smallest mutual confusion that merges.
+    max_size : int or None, default=None
+        Largest diagnosis (``None``: no limit).
 
     Returns
     -------
@@ -133,7 +136,7 @@ def merge_diagnoses(confusion, threshold):
             for b in range(a + 1, len(groups)):
                 A, B = groups[a], groups[b]
                 n = confusion[A].sum() + confusion[B].sum()
-                if n == 0:
+                if n == 0 or (max_size is not None and len(A) + len(B) > max_size):
                     continue
                 s = (confusion[np.ix_(A, B)].sum() + confusion[np.ix_(B, A)].sum()) / n
                 if s > best:
@@ -227,6 +230,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     merge_threshold : float in (0, 1], default=0.2
         Mutual out-of-fold confusion from which two diagnoses are merged
         (1 keeps every class apart unless perfectly confused).
+    max_diagnosis_size : int >= 1 or None, default=3
+        Largest elementary diagnosis the merging may form (``None``: no
+        limit); 3 is the DAMADICS report's bar for an isolating diagnosis.
     cv : int >= 2, default=3
         Folds for the out-of-fold confusion (fewer if there are fewer
         records / samples; with fewer than 2, every class is its own
@@ -301,6 +307,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         "windows": [tuple, list],
         "smoothing": [Interval(Integral, 1, None, closed="left")],
         "merge_threshold": [Interval(Real, 0, 1, closed="right")],
+        "max_diagnosis_size": [Interval(Integral, 1, None, closed="left"), None],
         "cv": [Interval(Integral, 2, None, closed="left")],
         "train_stride": [Interval(Integral, 1, None, closed="left")],
         "ok_label": [Integral, str],
@@ -316,6 +323,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         windows=(30, 120),
         smoothing=60,
         merge_threshold=0.2,
+        max_diagnosis_size=3,
         cv=3,
         train_stride=1,
         ok_label="auto",
@@ -327,6 +335,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         self.windows = windows
         self.smoothing = smoothing
         self.merge_threshold = merge_threshold
+        self.max_diagnosis_size = max_diagnosis_size
         self.cv = cv
         self.train_stride = train_stride
         self.ok_label = ok_label
@@ -445,7 +454,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             conf = np.zeros((k, k), dtype=np.int64)
             np.add.at(conf, (idx, pred), 1)
             self.confusion_ = conf
-            groups_idx = merge_diagnoses(conf, self.merge_threshold)
+            groups_idx = merge_diagnoses(
+                conf, self.merge_threshold, self.max_diagnosis_size
+            )
             self.diagnoses_ = [
                 tuple(_py(self.classes_[i]) for i in g) for g in groups_idx
             ]

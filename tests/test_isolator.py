@@ -112,6 +112,9 @@ def test_merge_diagnoses_known_answer():
     assert merge_diagnoses(conf, 0.3) == [[0], [1, 2], [3]]
     assert merge_diagnoses(conf, 0.05) == [[0, 3], [1, 2]]
     assert merge_diagnoses(conf, 1.0) == [[0], [1], [2], [3]]
+    assert merge_diagnoses(conf, 0.05, max_size=2) == [[0, 3], [1, 2]]
+    assert merge_diagnoses(conf, 0.0, max_size=3) == [[0, 3], [1, 2]]
+    assert merge_diagnoses(conf, 0.0, max_size=1) == [[0], [1], [2], [3]]
 
 
 # ---------------------------------------------------------------------------
