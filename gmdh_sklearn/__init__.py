@@ -4,6 +4,8 @@ Model-based fault detection with residuals of dynamic GMDH models, and a
 simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`).
 """
 
+# First, before any kernel compiles: numba caches them outside the install tree.
+from . import _numba_cache  # noqa: F401
 from ._detector import FaultDetector
 from ._dynamic import DynamicGMDHRegressor
 from ._static import GMDHRegressor
