@@ -9,14 +9,16 @@ works without it (``pip install "gmdh-sklearn[plot]"`` adds it).
 * :class:`ModelOutputDisplay` — system vs. model output (seed Fig. 8);
 * :class:`ResidualDisplay` — residuals with their thresholds, the alarms
   and the fault window (seed Fig. 9);
-* :class:`DetectionTableDisplay` — a heat-map of a Table-2-style detection
-  table, optionally beside the seed's published one.
+
+The DAMADICS detection-table heat-map lives with the benchmark it belongs to,
+:class:`gmdh_sklearn.damadics.DetectionTableDisplay`; the name is still
+importable from here.
 """
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["DetectionTableDisplay", "ModelOutputDisplay", "ResidualDisplay"]
+__all__ = ["ModelOutputDisplay", "ResidualDisplay"]
 
 
 def _pyplot():
@@ -284,93 +286,11 @@ def _thresholds_of(detector, columns):
     return {c: float(v) for c, v in zip(columns, arr, strict=False)}
 
 
-_LABEL_CODE = {"": np.nan, "ND": 0.0, "DM_F": 1.0, "DM_X": 2.0, "DM_F,X": 3.0}
+def __getattr__(name):
+    # Forwarded lazily: importing the generic displays must not import the
+    # DAMADICS subpackage (data flows damadics -> core, never back).
+    if name == "DetectionTableDisplay":
+        from .damadics._display import DetectionTableDisplay
 
-
-class DetectionTableDisplay:
-    """Heat-map of a Table-2-style detection table (fault × mode).
-
-    Parameters
-    ----------
-    table : DataFrame
-        Index = faults, columns include the mode columns; cells ``DM_F``,
-        ``DM_X``, ``DM_F,X``, ``ND`` or empty (no scenario).
-    reference : DataFrame, optional
-        A second table of the same layout (e.g. the seed's), drawn beside.
-    modes : sequence of str, default=("S", "M", "B", "I")
-        Mode columns to draw.
-
-    Attributes
-    ----------
-    figure_ : matplotlib Figure
-    axes_ : list of Axes
-
-    Examples
-    --------
-    >>> import pandas as pd
-    >>> from gmdh_sklearn.plotting import DetectionTableDisplay
-    >>> t = pd.DataFrame({"S": ["DM_F", ""], "M": ["ND", "DM_X"]}, index=["f1", "f2"])
-    >>> d = DetectionTableDisplay(t, modes=("S", "M")).plot()
-    >>> len(d.axes_)
-    1
-    """
-
-    def __init__(self, table, *, reference=None, modes=("S", "M", "B", "I")):
-        self.modes = tuple(modes)
-        self.table = self._check(table, "table")
-        self.reference = (
-            None if reference is None else self._check(reference, "reference")
-        )
-
-    def _check(self, table, name):
-        missing = [m for m in self.modes if m not in table.columns]
-        if missing:
-            raise ValueError(f"{name} lacks mode columns {missing}.")
-        cells = table[list(self.modes)].fillna("")
-        bad = sorted(set(cells.to_numpy().ravel()) - set(_LABEL_CODE))
-        if bad:
-            raise ValueError(
-                f"{name} has unknown cells {bad}; use {sorted(_LABEL_CODE)}."
-            )
-        return cells
-
-    def plot(self, *, titles=("this package", "seed paper")):
-        """Draw the heat-map(s); returns ``self``."""
-        plt = _pyplot()
-        from matplotlib.colors import ListedColormap
-
-        tables = (
-            [self.table] if self.reference is None else [self.table, self.reference]
-        )
-        n_rows = self.table.shape[0]
-        fig, axes = plt.subplots(
-            1,
-            len(tables),
-            figsize=(3.2 * len(tables) + 1, 0.32 * n_rows + 1.2),
-            squeeze=False,
-        )
-        cmap = ListedColormap(["#d9d9d9", "#4575b4", "#91bfdb", "#1a9850"])
-        for ax, tab, title in zip(axes[0], tables, titles, strict=False):
-            codes = np.vectorize(_LABEL_CODE.get, otypes=[float])(tab.to_numpy())
-            ax.imshow(
-                np.ma.masked_invalid(codes),
-                cmap=cmap,
-                vmin=-0.5,
-                vmax=3.5,
-                aspect="auto",
-            )
-            for (i, j), lab in np.ndenumerate(tab.to_numpy()):
-                if lab:
-                    ax.text(
-                        j,
-                        i,
-                        lab.replace("DM_", ""),
-                        ha="center",
-                        va="center",
-                        fontsize=7,
-                    )
-            ax.set_xticks(range(len(self.modes)), self.modes)
-            ax.set_yticks(range(n_rows), [str(i) for i in tab.index])
-            ax.set_title(title, fontsize="small")
-        self.axes_, self.figure_ = list(axes[0]), fig
-        return self
+        return DetectionTableDisplay
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

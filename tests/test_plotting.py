@@ -1,8 +1,11 @@
-"""Tests of gmdh_sklearn.plotting (Agg backend)."""
+"""Tests of gmdh_sklearn.plotting and the DAMADICS detection-table display (Agg)."""
 
 import matplotlib
 
 matplotlib.use("Agg")
+
+import subprocess
+import sys
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -11,12 +14,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gmdh_sklearn.damadics import DetectionTableDisplay
 from gmdh_sklearn.damadics._tables import seed_table2, table2
-from gmdh_sklearn.plotting import (
-    DetectionTableDisplay,
-    ModelOutputDisplay,
-    ResidualDisplay,
-)
+from gmdh_sklearn.plotting import ModelOutputDisplay, ResidualDisplay
 
 
 @pytest.fixture(autouse=True)
@@ -102,6 +102,23 @@ def test_detection_table_display_heatmap_codes():
     assert np.ma.is_masked(img[rows.index("f3"), 0])  # no scenario
     texts = {t.get_text() for t in d.axes_[1].texts}
     assert {"F", "X", "F,X", "ND"} <= texts
+
+
+def test_detection_table_display_keeps_its_old_import_path():
+    from gmdh_sklearn import plotting
+
+    assert plotting.DetectionTableDisplay is DetectionTableDisplay
+    with pytest.raises(AttributeError, match="no attribute 'Nope'"):
+        plotting.Nope  # noqa: B018
+
+
+def test_generic_plotting_does_not_import_damadics():
+    code = (
+        "import sys, gmdh_sklearn.plotting; "
+        "assert 'gmdh_sklearn.damadics' not in sys.modules, 'imported damadics'"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_detection_table_display_rejects_unknown_cells():

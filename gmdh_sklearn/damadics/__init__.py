@@ -67,6 +67,7 @@ Examples
 True
 """
 
+from ._display import DetectionTableDisplay
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
 from ._scenarios import (
     NOISE_STD,
@@ -79,13 +80,17 @@ from ._scenarios import (
     simulate_tank_loop,
     step1_scenarios,
 )
+from ._table1 import NARXMLP, LagFeatures
 
 __all__ = [
     "FAULTS",
     "MODES",
+    "NARXMLP",
     "NOISE_STD",
+    "DetectionTableDisplay",
     "FaultInfo",
     "FaultSchedule",
+    "LagFeatures",
     "Scenario",
     "dgen_inputs",
     "fault_free_record",

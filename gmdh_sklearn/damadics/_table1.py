@@ -1,17 +1,18 @@
-"""Table 1 of the seed paper: identification quality of three model families.
+"""Table 1 of Mrugalski, Arinton & Korbicz (2003): three model families compared.
 
-The seed compares an MLP, a static GMDH network and the dynamic GMDH network
+The paper compares an MLP, a static GMDH network and the dynamic GMDH network
 by the sum of squared errors of the model output on training and validation
 data, ``SSE = sum_k (y(k) - y_model(k))**2``, with the output scaled to
-``[-0.8, 0.8]`` (seed §4). All three are used here as residual generators,
-so every one is scored in *free run* (parallel model) from the inputs alone:
+``[-0.8, 0.8]``. All three are used here as residual generators, so every one
+is scored in *free run* (parallel model) from the inputs alone:
 
-* **MLP** — :class:`sklearn.neural_network.MLPRegressor` on lagged inputs
-  ``u(k) … u(k - n_lag)`` and lagged outputs ``y(k - 1) … y(k - n_lag)``
-  (NARX), trained series-parallel on the measured past and then simulated
-  recursively on its own past outputs;
+* **MLP** — :class:`NARXMLP`, an :class:`~sklearn.neural_network.MLPRegressor`
+  on lagged inputs ``u(k) … u(k - n_lag)`` and lagged outputs
+  ``y(k - 1) … y(k - n_lag)`` (NARX), trained series-parallel on the measured
+  past and then simulated recursively on its own past outputs;
 * **static GMDH** — :class:`gmdh_sklearn.GMDHRegressor` on the lagged inputs
-  only (no output feedback, so prediction is free run by construction);
+  only (:func:`lag_matrix`; no output feedback, so prediction is free run by
+  construction);
 * **dynamic GMDH** — :class:`gmdh_sklearn.DynamicGMDHRegressor` on the raw
   inputs (its neurons hold the dynamics).
 
@@ -19,24 +20,38 @@ Scaling: inputs to ``[-1, 1]`` and the output to ``[-0.8, 0.8]`` by the
 min/max of the training data; SSE is computed in those output units over
 every sample after the washout of each record (the first ``washout``
 samples of each record are the start-up transient of the actuator).
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with dynamic
+   GMDH neural networks: application to the DAMADICS benchmark problem",
+   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
 """
 
 import time
 import warnings
-from numbers import Integral
+from numbers import Integral, Real
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
-from sklearn.base import BaseEstimator, TransformerMixin, clone
+from sklearn.base import (
+    BaseEstimator,
+    RegressorMixin,
+    TransformerMixin,
+    _fit_context,
+    clone,
+)
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import MinMaxScaler
-from sklearn.utils.validation import validate_data
+from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .._segments import segment_bounds, segment_pairs
+from .._segments import check_groups, segment_bounds, segment_pairs
 
 
-def lag_matrix(U, n_lag, groups=None):
+def lag_matrix(U, n_lag, *, groups=None):
     """Stack ``U(k), U(k-1), …, U(k-n_lag)`` column blocks, per sequence.
 
     Before the start of each sequence the first sample is repeated, so the
@@ -44,14 +59,18 @@ def lag_matrix(U, n_lag, groups=None):
 
     Parameters
     ----------
-    U : ndarray of shape (n_samples, n_features)
+    U : array-like of shape (n_samples, n_features) or (n_samples,)
+        Rows are time steps.
     n_lag : int
-    groups : array-like of shape (n_samples,), optional
-        Sequence labels; lags never cross a boundary.
+        Largest lag, >= 0.
+    groups : array-like of shape (n_samples,), default=None
+        Sequence labels (contiguous runs); lags never cross a boundary.
 
     Returns
     -------
     L : ndarray of shape (n_samples, n_features * (n_lag + 1))
+        Block ``j`` (columns ``j * n_features`` to ``(j + 1) * n_features``)
+        holds lag ``j``.
 
     Examples
     --------
@@ -63,14 +82,15 @@ def lag_matrix(U, n_lag, groups=None):
     U = np.asarray(U, dtype=float)
     if U.ndim == 1:
         U = U[:, None]
-    out = np.empty((U.shape[0], U.shape[1] * (n_lag + 1)))
-    for a, b in segment_pairs(segment_bounds(groups, U.shape[0])):
-        seg = U[a:b]
+    if not isinstance(n_lag, Integral) or isinstance(n_lag, bool) or n_lag < 0:
+        raise ValueError(f"n_lag must be an int >= 0, got {n_lag!r}.")
+    n, m = U.shape
+    out = np.empty((n, m * (n_lag + 1)))
+    for a, b in segment_pairs(segment_bounds(groups, n)):
         for j in range(n_lag + 1):
-            shifted = np.empty_like(seg)
-            shifted[j:] = seg[: seg.shape[0] - j]
-            shifted[:j] = seg[0]
-            out[a:b, j * U.shape[1] : (j + 1) * U.shape[1]] = shifted
+            block = out[a:b, j * m : (j + 1) * m]
+            block[j:] = U[a : b - j] if b - a > j else U[a:a]
+            block[: min(j, b - a)] = U[a]
     return out
 
 
@@ -90,68 +110,158 @@ def _mlp_forward(mlp, x):
     return h
 
 
-class NARXMLP:
-    """MLP on lagged inputs and outputs, simulated recursively (free run).
+class NARXMLP(RegressorMixin, BaseEstimator):
+    """MLP-NARX: a regressor on lagged inputs and outputs, simulated in free run.
 
-    Works in scaled units; ``fit`` uses the measured past (series-parallel),
-    ``predict`` feeds back its own outputs (parallel model), as a residual
-    generator must.
+    ``fit`` trains the regressor series-parallel: the regressors of ``y(k)``
+    are ``u(k) … u(k - n_lag)`` and the *measured* ``y(k-1) … y(k-n_lag)``.
+    ``predict`` is a free-run (parallel-model) simulation that feeds back the
+    model's own outputs, starting from zero past outputs at the start of each
+    sequence, as a residual generator must. This is the MLP baseline of
+    Table 1 of Mrugalski, Arinton & Korbicz (2003) [1]_.
 
     Parameters
     ----------
     n_lag : int, default=2
-        Lags of inputs and outputs (the seed's ``n_d = 2``).
-    mlp : MLPRegressor, optional
-        The network; defaults to one hidden layer of 16 tanh units.
-    random_state : int, optional
+        Lags of inputs and outputs (the paper's ``n_d = 2``).
+    estimator : regressor, default=None
+        The model of the lag features. None: ``MLPRegressor(
+        hidden_layer_sizes=(16,), activation="tanh", max_iter=400, tol=1e-6,
+        random_state=random_state)``, whose fixed iteration budget makes a
+        ``ConvergenceWarning`` expected (it is silenced). Any regressor
+        works, e.g. a polynomial ridge pipeline gives a polynomial NARX.
+    output_bound : float, default=None
+        Clip every simulated output to ``[-output_bound, output_bound]``, so
+        that a diverging model stays finite. None: no clip; a simulation
+        that overflows is NaN from that step to the end of its sequence.
+    random_state : int, RandomState instance or None, default=None
+        Seed of the default MLP (unused when ``estimator`` is given).
+
+    Attributes
+    ----------
+    estimator_ : regressor
+        The fitted model of the lag features.
+    n_features_in_ : int
+        Number of inputs seen during fit.
+    feature_names_in_ : ndarray of shape (n_features_in_,)
+        Input names, when ``X`` has string column names.
+
+    References
+    ----------
+    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
+       dynamic GMDH neural networks: application to the DAMADICS benchmark
+       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+       pp. 969–974.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.damadics import NARXMLP
+    >>> u = np.repeat(np.random.default_rng(0).uniform(-1, 1, 50), 20)
+    >>> y = np.zeros_like(u)
+    >>> for k in range(1, u.size):
+    ...     y[k] = 0.7 * y[k - 1] + 0.3 * u[k]
+    >>> model = NARXMLP(n_lag=1, random_state=0).fit(u[:, None], y)
+    >>> bool(model.score(u[:, None], y) > 0.95)
+    True
     """
 
-    def __init__(self, n_lag=2, mlp=None, random_state=None):
+    _parameter_constraints: ClassVar[dict] = {
+        "n_lag": [Interval(Integral, 0, None, closed="left")],
+        "estimator": [HasMethods(["fit", "predict"]), None],
+        "output_bound": [Interval(Real, 0, None, closed="neither"), None],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self, n_lag=2, *, estimator=None, output_bound=None, random_state=None
+    ):
         self.n_lag = n_lag
-        self.mlp = mlp
+        self.estimator = estimator
+        self.output_bound = output_bound
         self.random_state = random_state
 
-    def fit(self, U, y, groups=None):
-        """Fit on inputs ``U`` (scaled) and output ``y`` (scaled)."""
-        U = np.asarray(U, dtype=float)
-        y = np.asarray(y, dtype=float).ravel()
-        Lu = lag_matrix(U, self.n_lag, groups)
-        Ly = lag_matrix(y[:, None], self.n_lag, groups)[:, 1:]
-        mlp = (
-            self.mlp
-            if self.mlp is not None
-            else MLPRegressor(
+    def _features(self, X, y, groups):
+        past = lag_matrix(y, self.n_lag, groups=groups)[:, 1:]
+        return np.hstack([lag_matrix(X, self.n_lag, groups=groups), past])
+
+    @_fit_context(prefer_skip_nested_validation=False)  # estimator is nested
+    def fit(self, X, y, groups=None):
+        """Fit the regressor on the lag features of the measured data.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Inputs; rows are time steps.
+        y : array-like of shape (n_samples,)
+            Measured output.
+        groups : array-like of shape (n_samples,), default=None
+            Sequence labels (one experiment per contiguous run); lags never
+            cross a boundary.
+
+        Returns
+        -------
+        self : NARXMLP
+        """
+        X, y = validate_data(self, X, y, y_numeric=True)
+        groups = check_groups(groups, X.shape[0])
+        if self.estimator is None:
+            model = MLPRegressor(
                 hidden_layer_sizes=(16,),
                 activation="tanh",
                 max_iter=400,
                 tol=1e-6,
                 random_state=self.random_state,
             )
-        )
-        # A fixed iteration budget keeps Table 1 fast; not converging to
-        # tol=1e-6 within it is expected and not worth a warning per fit.
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            self.mlp_ = clone(mlp).fit(np.hstack([Lu, Ly]), y)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                self.estimator_ = model.fit(self._features(X, y, groups), y)
+        else:
+            self.estimator_ = clone(self.estimator).fit(self._features(X, y, groups), y)
         return self
 
-    def predict(self, U, groups=None):
-        """Free-run simulation, restarting at each sequence boundary."""
-        U = np.asarray(U, dtype=float)
-        Lu = lag_matrix(U, self.n_lag, groups)
-        yhat = np.empty(U.shape[0])
-        for a, b in segment_pairs(segment_bounds(groups, U.shape[0])):
-            past = np.zeros(self.n_lag)
-            for k in range(a, b):
-                x = np.concatenate([Lu[k], past])
-                yk = float(_mlp_forward(self.mlp_, x[None, :])[0, 0])
-                yk = min(max(yk, -5.0), 5.0)  # a diverging NARX stays finite
-                yhat[k] = yk
-                past = np.concatenate([[yk], past[:-1]])
-            if b - a > 0:
-                # The fixed zero start is a cold start; the washout drops it.
-                pass
-        return yhat
+    def predict(self, X, groups=None):
+        """Free-run simulation, restarting at each sequence boundary.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Inputs; rows are time steps.
+        groups : array-like of shape (n_samples,), default=None
+            Sequence labels; each sequence starts from zero past outputs.
+
+        Returns
+        -------
+        y_pred : ndarray of shape (n_samples,)
+            Simulated output.
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        groups = check_groups(groups, X.shape[0])
+        lagged = lag_matrix(X, self.n_lag, groups=groups)
+        model = self.estimator_
+
+        def step(row):
+            if isinstance(model, MLPRegressor):
+                # model.predict's arithmetic without its per-call checks,
+                # which would dominate a one-row-per-step loop.
+                return _mlp_forward(model, row)[0, 0]
+            return np.ravel(model.predict(row))[0]
+
+        bound = self.output_bound
+        y_pred = np.full(X.shape[0], np.nan)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for a, b in segment_pairs(segment_bounds(groups, X.shape[0])):
+                past = np.zeros(self.n_lag)
+                for k in range(a, b):
+                    yk = float(step(np.concatenate([lagged[k], past])[None, :]))
+                    if bound is not None:
+                        yk = min(max(yk, -bound), bound)
+                    elif not np.isfinite(yk):
+                        break  # diverged: NaN to the end of this sequence
+                    y_pred[k] = yk
+                    past = np.concatenate([[yk], past[:-1]])
+        return y_pred
 
 
 def _washout_mask(groups, n, washout):
@@ -216,32 +326,30 @@ def table1(
         )
         yt = ys.transform(Xt[[out]].to_numpy(float)).ravel()
         yv = ys.transform(Xv[[out]].to_numpy(float)).ravel()
-        models = {
+        models = {  # name: (unfitted model, fitted on lagged inputs?)
             "MLP (NARX, free run)": (
-                NARXMLP(n_lag, random_state=random_state),
-                False,
+                # The bound keeps a diverging NARX finite (scaled units).
+                NARXMLP(n_lag, output_bound=5.0, random_state=random_state),
                 False,
             ),
-            "static GMDH (lagged inputs)": (clone(static), True, False),
-            "dynamic GMDH": (clone(dynamic), False, True),
+            "static GMDH (lagged inputs)": (clone(static), True),
+            "dynamic GMDH": (clone(dynamic), False),
         }
-        for name, (model, lagged, grouped) in models.items():
+        for name, (model, lagged) in models.items():
             if progress:
                 progress(f"Table 1: fitting {name} for {out}")
-            t0 = time.perf_counter()
             if lagged:
-                model.fit(lag_matrix(Ut, n_lag, gt), yt)
-                pt, pv = (
-                    model.predict(lag_matrix(Ut, n_lag, gt)),
-                    model.predict(lag_matrix(Uv, n_lag, gv)),
-                )
-            elif grouped:
-                model.fit(Ut, yt, groups=gt)
-                pt, pv = model.predict(Ut, groups=gt), model.predict(Uv, groups=gv)
+                Ft = lag_matrix(Ut, n_lag, groups=gt)
+                Fv = lag_matrix(Uv, n_lag, groups=gv)
+                t0 = time.perf_counter()
+                model.fit(Ft, yt)
+                fit_s = time.perf_counter() - t0
+                pt, pv = model.predict(Ft), model.predict(Fv)
             else:
+                t0 = time.perf_counter()
                 model.fit(Ut, yt, groups=gt)
+                fit_s = time.perf_counter() - t0
                 pt, pv = model.predict(Ut, groups=gt), model.predict(Uv, groups=gv)
-            fit_s = time.perf_counter() - t0
             pt, pv = np.asarray(pt, float).ravel(), np.asarray(pv, float).ravel()
             rows.append(
                 {
@@ -278,18 +386,22 @@ class LagFeatures(TransformerMixin, BaseEstimator):
     [[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]]
     """
 
+    _parameter_constraints: ClassVar[dict] = {
+        "n_lag": [Interval(Integral, 0, None, closed="left")],
+    }
+
     def __init__(self, n_lag=2):
         self.n_lag = n_lag
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         """Check ``X``; nothing to learn."""
-        X = validate_data(self, X, dtype=np.float64)
-        if not isinstance(self.n_lag, Integral) or self.n_lag < 0:
-            raise ValueError(f"n_lag must be an int >= 0, got {self.n_lag!r}.")
+        validate_data(self, X, dtype=np.float64)
         self.washout_ = int(self.n_lag)
         return self
 
     def transform(self, X):
         """Lagged copies of the columns, lag 0 first."""
+        check_is_fitted(self)
         X = validate_data(self, X, dtype=np.float64, reset=False)
         return lag_matrix(X, self.n_lag)

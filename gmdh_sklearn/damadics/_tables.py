@@ -11,60 +11,28 @@ DAMADICS data generator DGen does not define for that fault.
 
 import pandas as pd
 
-#: Table columns, in the seed's order (abrupt small / medium / big, incipient).
-MODES = ("S", "M", "B", "I")
+from ._faults import FAULTS as _FAULT_TABLE
+from ._faults import MODES as _DGEN_MODES
+
+#: Table columns: the DGen modes by their initial, in the order of
+#: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big, incipient).
+MODES = tuple(mode[0].upper() for mode in _DGEN_MODES)
 
 #: Human-readable column headers.
-MODE_NAMES = {"S": "abrupt S", "M": "abrupt M", "B": "abrupt B", "I": "incipient"}
+MODE_NAMES = {m: "incipient" if m == "I" else f"abrupt {m}" for m in MODES}
 
 #: Cell labels, from "seen by the flow residual" to "not detected".
 LABELS = ("DM_F", "DM_X", "DM_F,X", "ND")
 
-#: The 19 faults (MODEL.md §4): short name and group.
-FAULTS = {
-    "f1": ("Valve clogging", "valve"),
-    "f2": ("Valve plug or valve seat sedimentation", "valve"),
-    "f3": ("Valve plug or valve seat erosion", "valve"),
-    "f4": ("Increased valve or bushing friction", "valve"),
-    "f5": ("External leakage", "valve"),
-    "f6": ("Internal leakage (valve tightness)", "valve"),
-    "f7": ("Medium evaporation or critical flow", "valve"),
-    "f8": ("Twisted servomotor's piston rod", "servomotor"),
-    "f9": ("Servomotor housing or terminal tightness", "servomotor"),
-    "f10": ("Servomotor's diaphragm perforation", "servomotor"),
-    "f11": ("Servomotor's spring fault", "servomotor"),
-    "f12": ("Electro-pneumatic transducer fault", "positioner"),
-    "f13": ("Rod displacement sensor fault", "positioner"),
-    "f14": ("Pressure sensor fault", "positioner"),
-    "f15": ("Positioner feedback fault", "positioner"),
-    "f16": ("Positioner supply pressure drop", "external"),
-    "f17": ("Unexpected pressure change across the valve", "external"),
-    "f18": ("Fully or partly opened bypass valves", "external"),
-    "f19": ("Flow rate sensor fault", "external"),
+#: Step-I modes per table row (``"f1"`` … ``"f19"``) as column letters: 44
+#: scenarios. A view of the fault table :data:`~gmdh_sklearn.damadics.FAULTS`.
+DGEN_MODES = {
+    f"f{fid}": "".join(mode[0].upper() for mode in info.modes)
+    for fid, info in _FAULT_TABLE.items()
 }
 
-#: Step-I modes DGen defines per fault (MODEL.md §4-§5.3): 44 scenarios.
-DGEN_MODES = {
-    "f1": "SMB",
-    "f2": "BI",
-    "f3": "I",
-    "f4": "I",
-    "f5": "I",
-    "f6": "I",
-    "f7": "SMB",
-    "f8": "SMB",
-    "f9": "I",
-    "f10": "SMB",
-    "f11": "BI",
-    "f12": "SMB",
-    "f13": "SMBI",
-    "f14": "SMB",
-    "f15": "B",
-    "f16": "SMB",
-    "f17": "BI",
-    "f18": "SMBI",
-    "f19": "SMB",
-}
+#: Row labels of the table, ``"f1"`` … ``"f19"``.
+FAULTS = tuple(DGEN_MODES)
 
 #: The seed's own Table 2 as published (MODEL.md §8.1, read from the page
 #: image). It is reference data from the paper, shown beside our result.
@@ -219,7 +187,9 @@ def table2(cells):
         if label not in LABELS:
             raise ValueError(f"Unknown label {label!r}; use one of {LABELS}.")
         table.loc[fault, mode] = label
-    table.insert(0, "description", [FAULTS[f][0] for f in table.index])
+    table.insert(
+        0, "description", [_FAULT_TABLE[int(f[1:])].name for f in table.index]
+    )
     return table
 
 
