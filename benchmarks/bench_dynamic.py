@@ -16,7 +16,8 @@ metrics are on the held-out last 2000 samples against the noisy measurement.
 the RRSE of the true noise-free plant output against the measurement.
 
 Baselines, fitted in the same run on the same data:
-* MLP-NARX: ``MLPRegressor(hidden_layer_sizes=(32,), early_stopping=True)``
+* MLP-NARX: ``NARXMLP`` (``gmdh_sklearn.damadics``) around
+  ``MLPRegressor(hidden_layer_sizes=(32,), early_stopping=True)``
   on standardised ``[y(k-1), y(k-2), u(k), u(k-1), u(k-2)]`` (series-
   parallel training), simulated recursively;
 * poly-NARX: degree-2 polynomial of the same regressors + ``RidgeCV``;
@@ -40,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gmdh_sklearn import DynamicGMDHRegressor
 from gmdh_sklearn._dynamic_neurons import IIRKind
+from gmdh_sklearn.damadics import NARXMLP, LagFeatures
 from gmdh_sklearn.utils import aprbs
 
 try:
@@ -48,7 +50,7 @@ except ImportError:  # the static estimator lives in another module
     GMDHRegressor = None
 
 N, N_ID = 6000, 4000
-NA = NB = 2
+NA = 2  # NARX lags of inputs and outputs
 STATIC_LAGS = 5
 
 
@@ -92,41 +94,6 @@ def oe_plant(rng, noise=0.05):
 # baselines
 
 
-def narx_design(U, y, na=NA, nb=NB):
-    L = max(na, nb)
-    n = len(y)
-    cols = [y[L - j : n - j] for j in range(1, na + 1)]
-    for i in range(U.shape[1]):
-        cols += [U[L - j : n - j, i] for j in range(nb + 1)]
-    return np.column_stack(cols), y[L:]
-
-
-def narx_free_run(model, U, y_start, na=NA, nb=NB):
-    """Recursive simulation; ``nan`` from the step the output exceeds 1e6."""
-    n = U.shape[0]
-    L = max(na, nb)
-    ys = np.empty(n)
-    ys[:L] = y_start[:L]
-    for k in range(L, n):
-        row = [ys[k - j] for j in range(1, na + 1)]
-        for i in range(U.shape[1]):
-            row += [U[k - j, i] for j in range(nb + 1)]
-        ys[k] = model.predict(np.asarray(row)[None])[0]
-        if not abs(ys[k]) < 1e6:
-            ys[k:] = np.nan
-            break
-    return ys
-
-
-def lagged_inputs(U, lags=STATIC_LAGS):
-    n = U.shape[0]
-    cols = []
-    for i in range(U.shape[1]):
-        for j in range(lags + 1):
-            cols.append(np.r_[np.full(j, U[0, i]), U[: n - j, i]])
-    return np.column_stack(cols)
-
-
 def fit_timed(model, *args, **kwargs):
     t0 = time.perf_counter()
     model.fit(*args, **kwargs)
@@ -135,21 +102,32 @@ def fit_timed(model, *args, **kwargs):
 
 def run_baselines(U, y):
     """Yield (name, fit time, free-run prediction over the whole record)."""
-    A, b = narx_design(U[:N_ID], y[:N_ID])
-    mlp = make_pipeline(
-        StandardScaler(),
-        MLPRegressor(
-            hidden_layer_sizes=(32,), early_stopping=True, max_iter=500, random_state=0
+    # NARXMLP: fitted series-parallel on the measured past, simulated in free
+    # run from zero past outputs (NaN from the step a simulation overflows).
+    mlp = NARXMLP(
+        NA,
+        estimator=make_pipeline(
+            StandardScaler(),
+            MLPRegressor(
+                hidden_layer_sizes=(32,),
+                early_stopping=True,
+                max_iter=500,
+                random_state=0,
+            ),
         ),
     )
-    yield "MLP-NARX (32)", fit_timed(mlp, A, b), narx_free_run(mlp, U, y)
-    poly = make_pipeline(StandardScaler(), PolynomialFeatures(2), RidgeCV())
-    yield "poly-NARX deg 2 + RidgeCV", fit_timed(poly, A, b), narx_free_run(poly, U, y)
+    t = fit_timed(mlp, U[:N_ID], y[:N_ID])
+    yield "MLP-NARX (32)", t, mlp.predict(U)
+    poly = NARXMLP(
+        NA,
+        estimator=make_pipeline(StandardScaler(), PolynomialFeatures(2), RidgeCV()),
+    )
+    t = fit_timed(poly, U[:N_ID], y[:N_ID])
+    yield "poly-NARX deg 2 + RidgeCV", t, poly.predict(U)
     if GMDHRegressor is not None:
-        L = lagged_inputs(U)
-        static = GMDHRegressor()
-        t = fit_timed(static, L[:N_ID], y[:N_ID])
-        yield f"static GMDHRegressor, u lags 0..{STATIC_LAGS}", t, static.predict(L)
+        static = make_pipeline(LagFeatures(STATIC_LAGS), GMDHRegressor())
+        t = fit_timed(static, U[:N_ID], y[:N_ID])
+        yield f"static GMDHRegressor, u lags 0..{STATIC_LAGS}", t, static.predict(U)
 
 
 DEFAULT = "dyn. GMDH iir (default: refinement=iv)"

@@ -89,13 +89,17 @@ def test_each_sequence_restarts_from_zero_past():
 
 def test_a_diverging_model_is_nan_or_bounded():
     u = np.r_[0.0, np.ones(59)]
-    y = _arx(u, a=1.5)  # unstable: 1.5**k overflows after ~1750 steps
+    y = _arx(u, a=1.5)  # unstable: the free run grows by 1.5 per step
     unbounded = NARXMLP(n_lag=1, estimator=LinearRegression()).fit(u[:, None], y)
+    assert unbounded.divergence_bound_ == pytest.approx(1e6 * np.std(y))
     pred = unbounded.predict(np.ones((3000, 1)))
     assert np.isnan(pred).any()
     first_nan = int(np.argmax(np.isnan(pred)))
-    assert 1000 < first_nan < 2500
+    assert first_nan > 60
     assert np.all(np.isfinite(pred[:first_nan])) and np.all(np.isnan(pred[first_nan:]))
+    # the last finite step lies within the bound, the next would leave it
+    last = abs(pred[first_nan - 1] - np.mean(y))
+    assert unbounded.divergence_bound_ / 1.5 < last <= unbounded.divergence_bound_
     bounded = unbounded.set_params(output_bound=10.0)
     pred = bounded.predict(np.ones((3000, 1)))
     assert np.all(np.abs(pred) <= 10.0) and pred[-1] == 10.0

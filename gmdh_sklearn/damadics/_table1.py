@@ -133,7 +133,8 @@ class NARXMLP(RegressorMixin, BaseEstimator):
     output_bound : float, default=None
         Clip every simulated output to ``[-output_bound, output_bound]``, so
         that a diverging model stays finite. None: no clip; a simulation
-        that overflows is NaN from that step to the end of its sequence.
+        that diverges (leaves ``divergence_bound_``) is NaN from that step
+        to the end of its sequence.
     random_state : int, RandomState instance or None, default=None
         Seed of the default MLP (unused when ``estimator`` is given).
 
@@ -141,6 +142,10 @@ class NARXMLP(RegressorMixin, BaseEstimator):
     ----------
     estimator_ : regressor
         The fitted model of the lag features.
+    divergence_bound_ : float
+        With ``output_bound=None``, a simulated output farther than this
+        from the mean training output counts as diverged: ``1e6`` times the
+        standard deviation of the training output (``1e6`` if that is 0).
     n_features_in_ : int
         Number of inputs seen during fit.
     feature_names_in_ : ndarray of shape (n_features_in_,)
@@ -218,6 +223,8 @@ class NARXMLP(RegressorMixin, BaseEstimator):
                 self.estimator_ = model.fit(self._features(X, y, groups), y)
         else:
             self.estimator_ = clone(self.estimator).fit(self._features(X, y, groups), y)
+        self._y_mean = float(np.mean(y))
+        self.divergence_bound_ = 1e6 * (float(np.std(y)) or 1.0)
         return self
 
     def predict(self, X, groups=None):
@@ -257,8 +264,8 @@ class NARXMLP(RegressorMixin, BaseEstimator):
                     yk = float(step(np.concatenate([lagged[k], past])[None, :]))
                     if bound is not None:
                         yk = min(max(yk, -bound), bound)
-                    elif not np.isfinite(yk):
-                        break  # diverged: NaN to the end of this sequence
+                    elif not abs(yk - self._y_mean) <= self.divergence_bound_:
+                        break  # diverged (or NaN): NaN to the end of the sequence
                     y_pred[k] = yk
                     past = np.concatenate([[yk], past[:-1]])
         return y_pred
