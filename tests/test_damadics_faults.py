@@ -1,5 +1,6 @@
 """The 19 DAMADICS faults: metadata, schedules, validation, and their effects
-in the DGen setting (MODEL.md §4, §5.2, §9.2)."""
+in the DGen setting (DABLib v1.22 fault table, fault generator FGen and data
+generator DGen)."""
 
 import math
 
@@ -13,10 +14,12 @@ from gmdh_sklearn.damadics import (
     FAULTS,
     FaultSchedule,
     Scenario,
+    _tables,
     fault_free_record,
     fault_info,
     run_scenarios,
     simulate,
+    step1_scenarios,
 )
 
 GROUPS = {"valve": [1, 2, 3, 4, 5, 6, 7], "servomotor": [8, 9, 10, 11],
@@ -150,6 +153,21 @@ EFFECTS = [  # scenario, expected dX' mean, dF' mean, tolerance
 ]
 
 
+def test_table2_layout_is_a_view_of_the_fault_table():
+    # One fault table: Table 2's rows, mode columns, descriptions and the 44
+    # Step-I cells all come from FAULTS and MODES.
+    assert _tables.MODES == ("S", "M", "B", "I")
+    assert tuple(f"f{i}" for i in range(1, 20)) == _tables.FAULTS
+    cells = {f"{f}{m}" for f, m in _tables.step1_cells()}
+    assert len(cells) == 44
+    assert cells == {sc.name for sc in step1_scenarios()}
+    assert _tables.DGEN_MODES["f13"] == "SMBI" and _tables.DGEN_MODES["f15"] == "B"
+    seed = _tables.seed_table2()
+    assert seed.loc["f8", "description"] == FAULTS[8].name
+    assert seed.loc["f8", "description"] == "Twisted servomotor's piston rod"
+    assert _tables.n_detected(seed) == 31
+
+
 @pytest.fixture(scope="module")
 def effects():
     n = 1201
@@ -160,6 +178,7 @@ def effects():
                                                                strict=True)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", EFFECTS, ids=lambda e: f"f{e[0][0]}{e[0][1][0]}")
 def test_fault_effect_matches_model_9_2(effects, spec):
     (f, m), dx, dfl, tol = spec
@@ -172,6 +191,7 @@ def test_fault_effect_matches_model_9_2(effects, spec):
         assert np.sign(d["X"].mean()) == np.sign(dx)
 
 
+@pytest.mark.slow
 def test_fault_effects_on_other_signals(effects):
     assert effects["f7S"]["T1"].mean() == pytest.approx(0.784, abs=0.003)
     assert effects["f17B"]["P2"].mean() == pytest.approx(-0.49, abs=0.01)

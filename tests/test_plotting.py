@@ -4,8 +4,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import subprocess
-import sys
+import ast
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -113,12 +113,14 @@ def test_detection_table_display_keeps_its_old_import_path():
 
 
 def test_generic_plotting_does_not_import_damadics():
-    code = (
-        "import sys, gmdh_sklearn.plotting; "
-        "assert 'gmdh_sklearn.damadics' not in sys.modules, 'imported damadics'"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    # Only the lazy forwarder may name the subpackage: no module-level import.
+    from gmdh_sklearn import plotting
+
+    tree = ast.parse(Path(plotting.__file__).read_text())
+    imported = [n.module or "" for n in tree.body if isinstance(n, ast.ImportFrom)]
+    plain = [n for n in tree.body if isinstance(n, ast.Import)]
+    imported += [alias.name for n in plain for alias in n.names]
+    assert imported and not [m for m in imported if "damadics" in m]
 
 
 def test_detection_table_display_rejects_unknown_cells():

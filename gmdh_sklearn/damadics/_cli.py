@@ -6,6 +6,7 @@ stderr, and writes a report folder (``report.md``, CSV tables, PNG figures).
 """
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -52,6 +53,15 @@ def build_parser():
         help="subset, e.g. 'f1,f18B,f17:incipient' or scenario numbers '1,29' "
         "(default: all 44)",
     )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help="run the parallel parts (scenario simulations, detector folds, "
+        "candidate chunks) on the dask.distributed scheduler at ADDRESS, e.g. "
+        "tcp://10.0.0.5:8786 (needs dask[distributed]; --n-jobs then defaults "
+        "to all workers)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument(
         "--model",
@@ -93,6 +103,30 @@ def config_from_args(args):
     return cfg
 
 
+def _use_dask(stack, address, cfg, *, n_jobs_given):
+    """Route joblib to the dask scheduler at ``address`` for the ``stack``'s life."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SystemExit(
+            "gmdh-damadics: error: --dask needs dask.distributed: "
+            "pip install 'dask[distributed]'."
+        ) from None
+    from joblib import parallel_config
+
+    try:
+        client = stack.enter_context(Client(address, timeout="30s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SystemExit(
+            f"gmdh-damadics: error: --dask: cannot connect to {address!r} ({exc}); "
+            "pass the address of a running dask scheduler."
+        ) from None
+    stack.enter_context(parallel_config(backend="dask"))
+    if not n_jobs_given:
+        cfg.n_jobs = -1  # every worker thread of the cluster
+    return client
+
+
 def main(argv=None):
     """Entry point of ``gmdh-damadics`` (and ``python -m gmdh_sklearn.damadics``).
 
@@ -130,7 +164,11 @@ def main(argv=None):
             f"long incipient scenarios time-compressed to {cfg.compressed_ramp:.0f} s "
             "ramps (use --full for 1-day ramps)"
         )
-    result = run_benchmark(cfg, progress=progress)
+    with contextlib.ExitStack() as stack:
+        if args.dask is not None:
+            _use_dask(stack, args.dask, cfg, n_jobs_given=args.n_jobs is not None)
+            progress(f"parallel parts run on the dask cluster at {args.dask}")
+        result = run_benchmark(cfg, progress=progress)
     # Wall clock of the whole command so far (numba compilation included).
     result.summary["runtime_s"] = result.timings["wall_s"] = time.perf_counter() - t0
 
