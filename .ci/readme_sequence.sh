@@ -9,7 +9,9 @@
 # empty namespace package, shadowed the editable install in every subprocess.
 # The plain editable install of .ci/run cannot see that.
 #
-# Usage: .ci/readme_sequence.sh  (runs on the committed state: it clones HEAD)
+# Usage: .ci/readme_sequence.sh  (runs on the committed state: it clones HEAD;
+# pip needs PyPI or a wheel cache). About 7 min on 2 busy cores, most of it the
+# test suite.
 set -euo pipefail
 REPO=$(cd "$(dirname "$0")/.." && pwd)
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/gmdh-readme.XXXXXX")
@@ -18,6 +20,7 @@ trap 'rm -rf "$WORK"' EXIT
 # not: downloads stay cached), so each run starts cold and leaves nothing.
 RUN_ENV=(env "XDG_CACHE_HOME=$WORK/cache" "MPLBACKEND=Agg")
 
+SECONDS=0
 git clone -q "$REPO" "$WORK/clone"
 python3 -m venv "$WORK/venv"
 BIN="$WORK/venv/bin"
@@ -45,4 +48,5 @@ if [ -e "$SITE/gmdh_sklearn" ]; then
     status=1
 fi
 "${RUN_ENV[@]}" "$BIN/python" -m pytest -q -p no:cacheprovider || status=$?
+echo "== README sequence: exit status $status after ${SECONDS} s"
 exit "$status"

@@ -6,13 +6,19 @@ hold the data, ``plot`` draws it and stores the artists (``figure_``,
 estimator. matplotlib is imported only inside ``plot`` so that the package
 works without it (``pip install "gmdh-sklearn[plot]"`` adds it).
 
-* :class:`ModelOutputDisplay` — system vs. model output (seed Fig. 8);
+* :class:`ModelOutputDisplay` — system vs. model output (as Fig. 8 of [1]_);
 * :class:`ResidualDisplay` — residuals with their thresholds, the alarms
-  and the fault window (seed Fig. 9);
+  and the fault window (as Fig. 9 of [1]_).
 
 The DAMADICS detection-table heat-map lives with the benchmark it belongs to,
 :class:`gmdh_sklearn.damadics.DetectionTableDisplay`; the name is still
 importable from here.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with dynamic
+   GMDH neural networks: application to the DAMADICS benchmark problem",
+   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
 """
 
 import numpy as np
@@ -41,7 +47,9 @@ def _as_1d(name, values, n=None):
 
 
 class ModelOutputDisplay:
-    """System output against the free-run model output (seed Fig. 8).
+    """System output against the free-run model output.
+
+    The plot of Fig. 8 of Mrugalski, Arinton & Korbicz (2003).
 
     Parameters
     ----------
@@ -119,7 +127,9 @@ class ModelOutputDisplay:
 
 
 class ResidualDisplay:
-    """Residuals with thresholds, alarms and the fault window (seed Fig. 9).
+    """Residuals with thresholds, alarms and the fault window.
+
+    The plot of Fig. 9 of Mrugalski, Arinton & Korbicz (2003).
 
     Parameters
     ----------

@@ -1,9 +1,10 @@
 """A fast, faithful simulator of the DAMADICS valve-actuator FDI benchmark.
 
-DAMADICS (EU RTN, Lublin sugar factory 2001-2003) is a control valve with a
+DAMADICS (EU RTN, Lublin sugar factory 2001-2003; benchmark study [2]_) is a
+control valve with a
 pneumatic servomotor and a smart positioner, with 19 faults, abrupt and
 incipient. This module reimplements the original Simulink library DABLib
-v1.22 block by block (``../shared/damadics/MODEL.md``): RK4 at 2.5 ms, the
+v1.22 [1]_ block by block: RK4 at 2.5 ms, the
 library's Memory feedbacks, backlash blocks and 35-ms positioner hold, the
 data generator DGen and fault generator FGen, and the transducers with their
 noise (sigma 1.414e-3 on every measurement). The time loop is compiled with
@@ -50,12 +51,38 @@ simulate_tank_loop(duration_s, faults=None, *, setpoint=0.5, h0=0.9,
     The actuator inside DABLib's closed-loop tank process (Example IV).
 NOISE_STD
     Measurement-noise standard deviation (normalised units).
+NARXMLP(n_lag=2, *, estimator=None, output_bound=None, random_state=None)
+    The MLP-NARX baseline of Table 1 [3]_: a regressor on lagged inputs and
+    outputs, simulated in free run (a scikit-learn estimator).
+LagFeatures(n_lag=2)
+    Transformer stacking the lags 0..n_lag of every column (a static
+    regressor on lagged inputs).
+DetectionTableDisplay(table, *, reference=None, modes=("S", "M", "B", "I"))
+    Heat-map of a Table-2-style detection table (needs matplotlib).
 
 Output columns: ``CV, P1, P2, T1, X, F`` (plus ``L`` for the tank loop,
 ``Pz, CVI, Ps`` when ``extended=True``), ``fault`` (active fault id, 0 if
 none) and ``fault_strength`` (its signed value). The same ``random_state``
 gives identical data, and the noise does not depend on the faults, so a
 faulty and a fault-free run with the same seed differ only by the fault.
+
+Parallel parts (the lanes of :func:`run_scenarios`, and everything
+``gmdh-damadics`` runs) are ``joblib.Parallel`` loops: inside
+``joblib.parallel_config(backend="dask")`` with a ``distributed.Client`` they
+run on that dask cluster with identical results (``gmdh-damadics --dask
+ADDRESS`` does this for the command line).
+
+References
+----------
+.. [1] M. Bartyś and M. Syfert, "Using DAMADICS Actuator Benchmark Library
+   (DABLib)", help file v1.22, Warsaw University of Technology, 2002 (and
+   the library DABLib.mdl v1.22 itself).
+.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras and J. Quevedo,
+   "Introduction to the DAMADICS actuator FDI benchmark study", Control
+   Engineering Practice 14(6), 2006, pp. 577–596.
+.. [3] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with dynamic
+   GMDH neural networks: application to the DAMADICS benchmark problem",
+   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
 
 Examples
 --------

@@ -28,8 +28,8 @@ class DetectionTableDisplay:
         ``DM_X``, ``DM_F,X``, ``ND`` or empty (no scenario), as returned by
         ``run_benchmark(...).table2``.
     reference : DataFrame, optional
-        A second table of the same layout (e.g. the published one of
-        Mrugalski, Arinton & Korbicz 2003), drawn beside.
+        A second table of the same layout (e.g. the published one [1]_),
+        drawn beside.
     modes : sequence of str, default=("S", "M", "B", "I")
         Mode columns to draw (abrupt small, medium, big; incipient).
 
@@ -40,10 +40,10 @@ class DetectionTableDisplay:
 
     References
     ----------
-    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Dynamic GMDH type neural
-       networks" / "Fault detection with dynamic GMDH neural networks:
-       application to the DAMADICS benchmark problem", Proc. IFAC
-       SAFEPROCESS 2003, Washington D.C., Table 2.
+    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
+       dynamic GMDH neural networks: application to the DAMADICS benchmark
+       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+       pp. 969–974 (Table 2).
 
     Examples
     --------

@@ -1,9 +1,20 @@
 """The 19 DAMADICS faults: metadata, DGen modes and FGen schedules.
 
-Everything here follows MODEL.md §4 (fault table, read from DABLib v1.22) and
-§5.2/§5.3 (fault generator FGen, DGen modes and time zones). The physical
-effect of each fault is implemented in :mod:`._actuator`; this module only
-describes the faults and turns schedules into signed fault values.
+The fault table (groups, ranges, directions, the modes the data generator
+DGen defines) and the fault generator FGen follow DABLib v1.22 [1]_, the
+names the benchmark definition [2]_. The physical effect of each fault is
+implemented in :mod:`._actuator`; this module only describes the faults and
+turns schedules into signed fault values. :mod:`._tables` lays Table 2 out
+from this table, it has none of its own.
+
+References
+----------
+.. [1] M. Bartyś and M. Syfert, "Using DAMADICS Actuator Benchmark
+   Library (DABLib)", help file v1.22, Warsaw University of Technology,
+   2002 (and the library DABLib.mdl v1.22 itself).
+.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras and J. Quevedo,
+   "Introduction to the DAMADICS actuator FDI benchmark study", Control
+   Engineering Practice 14(6), 2006, pp. 577–596.
 """
 
 from __future__ import annotations
@@ -42,7 +53,7 @@ _INCIPIENT = {
 
 @dataclass(frozen=True)
 class FaultInfo:
-    """Metadata of one DAMADICS fault (MODEL.md §4).
+    """Metadata of one DAMADICS fault (DABLib v1.22 fault table).
 
     Attributes
     ----------
@@ -230,7 +241,7 @@ def _fault_id(fault):
 
 @dataclass(frozen=True)
 class FaultSchedule:
-    """Fault-strength schedule of the DABLib fault generator FGen (MODEL §5.2).
+    """Fault-strength schedule of the DABLib v1.22 fault generator FGen.
 
     The signed fault value at time ``t`` (seconds) is::
 

@@ -1,12 +1,20 @@
-"""Table 2 of the seed paper: layout, the published reference, comparison.
+"""Table 2 of Mrugalski, Arinton & Korbicz (2003): layout, published values.
 
-Table 2 of Mrugalski, Arinton & Korbicz (SAFEPROCESS 2003) lists, for each
+Table 2 of [1]_ lists, for each
 of the 19 DAMADICS faults and each Step-I mode (abrupt small / medium / big,
 incipient), whether the fault was detected and by which residual:
 ``DM_F`` (residual of the flow model ``F = r_F(X, P1, P2, T1)``), ``DM_X``
 (residual of the rod-displacement model ``X = r_X(CV, P1, P2, T1)``),
 ``DM_F,X`` (both) or ``ND`` (not detected). A blank cell is a mode the
-DAMADICS data generator DGen does not define for that fault.
+DAMADICS data generator DGen does not define for that fault. Rows, columns
+and descriptions are a view of the fault table :data:`._faults.FAULTS`.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
+   dynamic GMDH neural networks: application to the DAMADICS benchmark
+   problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+   pp. 969–974.
 """
 
 import pandas as pd
@@ -34,10 +42,10 @@ DGEN_MODES = {
 #: Row labels of the table, ``"f1"`` … ``"f19"``.
 FAULTS = tuple(DGEN_MODES)
 
-#: The seed's own Table 2 as published (MODEL.md §8.1, read from the page
-#: image). It is reference data from the paper, shown beside our result.
-#: f10 abrupt S is blank in the seed's table (a Step-I scenario the seed did
-#: not report); it is shown as "–" and counts as not detected there.
+#: Table 2 of Mrugalski, Arinton & Korbicz (2003) as published: reference
+#: data from the paper, shown beside our result. f10 abrupt S is blank in the
+#: paper's table (a Step-I scenario it did not report); it is shown as "–"
+#: and counts as not detected there.
 SEED_TABLE2 = {
     ("f1", "S"): "DM_X",
     ("f1", "M"): "DM_F,X",
@@ -131,7 +139,7 @@ def detection_label(by_f, by_x):
 
 
 def table2(cells):
-    """Lay out per-scenario detection labels as the seed's Table 2.
+    """Lay out per-scenario detection labels as Table 2 of Mrugalski et al. (2003).
 
     Parameters
     ----------
@@ -194,7 +202,20 @@ def table2(cells):
 
 
 def seed_table2():
-    """The seed paper's published Table 2 (reference data), same layout.
+    """Table 2 as published by Mrugalski, Arinton & Korbicz (2003), same layout.
+
+    Returns
+    -------
+    table : DataFrame
+        As :func:`table2`.
+
+    References
+    ----------
+    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
+       dynamic GMDH neural networks: application to the DAMADICS benchmark
+       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+       pp. 969–974.
+
 
     Examples
     --------
@@ -219,14 +240,14 @@ def n_detected(table):
 
 
 def compare_table2(ours, seed=None):
-    """Our Table 2 beside the seed's: four mode columns each, side by side.
+    """Our Table 2 beside the published one: four mode columns each.
 
     Parameters
     ----------
     ours : DataFrame
         Output of :func:`table2`.
     seed : DataFrame, optional
-        Defaults to :func:`seed_table2`.
+        The reference table; defaults to :func:`seed_table2` (the paper's).
 
     Returns
     -------
@@ -234,7 +255,8 @@ def compare_table2(ours, seed=None):
         Columns ``description``, ``S``, ``M``, ``B``, ``I`` (ours) and
         ``seed S`` … ``seed I``; blank where DGen defines no scenario,
         ``"–"`` for a scenario that exists but has no result (not run here,
-        or not reported by the seed).
+        or not reported in the reference). The ``seed`` prefix names the
+        reference, Mrugalski, Arinton & Korbicz (2003) by default.
 
     Examples
     --------
