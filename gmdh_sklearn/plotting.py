@@ -49,12 +49,10 @@ def _as_1d(name, values, n=None):
 class ModelOutputDisplay:
     """System output against the free-run model output.
 
-    The plot of Fig. 8 of Mrugalski, Arinton & Korbicz (2003).
-
     Parameters
     ----------
     time : array-like of shape (n_samples,)
-        Time stamps (seconds).
+        Time of each sample in seconds, the x axis.
     y_true : array-like of shape (n_samples,)
         Measured system output.
     y_pred : array-like of shape (n_samples,)
@@ -128,8 +126,6 @@ class ModelOutputDisplay:
 
 class ResidualDisplay:
     """Residuals with thresholds, alarms and the fault window.
-
-    The plot of Fig. 9 of Mrugalski, Arinton & Korbicz (2003).
 
     Parameters
     ----------

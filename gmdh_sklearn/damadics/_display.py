@@ -40,10 +40,8 @@ class DetectionTableDisplay:
 
     References
     ----------
-    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
-       dynamic GMDH neural networks: application to the DAMADICS benchmark
-       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-       pp. 969–974 (Table 2).
+    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003,
+       pp. 969–974, Table 2.
 
     Examples
     --------

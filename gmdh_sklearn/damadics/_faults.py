@@ -9,11 +9,9 @@ from this table, it has none of its own.
 
 References
 ----------
-.. [1] M. Bartyś and M. Syfert, "Using DAMADICS Actuator Benchmark
-   Library (DABLib)", help file v1.22, Warsaw University of Technology,
-   2002 (and the library DABLib.mdl v1.22 itself).
-.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras and J. Quevedo,
-   "Introduction to the DAMADICS actuator FDI benchmark study", Control
+.. [1] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
+   (DABLib)", help file v1.22, Warsaw University of Technology, 2002.
+.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras, J. Quevedo, Control
    Engineering Practice 14(6), 2006, pp. 577–596.
 """
 

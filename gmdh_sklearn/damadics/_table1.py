@@ -23,9 +23,7 @@ samples of each record are the start-up transient of the actuator).
 
 References
 ----------
-.. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with dynamic
-   GMDH neural networks: application to the DAMADICS benchmark problem",
-   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 """
 
 import time
@@ -153,10 +151,7 @@ class NARXMLP(RegressorMixin, BaseEstimator):
 
     References
     ----------
-    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
-       dynamic GMDH neural networks: application to the DAMADICS benchmark
-       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-       pp. 969–974.
+    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 
     Examples
     --------

@@ -11,10 +11,7 @@ and descriptions are a view of the fault table :data:`._faults.FAULTS`.
 
 References
 ----------
-.. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
-   dynamic GMDH neural networks: application to the DAMADICS benchmark
-   problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-   pp. 969–974.
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 """
 
 import pandas as pd
@@ -204,18 +201,12 @@ def table2(cells):
 def seed_table2():
     """Table 2 as published by Mrugalski, Arinton & Korbicz (2003), same layout.
 
+    The reference data of the paper (see the module references).
+
     Returns
     -------
     table : DataFrame
         As :func:`table2`.
-
-    References
-    ----------
-    .. [1] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with
-       dynamic GMDH neural networks: application to the DAMADICS benchmark
-       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-       pp. 969–974.
-
 
     Examples
     --------
