@@ -1,8 +1,13 @@
-"""Command line ``gmdh-damadics``: the DAMADICS Step-I benchmark of the seed.
+"""Command line ``gmdh-damadics``: the DAMADICS Step-I benchmark, as in [1]_.
 
 Runs the whole pipeline of :mod:`gmdh_sklearn.damadics._benchmark`, prints
-Table 1, Table 2 (beside the seed's) and a summary on stdout, progress on
+Table 1, Table 2 (beside the published one) and a summary on stdout, progress on
 stderr, and writes a report folder (``report.md``, CSV tables, PNG figures).
+``--dask ADDRESS`` runs the parallel parts on a dask.distributed cluster.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 """
 
 import argparse
@@ -67,7 +72,7 @@ def build_parser():
         "--model",
         choices=("dynamic", "static"),
         default="dynamic",
-        help="residual generator: dynamic GMDH (default, the seed's) or static GMDH "
+        help="residual generator: dynamic GMDH (default, as the paper) or static GMDH "
         "on lagged inputs (for comparison)",
     )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
@@ -186,7 +191,7 @@ def main(argv=None):
     print(table1_markdown(result.table1), file=out)
     print(
         "\n## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
-        "the seed paper)\n",
+        "Mrugalski, Arinton & Korbicz 2003)\n",
         file=out,
     )
     print(table2_markdown(result), file=out)
