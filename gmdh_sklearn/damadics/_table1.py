@@ -49,7 +49,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from .._segments import check_groups, segment_bounds, segment_pairs
 
 
-def lag_matrix(U, n_lag, *, groups=None):
+def lag_matrix(U, n_lag, groups=None):
     """Stack ``U(k), U(k-1), …, U(k-n_lag)`` column blocks, per sequence.
 
     Before the start of each sequence the first sample is repeated, so the
