@@ -12,18 +12,21 @@ import pytest
 SHARED_DIR = Path(__file__).resolve().parents[1].parent / "shared"
 
 #: Slow tests in modules that do not mark themselves: module -> (fixture or
-#: None for every test, why it is slow).
+#: test name, or None for every test; why it is slow).
 _SLOW_BY_MODULE = {
     "test_examples.py": (None, "each example runs in a subprocess (imports, fits)"),
+    "test_fuzz.py": (None, "hypothesis: 100 examples per entry point"),
     "test_cli.py": ("report", "the report fixture runs gmdh-damadics end to end"),
+    "test_cli.py::": ("test_python_m_entry_point_help", "a subprocess"),
 }
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        rule = _SLOW_BY_MODULE.get(item.path.name)
-        if rule is not None and (rule[0] is None or rule[0] in item.fixturenames):
-            item.add_marker(pytest.mark.slow(reason=rule[1]))
+        for key in (item.path.name, item.path.name + "::"):
+            rule = _SLOW_BY_MODULE.get(key)
+            if rule is not None and rule[0] in (None, item.name, *item.fixturenames):
+                item.add_marker(pytest.mark.slow(reason=rule[1]))
 
 
 @pytest.fixture(scope="session")
