@@ -117,7 +117,7 @@ def test_block_max_bounds_alarms_per_window(train):
     assert windows.mean() <= 2 * 0.05
     # per window, not per sample: a much higher threshold than the quantile
     quantile = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05)
-    assert det.threshold_ > quantile.fit(train).threshold_
+    assert np.all(det.thresholds_ > quantile.fit(train).thresholds_)
 
 
 @pytest.mark.parametrize(("faulty", "quiet"), [("y2", "y1"), ("y1", "y2")])
@@ -144,9 +144,12 @@ def test_persistence_filter_and_washout(fitted):
     assert np.all(short[500:503] == -1) and np.all(long_[495:510] == 1)
     assert np.all(long_[700:704] == 1) and np.all(long_[704:] == -1)
     # against a manual filter on the transform output
-    s = np.max(np.abs(det.transform(X)) / det.scales_, axis=1) > det.threshold_
+    # (persistence per residual, then any residual)
+    s = np.abs(det.transform(X)) > det.thresholds_
     s[: det.washout_] = False
-    manual = np.array([s[max(k - 4, 0) : k + 1].all() and k >= 4 for k in range(1000)])
+    manual = np.array(
+        [s[max(k - 4, 0) : k + 1].all(axis=0).any() and k >= 4 for k in range(1000)]
+    )
     assert_array_equal(long_ == -1, manual)
 
 
@@ -171,7 +174,8 @@ def test_washout_auto_and_groups_at_predict(fitted, train):
     assert fitted.washout_ == 40
     X = plant(400, seed=5)
     raw = np.max(np.abs(fitted.transform(X)) / fitted.scales_, axis=1)
-    assert raw[0] > 10 * fitted.threshold_  # the cold start really is large
+    # the cold start really is large
+    assert raw[0] > 10 * fitted.statistic_thresholds_.max()
     assert np.all(fitted.predict(X)[:40] == 1)
     groups = np.r_[np.zeros(200), np.ones(200)]
     pred = fitted.predict(X, groups=groups)
@@ -195,15 +199,19 @@ def test_decision_score_predict_consistency(fitted):
     assert_allclose(decision, scores - fitted.offset_)
     assert_array_equal(fitted.predict(X), np.where(decision < 0, -1, 1))
     assert fitted.predict(X).dtype.kind == "i"
-    assert fitted.offset_ == -fitted.threshold_
-    assert_allclose(fitted.thresholds_, fitted.threshold_ * fitted.scales_)
-    assert fitted.threshold_ == fitted.calibrated_threshold_
+    assert fitted.offset_ == -1.0
+    assert_allclose(fitted.thresholds_, fitted.statistic_thresholds_ * fitted.scales_)
+    assert_array_equal(fitted.statistic_thresholds_, fitted.calibrated_thresholds_)
+    # predict is the OR of the per-residual alarms
+    assert_array_equal(
+        fitted.predict(X) == -1, fitted.predict_residual_alarms(X).any(axis=1)
+    )
 
 
 def test_threshold_scale_multiplies(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, threshold_scale=1.5).fit(train)
-    assert det.threshold_ == pytest.approx(1.5 * fitted.calibrated_threshold_)
-    assert det.calibrated_threshold_ == pytest.approx(fitted.calibrated_threshold_)
+    assert_allclose(det.statistic_thresholds_, 1.5 * fitted.calibrated_thresholds_)
+    assert_allclose(det.calibrated_thresholds_, fitted.calibrated_thresholds_)
 
 
 def test_set_output_pandas_keeps_index(train):
@@ -248,7 +256,7 @@ def test_plain_linear_regression_arrays_default_outputs():
     assert np.mean(det.predict(Xf)[700:] == -1) > 0.99
     # list of outputs: inputs are all other columns
     det2 = FaultDetector(LinearRegression(), outputs=[3]).fit(X)
-    assert_allclose(det2.threshold_, det.threshold_)
+    assert_allclose(det2.thresholds_, det.thresholds_)
     assert FaultDetector(LinearRegression(), outputs=[2, 3]).fit(X).outputs_ == {
         "x2": ["x0", "x1"], "x3": ["x0", "x1"]}
 
@@ -265,12 +273,12 @@ def test_fault_labels_exclude_rows_and_split_the_record(train):
     ref = FaultDetector(FirstOrderOE(), OUTPUTS).fit(
         X[keep], groups=np.r_[np.zeros(1000), np.ones(1800)]
     )
-    assert det.threshold_ == pytest.approx(ref.threshold_)
+    assert_allclose(det.thresholds_, ref.thresholds_)
     assert_allclose(det.scales_, ref.scales_)
     assert det.calibration_["n_fault_free"] == 2800
     # and a threshold as if the fault were not there
     clean = FaultDetector(FirstOrderOE(), OUTPUTS).fit(train)
-    assert det.threshold_ == pytest.approx(clean.threshold_, rel=0.2)
+    assert_allclose(det.thresholds_, clean.thresholds_, rtol=0.2)
 
 
 def test_groups_make_group_folds(train):
@@ -292,7 +300,7 @@ def test_cv_splitter_and_iterable(train):
 
 def test_n_jobs_gives_identical_results(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, n_jobs=2).fit(train)
-    assert det.threshold_ == fitted.threshold_
+    assert_array_equal(det.thresholds_, fitted.thresholds_)
     assert_allclose(det.oof_residuals_, fitted.oof_residuals_)
 
 
@@ -316,7 +324,8 @@ def test_too_few_calibration_samples_warns(train):
     with pytest.warns(UserWarning, match="calibration samples"):
         det.fit(train.iloc[:600])
     assert not det.calibration_["exact"]
-    assert det.calibrated_threshold_ == np.nanmax(det.oof_scores_)
+    # never silently: the warning says so, and the thresholds are the maxima
+    assert_allclose(det.calibrated_thresholds_, np.nanmax(det.oof_statistics_, axis=0))
 
 
 def _three_scenarios():
@@ -338,18 +347,18 @@ def test_grid_search_with_detection_scorer():
     X, y, groups = _three_scenarios()
     search = GridSearchCV(
         FaultDetector(FirstOrderOE(), OUTPUTS, cv=3),
-        {"threshold_scale": [1.0, 50.0], "min_alarm_duration": [1, 3]},
+        {"threshold_scale": [1.0, 50.0], "false_alarm_rate": [0.01, 0.0005]},
         scoring=make_detection_scorer("f1", tolerance=20),
         cv=LeaveOneGroupOut(),
     )
     search.fit(X, y, groups=groups)
-    # threshold_scale=50 misses the 10-sigma faults; persistence removes the
-    # isolated false alarms: both faults found with no false alarm run (F1 = 1;
-    # the healthy fold has no event, F1 = zero_division = 0)
-    assert search.best_params_ == {"threshold_scale": 1.0, "min_alarm_duration": 3}
+    # threshold_scale=50 misses the 10-sigma faults (F1 = 0); at scale 1 both
+    # faults are found, with a few false-alarm blips at the calibrated rate
+    # (persistence is calibrated too, so it no longer lowers that rate)
+    assert search.best_params_["threshold_scale"] == 1.0
     best = search.best_index_
-    assert search.cv_results_["split1_test_score"][best] == 1.0
-    assert search.cv_results_["split2_test_score"][best] == 1.0
+    assert search.cv_results_["split1_test_score"][best] > 0.3
+    assert search.cv_results_["split2_test_score"][best] > 0.6
     assert np.all(search.cv_results_["mean_test_score"][[1, 3]] == 0.0)
 
 
@@ -447,7 +456,7 @@ def test_detector_properties(
     assert pred.shape == (n,) and set(np.unique(pred)) <= {-1, 1}
     assert np.all(pred[: washout + min_alarm_duration - 1] == 1)
     assert_allclose(det.decision_function(Xt), det.score_samples(Xt) - det.offset_)
-    assert np.isfinite(det.threshold_) and det.threshold_ >= 0
+    assert np.all(np.isfinite(det.thresholds_)) and np.all(det.thresholds_ >= 0)
     alarms = det.predict_residual_alarms(Xt)
     assert alarms.shape == (n, 1) and alarms.dtype == bool
     # one residual: its alarms are exactly predict's
@@ -507,3 +516,234 @@ def test_metadata_routing_carries_groups_to_fit():
     # one fold per experiment; 3 fault-free stretches, washout after each
     assert info["n_folds"] == 3 and info["n_fault_free"] == 3300
     assert info["n_scores"] == 3300 - 3 * 40
+
+
+# ---------------------------------------------------------------------------
+# issue 8: bad input in the detector
+# ---------------------------------------------------------------------------
+def _h_record():
+    from gmdh_sklearn.damadics import fault_free_record
+
+    return fault_free_record(1500, random_state=0)[["CV", "P1", "P2", "T1", "X", "F"]]
+
+
+def test_issue8_case01_default_outputs_string_columns():
+    H = _h_record()
+    det = FaultDetector(LinearRegression()).fit(H)  # documented: last column
+    assert det.outputs_ == {"F": ["CV", "P1", "P2", "T1", "X"]}
+    assert det.get_feature_names_out().tolist() == ["residual_F"]
+    assert det.predict(H).shape == (1500,)
+
+
+def test_issue8_case02_nan_groups_rejected():
+    H = _h_record()
+    det = FaultDetector(LinearRegression()).fit(H)
+    bad = np.r_[np.zeros(750), np.full(750, np.nan)]
+    for method in (det.predict, det.transform, det.decision_function,
+                   det.predict_residual_alarms):
+        with pytest.raises(ValueError, match="missing or infinite label"):
+            method(H, groups=bad)
+    with pytest.raises(ValueError, match="missing or infinite label"):
+        FaultDetector(LinearRegression()).fit(H, groups=bad)
+    lists = np.empty(1500, dtype=object)
+    lists[:] = [[0]] * 1500
+    with pytest.raises(ValueError, match="unhashable"):
+        det.predict(H, groups=lists)
+
+
+def test_issue8_case13_cv_indices_outside_the_data():
+    H = _h_record()
+    cv = [(np.arange(100), np.arange(5000, 5100))]
+    with pytest.raises(ValueError, match="cv fold 0 has test indices outside"):
+        FaultDetector(LinearRegression(), ["F"], cv=cv).fit(H)
+    cv = [(np.arange(-5, 100), np.arange(200, 300))]
+    with pytest.raises(ValueError, match="train indices outside"):
+        FaultDetector(LinearRegression(), ["F"], cv=cv).fit(H)
+
+
+# ---------------------------------------------------------------------------
+# per-residual calibration, accumulating statistics
+# ---------------------------------------------------------------------------
+def test_one_residuals_tail_never_sets_anothers_band(train):
+    """A residual with a heavy out-of-fold tail keeps its own band."""
+    X = train.copy()
+    rng = np.random.default_rng(3)
+    spikes = rng.choice(3000, 60, replace=False)
+    X.loc[spikes, "y2"] += 0.5  # y2 has 25-sigma outliers, y1 none
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05).fit(X)
+    clean = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05).fit(train)
+    # y1's band is what it is without y2's outliers (within sampling noise)
+    assert det.statistic_thresholds_[0] == pytest.approx(
+        clean.statistic_thresholds_[0], rel=0.15
+    )
+    assert det.statistic_thresholds_[0] < 4  # not pulled to y2's 25 scales
+    # jointly: the whole detector meets the rate on the calibration data
+    oof = det.oof_statistics_
+    ok = ~np.isnan(oof[:, 0])
+    any_alarm = np.any(oof[ok] > det.statistic_thresholds_, axis=1)
+    assert any_alarm.mean() <= 0.05
+
+
+def test_calibrate_joint_known_answer():
+    from gmdh_sklearn._thresholds import calibrate_joint
+
+    a = np.arange(1.0, 11.0)  # residual 0: 1..10
+    b = 10 * a[::-1]  # residual 1: 100..10, reversed in time
+    seg = np.zeros(10, dtype=int)
+    thr, info = calibrate_joint(np.column_stack([a, b]), seg, false_alarm_rate=0.3)
+    # joint rank of each sample = max(rank_a, rank_b) = max(k, 11 - k), k=1..10
+    # -> sorted 6,6,7,7,8,8,9,9,10,10; conformal rank ceil(11 * 0.7) = 8 -> 9
+    assert info["rank"] == 8 and info["common_rank"] == 9
+    assert_allclose(thr, [9.0, 90.0])
+    assert info["n_scores"] == 10 and info["exact"]
+    # alarms on the calibration data: rank > 9 in either residual, 2 of 10
+    alarms = (a > thr[0]) | (b > thr[1])
+    assert alarms.sum() == 2
+
+
+def test_evaluate_residuals_known_answers():
+    from gmdh_sklearn._thresholds import evaluate_residuals
+
+    z = np.array([1.0, 1.0, 1.0, -3.0, 0.0, 2.0])
+    seg = np.array([0, 0, 0, 0, 1, 1])
+    assert_allclose(evaluate_residuals(z, seg)[:, 0], np.abs(z))
+    # EWMA with window 3 -> lambda 0.5, restarted at the new segment
+    e = evaluate_residuals(z, seg, statistic="ewma", window=3)[:, 0]
+    assert_allclose(e, [0.5, 0.75, 0.875, 1.0625, 0.0, 1.0])
+    # CUSUM with drift 0.5: S+ 0.5, 1, 1.5, 0 | 0, 1.5; S- 0, 0, 0, 2.5 | 0, 0
+    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5)[:, 0]
+    assert_allclose(c, [0.5, 1.0, 1.5, 2.5, 0.0, 1.5])
+    # washout: the memory starts after it
+    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5, washout=2)[:, 0]
+    assert_allclose(c, [0.0, 0.0, 0.5, 2.5, 0.0, 0.0])
+    assert z[3] == -3.0  # input not modified
+
+
+@pytest.mark.parametrize("statistic", ["ewma", "cusum"])
+def test_accumulating_statistic_meets_the_rate(train, statistic):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, statistic=statistic,
+                        calibration="block_max", block_length=100,
+                        false_alarm_rate=0.05).fit(train)
+    fresh = plant(40000, seed=11)
+    alarms = det.predict(fresh) == -1
+    windows = alarms[: 40000 // 100 * 100].reshape(-1, 100).any(axis=1)
+    assert windows.mean() <= 2 * 0.05
+    assert det.calibration_["statistic"] == statistic
+
+
+def test_small_bias_missed_by_instant_caught_by_accumulating():
+    """Package data with plant-like sensor noise (PLANT_NOISE): a persistent
+    flow-sensor bias of one noise sigma (-0.05, as injected in the real
+    record) is invisible per sample; an EWMA or a CUSUM, calibrated to the
+    same per-window false-alarm rate, catches it."""
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import PolynomialFeatures
+
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_record
+
+    cols = ["CV", "P1", "P2", "T1", "X", "F"]
+    train = pd.concat(
+        [fault_free_record(1200, random_state=s, noise=PLANT_NOISE)[cols]
+         for s in range(4)], ignore_index=True)
+    groups = np.repeat(np.arange(4), 1200)
+    test = fault_free_record(1800, random_state=9, noise=PLANT_NOISE)[cols]
+    test.loc[900:, "F"] -= PLANT_NOISE["F"]
+    common = {"outputs": {"F": ["X", "P1", "P2", "T1"]}, "cv": 4, "washout": 60,
+              "calibration": "block_max", "block_length": 300,
+              "false_alarm_rate": 0.1}
+    share = {}
+    for stat in ("instant", "ewma", "cusum"):
+        det = FaultDetector(
+            make_pipeline(PolynomialFeatures(3), LinearRegression()),
+            statistic=stat, window=60, drift=0.5, **common,
+        ).fit(train, groups=groups)
+        a = det.predict(test) == -1
+        share[stat] = (a[60:900].mean(), a[900:].mean())
+    assert share["instant"][1] < 0.05, share
+    assert share["ewma"][1] > 0.3, share
+    assert share["cusum"][1] > 0.8, share
+    assert all(pre < 0.02 for pre, _ in share.values()), share
+
+
+# ---------------------------------------------------------------------------
+# ResidualGenerator
+# ---------------------------------------------------------------------------
+def test_residual_generator_named_residuals_same_output(train):
+    from gmdh_sklearn import ResidualGenerator
+
+    gen = ResidualGenerator(
+        LinearRegression(),
+        {"y1_a": ("y1", ["u1"]), "y1_b": ("y1", ["u2"]), "y2": ["u2"]},
+    ).fit(train)
+    assert gen.get_feature_names_out().tolist() == [
+        "residual_y1_a", "residual_y1_b", "residual_y2"]
+    assert gen.measured_ == {"y1_a": "y1", "y1_b": "y1", "y2": "y2"}
+    r = gen.transform(train)
+    pred = gen.estimators_["y1_b"].predict(train[["u2"]].to_numpy())
+    assert_allclose(r[:, 1], train["y1"] - pred)
+    # the detector takes a generator whole
+    det = FaultDetector(gen, cv=3).fit(train)
+    assert det.get_feature_names_out().tolist() == gen.get_feature_names_out().tolist()
+    with pytest.raises(ValueError, match="outputs=None"):
+        FaultDetector(gen, OUTPUTS).fit(train)
+    with pytest.raises(ValueError, match="names a residual twice"):
+        ResidualGenerator(LinearRegression(), ["y1", "y1"]).fit(train)
+
+
+def test_residual_generator_routes_groups():
+    from gmdh_sklearn import ResidualGenerator
+
+    X = plant(1000, seed=12)
+    groups = np.r_[np.zeros(500), np.ones(500)]
+    gen = ResidualGenerator(FirstOrderOE(), OUTPUTS).fit(X, groups=groups)
+    # legacy (routing off): FirstOrderOE accepts groups, so it restarts at 500
+    assert_allclose(gen.transform(X, groups=groups)[500:], gen.transform(X.iloc[500:]))
+    with config_context(enable_metadata_routing=True):
+        est = FirstOrderOE().set_fit_request(groups=True).set_predict_request(
+            groups=True)
+        gen2 = ResidualGenerator(est, OUTPUTS).fit(X, groups=groups)
+        r2 = gen2.transform(X, groups=groups)
+    assert_allclose(r2, gen.transform(X, groups=groups))
+    # a model without groups is simulated once per segment
+    lin = ResidualGenerator(LinearRegression(), OUTPUTS).fit(X)
+    assert_allclose(lin.transform(X, groups=groups), lin.transform(X))
+
+
+def test_one_failed_experiment_warns_and_keeps_other_bands():
+    """A model that fails on one held-out record must not silently widen the
+    band: the detector names the record; the other residual's band is kept."""
+    X = plant(3000, seed=0)
+    X.loc[2200:2219, "y2"] += 1.0  # the model fails on record 4 (50 sigmas)
+    groups = np.repeat(np.arange(6), 500)
+    with pytest.warns(UserWarning, match=r"residual 'y2'.*experiment\(s\) \[4\]"):
+        det = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(X, groups=groups)
+    clean = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(
+        plant(3000, seed=0), groups=groups
+    )
+    assert det.thresholds_[0] == pytest.approx(clean.thresholds_[0], rel=0.15)
+
+
+def _heteroscedastic_plant(n, seed):
+    df = plant(n, seed, noise=0.0)
+    rng = np.random.default_rng(seed + 100)
+    df["y1"] += 0.02 * rng.normal(size=n)
+    df["y2"] += (0.005 + 0.08 * (df["u2"] > 0.3)) * rng.normal(size=n)
+    return df
+
+
+def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
+    train = _heteroscedastic_plant(6000, 0)
+    kw = {"calibration": "block_max", "block_length": 100, "false_alarm_rate": 0.05}
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, band="adaptive", **kw).fit(train)
+    fresh = _heteroscedastic_plant(40000, 1)
+    alarms = det.predict(fresh) == -1
+    windows = alarms[: 40000 // 100 * 100].reshape(-1, 100).any(axis=1)
+    assert windows.mean() <= 2 * 0.05
+    bands = det.bands(fresh)
+    noisy = (fresh["u2"] > 0.3).to_numpy()
+    # y2's band is wider where its noise is, y1's (homoscedastic) barely moves
+    assert np.median(bands[noisy, 1]) > 1.3 * np.median(bands[~noisy, 1])
+    assert np.median(bands[noisy, 0]) < 1.2 * np.median(bands[~noisy, 0])
+    const = FaultDetector(FirstOrderOE(), OUTPUTS, **kw).fit(train)
+    assert_allclose(const.bands(fresh), np.broadcast_to(const.thresholds_, (40000, 2)))
+    assert len(det.scale_models_) == 2 and const.scale_models_ is None

@@ -59,6 +59,12 @@ LagFeatures(n_lag=2)
     regressor on lagged inputs).
 DetectionTableDisplay(table, *, reference=None, modes=("S", "M", "B", "I"))
     Heat-map of a Table-2-style detection table (needs matplotlib).
+PLANT_NOISE
+    Sensor-noise sigmas measured on the real actuator (``noise=PLANT_NOISE``).
+benchmark_detector(config=None, **overrides)
+    The unfitted FaultDetector of the ``gmdh-damadics`` benchmark.
+identification_data(config=None)
+    Its identification records ``(X, groups)``.
 
 Output columns: ``CV, P1, P2, T1, X, F`` (plus ``L`` for the tank loop,
 ``Pz, CVI, Ps`` when ``extended=True``), ``fault`` (active fault id, 0 if
@@ -94,10 +100,12 @@ Examples
 True
 """
 
+from ._benchmark import benchmark_detector, identification_data
 from ._display import DetectionTableDisplay
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
 from ._scenarios import (
     NOISE_STD,
+    PLANT_NOISE,
     Scenario,
     dgen_inputs,
     fault_free_record,
@@ -114,14 +122,17 @@ __all__ = [
     "MODES",
     "NARXMLP",
     "NOISE_STD",
+    "PLANT_NOISE",
     "DetectionTableDisplay",
     "FaultInfo",
     "FaultSchedule",
     "LagFeatures",
     "Scenario",
+    "benchmark_detector",
     "dgen_inputs",
     "fault_free_record",
     "fault_info",
+    "identification_data",
     "run_scenario",
     "run_scenarios",
     "simulate",
