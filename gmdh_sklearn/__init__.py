@@ -8,6 +8,7 @@ simulator of the DAMADICS valve-actuator benchmark (:mod:`gmdh_sklearn.damadics`
 from . import _numba_cache  # noqa: F401
 from ._detector import FaultDetector
 from ._dynamic import DynamicGMDHRegressor
+from ._isolator import FaultIsolator
 from ._residuals import ResidualGenerator
 from ._static import GMDHRegressor
 
@@ -16,6 +17,7 @@ __version__ = "0.1.0"
 __all__ = [
     "DynamicGMDHRegressor",
     "FaultDetector",
+    "FaultIsolator",
     "GMDHRegressor",
     "ResidualGenerator",
     "__version__",

@@ -8,11 +8,13 @@ reason}}``). GMDHRegressor passes every check with no expected failure.
 
 import pytest
 from sklearn.linear_model import LinearRegression
+from sklearn.tree import DecisionTreeClassifier
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from gmdh_sklearn import (
     DynamicGMDHRegressor,
     FaultDetector,
+    FaultIsolator,
     GMDHRegressor,
     ResidualGenerator,
 )
@@ -33,6 +35,13 @@ ESTIMATORS = [
     # tests/test_detector.py runs it with DynamicGMDHRegressor.
     FaultDetector(LinearRegression()),
     ResidualGenerator(LinearRegression()),
+    # The checks' rows are i.i.d. samples, not time: one-sample windows and
+    # no smoothing make every row its own sample (tests/test_isolator.py
+    # checks the windows); a tree instead of the default gradient boosting
+    # keeps the ~55 checks under a second. No expected failure.
+    FaultIsolator(
+        classifier=DecisionTreeClassifier(random_state=0), windows=(1,), smoothing=1
+    ),
 ]
 
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.
