@@ -1,8 +1,11 @@
-"""Tests of gmdh_sklearn.plotting (Agg backend)."""
+"""Tests of gmdh_sklearn.plotting and the DAMADICS detection-table display (Agg)."""
 
 import matplotlib
 
 matplotlib.use("Agg")
+
+import ast
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -11,12 +14,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gmdh_sklearn.damadics import DetectionTableDisplay
 from gmdh_sklearn.damadics._tables import seed_table2, table2
-from gmdh_sklearn.plotting import (
-    DetectionTableDisplay,
-    ModelOutputDisplay,
-    ResidualDisplay,
-)
+from gmdh_sklearn.plotting import ModelOutputDisplay, ResidualDisplay
 
 
 @pytest.fixture(autouse=True)
@@ -102,6 +102,25 @@ def test_detection_table_display_heatmap_codes():
     assert np.ma.is_masked(img[rows.index("f3"), 0])  # no scenario
     texts = {t.get_text() for t in d.axes_[1].texts}
     assert {"F", "X", "F,X", "ND"} <= texts
+
+
+def test_detection_table_display_keeps_its_old_import_path():
+    from gmdh_sklearn import plotting
+
+    assert plotting.DetectionTableDisplay is DetectionTableDisplay
+    with pytest.raises(AttributeError, match="no attribute 'Nope'"):
+        plotting.Nope  # noqa: B018
+
+
+def test_generic_plotting_does_not_import_damadics():
+    # Only the lazy forwarder may name the subpackage: no module-level import.
+    from gmdh_sklearn import plotting
+
+    tree = ast.parse(Path(plotting.__file__).read_text())
+    imported = [n.module or "" for n in tree.body if isinstance(n, ast.ImportFrom)]
+    plain = [n for n in tree.body if isinstance(n, ast.Import)]
+    imported += [alias.name for n in plain for alias in n.names]
+    assert imported and not [m for m in imported if "damadics" in m]
 
 
 def test_detection_table_display_rejects_unknown_cells():

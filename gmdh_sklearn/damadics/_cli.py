@@ -1,16 +1,22 @@
-"""Command line ``gmdh-damadics``: the DAMADICS Step-I benchmark of the seed.
+"""Command line ``gmdh-damadics``: the DAMADICS Step-I benchmark, as in [1]_.
 
 Runs the whole pipeline of :mod:`gmdh_sklearn.damadics._benchmark`, prints
-Table 1, Table 2 (beside the seed's) and a summary on stdout, progress on
+Table 1, Table 2 (beside the published one) and a summary on stdout, progress on
 stderr, and writes a report folder (``report.md``, CSV tables, PNG figures).
 
 Every argument is checked before any work (:func:`validate_args`): a bad
 one ends the command with exit status 2 and one line on stderr. Should the
 report still fail to be written at the end, it goes to a fallback folder
-that the message names, so a long run is never lost.
+that the message names, so a long run is never lost. ``--dask ADDRESS`` runs
+the parallel parts on a dask.distributed cluster.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 """
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
@@ -74,12 +80,21 @@ def build_parser():
         help="subset, e.g. 'f1,f18B,f17:incipient' or scenario numbers '1,29' "
         "(default: all 44)",
     )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help="run the parallel parts (scenario simulations, detector folds, "
+        "candidate chunks) on the dask.distributed scheduler at ADDRESS, e.g. "
+        "tcp://10.0.0.5:8786 (needs dask[distributed]; --n-jobs then defaults "
+        "to all workers)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument(
         "--model",
         choices=("dynamic", "static"),
         default="dynamic",
-        help="residual generator: dynamic GMDH (default, the seed's) or static GMDH "
+        help="residual generator: dynamic GMDH (default, as the paper) or static GMDH "
         "on lagged inputs (for comparison)",
     )
     p.add_argument(
@@ -216,6 +231,30 @@ def config_from_args(args):
     return cfg
 
 
+def _use_dask(stack, address, cfg, *, n_jobs_given):
+    """Route joblib to the dask scheduler at ``address`` for the ``stack``'s life."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SystemExit(
+            "gmdh-damadics: error: --dask needs dask.distributed: "
+            "pip install 'dask[distributed]'."
+        ) from None
+    from joblib import parallel_config
+
+    try:
+        client = stack.enter_context(Client(address, timeout="30s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SystemExit(
+            f"gmdh-damadics: error: --dask: cannot connect to {address!r} ({exc}); "
+            "pass the address of a running dask scheduler."
+        ) from None
+    stack.enter_context(parallel_config(backend="dask"))
+    if not n_jobs_given:
+        cfg.n_jobs = -1  # every worker thread of the cluster
+    return client
+
+
 def main(argv=None):
     """Entry point of ``gmdh-damadics`` (and ``python -m gmdh_sklearn.damadics``).
 
@@ -253,7 +292,11 @@ def main(argv=None):
             f"long incipient scenarios time-compressed to {cfg.compressed_ramp:.0f} s "
             "ramps (use --full for 1-day ramps)"
         )
-    result = run_benchmark(cfg, progress=progress)
+    with contextlib.ExitStack() as stack:
+        if args.dask is not None:
+            _use_dask(stack, args.dask, cfg, n_jobs_given=args.n_jobs is not None)
+            progress(f"parallel parts run on the dask cluster at {args.dask}")
+        result = run_benchmark(cfg, progress=progress)
     # Wall clock of the whole command so far (numba compilation included).
     result.summary["runtime_s"] = result.timings["wall_s"] = time.perf_counter() - t0
 
@@ -273,7 +316,7 @@ def main(argv=None):
     print(table1_markdown(result.table1), file=out)
     print(
         "\n## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
-        "the seed paper)\n",
+        "Mrugalski, Arinton & Korbicz 2003)\n",
         file=out,
     )
     print(table2_markdown(result), file=out)

@@ -1,9 +1,18 @@
 """The 19 DAMADICS faults: metadata, DGen modes and FGen schedules.
 
-Everything here follows MODEL.md §4 (fault table, read from DABLib v1.22) and
-§5.2/§5.3 (fault generator FGen, DGen modes and time zones). The physical
-effect of each fault is implemented in :mod:`._actuator`; this module only
-describes the faults and turns schedules into signed fault values.
+The fault table (groups, ranges, directions, the modes the data generator
+DGen defines) and the fault generator FGen follow DABLib v1.22 [1]_, the
+names the benchmark definition [2]_. The physical effect of each fault is
+implemented in :mod:`._actuator`; this module only describes the faults and
+turns schedules into signed fault values. :mod:`._tables` lays Table 2 out
+from this table, it has none of its own.
+
+References
+----------
+.. [1] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
+   (DABLib)", help file v1.22, Warsaw University of Technology, 2002.
+.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras, J. Quevedo, Control
+   Engineering Practice 14(6), 2006, pp. 577–596.
 """
 
 from __future__ import annotations
@@ -42,7 +51,7 @@ _INCIPIENT = {
 
 @dataclass(frozen=True)
 class FaultInfo:
-    """Metadata of one DAMADICS fault (MODEL.md §4).
+    """Metadata of one DAMADICS fault (DABLib v1.22 fault table).
 
     Attributes
     ----------
@@ -51,7 +60,7 @@ class FaultInfo:
     group : str
         ``"valve"``, ``"servomotor"``, ``"positioner"`` or ``"external"``.
     name : str
-        Short name used by the benchmark (e.g. ``"valve clogging"``).
+        Name in the DAMADICS benchmark definition (e.g. ``"Valve clogging"``).
     meaning : str
         Physical meaning of the fault.
     nature : str
@@ -121,62 +130,62 @@ _PM = (-1.0, 1.0)
 FAULTS = {
     f.id: f
     for f in (
-        FaultInfo(1, "valve", "valve clogging",
+        FaultInfo(1, "valve", "Valve clogging",
                   "foreign body blocks the rod travel", "abrupt", _P, 1, _S,
                   None, "upper travel bound Hb <- Hb(1-fs)"),
-        FaultInfo(2, "valve", "valve plug or seat sedimentation",
+        FaultInfo(2, "valve", "Valve plug or valve seat sedimentation",
                   "deposits on seat and plug", "slow", _P, 1, _BI, "long",
                   "Hb <- Hb(1-0.2fs); x <- x+0.2fs; Kvr <- Kvr(1-0.2fs)"),
-        FaultInfo(3, "valve", "valve plug or seat erosion",
+        FaultInfo(3, "valve", "Valve plug or valve seat erosion",
                   "wear, cavitation, corrosion", "slow", _P, 1, _I, "long",
                   "Hb <- Hb(1+0.1fs); x <- x-0.1fs; Kvr <- Kvr(1+0.1fs)"),
-        FaultInfo(4, "valve", "increased valve or bushing friction",
+        FaultInfo(4, "valve", "Increased valve or bushing friction",
                   "wear, dirt, corrosion", "slow", _PM, 1, _I, "medium",
                   "backlash dead band Db = L(0.01+fs)"),
-        FaultInfo(5, "valve", "external leakage",
+        FaultInfo(5, "valve", "External leakage",
                   "leaky bushing or covers", "slow", _P, 1, _I, "long",
                   "Fv <- Fv(1-0.05fs)"),
-        FaultInfo(6, "valve", "internal leakage (valve tightness)",
+        FaultInfo(6, "valve", "Internal leakage (valve tightness)",
                   "seat wear", "slow", _P, 1, _I, "long",
                   "Kvr <- Kvr+0.1fs (additive)"),
-        FaultInfo(7, "valve", "medium evaporation or critical flow",
+        FaultInfo(7, "valve", "Medium evaporation or critical flow",
                   "flashing, cavitation", "abrupt", _P, 1, _S, None,
                   "T1 <- T1+200+100fs: vapour pressure above P1, choked flow"),
-        FaultInfo(8, "servomotor", "twisted servomotor piston rod",
+        FaultInfo(8, "servomotor", "Twisted servomotor's piston rod",
                   "bent stem", "abrupt", _P, 1, _S, None,
                   "friction dead band Db <- Db(1+0.5fs(1-x))"),
-        FaultInfo(9, "servomotor", "servomotor housing or terminals tightness",
+        FaultInfo(9, "servomotor", "Servomotor housing or terminal tightness",
                   "loose screws, air pipe", "slow", _P, 1, _I, "long",
                   "air leak 0.1fs*2e-6*sqrt(Ps) kg/s"),
-        FaultInfo(10, "servomotor", "servomotor diaphragm perforation",
+        FaultInfo(10, "servomotor", "Servomotor's diaphragm perforation",
                   "fatigue", "abrupt", _P, 1, _S, None,
                   "air leak as f9 and Ae <- Ae(1-fs)"),
-        FaultInfo(11, "servomotor", "servomotor spring fault",
+        FaultInfo(11, "servomotor", "Servomotor's spring fault",
                   "fatigue or corrosion (abrupt: breaking)", "abrupt", _P, 1,
                   _BI, "long", "spring stiffness k <- k(1-fs)"),
-        FaultInfo(12, "positioner", "electro-pneumatic transducer fault",
+        FaultInfo(12, "positioner", "Electro-pneumatic transducer fault",
                   "coil, nozzle or spring faults", "abrupt", _PM, -1, _S, None,
                   "E/P output I <- I(1-f)"),
-        FaultInfo(13, "positioner", "rod displacement sensor fault",
+        FaultInfo(13, "positioner", "Rod displacement sensor fault",
                   "potentiometer wear, wiring", "slow", _PM, 1, _SI, "short",
                   "measured X <- X(1+1.25f) (positioner feedback and X')"),
-        FaultInfo(14, "positioner", "pressure sensor fault",
+        FaultInfo(14, "positioner", "Pressure sensor fault",
                   "membrane or electronics", "abrupt", _PM, -1, _S, None,
                   "Ps' <- Ps'(1-f) (extended output only)"),
-        FaultInfo(15, "positioner", "positioner feedback fault",
+        FaultInfo(15, "positioner", "Positioner feedback fault",
                   "broken anti-backlash spring in the feedback lever",
                   "abrupt", _P, 1, _B, None,
                   "backlash of dead band fs*L in the feedback lever"),
-        FaultInfo(16, "external", "positioner supply pressure drop",
+        FaultInfo(16, "external", "Positioner supply pressure drop",
                   "supply station failure, pipe break", "rapid", _P, 1, _S,
                   None, "Pz <- Pz(1-fs); cut to 0 below 120 kPa"),
-        FaultInfo(17, "external", "unexpected pressure change across the valve",
+        FaultInfo(17, "external", "Unexpected pressure change across the valve",
                   "pump failure or efficiency drop", "rapid", _PM, 1, _BI,
                   "medium", "f>0: P2 <- P2(1-f); f<0: P1 <- P1(1-|f|)"),
-        FaultInfo(18, "external", "fully or partly opened bypass valve",
+        FaultInfo(18, "external", "Fully or partly opened bypass valves",
                   "operator error or corrosion leak", "abrupt", _P, 1, _SI,
                   "long", "bypass valve opening = fs (Kv 19.75)"),
-        FaultInfo(19, "external", "flow rate sensor fault",
+        FaultInfo(19, "external", "Flow rate sensor fault",
                   "electronics, wiring", "abrupt", _PM, -1, _S, None,
                   "F' <- F'(1-f)"),
     )
@@ -230,7 +239,7 @@ def _fault_id(fault):
 
 @dataclass(frozen=True)
 class FaultSchedule:
-    """Fault-strength schedule of the DABLib fault generator FGen (MODEL §5.2).
+    """Fault-strength schedule of the DABLib v1.22 fault generator FGen.
 
     The signed fault value at time ``t`` (seconds) is::
 

@@ -1,75 +1,48 @@
-"""Table 2 of the seed paper: layout, the published reference, comparison.
+"""Table 2 of Mrugalski, Arinton & Korbicz (2003): layout, published values.
 
-Table 2 of Mrugalski, Arinton & Korbicz (SAFEPROCESS 2003) lists, for each
+Table 2 of [1]_ lists, for each
 of the 19 DAMADICS faults and each Step-I mode (abrupt small / medium / big,
 incipient), whether the fault was detected and by which residual:
 ``DM_F`` (residual of the flow model ``F = r_F(X, P1, P2, T1)``), ``DM_X``
 (residual of the rod-displacement model ``X = r_X(CV, P1, P2, T1)``),
 ``DM_F,X`` (both) or ``ND`` (not detected). A blank cell is a mode the
-DAMADICS data generator DGen does not define for that fault.
+DAMADICS data generator DGen does not define for that fault. Rows, columns
+and descriptions are a view of the fault table :data:`._faults.FAULTS`.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
 """
 
 import pandas as pd
 
-#: Table columns, in the seed's order (abrupt small / medium / big, incipient).
-MODES = ("S", "M", "B", "I")
+from ._faults import FAULTS as _FAULT_TABLE
+from ._faults import MODES as _DGEN_MODES
+
+#: Table columns: the DGen modes by their initial, in the order of
+#: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big, incipient).
+MODES = tuple(mode[0].upper() for mode in _DGEN_MODES)
 
 #: Human-readable column headers.
-MODE_NAMES = {"S": "abrupt S", "M": "abrupt M", "B": "abrupt B", "I": "incipient"}
+MODE_NAMES = {m: "incipient" if m == "I" else f"abrupt {m}" for m in MODES}
 
 #: Cell labels, from "seen by the flow residual" to "not detected".
 LABELS = ("DM_F", "DM_X", "DM_F,X", "ND")
 
-#: The 19 faults (MODEL.md §4): short name and group.
-FAULTS = {
-    "f1": ("Valve clogging", "valve"),
-    "f2": ("Valve plug or valve seat sedimentation", "valve"),
-    "f3": ("Valve plug or valve seat erosion", "valve"),
-    "f4": ("Increased valve or bushing friction", "valve"),
-    "f5": ("External leakage", "valve"),
-    "f6": ("Internal leakage (valve tightness)", "valve"),
-    "f7": ("Medium evaporation or critical flow", "valve"),
-    "f8": ("Twisted servomotor's piston rod", "servomotor"),
-    "f9": ("Servomotor housing or terminal tightness", "servomotor"),
-    "f10": ("Servomotor's diaphragm perforation", "servomotor"),
-    "f11": ("Servomotor's spring fault", "servomotor"),
-    "f12": ("Electro-pneumatic transducer fault", "positioner"),
-    "f13": ("Rod displacement sensor fault", "positioner"),
-    "f14": ("Pressure sensor fault", "positioner"),
-    "f15": ("Positioner feedback fault", "positioner"),
-    "f16": ("Positioner supply pressure drop", "external"),
-    "f17": ("Unexpected pressure change across the valve", "external"),
-    "f18": ("Fully or partly opened bypass valves", "external"),
-    "f19": ("Flow rate sensor fault", "external"),
-}
-
-#: Step-I modes DGen defines per fault (MODEL.md §4-§5.3): 44 scenarios.
+#: Step-I modes per table row (``"f1"`` … ``"f19"``) as column letters: 44
+#: scenarios. A view of the fault table :data:`~gmdh_sklearn.damadics.FAULTS`.
 DGEN_MODES = {
-    "f1": "SMB",
-    "f2": "BI",
-    "f3": "I",
-    "f4": "I",
-    "f5": "I",
-    "f6": "I",
-    "f7": "SMB",
-    "f8": "SMB",
-    "f9": "I",
-    "f10": "SMB",
-    "f11": "BI",
-    "f12": "SMB",
-    "f13": "SMBI",
-    "f14": "SMB",
-    "f15": "B",
-    "f16": "SMB",
-    "f17": "BI",
-    "f18": "SMBI",
-    "f19": "SMB",
+    f"f{fid}": "".join(mode[0].upper() for mode in info.modes)
+    for fid, info in _FAULT_TABLE.items()
 }
 
-#: The seed's own Table 2 as published (MODEL.md §8.1, read from the page
-#: image). It is reference data from the paper, shown beside our result.
-#: f10 abrupt S is blank in the seed's table (a Step-I scenario the seed did
-#: not report); it is shown as "–" and counts as not detected there.
+#: Row labels of the table, ``"f1"`` … ``"f19"``.
+FAULTS = tuple(DGEN_MODES)
+
+#: Table 2 of Mrugalski, Arinton & Korbicz (2003) as published: reference
+#: data from the paper, shown beside our result. f10 abrupt S is blank in the
+#: paper's table (a Step-I scenario it did not report); it is shown as "–"
+#: and counts as not detected there.
 SEED_TABLE2 = {
     ("f1", "S"): "DM_X",
     ("f1", "M"): "DM_F,X",
@@ -163,7 +136,7 @@ def detection_label(by_f, by_x):
 
 
 def table2(cells):
-    """Lay out per-scenario detection labels as the seed's Table 2.
+    """Lay out per-scenario detection labels as Table 2 of Mrugalski et al. (2003).
 
     Parameters
     ----------
@@ -219,12 +192,21 @@ def table2(cells):
         if label not in LABELS:
             raise ValueError(f"Unknown label {label!r}; use one of {LABELS}.")
         table.loc[fault, mode] = label
-    table.insert(0, "description", [FAULTS[f][0] for f in table.index])
+    table.insert(
+        0, "description", [_FAULT_TABLE[int(f[1:])].name for f in table.index]
+    )
     return table
 
 
 def seed_table2():
-    """The seed paper's published Table 2 (reference data), same layout.
+    """Table 2 as published by Mrugalski, Arinton & Korbicz (2003), same layout.
+
+    The reference data of the paper (see the module references).
+
+    Returns
+    -------
+    table : DataFrame
+        As :func:`table2`.
 
     Examples
     --------
@@ -249,14 +231,14 @@ def n_detected(table):
 
 
 def compare_table2(ours, seed=None):
-    """Our Table 2 beside the seed's: four mode columns each, side by side.
+    """Our Table 2 beside the published one: four mode columns each.
 
     Parameters
     ----------
     ours : DataFrame
         Output of :func:`table2`.
     seed : DataFrame, optional
-        Defaults to :func:`seed_table2`.
+        The reference table; defaults to :func:`seed_table2` (the paper's).
 
     Returns
     -------
@@ -264,7 +246,8 @@ def compare_table2(ours, seed=None):
         Columns ``description``, ``S``, ``M``, ``B``, ``I`` (ours) and
         ``seed S`` … ``seed I``; blank where DGen defines no scenario,
         ``"–"`` for a scenario that exists but has no result (not run here,
-        or not reported by the seed).
+        or not reported in the reference). The ``seed`` prefix names the
+        reference, Mrugalski, Arinton & Korbicz (2003) by default.
 
     Examples
     --------
