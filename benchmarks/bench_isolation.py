@@ -95,9 +95,9 @@ def main(argv=None):
     from gmdh_sklearn.damadics._isolation import (
         IsolationTrainingConfig,
         isolation_markdown,
-        isolation_training_data,
         make_isolator,
         plot_isolation_confusion,
+        run_isolation,
         scenario_table_markdown,
         table3,
     )
@@ -139,19 +139,14 @@ def main(argv=None):
     limits = threadpool_limits(1, user_api="openmp")
     scen, frames = _step1_runs(cfg)
 
-    t0 = time.perf_counter()
     tcfg = IsolationTrainingConfig(random_state=cfg.random_state, n_jobs=cfg.n_jobs)
-    X, y, groups, info = isolation_training_data(tcfg)
-    t_sim = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    iso = make_isolator(detector, random_state=cfg.random_state).fit(
-        X, y, groups=groups
+    res = run_isolation(detector, scen, frames, tcfg, random_state=cfg.random_state)
+    info, lt = res.info, res.info["timings"]
+    iso = info["isolator"]
+    X, y, groups = info["data"]
+    t_sim, t_fit, t_score, t_iso = (
+        lt[k] for k in ("simulate_s", "fit_s", "score_s", "total_s")
     )
-    t_fit = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = table3(detector, scen, frames, iso)
-    t_score = time.perf_counter() - t0
-    t_iso = t_sim + t_fit + t_score
 
     plan = info["plan"]
     print("# DAMADICS fault isolation (Table 3)\n")

@@ -415,3 +415,54 @@ def test_plant_noise_cli_option_and_simulator_levels():
         fault_free_record(10, noise={"Q": 0.1})
     with pytest.raises(ValueError, match="sigma >= 0"):
         fault_free_record(10, noise={"F": -1.0})
+
+
+def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
+    """isolation=True adds Table 3 on the same Step-I runs, timed, and the
+    report gets its section, table3.csv and the confusion figure."""
+    pytest.importorskip("matplotlib")
+    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, run_benchmark
+    from gmdh_sklearn.damadics._isolation import (
+        TABLE3_COLUMNS,
+        IsolationTrainingConfig,
+    )
+    from gmdh_sklearn.damadics._report import write_report
+
+    assert BenchmarkConfig().isolation is False
+    training = IsolationTrainingConfig(
+        faults=(1, 18), n_per_fault=2, n_fault_free=2, duration=600,
+        t_from=(200.0, 300.0), ramp=(100.0, 300.0),
+    )
+    cfg = BenchmarkConfig(
+        n_id_records=2, id_duration=500, n_valid_records=1, n_ff_scenarios=1,
+        scenarios=[("f18", "B"), ("f1", "B")], table1=False, max_layers=1,
+        n_select=2, block_length=100, false_alarm_rate=0.2, isolation=True,
+        isolation_training=training,
+    )
+    res = run_benchmark(cfg)
+    iso = res.isolation
+    assert list(iso.table.columns) == TABLE3_COLUMNS
+    assert list(iso.table.index) == [("f18", "B"), ("f1", "B")]
+    assert res.timings["isolation_s"] > 0
+    assert res.timings["isolation_s"] <= res.timings["total_s"]
+    # the training set is the configured one: 2 faults x 2 + 2 fault-free
+    assert len(iso.info["plan"]) == 6 and iso.info["training"] is training
+    classes = {str(c) for c in iso.info["isolator"].classes_}
+    for d in iso.table["diagnosis"]:
+        assert set(d.split("|")) <= classes
+    det = iso.table[iso.detected.to_numpy()]
+    assert iso.summary["n_detected"] == len(det) == int(res.scenarios["detected"].sum())
+    small = det["diagnosis"].str.count(r"\|") < 3
+    assert iso.summary["n_isolated"] == int((det["isolated"] & small).sum())
+
+    text = write_report(res, tmp_path, figures=True)
+    assert "## Table 3 — fault isolation" in text
+    assert "| scenario | " + " | ".join(TABLE3_COLUMNS) + " |" in text
+    assert "of this run's" in text and "Isolability structure" in text
+    csv = pd.read_csv(tmp_path / "table3.csv")
+    assert list(csv.columns) == ["fault", "mode", *TABLE3_COLUMNS]
+    assert (tmp_path / "table3_confusion.png").stat().st_size > 0
+    # off by default: no section, no file
+    res.isolation = None
+    text = write_report(res, tmp_path / "off", figures=False)
+    assert "Table 3" not in text and not (tmp_path / "off" / "table3.csv").exists()

@@ -151,3 +151,12 @@ def test_python_m_entry_point_help():
     assert res.returncode == 0
     assert "--scenarios" in res.stdout and "--full" in res.stdout
     assert "--quick" not in res.stdout  # hidden option
+
+
+def test_isolation_flag():
+    assert not config_from_args(build_parser().parse_args([])).isolation
+    cfg = config_from_args(build_parser().parse_args(["--isolation", "--seed", "4"]))
+    assert cfg.isolation and cfg.isolation_training is None  # the default set
+    cfg = config_from_args(build_parser().parse_args(["--isolation", "--quick"]))
+    assert cfg.isolation and cfg.isolation_training.n_per_fault == 1
+    assert "--isolation" in build_parser().format_help()

@@ -158,6 +158,15 @@ class BenchmarkConfig:
     extra : dict
         ``{"estimator": regressor}`` replaces the residual generator of the
         detector (any sklearn regressor; Table 1 is unaffected).
+    isolation : bool
+        Also compute Table 3 (fault isolation, opt-in): after the Step-I
+        runs, :func:`~gmdh_sklearn.damadics._isolation.run_isolation` trains
+        a :class:`~gmdh_sklearn.FaultIsolator` around the fitted detector
+        and scores the same runs (``BenchmarkResult.isolation``, timed as
+        ``timings["isolation_s"]``).
+    isolation_training : IsolationTrainingConfig or None
+        Its training records; ``None``: the default
+        ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``.
     """
 
     random_state: int = 0
@@ -193,6 +202,8 @@ class BenchmarkConfig:
     noise: str = "dablib"
     table1: bool = True
     extra: dict = field(default_factory=dict)
+    isolation: bool = False
+    isolation_training: object = None
 
 
 @dataclass
@@ -211,6 +222,7 @@ class BenchmarkResult:
     detector: object
     plot_data: dict
     calibration: dict = field(default_factory=dict)
+    isolation: object = None
 
 
 def parse_scenarios(spec):
@@ -773,6 +785,28 @@ def run_benchmark(config=None, progress=None):
     scen_df = pd.DataFrame(rows)
     timings["scoring_s"] = time.perf_counter() - t0
 
+    isolation = None
+    if config.isolation:
+        from ._isolation import run_isolation
+
+        _log(progress, "fault isolation: training records, isolator, Table 3")
+        t0 = time.perf_counter()
+        isolation = run_isolation(
+            detector,
+            scen,
+            frames,
+            config.isolation_training,
+            random_state=config.random_state,
+            n_jobs=config.n_jobs,
+        )
+        timings["isolation_s"] = time.perf_counter() - t0
+        s = isolation.summary
+        _log(
+            progress,
+            f"isolated {s['n_isolated']} / {s['n_scenarios']} "
+            f"(detected {s['n_detected']})",
+        )
+
     ours = table2(scen_df.assign(label=scen_df["label"]))
     seed = seed_table2()
     comparison = compare_table2(ours, seed)
@@ -797,6 +831,7 @@ def run_benchmark(config=None, progress=None):
         detector=detector,
         plot_data=plot_data,
         calibration=calib,
+        isolation=isolation,
     )
 
 

@@ -90,6 +90,12 @@ def build_parser():
         "identification on mixed DGen/random-step records, CUSUM evaluation",
     )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
+    p.add_argument(
+        "--isolation",
+        action="store_true",
+        help="also isolate the faults: train a FaultIsolator on simulated records "
+        "disjoint from the test and report Table 3 (DAMADICS isolation indices)",
+    )
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     # Hidden: a small configuration for tests and smoke runs.
     p.add_argument("--quick", action="store_true", help=argparse.SUPPRESS)
@@ -202,6 +208,7 @@ def config_from_args(args):
         n_jobs=args.n_jobs if args.n_jobs is not None else (os.cpu_count() or 1),
         table1=not args.no_table1,
         model=args.model,
+        isolation=args.isolation,
     )
     if getattr(args, "plant_noise", False):
         # the CUSUM detected most in this setting (see benchmark_detector)
@@ -213,6 +220,15 @@ def config_from_args(args):
         cfg.n_valid_records, cfg.n_ff_scenarios = 1, 2
         cfg.n_select, cfg.max_layers = 4, 2
         cfg.block_length = 300
+        from ._isolation import IsolationTrainingConfig
+
+        cfg.isolation_training = IsolationTrainingConfig(
+            random_state=cfg.random_state,
+            n_per_fault=1,
+            n_fault_free=2,
+            duration=900,
+            n_jobs=cfg.n_jobs,
+        )
     return cfg
 
 

@@ -7,6 +7,8 @@
   fault-free records; all noise seeds come from a stream of the master seed
   that the Step-I benchmark never draws from (:data:`ISOLATION_STREAM`).
 * :func:`make_isolator` is the benchmark's :class:`~gmdh_sklearn.FaultIsolator`.
+* :func:`run_isolation` does the whole isolation step of a benchmark run:
+  training records, isolator fit and Table 3 on given Step-I runs, timed.
 * :func:`table3` scores a trained isolator on the Step-I runs: one row per
   scenario with the DAMADICS isolation indices, the scenario-level
   confusion, and the isolability structure measured from the residual
@@ -209,6 +211,79 @@ def make_isolator(detector, random_state=0, **params):
     return FaultIsolator(FrozenEstimator(detector), random_state=random_state, **params)
 
 
+def run_isolation(
+    detector,
+    scenarios,
+    frames,
+    training=None,
+    *,
+    random_state=0,
+    n_jobs=None,
+    keep=(),
+    **params,
+):
+    """The isolation step of a benchmark run: train, fit, score, timed.
+
+    Simulates the training records (:func:`isolation_training_data`), fits
+    :func:`make_isolator` around the fitted ``detector`` and scores the given
+    Step-I runs with :func:`table3`. The given runs are not re-simulated.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted.
+    scenarios, frames : sequences
+        The Step-I scenarios and their simulated runs (as for :func:`table3`).
+    training : IsolationTrainingConfig, optional
+        Default: ``IsolationTrainingConfig(random_state=random_state,
+        n_jobs=n_jobs)``.
+    random_state : int, default=0
+        Seed of the isolator (and of the default training configuration).
+    n_jobs : int or None
+        joblib workers of the default training configuration.
+    keep : collection of (fault, mode), default=()
+        Passed to :func:`table3`.
+    **params
+        Passed to :func:`make_isolator` (``FaultIsolator`` parameters).
+
+    Returns
+    -------
+    result : IsolationResult
+        With ``info`` filled (training set and timings).
+    """
+    from threadpoolctl import threadpool_limits
+
+    if training is None:
+        training = IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)
+    timings = {}
+    t_start = time.perf_counter()
+    # HistGradientBoosting's OpenMP threads spin against the other processes
+    # of a loaded machine (measured 100x slower on small fits): one thread.
+    with threadpool_limits(1, user_api="openmp"):
+        t0 = time.perf_counter()
+        X, y, groups, info = isolation_training_data(training)
+        timings["simulate_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        iso = make_isolator(detector, random_state=random_state, **params).fit(
+            X, y, groups=groups
+        )
+        timings["fit_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        result = table3(detector, scenarios, frames, iso, keep=keep)
+        timings["score_s"] = time.perf_counter() - t0
+    timings["total_s"] = time.perf_counter() - t_start
+    result.info = {
+        "training": training,
+        "plan": info["plan"],
+        "simulated_s": info["simulated_s"],
+        "n_train_rows": int(iso.n_train_rows_),
+        "timings": timings,
+        "isolator": iso,
+        "data": (X, y, groups),
+    }
+    return result
+
+
 # ---------------------------------------------------------------------------
 # Table 3
 # ---------------------------------------------------------------------------
@@ -237,6 +312,14 @@ class IsolationResult:
         ``n_scenarios``, ``n_detected``, ``n_isolated`` (diagnosis of at most
         ``max_faults`` faults), ``mean_dacc_detected``, ``mean_r_mi_detected``,
         ``n_diagnoses``, ``diagnoses``.
+    traces : dict
+        Time traces of the scenarios asked for in ``keep``.
+    info : dict
+        Set by :func:`run_isolation`: ``training`` (the
+        :class:`IsolationTrainingConfig`), ``plan``, ``simulated_s``,
+        ``n_train_rows``, ``timings`` (``simulate_s``, ``fit_s``,
+        ``score_s``, ``total_s``), the fitted ``isolator`` and the training
+        ``data`` ``(X, y, groups)``.
     """
 
     table: pd.DataFrame
@@ -246,6 +329,7 @@ class IsolationResult:
     structure: list
     summary: dict
     traces: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
 
 
 def _members(diagnosis):
@@ -469,9 +553,17 @@ def scenario_table_markdown(table):
     return to_markdown(view, "scenario")
 
 
-def isolation_markdown(result, training_info=None, timings=None):
-    """Markdown of Table 3, the summary and the isolability structure."""
-    lines = ["## Table 3: fault isolation (DAMADICS isolation indices)", ""]
+def isolation_markdown(
+    result,
+    training_info=None,
+    timings=None,
+    title="## Table 3: fault isolation (DAMADICS isolation indices)",
+):
+    """Markdown of Table 3, the summary and the isolability structure.
+
+    ``title`` is the section heading (the report's differs from the bench's).
+    """
+    lines = [title, ""]
     s = result.summary
     lines += [
         f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "

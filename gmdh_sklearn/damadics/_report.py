@@ -243,6 +243,13 @@ def write_figures(result, out):
         d.figure_.savefig(out / name, dpi=110)
         plt.close(d.figure_)
         names.append(name)
+    if getattr(result, "isolation", None) is not None:
+        from ._isolation import plot_isolation_confusion
+
+        ax = plot_isolation_confusion(result.isolation)
+        ax.figure.savefig(out / "table3_confusion.png", dpi=110, bbox_inches="tight")
+        plt.close(ax.figure)
+        names.append("table3_confusion.png")
     d = DetectionTableDisplay(
         result.table2, reference=result.seed_table2, modes=MODES
     ).plot(
@@ -269,6 +276,8 @@ def write_report(result, out, *, command="gmdh-damadics", figures=True):
     result.validation.to_csv(out / "validation_fault_free.csv", index=False)
     if result.table1 is not None:
         result.table1.to_csv(out / "table1.csv", index=False)
+    if getattr(result, "isolation", None) is not None:
+        result.isolation.table.to_csv(out / "table3.csv")
     fig_names = write_figures(result, out) if figures else []
     text = render_report(result, command=command, figures=fig_names)
     (out / "report.md").write_text(text, encoding="utf-8")
@@ -295,7 +304,9 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         f"{t.get('detector_fit_s', 0):.1f} s, "
         f"fault-free validation {t.get('validation_s', 0):.1f} s, scenario simulation "
         f"{t.get('simulate_scenarios_s', 0):.1f} s, scoring "
-        f"{t.get('scoring_s', 0):.1f} s)",
+        f"{t.get('scoring_s', 0):.1f} s"
+        + (f", isolation {t['isolation_s']:.1f} s" if "isolation_s" in t else "")
+        + ")",
         "",
         "## Summary",
         "",
@@ -356,6 +367,8 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         to_markdown(result.validation, "#"),
         "",
     ]
+    if getattr(result, "isolation", None) is not None:
+        parts += isolation_lines(result)
     if figures:
         parts += ["## Figures", "", *[f"![{f}]({f})" for f in figures], ""]
     return "\n".join(parts)
@@ -475,3 +488,44 @@ def _thresholds(result):
     from ._benchmark import band_of
 
     return band_of(result.detector)
+
+
+def isolation_lines(result):
+    """The "Table 3 — fault isolation" section (runs with ``isolation=True``)."""
+    from ._isolation import isolation_markdown
+
+    iso = result.isolation
+    info = iso.info
+    t = result.timings
+    wall = t.get("wall_s", t.get("total_s", np.nan))
+    iso_s = t.get("isolation_s", np.nan)
+    lines = []
+    if info:
+        cfg, plan = info["training"], info["plan"]
+        n_faulty = int((plan["fault"] > 0).sum())
+        lt = info["timings"]
+        lines += [
+            f"Training set (simulated, seeds disjoint from every Step-I and "
+            f"validation run): {len(plan)} records x {cfg.duration} s, "
+            f"{n_faulty} faulty ({cfg.n_per_fault} per fault, alternately abrupt "
+            f"and ramped with t_fd in {cfg.ramp} s, strength uniform in "
+            f"{cfg.strength}), {len(plan) - n_faulty} fault-free, "
+            f"{int(plan['mixed'].sum())} on mixed excitation; "
+            f"{info['n_train_rows']} classifier rows. Time: training simulation "
+            f"{lt['simulate_s']:.1f} s, isolator fit {lt['fit_s']:.1f} s, "
+            f"Table 3 scoring {lt['score_s']:.1f} s.",
+            "",
+        ]
+    lines += [
+        f"Isolation: {iso_s:.1f} s = **{100 * iso_s / wall:.0f} %** of this run's "
+        f"{wall:.1f} s wall time (training included).",
+        "",
+        "Columns (`gmdh_sklearn.metrics.isolation_indices`, −1 = not "
+        "determinable): isolated (the true fault in the declared diagnosis from "
+        "its last rising edge to t_hor), the declared diagnosis at t_hor, t_it, "
+        "r_fi, r_ti, r_mi, fs_i, dacc. Also in `table3.csv`.",
+        "",
+    ]
+    body = isolation_markdown(iso, title="## Table 3 — fault isolation")
+    head, _, rest = body.partition("\n\n")
+    return [head, "", *lines, rest]
