@@ -208,7 +208,11 @@ class BenchmarkConfig:
 
 @dataclass
 class BenchmarkResult:
-    """Everything a benchmark run produced (tables, settings, plot data)."""
+    """Everything a benchmark run produced (tables, settings, plot data).
+
+    ``isolation`` is the :class:`~gmdh_sklearn.damadics._isolation.IsolationResult`
+    (Table 3) of a run with ``BenchmarkConfig(isolation=True)``, else ``None``.
+    """
 
     config: BenchmarkConfig
     scenarios: pd.DataFrame
@@ -800,11 +804,11 @@ def run_benchmark(config=None, progress=None):
             n_jobs=config.n_jobs,
         )
         timings["isolation_s"] = time.perf_counter() - t0
-        s = isolation.summary
+        iso_sum = isolation.summary
         _log(
             progress,
-            f"isolated {s['n_isolated']} / {s['n_scenarios']} "
-            f"(detected {s['n_detected']})",
+            f"isolated {iso_sum['n_isolated']} / {iso_sum['n_scenarios']} "
+            f"(detected {iso_sum['n_detected']})",
         )
 
     ours = table2(scen_df.assign(label=scen_df["label"]))
