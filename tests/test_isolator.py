@@ -156,7 +156,7 @@ def test_detector_prefit_is_used_as_is_and_unfitted_is_fitted(fitted):
     frozen = FrozenEstimator(det)
     iso2 = _isolator(classifier=None).set_params(detector=frozen)
     iso2.set_params(classifier=HistGradientBoostingClassifier(max_iter=30))
-    thr = np.array(det.thresholds_, copy=True)
+    thr = det.thresholds_.copy()
     iso2.fit(X, y, groups=g)
     assert iso2.detector_ is frozen
     np.testing.assert_array_equal(det.thresholds_, thr)
