@@ -16,7 +16,6 @@ from sklearn.model_selection import GroupKFold, KFold, check_cv
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.parallel import Parallel, delayed
 from sklearn.utils.validation import (
-    _check_feature_names_in,
     check_is_fitted,
     column_or_1d,
     validate_data,
@@ -791,8 +790,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         feature_names_out : ndarray of str objects
         """
         check_is_fitted(self)
-        _check_feature_names_in(self, input_features)
-        return np.asarray([f"residual_{name}" for name in self.outputs_], dtype=object)
+        return self.generator_.get_feature_names_out(input_features)
 
     def evaluate(self, X, groups=None):
         """Filtered statistic of every residual: what the alarms compare.
