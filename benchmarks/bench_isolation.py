@@ -160,9 +160,8 @@ def main(argv=None):
             else ""
         )
         + (" --cache PATH" if args.cache else "")
-        + "`; machine: 2 cores, measured while other jobs loaded the machine "
-        "(the default run takes ~200 s on the quiet machine; both wall times "
-        "below are from this loaded machine"
+        + f"`; machine: {os.cpu_count()} cores (both wall times below are "
+        "from this run"
         + (
             ", the default run's from the run that wrote the cache"
             if args.cache
