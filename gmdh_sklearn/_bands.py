@@ -16,7 +16,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 from threadpoolctl import threadpool_limits
 
-from ._thresholds import position_in_segment
+from ._segments import position_in_segment
 
 #: Half-width (samples) of the centred window that smooths the target.
 _SMOOTH = 5

@@ -23,12 +23,11 @@ from sklearn.utils.validation import (
 
 from . import _bands
 from ._residuals import ResidualGenerator
-from ._segments import check_groups, segment_ids
+from ._segments import check_groups, position_in_segment, segment_ids
 from ._thresholds import (
     calibrate_joint,
     evaluate_residuals,
     persistent_scores,
-    position_in_segment,
     robust_scale,
 )
 
@@ -349,17 +348,6 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
             )
         return fault_free
 
-    @staticmethod
-    def _check_groups(groups, n):
-        if groups is not None:
-            arr = np.asarray(groups)
-            if arr.ndim == 1 and arr.shape[0] != n:
-                raise ValueError(
-                    f"groups has {arr.shape[0]} entries but X has {n} rows; "
-                    "pass one group label per row of X."
-                )
-        return check_groups(groups, n)
-
     def _splits(self, X, groups, kept):
         """Train/test row positions of the fault-free rows, per fold."""
         n = X.shape[0]
@@ -450,7 +438,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         probe._resolve_outputs()
 
         fault_free = self._validate_y(y, n)
-        groups = self._check_groups(groups, n)
+        groups = check_groups(groups, n)
         kept = np.flatnonzero(fault_free)
         folds = self._splits(X, groups, kept)
 
@@ -708,7 +696,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def _residuals(self, X, groups):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        groups = self._check_groups(groups, X.shape[0])
+        groups = check_groups(groups, X.shape[0])
         segment = (
             np.zeros(X.shape[0], dtype=np.intp)
             if groups is None

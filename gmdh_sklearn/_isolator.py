@@ -13,7 +13,7 @@ from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ._segments import bounds_to_ids, check_groups, ids_to_bounds, segment_bounds
+from ._segments import bounds_to_ids, check_groups, position_in_segment, segment_bounds
 
 __all__ = ["FaultIsolator"]
 
@@ -23,8 +23,7 @@ __all__ = ["FaultIsolator"]
 # ---------------------------------------------------------------------------
 def _segment_starts(segment):
     """First row of each row's segment."""
-    bounds = ids_to_bounds(segment)
-    return np.repeat(bounds[:-1], np.diff(bounds))
+    return np.arange(segment.shape[0]) - position_in_segment(segment)
 
 
 def _window_starts(segment, w):
@@ -350,10 +349,6 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
                 f"{self.windows!r}."
             )
         return tuple(int(v) for v in w)
-
-    def _segment(self, groups, n):
-        groups = check_groups(groups, n)
-        return bounds_to_ids(segment_bounds(groups, n))
 
     def _detector_outputs(self, X, groups, n):
         """Residuals (n, q) and alarms (n,) of the detector (none without)."""

@@ -178,3 +178,12 @@ def segment_ids(positions=None, groups=None, n_samples=None):
         if groups is not None:
             new[1:] |= groups[1:] != groups[:-1]
     return np.cumsum(new).astype(np.intp)
+
+
+def position_in_segment(segment):
+    """Index of every sample counted from the start of its segment."""
+    n = segment.shape[0]
+    idx = np.arange(n)
+    start = np.ones(n, dtype=bool)
+    start[1:] = segment[1:] != segment[:-1]
+    return idx - np.maximum.accumulate(np.where(start, idx, 0))

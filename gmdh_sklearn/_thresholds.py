@@ -17,19 +17,10 @@ import math
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-from ._segments import segment_ids  # noqa: F401 (re-exported for the detector)
+from ._segments import position_in_segment, segment_ids  # noqa: F401 (re-exported)
 
 #: 1 / Phi^{-1}(3/4): makes the MAD a consistent estimator of a Gaussian sigma.
 MAD_TO_SIGMA = 1.482602218505602
-
-
-def position_in_segment(segment):
-    """Index of every sample counted from the start of its segment."""
-    n = segment.shape[0]
-    idx = np.arange(n)
-    start = np.ones(n, dtype=bool)
-    start[1:] = segment[1:] != segment[:-1]
-    return idx - np.maximum.accumulate(np.where(start, idx, 0))
 
 
 def robust_scale(residuals, method="mad"):

@@ -395,7 +395,7 @@ def test_bad_fit_data(train):
         det.fit(train, np.zeros(10))
     with pytest.raises(ValueError, match="every row as faulty"):
         det.fit(train, np.ones(3000))
-    with pytest.raises(ValueError, match="groups has 5 entries"):
+    with pytest.raises(ValueError, match="one label per row of X"):
         det.fit(train, groups=np.zeros(5))
     with pytest.raises(ValueError, match="NaN"):
         det.fit(train.assign(u1=np.nan))
@@ -413,7 +413,7 @@ def test_bad_predict_data(fitted):
         fitted.transform(X.assign(y1=np.nan))
     with pytest.raises(ValueError, match="infinity"):
         fitted.predict(X.assign(u2=np.inf))
-    with pytest.raises(ValueError, match="groups has 3 entries"):
+    with pytest.raises(ValueError, match="one label per row of X"):
         fitted.predict(X, groups=[0, 1, 2])
     with pytest.raises(ValueError, match="feature names"):
         fitted.predict(X[["u2", "u1", "y1", "y2"]])
