@@ -134,7 +134,12 @@ class ResidualDisplay:
     residuals : DataFrame of shape (n_samples, n_residuals)
         One column per residual (e.g. ``residual_F``, ``residual_X``).
     thresholds : mapping, optional
-        ``{column: threshold}``; drawn as ``±threshold``.
+        ``{column: band}``. A band is a number (drawn as ``±band``), an
+        array of shape (n_samples,) (a time-varying band, drawn as
+        ``±band[k]``), or an array of shape (n_samples, 2) of lower and upper
+        limits (a band around a centre, as
+        :meth:`~gmdh_sklearn.FaultDetector.bands` gives with
+        ``band="adaptive"``).
     alarms : DataFrame or array-like of bool, optional
         Alarm decision, one column per residual or a single column for the
         combined decision; alarm samples are shaded.
@@ -171,7 +176,10 @@ class ResidualDisplay:
                 "(one per time step)."
             )
         self.residuals = residuals
-        self.thresholds = dict(thresholds or {})
+        self.thresholds = {
+            col: self._check_band(col, band, n)
+            for col, band in dict(thresholds or {}).items()
+        }
         unknown = set(self.thresholds) - set(residuals.columns)
         if unknown:
             raise ValueError(
@@ -197,12 +205,29 @@ class ResidualDisplay:
                 )
         self.fault_window = fault_window
 
+    @staticmethod
+    def _check_band(col, band, n):
+        """A band as (n, 2) lower/upper limits, or a float for a constant one."""
+        arr = np.asarray(band, dtype=float)
+        if arr.ndim == 0:
+            return float(arr)
+        if arr.ndim == 1 and arr.shape[0] == n:
+            return np.column_stack([-arr, arr])
+        if arr.ndim == 2 and arr.shape == (n, 2):
+            return arr
+        raise ValueError(
+            f"the band of {col!r} has shape {arr.shape}; pass a number, an "
+            f"array of shape ({n},) or lower and upper limits of shape ({n}, 2)."
+        )
+
     @classmethod
     def from_detector(cls, detector, X, *, time=None, fault_window=None, axes=None):
-        """Residuals, thresholds and per-residual alarms of a fitted detector.
+        """Residuals, bands and per-residual alarms of a fitted detector.
 
-        Uses ``detector.transform`` (residuals), ``detector.thresholds_``
-        and, if the detector has it, ``predict_residual_alarms``.
+        Uses ``detector.transform`` (residuals), ``detector.bands`` (the
+        band at every sample: constant, or following the operating point
+        with ``band="adaptive"``; ``thresholds_`` for a detector without
+        it) and, if the detector has it, ``predict_residual_alarms``.
         """
         res = detector.transform(X)
         res = (
@@ -216,11 +241,21 @@ class ResidualDisplay:
                 if isinstance(X, pd.DataFrame)
                 else np.arange(len(res))
             )
-        # one band per residual column, in the residual's unit (for an
+        # the band of each residual column, in the residual's unit (for an
         # accumulating statistic it bounds that statistic, not each sample)
-        thresholds = dict(
-            zip(res.columns, map(float, detector.thresholds_), strict=True)
-        )
+        if hasattr(detector, "bands"):
+            half = detector.bands(X)
+            center = np.asarray(getattr(detector, "centers_", 0.0)) + np.zeros(
+                half.shape[1]
+            )
+            thresholds = {
+                col: np.column_stack([center[j] - half[:, j], center[j] + half[:, j]])
+                for j, col in enumerate(res.columns)
+            }
+        else:
+            thresholds = dict(
+                zip(res.columns, map(float, detector.thresholds_), strict=True)
+            )
         alarms = None
         if hasattr(detector, "predict_residual_alarms"):
             alarms = detector.predict_residual_alarms(X)
@@ -250,10 +285,13 @@ class ResidualDisplay:
             ax.plot(
                 self.time, self.residuals[col].to_numpy(dtype=float), lw=0.8, color="k"
             )
-            if col in self.thresholds:
-                thr = float(self.thresholds[col])
-                ax.axhline(thr, ls="--", color="tab:red", lw=1)
-                ax.axhline(-thr, ls="--", color="tab:red", lw=1)
+            band = self.thresholds.get(col)
+            if isinstance(band, float):
+                ax.axhline(band, ls="--", color="tab:red", lw=1)
+                ax.axhline(-band, ls="--", color="tab:red", lw=1)
+            elif band is not None:
+                for side in (0, 1):
+                    ax.plot(self.time, band[:, side], ls="--", color="tab:red", lw=1)
             if self.fault_window is not None:
                 ax.axvspan(*self.fault_window, color="tab:orange", alpha=0.15, lw=0)
             if self.alarms is not None:

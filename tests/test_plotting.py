@@ -146,3 +146,30 @@ def test_residual_display_any_shape(n, k, scale):
     ).plot()
     assert len(d.axes_) == k
     plt.close(d.figure_)
+
+
+def test_residual_display_draws_the_adaptive_band_of_the_detector():
+    """With band="adaptive" the drawn band is FaultDetector.bands(), not a
+    constant; a band array of the wrong length is a clear error."""
+    from sklearn.linear_model import LinearRegression
+
+    from gmdh_sklearn import FaultDetector
+
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=3000)
+    noisy = u > 0.5
+    y = 2 * u + (0.01 + 0.2 * noisy) * rng.normal(size=3000)
+    X = pd.DataFrame({"u": u, "y": y})
+    det = FaultDetector(LinearRegression(), ["y"], band="adaptive", cv=3).fit(X)
+    d = ResidualDisplay.from_detector(det, X.iloc[:500])
+    lower, upper = (line.get_ydata() for line in d.axes_[0].lines[1:3])
+    half = det.bands(X.iloc[:500])[:, 0]
+    np.testing.assert_allclose(upper - lower, 2 * half)
+    np.testing.assert_allclose(upper, det.centers_[0] + half)
+    assert np.ptp(upper) > 0.5 * np.median(half)  # it does vary with u
+    r = pd.DataFrame({"residual_F": np.zeros(10)})
+    with pytest.raises(ValueError, match=r"shape \(9,\)"):
+        ResidualDisplay(np.arange(10), r, thresholds={"residual_F": np.ones(9)})
+    t = np.arange(10.0)
+    d = ResidualDisplay(t, r, thresholds={"residual_F": 1 + t}).plot()
+    np.testing.assert_allclose(d.axes_[0].lines[2].get_ydata(), 1 + t)
