@@ -709,6 +709,62 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         local = self._local_scale(X, resid, segment)
         return self._filtered(resid, segment, local=local)
 
+    def monitor(self, X, groups=None):
+        """Residuals, statistics, bands and alarms of ``X`` in one pass.
+
+        The models are simulated once; every other output of the detector is
+        derived from that one simulation (``transform``, ``evaluate``,
+        ``bands``, ``predict_residual_alarms`` and ``predict`` would each
+        simulate again). Use it to watch a record.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        result : Bunch
+            ``residuals`` (n_samples, n_residuals): as :meth:`transform`;
+            ``statistics``: as :meth:`evaluate`; ``bands``: as
+            :meth:`bands`; ``residual_alarms`` (bool): as
+            :meth:`predict_residual_alarms` (an array); ``alarms`` (bool,
+            n_samples): ``predict(X) == -1``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from sklearn.linear_model import LinearRegression
+        >>> from gmdh_sklearn import FaultDetector
+        >>> rng = np.random.default_rng(0)
+        >>> u = rng.normal(size=(1000, 1))
+        >>> X = np.column_stack([u, 2 * u[:, 0] + 0.1 * rng.normal(size=1000)])
+        >>> det = FaultDetector(LinearRegression()).fit(X)
+        >>> out = det.monitor(X)
+        >>> out.residuals.shape, out.alarms.shape
+        ((1000, 1), (1000,))
+        >>> bool(np.array_equal(out.alarms, det.predict(X) == -1))
+        True
+        """
+        from sklearn.utils import Bunch
+
+        resid, segment, X = self._residuals(X, groups)
+        local = self._local_scale(X, resid, segment)
+        stats = self._filtered(resid, segment, local=local)
+        residual_alarms = self._ratio(stats, self.statistic_thresholds_) > 1.0
+        bands = (
+            np.broadcast_to(self.thresholds_, resid.shape).copy()
+            if local is None
+            else local * self.thresholds_
+        )
+        return Bunch(
+            residuals=resid,
+            statistics=stats,
+            bands=bands,
+            residual_alarms=residual_alarms,
+            alarms=residual_alarms.any(axis=1),
+        )
+
     def bands(self, X, groups=None):
         """Band of every residual's statistic at every sample, in its unit.
 
@@ -725,11 +781,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         -------
         bands : ndarray of shape (n_samples, n_residuals)
         """
-        resid, segment, X = self._residuals(X, groups)
-        local = self._local_scale(X, resid, segment)
-        if local is None:
-            return np.broadcast_to(self.thresholds_, resid.shape).copy()
-        return local * self.thresholds_
+        return self.monitor(X, groups).bands
 
     def transform(self, X, groups=None):
         """Residuals ``measured - model`` of every residual.

@@ -255,3 +255,20 @@ def test_simulate_property(n, vals, interp):
     assert len(df) == n and df.index.equals(u.index)
     x = df[MEAS].to_numpy()
     assert np.isfinite(x).all() and x.min() >= 0.0 and x.max() <= 1.0
+
+
+def test_fault_free_records_equal_single_records_in_order():
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+
+    kinds = ["random", "dgen", "dgen", "random", "dgen"]
+    seeds = [5, 6, 7, 8, 9]
+    got = fault_free_records(200, seeds, excitation=kinds, noise=PLANT_NOISE,
+                             n_jobs=2)
+    for s, k, df in zip(seeds, kinds, got, strict=True):
+        ref = fault_free_record(200, excitation=k, random_state=s, noise=PLANT_NOISE)
+        pd.testing.assert_frame_equal(df, ref)
+    assert fault_free_records(50, []) == []
+    with pytest.raises(ValueError, match="one per record"):
+        fault_free_records(50, [1, 2], excitation=["dgen"])
+    with pytest.raises(ValueError, match="'dgen' or 'random'"):
+        fault_free_records(50, [1], excitation="sine")

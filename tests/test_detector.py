@@ -747,3 +747,21 @@ def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
     const = FaultDetector(FirstOrderOE(), OUTPUTS, **kw).fit(train)
     assert_allclose(const.bands(fresh), np.broadcast_to(const.thresholds_, (40000, 2)))
     assert len(det.scale_models_) == 2 and const.scale_models_ is None
+
+
+@pytest.mark.parametrize("band", ["constant", "adaptive"])
+def test_monitor_is_every_method_from_one_simulation(train, band):
+    det = FaultDetector(FirstOrderOE(), OUTPUTS, band=band, cv=3,
+                        statistic="ewma", window=5).fit(train)
+    X = plant(800, seed=21)
+    X.loc[400:, "y2"] += 0.3
+    groups = np.repeat([0, 1], 400)
+    out = det.monitor(X, groups=groups)
+    assert_allclose(out.residuals, det.transform(X, groups=groups))
+    assert_allclose(out.statistics, det.evaluate(X, groups=groups))
+    assert_allclose(out.bands, det.bands(X, groups=groups))
+    assert_array_equal(
+        out.residual_alarms, det.predict_residual_alarms(X, groups=groups)
+    )
+    assert_array_equal(out.alarms, det.predict(X, groups=groups) == -1)
+    assert out.alarms[450:].mean() > 0.9 and out.alarms[:400].mean() < 0.1

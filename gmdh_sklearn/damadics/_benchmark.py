@@ -326,21 +326,24 @@ def _log(progress, msg):
 STARTUP_S = 0
 
 
-def _records(n, duration, seeds, excitation, noise=True):
-    """Fault-free records concatenated, with one group label per record."""
-    from . import fault_free_record
+def _records(n, duration, seeds, excitation, noise=True, n_jobs=None):
+    """Fault-free records (simulated together), one group label per record."""
+    from . import fault_free_records
 
-    frames, groups = [], []
-    for i, seed in enumerate(seeds[:n]):
-        exc = excitation
-        if excitation == "mixed":
-            exc = "dgen" if i % 2 == 0 else "random"
-        df = fault_free_record(
-            int(duration) + STARTUP_S, excitation=exc, random_state=int(seed),
-            noise=noise,
-        ).iloc[STARTUP_S:]
-        frames.append(df)
-        groups.append(np.full(len(df), i))
+    seeds = [int(s) for s in seeds[:n]]
+    kinds = (
+        ["dgen" if i % 2 == 0 else "random" for i in range(len(seeds))]
+        if excitation == "mixed"
+        else excitation
+    )
+    frames = [
+        df.iloc[STARTUP_S:]
+        for df in fault_free_records(
+            int(duration) + STARTUP_S, seeds, excitation=kinds, noise=noise,
+            n_jobs=n_jobs,
+        )
+    ]
+    groups = [np.full(len(df), i) for i, df in enumerate(frames)]
     return frames, np.concatenate(groups)
 
 
@@ -494,22 +497,20 @@ def identification_data(config=None):
     id_seeds = _purpose_seeds(config)[0]
     frames, groups = _records(
         config.n_id_records, config.id_duration, id_seeds, config.excitation,
-        noise=_noise(config),
+        noise=_noise(config), n_jobs=config.n_jobs,
     )
     return _concat(frames)[SIGNALS], groups
 
 
 def residual_alarms(detector, df):
     """Per-output alarm arrays ``{"F": ..., "X": ...}`` of a fitted detector."""
-    alarms = detector.predict_residual_alarms(df[SIGNALS])
-    if isinstance(alarms, pd.DataFrame):
-        out = {}
-        for col in alarms.columns:
-            key = str(col).removeprefix("residual_").removeprefix("alarm_")
-            out[key] = alarms[col].to_numpy(dtype=bool)
-        return out
-    arr = np.asarray(alarms, dtype=bool)
-    return {k: arr[:, j] for j, k in enumerate(detector.outputs)}
+    return _alarm_dict(detector, detector.monitor(df[SIGNALS]))
+
+
+def _alarm_dict(detector, monitored):
+    """``{residual name: alarm array}`` of a :meth:`FaultDetector.monitor` result."""
+    arr = monitored.residual_alarms
+    return {k: arr[:, j] for j, k in enumerate(detector.outputs_)}
 
 
 def _indices(dd, t, fs, t_on, t_from, t_hor):
@@ -523,9 +524,11 @@ def _indices(dd, t, fs, t_on, t_from, t_hor):
 
 def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     t = df.index.to_numpy(dtype=float)
-    # The detector's own decision (persistence filter and alarm hold inside).
-    alarms = residual_alarms(detector, df)
-    decision = detector.predict(df[SIGNALS]) == -1
+    # The detector's own decision (persistence filter and alarm hold inside),
+    # its residuals and bands: one simulation of the models
+    mon = detector.monitor(df[SIGNALS])
+    alarms = _alarm_dict(detector, mon)
+    decision = mon.alarms
     fs = df["fault_strength"].to_numpy(dtype=float)
     row = score_residual_alarms(
         alarms,
@@ -539,15 +542,8 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
         min_duration=min_duration,
     )
     dd = row.pop("dd")
-    res = detector.transform(df[SIGNALS])
-    res = (
-        res
-        if isinstance(res, pd.DataFrame)
-        else pd.DataFrame(
-            np.asarray(res),
-            columns=[f"residual_{k}" for k in detector.outputs],
-            index=df.index,
-        )
+    res = pd.DataFrame(
+        mon.residuals, columns=detector.get_feature_names_out(), index=df.index
     )
     thr = band_of(detector)
     pre = (t >= sc["t_on"]) & (t < sc["t_from"])
@@ -555,7 +551,7 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     # The last 600 s before the horizon: the fault at (nearly) full strength,
     # past the onset transient.
     post = (t >= max(sc["t_from"], sc["t_hor"] - 600.0)) & (t < sc["t_hor"])
-    for k in detector.outputs:
+    for k in detector.outputs_:
         r = np.abs(res[f"residual_{k}"].to_numpy(dtype=float))
         # 95th percentile of |r| / threshold: > 1 means the residual leaves
         # its band for a good part of the time; the fault-free value shows
@@ -578,7 +574,16 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
             "dd": dd,
             "alarms": pd.DataFrame(alarms),
             "fault_window": (sc["t_from"], sc["t_hor"]),
-            "thresholds": {f"residual_{k}": thr[k] for k in detector.outputs},
+            # the band at every sample (it follows the operating point with
+            # band="adaptive"), around the residual's centre
+            "thresholds": {
+                f"residual_{k}": np.column_stack(
+                    [c - mon.bands[:, j], c + mon.bands[:, j]]
+                )
+                for j, (k, c) in enumerate(
+                    zip(detector.outputs_, detector.centers_, strict=True)
+                )
+            },
         }
     return out, extra
 
@@ -677,12 +682,12 @@ def run_benchmark(config=None, progress=None):
     noise = _noise(config)
     id_frames, id_groups = _records(
         config.n_id_records, config.id_duration, id_seeds, config.excitation,
-        noise=noise,
+        noise=noise, n_jobs=config.n_jobs,
     )
     X_id = _concat(id_frames)
     va_frames, va_groups = _records(
         config.n_valid_records, config.id_duration, val_seeds, config.excitation,
-        noise=noise,
+        noise=noise, n_jobs=config.n_jobs,
     )
     X_va = _concat(va_frames)
     timings["simulate_identification_s"] = time.perf_counter() - t0
@@ -726,15 +731,17 @@ def run_benchmark(config=None, progress=None):
     _log(progress, f"fault-free validation: {config.n_ff_scenarios} scenarios × 1500 s")
     t0 = time.perf_counter()
     val_rows = []
-    for seed in ff_seeds:
-        from . import fault_free_record
+    from . import fault_free_records
 
-        df = fault_free_record(
-            1500, excitation="dgen", random_state=int(seed), noise=noise
-        )
+    ff_frames = fault_free_records(
+        1500, [int(s) for s in ff_seeds], excitation="dgen", noise=noise,
+        n_jobs=config.n_jobs,
+    )
+    for seed, df in zip(ff_seeds, ff_frames, strict=True):
         t = df.index.to_numpy(dtype=float)
-        alarms = residual_alarms(detector, df)
-        dd = detector.predict(df[SIGNALS]) == -1
+        mon = detector.monitor(df[SIGNALS])
+        alarms = _alarm_dict(detector, mon)
+        dd = mon.alarms
         zone = (t >= 300.0) & (t < 1500.0)
         edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
         val_rows.append(

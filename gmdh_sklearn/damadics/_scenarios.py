@@ -865,14 +865,7 @@ def run_scenarios(scenarios, *, noise=True, n_jobs=None, random_state=None,
         seeds = [root] * len(scenarios)
     n_workers = max(1, min(effective_n_jobs(n_jobs), len(scenarios)))
     # longest-processing-time-first partition of the lanes over the workers
-    order = sorted(range(len(scenarios)), key=lambda i: -scenarios[i].duration)
-    groups = [[] for _ in range(n_workers)]
-    load = [0] * n_workers
-    for i in order:
-        w = int(np.argmin(load))
-        groups[w].append(i)
-        load[w] += scenarios[i].duration
-    groups = [g for g in groups if g]
+    groups = _balanced([sc.duration for sc in scenarios], n_workers)
     results = Parallel(n_jobs=n_workers)(
         delayed(_dgen_chunk)([_scenario_item(scenarios[i]) for i in g],
                              [seeds[i] for i in g], noise, verbose)
@@ -973,6 +966,91 @@ def fault_free_record(duration_s, *, excitation="dgen", noise=True,
     }
     return simulate(u, noise=noise, random_state=root, physical_units=True,
                     interpolation="zoh", verbose=verbose).pipe(_to_normalised)
+
+
+def _balanced(sizes, n_workers):
+    """Longest-processing-time-first partition of items over workers."""
+    order = sorted(range(len(sizes)), key=lambda i: -sizes[i])
+    groups = [[] for _ in range(max(1, n_workers))]
+    load = [0] * len(groups)
+    for i in order:
+        w = int(np.argmin(load))
+        groups[w].append(i)
+        load[w] += sizes[i]
+    return [g for g in groups if g]
+
+
+def fault_free_records(duration_s, random_states, *, excitation="dgen", noise=True,
+                       n_jobs=None):
+    """Many fault-free records at once, vectorised and in parallel.
+
+    The same records as ``[fault_free_record(duration_s, excitation=e,
+    noise=noise, random_state=s) for s, e in ...]``, simulated together:
+    DGen records run as lanes of one compiled time loop per joblib task
+    (as :func:`run_scenarios`), random-excitation records one per task.
+
+    Parameters
+    ----------
+    duration_s : int
+        Samples (1 s) of every record.
+    random_states : sequence
+        One seed per record (see :func:`fault_free_record`).
+    excitation : {"dgen", "random"} or sequence of them, default="dgen"
+        One excitation for all records, or one per record.
+    noise : bool or dict, default=True
+        As in :func:`simulate`.
+    n_jobs : int or None, default=None
+        joblib workers.
+
+    Returns
+    -------
+    list of pandas.DataFrame
+        One per seed, in order.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics import fault_free_record, fault_free_records
+    >>> a, b = fault_free_records(300, [1, 2], excitation=["dgen", "random"])
+    >>> bool(a.equals(fault_free_record(300, random_state=1)))
+    True
+    """
+    n = _check_duration(duration_s)
+    noise = _check_noise(noise)
+    seeds = list(random_states)
+    kinds = [excitation] * len(seeds) if isinstance(excitation, str) else list(
+        excitation)
+    if len(kinds) != len(seeds):
+        raise ValueError(
+            f"excitation gives {len(kinds)} kinds for {len(seeds)} records; pass "
+            "one excitation, or one per record."
+        )
+    for kind in kinds:
+        if kind not in ("dgen", "random"):
+            raise ValueError(f"excitation must be 'dgen' or 'random', got {kind!r}")
+    dgen = [i for i, k in enumerate(kinds) if k == "dgen"]
+    rand = [i for i, k in enumerate(kinds) if k == "random"]
+    n_workers = max(1, min(effective_n_jobs(n_jobs), max(len(seeds), 1)))
+    # one task per worker for the DGen lanes, one per random record
+    lane_groups = _balanced([1] * len(dgen), min(n_workers, max(len(dgen), 1)))
+    tasks = [
+        delayed(_dgen_chunk)([({}, n, None)] * len(g),
+                             [_seed_sequence(seeds[dgen[i]]) for i in g], noise, False)
+        for g in lane_groups if dgen
+    ] + [
+        delayed(fault_free_record)(n, excitation="random", noise=noise,
+                                   random_state=seeds[i])
+        for i in rand
+    ]
+    results = Parallel(n_jobs=n_workers)(tasks) if tasks else []
+    out = [None] * len(seeds)
+    k = 0
+    for g in lane_groups if dgen else []:
+        for i, df in zip(g, results[k], strict=True):
+            out[dgen[i]] = df
+        k += 1
+    for i, df in zip(rand, results[k:], strict=True):
+        out[i] = df
+    return out
 
 
 def _to_normalised(df):
