@@ -4,9 +4,10 @@ A residual generator's error is not the same everywhere: it is largest in
 the transients and in the corners of the operating range, smallest in the
 steady parts. A constant band is set by the worst phase. Here the local
 scale of residual ``j`` at sample ``k`` is predicted from what the model
-sees (its inputs, their recent change, its own prediction), never from the
-measured output itself (a fault there would widen its own band), by a
-gradient-boosted regressor of the log of the smoothed residual magnitude.
+sees (its inputs, their recent change and its own prediction, now and
+over the last tens of seconds), never from the measured output itself (a
+fault there would widen its own band), by a gradient-boosted regressor of
+the log of the smoothed residual magnitude.
 The detector divides the residual by that scale before its usual
 calibration; cross-fitting keeps the normalised out-of-fold residuals
 honest (each fold's scale comes from a model fitted on the other folds).
@@ -14,15 +15,41 @@ honest (each fold's scale comes from a model fitted on the other folds).
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
+from scipy.signal import lfilter
 from threadpoolctl import threadpool_limits
 
 from ._segments import position_in_segment
 
-#: Half-width (samples) of the centred window that smooths the target.
-_SMOOTH = 5
+#: Half-width (samples) of the centred window that smooths the target (a
+#: 5-sample moving RMS: the scale changes within a few seconds after a
+#: set-point step; 11 samples blurred it and widened the band there).
+_SMOOTH = 2
+#: Effective windows (samples) of the causal exponential means of the
+#: features' recent history: a model error after a set-point change lasts
+#: for tens of seconds (the actuator's and the model's own transients), which
+#: the change of the inputs at one sample does not show.
+_HISTORY = (10, 60)
 #: Lower bound of the local scale, relative to the residual's global scale:
 #: a band never shrinks below a fifth of the constant one.
 _FLOOR = 0.2
+
+
+def _change(x, start):
+    """``|x(k) - x(k-1)|``, 0 at every segment start."""
+    d = np.zeros_like(x)
+    if x.shape[0] > 1:
+        d[1:] = np.abs(np.diff(x, axis=0))
+    d[start] = 0.0
+    return d
+
+
+def _causal_mean(x, segment, window):
+    """Exponential mean of ``x`` (effective ``window``), from 0 at every start."""
+    lam = 2.0 / (window + 1.0)
+    cuts = np.flatnonzero(np.diff(segment)) + 1
+    parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
+             for part in np.split(x, cuts)]
+    return np.concatenate(parts) if parts else x.copy()
 
 
 def scale_features(U, prediction, segment):
@@ -38,15 +65,31 @@ def scale_features(U, prediction, segment):
 
     Returns
     -------
-    features : ndarray of shape (n, 2 p + 1)
-        ``U``, ``|U(k) - U(k-1)|`` (0 at a segment start) and the prediction.
+    features : ndarray of shape (n, 4 p + 4)
+        ``U``, ``|U(k) - U(k-1)|`` (0 at a segment start), the prediction,
+        the causal exponential means of ``|U(k) - U(k-1)|`` over the windows
+        :data:`_HISTORY`, ``|p(k) - p(k-1)|`` of the prediction ``p`` and
+        its mean over the shorter window, and ``mean(p) - p`` over 30
+        samples (how far the prediction has moved lately). All causal: the
+        band at sample ``k`` uses nothing after ``k``.
     """
     U = np.asarray(U, dtype=float)
-    dU = np.zeros_like(U)
-    if U.shape[0] > 1:
-        dU[1:] = np.abs(np.diff(U, axis=0))
-    dU[position_in_segment(segment) == 0] = 0.0
-    return np.column_stack([U, dU, prediction])
+    pred = np.asarray(prediction, dtype=float)
+    segment = np.asarray(segment)
+    start = position_in_segment(segment) == 0
+    dU = _change(U, start)
+    dp = _change(pred, start)
+    short, long = _HISTORY
+    return np.column_stack([
+        U,
+        dU,
+        pred,
+        _causal_mean(dU, segment, short),
+        _causal_mean(dU, segment, long),
+        dp,
+        _causal_mean(dp, segment, short),
+        _causal_mean(pred, segment, 30) - pred,
+    ])
 
 
 def log_local_scale(resid, segment):
@@ -65,8 +108,12 @@ def log_local_scale(resid, segment):
 def _model(random_state=0):
     from sklearn.ensemble import HistGradientBoostingRegressor
 
+    # no early stopping: its random validation split of autocorrelated rows
+    # stops at a different iteration for another row order (the fitted band
+    # then depended on the order of the folds)
     return HistGradientBoostingRegressor(
-        max_iter=100, max_leaf_nodes=15, learning_rate=0.1, random_state=random_state
+        max_iter=100, max_leaf_nodes=15, learning_rate=0.1, early_stopping=False,
+        random_state=random_state,
     )
 
 
