@@ -132,32 +132,3 @@ def relative_scale(model, features):
     with threadpool_limits(limits=1, user_api="openmp"):
         pred = model.predict(features)
     return np.maximum(np.exp(pred), _FLOOR)
-
-
-def cross_fitted_scale(features, resid, segment, fold, scale):
-    """Out-of-fold relative local scale: fold ``i`` predicted by a model fitted
-    on the other folds.
-
-    Parameters
-    ----------
-    features : ndarray of shape (n, q)
-    resid : ndarray of shape (n,)
-        Centred out-of-fold residuals (washout rows removed).
-    segment, fold : ndarray of int of shape (n,)
-    scale : float
-        The residual's global scale.
-
-    Returns
-    -------
-    rel : ndarray of shape (n,)
-    """
-    rel = np.ones(resid.shape[0])
-    for f in np.unique(fold):
-        test = fold == f
-        if test.all():
-            continue
-        model = fit_scale_model(
-            features[~test], resid[~test], segment[~test], scale
-        )
-        rel[test] = relative_scale(model, features[test])
-    return rel

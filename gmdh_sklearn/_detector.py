@@ -541,20 +541,37 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         return self
 
     def _fit_bands(self, X, resid, segment, used, fold, generator):
-        """Cross-fitted relative local scales and the final scale models."""
+        """Cross-fitted relative local scales and the final scale models.
+
+        One scale model per residual and fold (fitted on the other folds,
+        predicting the held-out one) and one per residual on all folds: all
+        of them fitted in parallel (``n_jobs``).
+        """
         local = np.ones_like(resid)
-        models = []
         scales = robust_scale(resid[used], self.scale)
         center = np.median(resid[used], axis=0)
+        seg, folds = segment[used], fold[used]
+        feats, targets, tasks = [], [], []
         for j, (_, o, ins) in enumerate(generator._triples):
             feat = _bands.scale_features(X[:, ins], X[:, o] - resid[:, j], segment)
-            r = resid[used, j] - center[j]
-            local[used, j] = _bands.cross_fitted_scale(
-                feat[used], r, segment[used], fold[used], scales[j]
+            feats.append(feat[used])
+            targets.append(resid[used, j] - center[j])
+            tasks += [(j, f) for f in np.unique(folds) if not np.all(folds == f)]
+            tasks.append((j, None))
+        fitted = Parallel(n_jobs=self.n_jobs)(
+            delayed(_bands.fit_scale_model)(
+                feats[j][rows], targets[j][rows], seg[rows], scales[j]
             )
-            models.append(
-                _bands.fit_scale_model(feat[used], r, segment[used], scales[j])
-            )
+            for j, f in tasks
+            for rows in [slice(None) if f is None else folds != f]
+        )
+        models = [None] * len(feats)
+        for (j, f), model in zip(tasks, fitted, strict=True):
+            if f is None:
+                models[j] = model
+                continue
+            test = np.flatnonzero(used)[folds == f]
+            local[test, j] = _bands.relative_scale(model, feats[j][folds == f])
         return local, models
 
     def _local_scale(self, X, resid, segment):
