@@ -401,7 +401,7 @@ def test_plant_noise_cli_option_and_simulator_levels():
 
     cfg = config_from_args(build_parser().parse_args(["--plant-noise"]))
     assert cfg.noise == "plant" and cfg.excitation == "mixed"
-    assert cfg.statistic == "cusum"
+    assert cfg.statistic == "cusum" and cfg.drift == 0.25 and cfg.degree == 2
     assert _noise(cfg) == PLANT_NOISE
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.noise == "dablib" and cfg.excitation == "dgen" and _noise(cfg) is True

@@ -226,8 +226,11 @@ def config_from_args(args):
         isolation=args.isolation,
     )
     if getattr(args, "plant_noise", False):
-        # the CUSUM detected most in this setting (see benchmark_detector)
+        # chosen on fault-free data (see benchmark_detector): degree-2 networks
+        # (degree 3 fails out of fold on random-step records), a CUSUM of
+        # allowance 0.25 (caught a half-scale bias on the fault-free runs)
         cfg.noise, cfg.excitation, cfg.statistic = "plant", "mixed", "cusum"
+        cfg.drift, cfg.degree = 0.25, 2
     if args.model == "static":
         cfg.washout = 10  # lag transient plus margin; the pipeline has no washout_
     if args.quick:
