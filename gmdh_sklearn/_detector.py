@@ -737,7 +737,11 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+            The record to watch: inputs and measured outputs, the columns of
+            ``fit``, rows in time order.
         groups : array-like of shape (n_samples,), default=None
+            Experiment labels; models, statistics and filters restart at
+            every change.
 
         Returns
         -------

@@ -765,3 +765,21 @@ def test_monitor_is_every_method_from_one_simulation(train, band):
     )
     assert_array_equal(out.alarms, det.predict(X, groups=groups) == -1)
     assert out.alarms[450:].mean() > 0.9 and out.alarms[:400].mean() < 0.1
+
+
+def test_band_features_are_causal_and_restart_per_segment():
+    from gmdh_sklearn import _bands
+
+    rng = np.random.default_rng(4)
+    U = rng.normal(size=(300, 2))
+    p = rng.normal(size=300)
+    seg = np.repeat([0, 1], 150)
+    f = _bands.scale_features(U, p, seg)
+    assert f.shape == (300, 4 * 2 + 4)
+    # the band at sample k uses nothing after k
+    U2, p2 = U.copy(), p.copy()
+    U2[200:] += 5.0
+    p2[200:] -= 3.0
+    assert_allclose(_bands.scale_features(U2, p2, seg)[:200], f[:200])
+    # a new segment starts from rest: its features do not see the previous one
+    assert_allclose(_bands.scale_features(U[150:], p[150:], seg[150:]), f[150:])

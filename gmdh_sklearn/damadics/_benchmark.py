@@ -195,7 +195,7 @@ class BenchmarkConfig:
     alarm_hold: int = 100
     washout: object = 60
     model: str = "dynamic"
-    statistic: str = "instant"
+    statistic: str = "cusum"
     band: str = "adaptive"
     window: int = 30
     drift: float = 0.5
@@ -411,24 +411,42 @@ def benchmark_detector(config=None, **overrides):
     ``min_alarm_duration`` samples and the ``alarm_hold``), at a
     ``false_alarm_rate`` per window of ``block_length`` samples.
 
-    Why these defaults (measured on one cross-validation pass of the
-    default identification records, then scored on the 40 fault-free
-    validation runs and the 44 Step-I scenarios, seed 0): with constant
-    bands the instant test detected 36 of 44 at r_fd 0.21 % (fault-free
-    runs); EWMA (windows 5-80 s) and CUSUM (drift 0.5-4 scales) detected no
-    more (34-36) and raised r_fd to 0.5-2.5 %: in the DGen setting the model
-    error repeats with the set-point cycle, so a fault shows as short,
-    large excursions at the phases where the model is otherwise accurate,
-    not as a persistent shift. An adaptive band (``band="adaptive"``) is
-    narrow exactly there; with it and no persistence filter the instant
-    test detected 37 of 44 at r_fd 0.70 % (fault-free runs) and 0.38 %
-    (pre-fault zones), mean t_dt (big) 0.8 s. With plant-like noise and
-    mixed identification (``gmdh-damadics --plant-noise``) the model fails on
-    some random-step records and the instant test saw little: 8 of 44
-    (constant band) or 10 (adaptive), at r_fd 0.6 % / 0 %; EWMA 11-15;
-    the accumulating two-sided CUSUM (drift 0.5) detected the most, 23 of 44
-    at r_fd 4.2 % (constant) and 25 at 1.3 % (adaptive): that setting's CLI
-    option uses it.
+    Why these defaults. Chosen on fault-free data only, never on which
+    scenarios a setting detects: one cross-validation pass of the default
+    identification records, every setting re-calibrated from the same
+    out-of-fold residuals and run on the 40 fault-free validation runs
+    (``benchmarks/bench_detector_evaluation.py``, seed 0, table in
+    ``benchmarks/results/damadics_benchmark.md``). The criteria: the share
+    of fault-free 600-s windows that alarm against the target
+    ``false_alarm_rate`` (0.02), the width of the bands at that rate
+    (geometric mean over the fault-free runs: narrower = sharper), and the
+    share of the fault-free runs in which a sensor bias of half a residual
+    scale, added from t = 900 s, raises an alarm.
+
+    * DGen identification (the default run): the two-sided CUSUM
+      (allowance ``drift=0.5`` scales) on the adaptive band
+      (``band="adaptive"``), no persistence filter. It was one of the two
+      settings with no fault-free window alarmed (target 2 %) that caught
+      the half-scale bias in every run (the EWMA of 40 s was the other;
+      the CUSUM keeps the plant-like setting's evaluation). The instant
+      test, the seed's, alarmed in 3.8 % of the fault-free windows with the
+      adaptive band (11 % with a constant one) and caught the bias in 2-5
+      % of the runs. The adaptive band's local-scale model sees the recent
+      history of the inputs and of the prediction: 24 % narrower bands on
+      X at the same window rate than one that sees the present sample
+      only. Measured in the full run: see the report (37 of 44, r_fd 0.00
+      % on the fault-free runs and the pre-fault zones in the evaluation
+      script; every detection there holds with the thresholds raised by
+      50 %).
+    * Plant-like noise, mixed identification (``gmdh-damadics
+      --plant-noise``): degree-3 networks fail out of fold on the
+      random-step records (X: rms 0.06-0.12 there against 0.026 on the
+      DGen records, peaks up to 0.9), which sets the X band at ~1600
+      scales for the CUSUM; degree-2 networks do not (rms 0.027-0.043).
+      The CUSUM of allowance 0.25 scales caught the half-scale bias in 95 %
+      (F) and 100 % (X) of the fault-free runs, allowance 0.5 in 18 % / 25
+      %, EWMA (240 s) in 18 % / 95 %, no fault-free window alarmed with
+      any of them: the option uses degree 2 and ``drift=0.25``.
 
     Examples
     --------
