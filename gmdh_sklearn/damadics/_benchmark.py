@@ -444,9 +444,10 @@ def benchmark_detector(config=None, **overrides):
       DGen records, peaks up to 0.9), which sets the X band at ~1600
       scales for the CUSUM; degree-2 networks do not (rms 0.027-0.043).
       The CUSUM of allowance 0.25 scales caught the half-scale bias in 95 %
-      (F) and 100 % (X) of the fault-free runs, allowance 0.5 in 18 % / 25
-      %, EWMA (240 s) in 18 % / 95 %, no fault-free window alarmed with
-      any of them: the option uses degree 2 and ``drift=0.25``.
+      (F) and 100 % (X) of the fault-free runs, allowance 0.5 in 18 % / 62
+      %, the EWMA of 240 s in 18 % / 100 %, the instant test in none; no
+      fault-free window alarmed with any of them: the option uses degree 2
+      and ``drift=0.25`` (31 of 44 detected at r_fd 0.00 %).
 
     Examples
     --------
