@@ -48,6 +48,9 @@ GRID = [
     {"statistic": "cusum", "drift": 0.25, "band": "adaptive", "min_alarm_duration": 1},
     {"statistic": "cusum", "drift": 0.5, "band": "adaptive", "min_alarm_duration": 1},
 ]
+#: Margin of a setting: the same, thresholds raised by these factors
+#: (``threshold_scale``): do its detections hold?
+MARGIN = (1.15, 1.3, 1.5)
 
 
 def _recalibrated(det, X, params, oof):
@@ -107,7 +110,11 @@ def main():
           "| band F, X (gmean) | half-scale bias caught F, X | detected "
           "| r_fd fault-free | r_fd pre-fault | mean t_dt (big) | missed |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for params in GRID:
+    # the evaluation gmdh-damadics uses in this setting: CUSUM on the
+    # adaptive band, allowance 0.25 (plant-like) or 0.5
+    chosen = GRID[-2] if args.plant_noise else GRID[-1]
+    rows = GRID + [{**chosen, "threshold_scale": s} for s in MARGIN]
+    for params in rows:
         d = _recalibrated(det, Xa, params, oof)
         r_fd, windows, bands = [], [], []
         for df in ff:
@@ -147,7 +154,9 @@ def main():
                 missed.append(f"{sc['fault']} {sc['mode']}")
         stat = params["statistic"] + (
             f" (window {params['window']})" if "window" in params
-            else f" (drift {params['drift']})" if "drift" in params else "")
+            else f" (drift {params['drift']})" if "drift" in params else "") + (
+            f", thresholds x{params['threshold_scale']}"
+            if "threshold_scale" in params else "")
         tdt = np.mean(big) if big else float("nan")
         print(
             f"| {stat} | {params['band']} | {params['min_alarm_duration']} "
