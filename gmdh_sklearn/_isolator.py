@@ -9,6 +9,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import accuracy_score
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
+from sklearn.utils import Bunch
 from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -517,7 +518,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         return member
 
     def _declare(self, X, groups):
-        """Smoothed probabilities (n, k) and declared diagnosis index (n,)."""
+        """Smoothed probabilities, declared diagnosis, residuals and alarms."""
         check_is_fitted(self)
         X_in = X
         Xv = validate_data(self, X, reset=False, dtype=np.float64)
@@ -526,7 +527,13 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         groups = check_groups(groups, n)
         segment = bounds_to_ids(segment_bounds(groups, n))
         if n == 0:
-            return np.zeros((0, k)), np.zeros(0, dtype=np.intp)
+            q = self.residual_scale_.shape[0]
+            return (
+                np.zeros((0, k)),
+                np.zeros(0, dtype=np.intp),
+                np.zeros((0, q)),
+                np.zeros(0, dtype=bool),
+            )
         resid, alarm = self._detector_outputs(X_in, groups, n)
         proba = np.zeros((n, k))
         ok_col = int(np.searchsorted(self.classes_, self.ok_label_))
@@ -550,7 +557,43 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         if has_ok:
             ok_diag = int(np.argmax(member[ok_col]))
             declared[~alarm] = ok_diag
-        return proba, declared
+        return proba, declared, resid, alarm
+
+    def _diagnosis_names(self, declared):
+        names = np.asarray(
+            ["|".join(str(c) for c in diag) for diag in self.diagnoses_], dtype=object
+        )
+        return names[declared] if declared.size else np.zeros(0, dtype=object)
+
+    def diagnose(self, X, groups=None):
+        """Everything the isolator decides on ``X``, from one pass of the models.
+
+        ``predict_diagnosis``, ``predict_proba`` and the detector's residuals
+        and alarms would each run the residual models over ``X``; this
+        returns them together (what a monitoring display or a benchmark that
+        scores both detection and isolation needs).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        groups : array-like of shape (n_samples,), default=None
+
+        Returns
+        -------
+        result : Bunch
+            ``diagnosis`` (as :meth:`predict_diagnosis`), ``proba`` (as
+            :meth:`predict_proba`), ``residuals`` (ndarray of shape
+            (n_samples, n_residuals): the detector's residuals, then those of
+            ``residual_generators_``, unscaled), ``alarm`` (bool ndarray: the
+            detector's ``predict(X) == -1``; all True without a detector).
+        """
+        proba, declared, resid, alarm = self._declare(X, groups)
+        return Bunch(
+            diagnosis=self._diagnosis_names(declared),
+            proba=proba,
+            residuals=resid,
+            alarm=alarm,
+        )
 
     def predict_proba(self, X, groups=None):
         """Class probabilities, smoothed inside alarm episodes.
@@ -582,7 +625,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         labels : ndarray of shape (n_samples,)
             ``ok_label_`` while the detector does not alarm.
         """
-        proba, declared = self._declare(X, groups)
+        proba, declared = self._declare(X, groups)[:2]
         inside = np.where(self._membership().T[declared] > 0, proba, -1.0)
         return self.classes_[np.argmax(inside, axis=1)]
 
@@ -600,11 +643,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             E.g. ``"f1|f15"``; the diagnosis holding ``ok_label`` while the
             detector does not alarm.
         """
-        declared = self._declare(X, groups)[1]
-        names = np.asarray(
-            ["|".join(str(c) for c in diag) for diag in self.diagnoses_], dtype=object
-        )
-        return names[declared] if declared.size else np.zeros(0, dtype=object)
+        return self._diagnosis_names(self._declare(X, groups)[1])
 
     def score(self, X, y, groups=None, sample_weight=None):
         """Accuracy of ``predict(X, groups)`` against ``y``.

@@ -383,7 +383,7 @@ def test_users_detector_is_the_benchmarks():
     cfg = BenchmarkConfig(
         n_id_records=2, id_duration=500, n_valid_records=1, n_ff_scenarios=1,
         scenarios=[("f18", "B")], table1=False, max_layers=1, n_select=2,
-        block_length=100, false_alarm_rate=0.2,
+        block_length=100, false_alarm_rate=0.2, isolation=False,
     )
     res = run_benchmark(cfg)
     X, groups = identification_data(cfg)
@@ -428,7 +428,7 @@ def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
     )
     from gmdh_sklearn.damadics._report import write_report
 
-    assert BenchmarkConfig().isolation is False
+    assert BenchmarkConfig().isolation is True  # on by default, as the CLI
     training = IsolationTrainingConfig(
         faults=(1, 18), n_per_fault=2, n_fault_free=2, duration=600,
         t_from=(200.0, 300.0), ramp=(100.0, 300.0),
@@ -462,7 +462,7 @@ def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
     csv = pd.read_csv(tmp_path / "table3.csv")
     assert list(csv.columns) == ["fault", "mode", *TABLE3_COLUMNS]
     assert (tmp_path / "table3_confusion.png").stat().st_size > 0
-    # off by default: no section, no file
+    # without isolation: no section, no file
     res.isolation = None
     text = write_report(res, tmp_path / "off", figures=False)
     assert "Table 3" not in text and not (tmp_path / "off" / "table3.csv").exists()

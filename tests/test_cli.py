@@ -153,10 +153,30 @@ def test_python_m_entry_point_help():
     assert "--quick" not in res.stdout  # hidden option
 
 
-def test_isolation_flag():
-    assert not config_from_args(build_parser().parse_args([])).isolation
-    cfg = config_from_args(build_parser().parse_args(["--isolation", "--seed", "4"]))
+def test_isolation_is_default_and_no_isolation_skips_it():
+    cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.isolation and cfg.isolation_training is None  # the default set
-    cfg = config_from_args(build_parser().parse_args(["--isolation", "--quick"]))
+    assert not config_from_args(build_parser().parse_args(["--no-isolation"])).isolation
+    # the former opt-in flag is still accepted (a no-op)
+    assert config_from_args(build_parser().parse_args(["--isolation"])).isolation
+    cfg = config_from_args(build_parser().parse_args(["--quick"]))
     assert cfg.isolation and cfg.isolation_training.n_per_fault == 1
-    assert "--isolation" in build_parser().format_help()
+    text = build_parser().format_help()
+    assert "--no-isolation" in text and "--isolation " not in text
+
+
+def test_cli_default_run_reports_table3(report):
+    out, _, stdout, _, result = report
+    csv = pd.read_csv(out / "table3.csv")
+    assert list(csv.columns) == [
+        "fault", "mode", "isolated", "diagnosis", "t_it", "r_fi", "r_ti", "r_mi",
+        "fs_i", "dacc",
+    ]
+    assert len(csv) == 7 and set(csv["fault"]) == {"f18", "f19"}
+    assert (out / "table3_confusion.png").stat().st_size > 100
+    text = (out / "report.md").read_text()
+    assert "## Table 3 — fault isolation" in text and "Isolability structure" in text
+    assert "## Table 3 — fault isolation (summary)" in stdout
+    s = result.isolation.summary
+    assert f"**{s['n_isolated']} / 7**" in stdout
+    assert 0 < result.timings["isolation_s"] < result.timings["total_s"]

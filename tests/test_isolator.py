@@ -148,6 +148,34 @@ def test_declared_diagnosis_is_ok_until_the_alarm_then_the_fault(fitted):
     assert np.all(proba[~alarm, 0] == 1.0)
 
 
+def test_diagnose_returns_what_the_separate_methods_give(fitted):
+    iso, _ = fitted
+    X, _, g = _data(["b", "a", "OK"], seed=8)
+    out = iso.diagnose(X, groups=g)
+    assert set(out) == {"diagnosis", "proba", "residuals", "alarm"}
+    np.testing.assert_array_equal(out.diagnosis, iso.predict_diagnosis(X, groups=g))
+    np.testing.assert_allclose(out.proba, iso.predict_proba(X, groups=g))
+    np.testing.assert_allclose(out.residuals, iso.detector_.transform(X, groups=g))
+    np.testing.assert_array_equal(
+        out.alarm, iso.detector_.predict(X, groups=g) == -1
+    )
+
+
+def test_out_of_fold_isolation_scores_held_out_records():
+    from gmdh_sklearn.damadics._isolation import out_of_fold_isolation
+
+    labels = ["OK", "a", "b"] * 3
+    X, y, g = _data(labels, seed=9)
+    rec = out_of_fold_isolation(_isolator(), X, y, g, cv=3, t_on=60.0)
+    # one row per faulty record, each scored by a model that never saw it
+    assert len(rec) == 6 and sorted(rec["fault"]) == ["a"] * 3 + ["b"] * 3
+    assert set(rec["fold"]) == {0, 1, 2}
+    # "a" (y1 bias) and "b" (y2 bias) are distinct: each record isolated
+    assert rec["detected"].all() and rec["isolated"].all()
+    assert (rec["diagnosis"] == rec["fault"]).all()
+    np.testing.assert_array_equal(rec["dacc"], 1.0)
+
+
 def test_detector_prefit_is_used_as_is_and_unfitted_is_fitted(fitted):
     iso, (X, y, g) = fitted
     det = iso.detector_

@@ -159,11 +159,12 @@ class BenchmarkConfig:
         ``{"estimator": regressor}`` replaces the residual generator of the
         detector (any sklearn regressor; Table 1 is unaffected).
     isolation : bool
-        Also compute Table 3 (fault isolation, opt-in): after the Step-I
-        runs, :func:`~gmdh_sklearn.damadics._isolation.run_isolation` trains
-        a :class:`~gmdh_sklearn.FaultIsolator` around the fitted detector
-        and scores the same runs (``BenchmarkResult.isolation``, timed as
-        ``timings["isolation_s"]``).
+        Also compute Table 3 (fault isolation, on by default as in
+        ``gmdh-damadics``; ``--no-isolation`` / ``False`` skips it): after
+        the Step-I runs, :func:`~gmdh_sklearn.damadics._isolation.run_isolation`
+        trains a :class:`~gmdh_sklearn.FaultIsolator` around the fitted
+        detector and scores the same runs (``BenchmarkResult.isolation``,
+        timed as ``timings["isolation_s"]``).
     isolation_training : IsolationTrainingConfig or None
         Its training records; ``None``: the default
         ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``.
@@ -202,7 +203,7 @@ class BenchmarkConfig:
     noise: str = "dablib"
     table1: bool = True
     extra: dict = field(default_factory=dict)
-    isolation: bool = False
+    isolation: bool = True
     isolation_training: object = None
 
 
@@ -211,7 +212,8 @@ class BenchmarkResult:
     """Everything a benchmark run produced (tables, settings, plot data).
 
     ``isolation`` is the :class:`~gmdh_sklearn.damadics._isolation.IsolationResult`
-    (Table 3) of a run with ``BenchmarkConfig(isolation=True)``, else ``None``.
+    (Table 3) of a run with ``BenchmarkConfig(isolation=True)`` (the default),
+    else ``None``.
     """
 
     config: BenchmarkConfig

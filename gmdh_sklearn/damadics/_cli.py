@@ -1,7 +1,8 @@
 """Command line ``gmdh-damadics``: the DAMADICS Step-I benchmark, as in [1]_.
 
 Runs the whole pipeline of :mod:`gmdh_sklearn.damadics._benchmark`, prints
-Table 1, Table 2 (beside the published one) and a summary on stdout, progress on
+Table 1, Table 2 (beside the published one), a summary and the headline of
+Table 3 (fault isolation; ``--no-isolation`` skips it) on stdout, progress on
 stderr, and writes a report folder (``report.md``, CSV tables, PNG figures).
 
 Every argument is checked before any work (:func:`validate_args`): a bad
@@ -46,7 +47,8 @@ def build_parser():
             "models (Mrugalski, Arinton & Korbicz 2003): identify r_F and r_X on "
             "fault-free simulator data, calibrate thresholds by cross-validation, run "
             "the "
-            "44 Step-I scenarios, print Table 1, Table 2 and a summary, write a report."
+            "44 Step-I scenarios, isolate the faults, print Table 1, Table 2 and a "
+            "summary, write a report (with Table 3)."
         ),
     )
     p.add_argument(
@@ -106,11 +108,14 @@ def build_parser():
     )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
     p.add_argument(
-        "--isolation",
+        "--no-isolation",
         action="store_true",
-        help="also isolate the faults: train a FaultIsolator on simulated records "
-        "disjoint from the test and report Table 3 (DAMADICS isolation indices)",
+        help="skip fault isolation (by default a FaultIsolator is trained on "
+        "simulated records disjoint from the test and Table 3, the DAMADICS "
+        "isolation indices, is reported)",
     )
+    # Isolation used to be opt-in: old command lines keep working.
+    p.add_argument("--isolation", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     # Hidden: a small configuration for tests and smoke runs.
     p.add_argument("--quick", action="store_true", help=argparse.SUPPRESS)
@@ -223,7 +228,7 @@ def config_from_args(args):
         n_jobs=args.n_jobs if args.n_jobs is not None else (os.cpu_count() or 1),
         table1=not args.no_table1,
         model=args.model,
-        isolation=args.isolation,
+        isolation=not args.no_isolation,
     )
     if getattr(args, "plant_noise", False):
         # the CUSUM detected most in this setting (see benchmark_detector)
@@ -241,7 +246,8 @@ def config_from_args(args):
             random_state=cfg.random_state,
             n_per_fault=1,
             n_fault_free=2,
-            duration=900,
+            duration=700,
+            t_from=(200.0, 300.0),
             n_jobs=cfg.n_jobs,
         )
     return cfg
@@ -339,6 +345,11 @@ def main(argv=None):
     print("\n## Summary\n", file=out)
     for line in summary_lines(result):
         print(f"- {line}", file=out)
+    if result.isolation is not None:
+        from ._isolation import summary_markdown
+
+        print("\n## Table 3 — fault isolation (summary)\n", file=out)
+        print(summary_markdown(result.isolation), file=out)
     print(f"\nReport: {os.path.join(report_dir, 'report.md')}", file=out)
     return status
 

@@ -196,19 +196,145 @@ def isolation_training_data(config=None):
     return X, y, groups, info
 
 
-def make_isolator(detector, random_state=0, **params):
+#: The benchmark isolator's settings, chosen by out-of-fold isolation of the
+#: training records (:func:`out_of_fold_isolation`, never on the Step-I
+#: scenarios; ``benchmarks/bench_isolation.py --select`` prints the grid).
+#: Extremely randomised trees: one multi-class tree per member instead of
+#: gradient boosting's one tree per class and iteration (20 classes), as
+#: accurate out of fold and about 10x cheaper to fit and to predict.
+ISOLATOR_SETTINGS = {
+    "train_stride": 5,
+    "smoothing": 300,
+    "merge_threshold": 0.25,
+    "max_diagnosis_size": 3,
+}
+
+#: ``ExtraTreesClassifier`` parameters of the benchmark isolator.
+CLASSIFIER_SETTINGS = {"n_estimators": 100, "min_samples_leaf": 2}
+
+
+def make_isolator(detector, random_state=0, n_jobs=None, **params):
     """The benchmark's FaultIsolator around a fitted detector.
 
     The detector is wrapped in ``FrozenEstimator`` (kept fitted, never
-    refitted); training rows are taken every 5 s (``train_stride=5``).
-    Other keyword arguments go to :class:`~gmdh_sklearn.FaultIsolator`.
+    refitted). The classifier is ``ExtraTreesClassifier(n_estimators=100,
+    min_samples_leaf=2)``; training rows are taken every 5 s
+    (``train_stride=5``), probabilities averaged over the last 300 s of an
+    alarm episode (``smoothing=300``), diagnoses merged from a mutual
+    out-of-fold confusion of 0.25 (:data:`ISOLATOR_SETTINGS`, chosen by
+    :func:`out_of_fold_isolation` on the training records). Other keyword
+    arguments go to :class:`~gmdh_sklearn.FaultIsolator`.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted.
+    random_state : int, default=0
+        Seed of the classifier.
+    n_jobs : int or None, default=None
+        Threads of the classifier's fit and predictions.
+    **params
+        ``FaultIsolator`` parameters overriding the settings above.
+
+    Returns
+    -------
+    isolator : FaultIsolator
+        Not fitted.
     """
+    from sklearn.ensemble import ExtraTreesClassifier
     from sklearn.frozen import FrozenEstimator
 
     from .. import FaultIsolator
 
-    params = {"train_stride": 5, **params}
+    classifier = ExtraTreesClassifier(
+        **CLASSIFIER_SETTINGS, n_jobs=n_jobs, random_state=random_state
+    )
+    params = {"classifier": classifier, **ISOLATOR_SETTINGS, **params}
     return FaultIsolator(FrozenEstimator(detector), random_state=random_state, **params)
+
+
+def out_of_fold_isolation(isolator, X, y, groups, *, cv=3, t_on=300.0, max_faults=3):
+    """Isolation indices of every training record, out of fold.
+
+    The records (``groups``) are split into ``cv`` folds stratified by their
+    fault; for each fold a clone of ``isolator`` is fitted on the other
+    records and :meth:`~gmdh_sklearn.FaultIsolator.diagnose` runs on the
+    held-out ones, whose declared diagnoses are scored with
+    :func:`~gmdh_sklearn.metrics.isolation_indices` (``t_on`` as given,
+    ``t_hor`` = the record's end, fault strength = 1 where ``y`` is not the
+    fault-free label). This measures the declaration rule (``smoothing``,
+    ``merge_threshold``, ``max_diagnosis_size``) and the classifier on
+    records the isolator never saw, without touching the test scenarios.
+
+    Parameters
+    ----------
+    isolator : FaultIsolator
+        Not fitted (cloned per fold).
+    X, y, groups :
+        As :func:`isolation_training_data` returns them.
+    cv : int, default=3
+        Folds of records.
+    t_on : float, default=300.0
+        Start of the scored zone (s from each record's start).
+    max_faults : int, default=3
+        A record counts as isolated when its final diagnosis holds the fault
+        and at most this many faults.
+
+    Returns
+    -------
+    records : DataFrame
+        One row per faulty record: ``fault``, ``detected``, ``isolated``
+        (at most ``max_faults``), ``diagnosis`` (at the end), ``dacc``,
+        ``r_mi``, ``fold``.
+    """
+    from sklearn.base import clone
+    from sklearn.model_selection import StratifiedGroupKFold
+
+    from ..metrics import isolation_indices
+
+    y = np.asarray(y, dtype=object)
+    groups = np.asarray(groups)
+    recs = pd.unique(groups)
+    label = np.asarray([str(y[np.flatnonzero(groups == r)[-1]]) for r in recs])
+    rows = []
+    splitter = StratifiedGroupKFold(cv)
+    for k, (tr, te) in enumerate(splitter.split(recs, label, recs)):
+        train = np.isin(groups, recs[tr])
+        model = clone(isolator).fit(X[train], y[train], groups=groups[train])
+        ok = str(model.ok_label_)
+        test = np.isin(groups, recs[te])
+        out = model.diagnose(X[test], groups=groups[test])
+        g_test, y_test = groups[test], y[test].astype(str)
+        for r in recs[te]:
+            m = g_test == r
+            lab = y_test[m]
+            if lab[-1] == ok:
+                continue
+            diagnosis = out.diagnosis[m]
+            pid, cid, n_ind = _isolation_signals(diagnosis, lab[-1], ok)
+            t = np.arange(m.sum(), dtype=float)
+            ind = isolation_indices(
+                out.alarm[m],
+                pid,
+                (lab != ok).astype(float),
+                t,
+                complementary=cid,
+                n_indicated=n_ind,
+                t_on=t_on,
+                t_hor=float(len(t)),
+            )
+            rows.append(
+                {
+                    "fault": lab[-1],
+                    "detected": bool(ind.detected),
+                    "isolated": bool(ind.isolated and n_ind[-1] <= max_faults),
+                    "diagnosis": str(diagnosis[-1]),
+                    "dacc": float(ind.dacc),
+                    "r_mi": float(ind.r_mi),
+                    "fold": k,
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 def run_isolation(
@@ -240,7 +366,8 @@ def run_isolation(
     random_state : int, default=0
         Seed of the isolator (and of the default training configuration).
     n_jobs : int or None
-        joblib workers of the default training configuration.
+        joblib workers of the default training configuration, and threads
+        of the classifier.
     keep : collection of (fault, mode), default=()
         Passed to :func:`table3`.
     **params
@@ -264,9 +391,9 @@ def run_isolation(
         X, y, groups, info = isolation_training_data(training)
         timings["simulate_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        iso = make_isolator(detector, random_state=random_state, **params).fit(
-            X, y, groups=groups
-        )
+        iso = make_isolator(
+            detector, random_state=random_state, n_jobs=n_jobs, **params
+        ).fit(X, y, groups=groups)
         timings["fit_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         result = table3(detector, scenarios, frames, iso, keep=keep)
@@ -352,7 +479,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     Parameters
     ----------
     detector : FaultDetector
-        The fitted detector whose decision ``predict(X) == -1`` is ``DD``.
+        The fitted detector the isolator wraps: its decision
+        ``predict(X) == -1`` is ``DD`` (taken from
+        :meth:`~gmdh_sklearn.FaultIsolator.diagnose`, which runs the residual
+        models once for both), its residual names label the signatures.
     scenarios : sequence of Scenario
         The Step-I scenarios (their ``t_on``, ``t_hor``).
     frames : sequence of DataFrame
@@ -384,8 +514,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
         X = df[SIGNALS]
         t = df.index.to_numpy(dtype=float)
         fs = df["fault_strength"].to_numpy(dtype=float)
-        dd = detector.predict(X) == -1
-        diagnosis = isolator.predict_diagnosis(X)
+        # one pass of the residual models: the isolator's alarm is the
+        # detector's decision DD (the isolator wraps the same fitted detector)
+        out = isolator.diagnose(X)
+        dd, diagnosis = out.alarm, out.diagnosis
         pid, cid, n_ind = _isolation_signals(diagnosis, fault, ok)
         ind = isolation_indices(
             dd,
@@ -403,10 +535,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
         rows.append({c: row[c] for c in TABLE3_COLUMNS})
         det.append(ind.detected)
         keys.append((fault, mode))
-        resid = np.asarray(detector.transform(X), dtype=float)
         names = [
             str(n).removeprefix("residual_") for n in detector.get_feature_names_out()
         ]
+        resid = out.residuals[:, : len(names)]
         zone = dd & (fs != 0) & (t < sc.t_hor)
         scale = isolator.residual_scale_[: resid.shape[1]]
         sig = (
@@ -553,6 +685,22 @@ def scenario_table_markdown(table):
     return to_markdown(view, "scenario")
 
 
+def summary_markdown(result):
+    """The headline of Table 3 as markdown bullets (no trailing newline)."""
+    s = result.summary
+    return "\n".join(
+        [
+            f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "
+            f"t_hor): **{s['n_isolated']} / {s['n_scenarios']}** "
+            f"(detected: {s['n_detected']})",
+            f"- mean dacc over detected: **{s['mean_dacc_detected']:.3f}**",
+            f"- mean r_mi over detected: **{s['mean_r_mi_detected']:.3f}**",
+            f"- elementary diagnoses ({s['n_diagnoses']}): "
+            + ", ".join(f"`{d}`" for d in s["diagnoses"]),
+        ]
+    )
+
+
 def isolation_markdown(
     result,
     training_info=None,
@@ -563,17 +711,7 @@ def isolation_markdown(
 
     ``title`` is the section heading (the report's differs from the bench's).
     """
-    lines = [title, ""]
-    s = result.summary
-    lines += [
-        f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "
-        f"t_hor): **{s['n_isolated']} / {s['n_scenarios']}** "
-        f"(detected: {s['n_detected']})",
-        f"- mean dacc over detected: **{s['mean_dacc_detected']:.3f}**",
-        f"- mean r_mi over detected: **{s['mean_r_mi_detected']:.3f}**",
-        f"- elementary diagnoses ({s['n_diagnoses']}): "
-        + ", ".join(f"`{d}`" for d in s["diagnoses"]),
-    ]
+    lines = [title, "", summary_markdown(result)]
     if timings:
         lines += [
             "- timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())
