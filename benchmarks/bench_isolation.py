@@ -1,33 +1,33 @@
-"""DAMADICS fault isolation: Table 3 on today's default detector.
+"""DAMADICS fault isolation: Table 3 of the default run, and how it was chosen.
 
 Runs the default Step-I benchmark (``run_benchmark(BenchmarkConfig())``, as
-``gmdh-damadics`` does, which also gives the default run's wall time), then:
+plain ``gmdh-damadics`` does, isolation included), and prints:
 
-1. simulates the isolation training records
-   (:func:`gmdh_sklearn.damadics._isolation.isolation_training_data`: seeds
-   from a stream the benchmark never uses, strengths from a range, abrupt and
-   ramped, DGen at a random phase and mixed excitation, fault-free records);
-2. fits :func:`~gmdh_sklearn.damadics._isolation.make_isolator` around the
-   fitted detector (the seed's two residuals);
-3. re-simulates the 44 Step-I runs with the benchmark's own scenario seed
-   (identical data; not counted as isolation time, the benchmark has them)
-   and scores them with :func:`~gmdh_sklearn.damadics._isolation.table3`;
-4. the same with a third residual, F from CV instead of X
-   (``FaultDetector(outputs={"F": ["CV", "P1", "P2", "T1"]})``, fitted on the
-   benchmark's identification records), to measure what it buys.
+1. the time of the isolation step and its share of the run's wall time
+   (training-record simulation, isolator fit, Table 3 scoring);
+2. Table 3 against the issue's bars, the isolability structure and the
+   residual signatures;
+3. with ``--select``: the out-of-fold isolation of the *training* records
+   (:func:`gmdh_sklearn.damadics._isolation.out_of_fold_isolation`, records
+   held out by whole record, never the Step-I scenarios) over the grid of
+   declaration settings (``smoothing`` x ``merge_threshold``) that chose
+   :data:`~gmdh_sklearn.damadics._isolation.ISOLATOR_SETTINGS`, and the
+   same with ``HistGradientBoostingClassifier`` (the ``FaultIsolator``
+   default) at its former settings, with fit times;
+4. with ``--extra``: a third residual, F from CV instead of X
+   (``FaultDetector(outputs={"F": ["CV", "P1", "P2", "T1"]})``, fitted on
+   the benchmark's identification records), and what it buys.
 
-Prints markdown: Table 3, the summary against the issue's bars, and the
-isolability structure. ``--quick`` uses a small detector (for trying the
-script, not for the report).
+``--quick`` uses a small detector (for trying the script, not for the
+report).
 
 Usage::
 
-    nice -n 10 python benchmarks/bench_isolation.py [--quick] [--figure PATH]
+    nice -n 10 python benchmarks/bench_isolation.py [--quick] [--select] [--extra]
 """
 
 import argparse
 import os
-import pickle
 import time
 
 import numpy as np
@@ -50,23 +50,7 @@ def _build(quick):
     return BenchmarkConfig(n_jobs=n_jobs)
 
 
-def _step1_runs(cfg):
-    from gmdh_sklearn.damadics import run_scenarios
-    from gmdh_sklearn.damadics._benchmark import (
-        _purpose_seeds,
-        _scenario_objects,
-        parse_scenarios,
-    )
-
-    scen = _scenario_objects(parse_scenarios(None), cfg)
-    seed = _purpose_seeds(cfg)[3]
-    frames = run_scenarios(
-        scen, n_jobs=cfg.n_jobs, random_state=seed, independent_noise=True
-    )
-    return scen, frames
-
-
-def _extra_generator(cfg, detector):
+def _extra_generator(cfg):
     """F from CV (not X): a third residual, fitted on identification data."""
     from gmdh_sklearn import FaultDetector
     from gmdh_sklearn.damadics._benchmark import (
@@ -90,14 +74,68 @@ def _extra_generator(cfg, detector):
     return gen.fit(X, groups=groups)
 
 
+def _oof_row(name, isolator, data):
+    from gmdh_sklearn.damadics._isolation import out_of_fold_isolation
+
+    t0 = time.perf_counter()
+    rec = out_of_fold_isolation(isolator, *data)
+    wall = time.perf_counter() - t0
+    det = rec[rec["detected"]]
+    return (
+        f"| {name} | {len(rec)} | {len(det)} | {int(det['isolated'].sum())} | "
+        f"{det['dacc'].mean():.3f} | {det['r_mi'].mean():.3f} | {wall:.1f} |"
+    )
+
+
+def _select(detector, data, n_jobs, random_state):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    from gmdh_sklearn.damadics._isolation import ISOLATOR_SETTINGS, make_isolator
+
+    print("## How the declaration rule was chosen (out of fold, training records)\n")
+    print(
+        "3 folds of whole training records (stratified by fault); each fold's "
+        "isolator is fitted on the other records and diagnoses the held-out "
+        "ones; indices with t_on = 300 s, t_hor = the record's end; means over "
+        "the detected faulty records. The Step-I scenarios play no part.\n"
+    )
+    print(
+        "| classifier, smoothing, merge_threshold | faulty records | detected | "
+        "isolated (<= 3) | mean dacc | mean r_mi | wall s |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    chosen = (ISOLATOR_SETTINGS["smoothing"], ISOLATOR_SETTINGS["merge_threshold"])
+    for smoothing in (1, 60, 300):
+        for thr in (0.2, 0.25, 0.3):
+            iso = make_isolator(
+                detector,
+                random_state=random_state,
+                n_jobs=n_jobs,
+                smoothing=smoothing,
+                merge_threshold=thr,
+            )
+            mark = " (chosen)" if (smoothing, thr) == chosen else ""
+            print(
+                _oof_row(f"ExtraTrees, {smoothing}, {thr}{mark}", iso, data),
+                flush=True,
+            )
+    hgb = make_isolator(
+        detector,
+        random_state=random_state,
+        classifier=HistGradientBoostingClassifier(random_state=random_state),
+        smoothing=60,
+        merge_threshold=0.2,
+    )
+    print(_oof_row("HistGradientBoosting (default), 60, 0.2", hgb, data))
+    print()
+
+
 def main(argv=None):
     from gmdh_sklearn.damadics._benchmark import run_benchmark
     from gmdh_sklearn.damadics._isolation import (
-        IsolationTrainingConfig,
         isolation_markdown,
         make_isolator,
         plot_isolation_confusion,
-        run_isolation,
         scenario_table_markdown,
         table3,
     )
@@ -105,69 +143,28 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--figure", default=None, help="confusion-matrix PNG path")
-    ap.add_argument("--no-extra", action="store_true", help="skip the 3rd residual")
-    ap.add_argument(
-        "--cache",
-        default=None,
-        help="pickle of (detector, default-run wall time): reused if present",
-    )
-    ap.add_argument(
-        "--merge-threshold",
-        type=float,
-        default=None,
-        help="FaultIsolator(merge_threshold=...) (default: make_isolator's)",
-    )
+    ap.add_argument("--select", action="store_true", help="the out-of-fold grid")
+    ap.add_argument("--extra", action="store_true", help="the 3rd residual")
     args = ap.parse_args(argv)
-    iso_params = {}
-    if args.merge_threshold is not None:
-        iso_params["merge_threshold"] = args.merge_threshold
 
     cfg = _build(args.quick)
-    if args.cache and os.path.exists(args.cache):
-        with open(args.cache, "rb") as fh:
-            detector, t_default = pickle.load(fh)
-    else:
-        t0 = time.perf_counter()
-        detector = run_benchmark(cfg).detector
-        t_default = time.perf_counter() - t0
-        if args.cache:
-            with open(args.cache, "wb") as fh:
-                pickle.dump((detector, t_default), fh)
-    # HistGradientBoosting's OpenMP threads spin against the other jobs of a
-    # shared 2-core machine (measured 100x slower on small fits); the
-    # isolation phase runs with one OpenMP thread.
-    limits = threadpool_limits(1, user_api="openmp")
-    scen, frames = _step1_runs(cfg)
-
-    tcfg = IsolationTrainingConfig(random_state=cfg.random_state, n_jobs=cfg.n_jobs)
-    res = run_isolation(detector, scen, frames, tcfg, random_state=cfg.random_state)
+    t0 = time.perf_counter()
+    run = run_benchmark(cfg)
+    t_run = time.perf_counter() - t0
+    res = run.isolation
     info, lt = res.info, res.info["timings"]
     iso = info["isolator"]
-    X, y, groups = info["data"]
-    t_sim, t_fit, t_score, t_iso = (
-        lt[k] for k in ("simulate_s", "fit_s", "score_s", "total_s")
-    )
-
     plan = info["plan"]
+    tcfg = info["training"]
+    t_iso = run.timings["isolation_s"]
+
+    flags = "".join(
+        f" --{k}" for k in ("quick", "select", "extra") if getattr(args, k)
+    )
     print("# DAMADICS fault isolation (Table 3)\n")
     print(
-        f"Command: `nice -n 10 python benchmarks/bench_isolation.py"
-        f"{' --quick' if args.quick else ''}"
-        f"{' --no-extra' if args.no_extra else ''}"
-        + (
-            f" --merge-threshold {args.merge_threshold}"
-            if args.merge_threshold is not None
-            else ""
-        )
-        + (" --cache PATH" if args.cache else "")
-        + f"`; machine: {os.cpu_count()} cores (both wall times below are "
-        "from this run"
-        + (
-            ", the default run's from the run that wrote the cache"
-            if args.cache
-            else ""
-        )
-        + ").\n"
+        f"Command: `nice -n 10 python benchmarks/bench_isolation.py{flags}`; "
+        f"machine: {os.cpu_count()} cores.\n"
     )
     print(
         f"Training set: {len(plan)} records x {tcfg.duration} s "
@@ -176,17 +173,18 @@ def main(argv=None):
         f"strength uniform in {tcfg.strength}, t_from in {tcfg.t_from} s; "
         f"{tcfg.n_fault_free} fault-free; {int(plan['mixed'].sum())} on mixed "
         "excitation (DGen + random CV steps), the others on DGen at a random "
-        f"phase; seeds from SeedSequence(random_state, spawn_key="
-        f"({tcfg.__class__.__module__.split('.')[-1]}.ISOLATION_STREAM,))). "
+        "phase; seeds from SeedSequence(random_state, spawn_key="
+        "(_isolation.ISOLATION_STREAM,))). "
         f"{info['simulated_s']:.0f} simulated s; classifier rows "
-        f"{iso.n_train_rows_} (alarmed rows, every 5th).\n"
+        f"{iso.n_train_rows_} (alarmed rows, every {iso.train_stride}th); "
+        f"classifier {type(iso.classifier_).__name__}.\n"
     )
     print(
-        f"Wall time: default benchmark run {t_default:.1f} s; isolation "
-        f"{t_iso:.1f} s (training simulation {t_sim:.1f}, isolator fit "
-        f"{t_fit:.1f}, Table 3 scoring {t_score:.1f}) = "
-        f"**{100 * t_iso / t_default:.0f} %** of the default run "
-        f"[bar <= 30 %: {'PASS' if t_iso <= 0.3 * t_default else 'FAIL'}]\n"
+        f"Wall time: default run (isolation included) {t_run:.1f} s; isolation "
+        f"{t_iso:.1f} s (training simulation {lt['simulate_s']:.1f}, isolator "
+        f"fit {lt['fit_s']:.1f}, Table 3 scoring {lt['score_s']:.1f}) = "
+        f"**{100 * t_iso / t_run:.0f} %** of the run "
+        f"[bar <= 30 %: {'PASS' if t_iso <= 0.3 * t_run else 'FAIL'}]\n"
     )
     s = res.summary
     print("## Against the issue's bars\n")
@@ -208,20 +206,40 @@ def main(argv=None):
     print("### Signatures (mean scaled residuals while alarmed, Step I)\n")
     print(scenario_table_markdown(res.signatures))
     print()
-    if not args.no_extra:
-        t0 = time.perf_counter()
-        gen = _extra_generator(cfg, detector)
-        t_gen = time.perf_counter() - t0
+    # HistGradientBoosting's OpenMP threads spin against the other jobs of a
+    # shared 2-core machine (measured 100x slower on small fits).
+    limits = threadpool_limits(1, user_api="openmp")
+    data = info["data"]
+    if args.select:
+        _select(run.detector, data, cfg.n_jobs, cfg.random_state)
+    if args.extra:
         from sklearn.frozen import FrozenEstimator
 
+        from gmdh_sklearn.damadics import run_scenarios
+        from gmdh_sklearn.damadics._benchmark import (
+            _purpose_seeds,
+            _scenario_objects,
+            parse_scenarios,
+        )
+
+        scen = _scenario_objects(parse_scenarios(None), cfg)
+        frames = run_scenarios(
+            scen,
+            n_jobs=cfg.n_jobs,
+            random_state=_purpose_seeds(cfg)[3],
+            independent_noise=True,
+        )
+        t0 = time.perf_counter()
+        gen = _extra_generator(cfg)
+        t_gen = time.perf_counter() - t0
         t0 = time.perf_counter()
         iso3 = make_isolator(
-            detector,
+            run.detector,
             random_state=cfg.random_state,
+            n_jobs=cfg.n_jobs,
             residual_generators=[FrozenEstimator(gen)],
-            **iso_params,
-        ).fit(X, y, groups=groups)
-        res3 = table3(detector, scen, frames, iso3)
+        ).fit(*data[:2], groups=data[2])
+        res3 = table3(run.detector, scen, frames, iso3)
         t3 = time.perf_counter() - t0
         s3 = res3.summary
         print("## A third residual: F from CV instead of X\n")

@@ -26,6 +26,7 @@ if "MPLBACKEND" not in os.environ:
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from sklearn.ensemble import ExtraTreesClassifier
 from sklearn.frozen import FrozenEstimator
 from threadpoolctl import threadpool_limits
 
@@ -75,9 +76,20 @@ X, y, groups, info = isolation_training_data(config)
 print(f"training: {len(info['plan'])} records, {info['wall_s']:.1f} s to simulate")
 
 # %%
-# The isolator around the fitted (frozen) detector. One OpenMP thread keeps
-# gradient boosting fast on a shared machine.
-isolator = FaultIsolator(FrozenEstimator(detector), train_stride=5, random_state=0)
+# The isolator around the fitted (frozen) detector, with the classifier and
+# declaration settings of the benchmark: extremely randomised trees (one
+# multi-class tree per member, far cheaper than gradient boosting's tree
+# per class and iteration), probabilities averaged over 300 s of an alarm.
+# One OpenMP thread keeps the default gradient boosting fast on a shared
+# machine, should you swap it back in.
+isolator = FaultIsolator(
+    FrozenEstimator(detector),
+    ExtraTreesClassifier(n_estimators=100, min_samples_leaf=2, random_state=0),
+    train_stride=5,
+    smoothing=300,
+    merge_threshold=0.25,
+    random_state=0,
+)
 with threadpool_limits(1, user_api="openmp"):
     isolator.fit(X, y, groups=groups)
     print("elementary diagnoses:", ["|".join(d) for d in isolator.diagnoses_])
@@ -86,8 +98,9 @@ with threadpool_limits(1, user_api="openmp"):
     # Diagnose one Step-I scenario: f18 big (partly opened bypass valve).
     scenario = Scenario(18, "big")
     df = run_scenario(scenario, random_state=123)
-    diagnosis = isolator.predict_diagnosis(df[SIGNALS])
-alarm = detector.predict(df[SIGNALS]) == -1
+    # diagnoses, the detector's residuals and its alarm, in one call
+    out = isolator.diagnose(df[SIGNALS])
+diagnosis, resid, alarm = out.diagnosis, out.residuals, out.alarm
 pid = np.array(["f18" in d.split("|") for d in diagnosis])
 L = np.array([len(d.split("|")) for d in diagnosis])
 ind = isolation_indices(
@@ -107,7 +120,6 @@ print(
 # %%
 # Residuals, alarm and declared diagnosis over time.
 t = df.index.to_numpy()
-resid = detector.transform(df[SIGNALS])
 fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
 for j, name in enumerate(detector.get_feature_names_out()):
     axes[0].plot(t, resid[:, j], lw=0.8, label=name)

@@ -199,6 +199,8 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     contains ``ok_label`` is declared (``ok_label`` alone if no diagnosis
     holds it). ``predict`` returns the most probable class *inside* the
     declared diagnosis, so the predicted label always belongs to it.
+    :meth:`diagnose` returns the declared diagnoses, the probabilities, the
+    residuals and the alarms together, from one call of the detector.
 
     A fault never seen in ``fit`` is not an error: the isolator declares the
     known diagnosis whose features it resembles most, or "OK" while the
@@ -566,7 +568,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         return names[declared] if declared.size else np.zeros(0, dtype=object)
 
     def diagnose(self, X, groups=None):
-        """Everything the isolator decides on ``X``, from one pass of the models.
+        """Everything the isolator decides on ``X``, in one call.
 
         ``predict_diagnosis``, ``predict_proba`` and the detector's residuals
         and alarms would each run the residual models over ``X``; this

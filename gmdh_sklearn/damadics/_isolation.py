@@ -514,7 +514,7 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
         X = df[SIGNALS]
         t = df.index.to_numpy(dtype=float)
         fs = df["fault_strength"].to_numpy(dtype=float)
-        # one pass of the residual models: the isolator's alarm is the
+        # one call for detection and isolation: the isolator's alarm is the
         # detector's decision DD (the isolator wraps the same fitted detector)
         out = isolator.diagnose(X)
         dd, diagnosis = out.alarm, out.diagnosis
@@ -698,6 +698,34 @@ def summary_markdown(result):
             f"- elementary diagnoses ({s['n_diagnoses']}): "
             + ", ".join(f"`{d}`" for d in s["diagnoses"]),
         ]
+    )
+
+
+def method_markdown(isolator):
+    """How the isolator of a run works and how it was chosen (one paragraph)."""
+    clf = isolator.classifier_
+    kw = ", ".join(
+        f"{k}={v!r}" for k, v in clf.get_params().items() if k in CLASSIFIER_SETTINGS
+    )
+    return (
+        f"Isolator (`make_isolator`): `FaultIsolator` around the frozen detector, "
+        f"classifier `{type(clf).__name__}({kw})`, {len(isolator.feature_names_)} "
+        f"causal window features (residuals scaled by their fault-free MAD and "
+        f"the six signals: values; means, standard deviations and residual rates "
+        f"over {' and '.join(f'{w} s' for w in isolator.windows_)}; direction and "
+        f"length of the mean residual vector and residual-signal correlations "
+        f"over {max(isolator.windows_)} s), trained on every "
+        f"{isolator.train_stride}th alarmed row. Declaration rule: while the "
+        f"detector alarms, the class probabilities are averaged over the last "
+        f"{isolator.smoothing} s of the alarm episode, each elementary diagnosis "
+        f"scores the sum of its faults' probabilities and the best is declared; "
+        f"\"OK\" while no alarm. Elementary diagnoses: faults merged while their "
+        f"mutual out-of-fold confusion ({isolator.cv} folds of whole training "
+        f"records) is >= {isolator.merge_threshold}, at most "
+        f"{isolator.max_diagnosis_size} faults. smoothing and merge_threshold were "
+        f"chosen by out-of-fold isolation of the training records "
+        f"(`benchmarks/bench_isolation.py --select`), never on the Step-I "
+        f"scenarios."
     )
 
 

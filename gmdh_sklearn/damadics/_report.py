@@ -492,7 +492,7 @@ def _thresholds(result):
 
 def isolation_lines(result):
     """The "Table 3 — fault isolation" section (runs with ``isolation=True``)."""
-    from ._isolation import isolation_markdown
+    from ._isolation import isolation_markdown, method_markdown
 
     iso = result.isolation
     info = iso.info
@@ -514,6 +514,8 @@ def isolation_lines(result):
             f"{info['n_train_rows']} classifier rows. Time: training simulation "
             f"{lt['simulate_s']:.1f} s, isolator fit {lt['fit_s']:.1f} s, "
             f"Table 3 scoring {lt['score_s']:.1f} s.",
+            "",
+            method_markdown(info["isolator"]),
             "",
         ]
     lines += [
