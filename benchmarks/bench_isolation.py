@@ -145,12 +145,25 @@ def main(argv=None):
     ap.add_argument("--figure", default=None, help="confusion-matrix PNG path")
     ap.add_argument("--select", action="store_true", help="the out-of-fold grid")
     ap.add_argument("--extra", action="store_true", help="the 3rd residual")
+    ap.add_argument(
+        "--report", default=None, help="also write the run's report to this folder"
+    )
     args = ap.parse_args(argv)
 
     cfg = _build(args.quick)
     t0 = time.perf_counter()
     run = run_benchmark(cfg)
     t_run = time.perf_counter() - t0
+    run.timings["wall_s"] = t_run
+    if args.report:
+        from gmdh_sklearn.damadics._report import write_report
+
+        write_report(
+            run,
+            args.report,
+            command="run_benchmark(BenchmarkConfig()) in benchmarks/bench_isolation.py",
+            figures=False,
+        )
     res = run.isolation
     info, lt = res.info, res.info["timings"]
     iso = info["isolator"]

@@ -566,7 +566,7 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     diag_of = {c: "|".join(str(x) for x in d) for d in isolator.diagnoses_ for c in d}
     signatures = pd.DataFrame(sig_rows, index=index)
     signatures["diagnosis_of_fault"] = [diag_of.get(f, "(unseen)") for f in truth]
-    structure = isolability_structure(isolator, signatures)
+    structure = isolability_structure(isolator, signatures, table, detected)
     summary = _summary(table, detected, isolator, max_faults)
     return IsolationResult(
         table, detected, confusion, signatures, structure, summary, traces
@@ -588,12 +588,15 @@ def _summary(table, detected, isolator, max_faults):
     }
 
 
-def isolability_structure(isolator, signatures):
+def isolability_structure(isolator, signatures, table=None, detected=None):
     """Which faults share an elementary diagnosis, and why (measured).
 
     For every diagnosis with several labels: the out-of-fold share of each
     member's training rows declared as another member (``confusion_``), and
-    the members' mean scaled residual signatures on the Step-I runs.
+    the members' mean scaled residual signatures on the Step-I runs. With
+    ``table`` and ``detected``: one line per detected scenario whose final
+    diagnosis misses its fault (its signature beside the mean signature of
+    the diagnosis it got), and one for the faults the detector never saw.
 
     Parameters
     ----------
@@ -601,6 +604,10 @@ def isolability_structure(isolator, signatures):
         Fitted.
     signatures : DataFrame
         As in :class:`IsolationResult` (columns ``sig_<residual>``).
+    table : DataFrame, optional
+        Table 3 (:attr:`IsolationResult.table`).
+    detected : Series of bool, optional
+        :attr:`IsolationResult.detected`.
 
     Returns
     -------
@@ -639,6 +646,46 @@ def isolability_structure(isolator, signatures):
             + ". Mean scaled residuals while alarmed on Step I: "
             + "; ".join(sigs)
             + "."
+        )
+    if table is not None and detected is not None:
+        lines += _misdiagnosed_lines(signatures, sig_cols, table, detected)
+    return lines
+
+
+def _signature_text(values, sig_cols):
+    return ", ".join(
+        f"{c.removeprefix('sig_')} {v:+.1f}"
+        for c, v in zip(sig_cols, values, strict=True)
+    )
+
+
+def _misdiagnosed_lines(signatures, sig_cols, table, detected):
+    """Detected scenarios whose final diagnosis misses the fault; never seen."""
+    faults = signatures.index.get_level_values("fault")
+    lines = []
+    for key, row in table.iterrows():
+        fault = key[0]
+        if not detected.loc[key] or fault in _members(row["diagnosis"]):
+            continue
+        own = signatures.loc[key, sig_cols].to_numpy(dtype=float)
+        got = _members(row["diagnosis"])
+        ref = signatures[np.isin(faults, got)][sig_cols].mean()
+        like = (
+            f"; the mean signature of {row['diagnosis']} on Step I is "
+            f"({_signature_text(ref.to_numpy(), sig_cols)})"
+            if ref.notna().all()
+            else ""
+        )
+        why = " (the detector no longer alarms)" if "OK" in got else ""
+        lines.append(
+            f"{fault} {key[1]}: declared {row['diagnosis']} at t_hor{why}; its "
+            f"signature while alarmed ({_signature_text(own, sig_cols)}){like}."
+        )
+    never = [f for f in pd.unique(faults) if not detected[faults == f].any()]
+    if never:
+        lines.append(
+            f"{', '.join(never)}: never detected on Step I (no alarm, so no "
+            "signature and nothing to isolate)."
         )
     return lines
 
