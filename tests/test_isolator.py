@@ -374,3 +374,33 @@ def test_out_of_fold_confusion_with_a_class_in_one_record_only():
     c = list(iso.classes_).index("c")
     assert iso.confusion_[c, c] == 0
     assert ("a", "c") in iso.diagnoses_
+
+
+def test_isolability_structure_explains_misdiagnosed_and_undetected():
+    from gmdh_sklearn.damadics._isolation import isolability_structure
+
+    idx = pd.MultiIndex.from_tuples(
+        [("f1", "B"), ("f4", "I"), ("f8", "B"), ("f18", "B")], names=["fault", "mode"]
+    )
+    sig = pd.DataFrame(
+        {"sig_F": [0.5, -3.5, np.nan, 140.0], "sig_X": [-26.0, -22.0, np.nan, 0.0]},
+        index=idx,
+    )
+    table = pd.DataFrame({"diagnosis": ["f1", "f1", "OK", "f18|f6"]}, index=idx)
+    detected = pd.Series([True, True, False, True], index=idx)
+
+    from types import SimpleNamespace
+
+    iso = SimpleNamespace(  # the attributes isolability_structure reads
+        classes_=np.array(["OK", "f1", "f18", "f4", "f6", "f8"]),
+        confusion_=None,
+        diagnoses_=[("OK",), ("f1",), ("f18", "f6"), ("f4",), ("f8",)],
+    )
+    lines = isolability_structure(iso, sig, table, detected)
+    assert lines[0].startswith("{f18, f6}: out of fold declared as another member")
+    assert lines[1] == (
+        "f4 I: declared f1 at t_hor; its signature while alarmed (F -3.5, "
+        "X -22.0); the mean signature of f1 on Step I is (F +0.5, X -26.0)."
+    )
+    assert lines[2].startswith("f8: never detected on Step I")
+    assert len(lines) == 3  # f1 B and f18 B hold their fault
