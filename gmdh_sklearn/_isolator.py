@@ -578,7 +578,10 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+            Measured signals, rows = time steps, columns as in ``fit``.
         groups : array-like of shape (n_samples,), default=None
+            Record labels: windows, alarm episodes and models restart at
+            every change.
 
         Returns
         -------
