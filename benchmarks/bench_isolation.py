@@ -81,10 +81,23 @@ def _oof_row(name, isolator, data):
     rec = out_of_fold_isolation(isolator, *data)
     wall = time.perf_counter() - t0
     det = rec[rec["detected"]]
-    return (
-        f"| {name} | {len(rec)} | {len(det)} | {int(det['isolated'].sum())} | "
-        f"{det['dacc'].mean():.3f} | {det['r_mi'].mean():.3f} | {wall:.1f} |"
+    score = (float(det["dacc"].mean()), int(det["isolated"].sum()))
+    score += (float(det["r_mi"].mean()),)
+    line = (
+        f"| {name} | {len(rec)} | {len(det)} | {score[1]} | "
+        f"{score[0]:.3f} | {score[2]:.3f} | {wall:.1f} |"
     )
+    return line, score
+
+
+def choose(scores, max_r_mi=0.1, tie=0.01):
+    """The selection rule: the best mean dacc with mean r_mi <= ``max_r_mi``;
+    among the settings within ``tie`` of it, the most isolated records, then
+    the lowest r_mi. ``scores`` maps a setting to ``(dacc, isolated, r_mi)``."""
+    ok = {k: v for k, v in scores.items() if v[2] <= max_r_mi}
+    best = max(v[0] for v in ok.values())
+    near = [k for k, v in ok.items() if v[0] >= best - tie]
+    return max(near, key=lambda k: (ok[k][1], -ok[k][2]))
 
 
 def _select(detector, data, n_jobs, random_state):
@@ -104,7 +117,8 @@ def _select(detector, data, n_jobs, random_state):
         "isolated (<= 3) | mean dacc | mean r_mi | wall s |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    chosen = (ISOLATOR_SETTINGS["smoothing"], ISOLATOR_SETTINGS["merge_threshold"])
+    current = (ISOLATOR_SETTINGS["smoothing"], ISOLATOR_SETTINGS["merge_threshold"])
+    scores = {}
     for smoothing in (1, 60, 300):
         for thr in (0.2, 0.25, 0.3):
             iso = make_isolator(
@@ -114,11 +128,11 @@ def _select(detector, data, n_jobs, random_state):
                 smoothing=smoothing,
                 merge_threshold=thr,
             )
-            mark = " (chosen)" if (smoothing, thr) == chosen else ""
-            print(
-                _oof_row(f"ExtraTrees, {smoothing}, {thr}{mark}", iso, data),
-                flush=True,
+            mark = " (ISOLATOR_SETTINGS)" if (smoothing, thr) == current else ""
+            line, scores[(smoothing, thr)] = _oof_row(
+                f"ExtraTrees, {smoothing}, {thr}{mark}", iso, data
             )
+            print(line, flush=True)
     hgb = make_isolator(
         detector,
         random_state=random_state,
@@ -126,7 +140,18 @@ def _select(detector, data, n_jobs, random_state):
         smoothing=60,
         merge_threshold=0.2,
     )
-    print(_oof_row("HistGradientBoosting (default), 60, 0.2", hgb, data))
+    print(_oof_row("HistGradientBoosting (default), 60, 0.2", hgb, data)[0])
+    pick = choose(scores)
+    print(
+        "\nRule (`choose`): the best mean dacc with mean r_mi <= 0.1; among the "
+        "settings within 0.01 of it, the most isolated records, then the lowest "
+        f"r_mi. Chosen: smoothing={pick[0]}, merge_threshold={pick[1]} "
+        + (
+            "= ISOLATOR_SETTINGS."
+            if pick == current
+            else f"(ISOLATOR_SETTINGS holds {current}: update it)."
+        )
+    )
     print()
 
 

@@ -79,15 +79,16 @@ print(f"training: {len(info['plan'])} records, {info['wall_s']:.1f} s to simulat
 # The isolator around the fitted (frozen) detector, with the classifier and
 # declaration settings of the benchmark: extremely randomised trees (one
 # multi-class tree per member, far cheaper than gradient boosting's tree
-# per class and iteration), probabilities averaged over 300 s of an alarm.
+# per class and iteration), each second's diagnosis from that second's
+# probabilities (the features are window statistics already).
 # One OpenMP thread keeps the default gradient boosting fast on a shared
 # machine, should you swap it back in.
 isolator = FaultIsolator(
     FrozenEstimator(detector),
     ExtraTreesClassifier(n_estimators=100, min_samples_leaf=2, random_state=0),
     train_stride=5,
-    smoothing=300,
-    merge_threshold=0.25,
+    smoothing=1,
+    merge_threshold=0.2,
     random_state=0,
 )
 with threadpool_limits(1, user_api="openmp"):

@@ -204,8 +204,8 @@ def isolation_training_data(config=None):
 #: accurate out of fold and about 10x cheaper to fit and to predict.
 ISOLATOR_SETTINGS = {
     "train_stride": 5,
-    "smoothing": 300,
-    "merge_threshold": 0.25,
+    "smoothing": 1,
+    "merge_threshold": 0.2,
     "max_diagnosis_size": 3,
 }
 
@@ -219,11 +219,12 @@ def make_isolator(detector, random_state=0, n_jobs=None, **params):
     The detector is wrapped in ``FrozenEstimator`` (kept fitted, never
     refitted). The classifier is ``ExtraTreesClassifier(n_estimators=100,
     min_samples_leaf=2)``; training rows are taken every 5 s
-    (``train_stride=5``), probabilities averaged over the last 300 s of an
-    alarm episode (``smoothing=300``), diagnoses merged from a mutual
-    out-of-fold confusion of 0.25 (:data:`ISOLATOR_SETTINGS`, chosen by
-    :func:`out_of_fold_isolation` on the training records). Other keyword
-    arguments go to :class:`~gmdh_sklearn.FaultIsolator`.
+    (``train_stride=5``), the diagnosis is declared from each second's
+    probabilities (``smoothing=1``: the features are window statistics
+    already), diagnoses merged from a mutual out-of-fold confusion of 0.2
+    (:data:`ISOLATOR_SETTINGS`, chosen by :func:`out_of_fold_isolation` on
+    the training records). Other keyword arguments go to
+    :class:`~gmdh_sklearn.FaultIsolator`.
 
     Parameters
     ----------
@@ -754,6 +755,13 @@ def method_markdown(isolator):
     kw = ", ".join(
         f"{k}={v!r}" for k, v in clf.get_params().items() if k in CLASSIFIER_SETTINGS
     )
+    smoothed = (
+        "each second's class probabilities (no averaging: the features are "
+        "window statistics already)"
+        if isolator.smoothing == 1
+        else f"the class probabilities averaged over the last {isolator.smoothing}"
+        " s of the alarm episode"
+    )
     return (
         f"Isolator (`make_isolator`): `FaultIsolator` around the frozen detector, "
         f"classifier `{type(clf).__name__}({kw})`, {len(isolator.feature_names_)} "
@@ -763,8 +771,7 @@ def method_markdown(isolator):
         f"length of the mean residual vector and residual-signal correlations "
         f"over {max(isolator.windows_)} s), trained on every "
         f"{isolator.train_stride}th alarmed row. Declaration rule: while the "
-        f"detector alarms, the class probabilities are averaged over the last "
-        f"{isolator.smoothing} s of the alarm episode, each elementary diagnosis "
+        f"detector alarms, {smoothed}, each elementary diagnosis "
         f"scores the sum of its faults' probabilities and the best is declared; "
         f"\"OK\" while no alarm. Elementary diagnoses: faults merged while their "
         f"mutual out-of-fold confusion ({isolator.cv} folds of whole training "
