@@ -13,7 +13,7 @@ plain ``gmdh-damadics`` does, isolation included), and prints:
    declaration settings (``smoothing`` x ``merge_threshold``) that chose
    :data:`~gmdh_sklearn.damadics._isolation.ISOLATOR_SETTINGS`, and the
    same with ``HistGradientBoostingClassifier`` (the ``FaultIsolator``
-   default) at its former settings, with fit times;
+   default) at its former settings with ``--hgb``, with wall times;
 4. with ``--extra``: a third residual, F from CV instead of X
    (``FaultDetector(outputs={"F": ["CV", "P1", "P2", "T1"]})``, fitted on
    the benchmark's identification records), and what it buys.
@@ -23,7 +23,8 @@ report).
 
 Usage::
 
-    nice -n 10 python benchmarks/bench_isolation.py [--quick] [--select] [--extra]
+    nice -n 10 python benchmarks/bench_isolation.py [--quick] [--select [--hgb]]
+        [--extra] [--report DIR]
 """
 
 import argparse
@@ -100,7 +101,7 @@ def choose(scores, max_r_mi=0.1, tie=0.01):
     return max(near, key=lambda k: (ok[k][1], -ok[k][2]))
 
 
-def _select(detector, data, n_jobs, random_state):
+def _select(detector, data, n_jobs, random_state, hgb=False):
     from sklearn.ensemble import HistGradientBoostingClassifier
 
     from gmdh_sklearn.damadics._isolation import ISOLATOR_SETTINGS, make_isolator
@@ -133,14 +134,15 @@ def _select(detector, data, n_jobs, random_state):
                 f"ExtraTrees, {smoothing}, {thr}{mark}", iso, data
             )
             print(line, flush=True)
-    hgb = make_isolator(
-        detector,
-        random_state=random_state,
-        classifier=HistGradientBoostingClassifier(random_state=random_state),
-        smoothing=60,
-        merge_threshold=0.2,
-    )
-    print(_oof_row("HistGradientBoosting (default), 60, 0.2", hgb, data)[0])
+    if hgb:
+        iso = make_isolator(
+            detector,
+            random_state=random_state,
+            classifier=HistGradientBoostingClassifier(random_state=random_state),
+            smoothing=60,
+            merge_threshold=0.2,
+        )
+        print(_oof_row("HistGradientBoosting (default), 60, 0.2", iso, data)[0])
     pick = choose(scores)
     print(
         "\nRule (`choose`): the best mean dacc with mean r_mi <= 0.1; among the "
@@ -171,6 +173,11 @@ def main(argv=None):
     ap.add_argument("--select", action="store_true", help="the out-of-fold grid")
     ap.add_argument("--extra", action="store_true", help="the 3rd residual")
     ap.add_argument(
+        "--hgb",
+        action="store_true",
+        help="with --select: also HistGradientBoosting (slow: minutes)",
+    )
+    ap.add_argument(
         "--report", default=None, help="also write the run's report to this folder"
     )
     args = ap.parse_args(argv)
@@ -197,7 +204,7 @@ def main(argv=None):
     t_iso = run.timings["isolation_s"]
 
     flags = "".join(
-        f" --{k}" for k in ("quick", "select", "extra") if getattr(args, k)
+        f" --{k}" for k in ("quick", "select", "hgb", "extra") if getattr(args, k)
     )
     print("# DAMADICS fault isolation (Table 3)\n")
     print(
@@ -249,7 +256,7 @@ def main(argv=None):
     limits = threadpool_limits(1, user_api="openmp")
     data = info["data"]
     if args.select:
-        _select(run.detector, data, cfg.n_jobs, cfg.random_state)
+        _select(run.detector, data, cfg.n_jobs, cfg.random_state, hgb=args.hgb)
     if args.extra:
         from sklearn.frozen import FrozenEstimator
 
