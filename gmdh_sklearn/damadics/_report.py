@@ -525,7 +525,10 @@ def isolation_lines(result):
         "Columns (`gmdh_sklearn.metrics.isolation_indices`, −1 = not "
         "determinable): isolated (the true fault in the declared diagnosis from "
         "its last rising edge to t_hor), the declared diagnosis at t_hor, t_it, "
-        "r_fi, r_ti, r_mi, fs_i, dacc. Also in `table3.csv`.",
+        "r_fi, r_ti, r_mi, fs_i, dacc. Also in `table3.csv`. \"detected\" here is "
+        "PICalc's gate of the isolation indices (a rising edge of DD in the "
+        "fault zone); Table 2 also asks that DD stay high to t_hor, so it may "
+        "count fewer.",
         "",
     ]
     body = isolation_markdown(iso, title="## Table 3 — fault isolation")
