@@ -380,14 +380,20 @@ def test_isolability_structure_explains_misdiagnosed_and_undetected():
     from gmdh_sklearn.damadics._isolation import isolability_structure
 
     idx = pd.MultiIndex.from_tuples(
-        [("f1", "B"), ("f4", "I"), ("f8", "B"), ("f18", "B")], names=["fault", "mode"]
+        [("f1", "B"), ("f4", "I"), ("f8", "B"), ("f18", "B"), ("f6", "I")],
+        names=["fault", "mode"],
     )
     sig = pd.DataFrame(
-        {"sig_F": [0.5, -3.5, np.nan, 140.0], "sig_X": [-26.0, -22.0, np.nan, 0.0]},
+        {
+            "sig_F": [0.5, -3.5, np.nan, 140.0, 117.0],
+            "sig_X": [-26.0, -22.0, np.nan, 0.0, 0.2],
+        },
         index=idx,
     )
-    table = pd.DataFrame({"diagnosis": ["f1", "f1", "OK", "f18|f6"]}, index=idx)
-    detected = pd.Series([True, True, False, True], index=idx)
+    table = pd.DataFrame(
+        {"diagnosis": ["f1", "f1", "OK", "f18|f6", "f18|f6"]}, index=idx
+    )
+    detected = pd.Series([True, True, False, True, True], index=idx)
 
     from types import SimpleNamespace
 
@@ -398,6 +404,10 @@ def test_isolability_structure_explains_misdiagnosed_and_undetected():
     )
     lines = isolability_structure(iso, sig, table, detected)
     assert lines[0].startswith("{f18, f6}: out of fold declared as another member")
+    # both raise F and leave X inside one scale: the same direction
+    assert lines[0].endswith(
+        "The same direction for all (F +, X 0): the faults move the residuals alike."
+    )
     assert lines[1] == (
         "f4 I: declared f1 at t_hor; its signature while alarmed (F -3.5, "
         "X -22.0); the mean signature of f1 on Step I is (F +0.5, X -26.0)."

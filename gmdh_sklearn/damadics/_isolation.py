@@ -631,7 +631,7 @@ def isolability_structure(isolator, signatures, table=None, detected=None):
                 other = conf[i, idx].sum() - conf[i, i]
                 if n:
                     parts.append(f"{m}: {100 * other / n:.0f} % of its rows")
-        sigs = []
+        sigs, patterns = [], {}
         for m in members:
             s = signatures[faults == m][sig_cols].mean()
             if s.notna().any():
@@ -639,18 +639,42 @@ def isolability_structure(isolator, signatures, table=None, detected=None):
                     f"{c.removeprefix('sig_')} {v:+.1f}" for c, v in s.items()
                 )
                 sigs.append(f"{m} ({vals})")
+                patterns[m] = _sign_pattern(s.to_numpy(dtype=float), sig_cols)
             else:
                 sigs.append(f"{m} (never alarmed on Step I)")
+        if len(patterns) < 2:
+            why = ""
+        elif len(set(patterns.values())) == 1:
+            why = (
+                f" The same direction for all ({next(iter(patterns.values()))}): "
+                "the faults move the residuals alike."
+            )
+        else:
+            why = (
+                " Different directions on average ("
+                + "; ".join(f"{m}: {p}" for m, p in patterns.items())
+                + "), but their training records overlap out of fold."
+            )
         lines.append(
             f"{{{', '.join(members)}}}: out of fold declared as another member -- "
             + ("; ".join(parts) if parts else "n/a")
             + ". Mean scaled residuals while alarmed on Step I: "
             + "; ".join(sigs)
             + "."
+            + why
         )
     if table is not None and detected is not None:
         lines += _misdiagnosed_lines(signatures, sig_cols, table, detected)
     return lines
+
+
+def _sign_pattern(values, sig_cols, tol=1.0):
+    """Signs of a mean scaled signature: ``+`` / ``-`` beyond ``tol`` (one
+    fault-free robust scale), ``0`` inside it."""
+    return ", ".join(
+        f"{c.removeprefix('sig_')} " + ("+" if v > tol else "-" if v < -tol else "0")
+        for c, v in zip(sig_cols, values, strict=True)
+    )
 
 
 def _signature_text(values, sig_cols):
