@@ -205,7 +205,7 @@ def main(argv=None):
 
     flags = "".join(
         f" --{k}" for k in ("quick", "select", "hgb", "extra") if getattr(args, k)
-    )
+    ) + (" --report DIR" if args.report else "")
     print("# DAMADICS fault isolation (Table 3)\n")
     print(
         f"Command: `nice -n 10 python benchmarks/bench_isolation.py{flags}`; "
