@@ -148,6 +148,34 @@ def test_declared_diagnosis_is_ok_until_the_alarm_then_the_fault(fitted):
     assert np.all(proba[~alarm, 0] == 1.0)
 
 
+def test_diagnose_returns_what_the_separate_methods_give(fitted):
+    iso, _ = fitted
+    X, _, g = _data(["b", "a", "OK"], seed=8)
+    out = iso.diagnose(X, groups=g)
+    assert set(out) == {"diagnosis", "proba", "residuals", "alarm"}
+    np.testing.assert_array_equal(out.diagnosis, iso.predict_diagnosis(X, groups=g))
+    np.testing.assert_allclose(out.proba, iso.predict_proba(X, groups=g))
+    np.testing.assert_allclose(out.residuals, iso.detector_.transform(X, groups=g))
+    np.testing.assert_array_equal(
+        out.alarm, iso.detector_.predict(X, groups=g) == -1
+    )
+
+
+def test_out_of_fold_isolation_scores_held_out_records():
+    from gmdh_sklearn.damadics._isolation import out_of_fold_isolation
+
+    labels = ["OK", "a", "b"] * 3
+    X, y, g = _data(labels, seed=9)
+    rec = out_of_fold_isolation(_isolator(), X, y, g, cv=3, t_on=60.0)
+    # one row per faulty record, each scored by a model that never saw it
+    assert len(rec) == 6 and sorted(rec["fault"]) == ["a"] * 3 + ["b"] * 3
+    assert set(rec["fold"]) == {0, 1, 2}
+    # "a" (y1 bias) and "b" (y2 bias) are distinct: each record isolated
+    assert rec["detected"].all() and rec["isolated"].all()
+    assert (rec["diagnosis"] == rec["fault"]).all()
+    np.testing.assert_array_equal(rec["dacc"], 1.0)
+
+
 def test_detector_prefit_is_used_as_is_and_unfitted_is_fitted(fitted):
     iso, (X, y, g) = fitted
     det = iso.detector_
@@ -346,3 +374,43 @@ def test_out_of_fold_confusion_with_a_class_in_one_record_only():
     c = list(iso.classes_).index("c")
     assert iso.confusion_[c, c] == 0
     assert ("a", "c") in iso.diagnoses_
+
+
+def test_isolability_structure_explains_misdiagnosed_and_undetected():
+    from gmdh_sklearn.damadics._isolation import isolability_structure
+
+    idx = pd.MultiIndex.from_tuples(
+        [("f1", "B"), ("f4", "I"), ("f8", "B"), ("f18", "B"), ("f6", "I")],
+        names=["fault", "mode"],
+    )
+    sig = pd.DataFrame(
+        {
+            "sig_F": [0.5, -3.5, np.nan, 140.0, 117.0],
+            "sig_X": [-26.0, -22.0, np.nan, 0.0, 0.2],
+        },
+        index=idx,
+    )
+    table = pd.DataFrame(
+        {"diagnosis": ["f1", "f1", "OK", "f18|f6", "f18|f6"]}, index=idx
+    )
+    detected = pd.Series([True, True, False, True, True], index=idx)
+
+    from types import SimpleNamespace
+
+    iso = SimpleNamespace(  # the attributes isolability_structure reads
+        classes_=np.array(["OK", "f1", "f18", "f4", "f6", "f8"]),
+        confusion_=None,
+        diagnoses_=[("OK",), ("f1",), ("f18", "f6"), ("f4",), ("f8",)],
+    )
+    lines = isolability_structure(iso, sig, table, detected)
+    assert lines[0].startswith("{f18, f6}: out of fold declared as another member")
+    # both raise F and leave X inside one scale: the same direction
+    assert lines[0].endswith(
+        "The same direction for all (F +, X 0): the faults move the residuals alike."
+    )
+    assert lines[1] == (
+        "f4 I: declared f1 at t_hor; its signature while alarmed (F -3.5, "
+        "X -22.0); the mean signature of f1 on Step I is (F +0.5, X -26.0)."
+    )
+    assert lines[2].startswith("f8: never detected on Step I")
+    assert len(lines) == 3  # f1 B and f18 B hold their fault

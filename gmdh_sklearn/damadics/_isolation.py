@@ -196,19 +196,146 @@ def isolation_training_data(config=None):
     return X, y, groups, info
 
 
-def make_isolator(detector, random_state=0, **params):
+#: The benchmark isolator's settings, chosen by out-of-fold isolation of the
+#: training records (:func:`out_of_fold_isolation`, never on the Step-I
+#: scenarios; ``benchmarks/bench_isolation.py --select`` prints the grid).
+#: Extremely randomised trees: one multi-class tree per member instead of
+#: gradient boosting's one tree per class and iteration (20 classes), as
+#: accurate out of fold and about 10x cheaper to fit and to predict.
+ISOLATOR_SETTINGS = {
+    "train_stride": 5,
+    "smoothing": 1,
+    "merge_threshold": 0.2,
+    "max_diagnosis_size": 3,
+}
+
+#: ``ExtraTreesClassifier`` parameters of the benchmark isolator.
+CLASSIFIER_SETTINGS = {"n_estimators": 100, "min_samples_leaf": 2}
+
+
+def make_isolator(detector, random_state=0, n_jobs=None, **params):
     """The benchmark's FaultIsolator around a fitted detector.
 
     The detector is wrapped in ``FrozenEstimator`` (kept fitted, never
-    refitted); training rows are taken every 5 s (``train_stride=5``).
-    Other keyword arguments go to :class:`~gmdh_sklearn.FaultIsolator`.
+    refitted). The classifier is ``ExtraTreesClassifier(n_estimators=100,
+    min_samples_leaf=2)``; training rows are taken every 5 s
+    (``train_stride=5``), the diagnosis is declared from each second's
+    probabilities (``smoothing=1``: the features are window statistics
+    already), diagnoses merged from a mutual out-of-fold confusion of 0.2
+    (:data:`ISOLATOR_SETTINGS`, chosen by :func:`out_of_fold_isolation` on
+    the training records). Other keyword arguments go to
+    :class:`~gmdh_sklearn.FaultIsolator`.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted.
+    random_state : int, default=0
+        Seed of the classifier.
+    n_jobs : int or None, default=None
+        Threads of the classifier's fit and predictions.
+    **params
+        ``FaultIsolator`` parameters overriding the settings above.
+
+    Returns
+    -------
+    isolator : FaultIsolator
+        Not fitted.
     """
+    from sklearn.ensemble import ExtraTreesClassifier
     from sklearn.frozen import FrozenEstimator
 
     from .. import FaultIsolator
 
-    params = {"train_stride": 5, **params}
+    classifier = ExtraTreesClassifier(
+        **CLASSIFIER_SETTINGS, n_jobs=n_jobs, random_state=random_state
+    )
+    params = {"classifier": classifier, **ISOLATOR_SETTINGS, **params}
     return FaultIsolator(FrozenEstimator(detector), random_state=random_state, **params)
+
+
+def out_of_fold_isolation(isolator, X, y, groups, *, cv=3, t_on=300.0, max_faults=3):
+    """Isolation indices of every training record, out of fold.
+
+    The records (``groups``) are split into ``cv`` folds stratified by their
+    fault; for each fold a clone of ``isolator`` is fitted on the other
+    records and :meth:`~gmdh_sklearn.FaultIsolator.diagnose` runs on the
+    held-out ones, whose declared diagnoses are scored with
+    :func:`~gmdh_sklearn.metrics.isolation_indices` (``t_on`` as given,
+    ``t_hor`` = the record's end, fault strength = 1 where ``y`` is not the
+    fault-free label). This measures the declaration rule (``smoothing``,
+    ``merge_threshold``, ``max_diagnosis_size``) and the classifier on
+    records the isolator never saw, without touching the test scenarios.
+
+    Parameters
+    ----------
+    isolator : FaultIsolator
+        Not fitted (cloned per fold).
+    X, y, groups :
+        As :func:`isolation_training_data` returns them.
+    cv : int, default=3
+        Folds of records.
+    t_on : float, default=300.0
+        Start of the scored zone (s from each record's start).
+    max_faults : int, default=3
+        A record counts as isolated when its final diagnosis holds the fault
+        and at most this many faults.
+
+    Returns
+    -------
+    records : DataFrame
+        One row per faulty record: ``fault``, ``detected``, ``isolated``
+        (at most ``max_faults``), ``diagnosis`` (at the end), ``dacc``,
+        ``r_mi``, ``fold``.
+    """
+    from sklearn.base import clone
+    from sklearn.model_selection import StratifiedGroupKFold
+
+    from ..metrics import isolation_indices
+
+    y = np.asarray(y, dtype=object)
+    groups = np.asarray(groups)
+    recs = pd.unique(groups)
+    label = np.asarray([str(y[np.flatnonzero(groups == r)[-1]]) for r in recs])
+    rows = []
+    splitter = StratifiedGroupKFold(cv)
+    for k, (tr, te) in enumerate(splitter.split(recs, label, recs)):
+        train = np.isin(groups, recs[tr])
+        model = clone(isolator).fit(X[train], y[train], groups=groups[train])
+        ok = str(model.ok_label_)
+        test = np.isin(groups, recs[te])
+        out = model.diagnose(X[test], groups=groups[test])
+        g_test, y_test = groups[test], y[test].astype(str)
+        for r in recs[te]:
+            m = g_test == r
+            lab = y_test[m]
+            if lab[-1] == ok:
+                continue
+            diagnosis = out.diagnosis[m]
+            pid, cid, n_ind = _isolation_signals(diagnosis, lab[-1], ok)
+            t = np.arange(m.sum(), dtype=float)
+            ind = isolation_indices(
+                out.alarm[m],
+                pid,
+                (lab != ok).astype(float),
+                t,
+                complementary=cid,
+                n_indicated=n_ind,
+                t_on=t_on,
+                t_hor=float(len(t)),
+            )
+            rows.append(
+                {
+                    "fault": lab[-1],
+                    "detected": bool(ind.detected),
+                    "isolated": bool(ind.isolated and n_ind[-1] <= max_faults),
+                    "diagnosis": str(diagnosis[-1]),
+                    "dacc": float(ind.dacc),
+                    "r_mi": float(ind.r_mi),
+                    "fold": k,
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 def run_isolation(
@@ -240,7 +367,8 @@ def run_isolation(
     random_state : int, default=0
         Seed of the isolator (and of the default training configuration).
     n_jobs : int or None
-        joblib workers of the default training configuration.
+        joblib workers of the default training configuration, and threads
+        of the classifier.
     keep : collection of (fault, mode), default=()
         Passed to :func:`table3`.
     **params
@@ -264,9 +392,9 @@ def run_isolation(
         X, y, groups, info = isolation_training_data(training)
         timings["simulate_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        iso = make_isolator(detector, random_state=random_state, **params).fit(
-            X, y, groups=groups
-        )
+        iso = make_isolator(
+            detector, random_state=random_state, n_jobs=n_jobs, **params
+        ).fit(X, y, groups=groups)
         timings["fit_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         result = table3(detector, scenarios, frames, iso, keep=keep)
@@ -352,7 +480,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     Parameters
     ----------
     detector : FaultDetector
-        The fitted detector whose decision ``predict(X) == -1`` is ``DD``.
+        The fitted detector the isolator wraps: its decision
+        ``predict(X) == -1`` is ``DD`` (taken from
+        :meth:`~gmdh_sklearn.FaultIsolator.diagnose`, which runs the residual
+        models once for both), its residual names label the signatures.
     scenarios : sequence of Scenario
         The Step-I scenarios (their ``t_on``, ``t_hor``).
     frames : sequence of DataFrame
@@ -384,8 +515,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
         X = df[SIGNALS]
         t = df.index.to_numpy(dtype=float)
         fs = df["fault_strength"].to_numpy(dtype=float)
-        dd = detector.predict(X) == -1
-        diagnosis = isolator.predict_diagnosis(X)
+        # one call for detection and isolation: the isolator's alarm is the
+        # detector's decision DD (the isolator wraps the same fitted detector)
+        out = isolator.diagnose(X)
+        dd, diagnosis = out.alarm, out.diagnosis
         pid, cid, n_ind = _isolation_signals(diagnosis, fault, ok)
         ind = isolation_indices(
             dd,
@@ -403,10 +536,10 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
         rows.append({c: row[c] for c in TABLE3_COLUMNS})
         det.append(ind.detected)
         keys.append((fault, mode))
-        resid = np.asarray(detector.transform(X), dtype=float)
         names = [
             str(n).removeprefix("residual_") for n in detector.get_feature_names_out()
         ]
+        resid = out.residuals[:, : len(names)]
         zone = dd & (fs != 0) & (t < sc.t_hor)
         scale = isolator.residual_scale_[: resid.shape[1]]
         sig = (
@@ -434,7 +567,7 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     diag_of = {c: "|".join(str(x) for x in d) for d in isolator.diagnoses_ for c in d}
     signatures = pd.DataFrame(sig_rows, index=index)
     signatures["diagnosis_of_fault"] = [diag_of.get(f, "(unseen)") for f in truth]
-    structure = isolability_structure(isolator, signatures)
+    structure = isolability_structure(isolator, signatures, table, detected)
     summary = _summary(table, detected, isolator, max_faults)
     return IsolationResult(
         table, detected, confusion, signatures, structure, summary, traces
@@ -456,12 +589,15 @@ def _summary(table, detected, isolator, max_faults):
     }
 
 
-def isolability_structure(isolator, signatures):
+def isolability_structure(isolator, signatures, table=None, detected=None):
     """Which faults share an elementary diagnosis, and why (measured).
 
     For every diagnosis with several labels: the out-of-fold share of each
     member's training rows declared as another member (``confusion_``), and
-    the members' mean scaled residual signatures on the Step-I runs.
+    the members' mean scaled residual signatures on the Step-I runs. With
+    ``table`` and ``detected``: one line per detected scenario whose final
+    diagnosis misses its fault (its signature beside the mean signature of
+    the diagnosis it got), and one for the faults the detector never saw.
 
     Parameters
     ----------
@@ -469,6 +605,10 @@ def isolability_structure(isolator, signatures):
         Fitted.
     signatures : DataFrame
         As in :class:`IsolationResult` (columns ``sig_<residual>``).
+    table : DataFrame, optional
+        Table 3 (:attr:`IsolationResult.table`).
+    detected : Series of bool, optional
+        :attr:`IsolationResult.detected`.
 
     Returns
     -------
@@ -491,7 +631,7 @@ def isolability_structure(isolator, signatures):
                 other = conf[i, idx].sum() - conf[i, i]
                 if n:
                     parts.append(f"{m}: {100 * other / n:.0f} % of its rows")
-        sigs = []
+        sigs, patterns = [], {}
         for m in members:
             s = signatures[faults == m][sig_cols].mean()
             if s.notna().any():
@@ -499,14 +639,78 @@ def isolability_structure(isolator, signatures):
                     f"{c.removeprefix('sig_')} {v:+.1f}" for c, v in s.items()
                 )
                 sigs.append(f"{m} ({vals})")
+                patterns[m] = _sign_pattern(s.to_numpy(dtype=float), sig_cols)
             else:
                 sigs.append(f"{m} (never alarmed on Step I)")
+        if len(patterns) < 2:
+            why = ""
+        elif len(set(patterns.values())) == 1:
+            why = (
+                f" The same direction for all ({next(iter(patterns.values()))}): "
+                "the faults move the residuals alike."
+            )
+        else:
+            why = (
+                " Different directions on average ("
+                + "; ".join(f"{m}: {p}" for m, p in patterns.items())
+                + "), but their training records overlap out of fold."
+            )
         lines.append(
             f"{{{', '.join(members)}}}: out of fold declared as another member -- "
             + ("; ".join(parts) if parts else "n/a")
             + ". Mean scaled residuals while alarmed on Step I: "
             + "; ".join(sigs)
             + "."
+            + why
+        )
+    if table is not None and detected is not None:
+        lines += _misdiagnosed_lines(signatures, sig_cols, table, detected)
+    return lines
+
+
+def _sign_pattern(values, sig_cols, tol=1.0):
+    """Signs of a mean scaled signature: ``+`` / ``-`` beyond ``tol`` (one
+    fault-free robust scale), ``0`` inside it."""
+    return ", ".join(
+        f"{c.removeprefix('sig_')} " + ("+" if v > tol else "-" if v < -tol else "0")
+        for c, v in zip(sig_cols, values, strict=True)
+    )
+
+
+def _signature_text(values, sig_cols):
+    return ", ".join(
+        f"{c.removeprefix('sig_')} {v:+.1f}"
+        for c, v in zip(sig_cols, values, strict=True)
+    )
+
+
+def _misdiagnosed_lines(signatures, sig_cols, table, detected):
+    """Detected scenarios whose final diagnosis misses the fault; never seen."""
+    faults = signatures.index.get_level_values("fault")
+    lines = []
+    for key, row in table.iterrows():
+        fault = key[0]
+        if not detected.loc[key] or fault in _members(row["diagnosis"]):
+            continue
+        own = signatures.loc[key, sig_cols].to_numpy(dtype=float)
+        got = _members(row["diagnosis"])
+        ref = signatures[np.isin(faults, got)][sig_cols].mean()
+        like = (
+            f"; the mean signature of {row['diagnosis']} on Step I is "
+            f"({_signature_text(ref.to_numpy(), sig_cols)})"
+            if ref.notna().all()
+            else ""
+        )
+        why = " (the detector no longer alarms)" if "OK" in got else ""
+        lines.append(
+            f"{fault} {key[1]}: declared {row['diagnosis']} at t_hor{why}; its "
+            f"signature while alarmed ({_signature_text(own, sig_cols)}){like}."
+        )
+    never = [f for f in pd.unique(faults) if not detected[faults == f].any()]
+    if never:
+        lines.append(
+            f"{', '.join(never)}: never detected on Step I (no alarm, so no "
+            "signature and nothing to isolate)."
         )
     return lines
 
@@ -553,6 +757,56 @@ def scenario_table_markdown(table):
     return to_markdown(view, "scenario")
 
 
+def summary_markdown(result):
+    """The headline of Table 3 as markdown bullets (no trailing newline)."""
+    s = result.summary
+    return "\n".join(
+        [
+            f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "
+            f"t_hor): **{s['n_isolated']} / {s['n_scenarios']}** "
+            f"(detected: {s['n_detected']})",
+            f"- mean dacc over detected: **{s['mean_dacc_detected']:.3f}**",
+            f"- mean r_mi over detected: **{s['mean_r_mi_detected']:.3f}**",
+            f"- elementary diagnoses ({s['n_diagnoses']}): "
+            + ", ".join(f"`{d}`" for d in s["diagnoses"]),
+        ]
+    )
+
+
+def method_markdown(isolator):
+    """How the isolator of a run works and how it was chosen (one paragraph)."""
+    clf = isolator.classifier_
+    kw = ", ".join(
+        f"{k}={v!r}" for k, v in clf.get_params().items() if k in CLASSIFIER_SETTINGS
+    )
+    smoothed = (
+        "each second's class probabilities (no averaging: the features are "
+        "window statistics already)"
+        if isolator.smoothing == 1
+        else f"the class probabilities averaged over the last {isolator.smoothing}"
+        " s of the alarm episode"
+    )
+    return (
+        f"Isolator (`make_isolator`): `FaultIsolator` around the frozen detector, "
+        f"classifier `{type(clf).__name__}({kw})`, {len(isolator.feature_names_)} "
+        f"causal window features (residuals scaled by their fault-free MAD and "
+        f"the six signals: values; means, standard deviations and residual rates "
+        f"over {' and '.join(f'{w} s' for w in isolator.windows_)}; direction and "
+        f"length of the mean residual vector and residual-signal correlations "
+        f"over {max(isolator.windows_)} s), trained on every "
+        f"{isolator.train_stride}th alarmed row. Declaration rule: while the "
+        f"detector alarms, {smoothed}, each elementary diagnosis "
+        f"scores the sum of its faults' probabilities and the best is declared; "
+        f"\"OK\" while no alarm. Elementary diagnoses: faults merged while their "
+        f"mutual out-of-fold confusion ({isolator.cv} folds of whole training "
+        f"records) is >= {isolator.merge_threshold}, at most "
+        f"{isolator.max_diagnosis_size} faults. smoothing and merge_threshold were "
+        f"chosen by out-of-fold isolation of the training records "
+        f"(`benchmarks/bench_isolation.py --select`), never on the Step-I "
+        f"scenarios."
+    )
+
+
 def isolation_markdown(
     result,
     training_info=None,
@@ -563,17 +817,7 @@ def isolation_markdown(
 
     ``title`` is the section heading (the report's differs from the bench's).
     """
-    lines = [title, ""]
-    s = result.summary
-    lines += [
-        f"- isolated (true fault in a diagnosis of <= 3 faults, permanently to "
-        f"t_hor): **{s['n_isolated']} / {s['n_scenarios']}** "
-        f"(detected: {s['n_detected']})",
-        f"- mean dacc over detected: **{s['mean_dacc_detected']:.3f}**",
-        f"- mean r_mi over detected: **{s['mean_r_mi_detected']:.3f}**",
-        f"- elementary diagnoses ({s['n_diagnoses']}): "
-        + ", ".join(f"`{d}`" for d in s["diagnoses"]),
-    ]
+    lines = [title, "", summary_markdown(result)]
     if timings:
         lines += [
             "- timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())

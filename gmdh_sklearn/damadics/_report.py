@@ -492,7 +492,7 @@ def _thresholds(result):
 
 def isolation_lines(result):
     """The "Table 3 — fault isolation" section (runs with ``isolation=True``)."""
-    from ._isolation import isolation_markdown
+    from ._isolation import isolation_markdown, method_markdown
 
     iso = result.isolation
     info = iso.info
@@ -515,6 +515,8 @@ def isolation_lines(result):
             f"{lt['simulate_s']:.1f} s, isolator fit {lt['fit_s']:.1f} s, "
             f"Table 3 scoring {lt['score_s']:.1f} s.",
             "",
+            method_markdown(info["isolator"]),
+            "",
         ]
     lines += [
         f"Isolation: {iso_s:.1f} s = **{100 * iso_s / wall:.0f} %** of this run's "
@@ -523,7 +525,10 @@ def isolation_lines(result):
         "Columns (`gmdh_sklearn.metrics.isolation_indices`, −1 = not "
         "determinable): isolated (the true fault in the declared diagnosis from "
         "its last rising edge to t_hor), the declared diagnosis at t_hor, t_it, "
-        "r_fi, r_ti, r_mi, fs_i, dacc. Also in `table3.csv`.",
+        "r_fi, r_ti, r_mi, fs_i, dacc. Also in `table3.csv`. \"detected\" here is "
+        "PICalc's gate of the isolation indices (a rising edge of DD in the "
+        "fault zone); Table 2 also asks that DD stay high to t_hor, so it may "
+        "count fewer.",
         "",
     ]
     body = isolation_markdown(iso, title="## Table 3 — fault isolation")
