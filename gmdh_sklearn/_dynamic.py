@@ -3,11 +3,11 @@
 import copy
 import itertools
 import math
-from numbers import Integral, Real
+from numbers import Integral
 from typing import ClassVar
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.base import _fit_context
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
     _check_sample_weight,
@@ -15,6 +15,7 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from ._base import _BaseGMDH, store_params
 from ._dynamic_neurons import (
     ActivationFeedbackKind,
     IIRKind,
@@ -125,7 +126,7 @@ def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
     return worst + kind.max_lag
 
 
-class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
+class DynamicGMDHRegressor(_BaseGMDH):
     """Dynamic GMDH neural network: IIR-filter neurons, selected in free run.
 
     The network of the seed paper (Korbicz, Mrugalski et al., DAMADICS
@@ -273,14 +274,16 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
     washout_ : int
         Samples after each sequence start excluded by :meth:`score`
         (the largest over outputs).
-    n_layers_ : int or list of int
-        Layers of the network (a list with one entry per output when ``y``
-        is 2-D).
-    layer_criteria_ : ndarray or list of ndarray
-        Best criterion of every grown layer.
-    poles_ : ndarray of complex or list of ndarray
-        Poles (linearised for feedback kinds) of the kept neurons, shape
-        ``(n_neurons, n_d)``, in the row order of :meth:`summary`.
+    network_ : Network
+        The network of the first (for 1-D ``y``, the only) output.
+    n_layers_ : int
+        Layers of the first output's network (``networks_[j].n_layers``
+        for output ``j``), as in :class:`~gmdh_sklearn.GMDHRegressor`.
+    layer_criteria_ : ndarray
+        Best criterion of every layer grown for the first output.
+    poles_ : ndarray of complex of shape (n_neurons, n_d)
+        Poles (linearised for feedback kinds) of the kept neurons of all
+        outputs, in the row order of :meth:`summary`.
     max_pole_modulus_ : float
         Modulus of the slowest pole of the whole model (< 1: stable).
     output_map_ : ndarray of shape (n_outputs, 2)
@@ -288,9 +291,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         the scaled units of ``output_range_``.
     refined_ : list of bool
         Per output, whether the ``"oe"`` refinement was kept.
-    x_center_, x_scale_ : ndarray of shape (n_features,)
-        Input scaling: ``(X - x_center_) / x_scale_`` maps the training
-        range to ``[-1, 1]``.
+    x_center_, x_half_range_ : ndarray of shape (n_features,)
+        Input scaling: ``(X - x_center_) / x_half_range_`` maps the
+        training range to ``[-1, 1]`` (midpoint and half of the range; 1
+        for a constant input).
     y_min_, y_max_ : ndarray of shape (n_outputs,)
         Training range of each output (rows with positive weight), mapped
         to ``output_range_``.
@@ -317,30 +321,19 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
     """
 
     _parameter_constraints: ClassVar[dict] = {
+        **_BaseGMDH._parameter_constraints,
         "n_d": [Interval(Integral, 0, None, closed="left")],
-        "n_select": [Interval(Integral, 1, None, closed="left")],
         "neuron": [StrOptions(set(NEURONS))],
-        "p": [Interval(Integral, 1, None, closed="left")],
         "degree": [Interval(Integral, 1, 3, closed="both")],
-        "selection": [StrOptions({"constant", "optimal", "soft"})],
-        "criterion": [StrOptions({"regularity", "symmetric_regularity"})],
-        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
-        "max_layers": [Interval(Integral, 1, None, closed="left")],
-        "tol": [Interval(Real, 0, None, closed="left")],
-        "output_range": [tuple, list],
-        "alpha": [Interval(Real, 0, None, closed="left")],
-        "admix_inputs": ["boolean"],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],
-        "n_jobs": [Integral, None],
-        "verbose": ["verbose"],
-        "random_state": ["random_state"],
     }
 
     def __init__(
         self,
         n_d=2,
+        *,
         n_select=8,
         neuron="iir",
         p=2,
@@ -360,47 +353,11 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         verbose=0,
         random_state=None,
     ):
-        self.n_d = n_d
-        self.n_select = n_select
-        self.neuron = neuron
-        self.p = p
-        self.degree = degree
-        self.selection = selection
-        self.criterion = criterion
-        self.validation_fraction = validation_fraction
-        self.max_layers = max_layers
-        self.tol = tol
-        self.output_range = output_range
-        self.alpha = alpha
-        self.admix_inputs = admix_inputs
-        self.washout = washout
-        self.refinement = refinement
-        self.output_map = output_map
-        self.n_jobs = n_jobs
-        self.verbose = verbose
-        self.random_state = random_state
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
+        store_params(self, locals())
 
     # ------------------------------------------------------------------
-    def _output_bounds(self):
-        try:
-            lo, hi = (float(v) for v in self.output_range)
-        except (TypeError, ValueError):
-            lo, hi = np.nan, np.nan
-        if not (-1.0 < lo < hi < 1.0):
-            raise ValueError(
-                f"output_range must be two numbers -1 < low < high < 1 (tanh "
-                f"range), got {self.output_range!r}; the seed uses (-0.8, 0.8)"
-            )
-        return lo, hi
-
     def _scale_X(self, X):
-        Xs = (X - self.x_center_) / self.x_scale_
+        Xs = (X - self.x_center_) / self.x_half_range_
         return np.clip(Xs, -_INPUT_CLIP, _INPUT_CLIP)
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -437,7 +394,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         sw = _check_sample_weight(
             sample_weight, X, dtype=np.float64, ensure_non_negative=True
         )
-        lo, hi = self._output_bounds()
+        lo, hi = self._check_output_range()
         self._y_1d = y.ndim == 1
         Y = y.reshape(n, -1)
         self.n_outputs_ = Y.shape[1]
@@ -452,14 +409,17 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 f"washout={self.washout}; give longer sequences (groups) or a "
                 "smaller washout"
             )
-        train_w, select_w = self._split(segments, sw)
+        self._check_criterion(self.kind_)
+        train_w, select_w = self._split(
+            sw, [np.arange(a, b) for a, b in itertools.pairwise(segments)]
+        )
         self._check_enough_samples(n, segments, train_w, select_w, X.shape[1])
 
         # halves first: exact, and free of overflow for any finite X
         x_min, x_max = X.min(axis=0) / 2, X.max(axis=0) / 2
         self.x_center_ = x_max + x_min
         half = x_max - x_min
-        self.x_scale_ = np.where(half > 0, half, 1.0)
+        self.x_half_range_ = np.where(half > 0, half, 1.0)
         Xs = self._scale_X(X)
 
         # the target range of the samples that are fitted (zero weights may
@@ -476,7 +436,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         unit = pow2_unit(Y)
         Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
 
-        self.networks_ = []
+        networks = []
         self.refined_ = []
         maps = []
         for j in range(self.n_outputs_):
@@ -513,10 +473,11 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                     self.alpha,
                 )
             net.grown = []  # needed by the output map only
-            self.networks_.append(net)
+            networks.append(net)
             self.refined_.append(refined)
             maps.append(gain_offset)
         self.output_map_ = np.array(maps, dtype=float)
+        self._set_network_attributes(networks)
 
         if isinstance(self.kind_, NARXKind):
             # 1 % of the output range, as the pole rule's 1 % decay
@@ -530,13 +491,8 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         self.washout_ = (
             max(washouts) if self.washout == "auto" else int(self.washout)
         )
-        layers = [net.n_layers for net in self.networks_]
-        crits = [np.asarray(net.layer_criteria) for net in self.networks_]
-        poles = [self._network_poles(net) for net in self.networks_]
-        single = self._y_1d or self.n_outputs_ == 1
-        self.n_layers_ = layers[0] if single else layers
-        self.layer_criteria_ = crits[0] if single else crits
-        self.poles_ = poles[0] if single else poles
+        # the rows of summary(): every output's neurons, first output first
+        self.poles_ = np.concatenate([self._network_poles(n) for n in networks])
         self.max_pole_modulus_ = float(
             max(
                 (np.max(self.kind_.max_pole_modulus(la.params), initial=0.0)
@@ -545,17 +501,6 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             )
         )
         return self
-
-    def _split(self, segments, sw):
-        """Training weights and selection weights: the tail of every sequence."""
-        n = sw.shape[0]
-        select = np.zeros(n, dtype=bool)
-        for a, b in itertools.pairwise(segments):
-            # as GMDHRegressor(shuffle=False) does for one sequence
-            n_sel = min(max(round(self.validation_fraction * (b - a)), 1), b - a - 1)
-            if n_sel > 0:
-                select[b - n_sel : b] = True
-        return np.where(select, 0.0, sw), np.where(select, sw, 0.0)
 
     def _check_enough_samples(self, n, segments, train_w, select_w, n_features):
         q = min(self.p, n_features)
@@ -648,48 +593,6 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         if sample_weight is not None:
             sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
         return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
-
-    # ------------------------------------------------------------------
-    def summary(self):
-        """Kept neurons with their filter coefficients and poles.
-
-        Returns
-        -------
-        pandas.DataFrame
-            One row per kept neuron, as :meth:`GMDHRegressor.summary`:
-            ``output`` (only for 2-D ``y``), ``layer``, ``neuron`` (id
-            ``L<layer>N<index>``), ``inputs`` (feature names or neuron ids),
-            ``kind``, ``criterion``, ``n_params`` and the
-            kind's description (``n_d``, feedback coefficients ``a`` / ``c``
-            / ``d``, ``input_weights`` by input then lag, ``bias``,
-            ``poles``, ``max_pole_modulus``; ``degree`` for output feedback).
-        """
-        import pandas as pd
-
-        check_is_fitted(self)
-        names = getattr(
-            self, "feature_names_in_", [f"x{i}" for i in range(self.n_features_in_)]
-        )
-        rows = []
-        for j, net in enumerate(self.networks_):
-            for li, layer in enumerate(net.layers, start=1):
-                for ni in range(layer.n_neurons):
-                    srcs = [
-                        str(names[b]) if a == 0 else f"L{a}N{b}"
-                        for a, b in layer.sources[ni]
-                    ]
-                    row = {
-                        "output": j,
-                        "layer": li,
-                        "neuron": f"L{li}N{ni}",
-                        "inputs": ", ".join(srcs),
-                        "kind": self.kind_.name,
-                        "criterion": float(layer.criteria[ni]),
-                    }
-                    row.update(self.kind_.describe(layer.params[ni], len(srcs)))
-                    rows.append(row)
-        table = pd.DataFrame(rows)
-        return table.drop(columns="output") if self._y_1d else table
 
 
 def _refine_network(net, kind, Z, y, train_w, select_w, segments):

@@ -1,11 +1,10 @@
 """GMDHRegressor: the static GMDH network (multilayer iterative algorithm)."""
 
-from numbers import Integral, Real
+from numbers import Integral
 from typing import ClassVar
 
 import numpy as np
-import pandas as pd
-from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.base import _fit_context
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
@@ -14,8 +13,9 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from ._base import _BaseGMDH, store_params
 from ._static_neurons import STATIC_KINDS
-from ._synthesis import CRITERIA, SELECTIONS, grow_network, predict_network
+from ._synthesis import grow_network, predict_network
 from ._validation import (
     check_spread,
     check_target,
@@ -29,23 +29,7 @@ from ._validation import (
 AUTO_P_SAMPLES_PER_PARAM = 10
 
 
-def _check_output_range(output_range):
-    try:
-        lo, hi = (float(v) for v in output_range)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"output_range must be a pair (low, high), got {output_range!r}"
-        ) from None
-    if not -1.0 < lo < hi < 1.0:
-        raise ValueError(
-            "output_range must satisfy -1 < low < high < 1 so that the inverse "
-            f"activation atanh stays finite, got {output_range!r}; the seed "
-            "uses (-0.8, 0.8)"
-        )
-    return lo, hi
-
-
-class GMDHRegressor(RegressorMixin, BaseEstimator):
+class GMDHRegressor(_BaseGMDH):
     """Static GMDH neural network (Ivakhnenko's multilayer iterative algorithm).
 
     The network grows layer by layer. Every candidate neuron reads ``p``
@@ -139,11 +123,23 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         The network of the first (for 1-D ``y``, the only) output.
     p_ : int
         Inputs per neuron used (``p``, or its ``"auto"`` choice).
+    n_outputs_ : int
+        Number of output columns.
+    kind_ : NeuronKind
+        The neuron kind object of ``neuron``.
     n_layers_ : int
-        Layers of the (first) pruned network.
+        Layers of the first output's pruned network
+        (``networks_[j].n_layers`` for output ``j``).
     layer_criteria_ : ndarray
-        Best criterion of every layer grown for the (first) output, in the
+        Best criterion of every layer grown for the first output, in the
         network's working units (standardised target).
+    x_mean_, x_std_ : ndarray of shape (n_features_in_,)
+        Input standardisation: the network reads ``(X - x_mean_) / x_std_``
+        (weighted mean and standard deviation; 1 for a constant feature).
+    y_offset_, y_scale_ : ndarray of shape (n_outputs_,)
+        Target scaling: the network models ``(y - y_offset_) / y_scale_``
+        (mean and standard deviation, or for ``neuron="tanh"`` the
+        training range mapped to ``output_range``).
 
     See Also
     --------
@@ -167,21 +163,10 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
     """
 
     _parameter_constraints: ClassVar[dict] = {
+        **_BaseGMDH._parameter_constraints,
         "neuron": [StrOptions(set(STATIC_KINDS))],
         "p": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
-        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
         "shuffle": ["boolean"],
-        "criterion": [StrOptions(set(CRITERIA))],
-        "selection": [StrOptions(set(SELECTIONS))],
-        "n_select": [Interval(Integral, 1, None, closed="left")],
-        "max_layers": [Interval(Integral, 1, None, closed="left")],
-        "tol": [Interval(Real, 0, None, closed="left")],
-        "alpha": [Interval(Real, 0, None, closed="left")],
-        "admix_inputs": ["boolean"],
-        "n_jobs": [Integral, None],
-        "verbose": ["verbose"],
-        "random_state": ["random_state"],
-        "output_range": [tuple, list],
     }
 
     def __init__(
@@ -203,29 +188,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         random_state=None,
         output_range=(-0.8, 0.8),
     ):
-        self.neuron = neuron
-        self.p = p
-        self.validation_fraction = validation_fraction
-        self.shuffle = shuffle
-        self.criterion = criterion
-        self.selection = selection
-        self.n_select = n_select
-        self.max_layers = max_layers
-        self.tol = tol
-        self.alpha = alpha
-        self.admix_inputs = admix_inputs
-        self.n_jobs = n_jobs
-        self.verbose = verbose
-        self.random_state = random_state
-        self.output_range = output_range
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        return tags
-
-    def _kind(self):
-        return STATIC_KINDS[self.neuron]()
+        store_params(self, locals())
 
     def _resolve_p(self, kind, weight):
         if self.p != "auto":
@@ -272,14 +235,10 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         check_spread(X, "X")
         check_spread(y, "y")
         sw = _check_sample_weight(sample_weight, X, ensure_non_negative=True)
-        kind = self._kind()
+        self.kind_ = kind = STATIC_KINDS[self.neuron]()
+        self._check_criterion(kind)
         if self.neuron == "tanh":
-            out_lo, out_hi = _check_output_range(self.output_range)
-        if self.criterion == "press" and not kind.supports_press:
-            raise ValueError(
-                f"criterion='press' is not available for neuron={self.neuron!r} "
-                "(no exact leave-one-out residuals); use criterion='regularity'"
-            )
+            out_lo, out_hi = self._check_output_range()
         Y = y.reshape(len(y), -1)
         used = sw > 0
         Yu = Y[used]
@@ -290,12 +249,12 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
                 "the constant directly (e.g. sklearn.dummy.DummyRegressor)"
             )
         rng = check_random_state(self.random_state)
-        weight, select = self._split(X, Y, sw, rng)
+        weight, select = self._split_rows(X, Y, sw, rng)
 
         # statistics free of overflow (1e300) and underflow (1e-300)
-        self.x_mean_, x_scale = weighted_mean_std(X, sw)
-        self.x_scale_ = np.where(x_scale > 0, x_scale, 1.0)
-        Zs = (X - self.x_mean_) / self.x_scale_
+        self.x_mean_, x_std = weighted_mean_std(X, sw)
+        self.x_std_ = np.where(x_std > 0, x_std, 1.0)
+        Zs = (X - self.x_mean_) / self.x_std_
         if self.neuron == "tanh":
             y_min, y_max = Yu.min(axis=0), Yu.max(axis=0)
             self.y_scale_ = (y_max - y_min) / (out_hi - out_lo)
@@ -305,7 +264,7 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         Ys = (Y - self.y_offset_) / self.y_scale_
         self.p_ = self._resolve_p(kind, weight)
 
-        self.networks_ = [
+        networks = [
             grow_network(
                 Zs,
                 Ys[:, j],
@@ -326,52 +285,30 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
             )
             for j in range(Ys.shape[1])
         ]
-        self.network_ = self.networks_[0]
-        self.n_layers_ = self.network_.n_layers
-        self.layer_criteria_ = self.network_.layer_criteria
-        self._y_ndim = y.ndim
+        self._set_network_attributes(networks)
+        self.n_outputs_ = Y.shape[1]
+        self._y_1d = y.ndim == 1
         return self
 
-    def _split(self, X, Y, sw, rng):
-        """Least-squares weights of the training part and the selection weights.
+    def _split_rows(self, X, Y, sw, rng):
+        """Training and selection weights (see :meth:`_BaseGMDH._split`).
 
-        The selection part takes ``validation_fraction`` of the total sample
-        weight. With ``shuffle``, the units drawn at random are the distinct
-        weighted rows of ``(X, y)``: copies of a row always fall in the same
-        part, so the split does not depend on row order and an integer
-        ``sample_weight`` is the same as repeating the row. Without
-        ``shuffle`` the selection part is the last ``round(validation_fraction
-        * n)`` rows (of those with a positive weight).
+        The sequence is the rows of positive weight (a zero weight removes
+        a row). With ``shuffle`` the units drawn at random are the distinct
+        rows of ``(X, y)``, so that an integer ``sample_weight`` is the same
+        as repeating the row; otherwise the selection part is the last rows.
+        ``press`` needs no split.
         """
         if self.criterion == "press":
             return sw.copy(), None
-        n = len(X)
         pos = np.flatnonzero(sw > 0)
+        units = None
         if self.shuffle:
             rows = np.ascontiguousarray(np.column_stack([X[pos], Y[pos]]))
             # One opaque item per row: sorting bytes is cheaper than axis=0.
             keys = rows.view(np.dtype((np.void, rows.strides[0]))).ravel()
-            _, unit = np.unique(keys, return_inverse=True)
-            unit = unit.reshape(-1)
-            n_units = unit.max() + 1
-            rank = rng.permutation(n_units)[unit]  # random order of the units
-            unit_weight = np.bincount(rank, weights=sw[pos], minlength=n_units)
-            cum = np.cumsum(unit_weight)
-            n_sel = np.searchsorted(
-                cum, self.validation_fraction * cum[-1], side="right"
-            )
-        else:
-            # The last round(validation_fraction * n) rows of positive weight
-            # (the tail a dynamic model of one sequence uses as well).
-            n_units = len(pos)
-            rank = np.arange(n_units)[::-1]
-            n_sel = round(self.validation_fraction * n_units)
-        # At least one unit in each part (the engine then checks the counts).
-        n_sel = int(min(max(n_sel, 1), n_units - 1))
-        select = np.zeros(n)
-        select[pos[rank < n_sel]] = sw[pos[rank < n_sel]]
-        weight = np.where(select > 0, 0.0, sw)
-        return weight, select
+            units = np.unique(keys, return_inverse=True)[1].reshape(-1)
+        return self._split(sw, [pos], units=units, rng=rng)
 
     def predict(self, X):
         """Predict with the pruned network(s).
@@ -386,14 +323,15 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, dtype=np.float64, reset=False)
-        Zs = (X - self.x_mean_) / self.x_scale_
-        kind = self._kind()
-        Y = np.column_stack([predict_network(net, kind, Zs) for net in self.networks_])
+        Zs = (X - self.x_mean_) / self.x_std_
+        Y = np.column_stack(
+            [predict_network(net, self.kind_, Zs) for net in self.networks_]
+        )
         with np.errstate(over="ignore"):
             Y = Y * self.y_scale_ + self.y_offset_
         # a target at the end of float64 may be overshot: saturate there
         Y = np.clip(Y, -np.finfo(np.float64).max, np.finfo(np.float64).max)
-        return Y[:, 0] if self._y_ndim == 1 else Y
+        return Y[:, 0] if self._y_1d else Y
 
     def score(self, X, y, sample_weight=None):
         """R² of :meth:`predict` (uniform average over outputs).
@@ -414,46 +352,3 @@ class GMDHRegressor(RegressorMixin, BaseEstimator):
         """
         y_pred = self.predict(X)
         return r2_score_scaled(check_target(y), y_pred, sample_weight=sample_weight)
-
-    def summary(self):
-        """Kept neurons of the pruned network(s), one row per neuron.
-
-        Returns
-        -------
-        table : pandas.DataFrame
-            Columns ``output`` (only for multi-output ``y``), ``layer``,
-            ``neuron`` (id ``L<layer>N<index>``), ``inputs`` (feature names
-            or neuron ids), ``kind``, ``criterion``, ``n_params``,
-            ``equation`` (in standardised units, inputs ``u1..uq`` in the
-            order of ``inputs``) and ``coefficients``.
-        """
-        check_is_fitted(self)
-        kind = self._kind()
-        names = getattr(self, "feature_names_in_", None)
-        if names is None:
-            names = [f"x{j}" for j in range(self.n_features_in_)]
-        rows = []
-        for out, net in enumerate(self.networks_):
-            for li, layer in enumerate(net.layers, start=1):
-                q = layer.sources.shape[1]
-                for j in range(layer.n_neurons):
-                    inputs = [
-                        str(names[idx]) if src == 0 else f"L{src}N{idx}"
-                        for src, idx in layer.sources[j]
-                    ]
-                    info = kind.describe(layer.params[j], q)
-                    rows.append(
-                        {
-                            "output": out,
-                            "layer": li,
-                            "neuron": f"L{li}N{j}",
-                            "inputs": ", ".join(inputs),
-                            "kind": kind.name,
-                            "criterion": float(layer.criteria[j]),
-                            **info,
-                        }
-                    )
-        table = pd.DataFrame(rows)
-        if self._y_ndim == 1:
-            table = table.drop(columns="output")
-        return table

@@ -338,15 +338,6 @@ def select_neurons(crit, selection, n_select, rng, selection_tol=0.1):
 # growth
 
 
-def _check_weights(w, n, name):
-    w = np.asarray(w, dtype=np.float64)
-    if w.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"{name} must be finite and non-negative")
-    return w
-
-
 def grow_network(
     Z,
     y,
@@ -398,6 +389,15 @@ def grow_network(
     Returns
     -------
     network : Network
+
+    Notes
+    -----
+    The parameters are taken as validated: the estimators check them once
+    (``_parameter_constraints``, :class:`gmdh_sklearn._base._BaseGMDH`),
+    including that ``criterion="press"`` is used only with a kind that
+    ``supports_press``. What is checked here depends on the data: the
+    shapes, an empty selection part, too few samples for a neuron, a layer
+    without an admissible neuron.
     """
     Z = np.asarray(Z, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -406,34 +406,11 @@ def grow_network(
     n, m = Z.shape
     if y.shape != (n,):
         raise ValueError(f"y must have shape ({n},), got {y.shape}")
-    if criterion not in CRITERIA:
-        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
-    if selection not in SELECTIONS:
-        raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
-    if criterion == "press" and not kind.supports_press:
-        raise ValueError(
-            f"criterion='press' needs exact leave-one-out residuals, which the "
-            f"{kind.name!r} neuron does not have; use criterion='regularity' or "
-            "'symmetric_regularity'"
-        )
-    for name, value, low in (("n_select", n_select, 1), ("p", p, 1)):
-        if int(value) != value or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if int(max_layers) != max_layers or max_layers < 1:
-        raise ValueError(f"max_layers must be an integer >= 1, got {max_layers!r}")
-    nonneg = {"tol": tol, "alpha": alpha, "selection_tol": selection_tol}
-    for name, value in nonneg.items():
-        if not np.isfinite(value) or value < 0:
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    weight = _check_weights(train_weight, n, "train_weight")
+    weight = np.asarray(train_weight, dtype=np.float64)
     if criterion == "press":
         select = np.zeros(n)
     else:
-        if select_mask is None:
-            raise ValueError(
-                f"criterion={criterion!r} needs a selection part (select_mask)"
-            )
-        select = _check_weights(select_mask, n, "select_mask")
+        select = np.asarray(select_mask, dtype=np.float64)
         if not np.any(select > 0):
             raise ValueError(
                 "the selection part is empty: increase validation_fraction, "

@@ -138,7 +138,7 @@ def test_case04_huge_inputs_scale(data, factor):
         dyn = _dynamic().fit(X * factor, y)
         dyn_score = dyn.score(X * factor, y)
     assert score == pytest.approx(ref.score(X, y), abs=1e-3) and score > 0.99
-    assert model.x_scale_ == pytest.approx(ref.x_scale_ * factor, rel=1e-12)
+    assert model.x_std_ == pytest.approx(ref.x_std_ * factor, rel=1e-12)
     assert dyn_score == pytest.approx(_dynamic().fit(X, y).score(X, y), abs=1e-6)
 
 

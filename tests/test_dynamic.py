@@ -295,8 +295,10 @@ def test_multi_output_is_one_network_per_column(data):
     for j in range(2):
         alone = clone(est).fit(X, y2[:, j])
         np.testing.assert_allclose(both.predict(X)[:, j], alone.predict(X), atol=1e-12)
-    assert len(both.networks_) == 2 and len(both.n_layers_) == 2
+    assert len(both.networks_) == 2 and both.network_ is both.networks_[0]
+    assert both.n_layers_ == both.networks_[0].n_layers  # an int, as for 1-D y
     assert set(both.summary()["output"]) == {0, 1}
+    assert len(both.poles_) == len(both.summary())  # rows of every output
 
 
 def test_n_jobs_does_not_change_the_model(data):
@@ -368,7 +370,7 @@ def test_groups_routed_through_grid_search(data):
         ({}, "groups_len", "groups must be a 1-D array with one label per row"),
         ({"washout": 100}, "short_group", "not longer than washout=100"),
         ({"output_range": (-1.2, 0.5)}, None, "output_range"),
-        ({"output_range": (0.1, 0.2, 0.3)}, None, "output_range must be two"),
+        ({"output_range": (0.1, 0.2, 0.3)}, None, "output_range must be a pair"),
         ({}, "const_y", "y is constant"),
         ({}, "zero_w", "non-zero"),
     ],

@@ -301,11 +301,11 @@ def test_split_takes_validation_fraction_of_the_weight():
     reg = GMDHRegressor(validation_fraction=0.25, random_state=0)
     X = np.random.RandomState(0).normal(size=(200, 2))
     sw = np.r_[np.ones(100), 3 * np.ones(100)]
-    weight, select = reg._split(X, X[:, :1], sw, np.random.RandomState(0))
+    weight, select = reg._split_rows(X, X[:, :1], sw, np.random.RandomState(0))
     assert np.all((weight > 0) ^ (select > 0))
     np.testing.assert_allclose(weight + select, sw)
     assert select.sum() == pytest.approx(0.25 * sw.sum(), abs=3)
-    tail = GMDHRegressor(shuffle=False)._split(X, X[:, :1], np.ones(200), None)[1]
+    tail = GMDHRegressor(shuffle=False)._split_rows(X, X[:, :1], np.ones(200), None)[1]
     np.testing.assert_array_equal(np.flatnonzero(tail), np.arange(140, 200))
 
 

@@ -8,9 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from sklearn.base import clone
 
+from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
 from gmdh_sklearn._neurons import NeuronKind
-from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron, TanhNeuron
+from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron
 from gmdh_sklearn._synthesis import (
     Network,
     candidate_combos,
@@ -174,8 +176,6 @@ def test_press_uses_all_data_and_loo(friedman):
     combo = net.layers[0].sources[0][:, 1][None, :]
     loo = kind.loo_residuals(Z, y, combo, w, None, 1e-8)[:, 0]
     assert net.output_criterion == pytest.approx(loo @ loo, rel=1e-8)
-    with pytest.raises(ValueError, match="press"):
-        grow_network(Z, y, TanhNeuron(), train_weight=w, criterion="press")
 
 
 @pytest.mark.parametrize("admix", [False, True])
@@ -263,6 +263,21 @@ def test_generic_kind_and_segments_pass_through(friedman):
     )
 
 
+def test_parameters_are_checked_once_by_the_estimators(friedman):
+    # the engine trusts its parameters; the estimators' constraints and
+    # _BaseGMDH's checks reject bad ones before any work
+    Z, y = friedman
+    for est in (GMDHRegressor(), DynamicGMDHRegressor(n_d=1)):
+        for bad in ({"criterion": "aic"}, {"selection": "best"}, {"alpha": -1.0},
+                    {"tol": -1.0}, {"n_select": 0}, {"max_layers": 0}):
+            with pytest.raises(ValueError, match=next(iter(bad))):
+                clone(est).set_params(**bad).fit(Z[:200], y[:200])
+    with pytest.raises(ValueError, match="criterion='press' is not available"):
+        GMDHRegressor(neuron="tanh", criterion="press").fit(Z, y)
+    with pytest.raises(ValueError, match="criterion='press' is not available"):
+        DynamicGMDHRegressor(criterion="press").fit(Z[:200], y[:200])
+
+
 def test_errors_say_what_to_change(friedman):
     Z, y = friedman
     w, s = _split(len(y))
@@ -275,22 +290,6 @@ def test_errors_say_what_to_change(friedman):
     with pytest.raises(ValueError, match="selection part is empty"):
         grow_network(Z, y, QuadraticNeuron(), train_weight=w,
                      select_mask=np.zeros(len(y)))
-    with pytest.raises(ValueError, match="select_mask"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w)
-    with pytest.raises(ValueError, match="criterion"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     criterion="aic")
-    with pytest.raises(ValueError, match="selection"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     selection="best")
-    with pytest.raises(ValueError, match="alpha must be"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     alpha=-1.0)
-    with pytest.raises(ValueError, match="tol must be"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     tol=np.nan)
-    with pytest.raises(ValueError, match="non-negative"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=-w, select_mask=s)
     with pytest.raises(ValueError, match="shape"):
         grow_network(Z, y[:-1], QuadraticNeuron(), train_weight=w, select_mask=s)
     net = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
