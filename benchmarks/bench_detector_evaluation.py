@@ -73,7 +73,7 @@ def main():
     from gmdh_sklearn._thresholds import position_in_segment
 
     seg = np.asarray(groups)
-    used = position_in_segment(seg) >= int(cfg.washout)
+    used = position_in_segment(seg) >= int(det.washout)
     fold = np.empty(seg.shape[0], dtype=int)
     for i, (_, te) in enumerate(GroupKFold(det.calibration_["n_folds"]).split(
             X, groups=seg)):

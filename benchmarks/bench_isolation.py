@@ -42,7 +42,7 @@ def _build(quick):
         return BenchmarkConfig(
             n_id_records=3,
             id_duration=1500,
-            max_layers=2,
+            detector={"estimator__max_layers": 2},
             table1=False,
             n_ff_scenarios=2,
             n_jobs=n_jobs,
@@ -84,7 +84,7 @@ def _extra_generator(cfg, detector):
         make_dynamic(cfg),
         outputs={"F": ["CV", "P1", "P2", "T1"]},
         cv=2,
-        washout=cfg.washout,
+        washout=detector.washout,
         n_jobs=cfg.n_jobs,
     )
     return gen.fit(X, groups=groups)

@@ -382,8 +382,9 @@ def test_users_detector_is_the_benchmarks():
 
     cfg = BenchmarkConfig(
         n_id_records=2, id_duration=500, n_valid_records=1, n_ff_scenarios=1,
-        scenarios=[("f18", "B")], table1=False, max_layers=1, n_select=2,
-        block_length=100, false_alarm_rate=0.2,
+        scenarios=[("f18", "B")], table1=False,
+        detector={"estimator__max_layers": 1, "estimator__n_select": 2,
+                  "block_length": 100, "false_alarm_rate": 0.2},
     )
     res = run_benchmark(cfg)
     X, groups = identification_data(cfg)
@@ -395,13 +396,18 @@ def test_users_detector_is_the_benchmarks():
 
 
 def test_plant_noise_cli_option_and_simulator_levels():
-    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_record
+    from gmdh_sklearn.damadics import (
+        PLANT_NOISE,
+        benchmark_detector,
+        fault_free_record,
+    )
     from gmdh_sklearn.damadics._benchmark import _noise
     from gmdh_sklearn.damadics._cli import build_parser, config_from_args
 
     cfg = config_from_args(build_parser().parse_args(["--plant-noise"]))
     assert cfg.noise == "plant" and cfg.excitation == "mixed"
-    assert cfg.statistic == "cusum"
+    assert cfg.detector["statistic"] == "cusum"
+    assert benchmark_detector(cfg).statistic == "cusum"
     assert _noise(cfg) == PLANT_NOISE
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.noise == "dablib" and cfg.excitation == "dgen" and _noise(cfg) is True
@@ -435,8 +441,9 @@ def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
     )
     cfg = BenchmarkConfig(
         n_id_records=2, id_duration=500, n_valid_records=1, n_ff_scenarios=1,
-        scenarios=[("f18", "B"), ("f1", "B")], table1=False, max_layers=1,
-        n_select=2, block_length=100, false_alarm_rate=0.2, isolation=True,
+        scenarios=[("f18", "B"), ("f1", "B")], table1=False, isolation=True,
+        detector={"estimator__max_layers": 1, "estimator__n_select": 2,
+                  "block_length": 100, "false_alarm_rate": 0.2},
         isolation_training=training,
     )
     res = run_benchmark(cfg)
@@ -466,3 +473,33 @@ def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
     res.isolation = None
     text = write_report(res, tmp_path / "off", figures=False)
     assert "Table 3" not in text and not (tmp_path / "off" / "table3.csv").exists()
+
+
+def test_config_holds_estimator_and_detector_overrides_not_copies():
+    from gmdh_sklearn import DynamicGMDHRegressor
+    from gmdh_sklearn.damadics import benchmark_detector
+    from gmdh_sklearn.damadics._benchmark import (
+        DETECTOR_DEFAULTS,
+        DYNAMIC_DEFAULTS,
+        BenchmarkConfig,
+        make_dynamic,
+    )
+    from gmdh_sklearn.damadics._cli import build_parser, config_from_args
+
+    det = benchmark_detector()
+    assert {k: det.get_params()[k] for k in DETECTOR_DEFAULTS} == DETECTOR_DEFAULTS
+    assert isinstance(det.estimator, DynamicGMDHRegressor)
+    assert {k: det.estimator.get_params()[k] for k in DYNAMIC_DEFAULTS} == (
+        DYNAMIC_DEFAULTS
+    )
+    cfg = BenchmarkConfig(detector={"estimator__n_select": 2, "alarm_hold": 5})
+    assert make_dynamic(cfg).n_select == 2  # Table 1's dynamic GMDH as well
+    det = benchmark_detector(cfg, estimator__n_d=2)
+    assert (det.estimator.n_select, det.estimator.n_d, det.alarm_hold) == (2, 2, 5)
+    quick = config_from_args(build_parser().parse_args(["--quick"]))
+    assert benchmark_detector(quick).estimator.max_layers == 2
+    static = config_from_args(build_parser().parse_args(["--model", "static"]))
+    det = benchmark_detector(static)
+    assert det.washout == 10 and det.estimator.steps[-1][1].random_state == 0
+    assert det.estimator is not static.estimator  # a clone: the config is reusable
+    assert make_dynamic(static).max_layers == DYNAMIC_DEFAULTS["max_layers"]

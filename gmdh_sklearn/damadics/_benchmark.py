@@ -73,6 +73,47 @@ _MODE_CODE = {
 #: fault per group.
 PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18", "S"))
 
+#: The benchmark's residual generator: parameters of the
+#: :class:`~gmdh_sklearn.DynamicGMDHRegressor` of every output (and of Table
+#: 1's dynamic GMDH), ``random_state`` aside. Chosen on fault-free records
+#: only (identification records for fitting, other fault-free records for
+#: validation): polynomial NARX neurons of degree 3 with one fed-back output
+#: (``"narx_auto"``) and 3 inputs per neuron cut the free-run validation SSE
+#: of both models below the MLP's, where the IIR neurons of Mrugalski,
+#: Arinton & Korbicz (2003) stay 10-20x above it (``benchmarks/results/
+#: table1.md``). ``BenchmarkConfig(detector={"estimator__<name>": ...})``
+#: overrides one for a run.
+DYNAMIC_DEFAULTS = {
+    "neuron": "narx_auto",
+    "degree": 3,
+    "n_d": 1,
+    "n_select": 4,
+    "max_layers": 6,
+    "p": 3,
+    "admix_inputs": True,
+}
+
+#: :class:`~gmdh_sklearn.FaultDetector` parameters of
+#: :func:`benchmark_detector` (why these: its Notes).
+#: ``BenchmarkConfig(detector={...})`` overrides them for a run. ``washout``:
+#: samples after every record start that the thresholds ignore and that
+#: never alarm; 60 s covers the actuator's start-up from rest, which the
+#: identification records contain but which is not normal operation (the
+#: residual generator's own ``washout_`` is shorter).
+DETECTOR_DEFAULTS = {
+    "false_alarm_rate": 0.02,
+    "calibration": "block_max",
+    "block_length": 600,
+    "statistic": "instant",
+    "band": "adaptive",
+    "window": 30,
+    "drift": 0.5,
+    "threshold_scale": 1.0,
+    "min_alarm_duration": 1,
+    "alarm_hold": 100,
+    "washout": 60,
+}
+
 
 @dataclass
 class BenchmarkConfig:
@@ -98,66 +139,20 @@ class BenchmarkConfig:
         Fault-free validation scenarios (measured false detection rate).
     excitation : str
         ``"dgen"`` or ``"mixed"`` (see module docstring).
-    neuron, degree, n_d, n_select, max_layers, p : str or int
-        Dynamic GMDH structure (see :class:`DynamicGMDHRegressor`; the seed:
-        ``"iir"`` neurons, ``n_d = 2``); ``p`` inputs per neuron. The
-        defaults were chosen on fault-free records only (identification
-        records for fitting, other fault-free records for validation):
-        polynomial NARX neurons of degree 3 with one fed-back output
-        (``"narx_auto"``) cut the free-run validation SSE of both models
-        below the MLP's, where the seed's IIR neurons stay 10-20x above it.
-    static_lags : int
-        Input lags 0…static_lags of the static comparison model
-        (``model="static"``).
-    admix_inputs : bool
-        Re-admit the inputs in every layer (generalised GMDH).
-    false_alarm_rate : float
-        Target false-alarm probability of the calibrated thresholds: per
-        sample (``calibration="quantile"``) or per window of
-        ``block_length`` samples (``"block_max"``).
-    calibration : str
-        ``"quantile"`` or ``"block_max"`` (see :class:`FaultDetector`).
-    block_length : int
-        Window (s) of the block-maximum calibration.
-    statistic : str
-        ``FaultDetector(statistic=...)``: residual evaluation (``"instant"``,
-        ``"ewma"``, ``"cusum"``), see :func:`benchmark_detector` for the
-        default and why.
-    band : str
-        ``FaultDetector(band=...)``: ``"adaptive"`` (a band that follows the
-        operating point, the default) or ``"constant"``.
-    window : int
-        EWMA window (samples).
-    drift : float
-        CUSUM allowance (residual scales).
-    threshold_scale : float
-        Multiplier on the calibrated thresholds.
-    min_alarm_duration : int
-        Consecutive exceedances before an alarm (persistence filter).
-    alarm_hold : int
-        ``FaultDetector(alarm_hold=...)``: samples (s) an alarm is held after
-        its last exceedance (off-delay; 1 = none), see :mod:`._scoring`.
-    noise : str
-        Sensor noise of every record the run simulates: ``"dablib"``
-        (DABLib's sigma :data:`NOISE_STD` on every transducer, the seed's
-        setting) or ``"plant"`` (:data:`PLANT_NOISE`: the noise measured on
-        the real actuator at the sugar factory, 0.05 of the range on F and
-        0.025 on X, DABLib's level on the inputs).
-    washout : "auto" or int
-        ``FaultDetector(washout=...)``: samples after every record start that
-        the thresholds ignore and that never alarm. Default 60: the actuator
-        start-up from rest (MODEL.md §3.0), which the identification records
-        contain (see ``STARTUP_S``) but which is not normal operation; the
-        residual generator's own washout (``"auto"``) is shorter.
-    model : str
-        Residual generator: ``"dynamic"`` (DynamicGMDHRegressor, the seed's)
-        or ``"static"`` (GMDHRegressor on inputs lagged 0…static_lags, for
-        comparison).
+    estimator : regressor or None
+        The residual generator of the detector (any unfitted scikit-learn
+        regressor; one clone per output). ``None``: the benchmark's
+        :class:`~gmdh_sklearn.DynamicGMDHRegressor`, built from
+        :data:`DYNAMIC_DEFAULTS` (:func:`make_dynamic`), which is also the
+        dynamic GMDH of Table 1.
+    detector : dict
+        Parameters of :func:`benchmark_detector` over
+        :data:`DETECTOR_DEFAULTS`: :class:`~gmdh_sklearn.FaultDetector`
+        parameters (``"statistic"``, ``"washout"``, ``"block_length"``, …)
+        and, as ``"estimator__<name>"``, parameters of the residual
+        generator (e.g. ``{"estimator__n_select": 2}``).
     table1 : bool
         Compute Table 1.
-    extra : dict
-        ``{"estimator": regressor}`` replaces the residual generator of the
-        detector (any sklearn regressor; Table 1 is unaffected).
     isolation : bool
         Also compute Table 3 (fault isolation, opt-in): after the Step-I
         runs, :func:`~gmdh_sklearn.damadics._isolation.run_isolation` trains
@@ -179,29 +174,10 @@ class BenchmarkConfig:
     n_valid_records: int = 2
     n_ff_scenarios: int = 40
     excitation: str = "dgen"
-    neuron: str = "narx_auto"
-    degree: int = 3
-    n_d: int = 1
-    n_select: int = 4
-    max_layers: int = 6
-    p: int = 3
-    admix_inputs: bool = True
-    static_lags: int = 2
-    false_alarm_rate: float = 0.02
-    calibration: str = "block_max"
-    block_length: int = 600
-    threshold_scale: float = 1.0
-    min_alarm_duration: int = 1
-    alarm_hold: int = 100
-    washout: object = 60
-    model: str = "dynamic"
-    statistic: str = "instant"
-    band: str = "adaptive"
-    window: int = 30
-    drift: float = 0.5
+    estimator: object = None
+    detector: dict = field(default_factory=dict)
     noise: str = "dablib"
     table1: bool = True
-    extra: dict = field(default_factory=dict)
     isolation: bool = False
     isolation_training: object = None
 
@@ -360,19 +336,52 @@ def _concat(frames):
 
 
 def make_dynamic(config):
-    """The benchmark's DynamicGMDHRegressor (unfitted) for a configuration."""
+    """The benchmark's DynamicGMDHRegressor (unfitted) for a configuration.
+
+    :data:`DYNAMIC_DEFAULTS` with ``random_state=config.random_state``, and
+    the ``"estimator__<name>"`` entries of ``config.detector`` when the
+    configuration has no estimator of its own.
+    """
     from .. import DynamicGMDHRegressor
 
-    return DynamicGMDHRegressor(
-        neuron=config.neuron,
-        degree=config.degree,
-        n_d=config.n_d,
-        n_select=config.n_select,
-        max_layers=config.max_layers,
-        p=config.p,
-        admix_inputs=config.admix_inputs,
-        random_state=config.random_state,
-    )
+    model = DynamicGMDHRegressor(**DYNAMIC_DEFAULTS, random_state=config.random_state)
+    if config.estimator is None:
+        prefix = "estimator__"
+        model.set_params(
+            **{
+                k.removeprefix(prefix): v
+                for k, v in config.detector.items()
+                if k.startswith(prefix)
+            }
+        )
+    return model
+
+
+def static_estimator(random_state=0, *, lags=2):
+    """The static comparison model: GMDH on the inputs lagged 0…``lags``.
+
+    ``gmdh-damadics --model static`` runs the benchmark with it
+    (``BenchmarkConfig(estimator=static_estimator(seed))``).
+
+    Parameters
+    ----------
+    random_state : int, default=0
+        Seeds the GMDH split.
+    lags : int, default=2
+        Highest input lag.
+
+    Returns
+    -------
+    estimator : Pipeline
+        ``make_pipeline(LagFeatures(lags), GMDHRegressor(random_state=...))``,
+        unfitted.
+    """
+    from sklearn.pipeline import make_pipeline
+
+    from .. import GMDHRegressor
+    from ._table1 import LagFeatures
+
+    return make_pipeline(LagFeatures(lags), GMDHRegressor(random_state=random_state))
 
 
 def benchmark_detector(config=None, **overrides):
@@ -389,10 +398,12 @@ def benchmark_detector(config=None, **overrides):
     Parameters
     ----------
     config : BenchmarkConfig, default=None
-        Settings (``None``: the default run).
+        Settings (``None``: the default run): ``config.estimator`` (or
+        :func:`make_dynamic`), and ``config.detector`` over
+        :data:`DETECTOR_DEFAULTS`.
     **overrides
         :class:`~gmdh_sklearn.FaultDetector` parameters set on the result
-        (``set_params``), e.g. ``statistic="instant"`` or
+        (``set_params``) after those, e.g. ``statistic="instant"`` or
         ``estimator__n_d=2``.
 
     Returns
@@ -436,41 +447,22 @@ def benchmark_detector(config=None, **overrides):
     >>> benchmark_detector(statistic="instant").statistic
     'instant'
     """
+    from sklearn.base import clone
+
     from .. import FaultDetector
 
     config = BenchmarkConfig() if config is None else config
-    estimator = config.extra.get("estimator")
-    if estimator is None and config.model == "static":
-        from sklearn.pipeline import make_pipeline
-
-        from .. import GMDHRegressor
-        from ._table1 import LagFeatures
-
-        estimator = make_pipeline(
-            LagFeatures(config.static_lags),
-            GMDHRegressor(random_state=config.random_state),
-        )
-    elif estimator is None:
-        estimator = make_dynamic(config)
+    estimator = config.estimator
+    estimator = make_dynamic(config) if estimator is None else clone(estimator)
+    params = {**DETECTOR_DEFAULTS, **config.detector, **overrides}
     detector = FaultDetector(
         estimator,
         outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
         cv=min(5, max(2, config.n_id_records)),
-        false_alarm_rate=config.false_alarm_rate,
-        calibration=config.calibration,
-        block_length=config.block_length,
-        statistic=config.statistic,
-        band=config.band,
-        window=config.window,
-        drift=config.drift,
-        threshold_scale=config.threshold_scale,
-        min_alarm_duration=config.min_alarm_duration,
-        alarm_hold=config.alarm_hold,
-        washout=config.washout,
         # folds in parallel (the estimator itself stays serial)
         n_jobs=config.n_jobs,
     )
-    return detector.set_params(**overrides)
+    return detector.set_params(**params)
 
 
 def identification_data(config=None):
@@ -718,7 +710,7 @@ def run_benchmark(config=None, progress=None):
         progress,
         "thresholds: "
         + ", ".join(f"{k} {v:.4g}" for k, v in thr.items())
-        + f" ({calib['n_scores']} out-of-fold windows of {config.block_length} s)",
+        + f" ({calib['n_scores']} out-of-fold windows of {detector.block_length} s)",
     )
 
     # Fault-free validation scenarios: DGen inputs, the Step-I time zones,
@@ -777,7 +769,7 @@ def run_benchmark(config=None, progress=None):
     for s, df in zip(scen, frames, strict=True):
         sc = _sc_dict(s)
         keep = (sc["fault"], sc["mode"]) in PLOT_SCENARIOS
-        row, extra = _scenario_row(detector, sc, df, keep, config.alarm_hold)
+        row, extra = _scenario_row(detector, sc, df, keep, detector.alarm_hold)
         rows.append(row)
         if extra is not None:
             plot_traces[(sc["fault"], sc["mode"])] = extra

@@ -23,7 +23,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from ._benchmark import BenchmarkConfig, parse_scenarios, run_benchmark
+from ._benchmark import (
+    BenchmarkConfig,
+    parse_scenarios,
+    run_benchmark,
+    static_estimator,
+)
 
 #: Seeds reach numpy's and scikit-learn's RandomState, which takes 32 bits.
 _MAX_SEED = 2**32 - 1
@@ -222,19 +227,21 @@ def config_from_args(args):
         scenarios=None if args.scenarios is None else cells,
         n_jobs=args.n_jobs if args.n_jobs is not None else (os.cpu_count() or 1),
         table1=not args.no_table1,
-        model=args.model,
         isolation=args.isolation,
     )
     if getattr(args, "plant_noise", False):
         # the CUSUM detected most in this setting (see benchmark_detector)
-        cfg.noise, cfg.excitation, cfg.statistic = "plant", "mixed", "cusum"
+        cfg.noise, cfg.excitation = "plant", "mixed"
+        cfg.detector["statistic"] = "cusum"
     if args.model == "static":
-        cfg.washout = 10  # lag transient plus margin; the pipeline has no washout_
+        cfg.estimator = static_estimator(args.seed)
+        cfg.detector["washout"] = 10  # lag transient plus margin (no washout_)
     if args.quick:
         cfg.n_id_records, cfg.id_duration = 2, 1200.0
         cfg.n_valid_records, cfg.n_ff_scenarios = 1, 2
-        cfg.n_select, cfg.max_layers = 4, 2
-        cfg.block_length = 300
+        cfg.detector["block_length"] = 300
+        if cfg.estimator is None:  # the dynamic GMDH, smaller
+            cfg.detector.update(estimator__n_select=4, estimator__max_layers=2)
         from ._isolation import IsolationTrainingConfig
 
         cfg.isolation_training = IsolationTrainingConfig(

@@ -55,7 +55,8 @@ def summary_lines(result):
     lines.append(
         f"False detection rate on {s['n_ff_scenarios']} fault-free validation "
         "scenarios "
-        f"(DD incl. {cfg.alarm_hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
+        f"(DD incl. {result.detector.alarm_hold}-s hold, t_on…t_hor): "
+        f"{100 * fdr:.2f} % "
         f"({s['n_false_detections']} false detections; pre-fault zones of the "
         f"scenarios: {100 * s.get('pre_fault_rate', np.nan):.2f} %)  [bar ≤ 1 %: "
         f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
@@ -453,12 +454,12 @@ def setup_lines(result):
         "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
-        f"{cfg.statistic!r}, band={cfg.band!r}, calibration={cfg.calibration!r}, "
-        f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
-        f"min_alarm_duration={cfg.min_alarm_duration}, alarm_hold={cfg.alarm_hold}, "
-        f"threshold_scale={cfg.threshold_scale:g})`"
-        + (f", EWMA window {cfg.window} s" if cfg.statistic == "ewma" else "")
-        + (f", CUSUM drift {cfg.drift:g} scales" if cfg.statistic == "cusum" else "")
+        f"{det.statistic!r}, band={det.band!r}, calibration={det.calibration!r}, "
+        f"block_length={det.block_length}, false_alarm_rate={det.false_alarm_rate:g}, "
+        f"min_alarm_duration={det.min_alarm_duration}, alarm_hold={det.alarm_hold}, "
+        f"threshold_scale={det.threshold_scale:g})`"
+        + (f", EWMA window {det.window} s" if det.statistic == "ewma" else "")
+        + (f", CUSUM drift {det.drift:g} scales" if det.statistic == "cusum" else "")
         + ". One cross-validation pass "
         f"({det.calibration_.get('n_folds', '?')} folds of whole records, washout "
         f"{det.washout_} samples); per-residual thresholds calibrated jointly on "
@@ -466,11 +467,11 @@ def setup_lines(result):
         f"{det.calibration_.get('n_scores', '?')} out-of-fold windows "
         f"(rank {det.calibration_.get('rank', '?')}"
         + ("" if det.calibration_.get("exact", True) else ": too few, max used")
-        + f"): at most a {cfg.false_alarm_rate:g} chance of a false alarm of the "
-        f"whole detector per {cfg.block_length}-s window. "
+        + f"): at most a {det.false_alarm_rate:g} chance of a false alarm of the "
+        f"whole detector per {det.block_length}-s window. "
         + f"Bands: {thr}.",
-        f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
-        f"for {cfg.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
+        f"- Alarms: exceedance for {det.min_alarm_duration} consecutive samples, held "
+        f"for {det.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
         "DD = `detector.predict(X) == -1`.",
         "- Detected: DD has a rising edge in [t_from, t_hor) after which it stays high "
         "up to t_hor (PICalc's last rising edge starts a permanent detection). "
