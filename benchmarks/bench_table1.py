@@ -61,7 +61,7 @@ def main(argv=None):
         (_concat(va_frames), va_groups),
         outputs=SEED_OUTPUTS,
         dynamic=dynamic,
-        static=GMDHRegressor(),
+        static=GMDHRegressor(random_state=config.random_state),
         random_state=config.random_state,
     )
     print("# DAMADICS Table 1 (identification quality, free run)\n")

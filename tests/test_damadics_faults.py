@@ -156,8 +156,8 @@ EFFECTS = [  # scenario, expected dX' mean, dF' mean, tolerance
 def test_table2_layout_is_a_view_of_the_fault_table():
     # One fault table: Table 2's rows, mode columns, descriptions and the 44
     # Step-I cells all come from FAULTS and MODES.
-    assert _tables.MODES == ("S", "M", "B", "I")
-    assert tuple(f"f{i}" for i in range(1, 20)) == _tables.FAULTS
+    assert _tables.MODE_CODES == ("S", "M", "B", "I")
+    assert tuple(f"f{i}" for i in range(1, 20)) == _tables.ROWS
     cells = {f"{f}{m}" for f, m in _tables.step1_cells()}
     assert len(cells) == 44
     assert cells == {sc.name for sc in step1_scenarios()}

@@ -35,11 +35,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ._faults import MODES
 from ._scoring import score_residual_alarms
 from ._table1 import table1 as _table1
 from ._tables import (
     DGEN_MODES,
-    FAULTS,
+    MODE_CODES,
+    ROWS,
     compare_table2,
     n_detected,
     seed_table2,
@@ -58,15 +60,11 @@ SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 #: like the "medium" incipient class. ``full=True`` keeps 86 400 s.
 DEFAULT_COMPRESSED_RAMP = 3600.0
 
+#: A mode as ``--scenarios`` may spell it (a mode name of :data:`MODES` or
+#: its code) -> its code.
 _MODE_CODE = {
-    "small": "S",
-    "medium": "M",
-    "big": "B",
-    "incipient": "I",
-    "S": "S",
-    "M": "M",
-    "B": "B",
-    "I": "I",
+    **dict(zip(MODES, MODE_CODES, strict=True)),
+    **{c: c for c in MODE_CODES},
 }
 
 #: Faults whose residual traces the report plots: f17 (seed Fig. 9) and one
@@ -269,7 +267,7 @@ def parse_scenarios(spec):
         while rest and rest[0].isdigit():
             digits, rest = digits + rest[0], rest[1:]
         fault = f"f{int(digits)}" if digits else item
-        if fault not in FAULTS:
+        if fault not in ROWS:
             raise ValueError(f"Unknown fault {item!r}; use f1 … f19.")
         rest = rest.lstrip(":-_ ")
         if not rest:
@@ -691,7 +689,7 @@ def run_benchmark(config=None, progress=None):
             (X_va, va_groups),
             outputs=SEED_OUTPUTS,
             dynamic=make_dynamic(config).set_params(n_jobs=config.n_jobs),
-            static=GMDHRegressor(),
+            static=GMDHRegressor(random_state=config.random_state),
             random_state=config.random_state,
             progress=progress,
         )
@@ -805,7 +803,7 @@ def run_benchmark(config=None, progress=None):
 
     ours = table2(scen_df.assign(label=scen_df["label"]))
     seed = seed_table2()
-    comparison = compare_table2(ours, seed)
+    comparison = compare_table2(ours, seed=seed)
     timings["total_s"] = time.perf_counter() - t_start
 
     summary = summarize(scen_df, validation, t1, timings, cells)

@@ -7,7 +7,7 @@ matplotlib is imported only inside :meth:`DetectionTableDisplay.plot`
 import numpy as np
 
 from ..plotting import _pyplot
-from ._tables import LABELS, MODES
+from ._tables import LABELS, MODE_CODES
 
 # Colour index per cell: "not detected" first, then by residual; blank = no
 # scenario (masked).
@@ -53,7 +53,7 @@ class DetectionTableDisplay:
     1
     """
 
-    def __init__(self, table, *, reference=None, modes=MODES):
+    def __init__(self, table, *, reference=None, modes=MODE_CODES):
         self.modes = tuple(modes)
         self.table = self._check(table, "table")
         self.reference = (

@@ -550,7 +550,7 @@ def scenario_table_markdown(table):
 
     view = table.copy()
     view.index = [f"{f} {m}" for f, m in table.index]
-    return to_markdown(view, "scenario")
+    return to_markdown(view, index_name="scenario")
 
 
 def isolation_markdown(

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._tables import MODES, n_detected, to_markdown
+from ._tables import MODE_CODES, n_detected, to_markdown
 
 
 def _startup_sentence():
@@ -137,13 +137,13 @@ def table1_markdown(t1):
     view = t1.set_index(["model", "output"])[["SSE_t", "SSE_v", "n_t", "n_v", "fit_s"]]
     view = view.reset_index()
     view.index = view.pop("model")
-    return to_markdown(view, "model")
+    return to_markdown(view, index_name="model")
 
 
 def table2_markdown(result):
     """Our Table 2 beside the seed's: cells ``ours | seed``."""
     comp = result.comparison.copy()
-    return to_markdown(comp, "fault")
+    return to_markdown(comp, index_name="fault")
 
 
 def undetected_markdown(result):
@@ -198,7 +198,7 @@ def scenario_markdown(result):
     ]
     df = result.scenarios[[c for c in cols if c in result.scenarios.columns]].copy()
     df.index = [f"{i + 1}" for i in range(len(df))]
-    return to_markdown(df, "#")
+    return to_markdown(df, index_name="#")
 
 
 def write_figures(result, out):
@@ -252,7 +252,7 @@ def write_figures(result, out):
         plt.close(ax.figure)
         names.append("table3_confusion.png")
     d = DetectionTableDisplay(
-        result.table2, reference=result.seed_table2, modes=MODES
+        result.table2, reference=result.seed_table2, modes=MODE_CODES
     ).plot(
         titles=(
             f"gmdh-sklearn ({n_detected(result.table2)} detected)",
@@ -365,7 +365,7 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         "## Fault-free validation scenarios",
         "",
-        to_markdown(result.validation, "#"),
+        to_markdown(result.validation, index_name="#"),
         "",
     ]
     if getattr(result, "isolation", None) is not None:

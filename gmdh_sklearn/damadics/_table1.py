@@ -296,7 +296,8 @@ def table1(
         ``{output: [inputs]}``, e.g. ``{"F": ["X", "P1", "P2", "T1"]}``.
     dynamic, static : estimator
         Unfitted :class:`DynamicGMDHRegressor` and :class:`GMDHRegressor`
-        (cloned per output).
+        (cloned per output); give them a ``random_state`` for a
+        reproducible table (the static network's split is drawn at random).
     n_lag : int, default=2
         Lags for the MLP and the static GMDH.
     washout : int, default=20

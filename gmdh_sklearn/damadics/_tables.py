@@ -19,12 +19,13 @@ import pandas as pd
 from ._faults import FAULTS as _FAULT_TABLE
 from ._faults import MODES as _DGEN_MODES
 
-#: Table columns: the DGen modes by their initial, in the order of
-#: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big, incipient).
-MODES = tuple(mode[0].upper() for mode in _DGEN_MODES)
+#: Table columns: the code (initial) of each DGen mode of the mode table
+#: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big,
+#: incipient), in its order.
+MODE_CODES = tuple(mode[0].upper() for mode in _DGEN_MODES)
 
 #: Human-readable column headers.
-MODE_NAMES = {m: "incipient" if m == "I" else f"abrupt {m}" for m in MODES}
+MODE_NAMES = {m: "incipient" if m == "I" else f"abrupt {m}" for m in MODE_CODES}
 
 #: Cell labels, from "seen by the flow residual" to "not detected".
 LABELS = ("DM_F", "DM_X", "DM_F,X", "ND")
@@ -36,8 +37,9 @@ DGEN_MODES = {
     for fid, info in _FAULT_TABLE.items()
 }
 
-#: Row labels of the table, ``"f1"`` … ``"f19"``.
-FAULTS = tuple(DGEN_MODES)
+#: Row labels of the table, ``"f1"`` … ``"f19"``, one per fault of the fault
+#: table :data:`~gmdh_sklearn.damadics.FAULTS`.
+ROWS = tuple(DGEN_MODES)
 
 #: Table 2 of Mrugalski, Arinton & Korbicz (2003) as published: reference
 #: data from the paper, shown beside our result. f10 abrupt S is blank in the
@@ -104,7 +106,7 @@ def step1_cells():
     >>> len(step1_cells())
     44
     """
-    return [(f, m) for f in FAULTS for m in MODES if m in DGEN_MODES[f]]
+    return [(f, m) for f in ROWS for m in MODE_CODES if m in DGEN_MODES[f]]
 
 
 def detection_label(by_f, by_x):
@@ -177,13 +179,13 @@ def table2(cells):
     else:
         items = [(f, m, lab) for (f, m), lab in dict(cells).items()]
     table = pd.DataFrame(
-        "", index=pd.Index(list(FAULTS), name="fault"), columns=list(MODES)
+        "", index=pd.Index(list(ROWS), name="fault"), columns=list(MODE_CODES)
     )
     for fault, mode, label in items:
-        if fault not in FAULTS:
+        if fault not in ROWS:
             raise ValueError(f"Unknown fault {fault!r}; use one of f1 … f19.")
-        if mode not in MODES:
-            raise ValueError(f"Unknown mode {mode!r}; use one of {MODES}.")
+        if mode not in MODE_CODES:
+            raise ValueError(f"Unknown mode {mode!r}; use one of {MODE_CODES}.")
         if mode not in DGEN_MODES[fault]:
             raise ValueError(
                 f"DGen defines no {MODE_NAMES[mode]} scenario for {fault}; its modes "
@@ -226,11 +228,11 @@ def n_detected(table):
     >>> n_detected(seed_table2())
     31
     """
-    values = table[list(MODES)].to_numpy().ravel()
+    values = table[list(MODE_CODES)].to_numpy().ravel()
     return int(sum(v not in ("", "ND") for v in values))
 
 
-def compare_table2(ours, seed=None):
+def compare_table2(ours, *, seed=None):
     """Our Table 2 beside the published one: four mode columns each.
 
     Parameters
@@ -259,7 +261,7 @@ def compare_table2(ours, seed=None):
     seed = seed_table2() if seed is None else seed
     out = ours[["description"]].copy()
     for prefix, tab in (("", ours), ("seed ", seed)):
-        for mode in MODES:
+        for mode in MODE_CODES:
             out[prefix + mode] = [
                 (tab.loc[f, mode] or "–") if mode in DGEN_MODES[f] else ""
                 for f in out.index
@@ -267,14 +269,14 @@ def compare_table2(ours, seed=None):
     return out
 
 
-def to_markdown(table, index_name="fault"):
+def to_markdown(table, *, index_name="fault"):
     """Render a small DataFrame as a GitHub markdown table (no extra deps).
 
     Examples
     --------
     >>> import pandas as pd
     >>> from gmdh_sklearn.damadics._tables import to_markdown
-    >>> print(to_markdown(pd.DataFrame({"a": [1]}, index=["x"]), "k"))
+    >>> print(to_markdown(pd.DataFrame({"a": [1]}, index=["x"]), index_name="k"))
     | k | a |
     | --- | --- |
     | x | 1 |
