@@ -1,4 +1,11 @@
-"""DynamicGMDHRegressor: the dynamic GMDH neural network of the seed paper."""
+"""DynamicGMDHRegressor: the dynamic GMDH neural network of Mrugalski et al.
+
+The estimator (scaling, the split in time, one network per output, the
+output map, the washout) over the synthesis engine
+(:mod:`gmdh_sklearn._synthesis`) and the dynamic neuron kinds of
+:mod:`gmdh_sklearn._dynamic_neurons` (IIR-filter, feedback and polynomial
+NARX neurons).
+"""
 
 import copy
 import itertools
@@ -16,6 +23,7 @@ from sklearn.utils.validation import (
 )
 
 from ._base import _BaseGMDH, store_params
+from ._docs import fill_doc
 from ._dynamic_neurons import (
     ActivationFeedbackKind,
     IIRKind,
@@ -126,13 +134,14 @@ def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
     return worst + kind.max_lag
 
 
+@fill_doc
 class DynamicGMDHRegressor(_BaseGMDH):
     """Dynamic GMDH neural network: IIR-filter neurons, selected in free run.
 
-    The network of the seed paper (Korbicz, Mrugalski et al., DAMADICS
-    2003): it grows layer by layer from small *dynamic* neurons (an IIR
-    filter followed by tanh, seed eqs. 13-15, or a local-feedback neuron,
-    eqs. 9 and 12), each fitted on its own by least squares through the
+    The network of Mrugalski, Arinton & Korbicz [1]_: it grows layer by
+    layer from small *dynamic* neurons (an IIR filter followed by tanh, eqs.
+    13-15 of [1]_, or a local-feedback neuron, eqs. 9 and 12), or
+    polynomial NARX neurons, each fitted on its own by least squares through the
     inverse activation, and each scored on its *simulated* (free-run) output
     over the selection part. Rows of ``X`` are time steps; ``predict`` is a
     free-run simulation from the input columns alone, so the model is a
@@ -159,7 +168,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
     Parameters
     ----------
     n_d : int, default=2
-        Filter order (the seed's ``n_d``): number of fed-back past values and
+        Filter order (``n_d`` of [1]_): number of fed-back past values and
         of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
         ``tanh(v^T u + b)`` neurons.
     n_select : int, default=8
@@ -168,8 +177,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         :class:`~gmdh_sklearn.GMDHRegressor` (capped with a warning).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
-        Dynamic neuron kind. ``"iir"``: IIR filter then tanh (seed eqs.
-        13-15). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
+        Dynamic neuron kind. ``"iir"``: IIR filter then tanh (eqs. 13-15
+        of [1]_). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
         quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
         and cross products): a static polynomial ahead of the filter, for
         plants with a strong input nonlinearity. ``"output_feedback"``:
@@ -210,10 +219,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Maximum number of layers.
     tol : float, default=0.0
         Relative improvement of the layer's best criterion below which growth
-        stops (seed eqs. 5-6).
+        stops (eqs. 5-6 of [1]_).
     output_range : tuple of two floats, default=(-0.8, 0.8)
         Range the training target is scaled to, inside ``(-1, 1)`` so that
-        ``atanh`` stays finite (seed §4).
+        ``atanh`` stays finite ((-0.8, 0.8) in §4 of [1]_).
     alpha : float, default=1e-8
         Ridge term relative to the scale of each neuron's normal equations.
     admix_inputs : bool, default=False
@@ -229,14 +238,14 @@ class DynamicGMDHRegressor(_BaseGMDH):
     refinement : {"none", "iv", "oe", "iv+oe"}, default="iv"
         Remedy for the bias of equation-error LS under output noise (the
         noisy measured past enters the regressors). ``"none"``: plain
-        equation-error least squares, as in the seed. ``"iv"``: after LS,
+        equation-error least squares, as in [1]_. ``"iv"``: after LS,
         two instrumental-variable passes for every candidate, the
         instruments built from its own simulated (noise-free) output; a pass
         is kept per candidate only where it lowers the candidate's free-run
-        error on the training part. It costs about 2-3x the LS fit and
-        improved every plant of ``benchmarks/bench_dynamic.py``, hence the
-        default. ``"oe"``: output-error refinement of the neurons of the
-        final (pruned) network, layer by layer, on their free-run error over
+        error on the training part (the default: what it costs and buys is
+        measured in ``benchmarks/results/dynamic.md``). ``"oe"``:
+        output-error refinement of the neurons of the final (pruned)
+        network, layer by layer, on their free-run error over
         the training part (``scipy.optimize.least_squares`` from the LS
         solution), kept only if it lowers the selection criterion of the
         network output; slower (seconds). ``"iv+oe"``: both.
@@ -251,15 +260,12 @@ class DynamicGMDHRegressor(_BaseGMDH):
         near saturation; ``a, b`` are then LS on its free-run output over
         the training part. The cut and stretch with the lowest selection
         criterion are kept only if it is below the network's without a map
-        (so the map never raises it; it may shorten the network). On the
-        IIR + tanh plant it brings the free-run RRSE from 1.64x to 1.04x the
-        noise floor (``benchmarks/results/dynamic.md``). Not for the
+        (so the map never raises it; it may shorten the network); its effect
+        is measured in ``benchmarks/results/dynamic.md``. Not for the
         ``"narx"`` kinds (their output is clipped to the range instead).
-        ``"none"``: the seed's network output.
-    n_jobs : int, default=None
-        Joblib workers over chunks of candidates; results do not depend on it.
-    verbose : int, default=0
-        Print one line per layer when > 0.
+        ``"none"``: the network output of [1]_.
+    {n_jobs}
+    {verbose}
     random_state : int, RandomState instance or None, default=None
         Seeds the ``"soft"`` selection tournaments.
 
@@ -306,6 +312,13 @@ class DynamicGMDHRegressor(_BaseGMDH):
     See Also
     --------
     gmdh_sklearn.GMDHRegressor : the static GMDH network.
+
+    References
+    ----------
+    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with
+       dynamic GMDH neural networks: application to the DAMADICS benchmark
+       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+       pp. 969-974.
 
     Examples
     --------
@@ -366,17 +379,14 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
-            Input signals; rows are consecutive time steps.
-        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-            Measured output signal(s). Float, int and bool targets, 2-D
-            columns and sparse matrices are taken as scikit-learn's
-            regressors take them; text is rejected. A column whose range is
-            below ``1e-12`` of its magnitude is constant.
-        groups : array-like of shape (n_samples,), default=None
-            Experiment label of each row. Each run of equal consecutive labels
-            is a separate sequence: filter state resets at its start and its
-            tail forms part of the selection part.
+        {X_signals}
+        {y_signals}
+            Float, int and bool targets, 2-D columns and sparse matrices are
+            taken as scikit-learn's regressors take them; text is rejected. A
+            column whose range is below ``1e-12`` of its magnitude is
+            constant.
+        {groups}
+            The tail of every sequence is its share of the selection part.
         sample_weight : array-like of shape (n_samples,), default=None
             Least-squares weights; a zero removes the sample from the fit
             (and from the criterion) but not from the simulation.
@@ -546,10 +556,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
-            Input signals, rows consecutive in time.
-        groups : array-like of shape (n_samples,), default=None
-            Experiment labels; the filter state resets at each new run.
+        {X_signals}
+        {groups}
 
         Returns
         -------
@@ -563,10 +571,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
-        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-        groups : array-like of shape (n_samples,), default=None
-        sample_weight : array-like of shape (n_samples,), default=None
+        {X_signals}
+        {y_signals}
+        {groups}
+        {sample_weight_score}
 
         Returns
         -------

@@ -14,6 +14,7 @@ from sklearn.utils.validation import (
 )
 
 from ._base import _BaseGMDH, store_params
+from ._docs import fill_doc
 from ._static_neurons import STATIC_KINDS
 from ._synthesis import grow_network, predict_network
 from ._validation import (
@@ -29,8 +30,12 @@ from ._validation import (
 AUTO_P_SAMPLES_PER_PARAM = 10
 
 
+@fill_doc
 class GMDHRegressor(_BaseGMDH):
     """Static GMDH neural network (Ivakhnenko's multilayer iterative algorithm).
+
+    The multilayer iterative algorithm of Ivakhnenko [1]_, with the
+    external criteria, selection and stopping rule described in [2]_.
 
     The network grows layer by layer. Every candidate neuron reads ``p``
     inputs of the current layer (features, or outputs of the neurons kept in
@@ -55,10 +60,8 @@ class GMDHRegressor(_BaseGMDH):
         training part holds at least :data:`AUTO_P_SAMPLES_PER_PARAM` (10)
         samples per parameter of a 3-input neuron (100 for ``"quadratic"``),
         else 2; the value used is ``p_``. Three-input quadratic neurons (10
-        terms) are more expressive than Ivakhnenko's two-input ones: with the
-        defaults the network reaches a test R² of 0.92 on Friedman #1 in
-        under 0.1 s, where ``p=2`` stays at 0.89
-        (``benchmarks/results/static.md``). A layer of ``C(m, 3)`` such
+        terms) are more expressive than Ivakhnenko's two-input ones (the two
+        are compared in ``benchmarks/results/static.md``). A layer of ``C(m, 3)`` such
         candidates on long data is first ranked by a fit on a subsample of
         about 2000 training rows; only the best ``2 n_select + 4`` are fitted
         on all rows (see :mod:`gmdh_sklearn._synthesis`, screening).
@@ -98,16 +101,13 @@ class GMDHRegressor(_BaseGMDH):
         Re-admit the original features as inputs of every layer (the
         generalised, relaxation variant of GMDH); ``False`` is the classical
         multilayer algorithm where layer ``l > 1`` reads neurons only.
-    n_jobs : int, default=None
-        Parallel workers over chunks of candidates (joblib; ``None`` means 1
-        unless in a :func:`joblib.parallel_config` context). Results do not
-        depend on it.
-    verbose : int, default=0
-        Print one line per layer (candidates, kept, best criterion, time).
+    {n_jobs}
+    {verbose}
     random_state : int, RandomState instance or None, default=None
         Seeds the shuffled split and the ``soft`` selection.
     output_range : tuple of two floats, default=(-0.8, 0.8)
-        Range the target is scaled to for ``neuron="tanh"`` (seed §4).
+        Range the target is scaled to for ``neuron="tanh"``, inside
+        ``(-1, 1)`` so that ``atanh`` stays finite (as in §4 of [2]_).
 
     Attributes
     ----------
@@ -144,6 +144,16 @@ class GMDHRegressor(_BaseGMDH):
     See Also
     --------
     DynamicGMDHRegressor : GMDH network of dynamic (IIR + tanh) neurons.
+
+    References
+    ----------
+    .. [1] A. G. Ivakhnenko, "Polynomial theory of complex systems", IEEE
+       Transactions on Systems, Man, and Cybernetics SMC-1(4), 1971,
+       pp. 364-378.
+    .. [2] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with
+       dynamic GMDH neural networks: application to the DAMADICS benchmark
+       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
+       pp. 969-974.
 
     Examples
     --------
@@ -344,7 +354,7 @@ class GMDHRegressor(_BaseGMDH):
         ----------
         X : array-like of shape (n_samples, n_features)
         y : array-like of shape (n_samples,) or (n_samples, n_outputs)
-        sample_weight : array-like of shape (n_samples,), default=None
+        {sample_weight_score}
 
         Returns
         -------

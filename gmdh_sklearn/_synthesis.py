@@ -16,7 +16,7 @@ API
 criterion="regularity", selection="constant", n_select=10, p=2,
 max_layers=10, tol=0.0, alpha=1e-8, admix_inputs=False, selection_tol=0.1,
 n_jobs=None, random_state=None, verbose=0) -> Network``
-    Grow, select, stop and prune (multilayer iterative algorithm, seed §2).
+    Grow, select, stop and prune (multilayer iterative algorithm, §2 of [1]_).
 ``predict_network(network, kind, Z, segments=None) -> ndarray (n_samples,)``
     Output of the network's output neuron, evaluating the kept neurons
     layer by layer.
@@ -55,7 +55,7 @@ Algorithm (one layer)
    squares with the weight ``train_weight``) and scored by the external
    criterion ``Q`` (lower is better):
 
-   * ``"regularity"`` (seed §4): ``Q = sum_k s_k (y_k - yhat_k)^2`` with
+   * ``"regularity"`` (§4 of [1]_): ``Q = sum_k s_k (y_k - yhat_k)^2`` with
      ``s = select_mask`` (the selection part, weights allowed) and ``yhat``
      the output of the neuron fitted with weights ``w = train_weight``.
      For dynamic kinds ``yhat`` is the free-run simulation.
@@ -92,14 +92,14 @@ Algorithm (one layer)
 
    Kept neurons are ordered best first.
 
-Stopping (seed eqs. 5-6): ``Q_min(l)`` is the layer's best criterion. Layer
+Stopping (eqs. 5-6 of [1]_): ``Q_min(l)`` is the layer's best criterion. Layer
 ``l`` improves when ``Q_min(l) < Q_best - tol * |Q_best| - 1e-9 * sum(s y^2)``
 where ``Q_best`` is the best ``Q_min`` so far (the last term treats criteria
 within rounding error or ridge bias of an exact fit as equal; ``s`` is the
 scoring weight). Growth stops at the first layer that does not improve (or has no
 admissible candidate), or after ``max_layers``. The output neuron is the
 best neuron of the last improving layer, and pruning keeps only the neurons
-that feed it (seed Fig. 3).
+that feed it (Fig. 3 of [1]_).
 
 Cost guard: the candidate count of a layer is known before it is built
 (:func:`n_candidates`). Layer 1 holding more than :data:`MAX_CANDIDATES`
@@ -117,6 +117,15 @@ backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
 ``joblib.Parallel(prefer=...)``; a backend chosen by the caller wins.
 Workers return only ``(params, Q)``; kept neurons are evaluated once in the
 parent to feed the next layer.
+
+Parameters are not validated here: the estimators do it once
+(:class:`gmdh_sklearn._base._BaseGMDH`) and the engine trusts them.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with dynamic
+   GMDH neural networks: application to the DAMADICS benchmark problem",
+   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969-974.
 """
 
 import math

@@ -14,6 +14,15 @@ Two families of scores, both computed on sampled binary detection decisions:
 Point-adjusted F1 (one alarm anywhere in an event marks the whole event as
 detected, point by point) is deliberately not offered: it rewards random
 detectors.
+
+References
+----------
+.. [1] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
+   (DABLib)", help file v1.22, Warsaw University of Technology, 2002 (the
+   indices and the calculator PICalc).
+.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras, J. Quevedo,
+   "Introduction to the DAMADICS actuator FDI benchmark study", Control
+   Engineering Practice 14(6), 2006, pp. 577-596.
 """
 
 from dataclasses import asdict, dataclass, field
