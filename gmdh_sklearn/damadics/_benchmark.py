@@ -1,4 +1,4 @@
-"""The DAMADICS Step-I fault-detection benchmark of the seed paper.
+"""The DAMADICS Step-I fault-detection benchmark of Mrugalski et al. (2003).
 
 Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
 
@@ -11,7 +11,7 @@ Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
 2. **Table 1.** MLP (NARX, free run), static GMDH (lagged inputs) and
    dynamic GMDH, SSE on training and validation records (other seeds).
 3. **Detector.** :class:`gmdh_sklearn.FaultDetector` with one
-   :class:`gmdh_sklearn.DynamicGMDHRegressor` per output, the seed's
+   :class:`gmdh_sklearn.DynamicGMDHRegressor` per output, the
    structure ``F = r_F(X, P1, P2, T1)`` and ``X = r_X(CV, P1, P2, T1)``,
    thresholds calibrated on out-of-fold residuals (folds of whole records) at
    the target false-alarm rate; nothing of the faulty scenarios is used.
@@ -22,10 +22,22 @@ Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
    row each: fault, mode, strength, detected, by which residual, and the
    DAMADICS indices ``t_dt``, ``r_fd``, ``r_td``, ``fs_d`` of the decision
    (see :mod:`._scoring` for the exact detection criterion).
-6. **Table 2** in the seed's layout, beside the seed's published table.
+6. **Table 2** in the layout of [1]_, beside its published table.
 
 The 1-day incipient ramps are time-compressed by default (see
 :data:`DEFAULT_COMPRESSED_RAMP`); ``full=True`` runs them at full length.
+
+What the detector and its residual generator are is set in one place:
+:data:`DETECTOR_DEFAULTS` and :data:`DYNAMIC_DEFAULTS`, overridden per run by
+``BenchmarkConfig(detector=..., estimator=...)``.
+
+References
+----------
+.. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with dynamic
+   GMDH neural networks: application to the DAMADICS benchmark problem",
+   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969-974.
+.. [2] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
+   (DABLib)", help file v1.22, Warsaw University of Technology, 2002.
 """
 
 import os
@@ -49,7 +61,7 @@ from ._tables import (
     table2,
 )
 
-#: The seed's model structure (§4).
+#: The model structure of Mrugalski, Arinton & Korbicz (2003), §4.
 SEED_OUTPUTS = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}
 
 #: Measured signals the detector sees (the basic DAMADICS set).
@@ -67,8 +79,8 @@ _MODE_CODE = {
     **{c: c for c in MODE_CODES},
 }
 
-#: Faults whose residual traces the report plots: f17 (seed Fig. 9) and one
-#: fault per group.
+#: Faults whose residual traces the report plots: f17 (Fig. 9 of Mrugalski et
+#: al. 2003) and one fault per group.
 PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18", "S"))
 
 #: The benchmark's residual generator: parameters of the
@@ -292,7 +304,7 @@ def _log(progress, msg):
 
 #: Seconds dropped at the start of every identification record. The actuator
 #: starts at rest (X = 0) and needs a few seconds to reach the set point
-#: (MODEL.md §3.0); every scenario and fault-free validation run starts that
+#: (DABLib v1.22); every scenario and fault-free validation run starts that
 #: way, so the residual generators are identified on it too: a polynomial NARX
 #: network identified without it met start-up inputs far outside its training
 #: range and could be trapped in a saturated state for hundreds of seconds
@@ -387,10 +399,11 @@ def benchmark_detector(config=None, **overrides):
 
     The detector the default ``gmdh-damadics`` run fits, with its estimator
     (one :class:`~gmdh_sklearn.DynamicGMDHRegressor` per output in the
-    seed's structure ``F = r_F(X, P1, P2, T1)``, ``X = r_X(CV, P1, P2,
-    T1)``). Fitted on the benchmark's identification records with their
-    record labels as ``groups`` (``detector.fit(X[SIGNALS], groups=...)``)
-    it gives exactly the benchmark's thresholds: the benchmark builds its
+    structure of Mrugalski et al. (2003), ``F = r_F(X, P1, P2, T1)``,
+    ``X = r_X(CV, P1, P2, T1)``). Fitted on the benchmark's identification
+    records with their record labels as ``groups``
+    (``detector.fit(X[SIGNALS], groups=...)``) it gives exactly the
+    benchmark's thresholds: the benchmark builds its
     detector with this function and calibrates nothing outside it.
 
     Parameters
@@ -875,7 +888,7 @@ def summarize(scen_df, validation, t1, timings, cells=None):
 
 
 def n_detected_seed(cells=None):
-    """Scenarios the seed detected, among ``cells`` (default all 44)."""
+    """Scenarios Mrugalski et al. (2003) detected, among ``cells`` (default all 44)."""
     seed = seed_table2()
     if cells is None:
         return n_detected(seed)

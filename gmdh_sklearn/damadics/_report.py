@@ -23,15 +23,15 @@ def _startup_sentence():
     )
 
 #: Why scenarios stay below the noise, from the fault effects measured with a
-#: faithful DABLib simulation in the DGen setting (MODEL.md §9.2) and the
-#: fault formulas (§4). Used to annotate undetected scenarios in the report.
+#: faithful DABLib simulation in the DGen setting (this simulator) and the
+#: fault formulas of DABLib v1.22. Used to annotate undetected scenarios in the report.
 EFFECT_NOTES = {
     "f14": "invisible by construction: only the extended output Ps' changes "
-    "(MODEL §3.7)",
-    "f8": "effect below the noise in DABLib v1.22 (ΔX', ΔF' ≈ 2e-4 for B, MODEL §9.2)",
-    "f12": "small: ΔX' ≈ −0.012, ΔF' ≈ +0.019 for B (MODEL §9.2); S/M smaller still",
-    "f11": "small: ΔX' ≈ +0.011, ΔF' ≈ −0.012 for B (MODEL §9.2)",
-    "f1": "S only cuts the top of the CV cycle (ΔX' mean abs 0.007, MODEL §9.2)",
+    "(DABLib v1.22)",
+    "f8": "effect below the noise in DABLib v1.22 (ΔX', ΔF' ≈ 2e-4 for B)",
+    "f12": "small: ΔX' ≈ −0.012, ΔF' ≈ +0.019 for B; S/M smaller still",
+    "f11": "small: ΔX' ≈ +0.011, ΔF' ≈ −0.012 for B",
+    "f1": "S only cuts the top of the CV cycle (ΔX' mean abs 0.007)",
     "f5": "F' drops by at most 5 % of the flow (Fv(1 − 0.05 fs)), hidden when F' is "
     "clipped at 1",
     "f9": "tiny air leak (0.1·fs·2e-6·√Ps kg/s) that the positioner compensates",
@@ -63,9 +63,10 @@ def summary_lines(result):
     )
     n, nd, seed_n = s["n_scenarios"], s["n_detected"], s["seed_detected_same_scenarios"]
     lines.append(
-        f"Detected scenarios: {nd} of {n} (seed paper: {seed_n} of the same {n})"
+        f"Detected scenarios: {nd} of {n} (Mrugalski et al. 2003: {seed_n} of the "
+        f"same {n})"
         + (
-            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; seed 31]"
+            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; Mrugalski et al. 31]"
             if n == 44
             else ""
         )
@@ -141,7 +142,7 @@ def table1_markdown(t1):
 
 
 def table2_markdown(result):
-    """Our Table 2 beside the seed's: cells ``ours | seed``."""
+    """Our Table 2 beside the published one (columns ``seed S`` … ``seed I``)."""
     comp = result.comparison.copy()
     return to_markdown(comp, index_name="fault")
 
@@ -154,7 +155,7 @@ def undetected_markdown(result):
         return "All scenarios run were detected."
     lines = [
         "| scenario | r_F: fault (fault-free) | r_X: fault (fault-free) | verdict | "
-        "why (MODEL.md) |",
+        "why |",
         "| --- | --- | --- | --- | --- |",
     ]
     for _, r in nd.iterrows():
@@ -328,17 +329,18 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "## Table 1 — SSE on training (SSE_t) and validation (SSE_v) data",
         "",
         "Output scaled to [−0.8, 0.8] by the training range; free-run (parallel-model) "
-        "outputs; first 20 s of each record dropped. Seed paper: MLP 0.191 / 0.650, "
+        "outputs; first 20 s of each record dropped. Mrugalski et al. (2003): "
+        "MLP 0.191 / 0.650, "
         "static "
         "GMDH 0.231 / 0.259, dynamic GMDH 0.163 / 0.166 (real data, other sample "
         "sizes).",
         "",
         table1_markdown(result.table1),
         "",
-        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: the "
-        "seed paper)",
+        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
+        "Mrugalski, Arinton & Korbicz 2003)",
         "",
-        f"Detected: this package {n_detected(result.table2)}, seed paper "
+        f"Detected: this package {n_detected(result.table2)}, Mrugalski et al. "
         f"{result.summary['seed_detected_same_scenarios']} (of the scenarios run). "
         "Blank = DGen defines no such scenario.",
         "",
@@ -451,7 +453,8 @@ def setup_lines(result):
         "scenarios run on the DGen sines, so the residual generators are identified "
         "in that operating regime; the records differ by their noise seeds (master "
         f"seed {cfg.random_state}). " + _startup_sentence(),
-        "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
+        "- Models (as in Mrugalski et al. 2003, §4): F = r_F(X, P1, P2, T1) and "
+        "X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
         f"{det.statistic!r}, band={det.band!r}, calibration={det.calibration!r}, "
