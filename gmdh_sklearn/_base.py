@@ -27,7 +27,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from ._synthesis import CRITERIA, SELECTIONS
+from ._synthesis import CRITERIA, SELECTIONS, grow_network
 
 
 def store_params(estimator, params):
@@ -140,6 +140,34 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
                 if n_sel > 0:
                     select[rows[n - n_sel :]] = True
         return np.where(select, 0.0, sw), np.where(select, sw, 0.0)
+
+    # ------------------------------------------------------------ growth
+    def _grow(self, Z, y, kind, train_weight, select_weight, *, segments=None,
+              p=None, random_state=None):
+        """One network grown by the engine with this estimator's parameters.
+
+        ``p`` defaults to ``self.p``; ``random_state`` (default
+        ``self.random_state``) seeds the ``"soft"`` selection.
+        """
+        return grow_network(
+            Z,
+            y,
+            kind,
+            train_weight=train_weight,
+            select_mask=select_weight,
+            segments=segments,
+            criterion=self.criterion,
+            selection=self.selection,
+            n_select=self.n_select,
+            p=self.p if p is None else p,
+            max_layers=self.max_layers,
+            tol=self.tol,
+            alpha=self.alpha,
+            admix_inputs=self.admix_inputs,
+            n_jobs=self.n_jobs,
+            random_state=self.random_state if random_state is None else random_state,
+            verbose=self.verbose,
+        )
 
     # ----------------------------------------------------------- results
     def _set_network_attributes(self, networks):

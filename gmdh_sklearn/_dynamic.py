@@ -34,7 +34,6 @@ from ._dynamic_neurons import (
 )
 from ._segments import segment_bounds
 from ._synthesis import (
-    grow_network,
     layer_outputs,
     predict_network,
     prune_network,
@@ -313,12 +312,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
     --------
     gmdh_sklearn.GMDHRegressor : the static GMDH network.
 
-    References
-    ----------
-    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with
-       dynamic GMDH neural networks: application to the DAMADICS benchmark
-       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-       pp. 969-974.
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -450,24 +444,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         self.refined_ = []
         maps = []
         for j in range(self.n_outputs_):
-            net = grow_network(
-                Xs,
-                Ys[:, j],
-                self.kind_,
-                train_weight=train_w,
-                select_mask=select_w,
-                segments=segments,
-                criterion=self.criterion,
-                selection=self.selection,
-                n_select=self.n_select,
-                p=self.p,
-                max_layers=self.max_layers,
-                tol=self.tol,
-                alpha=self.alpha,
-                admix_inputs=self.admix_inputs,
-                n_jobs=self.n_jobs,
-                random_state=self.random_state,
-                verbose=self.verbose,
+            net = self._grow(
+                Xs, Ys[:, j], self.kind_, train_w, select_w, segments=segments
             )
             refined = False
             if self.refinement in ("oe", "iv+oe") and not isinstance(

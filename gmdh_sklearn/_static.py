@@ -16,7 +16,7 @@ from sklearn.utils.validation import (
 from ._base import _BaseGMDH, store_params
 from ._docs import fill_doc
 from ._static_neurons import STATIC_KINDS
-from ._synthesis import grow_network, predict_network
+from ._synthesis import predict_network
 from ._validation import (
     check_spread,
     check_target,
@@ -147,13 +147,8 @@ class GMDHRegressor(_BaseGMDH):
 
     References
     ----------
-    .. [1] A. G. Ivakhnenko, "Polynomial theory of complex systems", IEEE
-       Transactions on Systems, Man, and Cybernetics SMC-1(4), 1971,
-       pp. 364-378.
-    .. [2] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with
-       dynamic GMDH neural networks: application to the DAMADICS benchmark
-       problem", Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C.,
-       pp. 969-974.
+    .. [1] {ref_ivakhnenko1971}
+    .. [2] {ref_mrugalski2003}
 
     Examples
     --------
@@ -275,24 +270,7 @@ class GMDHRegressor(_BaseGMDH):
         self.p_ = self._resolve_p(kind, weight)
 
         networks = [
-            grow_network(
-                Zs,
-                Ys[:, j],
-                kind,
-                train_weight=weight,
-                select_mask=select,
-                criterion=self.criterion,
-                selection=self.selection,
-                n_select=self.n_select,
-                p=self.p_,
-                max_layers=self.max_layers,
-                tol=self.tol,
-                alpha=self.alpha,
-                admix_inputs=self.admix_inputs,
-                n_jobs=self.n_jobs,
-                random_state=rng,
-                verbose=self.verbose,
-            )
+            self._grow(Zs, Ys[:, j], kind, weight, select, p=self.p_, random_state=rng)
             for j in range(Ys.shape[1])
         ]
         self._set_network_attributes(networks)

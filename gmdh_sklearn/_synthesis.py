@@ -121,11 +121,7 @@ parent to feed the next layer.
 Parameters are not validated here: the estimators do it once
 (:class:`gmdh_sklearn._base._BaseGMDH`) and the engine trusts them.
 
-References
-----------
-.. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with dynamic
-   GMDH neural networks: application to the DAMADICS benchmark problem",
-   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969-974.
+{references_mrugalski2003}
 """
 
 import math
@@ -138,6 +134,10 @@ import numpy as np
 from joblib import Parallel, delayed
 from sklearn.utils import check_random_state
 from threadpoolctl import ThreadpoolController
+
+from ._docs import fill_text
+
+__doc__ = fill_text(__doc__)
 
 CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")

@@ -15,14 +15,7 @@ Point-adjusted F1 (one alarm anywhere in an event marks the whole event as
 detected, point by point) is deliberately not offered: it rewards random
 detectors.
 
-References
-----------
-.. [1] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
-   (DABLib)", help file v1.22, Warsaw University of Technology, 2002 (the
-   indices and the calculator PICalc).
-.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras, J. Quevedo,
-   "Introduction to the DAMADICS actuator FDI benchmark study", Control
-   Engineering Practice 14(6), 2006, pp. 577-596.
+{references_dablib_bartys2006}
 """
 
 from dataclasses import asdict, dataclass, field
@@ -33,7 +26,10 @@ from sklearn.metrics import make_scorer
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 from sklearn.utils.validation import check_consistent_length, column_or_1d
 
+from ._docs import fill_text
 from ._segments import check_groups, segment_ids
+
+__doc__ = fill_text(__doc__)
 
 __all__ = [
     "DetectionIndices",

@@ -80,15 +80,9 @@ ADDRESS`` does this for the command line).
 
 References
 ----------
-.. [1] M. Bartyś and M. Syfert, "Using DAMADICS Actuator Benchmark Library
-   (DABLib)", help file v1.22, Warsaw University of Technology, 2002 (and
-   the library DABLib.mdl v1.22 itself).
-.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras and J. Quevedo,
-   "Introduction to the DAMADICS actuator FDI benchmark study", Control
-   Engineering Practice 14(6), 2006, pp. 577–596.
-.. [3] M. Mrugalski, E. Arinton and J. Korbicz, "Fault detection with dynamic
-   GMDH neural networks: application to the DAMADICS benchmark problem",
-   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
+.. [1] {ref_dablib}
+.. [2] {ref_bartys2006}
+.. [3] {ref_mrugalski2003}
 
 Examples
 --------
@@ -100,6 +94,7 @@ Examples
 True
 """
 
+from .._docs import fill_text
 from ._benchmark import benchmark_detector, identification_data
 from ._display import DetectionTableDisplay
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
@@ -116,6 +111,8 @@ from ._scenarios import (
     step1_scenarios,
 )
 from ._table1 import NARXMLP, LagFeatures
+
+__doc__ = fill_text(__doc__)
 
 __all__ = [
     "FAULTS",

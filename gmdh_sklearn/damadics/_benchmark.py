@@ -33,11 +33,8 @@ What the detector and its residual generator are is set in one place:
 
 References
 ----------
-.. [1] M. Mrugalski, E. Arinton, J. Korbicz, "Fault detection with dynamic
-   GMDH neural networks: application to the DAMADICS benchmark problem",
-   Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969-974.
-.. [2] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
-   (DABLib)", help file v1.22, Warsaw University of Technology, 2002.
+.. [1] {ref_mrugalski2003}
+.. [2] {ref_dablib}
 """
 
 import os
@@ -47,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from .._docs import fill_text
 from ._faults import MODES
 from ._scoring import score_residual_alarms
 from ._table1 import table1 as _table1
@@ -60,6 +58,8 @@ from ._tables import (
     step1_cells,
     table2,
 )
+
+__doc__ = fill_text(__doc__)
 
 #: The model structure of Mrugalski, Arinton & Korbicz (2003), §4.
 SEED_OUTPUTS = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}

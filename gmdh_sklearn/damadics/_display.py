@@ -6,6 +6,7 @@ matplotlib is imported only inside :meth:`DetectionTableDisplay.plot`
 
 import numpy as np
 
+from .._docs import fill_doc
 from ..plotting import _pyplot
 from ._tables import LABELS, MODE_CODES
 
@@ -18,6 +19,7 @@ _LABEL_CODE = {
 }
 
 
+@fill_doc
 class DetectionTableDisplay:
     """Heat-map of a Table-2-style detection table (fault × mode).
 
@@ -38,10 +40,7 @@ class DetectionTableDisplay:
     figure_ : matplotlib Figure
     axes_ : list of Axes
 
-    References
-    ----------
-    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003,
-       pp. 969–974, Table 2.
+    {references_mrugalski2003}
 
     Examples
     --------

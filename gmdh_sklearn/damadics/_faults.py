@@ -7,12 +7,7 @@ implemented in :mod:`._actuator`; this module only describes the faults and
 turns schedules into signed fault values. :mod:`._tables` lays Table 2 out
 from this table, it has none of its own.
 
-References
-----------
-.. [1] M. Bartyś, M. Syfert, "Using DAMADICS Actuator Benchmark Library
-   (DABLib)", help file v1.22, Warsaw University of Technology, 2002.
-.. [2] M. Bartyś, R. Patton, M. Syfert, S. de las Heras, J. Quevedo, Control
-   Engineering Practice 14(6), 2006, pp. 577–596.
+{references_dablib_bartys2006}
 """
 
 from __future__ import annotations
@@ -21,6 +16,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .._docs import fill_text
+
+__doc__ = fill_text(__doc__)
 
 __all__ = [
     "FAULTS",

@@ -21,9 +21,7 @@ min/max of the training data; SSE is computed in those output units over
 every sample after the washout of each record (the first ``washout``
 samples of each record are the start-up transient of the actuator).
 
-References
-----------
-.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
+{references_mrugalski2003}
 """
 
 import time
@@ -46,7 +44,10 @@ from sklearn.preprocessing import MinMaxScaler
 from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from .._docs import fill_doc, fill_text
 from .._segments import check_groups, segment_bounds, segment_pairs
+
+__doc__ = fill_text(__doc__)
 
 
 def lag_matrix(U, n_lag, groups=None):
@@ -108,6 +109,7 @@ def _mlp_forward(mlp, x):
     return h
 
 
+@fill_doc
 class NARXMLP(RegressorMixin, BaseEstimator):
     """MLP-NARX: a regressor on lagged inputs and outputs, simulated in free run.
 
@@ -149,9 +151,7 @@ class NARXMLP(RegressorMixin, BaseEstimator):
     feature_names_in_ : ndarray of shape (n_features_in_,)
         Input names, when ``X`` has string column names.
 
-    References
-    ----------
-    .. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
+    {references_mrugalski2003}
 
     Examples
     --------

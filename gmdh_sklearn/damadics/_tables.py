@@ -9,15 +9,16 @@ incipient), whether the fault was detected and by which residual:
 DAMADICS data generator DGen does not define for that fault. Rows, columns
 and descriptions are a view of the fault table :data:`._faults.FAULTS`.
 
-References
-----------
-.. [1] M. Mrugalski, E. Arinton, J. Korbicz, IFAC SAFEPROCESS 2003, pp. 969–974.
+{references_mrugalski2003}
 """
 
 import pandas as pd
 
+from .._docs import fill_text
 from ._faults import FAULTS as _FAULT_TABLE
 from ._faults import MODES as _DGEN_MODES
+
+__doc__ = fill_text(__doc__)
 
 #: Table columns: the code (initial) of each DGen mode of the mode table
 #: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big,
