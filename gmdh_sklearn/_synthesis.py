@@ -124,6 +124,7 @@ Parameters are not validated here: the estimators do it once
 {references_mrugalski2003}
 """
 
+import itertools
 import math
 import time
 import warnings
@@ -131,7 +132,7 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, effective_n_jobs
 from sklearn.utils import check_random_state
 from threadpoolctl import ThreadpoolController
 
@@ -143,6 +144,10 @@ CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
+#: Candidates x rows from which a layer's full fits and the evaluation of its
+#: kept neurons are cut into at least _MIN_CHUNKS parts (see _min_chunks).
+_PARALLEL_ELEMENTS = 1 << 20
+_MIN_CHUNKS = 4
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
@@ -242,9 +247,50 @@ def _inputs_within_limit(n_kept, m, p, admix_inputs, layer, n_select):
     return lo
 
 
-def _chunks(combos, kind, n_samples):
+def _chunks(combos, kind, n_samples, min_chunks=1):
+    """Candidates cut into chunks of ``kind.chunk_size`` (at most
+    :data:`_MAX_CHUNK`), and into at least ``min_chunks`` when they are that
+    many. Both depend on the data's shape only, never on ``n_jobs``."""
     size = int(np.clip(kind.chunk_size(n_samples, combos.shape[1]), 1, _MAX_CHUNK))
+    size = max(1, min(size, -(-len(combos) // max(1, min_chunks))))
     return [combos[i : i + size] for i in range(0, len(combos), size)]
+
+
+def _min_chunks(kind, n_samples, n_candidates):
+    """Chunks a layer's full fits are cut into at least.
+
+    A static kind's chunk of a long record is one pass of large numpy and
+    BLAS operations over all rows, which release the GIL: with at least
+    :data:`_MIN_CHUNKS` of them, threads share a shortlisted layer's fits
+    (one chunk per layer would leave every other worker idle). Only for
+    layers of at least :data:`_PARALLEL_ELEMENTS` candidate-rows, where a
+    chunk's work outweighs its fixed cost; dynamic kinds size their chunks
+    themselves.
+    """
+    if kind.dynamic or n_samples * n_candidates < _PARALLEL_ELEMENTS:
+        return 1
+    return _MIN_CHUNKS
+
+
+def _evaluate(parallel, kind, Z, combos, params, segments):
+    """Outputs of the kept neurons, the columns evaluated in parallel parts.
+
+    Each neuron's output depends on its own parameters only, so the split
+    never changes them; it pays on long records (large GIL-free arrays).
+    """
+    parts = 1 if Z.shape[0] * len(combos) < _PARALLEL_ELEMENTS else _MIN_CHUNKS
+    bounds = np.linspace(0, len(combos), min(parts, len(combos)) + 1)
+    bounds = bounds.round().astype(int)
+    outs = parallel(
+        delayed(_evaluate_part)(kind, Z, combos[a:b], params[a:b], segments)
+        for a, b in itertools.pairwise(bounds)
+    )
+    return np.hstack(outs)
+
+
+def _evaluate_part(kind, Z, combos, params, segments):
+    with _single_thread(), np.errstate(all="ignore"):
+        return kind.evaluate(Z, combos, params, segments)
 
 
 _CONTROLLER = []
@@ -298,23 +344,55 @@ def shortlist_size(n_select):
     return 2 * n_select + _SHORTLIST_MARGIN
 
 
+def _score_chunks(kind, Z, y, chunks, weight, select, segments, alpha, stride):
+    """Screening criteria of several chunks (one task), in chunk order."""
+    return np.concatenate(
+        [
+            _score_chunk(
+                kind, Z, y, c, weight, select, segments, alpha, "regularity", stride
+            )[1]
+            for c in chunks
+        ]
+    )
+
+
 def _screen(
-    parallel, kind, Z, y, combos, weight, select, segments, alpha, criterion,
+    n_jobs, kind, Z, y, combos, weight, select, segments, alpha, criterion,
     n_train, n_select,
 ):
-    """Indices of the candidates to score in full, in candidate order."""
+    """Indices of the candidates to score in full, in candidate order.
+
+    A static kind's screening fit on every ``stride``-th row is a fit on
+    those rows alone (rows are independent), so the engine hands the
+    workers just that subsample: a few thousand rows, cheap to send to
+    worker processes, which run the screening's many small numpy calls
+    truly in parallel (threads would serialise on the GIL there). The
+    criteria are those of ``kind.fit_score(..., row_stride=stride)`` on all
+    rows. A dynamic kind needs the whole record (lags, simulation) and
+    screens it with ``row_stride``, with the kind's backend hint.
+    """
     everyone = np.arange(len(combos))
     stride = kind.screen_stride(n_train, combos.shape[1])
     keep = shortlist_size(n_select)
     if stride <= 1 or criterion == "press" or len(combos) <= keep:
         return everyone
-    results = parallel(
-        delayed(_score_chunk)(
-            kind, Z, y, chunk, weight, select, segments, alpha, criterion, stride
+    chunks = _chunks(combos, kind, len(y))
+    prefer = getattr(kind, "parallel_prefer", None)
+    if not kind.dynamic:
+        rows = slice(None, None, stride)
+        Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
+        segments, stride, prefer = np.array([0, len(y)], np.intp), 1, "processes"
+    # a few tasks per worker: the grouping never changes the criteria
+    n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
+    bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
+    with Parallel(n_jobs=n_jobs, prefer=prefer) as parallel:
+        results = parallel(
+            delayed(_score_chunks)(
+                kind, Z, y, chunks[a:b], weight, select, segments, alpha, stride
+            )
+            for a, b in itertools.pairwise(bounds)
         )
-        for chunk in _chunks(combos, kind, len(y))
-    )
-    crit = np.concatenate([r[1] for r in results])
+    crit = np.concatenate(results)
     finite = np.flatnonzero(np.isfinite(crit))
     if finite.size == 0:
         return everyone
@@ -482,14 +560,16 @@ def grow_network(
                     )
                 break
             cand = _screen(
-                parallel, kind, Zl, y, combos, weight, select, segments, alpha,
+                n_jobs, kind, Zl, y, combos, weight, select, segments, alpha,
                 criterion, n_train, n_select,
             )
             results = parallel(
                 delayed(_score_chunk)(
                     kind, Zl, y, chunk, weight, select, segments, alpha, criterion
                 )
-                for chunk in _chunks(combos[cand], kind, n)
+                for chunk in _chunks(
+                    combos[cand], kind, n, _min_chunks(kind, n, len(cand))
+                )
             )
             params_c = np.concatenate([r[0] for r in results])
             params = np.full((len(combos), params_c.shape[1]), np.nan)
@@ -539,10 +619,9 @@ def grow_network(
                 if n_prev == 0:
                     break
                 kept = kept[:n_prev]  # best first
-                with _single_thread(), np.errstate(all="ignore"):
-                    prev_out = kind.evaluate(
-                        Zl, combos[kept], params[kept], segments
-                    )
+                prev_out = _evaluate(
+                    parallel, kind, Zl, combos[kept], params[kept], segments
+                )
     return Network(
         layers=_prune(grown[:best_layer]),
         layer_criteria=np.asarray(layer_criteria),

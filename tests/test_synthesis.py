@@ -357,3 +357,32 @@ def test_property_grow_on_odd_inputs(data, n, m, p, criterion, selection, admix)
     assert pred.shape == (n,) and np.all(np.isfinite(pred))
     assert 1 <= net.n_layers <= 3 and net.layers[-1].n_neurons == 1
     assert np.all(np.isfinite(net.layer_criteria))
+
+
+def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
+    monkeypatch,
+):
+    # a screened layer (p=3, stride 2: the screening runs in worker processes
+    # on the row subsample), full fits cut into several chunks and the kept
+    # neurons evaluated in parts (thresholds lowered to reach them on small
+    # data): the model is the same for every n_jobs, and screening on the
+    # subsample gives the kind's own row_stride criteria
+    from gmdh_sklearn import _synthesis
+
+    rng = np.random.RandomState(0)
+    X = rng.uniform(-1, 1, size=(6000, 8))
+    y = X[:, 0] * X[:, 3] - X[:, 5] ** 2 * X[:, 1] + 0.05 * rng.normal(size=6000)
+    monkeypatch.setattr(_synthesis, "_PARALLEL_ELEMENTS", 1000)
+    fits = [GMDHRegressor(p=3, n_select=4, max_layers=3, n_jobs=n, random_state=0)
+            .fit(X, y) for n in (1, 2)]
+    np.testing.assert_array_equal(fits[0].predict(X), fits[1].predict(X))
+    assert fits[0].network_.history[0]["n_candidates"] == comb(8, 3)
+    kind, w = QuadraticNeuron(), np.r_[np.ones(4000), np.zeros(2000)]
+    Z, s = (X - X.mean(0)) / X.std(0), 1.0 - w
+    combos = _synthesis.candidate_combos(8, 3)
+    seg = np.array([0, 6000])
+    kept = _synthesis._screen(None, kind, Z, y, combos, w, s, seg, 1e-4,
+                              "regularity", 4000, 4)
+    _, sse = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-4, row_stride=2)
+    best = np.sort(np.argsort(sse[0], kind="stable")[: _synthesis.shortlist_size(4)])
+    np.testing.assert_array_equal(kept, best)
