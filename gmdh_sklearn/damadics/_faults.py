@@ -12,8 +12,11 @@ from this table, it has none of its own.
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from dataclasses import dataclass
+from importlib import resources
 
 import numpy as np
 
@@ -118,77 +121,37 @@ class FaultInfo:
             )
 
 
-_S = ("small", "medium", "big")
-_SI = ("small", "medium", "big", "incipient")
-_B = ("big",)
-_BI = ("big", "incipient")
-_I = ("incipient",)
-_P = (0.0, 1.0)
-_PM = (-1.0, 1.0)
+#: The signed value ranges of the table's ``range`` column.
+_RANGES = {"0..1": (0.0, 1.0), "-1..1": (-1.0, 1.0)}
 
-FAULTS = {
-    f.id: f
-    for f in (
-        FaultInfo(1, "valve", "Valve clogging",
-                  "foreign body blocks the rod travel", "abrupt", _P, 1, _S,
-                  None, "upper travel bound Hb <- Hb(1-fs)"),
-        FaultInfo(2, "valve", "Valve plug or valve seat sedimentation",
-                  "deposits on seat and plug", "slow", _P, 1, _BI, "long",
-                  "Hb <- Hb(1-0.2fs); x <- x+0.2fs; Kvr <- Kvr(1-0.2fs)"),
-        FaultInfo(3, "valve", "Valve plug or valve seat erosion",
-                  "wear, cavitation, corrosion", "slow", _P, 1, _I, "long",
-                  "Hb <- Hb(1+0.1fs); x <- x-0.1fs; Kvr <- Kvr(1+0.1fs)"),
-        FaultInfo(4, "valve", "Increased valve or bushing friction",
-                  "wear, dirt, corrosion", "slow", _PM, 1, _I, "medium",
-                  "backlash dead band Db = L(0.01+fs)"),
-        FaultInfo(5, "valve", "External leakage",
-                  "leaky bushing or covers", "slow", _P, 1, _I, "long",
-                  "Fv <- Fv(1-0.05fs)"),
-        FaultInfo(6, "valve", "Internal leakage (valve tightness)",
-                  "seat wear", "slow", _P, 1, _I, "long",
-                  "Kvr <- Kvr+0.1fs (additive)"),
-        FaultInfo(7, "valve", "Medium evaporation or critical flow",
-                  "flashing, cavitation", "abrupt", _P, 1, _S, None,
-                  "T1 <- T1+200+100fs: vapour pressure above P1, choked flow"),
-        FaultInfo(8, "servomotor", "Twisted servomotor's piston rod",
-                  "bent stem", "abrupt", _P, 1, _S, None,
-                  "friction dead band Db <- Db(1+0.5fs(1-x))"),
-        FaultInfo(9, "servomotor", "Servomotor housing or terminal tightness",
-                  "loose screws, air pipe", "slow", _P, 1, _I, "long",
-                  "air leak 0.1fs*2e-6*sqrt(Ps) kg/s"),
-        FaultInfo(10, "servomotor", "Servomotor's diaphragm perforation",
-                  "fatigue", "abrupt", _P, 1, _S, None,
-                  "air leak as f9 and Ae <- Ae(1-fs)"),
-        FaultInfo(11, "servomotor", "Servomotor's spring fault",
-                  "fatigue or corrosion (abrupt: breaking)", "abrupt", _P, 1,
-                  _BI, "long", "spring stiffness k <- k(1-fs)"),
-        FaultInfo(12, "positioner", "Electro-pneumatic transducer fault",
-                  "coil, nozzle or spring faults", "abrupt", _PM, -1, _S, None,
-                  "E/P output I <- I(1-f)"),
-        FaultInfo(13, "positioner", "Rod displacement sensor fault",
-                  "potentiometer wear, wiring", "slow", _PM, 1, _SI, "short",
-                  "measured X <- X(1+1.25f) (positioner feedback and X')"),
-        FaultInfo(14, "positioner", "Pressure sensor fault",
-                  "membrane or electronics", "abrupt", _PM, -1, _S, None,
-                  "Ps' <- Ps'(1-f) (extended output only)"),
-        FaultInfo(15, "positioner", "Positioner feedback fault",
-                  "broken anti-backlash spring in the feedback lever",
-                  "abrupt", _P, 1, _B, None,
-                  "backlash of dead band fs*L in the feedback lever"),
-        FaultInfo(16, "external", "Positioner supply pressure drop",
-                  "supply station failure, pipe break", "rapid", _P, 1, _S,
-                  None, "Pz <- Pz(1-fs); cut to 0 below 120 kPa"),
-        FaultInfo(17, "external", "Unexpected pressure change across the valve",
-                  "pump failure or efficiency drop", "rapid", _PM, 1, _BI,
-                  "medium", "f>0: P2 <- P2(1-f); f<0: P1 <- P1(1-|f|)"),
-        FaultInfo(18, "external", "Fully or partly opened bypass valves",
-                  "operator error or corrosion leak", "abrupt", _P, 1, _SI,
-                  "long", "bypass valve opening = fs (Kv 19.75)"),
-        FaultInfo(19, "external", "Flow rate sensor fault",
-                  "electronics, wiring", "abrupt", _PM, -1, _S, None,
-                  "F' <- F'(1-f)"),
-    )
-}
+
+def _read_fault_table():
+    """The fault table ``faults.tsv`` (data beside this module) as FaultInfo.
+
+    One row per fault, tab-separated; ``modes`` lists the DGen modes by
+    name, an empty ``incipient`` means none.
+    """
+    text = resources.files(__package__).joinpath("faults.tsv").read_text("utf-8")
+    table = {}
+    for row in csv.DictReader(io.StringIO(text), delimiter="\t"):
+        info = FaultInfo(
+            id=int(row["id"]),
+            group=row["group"],
+            name=row["name"],
+            meaning=row["meaning"],
+            nature=row["nature"],
+            range=_RANGES[row["range"]],
+            direction=int(row["direction"]),
+            modes=tuple(row["modes"].split()),
+            incipient=row["incipient"] or None,
+            effect=row["effect"],
+        )
+        table[info.id] = info
+    return table
+
+
+#: The 19 faults by number (DABLib v1.22's fault table, ``faults.tsv``).
+FAULTS = _read_fault_table()
 
 
 def fault_info(fault):
