@@ -80,6 +80,11 @@ def _references(*names):
     return "\n".join(["References", "----------", *entries])
 
 
+# the Parameters section of the many methods that take (X, groups) only
+DOCS["parameters_X_groups"] = "\n".join(
+    ["Parameters", "----------", DOCS["X_signals"], DOCS["groups"]]
+)
+
 # whole References sections that several docstrings share
 DOCS["references_mrugalski2003"] = _references("ref_mrugalski2003")
 DOCS["references_dablib_bartys2006"] = _references("ref_dablib", "ref_bartys2006")

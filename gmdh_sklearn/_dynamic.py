@@ -532,10 +532,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
     def predict(self, X, groups=None):
         """Free-run simulation of the output(s) from the inputs alone.
 
-        Parameters
-        ----------
-        {X_signals}
-        {groups}
+        {parameters_X_groups}
 
         Returns
         -------
