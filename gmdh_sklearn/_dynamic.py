@@ -480,7 +480,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
             max(washouts) if self.washout == "auto" else int(self.washout)
         )
         # the rows of summary(): every output's neurons, first output first
-        self.poles_ = np.concatenate([self._network_poles(n) for n in networks])
+        self.poles_ = np.concatenate([self._network_poles(nt) for nt in networks])
         self.max_pole_modulus_ = float(
             max(
                 (np.max(self.kind_.max_pole_modulus(la.params), initial=0.0)

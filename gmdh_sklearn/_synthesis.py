@@ -144,10 +144,9 @@ CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
-#: Candidates x rows from which a layer's full fits and the evaluation of its
-#: kept neurons are cut into at least _MIN_CHUNKS parts (see _min_chunks).
+#: Kept neurons x rows from which their evaluation is split (see _evaluate).
 _PARALLEL_ELEMENTS = 1 << 20
-_MIN_CHUNKS = 4
+_EVALUATE_PARTS = 4
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
@@ -247,38 +246,22 @@ def _inputs_within_limit(n_kept, m, p, admix_inputs, layer, n_select):
     return lo
 
 
-def _chunks(combos, kind, n_samples, min_chunks=1):
-    """Candidates cut into chunks of ``kind.chunk_size`` (at most
-    :data:`_MAX_CHUNK`), and into at least ``min_chunks`` when they are that
-    many. Both depend on the data's shape only, never on ``n_jobs``."""
+def _chunks(combos, kind, n_samples):
     size = int(np.clip(kind.chunk_size(n_samples, combos.shape[1]), 1, _MAX_CHUNK))
-    size = max(1, min(size, -(-len(combos) // max(1, min_chunks))))
     return [combos[i : i + size] for i in range(0, len(combos), size)]
 
 
-def _min_chunks(kind, n_samples, n_candidates):
-    """Chunks a layer's full fits are cut into at least.
-
-    A static kind's chunk of a long record is one pass of large numpy and
-    BLAS operations over all rows, which release the GIL: with at least
-    :data:`_MIN_CHUNKS` of them, threads share a shortlisted layer's fits
-    (one chunk per layer would leave every other worker idle). Only for
-    layers of at least :data:`_PARALLEL_ELEMENTS` candidate-rows, where a
-    chunk's work outweighs its fixed cost; dynamic kinds size their chunks
-    themselves.
-    """
-    if kind.dynamic or n_samples * n_candidates < _PARALLEL_ELEMENTS:
-        return 1
-    return _MIN_CHUNKS
-
-
 def _evaluate(parallel, kind, Z, combos, params, segments):
-    """Outputs of the kept neurons, the columns evaluated in parallel parts.
+    """Outputs of the kept neurons, evaluated in parallel parts.
 
-    Each neuron's output depends on its own parameters only, so the split
-    never changes them; it pays on long records (large GIL-free arrays).
+    Each neuron's output depends on its own inputs and parameters only, so
+    neither the split nor handing a part only the columns it reads changes
+    them. On long records (at least :data:`_PARALLEL_ELEMENTS` neuron-rows)
+    the neurons go to :data:`_EVALUATE_PARTS` tasks: large GIL-free numpy
+    work that threads share.
     """
-    parts = 1 if Z.shape[0] * len(combos) < _PARALLEL_ELEMENTS else _MIN_CHUNKS
+    long = Z.shape[0] * len(combos) >= _PARALLEL_ELEMENTS
+    parts = _EVALUATE_PARTS if long else 1
     bounds = np.linspace(0, len(combos), min(parts, len(combos)) + 1)
     bounds = bounds.round().astype(int)
     outs = parallel(
@@ -289,8 +272,9 @@ def _evaluate(parallel, kind, Z, combos, params, segments):
 
 
 def _evaluate_part(kind, Z, combos, params, segments):
+    cols, pos = np.unique(combos, return_inverse=True)
     with _single_thread(), np.errstate(all="ignore"):
-        return kind.evaluate(Z, combos, params, segments)
+        return kind.evaluate(Z[:, cols], pos.reshape(combos.shape), params, segments)
 
 
 _CONTROLLER = []
@@ -364,12 +348,13 @@ def _screen(
 
     A static kind's screening fit on every ``stride``-th row is a fit on
     those rows alone (rows are independent), so the engine hands the
-    workers just that subsample: a few thousand rows, cheap to send to
-    worker processes, which run the screening's many small numpy calls
-    truly in parallel (threads would serialise on the GIL there). The
+    workers just that subsample, made once per layer: a few thousand rows
+    that stay in cache, where each worker computes at full speed. (Handing
+    every chunk the whole record, to mask all but every ``stride``-th row,
+    made the pass memory-bound: a second thread gained nothing.) The
     criteria are those of ``kind.fit_score(..., row_stride=stride)`` on all
     rows. A dynamic kind needs the whole record (lags, simulation) and
-    screens it with ``row_stride``, with the kind's backend hint.
+    screens it with ``row_stride``.
     """
     everyone = np.arange(len(combos))
     stride = kind.screen_stride(n_train, combos.shape[1])
@@ -381,7 +366,7 @@ def _screen(
     if not kind.dynamic:
         rows = slice(None, None, stride)
         Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
-        segments, stride, prefer = np.array([0, len(y)], np.intp), 1, "processes"
+        segments, stride = np.array([0, len(y)], np.intp), 1
     # a few tasks per worker: the grouping never changes the criteria
     n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
     bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
@@ -567,9 +552,7 @@ def grow_network(
                 delayed(_score_chunk)(
                     kind, Zl, y, chunk, weight, select, segments, alpha, criterion
                 )
-                for chunk in _chunks(
-                    combos[cand], kind, n, _min_chunks(kind, n, len(cand))
-                )
+                for chunk in _chunks(combos[cand], kind, n)
             )
             params_c = np.concatenate([r[0] for r in results])
             params = np.full((len(combos), params_c.shape[1]), np.nan)

@@ -362,11 +362,10 @@ def test_property_grow_on_odd_inputs(data, n, m, p, criterion, selection, admix)
 def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
     monkeypatch,
 ):
-    # a screened layer (p=3, stride 2: the screening runs in worker processes
-    # on the row subsample), full fits cut into several chunks and the kept
-    # neurons evaluated in parts (thresholds lowered to reach them on small
-    # data): the model is the same for every n_jobs, and screening on the
-    # subsample gives the kind's own row_stride criteria
+    # a screened layer (p=3, stride 2: the screening runs on the row
+    # subsample) and the kept neurons evaluated in parts (threshold lowered
+    # to reach them on small data): the model is the same for every n_jobs,
+    # and screening on the subsample gives the kind's own row_stride criteria
     from gmdh_sklearn import _synthesis
 
     rng = np.random.RandomState(0)
