@@ -141,6 +141,12 @@ def scaling(repeats):
     same = bool(np.array_equal(preds[1], preds[2]))
     print(f"| 1 | {min(times[1]):.3f} | — |")
     print(f"| 2 | {min(times[2]):.3f} | {same} |")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(
+        f"\nn_jobs=2 is {min(times[1]) / min(times[2]):.2f}x faster than n_jobs=1 "
+        f"(load average at the end: {load}; on a loaded machine a second "
+        "worker finds no free core)."
+    )
     print()
 
 

@@ -210,8 +210,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
-        External criterion on the free-run output (``press`` needs a static
-        model and is not offered).
+        External criterion on the free-run output (see
+        :class:`~gmdh_sklearn.GMDHRegressor`); ``"press"`` needs exact
+        leave-one-out residuals, which no dynamic neuron has: a
+        ``ValueError``.
     validation_fraction : float, default=0.3
         Fraction of each sequence, at its end, that forms the selection part.
     max_layers : int, default=5
