@@ -115,8 +115,12 @@ Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
 backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
 (``"threads"`` or ``None`` for joblib's default, processes) is passed to
 ``joblib.Parallel(prefer=...)``; a backend chosen by the caller wins.
-Workers return only ``(params, Q)``; kept neurons are evaluated once in the
-parent to feed the next layer.
+Workers return only ``(params, Q)``. A screening pass of a static kind
+(``kind.dynamic`` false) gets only its row subsample (rows ``::stride``,
+taken once per layer; the criteria equal ``row_stride=stride`` on all rows),
+grouped into two tasks per worker; on long records the kept neurons are
+evaluated in :data:`_EVALUATE_PARTS` parts, each on the columns it reads
+(the outputs do not depend on the split).
 
 Parameters are not validated here: the estimators do it once
 (:class:`gmdh_sklearn._base._BaseGMDH`) and the engine trusts them.
