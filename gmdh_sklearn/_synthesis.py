@@ -118,7 +118,7 @@ backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
 Workers return only ``(params, Q)``. A screening pass of a static kind
 (``kind.dynamic`` false) gets only its row subsample (rows ``::stride``,
 taken once per layer; the criteria equal ``row_stride=stride`` on all rows),
-grouped into two tasks per worker; on long records the kept neurons are
+in worker processes, two tasks per worker; on long records the kept neurons are
 evaluated in :data:`_EVALUATE_PARTS` parts, each on the columns it reads
 (the outputs do not depend on the split).
 
@@ -352,13 +352,14 @@ def _screen(
 
     A static kind's screening fit on every ``stride``-th row is a fit on
     those rows alone (rows are independent), so the engine hands the
-    workers just that subsample, made once per layer: a few thousand rows
-    that stay in cache, where each worker computes at full speed. (Handing
-    every chunk the whole record, to mask all but every ``stride``-th row,
-    made the pass memory-bound: a second thread gained nothing.) The
-    criteria are those of ``kind.fit_score(..., row_stride=stride)`` on all
-    rows. A dynamic kind needs the whole record (lags, simulation) and
-    screens it with ``row_stride``.
+    workers just that subsample, taken once per layer: a few thousand rows,
+    cheap to send to worker processes. Processes, not the kind's threads:
+    on so few rows the pass is thousands of small numpy calls that hold the
+    GIL between them, and with threads ``n_jobs=2`` was slower than
+    ``n_jobs=1`` (``benchmarks/results/static.md``). The criteria are those
+    of ``kind.fit_score(..., row_stride=stride)`` on all rows. A dynamic
+    kind needs the whole record (lags, simulation) and screens it with
+    ``row_stride`` and its own backend hint.
     """
     everyone = np.arange(len(combos))
     stride = kind.screen_stride(n_train, combos.shape[1])
@@ -370,7 +371,7 @@ def _screen(
     if not kind.dynamic:
         rows = slice(None, None, stride)
         Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
-        segments, stride = np.array([0, len(y)], np.intp), 1
+        segments, stride, prefer = np.array([0, len(y)], np.intp), 1, "processes"
     # a few tasks per worker: the grouping never changes the criteria
     n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
     bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
