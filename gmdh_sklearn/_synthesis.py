@@ -151,6 +151,9 @@ _MAX_CHUNK = 512
 #: Kept neurons x rows from which their evaluation is split (see _evaluate).
 _PARALLEL_ELEMENTS = 1 << 20
 _EVALUATE_PARTS = 4
+#: joblib backend of a static kind's screening pass on its row subsample
+#: (see _screen).
+_STATIC_SCREEN_PREFER = "processes"
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
@@ -371,7 +374,8 @@ def _screen(
     if not kind.dynamic:
         rows = slice(None, None, stride)
         Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
-        segments, stride, prefer = np.array([0, len(y)], np.intp), 1, "processes"
+        segments, stride = np.array([0, len(y)], np.intp), 1
+        prefer = _STATIC_SCREEN_PREFER
     # a few tasks per worker: the grouping never changes the criteria
     n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
     bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
