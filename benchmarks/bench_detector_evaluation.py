@@ -79,7 +79,8 @@ def main():
     cfg = B.BenchmarkConfig(n_jobs=args.n_jobs)
     if args.plant_noise:
         # the networks of `gmdh-damadics --plant-noise`
-        cfg.noise, cfg.excitation, cfg.degree = "plant", "mixed", 2
+        cfg.noise, cfg.excitation = "plant", "mixed"
+        cfg.detector["estimator__degree"] = 2
     noise = B._noise(cfg)
     t0 = time.perf_counter()
     X, groups = B.identification_data(cfg)

@@ -43,7 +43,7 @@ def _build(quick):
         return BenchmarkConfig(
             n_id_records=3,
             id_duration=1500,
-            max_layers=2,
+            detector={"estimator__max_layers": 2},
             table1=False,
             n_ff_scenarios=2,
             n_jobs=n_jobs,
@@ -59,6 +59,7 @@ def _extra_generator(cfg):
         _concat,
         _purpose_seeds,
         _records,
+        benchmark_detector,
         make_dynamic,
     )
 
@@ -69,7 +70,7 @@ def _extra_generator(cfg):
         make_dynamic(cfg),
         outputs={"F": ["CV", "P1", "P2", "T1"]},
         cv=2,
-        washout=cfg.washout,
+        washout=benchmark_detector(cfg).washout,
         n_jobs=cfg.n_jobs,
     )
     return gen.fit(X, groups=groups)

@@ -16,7 +16,7 @@ API
 criterion="regularity", selection="constant", n_select=10, p=2,
 max_layers=10, tol=0.0, alpha=1e-8, admix_inputs=False, selection_tol=0.1,
 n_jobs=None, random_state=None, verbose=0) -> Network``
-    Grow, select, stop and prune (multilayer iterative algorithm, seed §2).
+    Grow, select, stop and prune (multilayer iterative algorithm, §2 of [1]_).
 ``predict_network(network, kind, Z, segments=None) -> ndarray (n_samples,)``
     Output of the network's output neuron, evaluating the kept neurons
     layer by layer.
@@ -55,7 +55,7 @@ Algorithm (one layer)
    squares with the weight ``train_weight``) and scored by the external
    criterion ``Q`` (lower is better):
 
-   * ``"regularity"`` (seed §4): ``Q = sum_k s_k (y_k - yhat_k)^2`` with
+   * ``"regularity"`` (§4 of [1]_): ``Q = sum_k s_k (y_k - yhat_k)^2`` with
      ``s = select_mask`` (the selection part, weights allowed) and ``yhat``
      the output of the neuron fitted with weights ``w = train_weight``.
      For dynamic kinds ``yhat`` is the free-run simulation.
@@ -92,14 +92,14 @@ Algorithm (one layer)
 
    Kept neurons are ordered best first.
 
-Stopping (seed eqs. 5-6): ``Q_min(l)`` is the layer's best criterion. Layer
+Stopping (eqs. 5-6 of [1]_): ``Q_min(l)`` is the layer's best criterion. Layer
 ``l`` improves when ``Q_min(l) < Q_best - tol * |Q_best| - 1e-9 * sum(s y^2)``
 where ``Q_best`` is the best ``Q_min`` so far (the last term treats criteria
 within rounding error or ridge bias of an exact fit as equal; ``s`` is the
 scoring weight). Growth stops at the first layer that does not improve (or has no
 admissible candidate), or after ``max_layers``. The output neuron is the
 best neuron of the last improving layer, and pruning keeps only the neurons
-that feed it (seed Fig. 3).
+that feed it (Fig. 3 of [1]_).
 
 Cost guard: the candidate count of a layer is known before it is built
 (:func:`n_candidates`). Layer 1 holding more than :data:`MAX_CANDIDATES`
@@ -115,10 +115,20 @@ Parallelism: candidates are cut into chunks of ``kind.chunk_size(n, q)``
 backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
 (``"threads"`` or ``None`` for joblib's default, processes) is passed to
 ``joblib.Parallel(prefer=...)``; a backend chosen by the caller wins.
-Workers return only ``(params, Q)``; kept neurons are evaluated once in the
-parent to feed the next layer.
+Workers return only ``(params, Q)``. A screening pass of a static kind
+(``kind.dynamic`` false) gets only its row subsample (rows ``::stride``,
+taken once per layer; the criteria equal ``row_stride=stride`` on all rows),
+in worker processes, two tasks per worker; on long records the kept neurons are
+evaluated in :data:`_EVALUATE_PARTS` parts, each on the columns it reads
+(the outputs do not depend on the split).
+
+Parameters are not validated here: the estimators do it once
+(:class:`gmdh_sklearn._base._BaseGMDH`) and the engine trusts them.
+
+{references_mrugalski2003}
 """
 
+import itertools
 import math
 import time
 import warnings
@@ -126,14 +136,24 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, effective_n_jobs
 from sklearn.utils import check_random_state
 from threadpoolctl import ThreadpoolController
+
+from ._docs import fill_text
+
+__doc__ = fill_text(__doc__)
 
 CRITERIA = ("regularity", "symmetric_regularity", "press")
 SELECTIONS = ("constant", "optimal", "soft")
 
 _MAX_CHUNK = 512
+#: Kept neurons x rows from which their evaluation is split (see _evaluate).
+_PARALLEL_ELEMENTS = 1 << 20
+_EVALUATE_PARTS = 4
+#: joblib backend of a static kind's screening pass on its row subsample
+#: (see _screen).
+_STATIC_SCREEN_PREFER = "processes"
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
@@ -238,6 +258,32 @@ def _chunks(combos, kind, n_samples):
     return [combos[i : i + size] for i in range(0, len(combos), size)]
 
 
+def _evaluate(parallel, kind, Z, combos, params, segments):
+    """Outputs of the kept neurons, evaluated in parallel parts.
+
+    Each neuron's output depends on its own inputs and parameters only, so
+    neither the split nor handing a part only the columns it reads changes
+    them. On long records (at least :data:`_PARALLEL_ELEMENTS` neuron-rows)
+    the neurons go to :data:`_EVALUATE_PARTS` tasks: large GIL-free numpy
+    work that threads share.
+    """
+    long = Z.shape[0] * len(combos) >= _PARALLEL_ELEMENTS
+    parts = _EVALUATE_PARTS if long else 1
+    bounds = np.linspace(0, len(combos), min(parts, len(combos)) + 1)
+    bounds = bounds.round().astype(int)
+    outs = parallel(
+        delayed(_evaluate_part)(kind, Z, combos[a:b], params[a:b], segments)
+        for a, b in itertools.pairwise(bounds)
+    )
+    return np.hstack(outs)
+
+
+def _evaluate_part(kind, Z, combos, params, segments):
+    cols, pos = np.unique(combos, return_inverse=True)
+    with _single_thread(), np.errstate(all="ignore"):
+        return kind.evaluate(Z[:, cols], pos.reshape(combos.shape), params, segments)
+
+
 _CONTROLLER = []
 
 
@@ -289,23 +335,58 @@ def shortlist_size(n_select):
     return 2 * n_select + _SHORTLIST_MARGIN
 
 
+def _score_chunks(kind, Z, y, chunks, weight, select, segments, alpha, stride):
+    """Screening criteria of several chunks (one task), in chunk order."""
+    return np.concatenate(
+        [
+            _score_chunk(
+                kind, Z, y, c, weight, select, segments, alpha, "regularity", stride
+            )[1]
+            for c in chunks
+        ]
+    )
+
+
 def _screen(
-    parallel, kind, Z, y, combos, weight, select, segments, alpha, criterion,
+    n_jobs, kind, Z, y, combos, weight, select, segments, alpha, criterion,
     n_train, n_select,
 ):
-    """Indices of the candidates to score in full, in candidate order."""
+    """Indices of the candidates to score in full, in candidate order.
+
+    A static kind's screening fit on every ``stride``-th row is a fit on
+    those rows alone (rows are independent), so the engine hands the
+    workers just that subsample, taken once per layer: a few thousand rows,
+    cheap to send to worker processes. Processes, not the kind's threads:
+    on so few rows the pass is thousands of small numpy calls that hold the
+    GIL between them, and with threads ``n_jobs=2`` was slower than
+    ``n_jobs=1`` (``benchmarks/results/static.md``). The criteria are those
+    of ``kind.fit_score(..., row_stride=stride)`` on all rows. A dynamic
+    kind needs the whole record (lags, simulation) and screens it with
+    ``row_stride`` and its own backend hint.
+    """
     everyone = np.arange(len(combos))
     stride = kind.screen_stride(n_train, combos.shape[1])
     keep = shortlist_size(n_select)
     if stride <= 1 or criterion == "press" or len(combos) <= keep:
         return everyone
-    results = parallel(
-        delayed(_score_chunk)(
-            kind, Z, y, chunk, weight, select, segments, alpha, criterion, stride
+    chunks = _chunks(combos, kind, len(y))
+    prefer = getattr(kind, "parallel_prefer", None)
+    if not kind.dynamic:
+        rows = slice(None, None, stride)
+        Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
+        segments, stride = np.array([0, len(y)], np.intp), 1
+        prefer = _STATIC_SCREEN_PREFER
+    # a few tasks per worker: the grouping never changes the criteria
+    n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
+    bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
+    with Parallel(n_jobs=n_jobs, prefer=prefer) as parallel:
+        results = parallel(
+            delayed(_score_chunks)(
+                kind, Z, y, chunks[a:b], weight, select, segments, alpha, stride
+            )
+            for a, b in itertools.pairwise(bounds)
         )
-        for chunk in _chunks(combos, kind, len(y))
-    )
-    crit = np.concatenate([r[1] for r in results])
+    crit = np.concatenate(results)
     finite = np.flatnonzero(np.isfinite(crit))
     if finite.size == 0:
         return everyone
@@ -336,15 +417,6 @@ def select_neurons(crit, selection, n_select, rng, selection_tol=0.1):
 
 # --------------------------------------------------------------------------
 # growth
-
-
-def _check_weights(w, n, name):
-    w = np.asarray(w, dtype=np.float64)
-    if w.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"{name} must be finite and non-negative")
-    return w
 
 
 def grow_network(
@@ -398,6 +470,15 @@ def grow_network(
     Returns
     -------
     network : Network
+
+    Notes
+    -----
+    The parameters are taken as validated: the estimators check them once
+    (``_parameter_constraints``, :class:`gmdh_sklearn._base._BaseGMDH`),
+    including that ``criterion="press"`` is used only with a kind that
+    ``supports_press``. What is checked here depends on the data: the
+    shapes, an empty selection part, too few samples for a neuron, a layer
+    without an admissible neuron.
     """
     Z = np.asarray(Z, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -406,34 +487,11 @@ def grow_network(
     n, m = Z.shape
     if y.shape != (n,):
         raise ValueError(f"y must have shape ({n},), got {y.shape}")
-    if criterion not in CRITERIA:
-        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
-    if selection not in SELECTIONS:
-        raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
-    if criterion == "press" and not kind.supports_press:
-        raise ValueError(
-            f"criterion='press' needs exact leave-one-out residuals, which the "
-            f"{kind.name!r} neuron does not have; use criterion='regularity' or "
-            "'symmetric_regularity'"
-        )
-    for name, value, low in (("n_select", n_select, 1), ("p", p, 1)):
-        if int(value) != value or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if int(max_layers) != max_layers or max_layers < 1:
-        raise ValueError(f"max_layers must be an integer >= 1, got {max_layers!r}")
-    nonneg = {"tol": tol, "alpha": alpha, "selection_tol": selection_tol}
-    for name, value in nonneg.items():
-        if not np.isfinite(value) or value < 0:
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    weight = _check_weights(train_weight, n, "train_weight")
+    weight = np.asarray(train_weight, dtype=np.float64)
     if criterion == "press":
         select = np.zeros(n)
     else:
-        if select_mask is None:
-            raise ValueError(
-                f"criterion={criterion!r} needs a selection part (select_mask)"
-            )
-        select = _check_weights(select_mask, n, "select_mask")
+        select = np.asarray(select_mask, dtype=np.float64)
         if not np.any(select > 0):
             raise ValueError(
                 "the selection part is empty: increase validation_fraction, "
@@ -496,7 +554,7 @@ def grow_network(
                     )
                 break
             cand = _screen(
-                parallel, kind, Zl, y, combos, weight, select, segments, alpha,
+                n_jobs, kind, Zl, y, combos, weight, select, segments, alpha,
                 criterion, n_train, n_select,
             )
             results = parallel(
@@ -553,10 +611,9 @@ def grow_network(
                 if n_prev == 0:
                     break
                 kept = kept[:n_prev]  # best first
-                with _single_thread(), np.errstate(all="ignore"):
-                    prev_out = kind.evaluate(
-                        Zl, combos[kept], params[kept], segments
-                    )
+                prev_out = _evaluate(
+                    parallel, kind, Zl, combos[kept], params[kept], segments
+                )
     return Network(
         layers=_prune(grown[:best_layer]),
         layer_criteria=np.asarray(layer_criteria),

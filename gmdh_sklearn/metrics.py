@@ -14,6 +14,8 @@ Two families of scores, both computed on sampled binary detection decisions:
 Point-adjusted F1 (one alarm anywhere in an event marks the whole event as
 detected, point by point) is deliberately not offered: it rewards random
 detectors.
+
+{references_dablib_bartys2006}
 """
 
 from dataclasses import asdict, dataclass, field
@@ -24,7 +26,10 @@ from sklearn.metrics import make_scorer
 from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 from sklearn.utils.validation import check_consistent_length, column_or_1d
 
+from ._docs import fill_text
 from ._segments import check_groups, segment_ids
+
+__doc__ = fill_text(__doc__)
 
 __all__ = [
     "DetectionIndices",

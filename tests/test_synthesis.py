@@ -8,9 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from sklearn.base import clone
 
+from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
 from gmdh_sklearn._neurons import NeuronKind
-from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron, TanhNeuron
+from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron
 from gmdh_sklearn._synthesis import (
     Network,
     candidate_combos,
@@ -174,8 +176,6 @@ def test_press_uses_all_data_and_loo(friedman):
     combo = net.layers[0].sources[0][:, 1][None, :]
     loo = kind.loo_residuals(Z, y, combo, w, None, 1e-8)[:, 0]
     assert net.output_criterion == pytest.approx(loo @ loo, rel=1e-8)
-    with pytest.raises(ValueError, match="press"):
-        grow_network(Z, y, TanhNeuron(), train_weight=w, criterion="press")
 
 
 @pytest.mark.parametrize("admix", [False, True])
@@ -263,6 +263,21 @@ def test_generic_kind_and_segments_pass_through(friedman):
     )
 
 
+def test_parameters_are_checked_once_by_the_estimators(friedman):
+    # the engine trusts its parameters; the estimators' constraints and
+    # _BaseGMDH's checks reject bad ones before any work
+    Z, y = friedman
+    for est in (GMDHRegressor(), DynamicGMDHRegressor(n_d=1)):
+        for bad in ({"criterion": "aic"}, {"selection": "best"}, {"alpha": -1.0},
+                    {"tol": -1.0}, {"n_select": 0}, {"max_layers": 0}):
+            with pytest.raises(ValueError, match=next(iter(bad))):
+                clone(est).set_params(**bad).fit(Z[:200], y[:200])
+    with pytest.raises(ValueError, match="criterion='press' is not available"):
+        GMDHRegressor(neuron="tanh", criterion="press").fit(Z, y)
+    with pytest.raises(ValueError, match="criterion='press' is not available"):
+        DynamicGMDHRegressor(criterion="press").fit(Z[:200], y[:200])
+
+
 def test_errors_say_what_to_change(friedman):
     Z, y = friedman
     w, s = _split(len(y))
@@ -275,22 +290,6 @@ def test_errors_say_what_to_change(friedman):
     with pytest.raises(ValueError, match="selection part is empty"):
         grow_network(Z, y, QuadraticNeuron(), train_weight=w,
                      select_mask=np.zeros(len(y)))
-    with pytest.raises(ValueError, match="select_mask"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w)
-    with pytest.raises(ValueError, match="criterion"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     criterion="aic")
-    with pytest.raises(ValueError, match="selection"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     selection="best")
-    with pytest.raises(ValueError, match="alpha must be"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     alpha=-1.0)
-    with pytest.raises(ValueError, match="tol must be"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
-                     tol=np.nan)
-    with pytest.raises(ValueError, match="non-negative"):
-        grow_network(Z, y, QuadraticNeuron(), train_weight=-w, select_mask=s)
     with pytest.raises(ValueError, match="shape"):
         grow_network(Z, y[:-1], QuadraticNeuron(), train_weight=w, select_mask=s)
     net = grow_network(Z, y, QuadraticNeuron(), train_weight=w, select_mask=s,
@@ -358,3 +357,31 @@ def test_property_grow_on_odd_inputs(data, n, m, p, criterion, selection, admix)
     assert pred.shape == (n,) and np.all(np.isfinite(pred))
     assert 1 <= net.n_layers <= 3 and net.layers[-1].n_neurons == 1
     assert np.all(np.isfinite(net.layer_criteria))
+
+
+def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
+    monkeypatch,
+):
+    # a screened layer (p=3, stride 2: the screening runs on the row
+    # subsample) and the kept neurons evaluated in parts (threshold lowered
+    # to reach them on small data): the model is the same for every n_jobs,
+    # and screening on the subsample gives the kind's own row_stride criteria
+    from gmdh_sklearn import _synthesis
+
+    rng = np.random.RandomState(0)
+    X = rng.uniform(-1, 1, size=(6000, 8))
+    y = X[:, 0] * X[:, 3] - X[:, 5] ** 2 * X[:, 1] + 0.05 * rng.normal(size=6000)
+    monkeypatch.setattr(_synthesis, "_PARALLEL_ELEMENTS", 1000)
+    fits = [GMDHRegressor(p=3, n_select=4, max_layers=3, n_jobs=n, random_state=0)
+            .fit(X, y) for n in (1, 2)]
+    np.testing.assert_array_equal(fits[0].predict(X), fits[1].predict(X))
+    assert fits[0].network_.history[0]["n_candidates"] == comb(8, 3)
+    kind, w = QuadraticNeuron(), np.r_[np.ones(4000), np.zeros(2000)]
+    Z, s = (X - X.mean(0)) / X.std(0), 1.0 - w
+    combos = _synthesis.candidate_combos(8, 3)
+    seg = np.array([0, 6000])
+    kept = _synthesis._screen(None, kind, Z, y, combos, w, s, seg, 1e-4,
+                              "regularity", 4000, 4)
+    _, sse = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-4, row_stride=2)
+    best = np.sort(np.argsort(sse[0], kind="stable")[: _synthesis.shortlist_size(4)])
+    np.testing.assert_array_equal(kept, best)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._tables import MODES, n_detected, to_markdown
+from ._tables import MODE_CODES, n_detected, to_markdown
 
 
 def _startup_sentence():
@@ -23,15 +23,15 @@ def _startup_sentence():
     )
 
 #: Why scenarios stay below the noise, from the fault effects measured with a
-#: faithful DABLib simulation in the DGen setting (MODEL.md §9.2) and the
-#: fault formulas (§4). Used to annotate undetected scenarios in the report.
+#: faithful DABLib simulation in the DGen setting (this simulator) and the
+#: fault formulas of DABLib v1.22. Used to annotate undetected scenarios in the report.
 EFFECT_NOTES = {
     "f14": "invisible by construction: only the extended output Ps' changes "
-    "(MODEL §3.7)",
-    "f8": "effect below the noise in DABLib v1.22 (ΔX', ΔF' ≈ 2e-4 for B, MODEL §9.2)",
-    "f12": "small: ΔX' ≈ −0.012, ΔF' ≈ +0.019 for B (MODEL §9.2); S/M smaller still",
-    "f11": "small: ΔX' ≈ +0.011, ΔF' ≈ −0.012 for B (MODEL §9.2)",
-    "f1": "S only cuts the top of the CV cycle (ΔX' mean abs 0.007, MODEL §9.2)",
+    "(DABLib v1.22)",
+    "f8": "effect below the noise in DABLib v1.22 (ΔX', ΔF' ≈ 2e-4 for B)",
+    "f12": "small: ΔX' ≈ −0.012, ΔF' ≈ +0.019 for B; S/M smaller still",
+    "f11": "small: ΔX' ≈ +0.011, ΔF' ≈ −0.012 for B",
+    "f1": "S only cuts the top of the CV cycle (ΔX' mean abs 0.007)",
     "f5": "F' drops by at most 5 % of the flow (Fv(1 − 0.05 fs)), hidden when F' is "
     "clipped at 1",
     "f9": "tiny air leak (0.1·fs·2e-6·√Ps kg/s) that the positioner compensates",
@@ -55,16 +55,18 @@ def summary_lines(result):
     lines.append(
         f"False detection rate on {s['n_ff_scenarios']} fault-free validation "
         "scenarios "
-        f"(DD incl. {cfg.alarm_hold}-s hold, t_on…t_hor): {100 * fdr:.2f} % "
+        f"(DD incl. {result.detector.alarm_hold}-s hold, t_on…t_hor): "
+        f"{100 * fdr:.2f} % "
         f"({s['n_false_detections']} false detections; pre-fault zones of the "
         f"scenarios: {100 * s.get('pre_fault_rate', np.nan):.2f} %)  [bar ≤ 1 %: "
         f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
     )
     n, nd, seed_n = s["n_scenarios"], s["n_detected"], s["seed_detected_same_scenarios"]
     lines.append(
-        f"Detected scenarios: {nd} of {n} (seed paper: {seed_n} of the same {n})"
+        f"Detected scenarios: {nd} of {n} (Mrugalski et al. 2003: {seed_n} of the "
+        f"same {n})"
         + (
-            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; seed 31]"
+            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; Mrugalski et al. 31]"
             if n == 44
             else ""
         )
@@ -136,13 +138,13 @@ def table1_markdown(t1):
     view = t1.set_index(["model", "output"])[["SSE_t", "SSE_v", "n_t", "n_v", "fit_s"]]
     view = view.reset_index()
     view.index = view.pop("model")
-    return to_markdown(view, "model")
+    return to_markdown(view, index_name="model")
 
 
 def table2_markdown(result):
-    """Our Table 2 beside the seed's: cells ``ours | seed``."""
+    """Our Table 2 beside the published one (columns ``seed S`` … ``seed I``)."""
     comp = result.comparison.copy()
-    return to_markdown(comp, "fault")
+    return to_markdown(comp, index_name="fault")
 
 
 def undetected_markdown(result):
@@ -153,7 +155,7 @@ def undetected_markdown(result):
         return "All scenarios run were detected."
     lines = [
         "| scenario | r_F: fault (fault-free) | r_X: fault (fault-free) | verdict | "
-        "why (MODEL.md) |",
+        "why |",
         "| --- | --- | --- | --- | --- |",
     ]
     for _, r in nd.iterrows():
@@ -197,7 +199,7 @@ def scenario_markdown(result):
     ]
     df = result.scenarios[[c for c in cols if c in result.scenarios.columns]].copy()
     df.index = [f"{i + 1}" for i in range(len(df))]
-    return to_markdown(df, "#")
+    return to_markdown(df, index_name="#")
 
 
 def write_figures(result, out):
@@ -251,7 +253,7 @@ def write_figures(result, out):
         plt.close(ax.figure)
         names.append("table3_confusion.png")
     d = DetectionTableDisplay(
-        result.table2, reference=result.seed_table2, modes=MODES
+        result.table2, reference=result.seed_table2, modes=MODE_CODES
     ).plot(
         titles=(
             f"gmdh-sklearn ({n_detected(result.table2)} detected)",
@@ -327,17 +329,18 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "## Table 1 — SSE on training (SSE_t) and validation (SSE_v) data",
         "",
         "Output scaled to [−0.8, 0.8] by the training range; free-run (parallel-model) "
-        "outputs; first 20 s of each record dropped. Seed paper: MLP 0.191 / 0.650, "
+        "outputs; first 20 s of each record dropped. Mrugalski et al. (2003): "
+        "MLP 0.191 / 0.650, "
         "static "
         "GMDH 0.231 / 0.259, dynamic GMDH 0.163 / 0.166 (real data, other sample "
         "sizes).",
         "",
         table1_markdown(result.table1),
         "",
-        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: the "
-        "seed paper)",
+        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
+        "Mrugalski, Arinton & Korbicz 2003)",
         "",
-        f"Detected: this package {n_detected(result.table2)}, seed paper "
+        f"Detected: this package {n_detected(result.table2)}, Mrugalski et al. "
         f"{result.summary['seed_detected_same_scenarios']} (of the scenarios run). "
         "Blank = DGen defines no such scenario.",
         "",
@@ -364,7 +367,7 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         "## Fault-free validation scenarios",
         "",
-        to_markdown(result.validation, "#"),
+        to_markdown(result.validation, index_name="#"),
         "",
     ]
     if getattr(result, "isolation", None) is not None:
@@ -450,15 +453,16 @@ def setup_lines(result):
         "scenarios run on the DGen sines, so the residual generators are identified "
         "in that operating regime; the records differ by their noise seeds (master "
         f"seed {cfg.random_state}). " + _startup_sentence(),
-        "- Models (seed §4): F = r_F(X, P1, P2, T1) and X = r_X(CV, P1, P2, T1), one "
+        "- Models (as in Mrugalski et al. 2003, §4): F = r_F(X, P1, P2, T1) and "
+        "X = r_X(CV, P1, P2, T1), one "
         f"clone each of `{est}`.",
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
-        f"{cfg.statistic!r}, band={cfg.band!r}, calibration={cfg.calibration!r}, "
-        f"block_length={cfg.block_length}, false_alarm_rate={cfg.false_alarm_rate:g}, "
-        f"min_alarm_duration={cfg.min_alarm_duration}, alarm_hold={cfg.alarm_hold}, "
-        f"threshold_scale={cfg.threshold_scale:g})`"
-        + (f", EWMA window {cfg.window} s" if cfg.statistic == "ewma" else "")
-        + (f", CUSUM drift {cfg.drift:g} scales" if cfg.statistic == "cusum" else "")
+        f"{det.statistic!r}, band={det.band!r}, calibration={det.calibration!r}, "
+        f"block_length={det.block_length}, false_alarm_rate={det.false_alarm_rate:g}, "
+        f"min_alarm_duration={det.min_alarm_duration}, alarm_hold={det.alarm_hold}, "
+        f"threshold_scale={det.threshold_scale:g})`"
+        + (f", EWMA window {det.window} s" if det.statistic == "ewma" else "")
+        + (f", CUSUM drift {det.drift:g} scales" if det.statistic == "cusum" else "")
         + ". One cross-validation pass "
         f"({det.calibration_.get('n_folds', '?')} folds of whole records, washout "
         f"{det.washout_} samples); per-residual thresholds calibrated jointly on "
@@ -466,11 +470,11 @@ def setup_lines(result):
         f"{det.calibration_.get('n_scores', '?')} out-of-fold windows "
         f"(rank {det.calibration_.get('rank', '?')}"
         + ("" if det.calibration_.get("exact", True) else ": too few, max used")
-        + f"): at most a {cfg.false_alarm_rate:g} chance of a false alarm of the "
-        f"whole detector per {cfg.block_length}-s window. "
+        + f"): at most a {det.false_alarm_rate:g} chance of a false alarm of the "
+        f"whole detector per {det.block_length}-s window. "
         + f"Bands: {thr}.",
-        f"- Alarms: exceedance for {cfg.min_alarm_duration} consecutive samples, held "
-        f"for {cfg.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
+        f"- Alarms: exceedance for {det.min_alarm_duration} consecutive samples, held "
+        f"for {det.alarm_hold} s (`alarm_hold`, one DGen set-point period). Decision "
         "DD = `detector.predict(X) == -1`.",
         "- Detected: DD has a rising edge in [t_from, t_hor) after which it stays high "
         "up to t_hor (PICalc's last rising edge starts a permanent detection). "
