@@ -22,6 +22,8 @@ from sklearn.utils.validation import (
 )
 
 from . import _bands
+from ._base import store_params
+from ._docs import fill_doc
 from ._residuals import ResidualGenerator
 from ._segments import check_groups, position_in_segment, segment_ids
 from ._thresholds import (
@@ -58,6 +60,7 @@ def _fit_fold(generator, X, names, segment_of, train, test):
     return gen, resid
 
 
+@fill_doc
 class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     """Residual-based fault detector with cross-validated per-residual thresholds.
 
@@ -289,22 +292,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         scale="mad",
         n_jobs=None,
     ):
-        self.estimator = estimator
-        self.outputs = outputs
-        self.cv = cv
-        self.false_alarm_rate = false_alarm_rate
-        self.calibration = calibration
-        self.block_length = block_length
-        self.statistic = statistic
-        self.band = band
-        self.window = window
-        self.drift = drift
-        self.threshold_scale = threshold_scale
-        self.min_alarm_duration = min_alarm_duration
-        self.alarm_hold = alarm_hold
-        self.washout = washout
-        self.scale = scale
-        self.n_jobs = n_jobs
+        store_params(self, locals())
 
     # ------------------------------------------------------------------ fit
     def _generator(self):
@@ -793,10 +781,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         ``band="adaptive"`` ``thresholds_`` times the predicted local scale
         (relative to the global one) at each sample.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -827,10 +812,10 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
+        {X_signals}
         y : array-like of shape (n_samples,), default=None
             Fault labels (see ``fit``).
-        groups : array-like of shape (n_samples,), default=None
+        {groups}
 
         Returns
         -------
@@ -843,8 +828,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        input_features : array-like of str, default=None
-            Only validated against the fitted column names.
+        {input_features}
 
         Returns
         -------
@@ -856,10 +840,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def evaluate(self, X, groups=None):
         """Filtered statistic of every residual: what the alarms compare.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -875,10 +856,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         ``-max_j f_j / statistic_thresholds_[j]`` of the filtered statistics
         ``f_j`` (:meth:`evaluate`): below ``-1`` some residual alarms.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -892,10 +870,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def decision_function(self, X, groups=None):
         """``score_samples(X) - offset_``: negative = alarm.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -906,10 +881,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def predict(self, X, groups=None):
         """Alarms: -1 where a fault is detected, +1 where normal.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -922,9 +894,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
+        {X_signals}
         y : array-like of shape (n_samples,), default=None
-        groups : array-like of shape (n_samples,), default=None
+        {groups}
 
         Returns
         -------
@@ -938,10 +910,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Residual ``j`` alarms where its filtered statistic exceeds
         ``statistic_thresholds_[j]``; ``predict`` alarms where any does.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------

@@ -40,6 +40,9 @@ groups : array-like of shape (n_samples,), default=None
     Experiment label of each row. Each run of equal consecutive labels is a
     separate sequence: the simulation restarts from rest at its first row
     (no state crosses a boundary). ``None``: one sequence.""",
+    "input_features": """\
+input_features : array-like of str, default=None
+    Only validated against the names of the columns seen in ``fit``.""",
     "sample_weight_score": """\
 sample_weight : array-like of shape (n_samples,), default=None
     Weights of the samples in the R².""",

@@ -14,6 +14,8 @@ from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ._base import store_params
+from ._docs import fill_doc
 from ._segments import bounds_to_ids, check_groups, position_in_segment, segment_bounds
 
 __all__ = ["FaultIsolator"]
@@ -154,6 +156,7 @@ def _py(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
+@fill_doc
 class FaultIsolator(ClassifierMixin, BaseEstimator):
     """Fault isolation: which fault, from windows of residuals and inputs.
 
@@ -331,17 +334,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         ok_label="auto",
         random_state=None,
     ):
-        self.detector = detector
-        self.classifier = classifier
-        self.residual_generators = residual_generators
-        self.windows = windows
-        self.smoothing = smoothing
-        self.merge_threshold = merge_threshold
-        self.max_diagnosis_size = max_diagnosis_size
-        self.cv = cv
-        self.train_stride = train_stride
-        self.ok_label = ok_label
-        self.random_state = random_state
+        store_params(self, locals())
 
     # ------------------------------------------------------------- helpers
     def _check_windows(self):
@@ -605,10 +598,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
 
         Outside alarms the probability of ``ok_label`` is 1.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -620,10 +610,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     def predict(self, X, groups=None):
         """Most probable class inside the declared diagnosis, per sample.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -637,10 +624,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     def predict_diagnosis(self, X, groups=None):
         """Declared elementary diagnosis per sample, labels joined by ``|``.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -657,9 +641,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
+        {X_signals}
         y : array-like of shape (n_samples,)
-        groups : array-like of shape (n_samples,), default=None
+        {groups}
         sample_weight : array-like of shape (n_samples,), default=None
 
         Returns

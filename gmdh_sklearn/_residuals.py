@@ -20,6 +20,8 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from ._base import store_params
+from ._docs import fill_doc
 from ._segments import check_groups, ids_to_bounds, segment_pairs
 
 __all__ = ["ResidualGenerator"]
@@ -87,6 +89,7 @@ def _predict_one(model, X, groups, routed):
     return pred
 
 
+@fill_doc
 class ResidualGenerator(TransformerMixin, BaseEstimator):
     """Models of measured outputs from their inputs; returns named residuals.
 
@@ -164,9 +167,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
     __metadata_request__transform: ClassVar[dict] = {"groups": True}
 
     def __init__(self, estimator=None, outputs=None, *, n_jobs=None):
-        self.estimator = estimator
-        self.outputs = outputs
-        self.n_jobs = n_jobs
+        store_params(self, locals())
 
     # ---------------------------------------------------------- columns
     def _column_names(self):
@@ -377,10 +378,10 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
+        {X_signals}
         y : None
             Ignored.
-        groups : array-like of shape (n_samples,), default=None
+        {groups}
 
         Returns
         -------
@@ -393,8 +394,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        input_features : array-like of str, default=None
-            Only validated against the fitted column names.
+        {input_features}
 
         Returns
         -------
