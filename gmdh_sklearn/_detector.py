@@ -133,7 +133,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Window length (samples) of the block-maximum calibration; incomplete
         windows at the end of a held-out segment are not used.
     statistic : {"instant", "ewma", "cusum"}, default="instant"
-        Residual evaluation, see above. ``"instant"`` is the seed's test;
+        Residual evaluation, see above. ``"instant"`` is the test of [1]_;
         the benchmark (:func:`gmdh_sklearn.damadics.benchmark_detector`)
         selects its own by measurement, see its report.
     band : {"constant", "adaptive"}, default="constant"
@@ -228,6 +228,8 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     filtered statistics ``f_j``, so ``predict`` alarms exactly where
     ``decision_function < 0`` and where some residual alarms in
     ``predict_residual_alarms``.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -905,7 +907,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         return self.fit(X, y, groups=groups).predict(X, groups=groups)
 
     def predict_residual_alarms(self, X, groups=None):
-        """Which residual fired: per-residual alarms (the seed's DM_F / DM_X).
+        """Which residual fired: per-residual alarms (DM_F / DM_X of [1]_).
 
         Residual ``j`` alarms where its filtered statistic exceeds
         ``statistic_thresholds_[j]``; ``predict`` alarms where any does.

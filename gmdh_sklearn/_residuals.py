@@ -113,7 +113,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
         Which columns of ``X`` are measured outputs, and the inputs of each
         model:
 
-        - ``dict`` ``{output: [input, ...]}``, e.g. the seed's
+        - ``dict`` ``{output: [input, ...]}``, e.g. the structure of [1]_
           ``{"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}``;
           the residual is named after the output;
         - ``dict`` ``{name: (output, [input, ...])}``: a *named* residual,
@@ -140,6 +140,8 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
     n_features_in_ : int
     feature_names_in_ : ndarray of shape (n_features_in_,)
         Column names of ``X`` if it was a DataFrame with string names.
+
+    {references_mrugalski2003}
 
     Examples
     --------

@@ -1,7 +1,7 @@
 """The DAMADICS actuator (DABLib v1.22 ``Act``): a numba-compiled kernel.
 
-The model is MODEL.md §3, block by block; the step structure is Simulink's
-(§3.0): fixed-step RK4 with h = 2.5 ms over the six continuous states
+The model is DABLib's actuator block by block [1]_; the step structure is
+Simulink's: fixed-step RK4 with h = 2.5 ms over the six continuous states
 (rod position, rod velocity, air mass, absolute chamber pressure, two
 set-point filter states). What Simulink computes in the output phase of a
 major step and holds -- the ``Memory`` feedbacks (rod position X for the
@@ -19,6 +19,8 @@ Private module: :func:`_advance` integrates a block of steps for several
 *lanes* (independent actuators sharing the same input signals, e.g. the
 Step-I scenarios, which all use the DGen sines) and records the raw physical
 signals at every 1-s sample. Transducers and noise are applied by the caller.
+
+{references_dablib_bartys2006}
 """
 
 from __future__ import annotations
@@ -27,6 +29,10 @@ import math
 
 import numpy as np
 from numba import njit
+
+from .._docs import fill_text
+
+__doc__ = fill_text(__doc__)
 
 # --- integration -------------------------------------------------------------
 H = 0.0025  # fixed step of ode4, s (mandatory in DABLib)

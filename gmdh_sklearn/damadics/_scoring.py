@@ -30,6 +30,7 @@ named.
 
 import numpy as np
 
+from .._docs import fill_doc
 from ._tables import detection_label
 
 
@@ -79,6 +80,7 @@ def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
     return float(t[k]) if dd[k:][zone[k:]].all() else None
 
 
+@fill_doc
 def score_residual_alarms(
     alarms,
     time,
@@ -102,7 +104,7 @@ def score_residual_alarms(
     time : array-like of float
         Time stamps (s).
     t_on, t_from, t_hor : float
-        Benchmark zones (MODEL.md §5.3).
+        Benchmark zones of the DAMADICS performance indices [1]_.
     indices : callable, optional
         ``indices(dd, time, fault_strength, t_on, t_from, t_hor) -> dict``
         computing the DAMADICS indices of the decision (``t_dt``, ``r_fd``,
@@ -126,6 +128,10 @@ def score_residual_alarms(
         detect), ``t_edge`` (time of the permanent detection edge or NaN),
         ``dd`` (the combined decision, bool array), and the indices.
 
+    References
+    ----------
+    .. [1] {ref_bartys2006}
+
     Examples
     --------
     >>> import numpy as np
@@ -135,6 +141,7 @@ def score_residual_alarms(
     >>> r = score_residual_alarms(a, t, 2, 10, 20)
     >>> r["label"], r["t_edge"]  # X never alarmed: F alone is credited
     ('DM_F', 12.0)
+
     """
     t = np.asarray(time, dtype=float).ravel()
     names = list(alarms)
