@@ -2,6 +2,11 @@
 
 ``python3 -m pytest -m "not slow"`` is the quick loop; the default run (and CI)
 runs everything.
+
+Layout: ``tests/core/`` tests the estimators, kernels, metrics and plots;
+``tests/damadics/`` the simulator, scenarios, benchmark and CLI; the files
+here cut across both (bad input, property-based fuzzing, distributed runs,
+the examples and the README).
 """
 
 from pathlib import Path
