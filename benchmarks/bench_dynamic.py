@@ -290,57 +290,56 @@ def scaling():
 DAMADICS_WASHOUT = 60
 
 
-def damadics_mixed(n_jobs=2):
+def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
     """Leave-one-record-out free run on the benchmark's mixed records.
 
     The ten ``excitation="mixed"`` identification records of the DAMADICS
-    benchmark (``BenchmarkConfig(excitation="mixed")``: DGen records and
-    random CV-step records alternating, 3300 s each); for each record, the
-    benchmark's network is fitted on the other nine and simulated in free
-    run on it. Errors in units of the output's range over the ten records,
-    after the first ``DAMADICS_WASHOUT`` samples.
+    benchmark (``identification_data(BenchmarkConfig(excitation="mixed",
+    noise=...))``: DGen records and random CV-step records alternating,
+    3300 s each), with DABLib's sensor noise and with the plant-like noise;
+    for each record, the benchmark's network
+    (``benchmark_detector(config).estimator``) is fitted on the other nine
+    and simulated in free run on it. Errors in units of the output's range,
+    after the first ``DAMADICS_WASHOUT`` samples, against the *measured*
+    output (so the plant-like rows include the sensor noise).
     """
-    from gmdh_sklearn.damadics._benchmark import (
-        SEED_OUTPUTS,
-        BenchmarkConfig,
-        _purpose_seeds,
-        _records,
-        make_dynamic,
-    )
+    from gmdh_sklearn.damadics import benchmark_detector, identification_data
+    from gmdh_sklearn.damadics._benchmark import SEED_OUTPUTS, BenchmarkConfig
 
-    config = BenchmarkConfig(excitation="mixed")
-    seeds = _purpose_seeds(config)[0]
-    frames, groups = _records(
-        config.n_id_records, config.id_duration, seeds, config.excitation
-    )
-    model = make_dynamic(config).set_params(n_jobs=n_jobs)
-    print(
-        "\n### DAMADICS, mixed excitation: leave-one-record-out free run\n\n"
-        f"`{model!r}` (the benchmark's residual generator) fitted on 9 of the "
-        "10 `excitation='mixed'` identification records, simulated on the "
-        f"held-out one; errors in units of the output's range, after the first "
-        f"{DAMADICS_WASHOUT} s of the record.\n"
-    )
-    print("| held out | excitation | output | rms error | max abs error | fit [s] |")
-    print("|---:|---|---|---:|---:|---:|")
     result = {}
-    for out, ins in SEED_OUTPUTS.items():
-        U = np.concatenate([f[ins].to_numpy(float) for f in frames])
-        y = np.concatenate([f[out].to_numpy(float) for f in frames])
-        span = y.max() - y.min()
-        rms, worst = [], []
-        for r in range(len(frames)):
-            train = groups != r
-            m = clone(model)
-            t = fit_timed(m, U[train], y[train], groups=groups[train])
-            err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
-            rms.append(float(np.sqrt(np.mean(err**2))))
-            worst.append(float(np.abs(err).max()))
-            exc = "dgen" if r % 2 == 0 else "random"
-            print(
-                f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} | {t:.1f} |"
-            )
-        result[out] = np.asarray(rms), np.asarray(worst)
+    for noise in noises:
+        config = BenchmarkConfig(excitation="mixed", noise=noise)
+        X, groups = identification_data(config)
+        model = benchmark_detector(config).estimator.set_params(n_jobs=n_jobs)
+        print(
+            f"\n### DAMADICS, mixed excitation, {noise} noise: leave-one-record-out "
+            f"free run\n\n`{model!r}` (the benchmark's residual generator) fitted on "
+            "9 of the 10 `excitation='mixed'` identification records, simulated on "
+            "the held-out one; errors in units of the output's range, after the "
+            f"first {DAMADICS_WASHOUT} s of the record.\n"
+        )
+        print(
+            "| held out | excitation | output | rms error | max abs error | fit [s] |"
+        )
+        print("|---:|---|---|---:|---:|---:|")
+        records = np.unique(groups)
+        for out, ins in SEED_OUTPUTS.items():
+            U, y = X[ins].to_numpy(float), X[out].to_numpy(float)
+            span = y.max() - y.min()
+            rms, worst = [], []
+            for r in records:
+                train = groups != r
+                m = clone(model)
+                t = fit_timed(m, U[train], y[train], groups=groups[train])
+                err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
+                rms.append(float(np.sqrt(np.mean(err**2))))
+                worst.append(float(np.abs(err).max()))
+                exc = "dgen" if r % 2 == 0 else "random"
+                print(
+                    f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} "
+                    f"| {t:.1f} |"
+                )
+            result[(noise, out)] = np.asarray(rms), np.asarray(worst)
     return result
 
 
@@ -479,11 +478,12 @@ def main():
     )
     t20 = times[(20_000, 4, ())]
     checks.append((f"20k x 4, n_d=2, default: fit {t20:.2f} s < 2 s", t20 < 2))
-    for out, (rms, worst) in mixed.items():
+    for (noise, out), (rms, worst) in mixed.items():
         ratio = rms.max() / np.median(rms)
         checks.append(
             (
-                f"DAMADICS mixed, {out}: worst held-out rms {ratio:.2f}x the median "
+                f"DAMADICS mixed, {noise} noise, {out}: worst held-out rms "
+                f"{ratio:.2f}x the median "
                 f"(<= 3x), max |error| {worst.max():.3f} of the range (<= 0.1)",
                 ratio <= 3 and worst.max() <= 0.1,
             )

@@ -69,7 +69,12 @@ def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.
         # equation-error LS on a tiny noise is what the selection scores;
         # IV / OE refinements address the IIR kinds' filter bias only
         act = {"narx": "tanh", "narx_linear": "linear", "narx_auto": "auto"}[neuron]
-        return NARXKind(n_d, degree=degree, activation=act, bounds=bounds)
+        # "auto" also chooses the degree per candidate (degree - 1 or degree):
+        # a degree-3 polynomial extrapolates wildly in transients the
+        # fitted rows hold few of, where degree 2 may simulate sanely
+        low = max(1, degree - 1) if act == "auto" else degree
+        return NARXKind(n_d, degree=degree, activation=act, bounds=bounds,
+                        min_degree=low)
     iv = "iv" if refinement in ("iv", "iv+oe") else "none"
     if neuron == "iir":
         return IIRKind(n_d, refinement=iv)
@@ -189,8 +194,8 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         ``output_range`` instead of tanh (no ``atanh`` distortion of a
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
-        candidate, whichever of the two has the lower free-run error on the
-        training part. All are fitted by plain
+        candidate, whichever of the two, and of the degrees ``degree - 1``
+        and ``degree``, has the lower free-run error on the training part. All are fitted by plain
         equation-error least squares (``refinement`` does not apply) and
         are usually used with ``n_d=1``.
     p : int, default=2

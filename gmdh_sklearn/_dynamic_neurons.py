@@ -1037,12 +1037,22 @@ class NARXKind(NeuronKind):
     transient or under a fault, freezes the neuron at its edge rather than driving
     it into a spurious, saturated state).
 
+    With ``min_degree < degree`` every degree from ``min_degree`` to
+    ``degree`` is fitted too (the monomials of a lower degree are a prefix of
+    the design, so each is a sub-block of the same normal equations) and,
+    like the activation of ``"auto"``, the one with the lower free-run error
+    on the fitted rows is kept per candidate: a degree-3 polynomial fitted
+    on records dominated by steady operation extrapolates wildly in the few
+    large transients, where degree 2 often simulates sanely.
+
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
     polynomial was fitted on. A candidate whose free run does not forget a
     start at either bound within ``_PROBE_WINDOW`` steps (restarts at 100
     rows; an attractor at the bound traps the free run after a transient)
-    is ranked after every other candidate. On long records the engine
+    is not admissible (infinite criterion): kept as a mere last choice it
+    was still read by the next layer's neurons, and its trap showed in their
+    free run on new records. On long records the engine
     screens candidates first (:meth:`screen_stride`, :meth:`fit_score`
     with ``row_stride``) and fits a shortlist in full. The free run itself
     groups the polynomial by the monomials of the fed-back outputs: their
@@ -1068,31 +1078,40 @@ class NARXKind(NeuronKind):
     #: layer inputs instead of copying them to worker processes
     parallel_prefer = "threads"
 
-    def __init__(self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0)):
+    def __init__(
+        self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0),
+        min_degree=None,
+    ):
         if activation not in ("tanh", "linear", "auto"):
             raise ValueError(
                 f"activation must be 'tanh', 'linear' or 'auto', got {activation!r}"
             )
         self.n_d = int(n_d)
         self.degree = int(degree)
+        self.min_degree = self.degree if min_degree is None else int(min_degree)
+        if not 1 <= self.min_degree <= self.degree:
+            raise ValueError(
+                f"min_degree must be in [1, degree={self.degree}], got {min_degree!r}"
+            )
         self.activation = activation
         self.bounds = (float(bounds[0]), float(bounds[1]))
         self._terms_cache = {}
 
+    def _key(self):
+        return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds)
+
     def __repr__(self):
         return (
             f"NARXKind(n_d={self.n_d}, degree={self.degree}, "
-            f"activation={self.activation!r}, bounds={self.bounds})"
+            f"activation={self.activation!r}, bounds={self.bounds}, "
+            f"min_degree={self.min_degree})"
         )
 
     def __eq__(self, other):
-        return type(self) is type(other) and (
-            (self.n_d, self.degree, self.activation, self.bounds)
-            == (other.n_d, other.degree, other.activation, other.bounds)
-        )
+        return type(self) is type(other) and self._key() == other._key()
 
     def __hash__(self):
-        return hash(("narx", self.n_d, self.degree, self.activation, self.bounds))
+        return hash(("narx", *self._key()))
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -1177,14 +1196,11 @@ class NARXKind(NeuronKind):
         Y = np.column_stack(lags) if lags else np.zeros((n, 0))
         return _monomial_design(Y, y_terms)
 
-    def _simulate(self, U, starts, coef, linear, q, segments, probe=False):
-        """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
+    def _input_part(self, U, starts, coef, q, Du=None):
+        """``C[k, c, g]``: the input polynomial multiplying output monomial g.
 
-        The input part of every group of the polynomial is a GEMM of the
-        input monomials (built block by block, in cache) over the record;
-        only the recursion in the fed-back outputs is a loop. With ``probe``
-        also returns whether each run forgets a start at either output bound
-        (:func:`_narx_forgets`).
+        One GEMM of the input monomials (``Du``, or built block by block, in
+        cache) over the record for every parameter row of ``coef``.
         """
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         k = coef.shape[0]
@@ -1194,24 +1210,44 @@ class NARXKind(NeuronKind):
         W = np.zeros((n_u, k, y_terms.shape[0] + 1))
         W[u_pos, :, y_pos] = np.where(finite[:, None], coef, 0.0).T
         W = W.reshape(n_u, -1)
+        if Du is not None:
+            return (Du @ W).reshape(n, k, -1)
         C = np.empty((n, W.shape[1]))
         for a in range(0, n, _NARX_BLOCK):
             r = np.arange(a, min(n, a + _NARX_BLOCK))
             C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
-        C = C.reshape(n, k, -1)
+        return C.reshape(n, k, -1)
+
+    def _run(self, C, coef, linear, q, segments):
+        """Free run driven by the input part ``C`` -> (k, n); NaN where the
+        coefficients are not finite."""
+        y_terms = self._split(q)[1]
         seg = np.asarray(segments, dtype=np.int64)
         linear = np.asarray(linear, dtype=np.bool_)
         out = _narx_loop(C, y_terms, seg, self.n_d, linear, *self.bounds)
-        out[~finite] = np.nan
-        if not probe:
-            return out
+        out[~np.all(np.isfinite(coef), axis=1)] = np.nan
+        return out
+
+    def _forgets(self, C, out, linear, q, segments):
+        """Whether each run forgets a start at either bound (:func:`_narx_forgets`)."""
         lo, hi = self.bounds
+        n = C.shape[0]
         rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
-        forgets = _narx_forgets(
-            C, y_terms, seg, self.n_d, linear, lo, hi, out, rows,
+        return _narx_forgets(
+            C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
+            np.asarray(linear, dtype=np.bool_), lo, hi, out, rows,
             _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
         )
-        return out, forgets & finite
+
+    def _simulate(self, U, starts, coef, linear, q, segments):
+        """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
+
+        The input part of every group of the polynomial is a GEMM of the
+        input monomials over the record (:meth:`_input_part`); only the
+        recursion in the fed-back outputs is a loop.
+        """
+        C = self._input_part(U, starts, coef, q)
+        return self._run(C, coef, linear, q, segments)
 
     def fit(self, Z, y, combos, weight, segments, alpha):
         return self._fit_simulate(Z, y, combos, weight, None, segments, alpha)[0]
@@ -1265,55 +1301,80 @@ class NARXKind(NeuronKind):
         sw = np.sqrt(w[fit_rows])
         # targets of the linear unit (column 0) and, through atanh, of tanh
         acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
-        linear = np.array([a == 0 for a in acts])
         Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
         Tw *= sw[:, None]
         u_chain, y_terms, u_pos, y_pos = self._split(q)
+        # every (degree, activation) option is a sub-block of one Gram: the
+        # monomials of degree <= d are a prefix of terms(q), the bias last
+        deg_of = (self.terms(q) >= 0).sum(axis=1)
+        # (the screening fit ranks by the full degree only)
+        blocks = [
+            np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
+            for d in range(self.degree if screen else self.min_degree, self.degree + 1)
+        ]
+        options = [(b, a) for b in range(len(blocks)) for a in range(len(acts))]
+        linear = np.array([acts[a] == 0 for _, a in options])
         Dy = self._output_monomials(y, segments, starts, y_terms)
         fitted = Z[rows][:, combos]  # (rows, c, q)
         ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
         P = u_pos.size
-        k = len(acts)
+        k = len(options)
         params = np.empty((c, k, P + 1 + 2 * q))
         out = np.empty((c, k, sim_rows.size))
-        forgets = np.empty((c, k), dtype=bool)
+        on = w[sim_rows] > 0
+        if not on.any():  # no fitted row in the screened window
+            on = (
+                np.ones(sim_rows.size, dtype=bool)
+                if score_weights is None
+                else score_weights[sim_rows].any(axis=1)
+            )
+        pick = np.zeros(c, dtype=np.intp)
+        trapped = np.zeros(c, dtype=bool)
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
             U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            # row blocks keep every design in cache; the input monomials
-            # are cheap to recompute for the simulation pass
-            G = np.zeros((P + k, P + k))
+            # the full fit builds the input monomials once, for the normal
+            # equations and the free run; the screening fit reads strided
+            # rows and short windows, built block by block
+            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+            G = np.zeros((P + len(acts), P + len(acts)))
             for a in range(0, fit_rows.size, _NARX_BLOCK):
                 r = fit_rows[a : a + _NARX_BLOCK]
-                Du = _input_monomials(U, starts, self.n_d, *u_chain, r)
+                if Du is None:
+                    Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), None
+                else:
+                    Dr, dr = Du, r
                 Ps = _product_design(
-                    Du, np.arange(r.size), Dy, r, u_pos, y_pos, sw[a : a + _NARX_BLOCK],
-                    Tw[a : a + _NARX_BLOCK],
+                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
+                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
                 )
                 G += Ps.T @ Ps
-            theta = _DynamicKind._solve(
-                np.broadcast_to(G[:P, :P], (k, P, P)), G[P:, :P], alpha
-            )
+            theta = np.zeros((k, P))
+            n_a = len(acts)
+            for b, idx in enumerate(blocks):
+                A = np.broadcast_to(G[np.ix_(idx, idx)], (n_a, idx.size, idx.size))
+                # options are ordered degree-major: rows b * n_a .. + n_a
+                theta[b * n_a : (b + 1) * n_a, idx] = _DynamicKind._solve(
+                    A, G[P:, idx], alpha
+                )
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            out[i], forgets[i] = self._simulate(
-                U[sim_rows], sim_starts, theta, linear, q, sim_seg, probe=True
-            )
-        if k > 1:
-            on = w[sim_rows] > 0
-            if not on.any():  # no fitted row in the screened window
-                on = (
-                    np.ones(sim_rows.size, dtype=bool)
-                    if score_weights is None
-                    else score_weights[sim_rows].any(axis=1)
-                )
-            ys = y[sim_rows][on]
-            err = np.square(out[:, :, on] - ys) @ w[sim_rows][on]
-            err = np.where(np.isfinite(err) & forgets, err, np.inf)
-            pick = np.argmin(err, axis=1)
-        else:
-            pick = np.zeros(c, dtype=np.intp)
+            C = self._input_part(U[sim_rows], sim_starts, theta, q, Du)
+            out[i] = self._run(C, theta, linear, q, sim_seg)
+            # the option of lowest free-run error on the fitted rows (the
+            # selection part stays external) among those that forget a
+            # start at the bounds; the probe runs lazily, best first
+            err = np.square(out[i][:, on] - y[sim_rows][on]) @ w[sim_rows][on]
+            order = np.argsort(np.where(np.isfinite(err), err, np.inf), kind="stable")
+            pick[i], trapped[i] = order[0], True
+            for j in order:
+                if not np.isfinite(err[j]):
+                    break
+                one = slice(j, j + 1)
+                if self._forgets(C[:, one], out[i][one], linear[one], q, sim_seg)[0]:
+                    pick[i], trapped[i] = j, False
+                    break
         sel = np.arange(c)
         params, out = params[sel, pick], out[sel, pick].T
         scores = None
@@ -1322,10 +1383,9 @@ class NARXKind(NeuronKind):
             scores = score_weights[sim_rows].T @ resid
             # a free run that can be trapped at a bound ranks after every
             # other candidate (the penalty exceeds any bounded run's error)
-            lo, hi = self.bounds
-            trapped = ~forgets[sel, pick]
-            penalty = score_weights[sim_rows].sum(axis=0) * (hi - lo) ** 2
-            scores[:, trapped] += penalty[:, None]
+            # a free run that can be trapped at a bound (an attractor the
+            # data never visit) is not admissible
+            scores[:, trapped] = np.inf
         return params, scores, None if screen else out
 
     def evaluate(self, Z, combos, params, segments):
@@ -1395,10 +1455,13 @@ class NARXKind(NeuronKind):
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()
+        terms = self.terms(q)
+        used = np.flatnonzero(params[: terms.shape[0]] != 0)
         info = {
             "n_params": self.n_params(q),
             "n_d": self.n_d,
-            "degree": self.degree,
+            # the degree chosen for this neuron (see min_degree)
+            "degree": int((terms[used] >= 0).sum(axis=1).max(initial=0)),
             "activation": "linear" if params[self.n_params(q)] > 0.5 else "tanh",
             "terms_weights": _fmt(params[: self.n_params(q) - 1]),
             "bias": float(params[self.n_params(q) - 1]),

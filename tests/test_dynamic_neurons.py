@@ -433,3 +433,33 @@ def test_narx_screening_keeps_n_jobs_independence():
     b = DynamicGMDHRegressor(**kw, n_jobs=2).fit(X, y)
     np.testing.assert_array_equal(a.predict(X), b.predict(X))
     assert a.score(X, y) > 0.8
+
+
+def test_narx_degree_selection_keeps_the_plant_degree(Z):
+    """With min_degree < degree the lower degree is kept where it simulates
+    as well: a linear plant gets a degree-1 neuron (higher terms exactly 0)."""
+    Z = 0.5 * Z
+    y = np.zeros(N)
+    for k in range(1, N):
+        y[k] = 0.6 * y[k - 1] + 0.3 * Z[k, 0] - 0.2 * Z[k - 1, 1]
+    kind = NARXKind(n_d=1, degree=3, activation="linear", min_degree=1)
+    params = kind.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12)
+    assert kind.describe(params[0], 2)["degree"] == 1
+    terms = kind.terms(2)
+    high = (terms >= 0).sum(axis=1) > 1
+    assert np.all(params[0, : terms.shape[0]][high] == 0)
+    out = kind.evaluate(Z, np.array([[0, 1]]), params, SEG)[:, 0]
+    # (the neuron starts at rest at the first input, the plant at 0)
+    np.testing.assert_allclose(out[100:], y[100:], atol=1e-6)
+    # the fixed-degree kind fits the same plant with (near) zero higher terms
+    fixed = NARXKind(n_d=1, degree=3, activation="linear")
+    assert fixed.describe(fixed.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG,
+                                    1e-12)[0], 2)["degree"] == 3
+
+
+def test_narx_min_degree_must_lie_in_range():
+    with pytest.raises(ValueError, match="min_degree"):
+        NARXKind(degree=2, min_degree=3)
+    with pytest.raises(ValueError, match="min_degree"):
+        NARXKind(degree=2, min_degree=0)
+    assert NARXKind(degree=3).min_degree == 3
