@@ -2,7 +2,6 @@
 
 import copy
 import itertools
-import math
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -15,14 +14,8 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
-from ._dynamic_neurons import (
-    ActivationFeedbackKind,
-    IIRKind,
-    NARXKind,
-    OutputFeedbackKind,
-    refine_output_error,
-    valid_rows,
-)
+from ._dynamic_neurons import valid_rows
+from ._neurons import kind_names, make_kind
 from ._segments import segment_bounds
 from ._synthesis import (
     grow_network,
@@ -45,60 +38,23 @@ _FLOAT_MAX = np.finfo(np.float64).max
 #: The "auto" washout lets each layer's slowest mode decay to this fraction.
 _WASHOUT_DECAY = 0.01
 
-NEURONS = (
-    "iir",
-    "iir_poly",
-    "output_feedback",
-    "output_feedback_poly",
-    "activation_feedback",
-    "narx",
-    "narx_linear",
-    "narx_auto",
-)
-REFINEMENTS = ("none", "iv", "oe", "iv+oe")
-OUTPUT_MAPS = ("affine", "none")
+#: The dynamic kinds of the registry (:mod:`gmdh_sklearn._neurons`).
+NEURONS = kind_names(dynamic=True)
+#: ``"auto"``: the kind's own default (``"iv"`` for the filter kinds,
+#: ``"none"`` for the NARX kinds, which take no other).
+REFINEMENTS = ("auto", "none", "iv", "oe", "iv+oe")
+#: ``"auto"``: ``"affine"`` where the kind supports it, else ``"none"``.
+OUTPUT_MAPS = ("auto", "affine", "none")
 #: Stretches of the output neuron's target tried by the "affine" output map:
 #: the scaled target (in ``output_range``) times each, so that the neuron's
 #: tanh may reach into the saturation the ``output_range`` margin keeps out.
 _MAP_STRETCHES = (1.0, 1.15, 1.3)
 
 
-def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.0)):
-    """The neuron kind object for a ``neuron`` name (see DynamicGMDHRegressor)."""
-    if neuron in ("narx", "narx_linear", "narx_auto"):
-        # equation-error LS on a tiny noise is what the selection scores;
-        # IV / OE refinements address the IIR kinds' filter bias only
-        act = {"narx": "tanh", "narx_linear": "linear", "narx_auto": "auto"}[neuron]
-        # "auto" also chooses the degree per candidate (degree - 1 or degree):
-        # a degree-3 polynomial extrapolates wildly in transients the
-        # fitted rows hold few of, where degree 2 may simulate sanely
-        low = max(1, degree - 1) if act == "auto" else degree
-        return NARXKind(n_d, degree=degree, activation=act, bounds=bounds,
-                        min_degree=low)
-    iv = "iv" if refinement in ("iv", "iv+oe") else "none"
-    if neuron == "iir":
-        return IIRKind(n_d, refinement=iv)
-    if neuron == "iir_poly":
-        return IIRKind(n_d, refinement=iv, input_products=True)
-    if neuron == "activation_feedback":
-        return ActivationFeedbackKind(n_d, refinement=iv)
-    if neuron == "output_feedback":
-        return OutputFeedbackKind(n_d, degree=1, refinement=iv)
-    if neuron == "output_feedback_poly":
-        return OutputFeedbackKind(n_d, degree=2, refinement=iv)
-    raise ValueError(f"neuron must be one of {NEURONS}, got {neuron!r}")
-
-
 def _washout_of(network, kind):
     """Samples after a start until every layer's slowest mode has decayed."""
-    total = 0
-    for layer in network.layers:
-        rho = float(np.max(kind.max_pole_modulus(layer.params), initial=0.0))
-        settle = kind.max_lag
-        if rho > 0:
-            settle += math.ceil(math.log(_WASHOUT_DECAY) / math.log(rho))
-        total += settle
-    return int(total)
+    return int(sum(kind.settling_steps(la.params, _WASHOUT_DECAY)
+                   for la in network.layers))
 
 
 def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
@@ -195,14 +151,17 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
         candidate, whichever of the two, and of the degrees ``degree - 1``
-        and ``degree``, has the lower free-run error on the training part. All are fitted by plain
-        equation-error least squares (``refinement`` does not apply) and
-        are usually used with ``n_d=1``.
+        and ``degree``, has the lower free-run error on the training part.
+        All are fitted by plain equation-error least squares (``refinement``
+        other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
+        a ``ValueError``) and are usually used with ``n_d=1``.
     p : int, default=2
         Inputs per neuron.
-    degree : int, default=2
-        Polynomial degree of the ``"narx"`` / ``"narx_linear"`` neurons
-        (1 to 3); the other kinds ignore it.
+    degree : int, default=None
+        Polynomial degree (1 to 3) of the ``"narx"`` kinds (the maximum
+        for ``"narx_auto"``) and of the fed-back outputs of
+        ``"output_feedback_poly"``; ``None``: the kind's default, 2. The
+        other kinds take no degree: setting it raises a ``ValueError``.
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
@@ -230,7 +189,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         say little about their trajectories, the steps a restart at rest
         needs to join the uninterrupted free run on the training data
         within 1 % of ``output_range`` (largest over a few restarts).
-    refinement : {"none", "iv", "oe", "iv+oe"}, default="iv"
+    refinement : {"auto", "none", "iv", "oe", "iv+oe"}, default="auto"
         Remedy for the bias of equation-error LS under output noise (the
         noisy measured past enters the regressors). ``"none"``: plain
         equation-error least squares, as in the seed. ``"iv"``: after LS,
@@ -243,8 +202,11 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         final (pruned) network, layer by layer, on their free-run error over
         the training part (``scipy.optimize.least_squares`` from the LS
         solution), kept only if it lowers the selection criterion of the
-        network output; slower (seconds). ``"iv+oe"``: both.
-    output_map : {"affine", "none"}, default="affine"
+        network output; slower (seconds). ``"iv+oe"``: both. ``"auto"``:
+        the kind's default, ``"iv"`` for the filter and feedback kinds,
+        ``"none"`` for the ``"narx"`` kinds, which take no other (a
+        ``ValueError`` names the choice).
+    output_map : {"auto", "affine", "none"}, default="auto"
         ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron.
         ``output_range`` keeps the scaled target inside tanh's range, so a
         plant that is itself tanh of a filter cannot be matched by a plain
@@ -258,8 +220,10 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         (so the map never raises it; it may shorten the network). On the
         IIR + tanh plant it brings the free-run RRSE from 1.64x to 1.04x the
         noise floor (``benchmarks/results/dynamic.md``). Not for the
-        ``"narx"`` kinds (their output is clipped to the range instead).
-        ``"none"``: the seed's network output.
+        ``"narx"`` kinds (their output is clipped to the range instead;
+        ``"affine"`` raises a ``ValueError`` there). ``"none"``: the seed's
+        network output. ``"auto"``: ``"affine"`` where the kind supports it,
+        else ``"none"``.
     n_jobs : int, default=None
         Joblib workers over chunks of candidates; results do not depend on it.
     verbose : int, default=0
@@ -326,7 +290,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         "n_select": [Interval(Integral, 1, None, closed="left")],
         "neuron": [StrOptions(set(NEURONS))],
         "p": [Interval(Integral, 1, None, closed="left")],
-        "degree": [Interval(Integral, 1, 3, closed="both")],
+        "degree": [Interval(Integral, 1, 3, closed="both"), None],
         "selection": [StrOptions({"constant", "optimal", "soft"})],
         "criterion": [StrOptions({"regularity", "symmetric_regularity"})],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
@@ -349,7 +313,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         n_select=8,
         neuron="iir",
         p=2,
-        degree=2,
+        degree=None,
         selection="constant",
         criterion="regularity",
         validation_fraction=0.3,
@@ -359,8 +323,8 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         alpha=1e-8,
         admix_inputs=False,
         washout="auto",
-        refinement="iv",
-        output_map="affine",
+        refinement="auto",
+        output_map="auto",
         n_jobs=None,
         verbose=0,
         random_state=None,
@@ -447,9 +411,25 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
         Y = y.reshape(n, -1)
         self.n_outputs_ = Y.shape[1]
 
-        self.kind_ = make_dynamic_kind(
-            self.neuron, self.n_d, self.refinement, self.degree, bounds=(lo, hi)
+        # the kind says which parameters it takes and rejects the others
+        self.kind_ = make_kind(
+            self.neuron, dynamic=True, n_d=self.n_d, degree=self.degree,
+            bounds=(lo, hi),
+            refinement=None if self.refinement == "auto" else self.refinement,
         )
+        refinement = (
+            self.kind_.default_refinement
+            if self.refinement == "auto" else self.refinement
+        )
+        output_map = (
+            self.kind_.output_maps[0] if self.output_map == "auto" else self.output_map
+        )
+        if output_map not in self.kind_.output_maps:
+            raise ValueError(
+                f"output_map={self.output_map!r} does not apply to "
+                f"neuron={self.neuron!r} (it takes {self.kind_.output_maps}); use "
+                "output_map='auto'"
+            )
         lengths = np.diff(segments)
         if isinstance(self.washout, Integral) and np.any(lengths <= self.washout):
             raise ValueError(
@@ -505,14 +485,12 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
                 verbose=self.verbose,
             )
             refined = False
-            if self.refinement in ("oe", "iv+oe") and not isinstance(
-                self.kind_, NARXKind
-            ):
+            if refinement in ("oe", "iv+oe"):
                 net, refined = _refine_network(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
                 )
             gain_offset = (1.0, 0.0)
-            if self.output_map == "affine" and not isinstance(self.kind_, NARXKind):
+            if output_map == "affine":
                 net, gain_offset = _fit_output_map(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
                     self.alpha,
@@ -523,7 +501,7 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             maps.append(gain_offset)
         self.output_map_ = np.array(maps, dtype=float)
 
-        if isinstance(self.kind_, NARXKind):
+        if self.kind_.washout_rule == "empirical":
             # 1 % of the output range, as the pole rule's 1 % decay
             tol = _WASHOUT_DECAY * (hi - lo)
             washouts = [
@@ -714,8 +692,8 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
         Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
         combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
         for ni in range(layer.n_neurons):
-            theta, improved = refine_output_error(
-                kind, Zl, y, combos[ni], layer.params[ni], train_w, segments
+            theta, improved = kind.refine(
+                Zl, y, combos[ni], layer.params[ni], train_w, segments
             )
             layer.params[ni] = theta
             any_change |= improved

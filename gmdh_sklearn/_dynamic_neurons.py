@@ -41,15 +41,15 @@ a feedback regressor (the next ``n_d`` rows), but not its inputs, nor its
 place in the simulation.
 """
 
+import math
 from itertools import combinations_with_replacement, pairwise
 
 import numpy as np
 from numba import njit
-from scipy.linalg import LinAlgError
 from scipy.optimize import least_squares
 from scipy.signal import lfilter, lfilter_zi
 
-from ._neurons import NeuronKind
+from ._neurons import NeuronKind, register_kind, ridge_solve
 
 #: Bound on |atanh(y)| for targets that touch +-1 (never reached with the
 #: estimator's ``output_range``; guards direct kernel users).
@@ -205,6 +205,11 @@ class _DynamicKind(NeuronKind):
     parallel_prefer = "threads"
     #: feedback columns are built from atanh(y) (True) or from y (False)
     feedback_on_preactivation = True
+    #: IV inside the kind, OE by :meth:`refine` on the kept network
+    refinements = ("none", "iv", "oe", "iv+oe")
+    default_refinement = "iv"
+    output_maps = ("affine", "none")
+    washout_rule = "poles"
 
     def __init__(self, n_d=2, refinement="none", input_products=False):
         self.n_d = int(n_d)
@@ -355,18 +360,6 @@ class _DynamicKind(NeuronKind):
                 blocks.append(Lw)
         return G, g, w, t, F, starts, nz, blocks
 
-    @staticmethod
-    def _solve(A, b, alpha):
-        """Batched ridge solve of A x = b, A (c, P, P); never raises."""
-        P = A.shape[-1]
-        scale = np.trace(A, axis1=1, axis2=2) / P
-        scale = np.where(scale > 0, scale, 1.0)
-        A = A + (alpha * scale)[:, None, None] * np.eye(P)
-        try:
-            return np.linalg.solve(A, b[..., None])[..., 0]
-        except LinAlgError:
-            return np.einsum("cij,cj->ci", np.linalg.pinv(A), b)
-
     def fit(self, Z, y, combos, weight, segments, alpha):
         Z, combos = _used_columns(Z, combos)
         y = np.asarray(y, dtype=float)
@@ -387,7 +380,7 @@ class _DynamicKind(NeuronKind):
         G, g, nz = moments[0], moments[1], moments[6]
         cols = self._candidate_columns(Z.shape[1], combos)
         A = G[cols[:, :, None], cols[:, None, :]]
-        params = self._solve(A, g[cols], alpha)
+        params = ridge_solve(A, g[cols], alpha)
         if self.refinement == "iv" and self.n_feedback > 0 and nz.size:
             return self._iv(Z, y, combos, params, moments, cols, segments, alpha)
         return params, None
@@ -469,7 +462,7 @@ class _DynamicKind(NeuronKind):
         )
         b = g[ci]
         b[:, :n_f] = tb.reshape(nc, n_f)
-        return self._solve(A, b, alpha)
+        return ridge_solve(A, b, alpha)
 
     # -- simulation --------------------------------------------------------
     def _fir(self, Z, combos, params, segments):
@@ -521,6 +514,18 @@ class _DynamicKind(NeuronKind):
         finite = np.all(np.isfinite(params), axis=1)
         safe = np.where(finite[:, None], params, 0.0)
         return finite & (self.max_pole_modulus(safe) < 1.0)
+
+    def settling_steps(self, params, decay):
+        """Input lags plus the steps for the slowest pole of ``params`` to
+        decay to ``decay``."""
+        rho = float(np.max(self.max_pole_modulus(params), initial=0.0))
+        if rho <= 0:
+            return self.max_lag
+        return self.max_lag + math.ceil(math.log(decay) / math.log(rho))
+
+    def refine(self, Z, y, combo, params, weight, segments):
+        """Output-error refinement of one neuron (:func:`refine_output_error`)."""
+        return refine_output_error(self, Z, y, combo, params, weight, segments)
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()
@@ -1074,6 +1079,14 @@ class NARXKind(NeuronKind):
     name = "narx"
     dynamic = True
     supports_press = False
+    #: equation-error LS on the tiny noise of the fitted records is what the
+    #: free-run selection scores: no IV / OE, and the output is clipped to
+    #: the fitted range instead of mapped
+    refinements = ("none",)
+    default_refinement = "none"
+    output_maps = ("none",)
+    #: linearised poles say little about a polynomial recursion's decay
+    washout_rule = "empirical"
     #: the kernels are nogil numba loops and BLAS calls: threads share the
     #: layer inputs instead of copying them to worker processes
     parallel_prefer = "threads"
@@ -1354,7 +1367,7 @@ class NARXKind(NeuronKind):
             for b, idx in enumerate(blocks):
                 A = np.broadcast_to(G[np.ix_(idx, idx)], (n_a, idx.size, idx.size))
                 # options are ordered degree-major: rows b * n_a .. + n_a
-                theta[b * n_a : (b + 1) * n_a, idx] = _DynamicKind._solve(
+                theta[b * n_a : (b + 1) * n_a, idx] = ridge_solve(
                     A, G[P:, idx], alpha
                 )
             params[i] = np.column_stack(
@@ -1468,3 +1481,71 @@ class NARXKind(NeuronKind):
         }
         info.update(_pole_info(self, params))
         return info
+
+
+# ---------------------------------------------------------------------------
+# registry: the ``neuron`` names of DynamicGMDHRegressor
+# ---------------------------------------------------------------------------
+def _filter_refinement(refinement):
+    """The kind-level part of an estimator refinement (IV; OE is
+    :meth:`_DynamicKind.refine` on the kept network)."""
+    if refinement not in _DynamicKind.refinements:
+        raise ValueError(
+            f"refinement must be one of {_DynamicKind.refinements} or 'auto', "
+            f"got {refinement!r}"
+        )
+    return "iv" if refinement in ("iv", "iv+oe") else "none"
+
+
+def _narx_factory(activation):
+    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
+        if refinement != "none":
+            raise ValueError(
+                f"refinement={refinement!r} does not apply to NARX neurons "
+                "(plain equation-error least squares, selected on their free "
+                "run); use refinement='auto' or 'none'"
+            )
+        # "auto" also chooses the degree per candidate (degree - 1 or
+        # degree): a degree-3 polynomial extrapolates wildly in transients
+        # the fitted rows hold few of, where degree 2 may simulate sanely
+        low = max(1, degree - 1) if activation == "auto" else degree
+        return NARXKind(n_d, degree=degree, activation=activation, bounds=bounds,
+                        min_degree=low)
+
+    return make
+
+
+def _filter_factory(cls, **fixed):
+    # ``bounds`` (the estimator's output_range) scales the target of every
+    # kind; the filter kinds' tanh needs no clip to it
+    def make(n_d=2, refinement="iv", bounds=None, **params):
+        return cls(n_d, refinement=_filter_refinement(refinement), **fixed, **params)
+
+    return make
+
+
+_FILTER_TAKES = ("n_d", "refinement", "bounds")
+register_kind("iir", _filter_factory(IIRKind), dynamic=True, takes=_FILTER_TAKES)
+register_kind(
+    "iir_poly", _filter_factory(IIRKind, input_products=True), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+register_kind(
+    "output_feedback", _filter_factory(OutputFeedbackKind, degree=1), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+_poly_feedback = _filter_factory(OutputFeedbackKind)
+register_kind(
+    "output_feedback_poly",
+    lambda degree=2, **params: _poly_feedback(degree=degree, **params),
+    dynamic=True, takes=(*_FILTER_TAKES, "degree"),
+)
+register_kind(
+    "activation_feedback", _filter_factory(ActivationFeedbackKind), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "auto")):
+    register_kind(
+        _name, _narx_factory(_act), dynamic=True,
+        takes=("n_d", "degree", "bounds", "refinement"),
+    )

@@ -32,10 +32,136 @@ segments : ndarray of shape (n_segments + 1,), intp
     at each boundary; static kinds ignore it.
 alpha : float
     Ridge term added to the normal equations, relative to their scale, so
-    that collinear or constant inputs stay solvable.
+    that collinear or constant inputs stay solvable: every kind solves
+    ``(G + lambda I) theta = b`` with ``lambda = alpha * trace(G) / k``
+    (:func:`ridge_solve`, the one ridge convention of the package).
+
+Registry
+--------
+Every kind, static or dynamic, is registered under the name the estimators'
+``neuron`` parameter takes (:func:`register_kind`), with the estimator
+parameters it reads; :func:`make_kind` builds one and rejects a parameter
+the kind does not take, so none is silently ignored. The kinds' modules
+register themselves on import.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
+from scipy.linalg import LinAlgError
+
+
+def ridge(G, alpha):
+    """``G + lambda I`` with ``lambda = alpha * trace(G) / k + tiny``, stacked.
+
+    ``G`` is ``(c, k, k)``. The ridge is relative to the scale of each
+    candidate's normal equations; the ``tiny`` keeps an all-zero Gram (all
+    weights zero on a constant column) solvable, with solution 0.
+    """
+    k = G.shape[-1]
+    lam = alpha * np.trace(G, axis1=-2, axis2=-1) / k + np.finfo(float).tiny
+    return G + lam[..., None, None] * np.eye(k)
+
+
+def ridge_solve(G, b, alpha):
+    """Solve the stacked ridge systems ``(G + lambda I) theta = b``; never raises.
+
+    Parameters
+    ----------
+    G : ndarray of shape (c, k, k)
+        Normal equations of ``c`` candidates.
+    b : ndarray of shape (c, k)
+    alpha : float
+        Relative ridge term (see :func:`ridge`).
+
+    Returns
+    -------
+    theta : ndarray of shape (c, k)
+        The least-squares solution where ``G + lambda I`` is singular.
+    """
+    A = ridge(G, alpha)
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except LinAlgError:
+        return np.einsum("cij,cj->ci", np.linalg.pinv(A), b)
+
+
+@dataclass(frozen=True)
+class KindSpec:
+    """A registered neuron kind: how to build it and what it reads.
+
+    Attributes
+    ----------
+    name : str
+        The ``neuron`` value of the estimator.
+    factory : callable
+        ``factory(**params)`` returns the kind; it receives exactly the
+        parameters named in ``takes``.
+    dynamic : bool
+        True for kinds of :class:`~gmdh_sklearn.DynamicGMDHRegressor`.
+    takes : frozenset of str
+        Estimator parameters the kind reads.
+    """
+
+    name: str
+    factory: object
+    dynamic: bool
+    takes: frozenset
+
+
+_REGISTRY = {}
+
+
+def register_kind(name, factory, *, dynamic, takes=()):
+    """Register a neuron kind under ``name`` (see :class:`KindSpec`)."""
+    _REGISTRY[name] = KindSpec(name, factory, bool(dynamic), frozenset(takes))
+    return factory
+
+
+def _load_kinds():
+    # the kinds' modules register themselves; importing them here keeps the
+    # registry complete whichever estimator was imported first
+    from . import _dynamic_neurons, _static_neurons  # noqa: F401
+
+
+def kind_names(dynamic):
+    """Registered names of the static (False) or dynamic (True) kinds."""
+    _load_kinds()
+    return tuple(n for n, spec in _REGISTRY.items() if spec.dynamic == dynamic)
+
+
+def kind_spec(name, dynamic):
+    """The :class:`KindSpec` of ``name``; ValueError for an unknown name."""
+    _load_kinds()
+    spec = _REGISTRY.get(name)
+    if spec is None or spec.dynamic != dynamic:
+        raise ValueError(
+            f"neuron must be one of {kind_names(dynamic)}, got {name!r}"
+        )
+    return spec
+
+
+def make_kind(name, *, dynamic, **params):
+    """Build the kind registered as ``name`` from estimator parameters.
+
+    ``params`` maps estimator parameter names to values; ``None`` means
+    "not given". A parameter given for a kind that does not take it raises a
+    ``ValueError`` naming the parameters the kind takes; the others reach
+    the kind's factory (``None`` values as the factory's defaults).
+    """
+    spec = kind_spec(name, dynamic)
+    extra = sorted(
+        k for k, v in params.items() if v is not None and k not in spec.takes
+    )
+    if extra:
+        raise ValueError(
+            f"neuron={name!r} does not take {', '.join(extra)}; it takes "
+            f"{', '.join(sorted(spec.takes)) or 'none of them'} (leave the others "
+            "at their default)"
+        )
+    return spec.factory(
+        **{k: v for k, v in params.items() if k in spec.takes and v is not None}
+    )
 
 
 class NeuronKind:
@@ -147,6 +273,27 @@ class NeuronKind:
         params = self.fit(Z, y, combos, weight, segments, alpha)
         loo = self.loo_residuals(Z, y, combos, weight, segments, alpha)
         return params, weight @ np.square(loo)
+
+    #: Estimator-level refinements this kind supports (``"auto"`` resolves
+    #: to :attr:`default_refinement`); see ``DynamicGMDHRegressor``.
+    refinements = ("none",)
+    default_refinement = "none"
+    #: Output maps of the estimator this kind supports (``"auto"``: the first).
+    output_maps = ("none",)
+    #: How the estimator finds the washout: ``"poles"`` (the settling of each
+    #: layer's slowest pole, :meth:`settling_steps`) or ``"empirical"`` (the
+    #: steps a restart at rest needs to join the warm free run).
+    washout_rule = "poles"
+
+    def settling_steps(self, params, decay):
+        """Steps until the slowest mode of the neurons ``params`` has decayed
+        to ``decay``, plus the input lags (``washout_rule="poles"``)."""
+        return 0
+
+    def refine(self, Z, y, combo, params, weight, segments):
+        """Output-error refinement of one neuron (``"oe"`` in
+        :attr:`refinements`); returns ``(params, improved)``."""
+        raise NotImplementedError(f"neuron kind {self.name!r} has no refinement")
 
     def admissible(self, params):
         """Boolean mask of candidates allowed to survive selection.

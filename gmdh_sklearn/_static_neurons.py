@@ -25,9 +25,10 @@ high (q)]``.
 Kernels
 -------
 Least squares are the weighted normal equations with a ridge term
-``lambda = alpha * trace(G) / k`` (relative to the Gram's scale), solved for
-a whole chunk of candidates by one batched ``np.linalg.solve``; collinear or
-constant inputs never raise ``LinAlgError``.
+``lambda = alpha * trace(G) / k`` (relative to the Gram's scale; the
+package's one convention, :func:`~gmdh_sklearn._neurons.ridge_solve`),
+solved for a whole chunk of candidates by one batched ``np.linalg.solve``;
+collinear or constant inputs never raise ``LinAlgError``.
 
 For polynomial kinds with ``q <= 3`` the Gram matrix of a candidate is made
 of weighted moments such as ``sum_k w_k z_ik^a z_jk^b``. These are computed
@@ -43,7 +44,9 @@ from itertools import combinations
 
 import numpy as np
 
-from ._neurons import NeuronKind
+from ._neurons import NeuronKind, register_kind
+from ._neurons import ridge as _ridge
+from ._neurons import ridge_solve as _ridge_solve
 
 # atanh of values this close to +-1 would dominate the fit; targets of a tanh
 # neuron are clipped to this range before the inverse activation.
@@ -59,19 +62,6 @@ _DESIGN_ELEMENTS = 1 << 21
 _SCREEN_ROWS = 2000
 
 
-def _ridge(G, alpha):
-    k = G.shape[-1]
-    lam = alpha * np.trace(G, axis1=1, axis2=2) / k + np.finfo(float).tiny
-    return G + lam[:, None, None] * np.eye(k)
-
-
-def _ridge_solve(G, b, alpha):
-    """Solve the stacked systems ``(G + lambda I) theta = b``.
-
-    ``lambda = alpha * trace(G) / k + tiny`` per candidate, so an all-zero
-    Gram (all weights zero on a constant column) still yields ``theta = 0``.
-    """
-    return np.linalg.solve(_ridge(G, alpha), b[..., None])[..., 0]
 
 
 class _Polynomial(NeuronKind):
@@ -518,10 +508,9 @@ class TanhNeuron(_Polynomial):
         return NeuronKind.fit_press(self, Z, y, combos, weight, segments, alpha)
 
 
-#: Static kinds by name (the ``neuron`` parameter of GMDHRegressor).
+#: Static kinds by name (the ``neuron`` parameter of GMDHRegressor), as
+#: registered in :mod:`gmdh_sklearn._neurons` (they take no parameter).
 STATIC_KINDS = {
-    "linear": LinearNeuron,
-    "linear_cov": LinearCovNeuron,
-    "quadratic": QuadraticNeuron,
-    "tanh": TanhNeuron,
+    cls.name: register_kind(cls.name, cls, dynamic=False)
+    for cls in (LinearNeuron, LinearCovNeuron, QuadraticNeuron, TanhNeuron)
 }

@@ -522,3 +522,50 @@ def test_narx_washout_is_measured_on_the_trajectory():
         cold = m.predict(u[k:, None])
         assert np.all(np.abs(cold - warm[k:])[2 * m.washout_ :] <= tol)
         assert np.abs(cold - warm[k:])[0] > 0  # a restart differs at first
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"neuron": "narx", "refinement": "iv"}, "does not apply to NARX"),
+        ({"neuron": "narx_auto", "refinement": "oe"}, "does not apply to NARX"),
+        ({"neuron": "narx", "output_map": "affine"}, "output_map='affine'"),
+        ({"neuron": "iir", "degree": 3}, "does not take degree"),
+        ({"neuron": "activation_feedback", "degree": 2}, "does not take degree"),
+    ],
+)
+def test_parameters_a_kind_does_not_take_raise(kwargs, match):
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, (300, 2))
+    y = np.tanh(lfilter([0.3], [1, -0.5], u[:, 0]))
+    with pytest.raises(ValueError, match=match):
+        DynamicGMDHRegressor(n_d=1, **kwargs).fit(u, y)
+
+
+def test_auto_parameters_resolve_per_kind():
+    """The defaults ("auto", None) never warn nor raise: IV and the affine
+    map for the filter kinds, neither for NARX; the kinds come from one
+    registry with the static ones."""
+    from gmdh_sklearn._neurons import kind_names, make_kind
+
+    assert set(kind_names(dynamic=False)) == {"linear", "linear_cov", "quadratic",
+                                               "tanh"}
+    assert "narx_auto" in kind_names(dynamic=True)
+    iir = make_kind("iir", dynamic=True, n_d=2)
+    assert (iir.refinement, iir.default_refinement) == ("iv", "iv")
+    assert iir.output_maps[0] == "affine"
+    narx = make_kind("narx_auto", dynamic=True, n_d=1, degree=3)
+    assert (narx.default_refinement, narx.output_maps) == ("none", ("none",))
+    assert (narx.degree, narx.min_degree) == (3, 2)
+    assert make_kind("output_feedback_poly", dynamic=True, degree=3).degree == 3
+    with pytest.raises(ValueError, match="neuron must be one of"):
+        make_kind("quadratic", dynamic=True)
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, (400, 2))
+    y = np.tanh(lfilter([0.3], [1, -0.5], u[:, 0]))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = DynamicGMDHRegressor(n_d=1, neuron="narx_auto").fit(u, y)
+    assert m.output_map_.tolist() == [[1.0, 0.0]] and m.refined_ == [False]
