@@ -50,6 +50,7 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter, lfilter_zi
 
 from ._neurons import NeuronKind, register_kind, ridge_solve
+from ._segments import bounds_to_ids, lag_matrix
 
 #: Bound on |atanh(y)| for targets that touch +-1 (never reached with the
 #: estimator's ``output_range``; guards direct kernel users).
@@ -1202,12 +1203,10 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[key]
 
-    def _output_monomials(self, y, segments, starts, y_terms):
+    def _output_monomials(self, y, segments, y_terms):
         """Monomials of the measured past outputs (lags clamped), + [1]."""
-        n = y.shape[0]
-        lags = [y[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)]
-        Y = np.column_stack(lags) if lags else np.zeros((n, 0))
-        return _monomial_design(Y, y_terms)
+        Y = lag_matrix(y, self.n_d, groups=bounds_to_ids(segments))[:, 1:]
+        return _monomial_design(np.ascontiguousarray(Y), y_terms)
 
     def _input_part(self, U, starts, coef, q, Du=None):
         """``C[k, c, g]``: the input polynomial multiplying output monomial g.
@@ -1327,7 +1326,7 @@ class NARXKind(NeuronKind):
         ]
         options = [(b, a) for b in range(len(blocks)) for a in range(len(acts))]
         linear = np.array([acts[a] == 0 for _, a in options])
-        Dy = self._output_monomials(y, segments, starts, y_terms)
+        Dy = self._output_monomials(y, segments, y_terms)
         fitted = Z[rows][:, combos]  # (rows, c, q)
         ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
         P = u_pos.size

@@ -46,50 +46,7 @@ from sklearn.preprocessing import MinMaxScaler
 from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .._segments import check_groups, segment_bounds, segment_pairs
-
-
-def lag_matrix(U, n_lag, groups=None):
-    """Stack ``U(k), U(k-1), …, U(k-n_lag)`` column blocks, per sequence.
-
-    Before the start of each sequence the first sample is repeated, so the
-    output keeps one row per input row (those rows lie in the washout).
-
-    Parameters
-    ----------
-    U : array-like of shape (n_samples, n_features) or (n_samples,)
-        Rows are time steps.
-    n_lag : int
-        Largest lag, >= 0.
-    groups : array-like of shape (n_samples,), default=None
-        Sequence labels (contiguous runs); lags never cross a boundary.
-
-    Returns
-    -------
-    L : ndarray of shape (n_samples, n_features * (n_lag + 1))
-        Block ``j`` (columns ``j * n_features`` to ``(j + 1) * n_features``)
-        holds lag ``j``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from gmdh_sklearn.damadics._table1 import lag_matrix
-    >>> lag_matrix(np.arange(3.0)[:, None], 1).tolist()
-    [[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]]
-    """
-    U = np.asarray(U, dtype=float)
-    if U.ndim == 1:
-        U = U[:, None]
-    if not isinstance(n_lag, Integral) or isinstance(n_lag, bool) or n_lag < 0:
-        raise ValueError(f"n_lag must be an int >= 0, got {n_lag!r}.")
-    n, m = U.shape
-    out = np.empty((n, m * (n_lag + 1)))
-    for a, b in segment_pairs(segment_bounds(groups, n)):
-        for j in range(n_lag + 1):
-            block = out[a:b, j * m : (j + 1) * m]
-            block[j:] = U[a : b - j] if b - a > j else U[a:a]
-            block[: min(j, b - a)] = U[a]
-    return out
+from .._segments import check_groups, lag_matrix, segment_bounds, segment_pairs
 
 
 def _mlp_forward(mlp, x):
