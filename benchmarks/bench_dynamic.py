@@ -343,6 +343,130 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
     return result
 
 
+# --------------------------------------------------------------------------
+# Narendra-Parthasarathy (1990) family: one uniform random input, nonlinear
+# output feedback, measurement noise sigma 0.05
+
+
+def _np_simulate(step, u, n_past):
+    y = np.zeros(len(u))
+    for k in range(n_past, len(u) - 1):
+        y[k + 1] = step(y, u, k)
+    return y
+
+
+NP_PLANTS = {
+    "NP ex. 2: y y1 (y + 2.5) / (1 + y² + y1²) + u": (
+        (-2.0, 2.0),
+        lambda y, u, k: y[k] * y[k - 1] * (y[k] + 2.5)
+        / (1 + y[k] ** 2 + y[k - 1] ** 2) + u[k],
+    ),
+    "NP ex. 3: y / (1 + y²) + u³": (
+        (-1.0, 1.0), lambda y, u, k: y[k] / (1 + y[k] ** 2) + u[k] ** 3
+    ),
+    "NP ex. 1: 0.3 y + 0.6 y1 + u³ + 0.3 u² - 0.4 u": (
+        (-1.0, 1.0),
+        lambda y, u, k: 0.3 * y[k] + 0.6 * y[k - 1] + u[k] ** 3 + 0.3 * u[k] ** 2
+        - 0.4 * u[k],
+    ),
+    "NP ex. 4: (y y1 y2 u1 (y2 - 1) + u) / (1 + y1² + y2²)": (
+        (-1.0, 1.0),
+        lambda y, u, k: (y[k] * y[k - 1] * y[k - 2] * u[k - 1] * (y[k - 2] - 1) + u[k])
+        / (1 + y[k - 1] ** 2 + y[k - 2] ** 2),
+    ),
+}
+
+
+def np_plant(name, rng, noise=0.05):
+    (low, high), step = NP_PLANTS[name]
+    u = rng.uniform(low, high, N)
+    y0 = _np_simulate(step, u, 3)
+    return u[:, None], y0, y0 + noise * rng.standard_normal(N)
+
+
+def wiener_hammerstein_plant(rng, noise=0.05):
+    """Linear filter, static nonlinearity, linear filter; one uniform input."""
+    u = rng.uniform(-1, 1, N)
+    v = lfilter([0, 0.4, 0.2], [1, -0.9, 0.3], u)
+    w = np.tanh(1.5 * v) + 0.3 * v**2
+    y0 = lfilter([0.3, 0.2], [1, -0.5], w)
+    return u[:, None], y0, y0 + noise * rng.standard_normal(N)
+
+
+NP_GMDH = [
+    ("dyn. GMDH narx_auto, n_d=2, degree=3", {"neuron": "narx_auto", "n_d": 2,
+                                              "degree": 3}),
+    ("dyn. GMDH narx_auto, n_d=3, degree=3", {"neuron": "narx_auto", "n_d": 3,
+                                              "degree": 3}),
+    ("dyn. GMDH output_feedback_poly, n_d=2", {"neuron": "output_feedback_poly"}),
+    ("dyn. GMDH iir (default)", {}),
+]
+
+
+def _frols(U, y):
+    """SysIdentPy's FROLS polynomial NARX (optional peer), or None."""
+    try:
+        from sysidentpy.basis_function import Polynomial
+        from sysidentpy.model_structure_selection import FROLS
+    except ImportError:
+        return None
+    model = FROLS(
+        order_selection=True, n_info_values=30, ylag=3, xlag=3,
+        basis_function=Polynomial(degree=3),
+    )
+    t = fit_timed(model, X=U[:N_ID], y=y[:N_ID, None])
+    with np.errstate(all="ignore"):
+        pred = model.predict(X=U, y=y[: model.max_lag, None])[:, 0]
+    return t, pred
+
+
+def np_section():
+    """Hard plants with nonlinear output feedback (one input) and a
+    Wiener-Hammerstein plant: dynamic GMDH beside MLP-NARX and FROLS."""
+    plants = [(name, lambda rng, n=name: np_plant(n, rng)) for name in NP_PLANTS]
+    plants.append(("Wiener–Hammerstein (one input)", wiener_hammerstein_plant))
+    results = {}
+    for seed, (title, plant) in enumerate(plants, start=10):
+        rng = np.random.default_rng(seed)
+        U, y0, y = plant(rng)
+        te = slice(N_ID, N)
+        rows = []
+        for name, kw in NP_GMDH:
+            model = DynamicGMDHRegressor(**kw)
+            try:
+                t = fit_timed(model, U[:N_ID], y[:N_ID])
+            except ValueError as exc:
+                rows.append((name, np.nan, None, f"no model: {exc!s:.60}"))
+                continue
+            rows.append((name, t, model.predict(U), f"{model.n_layers_} layer(s)"))
+        for name, t, pred in run_baselines(U, y):
+            if name.startswith("MLP"):
+                rows.append((name, t, pred, ""))
+        frols = _frols(U, y)
+        if frols is None:
+            rows.append(("SysIdentPy FROLS (not installed)", np.nan, None, "skipped"))
+        else:
+            rows.append(("SysIdentPy FROLS, lags 3, degree 3", *frols, ""))
+        print(f"\n### Hard plant: {title} (σ 0.05)\n")
+        print(
+            "free-run R² of the true noise-free output against the measurement "
+            f"(the ceiling): {r2_score(y[te], y0[te]):.4f}\n"
+        )
+        print("| model | fit [s] | free-run R² | notes |")
+        print("|---|---:|---:|---|")
+        r2s = {}
+        for name, t, pred, note in rows:
+            r2 = np.nan
+            if pred is not None and np.all(np.isfinite(pred[te])):
+                r2 = r2_score(y[te], pred[te])
+            elif pred is not None:
+                note = (note + "; " if note else "") + "diverged in free run"
+            r2s[name] = r2
+            print(f"| {name} | {t:.3f} | {r2:.4f} | {note} |")
+        results[title] = r2s
+    return results
+
+
 HARD_VARIANTS = [
     (DEFAULT + ", output_map=affine (default)", {}),
     ("dyn. GMDH iir, output_map=none (the seed's output)", {"output_map": "none"}),
@@ -403,6 +527,16 @@ def main():
             f"{os.cpu_count()} cores (shared: load average {load} at the start)"
         )
         hard_plants()
+        np_results = np_section()
+        print("\n### Targets (hard plants)\n")
+        for title, r2s in np_results.items():
+            gmdh = {k: v for k, v in r2s.items() if k.startswith("dyn.")}
+            best = max(gmdh, key=lambda k: -np.inf if np.isnan(gmdh[k]) else gmdh[k])
+            ok = gmdh[best] >= 0.97
+            print(
+                f"- [{'x' if ok else ' '}] {title}: best dyn. GMDH ({best}) free-run "
+                f"R² {gmdh[best]:.4f} >= 0.97 (MLP-NARX {r2s['MLP-NARX (32)']:.4f})"
+            )
         return
 
     print("## Dynamic GMDH benchmark\n")
