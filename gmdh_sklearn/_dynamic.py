@@ -52,9 +52,10 @@ _MAP_STRETCHES = (1.0, 1.15, 1.3)
 
 
 def _washout_of(network, kind):
-    """Samples after a start until every layer's slowest mode has decayed."""
-    return int(sum(kind.settling_steps(la.params, _WASHOUT_DECAY)
-                   for la in network.layers))
+    """Samples after a start until every layer's slowest mode has decayed
+    (None when a layer has no pole-based settling time)."""
+    steps = [kind.settling_steps(la.params, _WASHOUT_DECAY) for la in network.layers]
+    return None if any(s is None for s in steps) else int(sum(steps))
 
 
 def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
@@ -501,15 +502,15 @@ class DynamicGMDHRegressor(RegressorMixin, BaseEstimator):
             maps.append(gain_offset)
         self.output_map_ = np.array(maps, dtype=float)
 
-        if self.kind_.washout_rule == "empirical":
-            # 1 % of the output range, as the pole rule's 1 % decay
-            tol = _WASHOUT_DECAY * (hi - lo)
-            washouts = [
-                _empirical_washout(net, self.kind_, Xs, segments, tol)
-                for net in self.networks_
-            ]
-        else:
-            washouts = [_washout_of(net, self.kind_) for net in self.networks_]
+        # 1 % of the output range, as the pole rule's 1 % decay
+        tol = _WASHOUT_DECAY * (hi - lo)
+        washouts = [
+            _empirical_washout(net, self.kind_, Xs, segments, tol)
+            if self.kind_.washout_rule == "empirical"
+            or (by_poles := _washout_of(net, self.kind_)) is None
+            else by_poles
+            for net in self.networks_
+        ]
         self.washout_ = (
             max(washouts) if self.washout == "auto" else int(self.washout)
         )

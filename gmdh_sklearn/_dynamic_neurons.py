@@ -168,6 +168,50 @@ def _feedback_loop(x, coef, term_lags, seg, n_d):
     return out
 
 
+@njit(cache=True, nogil=True)
+def _feedback_forgets(x, coef, term_lags, seg, n_d, warm, rows, window, tol):
+    """Whether each output-feedback run forgets a start near either bound.
+
+    As :func:`_narx_forgets` for :func:`_feedback_loop`: from every row of
+    ``rows`` the recursion restarts with every fed-back output at -0.999 and
+    at 0.999 and must be within ``tol`` of the warm run ``warm`` (c, n)
+    after ``window`` steps.
+    """
+    n_cand = x.shape[0]
+    n_terms = term_lags.shape[0]
+    width = term_lags.shape[1]
+    ok = np.ones(n_cand, dtype=np.bool_)
+    hist = np.zeros(n_d + 1)
+    for c in range(n_cand):
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
+            for y0 in (-0.999, 0.999):
+                for j in range(n_d + 1):
+                    hist[j] = y0
+                yk = y0
+                for k in range(r, r + window):
+                    acc = x[c, k]
+                    for f in range(n_terms):
+                        prod = coef[c, f]
+                        for i in range(width):
+                            lg = term_lags[f, i]
+                            if lg >= 0:
+                                prod *= hist[lg]
+                        acc += prod
+                    yk = np.tanh(acc)
+                    for j in range(n_d, 1, -1):
+                        hist[j] = hist[j - 1]
+                    hist[1] = yk
+                if not abs(yk - warm[c, r + window - 1]) <= tol:
+                    ok[c] = False
+                    break
+            if not ok[c]:
+                break
+    return ok
+
+
 # ---------------------------------------------------------------------------
 # kinds
 # ---------------------------------------------------------------------------
@@ -696,12 +740,16 @@ class OutputFeedbackKind(_DynamicKind):
     ``y(k+1) = f(y(k), ..) + u(k)`` needs. Equation error regresses
     ``atanh(y(k))`` on the measured past outputs.
 
-    Stability is judged on the feedback linearised at every constant
+    Stability is first judged on the feedback linearised at every constant
     operating point ``y*`` of a grid over ``[-0.9, 0.9]``: the Jacobian
     ``J_j = (1 - y*^2) dP/dy(k-j)`` (the tanh slope times the feedback
-    slope) must have all roots of ``1 - J_1 z^-1 - ... - J_nd z^-nd``
-    strictly inside the unit circle at every grid point; :meth:`poles`
-    reports the grid point with the largest modulus.
+    slope) has all roots of ``1 - J_1 z^-1 - ... - J_nd z^-nd`` strictly
+    inside the unit circle at every grid point (a certificate);
+    :meth:`poles` reports the grid point with the largest modulus. A
+    candidate without the certificate is admitted when an empirical probe
+    on the training record shows that its free run forgets starts near
+    both output bounds (see :meth:`fit_score`); its washout is then
+    measured on the trajectory.
 
     Examples
     --------
@@ -761,6 +809,51 @@ class OutputFeedbackKind(_DynamicKind):
         info = super().describe(params, q)
         info["degree"] = self.degree
         return info
+
+    def admissible(self, params):
+        # the tanh bounds every free run: finite coefficients suffice here,
+        # :meth:`fit_score` judges the recursion (certificate or probe)
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        return np.all(np.isfinite(params), axis=1)
+
+    def settling_steps(self, params, decay):
+        # a neuron admitted by the probe has no pole-based settling time
+        rho = float(np.max(self.max_pole_modulus(params), initial=0.0))
+        return None if rho >= 1.0 else super().settling_steps(params, decay)
+
+    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+        """As :meth:`NeuronKind.fit_score`; a candidate is admitted when its
+        feedback is stable at every grid point (the linearisation
+        certificate) or, failing that, when its free run on ``Z`` forgets a
+        start near either output bound (:func:`_feedback_forgets`, restarts
+        at 100 rows): local poles slightly outside the unit circle on the
+        grid are harmless where the trajectory never dwells, but an
+        attractor the data never visit traps the free run."""
+        Z, combos = _used_columns(Z, combos)
+        y = np.asarray(y, dtype=float)
+        params, out = self._fit_local(Z, y, combos, weight, segments, alpha)
+        if out is None:
+            out = self._simulate(Z, combos, params, segments)[1]
+        sse = score_weights.T @ np.square(out - y[:, None])
+        if self.n_d == 0:
+            return params, sse
+        finite = np.all(np.isfinite(params), axis=1)
+        safe = np.where(finite[:, None], params, 0.0)
+        certified = finite & (self.max_pole_modulus(safe) < 1.0)
+        probe = np.flatnonzero(finite & ~certified)
+        ok = certified.copy()
+        if probe.size:
+            x = self._fir(Z, combos[probe], safe[probe], segments)
+            n = Z.shape[0]
+            rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+            ok[probe] = _feedback_forgets(
+                np.ascontiguousarray(x.T),
+                np.ascontiguousarray(safe[probe, : self.n_feedback]),
+                self._term_lags(), np.asarray(segments, dtype=np.int64), self.n_d,
+                np.ascontiguousarray(out[:, probe].T), rows, _PROBE_WINDOW,
+                _PROBE_TOL * 2.0,
+            )
+        return params, np.where(ok[None, :], sse, np.inf)
 
     def _recurse(self, x, params, segments):
         if self.n_d == 0:

@@ -287,7 +287,9 @@ class NeuronKind:
 
     def settling_steps(self, params, decay):
         """Steps until the slowest mode of the neurons ``params`` has decayed
-        to ``decay``, plus the input lags (``washout_rule="poles"``)."""
+        to ``decay``, plus the input lags (``washout_rule="poles"``); None
+        when the poles give no settling time (the washout is then measured
+        on the trajectory)."""
         return 0
 
     def refine(self, Z, y, combo, params, weight, segments):

@@ -10,6 +10,7 @@ from gmdh_sklearn._dynamic_neurons import (
     IIRKind,
     NARXKind,
     OutputFeedbackKind,
+    _feedback_loop,
     _narx_forgets,
     _narx_loop,
     _warmup_windows,
@@ -151,13 +152,52 @@ def test_output_feedback_linearised_poles():
     expected = np.sort_complex(np.roots([1, -0.5, -0.3]))
     np.testing.assert_allclose(np.sort_complex(kind.poles(params)[0]), expected)
     assert kind.admissible(params)[0]
-    params[0, :2] = [0.9, 0.3]  # a root at 1.13
-    assert not kind.admissible(params)[0]
+    params[0, :2] = [0.9, 0.3]  # a root at 1.13: no certificate
+    assert kind.max_pole_modulus(params)[0] > 1.0
+    # (finite coefficients stay admissible: fit_score probes the free run)
+    assert kind.admissible(params)[0]
+    assert kind.settling_steps(params, 0.01) is None
     # a quadratic feedback that is harmless at y=0 but unstable near y=0.9
     kind2 = OutputFeedbackKind(n_d=1, degree=2)
     p2 = np.array([[0.0, 4.0, 0.0, 0.0]])
     assert np.abs(kind2.poles(p2)[0]).max() > 1.0
-    assert not kind2.admissible(p2)[0]
+
+
+def test_output_feedback_probe_rejects_a_bistable_feedback():
+    """y(k) = tanh(g y(k-1) + u(k)): g = 0.5 forgets its start, g = 3 keeps
+    whichever sign it started with (two attractors): trapped."""
+    from gmdh_sklearn._dynamic_neurons import _feedback_forgets
+
+    kind = OutputFeedbackKind(n_d=1, degree=1)
+    n = 600
+    seg = np.array([0, n], dtype=np.int64)
+    x = np.tile(0.2 * np.sin(np.arange(n) / 9.0), (2, 1))
+    coef = np.array([[0.5], [3.0]])
+    lags = kind._term_lags()
+    warm = _feedback_loop(x, coef, lags, seg, 1)
+    rows = np.arange(0, n, 60, dtype=np.int64)
+    ok = _feedback_forgets(x, coef, lags, seg, 1, warm, rows, 100, 0.04)
+    assert ok.tolist() == [True, False]
+
+
+def test_output_feedback_single_input_has_admissible_neurons():
+    """A Narendra-Parthasarathy plant with one input: the grid certificate
+    rejects every candidate at n_d=2, the probe admits those whose free run
+    forgets its start, and the fit beats the linear feedback."""
+    from sklearn.metrics import r2_score
+
+    from gmdh_sklearn import DynamicGMDHRegressor
+
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, 3000)
+    y = np.zeros(3000)
+    for k in range(2, 2999):
+        y[k + 1] = y[k] / (1 + y[k] ** 2) + u[k] ** 3
+    y += 0.05 * rng.standard_normal(3000)
+    m = DynamicGMDHRegressor(neuron="output_feedback_poly", n_d=2)
+    m.fit(u[:2000, None], y[:2000])
+    assert r2_score(y[2000:], m.predict(u[:, None])[2000:]) > 0.75
+    assert m.washout_ > 0
 
 
 @pytest.mark.parametrize(
