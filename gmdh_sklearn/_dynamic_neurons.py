@@ -151,65 +151,28 @@ def _feedback_loop(x, coef, term_lags, seg, n_d):
                 hist[j] = y0
             # hist[j] holds y(k - j) for j >= 1 at the top of step k
             for k in range(a, b):
-                acc = x[c, k]
-                for f in range(n_terms):
-                    prod = coef[c, f]
-                    for i in range(width):
-                        lg = term_lags[f, i]
-                        if lg >= 0:
-                            prod *= hist[lg]
-                    acc += prod
-                yk = np.tanh(acc)
-                out[c, k] = yk
-                for j in range(n_d, 1, -1):
-                    hist[j] = hist[j - 1]
-                if n_d >= 1:
-                    hist[1] = yk
+                out[c, k] = _feedback_step(x[c, k], coef[c], term_lags, hist, n_d)
     return out
 
 
 @njit(cache=True, nogil=True)
-def _feedback_forgets(x, coef, term_lags, seg, n_d, warm, rows, window, tol):
-    """Whether each output-feedback run forgets a start near either bound.
-
-    As :func:`_narx_forgets` for :func:`_feedback_loop`: from every row of
-    ``rows`` the recursion restarts with every fed-back output at -0.999 and
-    at 0.999 and must be within ``tol`` of the warm run ``warm`` (c, n)
-    after ``window`` steps.
-    """
-    n_cand = x.shape[0]
-    n_terms = term_lags.shape[0]
-    width = term_lags.shape[1]
-    ok = np.ones(n_cand, dtype=np.bool_)
-    hist = np.zeros(n_d + 1)
-    for c in range(n_cand):
-        for r in rows:
-            s = np.searchsorted(seg, r, side="right") - 1
-            if r + window > seg[s + 1]:
-                continue
-            for y0 in (-0.999, 0.999):
-                for j in range(n_d + 1):
-                    hist[j] = y0
-                yk = y0
-                for k in range(r, r + window):
-                    acc = x[c, k]
-                    for f in range(n_terms):
-                        prod = coef[c, f]
-                        for i in range(width):
-                            lg = term_lags[f, i]
-                            if lg >= 0:
-                                prod *= hist[lg]
-                        acc += prod
-                    yk = np.tanh(acc)
-                    for j in range(n_d, 1, -1):
-                        hist[j] = hist[j - 1]
-                    hist[1] = yk
-                if not abs(yk - warm[c, r + window - 1]) <= tol:
-                    ok[c] = False
-                    break
-            if not ok[c]:
-                break
-    return ok
+def _feedback_step(xk, coef, term_lags, hist, n_d):
+    """One output ``tanh(xk + sum_f coef_f prod_i hist[term_lags[f, i]])``;
+    shifts it into the history ``hist`` (``hist[j] = y(k - j)``)."""
+    acc = xk
+    for f in range(term_lags.shape[0]):
+        prod = coef[f]
+        for i in range(term_lags.shape[1]):
+            lg = term_lags[f, i]
+            if lg >= 0:
+                prod *= hist[lg]
+        acc += prod
+    yk = np.tanh(acc)
+    for j in range(n_d, 1, -1):
+        hist[j] = hist[j - 1]
+    if n_d >= 1:
+        hist[1] = yk
+    return yk
 
 
 # ---------------------------------------------------------------------------
@@ -816,6 +779,25 @@ class OutputFeedbackKind(_DynamicKind):
         params = np.atleast_2d(np.asarray(params, dtype=float))
         return np.all(np.isfinite(params), axis=1)
 
+    def _forgets(self, x, params, out, segments):
+        """Whether each free run (input part ``x``, output ``out``, both
+        (n, c)) forgets starts at +-0.999, by the NARX probe: this recursion
+        is a NARX step whose input polynomials are the constant feedback
+        coefficients and, for the constant monomial, ``x``."""
+        n, c = x.shape
+        n_f = self.n_feedback
+        C = np.empty((n, c, n_f + 1))
+        C[:, :, :n_f] = params[None, :, :n_f]
+        C[:, :, n_f] = x
+        lags = self._term_lags()
+        y_terms = np.where(lags >= 0, lags - 1, -1).astype(np.int64)
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        return _narx_forgets(
+            C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
+            np.zeros(c, dtype=np.bool_), -0.999, 0.999,
+            np.ascontiguousarray(out.T), rows, _PROBE_WINDOW, 2.0 * _PROBE_TOL,
+        )
+
     def settling_steps(self, params, decay):
         # a neuron admitted by the probe has no pole-based settling time
         rho = float(np.max(self.max_pole_modulus(params), initial=0.0))
@@ -825,8 +807,8 @@ class OutputFeedbackKind(_DynamicKind):
         """As :meth:`NeuronKind.fit_score`; a candidate is admitted when its
         feedback is stable at every grid point (the linearisation
         certificate) or, failing that, when its free run on ``Z`` forgets a
-        start near either output bound (:func:`_feedback_forgets`, restarts
-        at 100 rows): local poles slightly outside the unit circle on the
+        start near either output bound (:meth:`_forgets`, restarts at 100
+        rows): local poles slightly outside the unit circle on the
         grid are harmless where the trajectory never dwells, but an
         attractor the data never visit traps the free run."""
         Z, combos = _used_columns(Z, combos)
@@ -843,15 +825,9 @@ class OutputFeedbackKind(_DynamicKind):
         probe = np.flatnonzero(finite & ~certified)
         ok = certified.copy()
         if probe.size:
-            x = self._fir(Z, combos[probe], safe[probe], segments)
-            n = Z.shape[0]
-            rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
-            ok[probe] = _feedback_forgets(
-                np.ascontiguousarray(x.T),
-                np.ascontiguousarray(safe[probe, : self.n_feedback]),
-                self._term_lags(), np.asarray(segments, dtype=np.int64), self.n_d,
-                np.ascontiguousarray(out[:, probe].T), rows, _PROBE_WINDOW,
-                _PROBE_TOL * 2.0,
+            ok[probe] = self._forgets(
+                self._fir(Z, combos[probe], safe[probe], segments), safe[probe],
+                out[:, probe], segments,
             )
         return params, np.where(ok[None, :], sse, np.inf)
 

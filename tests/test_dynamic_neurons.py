@@ -166,17 +166,13 @@ def test_output_feedback_linearised_poles():
 def test_output_feedback_probe_rejects_a_bistable_feedback():
     """y(k) = tanh(g y(k-1) + u(k)): g = 0.5 forgets its start, g = 3 keeps
     whichever sign it started with (two attractors): trapped."""
-    from gmdh_sklearn._dynamic_neurons import _feedback_forgets
-
     kind = OutputFeedbackKind(n_d=1, degree=1)
     n = 600
     seg = np.array([0, n], dtype=np.int64)
     x = np.tile(0.2 * np.sin(np.arange(n) / 9.0), (2, 1))
     coef = np.array([[0.5], [3.0]])
-    lags = kind._term_lags()
-    warm = _feedback_loop(x, coef, lags, seg, 1)
-    rows = np.arange(0, n, 60, dtype=np.int64)
-    ok = _feedback_forgets(x, coef, lags, seg, 1, warm, rows, 100, 0.04)
+    warm = _feedback_loop(x, coef, kind._term_lags(), seg, 1)
+    ok = kind._forgets(x.T, coef, warm.T, seg)
     assert ok.tolist() == [True, False]
 
 
