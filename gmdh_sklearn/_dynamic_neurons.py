@@ -70,6 +70,8 @@ _NARX_BLOCK = 2048
 #: Rows of free run before each scored block in the NARX screening pass
 #: (ten times the longest washout measured on the DAMADICS networks).
 _SCREEN_WARMUP = 600
+#: relative free-run error a lower NARX degree must gain to be kept
+_DEGREE_MARGIN = 0.02
 #: Restarts, window and tolerance (fraction of the output range) of the
 #: NARX trap probe (:func:`_narx_forgets`).
 _PROBE_RESTARTS = 100
@@ -1114,11 +1116,12 @@ class NARXKind(NeuronKind):
 
     With ``min_degree < degree`` every degree from ``min_degree`` to
     ``degree`` is fitted too (the monomials of a lower degree are a prefix of
-    the design, so each is a sub-block of the same normal equations) and,
-    like the activation of ``"auto"``, the one with the lower free-run error
-    on the fitted rows is kept per candidate: a degree-3 polynomial fitted
-    on records dominated by steady operation extrapolates wildly in the few
-    large transients, where degree 2 often simulates sanely.
+    the design, so each is a sub-block of the same normal equations); the
+    full degree is kept unless every free run of it is trapped at a bound
+    (see below), and then the next lower degree is simulated and probed
+    (its activation chosen as for ``"auto"``): a degree-3 polynomial fitted
+    on records dominated by steady operation can extrapolate into a trap in
+    the few large transients, where degree 2 often simulates sanely.
 
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
@@ -1395,6 +1398,8 @@ class NARXKind(NeuronKind):
         ]
         options = [(b, a) for b in range(len(blocks)) for a in range(len(acts))]
         linear = np.array([acts[a] == 0 for _, a in options])
+        low = np.array([b < len(blocks) - 1 for b, _ in options])
+        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
         Dy = self._output_monomials(y, segments, y_terms)
         fitted = Z[rows][:, combos]  # (rows, c, q)
         ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
@@ -1409,6 +1414,7 @@ class NARXKind(NeuronKind):
                 if score_weights is None
                 else score_weights[sim_rows].any(axis=1)
             )
+        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
         pick = np.zeros(c, dtype=np.intp)
         trapped = np.zeros(c, dtype=bool)
         for i, combo in enumerate(combos):
@@ -1445,9 +1451,12 @@ class NARXKind(NeuronKind):
             out[i] = self._run(C, theta, linear, q, sim_seg)
             # the option of lowest free-run error on the fitted rows (the
             # selection part stays external) among those that forget a
-            # start at the bounds; the probe runs lazily, best first
-            err = np.square(out[i][:, on] - y[sim_rows][on]) @ w[sim_rows][on]
-            order = np.argsort(np.where(np.isfinite(err), err, np.inf), kind="stable")
+            # start at the bounds, a lower degree only where it is lower by
+            # _DEGREE_MARGIN (near-ties went to the lower degree and lost on
+            # the selection part); the probe runs lazily, best first
+            err = np.square(out[i][:, on] - y_on) @ w_on
+            err = np.where(np.isfinite(err), err * penalty, np.inf)
+            order = np.argsort(err, kind="stable")
             pick[i], trapped[i] = order[0], True
             for j in order:
                 if not np.isfinite(err[j]):

@@ -471,26 +471,58 @@ def test_narx_screening_keeps_n_jobs_independence():
     assert a.score(X, y) > 0.8
 
 
-def test_narx_degree_selection_keeps_the_plant_degree(Z):
-    """With min_degree < degree the lower degree is kept where it simulates
-    as well: a linear plant gets a degree-1 neuron (higher terms exactly 0)."""
+def test_narx_degree_selection_margin_and_trap_fallback(Z, monkeypatch):
+    """With min_degree < degree a lower degree is kept where its training
+    free run is better by _DEGREE_MARGIN, or where every full-degree run is
+    trapped; otherwise the full degree stays (the fixed-degree model)."""
+    import gmdh_sklearn._dynamic_neurons as dn
+
     Z = 0.5 * Z
+    rng = np.random.default_rng(3)
     y = np.zeros(N)
     for k in range(1, N):
         y[k] = 0.6 * y[k - 1] + 0.3 * Z[k, 0] - 0.2 * Z[k - 1, 1]
-    kind = NARXKind(n_d=1, degree=3, activation="linear", min_degree=1)
-    params = kind.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG, 1e-12)
-    assert kind.describe(params[0], 2)["degree"] == 1
-    terms = kind.terms(2)
-    high = (terms >= 0).sum(axis=1) > 1
-    assert np.all(params[0, : terms.shape[0]][high] == 0)
-    out = kind.evaluate(Z, np.array([[0, 1]]), params, SEG)[:, 0]
-    # (the neuron starts at rest at the first input, the plant at 0)
-    np.testing.assert_allclose(out[100:], y[100:], atol=1e-6)
-    # the fixed-degree kind fits the same plant with (near) zero higher terms
+    y += 0.01 * rng.standard_normal(N)
+    combo, w = np.array([[0, 1]]), np.ones(N)
     fixed = NARXKind(n_d=1, degree=3, activation="linear")
-    assert fixed.describe(fixed.fit(Z, y, np.array([[0, 1]]), np.ones(N), SEG,
-                                    1e-12)[0], 2)["degree"] == 3
+    p3 = fixed.fit(Z, y, combo, w, SEG, 1e-12)
+    two = NARXKind(n_d=1, degree=2, activation="linear")
+    p2 = two.fit(Z, y, combo, w, SEG, 1e-12)[0]
+    sse = {
+        d: float(np.sum((k.evaluate(Z, combo, p, SEG)[:, 0] - y) ** 2))
+        for d, k, p in ((3, fixed, p3), (2, two, p2[None]))
+    }
+    # on this noisy linear plant degree 2 simulates 4-5 % better than 3
+    assert sse[2] < (1 - dn._DEGREE_MARGIN) * sse[3]
+    assert sse[2] > 0.9 * sse[3]
+    terms, low_terms = fixed.terms(2), two.terms(2).shape[0]
+    low = (terms >= 0).sum(axis=1) <= 2
+
+    def assert_degree_two(params):
+        coef = params[0, : terms.shape[0] + 1]
+        np.testing.assert_allclose(coef[:-1][low], p2[:low_terms], atol=1e-10)
+        assert np.all(coef[:-1][~low] == 0)
+        np.testing.assert_allclose(coef[-1], p2[low_terms], atol=1e-10)
+
+    kind = NARXKind(n_d=1, degree=3, activation="linear", min_degree=2)
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    assert kind.describe(params[0], 2)["degree"] == 2
+    assert_degree_two(params)
+    # a 10 % margin: the gain is a near-tie, the full degree stays
+    monkeypatch.setattr(dn, "_DEGREE_MARGIN", 0.1)
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    np.testing.assert_array_equal(params, p3)
+    # every degree-3 run trapped: the fitted degree-2 neuron is the fallback
+    probed = []
+
+    def trapped_at_three(C, out, linear, q, segments):
+        probed.append(len(probed))
+        return np.array([len(probed) > 1])
+
+    kind._forgets = trapped_at_three
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    assert probed == [0, 1]
+    assert_degree_two(params)
 
 
 def test_narx_min_degree_must_lie_in_range():
