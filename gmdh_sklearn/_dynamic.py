@@ -9,7 +9,6 @@ NARX neurons).
 
 import copy
 import itertools
-import math
 from numbers import Integral
 from typing import ClassVar
 
@@ -24,14 +23,8 @@ from sklearn.utils.validation import (
 
 from ._base import _BaseGMDH, store_params
 from ._docs import fill_doc
-from ._dynamic_neurons import (
-    ActivationFeedbackKind,
-    IIRKind,
-    NARXKind,
-    OutputFeedbackKind,
-    refine_output_error,
-    valid_rows,
-)
+from ._dynamic_neurons import valid_rows
+from ._neurons import kind_names, make_kind
 from ._segments import segment_bounds
 from ._synthesis import (
     layer_outputs,
@@ -53,55 +46,24 @@ _FLOAT_MAX = np.finfo(np.float64).max
 #: The "auto" washout lets each layer's slowest mode decay to this fraction.
 _WASHOUT_DECAY = 0.01
 
-NEURONS = (
-    "iir",
-    "iir_poly",
-    "output_feedback",
-    "output_feedback_poly",
-    "activation_feedback",
-    "narx",
-    "narx_linear",
-    "narx_auto",
-)
-REFINEMENTS = ("none", "iv", "oe", "iv+oe")
-OUTPUT_MAPS = ("affine", "none")
+#: The dynamic kinds of the registry (:mod:`gmdh_sklearn._neurons`).
+NEURONS = kind_names(dynamic=True)
+#: ``"auto"``: the kind's own default (``"iv"`` for the filter kinds,
+#: ``"none"`` for the NARX kinds, which take no other).
+REFINEMENTS = ("auto", "none", "iv", "oe", "iv+oe")
+#: ``"auto"``: ``"affine"`` where the kind supports it, else ``"none"``.
+OUTPUT_MAPS = ("auto", "affine", "none")
 #: Stretches of the output neuron's target tried by the "affine" output map:
 #: the scaled target (in ``output_range``) times each, so that the neuron's
 #: tanh may reach into the saturation the ``output_range`` margin keeps out.
 _MAP_STRETCHES = (1.0, 1.15, 1.3)
 
 
-def make_dynamic_kind(neuron, n_d, refinement="none", degree=2, bounds=(-1.0, 1.0)):
-    """The neuron kind object for a ``neuron`` name (see DynamicGMDHRegressor)."""
-    if neuron in ("narx", "narx_linear", "narx_auto"):
-        # equation-error LS on a tiny noise is what the selection scores;
-        # IV / OE refinements address the IIR kinds' filter bias only
-        act = {"narx": "tanh", "narx_linear": "linear", "narx_auto": "auto"}[neuron]
-        return NARXKind(n_d, degree=degree, activation=act, bounds=bounds)
-    iv = "iv" if refinement in ("iv", "iv+oe") else "none"
-    if neuron == "iir":
-        return IIRKind(n_d, refinement=iv)
-    if neuron == "iir_poly":
-        return IIRKind(n_d, refinement=iv, input_products=True)
-    if neuron == "activation_feedback":
-        return ActivationFeedbackKind(n_d, refinement=iv)
-    if neuron == "output_feedback":
-        return OutputFeedbackKind(n_d, degree=1, refinement=iv)
-    if neuron == "output_feedback_poly":
-        return OutputFeedbackKind(n_d, degree=2, refinement=iv)
-    raise ValueError(f"neuron must be one of {NEURONS}, got {neuron!r}")
-
-
 def _washout_of(network, kind):
-    """Samples after a start until every layer's slowest mode has decayed."""
-    total = 0
-    for layer in network.layers:
-        rho = float(np.max(kind.max_pole_modulus(layer.params), initial=0.0))
-        settle = kind.max_lag
-        if rho > 0:
-            settle += math.ceil(math.log(_WASHOUT_DECAY) / math.log(rho))
-        total += settle
-    return int(total)
+    """Samples after a start until every layer's slowest mode has decayed
+    (None when a layer has no pole-based settling time)."""
+    steps = [kind.settling_steps(la.params, _WASHOUT_DECAY) for la in network.layers]
+    return None if any(s is None for s in steps) else int(sum(steps))
 
 
 def _empirical_washout(network, kind, Z, segments, tol, n_starts=8):
@@ -198,15 +160,18 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``output_range`` instead of tanh (no ``atanh`` distortion of a
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
-        candidate, whichever of the two has the lower free-run error on the
-        training part. All are fitted by plain
-        equation-error least squares (``refinement`` does not apply) and
-        are usually used with ``n_d=1``.
+        candidate, whichever of the two, and of the degrees ``degree - 1``
+        and ``degree``, has the lower free-run error on the training part.
+        All are fitted by plain equation-error least squares (``refinement``
+        other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
+        a ``ValueError``) and are usually used with ``n_d=1``.
     p : int, default=2
         Inputs per neuron.
-    degree : int, default=2
-        Polynomial degree of the ``"narx"`` / ``"narx_linear"`` neurons
-        (1 to 3); the other kinds ignore it.
+    degree : int, default=None
+        Polynomial degree (1 to 3) of the ``"narx"`` kinds (the maximum
+        for ``"narx_auto"``) and of the fed-back outputs of
+        ``"output_feedback_poly"``; ``None``: the kind's default, 2. The
+        other kinds take no degree: setting it raises a ``ValueError``.
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
@@ -236,7 +201,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         say little about their trajectories, the steps a restart at rest
         needs to join the uninterrupted free run on the training data
         within 1 % of ``output_range`` (largest over a few restarts).
-    refinement : {"none", "iv", "oe", "iv+oe"}, default="iv"
+    refinement : {"auto", "none", "iv", "oe", "iv+oe"}, default="auto"
         Remedy for the bias of equation-error LS under output noise (the
         noisy measured past enters the regressors). ``"none"``: plain
         equation-error least squares, as in [1]_. ``"iv"``: after LS,
@@ -249,8 +214,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
         network, layer by layer, on their free-run error over
         the training part (``scipy.optimize.least_squares`` from the LS
         solution), kept only if it lowers the selection criterion of the
-        network output; slower (seconds). ``"iv+oe"``: both.
-    output_map : {"affine", "none"}, default="affine"
+        network output; slower (seconds). ``"iv+oe"``: both. ``"auto"``:
+        the kind's default, ``"iv"`` for the filter and feedback kinds,
+        ``"none"`` for the ``"narx"`` kinds, which take no other (a
+        ``ValueError`` names the choice).
+    output_map : {"auto", "affine", "none"}, default="auto"
         ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron.
         ``output_range`` keeps the scaled target inside tanh's range, so a
         plant that is itself tanh of a filter cannot be matched by a plain
@@ -263,8 +231,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
         criterion are kept only if it is below the network's without a map
         (so the map never raises it; it may shorten the network); its effect
         is measured in ``benchmarks/results/dynamic.md``. Not for the
-        ``"narx"`` kinds (their output is clipped to the range instead).
-        ``"none"``: the network output of [1]_.
+        ``"narx"`` kinds (their output is clipped to the range instead;
+        ``"affine"`` raises a ``ValueError`` there). ``"none"``: the network
+        output of [1]_. ``"auto"``: ``"affine"`` where the kind supports it,
+        else ``"none"``.
     {n_jobs}
     {verbose}
     random_state : int, RandomState instance or None, default=None
@@ -333,7 +303,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         **_BaseGMDH._parameter_constraints,
         "n_d": [Interval(Integral, 0, None, closed="left")],
         "neuron": [StrOptions(set(NEURONS))],
-        "degree": [Interval(Integral, 1, 3, closed="both")],
+        "degree": [Interval(Integral, 1, 3, closed="both"), None],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],
@@ -346,7 +316,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         n_select=8,
         neuron="iir",
         p=2,
-        degree=2,
+        degree=None,
         selection="constant",
         criterion="regularity",
         validation_fraction=0.3,
@@ -356,8 +326,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         alpha=1e-8,
         admix_inputs=False,
         washout="auto",
-        refinement="iv",
-        output_map="affine",
+        refinement="auto",
+        output_map="auto",
         n_jobs=None,
         verbose=0,
         random_state=None,
@@ -405,9 +375,25 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Y = y.reshape(n, -1)
         self.n_outputs_ = Y.shape[1]
 
-        self.kind_ = make_dynamic_kind(
-            self.neuron, self.n_d, self.refinement, self.degree, bounds=(lo, hi)
+        # the kind says which parameters it takes and rejects the others
+        self.kind_ = make_kind(
+            self.neuron, dynamic=True, n_d=self.n_d, degree=self.degree,
+            bounds=(lo, hi),
+            refinement=None if self.refinement == "auto" else self.refinement,
         )
+        refinement = (
+            self.kind_.default_refinement
+            if self.refinement == "auto" else self.refinement
+        )
+        output_map = (
+            self.kind_.output_maps[0] if self.output_map == "auto" else self.output_map
+        )
+        if output_map not in self.kind_.output_maps:
+            raise ValueError(
+                f"output_map={self.output_map!r} does not apply to "
+                f"neuron={self.neuron!r} (it takes {self.kind_.output_maps}); use "
+                "output_map='auto'"
+            )
         lengths = np.diff(segments)
         if isinstance(self.washout, Integral) and np.any(lengths <= self.washout):
             raise ValueError(
@@ -450,14 +436,12 @@ class DynamicGMDHRegressor(_BaseGMDH):
                 Xs, Ys[:, j], self.kind_, train_w, select_w, segments=segments
             )
             refined = False
-            if self.refinement in ("oe", "iv+oe") and not isinstance(
-                self.kind_, NARXKind
-            ):
+            if refinement in ("oe", "iv+oe"):
                 net, refined = _refine_network(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
                 )
             gain_offset = (1.0, 0.0)
-            if self.output_map == "affine" and not isinstance(self.kind_, NARXKind):
+            if output_map == "affine":
                 net, gain_offset = _fit_output_map(
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
                     self.alpha,
@@ -469,15 +453,15 @@ class DynamicGMDHRegressor(_BaseGMDH):
         self.output_map_ = np.array(maps, dtype=float)
         self._set_network_attributes(networks)
 
-        if isinstance(self.kind_, NARXKind):
-            # 1 % of the output range, as the pole rule's 1 % decay
-            tol = _WASHOUT_DECAY * (hi - lo)
-            washouts = [
-                _empirical_washout(net, self.kind_, Xs, segments, tol)
-                for net in self.networks_
-            ]
-        else:
-            washouts = [_washout_of(net, self.kind_) for net in self.networks_]
+        # 1 % of the output range, as the pole rule's 1 % decay
+        tol = _WASHOUT_DECAY * (hi - lo)
+        washouts = [
+            _empirical_washout(net, self.kind_, Xs, segments, tol)
+            if self.kind_.washout_rule == "empirical"
+            or (by_poles := _washout_of(net, self.kind_)) is None
+            else by_poles
+            for net in self.networks_
+        ]
         self.washout_ = (
             max(washouts) if self.washout == "auto" else int(self.washout)
         )
@@ -597,8 +581,8 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
         Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
         combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
         for ni in range(layer.n_neurons):
-            theta, improved = refine_output_error(
-                kind, Zl, y, combos[ni], layer.params[ni], train_w, segments
+            theta, improved = kind.refine(
+                Zl, y, combos[ni], layer.params[ni], train_w, segments
             )
             layer.params[ni] = theta
             any_change |= improved

@@ -10,6 +10,7 @@ from gmdh_sklearn._dynamic_neurons import (
     IIRKind,
     NARXKind,
     OutputFeedbackKind,
+    _feedback_loop,
     _narx_forgets,
     _narx_loop,
     _warmup_windows,
@@ -151,13 +152,48 @@ def test_output_feedback_linearised_poles():
     expected = np.sort_complex(np.roots([1, -0.5, -0.3]))
     np.testing.assert_allclose(np.sort_complex(kind.poles(params)[0]), expected)
     assert kind.admissible(params)[0]
-    params[0, :2] = [0.9, 0.3]  # a root at 1.13
-    assert not kind.admissible(params)[0]
+    params[0, :2] = [0.9, 0.3]  # a root at 1.13: no certificate
+    assert kind.max_pole_modulus(params)[0] > 1.0
+    # (finite coefficients stay admissible: fit_score probes the free run)
+    assert kind.admissible(params)[0]
+    assert kind.settling_steps(params, 0.01) is None
     # a quadratic feedback that is harmless at y=0 but unstable near y=0.9
     kind2 = OutputFeedbackKind(n_d=1, degree=2)
     p2 = np.array([[0.0, 4.0, 0.0, 0.0]])
     assert np.abs(kind2.poles(p2)[0]).max() > 1.0
-    assert not kind2.admissible(p2)[0]
+
+
+def test_output_feedback_probe_rejects_a_bistable_feedback():
+    """y(k) = tanh(g y(k-1) + u(k)): g = 0.5 forgets its start, g = 3 keeps
+    whichever sign it started with (two attractors): trapped."""
+    kind = OutputFeedbackKind(n_d=1, degree=1)
+    n = 600
+    seg = np.array([0, n], dtype=np.int64)
+    x = np.tile(0.2 * np.sin(np.arange(n) / 9.0), (2, 1))
+    coef = np.array([[0.5], [3.0]])
+    warm = _feedback_loop(x, coef, kind._term_lags(), seg, 1)
+    ok = kind._forgets(x.T, coef, warm.T, seg)
+    assert ok.tolist() == [True, False]
+
+
+def test_output_feedback_single_input_has_admissible_neurons():
+    """A Narendra-Parthasarathy plant with one input: the grid certificate
+    rejects every candidate at n_d=2, the probe admits those whose free run
+    forgets its start, and the fit beats the linear feedback."""
+    from sklearn.metrics import r2_score
+
+    from gmdh_sklearn import DynamicGMDHRegressor
+
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, 3000)
+    y = np.zeros(3000)
+    for k in range(2, 2999):
+        y[k + 1] = y[k] / (1 + y[k] ** 2) + u[k] ** 3
+    y += 0.05 * rng.standard_normal(3000)
+    m = DynamicGMDHRegressor(neuron="output_feedback_poly", n_d=2)
+    m.fit(u[:2000, None], y[:2000])
+    assert r2_score(y[2000:], m.predict(u[:, None])[2000:]) > 0.75
+    assert m.washout_ > 0
 
 
 @pytest.mark.parametrize(
@@ -433,3 +469,65 @@ def test_narx_screening_keeps_n_jobs_independence():
     b = DynamicGMDHRegressor(**kw, n_jobs=2).fit(X, y)
     np.testing.assert_array_equal(a.predict(X), b.predict(X))
     assert a.score(X, y) > 0.8
+
+
+def test_narx_degree_selection_margin_and_trap_fallback(Z, monkeypatch):
+    """With min_degree < degree a lower degree is kept where its training
+    free run is better by _DEGREE_MARGIN, or where every full-degree run is
+    trapped; otherwise the full degree stays (the fixed-degree model)."""
+    import gmdh_sklearn._dynamic_neurons as dn
+
+    Z = 0.5 * Z
+    rng = np.random.default_rng(3)
+    y = np.zeros(N)
+    for k in range(1, N):
+        y[k] = 0.6 * y[k - 1] + 0.3 * Z[k, 0] - 0.2 * Z[k - 1, 1]
+    y += 0.01 * rng.standard_normal(N)
+    combo, w = np.array([[0, 1]]), np.ones(N)
+    fixed = NARXKind(n_d=1, degree=3, activation="linear")
+    p3 = fixed.fit(Z, y, combo, w, SEG, 1e-12)
+    two = NARXKind(n_d=1, degree=2, activation="linear")
+    p2 = two.fit(Z, y, combo, w, SEG, 1e-12)[0]
+    sse = {
+        d: float(np.sum((k.evaluate(Z, combo, p, SEG)[:, 0] - y) ** 2))
+        for d, k, p in ((3, fixed, p3), (2, two, p2[None]))
+    }
+    # on this noisy linear plant degree 2 simulates 4-5 % better than 3
+    assert sse[2] < (1 - dn._DEGREE_MARGIN) * sse[3]
+    assert sse[2] > 0.9 * sse[3]
+    terms, low_terms = fixed.terms(2), two.terms(2).shape[0]
+    low = (terms >= 0).sum(axis=1) <= 2
+
+    def assert_degree_two(params):
+        coef = params[0, : terms.shape[0] + 1]
+        np.testing.assert_allclose(coef[:-1][low], p2[:low_terms], atol=1e-10)
+        assert np.all(coef[:-1][~low] == 0)
+        np.testing.assert_allclose(coef[-1], p2[low_terms], atol=1e-10)
+
+    kind = NARXKind(n_d=1, degree=3, activation="linear", min_degree=2)
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    assert kind.describe(params[0], 2)["degree"] == 2
+    assert_degree_two(params)
+    # a 10 % margin: the gain is a near-tie, the full degree stays
+    monkeypatch.setattr(dn, "_DEGREE_MARGIN", 0.1)
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    np.testing.assert_array_equal(params, p3)
+    # every degree-3 run trapped: the fitted degree-2 neuron is the fallback
+    probed = []
+
+    def trapped_at_three(C, out, linear, q, segments):
+        probed.append(len(probed))
+        return np.array([len(probed) > 1])
+
+    kind._forgets = trapped_at_three
+    params = kind.fit(Z, y, combo, w, SEG, 1e-12)
+    assert probed == [0, 1]
+    assert_degree_two(params)
+
+
+def test_narx_min_degree_must_lie_in_range():
+    with pytest.raises(ValueError, match="min_degree"):
+        NARXKind(degree=2, min_degree=3)
+    with pytest.raises(ValueError, match="min_degree"):
+        NARXKind(degree=2, min_degree=0)
+    assert NARXKind(degree=3).min_degree == 3

@@ -6,12 +6,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gmdh_sklearn._segments import lag_matrix
 from gmdh_sklearn.damadics._benchmark import parse_scenarios, summarize
 from gmdh_sklearn.damadics._scoring import (
     permanent_detection,
     score_residual_alarms,
 )
-from gmdh_sklearn.damadics._table1 import NARXMLP, lag_matrix
+from gmdh_sklearn.damadics._table1 import NARXMLP
 from gmdh_sklearn.damadics._tables import (
     DGEN_MODES,
     SEED_TABLE2,

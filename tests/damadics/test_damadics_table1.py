@@ -5,8 +5,8 @@ import pytest
 from sklearn.linear_model import LinearRegression, Ridge
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
+from gmdh_sklearn._segments import lag_matrix
 from gmdh_sklearn.damadics import NARXMLP, LagFeatures
-from gmdh_sklearn.damadics._table1 import lag_matrix
 
 _ROWS_ARE_TIME = (
     "rows are time steps: the output at row k depends on the rows before it "
