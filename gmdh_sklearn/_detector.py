@@ -24,7 +24,7 @@ from sklearn.utils.validation import (
 from . import _bands
 from ._base import store_params
 from ._docs import fill_doc
-from ._residuals import ResidualGenerator
+from ._residuals import ResidualGenerator, _ResidualColumnsMixin
 from ._segments import check_groups, position_in_segment, segment_ids
 from ._thresholds import (
     calibrate_joint,
@@ -61,7 +61,9 @@ def _fit_fold(generator, X, names, segment_of, train, test):
 
 
 @fill_doc
-class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
+class FaultDetector(
+    _ResidualColumnsMixin, OutlierMixin, TransformerMixin, BaseEstimator
+):
     """Residual-based fault detector with cross-validated per-residual thresholds.
 
     A :class:`ResidualGenerator` (one clone of ``estimator`` per residual)
@@ -809,33 +811,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         """
         return self._residuals(X, groups)[0]
 
-    def fit_transform(self, X, y=None, groups=None):
-        """Fit, then return the residuals of ``X`` (``groups`` used in both).
-
-        Parameters
-        ----------
-        {X_signals}
-        y : array-like of shape (n_samples,), default=None
-            Fault labels (see ``fit``).
-        {groups}
-
-        Returns
-        -------
-        residuals : ndarray of shape (n_samples, n_residuals)
-        """
-        return self.fit(X, y, groups=groups).transform(X, groups=groups)
-
-    def get_feature_names_out(self, input_features=None):
-        """Names of the residual columns, ``residual_<name>``.
-
-        Parameters
-        ----------
-        {input_features}
-
-        Returns
-        -------
-        feature_names_out : ndarray of str objects
-        """
+    def _feature_names_out(self, input_features):
         check_is_fitted(self)
         return self.generator_.get_feature_names_out(input_features)
 

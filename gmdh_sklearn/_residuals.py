@@ -90,7 +90,47 @@ def _predict_one(model, X, groups, routed):
 
 
 @fill_doc
-class ResidualGenerator(TransformerMixin, BaseEstimator):
+class _ResidualColumnsMixin:
+    """``fit_transform`` and column names of a transformer into residuals.
+
+    For :class:`ResidualGenerator` and the detector built on it: both fit on
+    ``(X, y, groups)``, transform into one column per residual and name the
+    columns in ``_feature_names_out``.
+    """
+
+    def fit_transform(self, X, y=None, groups=None):
+        """Fit, then return the residuals of ``X`` (``groups`` used in both).
+
+        Parameters
+        ----------
+        {X_signals}
+        y : array-like of shape (n_samples,), default=None
+            Passed to ``fit``: fault labels for a detector, ignored by a
+            residual generator.
+        {groups}
+
+        Returns
+        -------
+        residuals : ndarray of shape (n_samples, n_residuals)
+        """
+        return self.fit(X, y, groups=groups).transform(X, groups=groups)
+
+    def get_feature_names_out(self, input_features=None):
+        """Names of the residual columns, ``residual_<name>``.
+
+        Parameters
+        ----------
+        {input_features}
+
+        Returns
+        -------
+        feature_names_out : ndarray of str objects
+        """
+        return self._feature_names_out(input_features)
+
+
+@fill_doc
+class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
     """Models of measured outputs from their inputs; returns named residuals.
 
     One clone of ``estimator`` per residual models a measured output from
@@ -375,33 +415,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
             resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
         return resid
 
-    def fit_transform(self, X, y=None, groups=None):
-        """Fit, then return the residuals of ``X``.
-
-        Parameters
-        ----------
-        {X_signals}
-        y : None
-            Ignored.
-        {groups}
-
-        Returns
-        -------
-        residuals : ndarray of shape (n_samples, n_residuals)
-        """
-        return self.fit(X, groups=groups).transform(X, groups=groups)
-
-    def get_feature_names_out(self, input_features=None):
-        """Names of the residual columns, ``residual_<name>``.
-
-        Parameters
-        ----------
-        {input_features}
-
-        Returns
-        -------
-        feature_names_out : ndarray of str objects
-        """
+    def _feature_names_out(self, input_features):
         check_is_fitted(self, "estimators_")
         _check_feature_names_in(self, input_features)
         return np.asarray(
