@@ -1,8 +1,10 @@
-"""Dynamic neuron kinds: IIR filter + tanh, and the two local-feedback neurons.
+"""Dynamic neuron kinds: IIR filter + tanh, the two local-feedback neurons, NARX.
 
 Every kind here is *linear in its parameters after the inverse activation*
-(seed eqs. 9, 12, 13-15). With ``t(k) = atanh(y(k))`` the equation-error model
-of one neuron of ``q`` inputs ``u_1..u_q`` is ::
+(eqs. 9, 12 and 13-15 of [1]_; the polynomial NARX kinds at the end of this
+module are linear in their parameters before the output bound). With
+``t(k) = atanh(y(k))`` the equation-error model of one neuron of ``q``
+inputs ``u_1..u_q`` is ::
 
     t(k) = sum_f theta_f F_f(k) + sum_{r, j} v_{r,j} u_r(k - j) + b
 
@@ -39,6 +41,8 @@ the least-squares fit; they are still simulated. Likewise a zero-weight sample
 removes its own equation *and* the equations that read its measured output as
 a feedback regressor (the next ``n_d`` rows), but not its inputs, nor its
 place in the simulation.
+
+{references_mrugalski2003}
 """
 
 import math
@@ -49,8 +53,11 @@ from numba import njit
 from scipy.optimize import least_squares
 from scipy.signal import lfilter, lfilter_zi
 
+from ._docs import fill_doc, fill_text
 from ._neurons import NeuronKind, register_kind, ridge_solve
 from ._segments import bounds_to_ids, lag_matrix
+
+__doc__ = fill_text(__doc__)
 
 #: Bound on |atanh(y)| for targets that touch +-1 (never reached with the
 #: estimator's ``output_range``; guards direct kernel users).
@@ -638,14 +645,17 @@ class _LinearRecursionKind(_DynamicKind):
         return pre, np.tanh(pre)
 
 
+@fill_doc
 class IIRKind(_LinearRecursionKind):
-    """IIR-filter neuron of the seed (eqs. 13-15): the default dynamic kind.
+    """IIR-filter neuron of [1]_ (eqs. 13-15): the default dynamic kind.
 
     ``s(k) = -a_1 s(k-1) - ... - a_nd s(k-nd) + sum_r sum_{j=0..nd} v_{r,j}
     u_r(k-j) + b`` and ``y(k) = tanh(s(k))``. Equation error: the filter
     state ``s`` is replaced by the measured ``atanh(y)``. Parameters per
     neuron of ``q`` inputs: ``n_d + q (n_d + 1) + 1``. With ``n_d = 0`` this is
     the static tanh neuron ``tanh(v^T u + b)``.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -667,12 +677,15 @@ class IIRKind(_LinearRecursionKind):
         return np.concatenate([np.ones((c, 1)), params[:, : self.n_d]], axis=1)
 
 
+@fill_doc
 class ActivationFeedbackKind(_LinearRecursionKind):
-    """Neuron with local activation feedback (seed eq. 9).
+    """Neuron with local activation feedback (eq. 9 of [1]_).
 
     ``phi(k) = sum_r w_r u_r(k) + sum_{j=1..nd} c_j phi(k-j) + b`` and
     ``y(k) = tanh(phi(k))``: the activation (pre-tanh sum) is fed back; the
     inputs enter at lag 0 only, as in eq. 9. Parameters: ``n_d + q + 1``.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -693,8 +706,9 @@ class ActivationFeedbackKind(_LinearRecursionKind):
         return np.concatenate([np.ones((c, 1)), -params[:, : self.n_d]], axis=1)
 
 
+@fill_doc
 class OutputFeedbackKind(_DynamicKind):
-    """Neuron with output feedback (seed eq. 12), optionally polynomial.
+    """Neuron with output feedback (eq. 12 of [1]_), optionally polynomial.
 
     ``y(k) = tanh( sum_r sum_{j=0..nd} v_{r,j} u_r(k-j) + P(y(k-1), ..,
     y(k-nd)) + b )`` where ``P`` is the linear feedback ``sum_j d_j y(k-j)``
@@ -715,6 +729,8 @@ class OutputFeedbackKind(_DynamicKind):
     on the training record shows that its free run forgets starts near
     both output bounds (see :meth:`fit_score`); its washout is then
     measured on the trajectory.
+
+    {references_mrugalski2003}
 
     Examples
     --------

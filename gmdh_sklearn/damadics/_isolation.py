@@ -93,7 +93,7 @@ class IsolationTrainingConfig:
 
 
 def isolation_seed_sequence(random_state):
-    """The seed stream of the isolation training data for a master seed."""
+    """The stream of seeds of the isolation training data for a master seed."""
     return np.random.SeedSequence(int(random_state), spawn_key=(ISOLATION_STREAM,))
 
 
