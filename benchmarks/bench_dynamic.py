@@ -394,10 +394,10 @@ def wiener_hammerstein_plant(rng, noise=0.05):
 
 
 NP_GMDH = [
-    ("dyn. GMDH narx_auto, n_d=2, degree=3", {"neuron": "narx_auto", "n_d": 2,
-                                              "degree": 3}),
-    ("dyn. GMDH narx_auto, n_d=3, degree=3", {"neuron": "narx_auto", "n_d": 3,
-                                              "degree": 3}),
+    ("dyn. GMDH narx_auto, n_d=2, degree=(2, 3)", {"neuron": "narx_auto", "n_d": 2,
+                                                   "degree": (2, 3)}),
+    ("dyn. GMDH narx_auto, n_d=3, degree=(2, 3)", {"neuron": "narx_auto", "n_d": 3,
+                                                   "degree": (2, 3)}),
     ("dyn. GMDH output_feedback_poly, n_d=2", {"neuron": "output_feedback_poly"}),
     ("dyn. GMDH iir (default)", {}),
 ]

@@ -160,18 +160,22 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``output_range`` instead of tanh (no ``atanh`` distortion of a
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
-        candidate, whichever of the two, and of the degrees ``degree - 1``
-        and ``degree``, has the lower free-run error on the training part.
+        candidate, whichever of the two has the lower free-run error on the
+        training part.
         All are fitted by plain equation-error least squares (``refinement``
         other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
         a ``ValueError``) and are usually used with ``n_d=1``.
     p : int, default=2
         Inputs per neuron.
-    degree : int, default=None
-        Polynomial degree (1 to 3) of the ``"narx"`` kinds (the maximum
-        for ``"narx_auto"``) and of the fed-back outputs of
-        ``"output_feedback_poly"``; ``None``: the kind's default, 2. The
-        other kinds take no degree: setting it raises a ``ValueError``.
+    degree : int or (int, int), default=None
+        Polynomial degree (1 to 3) of the ``"narx"`` kinds and of the
+        fed-back outputs of ``"output_feedback_poly"``; ``None``: the kind's
+        default, 2. A pair ``(low, high)`` (``"narx"`` kinds only) chooses
+        the degree per candidate: a lower degree is kept where its training
+        free-run error is lower by 2 %, or where every run of degree
+        ``high`` is trapped at an output bound (robust free run on mixed
+        excitation, at about twice the simulation cost). The other kinds
+        take no degree: setting it raises a ``ValueError``.
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
@@ -303,7 +307,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         **_BaseGMDH._parameter_constraints,
         "n_d": [Interval(Integral, 0, None, closed="left")],
         "neuron": [StrOptions(set(NEURONS))],
-        "degree": [Interval(Integral, 1, 3, closed="both"), None],
+        "degree": [Interval(Integral, 1, 3, closed="both"), tuple, list, None],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],

@@ -1590,6 +1590,25 @@ def _filter_refinement(refinement):
     return "iv" if refinement in ("iv", "iv+oe") else "none"
 
 
+def _narx_degrees(degree):
+    """``(min_degree, degree)`` of an int degree or a ``(low, high)`` pair."""
+    if isinstance(degree, (tuple, list)):
+        if len(degree) != 2 or not all(
+            isinstance(d, (int, np.integer)) and not isinstance(d, bool)
+            for d in degree
+        ):
+            raise ValueError(
+                f"degree must be an int or a pair (low, high) of ints, got {degree!r}"
+            )
+        low, high = (int(d) for d in degree)
+        if not 1 <= low <= high <= 3:
+            raise ValueError(
+                f"degree=(low, high) needs 1 <= low <= high <= 3, got {degree!r}"
+            )
+        return low, high
+    return int(degree), int(degree)
+
+
 def _narx_factory(activation):
     def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
         if refinement != "none":
@@ -1598,11 +1617,11 @@ def _narx_factory(activation):
                 "(plain equation-error least squares, selected on their free "
                 "run); use refinement='auto' or 'none'"
             )
-        # "auto" also chooses the degree per candidate (degree - 1 or
-        # degree): a degree-3 polynomial extrapolates wildly in transients
-        # the fitted rows hold few of, where degree 2 may simulate sanely
-        low = max(1, degree - 1) if activation == "auto" else degree
-        return NARXKind(n_d, degree=degree, activation=activation, bounds=bounds,
+        # a pair chooses the degree per candidate: a degree-3 polynomial
+        # extrapolates wildly in transients the fitted rows hold few of,
+        # where degree 2 may simulate sanely
+        low, high = _narx_degrees(degree)
+        return NARXKind(n_d, degree=high, activation=activation, bounds=bounds,
                         min_degree=low)
 
     return make
@@ -1627,10 +1646,21 @@ register_kind(
     "output_feedback", _filter_factory(OutputFeedbackKind, degree=1), dynamic=True,
     takes=_FILTER_TAKES,
 )
-_poly_feedback = _filter_factory(OutputFeedbackKind)
+_poly_feedback_filter = _filter_factory(OutputFeedbackKind)
+
+
+def _poly_feedback(degree=2, **params):
+    if isinstance(degree, (tuple, list)):
+        raise ValueError(
+            "a degree pair (low, high) chooses the degree of the 'narx' kinds; "
+            f"output_feedback_poly takes one int degree, got {degree!r}"
+        )
+    return _poly_feedback_filter(degree=degree, **params)
+
+
 register_kind(
     "output_feedback_poly",
-    lambda degree=2, **params: _poly_feedback(degree=degree, **params),
+    _poly_feedback,
     dynamic=True, takes=(*_FILTER_TAKES, "degree"),
 )
 register_kind(

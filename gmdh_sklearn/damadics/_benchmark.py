@@ -91,8 +91,11 @@ PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18",
 #: (``"narx_auto"``) and 3 inputs per neuron cut the free-run validation SSE
 #: of both models below the MLP's, where the IIR neurons of Mrugalski,
 #: Arinton & Korbicz (2003) stay 10-20x above it (``benchmarks/results/
-#: table1.md``). ``BenchmarkConfig(detector={"estimator__<name>": ...})``
-#: overrides one for a run.
+#: table1.md``). A fixed degree, not the per-candidate choice
+#: ``degree=(2, 3)``: on the same fault-free validation records the choice
+#: gave no lower error (Table 1 SSE_v 0.285 / 0.273 against 0.282 / 0.272
+#: for F / X) at a longer fit. ``BenchmarkConfig(detector={"estimator__<name>":
+#: ...})`` overrides one for a run.
 DYNAMIC_DEFAULTS = {
     "neuron": "narx_auto",
     "degree": 3,

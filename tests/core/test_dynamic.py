@@ -558,7 +558,14 @@ def test_auto_parameters_resolve_per_kind():
     assert iir.output_maps[0] == "affine"
     narx = make_kind("narx_auto", dynamic=True, n_d=1, degree=3)
     assert (narx.default_refinement, narx.output_maps) == ("none", ("none",))
+    assert (narx.degree, narx.min_degree) == (3, 3)
+    narx = make_kind("narx_auto", dynamic=True, n_d=1, degree=(2, 3))
     assert (narx.degree, narx.min_degree) == (3, 2)
+    for bad in [(3, 2), (0, 2), (2,), (2.0, 3)]:
+        with pytest.raises(ValueError, match="degree"):
+            make_kind("narx", dynamic=True, degree=bad)
+    with pytest.raises(ValueError, match="one int degree"):
+        make_kind("output_feedback_poly", dynamic=True, degree=(1, 2))
     assert make_kind("output_feedback_poly", dynamic=True, degree=3).degree == 3
     with pytest.raises(ValueError, match="neuron must be one of"):
         make_kind("quadratic", dynamic=True)
