@@ -93,9 +93,10 @@ PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18",
 #: Arinton & Korbicz (2003) stay 10-20x above it (``benchmarks/results/
 #: table1.md``). A fixed degree, not the per-candidate choice
 #: ``degree=(2, 3)``: on the same fault-free validation records the choice
-#: gave no lower error (Table 1 SSE_v 0.285 / 0.273 against 0.282 / 0.272
-#: for F / X) at a longer fit. ``BenchmarkConfig(detector={"estimator__<name>":
-#: ...})`` overrides one for a run.
+#: gave no lower error (Table 1 SSE_v 0.2847 / 0.2729 against 0.2848 /
+#: 0.2721 for F / X) at a longer fit (about 8 % more CPU).
+#: ``BenchmarkConfig(detector={"estimator__<name>": ...})`` overrides one for
+#: a run.
 DYNAMIC_DEFAULTS = {
     "neuron": "narx_auto",
     "degree": 3,
