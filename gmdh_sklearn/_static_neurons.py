@@ -39,6 +39,7 @@ so no per-candidate design matrix is ever built. Other cases (four or more
 inputs, tanh, PRESS) build the ``(c, n, k)`` design stack.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 from itertools import combinations
 
 import numpy as np
@@ -57,6 +58,18 @@ _DESIGN_ELEMENTS = 1 << 21
 #: Fitted rows a screening pass works on (at most): ranking candidates needs
 #: far fewer rows than fitting the kept ones.
 _SCREEN_ROWS = 2000
+
+
+def _map_blocks(func, blocks, n_threads):
+    """``[func(b) for b in blocks]``, on ``n_threads`` threads when > 1.
+
+    The block kernels are matrix products and large ufunc passes that
+    release the GIL, and threads share the layer inputs without copies.
+    """
+    if n_threads <= 1 or len(blocks) <= 1:
+        return [func(b) for b in blocks]
+    with ThreadPoolExecutor(min(n_threads, len(blocks))) as pool:
+        return list(pool.map(func, blocks))
 
 
 def _ridge(G, alpha):
@@ -80,6 +93,9 @@ class _Polynomial(NeuronKind):
     supports_press = True
     # The kernels are large numpy/BLAS calls that release the GIL.
     parallel_prefer = "threads"
+    # fit_score(..., n_threads=k) spreads the moment row blocks over k
+    # threads, bitwise the same result for every k (see _moment_fit).
+    row_threads = True
 
     def __init__(self, clip_margin=0.1):
         self.clip_margin = clip_margin
@@ -205,7 +221,8 @@ class _Polynomial(NeuronKind):
         return max(1, n_fitted // _SCREEN_ROWS)
 
     def fit_score(
-        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1,
+        n_threads=1,
     ):
         if row_stride > 1:
             # the screening pass: fit and score on every row_stride-th row
@@ -214,7 +231,9 @@ class _Polynomial(NeuronKind):
             weight = weight * every
             score_weights = score_weights * every[:, None]
         if self._moments_ok(combos.shape[1]):
-            return self._moment_fit(Z, y, combos, weight, score_weights, alpha)
+            return self._moment_fit(
+                Z, y, combos, weight, score_weights, alpha, n_threads
+            )
         params = self.fit(Z, y, combos, weight, segments, alpha)
         out = self.evaluate(Z, combos, params, segments)
         return params, score_weights.T @ np.square(out - y[:, None])
@@ -327,7 +346,9 @@ class _Polynomial(NeuronKind):
             _PLANS[key] = (expo, gram_e, groups, scalar_req)
         return _PLANS[key]
 
-    def _moment_fit(self, Z, y, combos, weight, score_weights, alpha):
+    def _moment_fit(
+        self, Z, y, combos, weight, score_weights, alpha, n_threads=1
+    ):
         """Fit (and score) a chunk from weighted moments, no design stack.
 
         Every Gram entry of a candidate is a moment ``sum_k w_k prod_s
@@ -336,6 +357,11 @@ class _Polynomial(NeuronKind):
         the candidate with a non-zero exponent) and the same last exponent
         are one matrix product ``(w * outer of the first slots)^T @ last``
         over the chunk's distinct columns per slot.
+
+        The moments are sums over row blocks of :data:`_ROW_BLOCK` rows,
+        added in block order; ``n_threads > 1`` computes the blocks on
+        threads (the parallelism of a layer whose candidates fit in one
+        chunk) without changing a bit of the result.
         """
         q = combos.shape[1]
         cols, pos = np.unique(combos, return_inverse=True)
@@ -353,6 +379,37 @@ class _Polynomial(NeuronKind):
             if lead not in prefix:
                 tup, inv = np.unique(pos[:, lead], axis=0, return_inverse=True)
                 prefix[lead] = (tup, inv.reshape(-1))
+        def block_moments(wi, w_all, rows, lo, hi):
+            """Moments of one row block (and its column ranges on weight set 0)."""
+            U = Z[np.ix_(rows, cols)]
+            ranges = (U.min(axis=0), U.max(axis=0)) if wi == 0 else None
+            if wi > 0 and lo is not None:
+                np.clip(U, lo, hi, out=U)
+            powers = [None, U]
+            for _ in range(2, max_p + 1):
+                powers.append(powers[-1] * U)
+            wt = {"g": w_all[rows]}
+            wt["r"] = wt["g"] * t[rows]
+            part = {(g, e): wt[g].sum() for g, e in scalar_req}
+            gathered = {}
+            for (lead, e_last), reqs in groups.items():
+                tup = prefix[lead][0]
+                width = len(tup)
+                L = np.empty((len(rows), width * len(reqs)))
+                for f, (g, lead_e) in enumerate(reqs):
+                    blk = L[:, f * width : (f + 1) * width]
+                    blk[:] = wt[g][:, None]
+                    for c, a in enumerate(lead_e):
+                        key = (lead, c, a)
+                        if key not in gathered:
+                            gathered[key] = powers[a][:, tup[:, c]]
+                        blk *= gathered[key]
+                # The right factor spans all the chunk's columns: no copy.
+                prod = L.T @ powers[e_last]
+                for f, (g, lead_e) in enumerate(reqs):
+                    part[g, lead, lead_e, e_last] = prod[f * width : (f + 1) * width]
+            return part, ranges
+
         acc = {}
         fit_lo, fit_hi = [], []
         for wi, w_all in enumerate(wsets):
@@ -363,40 +420,23 @@ class _Polynomial(NeuronKind):
                 lo, hi = np.min(fit_lo, axis=0), np.max(fit_hi, axis=0)
                 pad = self.clip_margin * (hi - lo)
                 lo, hi = lo - pad, hi + pad
-            for start in range(0, len(nz), _ROW_BLOCK):
-                rows = nz[start : start + _ROW_BLOCK]
-                U = Z[np.ix_(rows, cols)]
-                if wi == 0:
-                    fit_lo.append(U.min(axis=0))
-                    fit_hi.append(U.max(axis=0))
-                elif lo is not None:
-                    np.clip(U, lo, hi, out=U)
-                powers = [None, U]
-                for _ in range(2, max_p + 1):
-                    powers.append(powers[-1] * U)
-                wt = {"g": w_all[rows]}
-                wt["r"] = wt["g"] * t[rows]
-                for g, e in scalar_req:
-                    acc[g, e, wi] = acc.get((g, e, wi), 0.0) + wt[g].sum()
-                gathered = {}
-                for (lead, e_last), reqs in groups.items():
-                    tup = prefix[lead][0]
-                    width = len(tup)
-                    L = np.empty((len(rows), width * len(reqs)))
-                    for f, (g, lead_e) in enumerate(reqs):
-                        blk = L[:, f * width : (f + 1) * width]
-                        blk[:] = wt[g][:, None]
-                        for c, a in enumerate(lead_e):
-                            key = (lead, c, a)
-                            if key not in gathered:
-                                gathered[key] = powers[a][:, tup[:, c]]
-                            blk *= gathered[key]
-                    # The right factor spans all the chunk's columns: no copy.
-                    prod = L.T @ powers[e_last]
-                    for f, (g, lead_e) in enumerate(reqs):
-                        blk = prod[f * width : (f + 1) * width]
-                        k_acc = (g, lead, lead_e, e_last, wi)
-                        acc[k_acc] = acc.get(k_acc, 0.0) + blk
+            blocks = [nz[a : a + _ROW_BLOCK] for a in range(0, len(nz), _ROW_BLOCK)]
+            parts = _map_blocks(
+                lambda rows, wi=wi, w_all=w_all, lo=lo, hi=hi: block_moments(
+                    wi, w_all, rows, lo, hi
+                ),
+                blocks,
+                n_threads,
+            )
+            # Blocks are fixed by the data (never by n_threads) and summed in
+            # block order: the moments are bitwise the same for any n_threads.
+            for part, ranges in parts:
+                if ranges is not None:
+                    fit_lo.append(ranges[0])
+                    fit_hi.append(ranges[1])
+                for key, val in part.items():
+                    k_acc = (*key, wi)
+                    acc[k_acc] = acc.get(k_acc, 0.0) + val
 
         def moment(g, e, wi):
             support = tuple(s for s in range(q) if e[s] > 0)

@@ -136,7 +136,7 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-from joblib import Parallel, delayed, effective_n_jobs
+from joblib import Parallel, cpu_count, delayed, effective_n_jobs
 from sklearn.utils import check_random_state
 from threadpoolctl import ThreadpoolController
 
@@ -297,13 +297,17 @@ def _single_thread():
 
 
 def _score_chunk(
-    kind, Z, y, combos, weight, select, segments, alpha, criterion, stride=1
+    kind, Z, y, combos, weight, select, segments, alpha, criterion, stride=1,
+    threads=1,
 ):
     """Parameters and external criterion of a chunk of candidates.
 
     ``stride > 1`` is the screening pass: the kind fits on every
     ``stride``-th row only and the criterion is the selection-part SSE.
+    ``threads > 1`` (only for a kind with ``row_threads``) lets the kind
+    spread the rows of a regularity fit over that many threads.
     """
+    more = {"n_threads": threads} if threads > 1 else {}
     with _single_thread(), np.errstate(all="ignore"):
         if stride > 1:
             params, sse = kind.fit_score(
@@ -313,21 +317,49 @@ def _score_chunk(
             crit = sse[0]
         elif criterion == "regularity":
             params, sse = kind.fit_score(
-                Z, y, combos, weight, select[:, None], segments, alpha
+                Z, y, combos, weight, select[:, None], segments, alpha, **more
             )
             crit = sse[0]
         elif criterion == "symmetric_regularity":
             params, sse_a = kind.fit_score(
-                Z, y, combos, weight, select[:, None], segments, alpha
+                Z, y, combos, weight, select[:, None], segments, alpha, **more
             )
             _, sse_b = kind.fit_score(
-                Z, y, combos, select, weight[:, None], segments, alpha
+                Z, y, combos, select, weight[:, None], segments, alpha, **more
             )
             crit = sse_a[0] + sse_b[0]
         else:  # press
             params, crit = kind.fit_press(Z, y, combos, weight, segments, alpha)
         ok = np.asarray(kind.admissible(params), dtype=bool) & np.isfinite(crit)
     return params, np.where(ok, crit, np.inf)
+
+
+def _full_fit(
+    parallel, n_jobs, kind, Z, y, chunks, weight, select, segments, alpha, criterion
+):
+    """``(params, Q)`` of every chunk, in chunk order.
+
+    A screened layer's shortlist is often one chunk, which chunk
+    parallelism would run on one worker. A kind with ``row_threads`` then
+    fits it in this process with the rows spread over the workers as
+    threads: the kind sums its row blocks in a fixed order, so the result
+    does not depend on ``n_jobs`` (cutting the shortlist into smaller
+    chunks instead would change the models in the last digits).
+    """
+    workers = min(effective_n_jobs(n_jobs), cpu_count())
+    if len(chunks) == 1 and workers > 1 and getattr(kind, "row_threads", False):
+        return [
+            _score_chunk(
+                kind, Z, y, chunks[0], weight, select, segments, alpha, criterion,
+                threads=workers,
+            )
+        ]
+    return parallel(
+        delayed(_score_chunk)(
+            kind, Z, y, chunk, weight, select, segments, alpha, criterion
+        )
+        for chunk in chunks
+    )
 
 
 def shortlist_size(n_select):
@@ -557,11 +589,9 @@ def grow_network(
                 n_jobs, kind, Zl, y, combos, weight, select, segments, alpha,
                 criterion, n_train, n_select,
             )
-            results = parallel(
-                delayed(_score_chunk)(
-                    kind, Zl, y, chunk, weight, select, segments, alpha, criterion
-                )
-                for chunk in _chunks(combos[cand], kind, n)
+            results = _full_fit(
+                parallel, n_jobs, kind, Zl, y, _chunks(combos[cand], kind, n),
+                weight, select, segments, alpha, criterion,
             )
             params_c = np.concatenate([r[0] for r in results])
             params = np.full((len(combos), params_c.shape[1]), np.nan)

@@ -208,3 +208,30 @@ def test_fit_press_equals_weighted_loo_sum(data, q):
     # the default (contract) implementation gives the same numbers
     _, press2 = NeuronKind.fit_press(kind, Z, y, combos, w, SEG, 1e-6)
     np.testing.assert_allclose(press2, press, rtol=1e-10)
+
+
+@pytest.mark.parametrize("clip_margin", [0.1, None])
+def test_moment_fit_on_threads_is_bitwise_the_same(clip_margin):
+    # several row blocks, split fitting and selection rows: the moments are
+    # summed in block order whatever the thread count
+    from gmdh_sklearn import _static_neurons
+
+    rng = np.random.RandomState(3)
+    n = 3 * _static_neurons._ROW_BLOCK + 123
+    Z = rng.normal(size=(n, 6))
+    y = Z[:, 0] * Z[:, 2] - Z[:, 4] ** 2 + 0.1 * rng.normal(size=n)
+    w = (rng.uniform(size=n) < 0.7).astype(float)
+    s = 1.0 - w
+    combos = candidate_combos(6, 3)
+    kind = QuadraticNeuron(clip_margin=clip_margin)
+    seg = np.array([0, n])
+    ref = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-6)
+    for k in (2, 3):
+        got = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-6, n_threads=k)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+    # and it is the least-squares fit: design path on the same chunk
+    D = kind._design(kind._inputs(Z, combos))
+    coef, _ = kind._solve_design(D, y, w, 1e-6)
+    np.testing.assert_allclose(ref[0][:, : kind.n_params(3)], coef, rtol=1e-7,
+                               atol=1e-9)

@@ -385,3 +385,31 @@ def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
     _, sse = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-4, row_stride=2)
     best = np.sort(np.argsort(sse[0], kind="stable")[: _synthesis.shortlist_size(4)])
     np.testing.assert_array_equal(kept, best)
+
+
+def test_single_chunk_shortlist_fits_on_row_threads(monkeypatch):
+    # a screened layer's shortlist is one chunk: with n_jobs=2 the kind
+    # fits it on two threads over row blocks (small blocks to have several
+    # on small data), and the model is bitwise that of n_jobs=1
+    from gmdh_sklearn import _static_neurons
+
+    rng = np.random.RandomState(1)
+    X = rng.uniform(-1, 1, size=(6000, 7))
+    y = X[:, 1] * X[:, 4] - X[:, 6] ** 2 * X[:, 0] + 0.05 * rng.normal(size=6000)
+    monkeypatch.setattr(_static_neurons, "_ROW_BLOCK", 700)
+    seen = []
+    real = _static_neurons._map_blocks
+
+    def spy(func, blocks, n_threads):
+        seen.append((n_threads, len(blocks)))
+        return real(func, blocks, n_threads)
+
+    monkeypatch.setattr(_static_neurons, "_map_blocks", spy)
+    fits = [GMDHRegressor(p=3, n_select=4, max_layers=3, n_jobs=n, random_state=0)
+            .fit(X, y) for n in (1, 2)]
+    np.testing.assert_array_equal(fits[0].predict(X), fits[1].predict(X))
+    assert fits[0].network_.history == [
+        {**h, "time": fits[0].network_.history[i]["time"]}
+        for i, h in enumerate(fits[1].network_.history)
+    ]
+    assert any(k == 2 and b > 1 for k, b in seen)
