@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit
 from scipy.linalg import LinAlgError
 from scipy.optimize import least_squares
-from scipy.signal import lfilter, lfilter_zi
+from scipy.signal import lfilter_zi
 
 from ._neurons import NeuronKind
 
@@ -200,7 +200,7 @@ class _DynamicKind(NeuronKind):
 
     dynamic = True
     supports_press = False
-    #: BLAS, lfilter and the nogil feedback loop release the GIL: threads
+    #: BLAS and the nogil compiled recursions release the GIL: threads
     #: share the (long) layer inputs instead of copying them to processes
     parallel_prefer = "threads"
     #: feedback columns are built from atanh(y) (True) or from y (False)
@@ -609,18 +609,52 @@ class _LinearRecursionKind(_DynamicKind):
             return x, np.tanh(x)
         den = self._denominator(params)
         ok = self.admissible(params)
-        pre = np.zeros_like(x)
-        seg = np.asarray(segments, dtype=np.intp)
         one = np.ones(1)
+        zi = np.zeros((den.shape[0], den.shape[1] - 1))
         for c in np.flatnonzero(ok):
-            zi = lfilter_zi(one, den[c])
-            for s in range(seg.size - 1):
-                a, b = seg[s], seg[s + 1]
-                if b > a:
-                    xs = x[a:b, c]
-                    pre[a:b, c] = lfilter(one, den[c], xs, zi=zi * xs[0])[0]
+            zi[c] = lfilter_zi(one, den[c])
+        # lfilter's recursion compiled without the GIL (scipy's lfilter holds
+        # it, which serialised the thread backend); same operations, same bits
+        pre = _all_pole_filter(
+            np.ascontiguousarray(x, dtype=float), den, zi, ok,
+            np.asarray(segments, dtype=np.intp),
+        )
         # inadmissible candidates are not simulated (never selected): output 0
         return pre, np.tanh(pre)
+
+
+@njit(cache=True, nogil=True)
+def _all_pole_filter(x, den, zi, ok, seg):
+    """``lfilter([1], den[c], x[a:b, c], zi=zi[c] * x[a, c])`` per segment.
+
+    The direct form II transposed recursion of ``scipy.signal.lfilter``
+    (numerator padded with zeros to the denominator's length), term by term
+    in its order, for every admissible candidate ``c``; zeros elsewhere.
+    """
+    n_cand = x.shape[1]
+    order = den.shape[1] - 1
+    pre = np.zeros_like(x)
+    z = np.empty(max(order, 1))
+    for c in range(n_cand):
+        if not ok[c]:
+            continue
+        for s in range(seg.shape[0] - 1):
+            a, b = seg[s], seg[s + 1]
+            if b <= a:
+                continue
+            for i in range(order):
+                z[i] = zi[c, i] * x[a, c]
+            for k in range(a, b):
+                xn = x[k, c]
+                if order == 0:
+                    pre[k, c] = xn
+                    continue
+                yn = z[0] + 1.0 * xn
+                for i in range(order - 1):
+                    z[i] = z[i + 1] + xn * 0.0 - yn * den[c, i + 1]
+                z[order - 1] = xn * 0.0 - yn * den[c, order]
+                pre[k, c] = yn
+    return pre
 
 
 class IIRKind(_LinearRecursionKind):

@@ -433,3 +433,29 @@ def test_narx_screening_keeps_n_jobs_independence():
     b = DynamicGMDHRegressor(**kw, n_jobs=2).fit(X, y)
     np.testing.assert_array_equal(a.predict(X), b.predict(X))
     assert a.score(X, y) > 0.8
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_all_pole_filter_is_lfilter_bit_for_bit(order):
+    # the compiled (GIL-free) recursion of the IIR kinds against
+    # scipy.signal.lfilter with the same initial state, per segment
+    from itertools import pairwise
+
+    from scipy.signal import lfilter, lfilter_zi
+
+    from gmdh_sklearn._dynamic_neurons import _all_pole_filter
+
+    rng = np.random.default_rng(order)
+    n, c = 3000, 6
+    x = rng.normal(size=(n, c))
+    den = np.column_stack([np.ones(c), rng.uniform(-0.4, 0.4, size=(c, order))])
+    ok = np.ones(c, dtype=bool)
+    ok[2] = False
+    seg = np.array([0, 700, 700, n])
+    zi = np.array([lfilter_zi([1.0], d) for d in den])
+    want = np.zeros_like(x)
+    for j in np.flatnonzero(ok):
+        for a, b in pairwise(seg):
+            if b > a:
+                want[a:b, j] = lfilter([1.0], den[j], x[a:b, j], zi=zi[j] * x[a, j])[0]
+    np.testing.assert_array_equal(_all_pole_filter(x, den, zi, ok, seg), want)
