@@ -11,7 +11,8 @@ Prints markdown tables (commit them as ``benchmarks/results/static.md``):
 3. Scaling: ``make_friedman1(n, n_features=20)`` at 10k, 30k, 100k samples
    with ``n_select=20`` (otherwise defaults: p="auto" takes 3-input neurons,
    whose layers of C(40, 3) candidates are screened on a row subsample).
-4. ``n_jobs=1`` against ``n_jobs=2`` on the 100k case.
+4. ``n_jobs=1`` against ``n_jobs=2`` on the 100k case (alone with
+   ``--n-jobs-only``).
 
 Fit times are the best of ``--repeats`` runs (the machine is shared, the
 minimum is the least noisy estimate), after one warm-up fit per model.
@@ -123,12 +124,16 @@ def scaling(repeats):
             f"| {model.score(X, y):.4f} |"
         )
     print()
-    X, y = data[100_000]
+    n_jobs_ratio(*data[100_000], repeats)
+
+
+def n_jobs_ratio(X, y, repeats):
     print("## n_jobs on the 100k × 20 case (n_select=20)\n")
     print("| n_jobs | fit time (s) | same model as n_jobs=1 |")
     print("|---:|---:|---|")
     # Interleaved runs, so that a change of the machine's load hits both.
     times, preds = {1: [], 2: []}, {}
+    start = ", ".join(f"{v:.2f}" for v in os.getloadavg())
     for n_jobs in (1, 2):
         GMDHRegressor(n_select=20, n_jobs=n_jobs, random_state=0).fit(X, y)
     for _ in range(repeats):
@@ -144,7 +149,8 @@ def scaling(repeats):
     load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
     print(
         f"\nn_jobs=2 is {min(times[1]) / min(times[2]):.2f}x faster than n_jobs=1 "
-        f"(load average at the end: {load}; on a loaded machine a second "
+        f"(load average at the start: {start}, at the end: {load}; on a "
+        "loaded machine a second "
         "worker finds no free core)."
     )
     print()
@@ -153,12 +159,22 @@ def scaling(repeats):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--n-jobs-only", action="store_true",
+        help="only the n_jobs section (the 100k x 20 record), --repeats runs each",
+    )
     args = parser.parse_args()
     print(
         f"machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}"
         f"; Python {platform.python_version()}, numpy {np.__version__}, "
         f"scikit-learn {sklearn.__version__}; best of {args.repeats} fits\n"
     )
+    if args.n_jobs_only:
+        X, y = make_friedman1(
+            n_samples=100_000, n_features=20, noise=1.0, random_state=0
+        )
+        n_jobs_ratio(X, y, args.repeats)
+        return
     known_answer()
     friedman(args.repeats)
     scaling(max(1, args.repeats // 2))
