@@ -127,6 +127,31 @@ def scaling(repeats):
     n_jobs_ratio(*data[100_000], repeats)
 
 
+def two_core_control():
+    """Speed-up of two threads over one on GIL-free numpy work (ideal 2).
+
+    Printed beside the n_jobs ratio: below ~1.8 the machine did not give
+    this process two cores, and no n_jobs setting can be faster.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    A = np.random.default_rng(0).random((4096, 400))
+
+    def work(_):
+        out = np.empty_like(A)
+        for _ in range(100):
+            np.multiply(A, 1.0001, out=out)
+
+    t0 = time.perf_counter()
+    work(0), work(0)
+    serial = time.perf_counter() - t0
+    with ThreadPoolExecutor(2) as pool:
+        t0 = time.perf_counter()
+        list(pool.map(work, range(2)))
+        threaded = time.perf_counter() - t0
+    return serial / threaded
+
+
 def n_jobs_ratio(X, y, repeats):
     print("## n_jobs on the 100k × 20 case (n_select=20)\n")
     print("| n_jobs | fit time (s) | same model as n_jobs=1 |")
@@ -144,6 +169,7 @@ def n_jobs_ratio(X, y, repeats):
             times[n_jobs].append(time.perf_counter() - t0)
             preds[n_jobs] = model.predict(X[:1000])
     same = bool(np.array_equal(preds[1], preds[2]))
+    control = two_core_control()
     print(f"| 1 | {min(times[1]):.3f} | — |")
     print(f"| 2 | {min(times[2]):.3f} | {same} |")
     load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
@@ -151,7 +177,8 @@ def n_jobs_ratio(X, y, repeats):
         f"\nn_jobs=2 is {min(times[1]) / min(times[2]):.2f}x faster than n_jobs=1 "
         f"(load average at the start: {start}, at the end: {load}; on a "
         "loaded machine a second "
-        "worker finds no free core)."
+        "worker finds no free core). Control: two threads of GIL-free numpy "
+        f"work ran {control:.2f}x faster than one (2.00 with two free cores)."
     )
     print()
 
