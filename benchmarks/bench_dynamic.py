@@ -290,58 +290,181 @@ def scaling():
 DAMADICS_WASHOUT = 60
 
 
-def damadics_mixed(n_jobs=2):
+def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
     """Leave-one-record-out free run on the benchmark's mixed records.
 
     The ten ``excitation="mixed"`` identification records of the DAMADICS
-    benchmark (``BenchmarkConfig(excitation="mixed")``: DGen records and
-    random CV-step records alternating, 3300 s each); for each record, the
-    benchmark's network is fitted on the other nine and simulated in free
-    run on it. Errors in units of the output's range over the ten records,
-    after the first ``DAMADICS_WASHOUT`` samples.
+    benchmark (``identification_data(BenchmarkConfig(excitation="mixed",
+    noise=...))``: DGen records and random CV-step records alternating,
+    3300 s each), with DABLib's sensor noise and with the plant-like noise;
+    for each record, the benchmark's network
+    (``benchmark_detector(config).estimator``) is fitted on the other nine
+    and simulated in free run on it. Errors in units of the output's range,
+    after the first ``DAMADICS_WASHOUT`` samples, against the *measured*
+    output (so the plant-like rows include the sensor noise).
     """
-    from gmdh_sklearn.damadics._benchmark import (
-        SEED_OUTPUTS,
-        BenchmarkConfig,
-        _purpose_seeds,
-        _records,
-        make_dynamic,
-    )
+    from gmdh_sklearn.damadics import benchmark_detector, identification_data
+    from gmdh_sklearn.damadics._benchmark import SEED_OUTPUTS, BenchmarkConfig
 
-    config = BenchmarkConfig(excitation="mixed")
-    seeds = _purpose_seeds(config)[0]
-    frames, groups = _records(
-        config.n_id_records, config.id_duration, seeds, config.excitation
-    )
-    model = make_dynamic(config).set_params(n_jobs=n_jobs)
-    print(
-        "\n### DAMADICS, mixed excitation: leave-one-record-out free run\n\n"
-        f"`{model!r}` (the benchmark's residual generator) fitted on 9 of the "
-        "10 `excitation='mixed'` identification records, simulated on the "
-        f"held-out one; errors in units of the output's range, after the first "
-        f"{DAMADICS_WASHOUT} s of the record.\n"
-    )
-    print("| held out | excitation | output | rms error | max abs error | fit [s] |")
-    print("|---:|---|---|---:|---:|---:|")
     result = {}
-    for out, ins in SEED_OUTPUTS.items():
-        U = np.concatenate([f[ins].to_numpy(float) for f in frames])
-        y = np.concatenate([f[out].to_numpy(float) for f in frames])
-        span = y.max() - y.min()
-        rms, worst = [], []
-        for r in range(len(frames)):
-            train = groups != r
-            m = clone(model)
-            t = fit_timed(m, U[train], y[train], groups=groups[train])
-            err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
-            rms.append(float(np.sqrt(np.mean(err**2))))
-            worst.append(float(np.abs(err).max()))
-            exc = "dgen" if r % 2 == 0 else "random"
-            print(
-                f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} | {t:.1f} |"
-            )
-        result[out] = np.asarray(rms), np.asarray(worst)
+    for noise in noises:
+        config = BenchmarkConfig(excitation="mixed", noise=noise)
+        X, groups = identification_data(config)
+        model = benchmark_detector(config).estimator.set_params(n_jobs=n_jobs)
+        print(
+            f"\n### DAMADICS, mixed excitation, {noise} noise: leave-one-record-out "
+            f"free run\n\n`{model!r}` (the benchmark's residual generator) fitted on "
+            "9 of the 10 `excitation='mixed'` identification records, simulated on "
+            "the held-out one; errors in units of the output's range, after the "
+            f"first {DAMADICS_WASHOUT} s of the record.\n"
+        )
+        print(
+            "| held out | excitation | output | rms error | max abs error | fit [s] |"
+        )
+        print("|---:|---|---|---:|---:|---:|")
+        records = np.unique(groups)
+        for out, ins in SEED_OUTPUTS.items():
+            U, y = X[ins].to_numpy(float), X[out].to_numpy(float)
+            span = y.max() - y.min()
+            rms, worst = [], []
+            for r in records:
+                train = groups != r
+                m = clone(model)
+                t = fit_timed(m, U[train], y[train], groups=groups[train])
+                err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
+                rms.append(float(np.sqrt(np.mean(err**2))))
+                worst.append(float(np.abs(err).max()))
+                exc = "dgen" if r % 2 == 0 else "random"
+                print(
+                    f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} "
+                    f"| {t:.1f} |"
+                )
+            result[(noise, out)] = np.asarray(rms), np.asarray(worst)
     return result
+
+
+# --------------------------------------------------------------------------
+# Narendra-Parthasarathy (1990) family: one uniform random input, nonlinear
+# output feedback, measurement noise sigma 0.05
+
+
+def _np_simulate(step, u, n_past):
+    y = np.zeros(len(u))
+    for k in range(n_past, len(u) - 1):
+        y[k + 1] = step(y, u, k)
+    return y
+
+
+NP_PLANTS = {
+    "NP ex. 2: y y1 (y + 2.5) / (1 + y² + y1²) + u": (
+        (-2.0, 2.0),
+        lambda y, u, k: y[k] * y[k - 1] * (y[k] + 2.5)
+        / (1 + y[k] ** 2 + y[k - 1] ** 2) + u[k],
+    ),
+    "NP ex. 3: y / (1 + y²) + u³": (
+        (-1.0, 1.0), lambda y, u, k: y[k] / (1 + y[k] ** 2) + u[k] ** 3
+    ),
+    "NP ex. 1: 0.3 y + 0.6 y1 + u³ + 0.3 u² - 0.4 u": (
+        (-1.0, 1.0),
+        lambda y, u, k: 0.3 * y[k] + 0.6 * y[k - 1] + u[k] ** 3 + 0.3 * u[k] ** 2
+        - 0.4 * u[k],
+    ),
+    "NP ex. 4: (y y1 y2 u1 (y2 - 1) + u) / (1 + y1² + y2²)": (
+        (-1.0, 1.0),
+        lambda y, u, k: (y[k] * y[k - 1] * y[k - 2] * u[k - 1] * (y[k - 2] - 1) + u[k])
+        / (1 + y[k - 1] ** 2 + y[k - 2] ** 2),
+    ),
+}
+
+
+def np_plant(name, rng, noise=0.05):
+    (low, high), step = NP_PLANTS[name]
+    u = rng.uniform(low, high, N)
+    y0 = _np_simulate(step, u, 3)
+    return u[:, None], y0, y0 + noise * rng.standard_normal(N)
+
+
+def wiener_hammerstein_plant(rng, noise=0.05):
+    """Linear filter, static nonlinearity, linear filter; one uniform input."""
+    u = rng.uniform(-1, 1, N)
+    v = lfilter([0, 0.4, 0.2], [1, -0.9, 0.3], u)
+    w = np.tanh(1.5 * v) + 0.3 * v**2
+    y0 = lfilter([0.3, 0.2], [1, -0.5], w)
+    return u[:, None], y0, y0 + noise * rng.standard_normal(N)
+
+
+NP_GMDH = [
+    ("dyn. GMDH narx_auto, n_d=2, degree=3", {"neuron": "narx_auto", "n_d": 2,
+                                              "degree": 3}),
+    ("dyn. GMDH narx_auto, n_d=3, degree=3", {"neuron": "narx_auto", "n_d": 3,
+                                              "degree": 3}),
+    ("dyn. GMDH output_feedback_poly, n_d=2", {"neuron": "output_feedback_poly"}),
+    ("dyn. GMDH iir (default)", {}),
+]
+
+
+def _frols(U, y):
+    """SysIdentPy's FROLS polynomial NARX (optional peer), or None."""
+    try:
+        from sysidentpy.basis_function import Polynomial
+        from sysidentpy.model_structure_selection import FROLS
+    except ImportError:
+        return None
+    model = FROLS(
+        order_selection=True, n_info_values=30, ylag=3, xlag=3,
+        basis_function=Polynomial(degree=3),
+    )
+    t = fit_timed(model, X=U[:N_ID], y=y[:N_ID, None])
+    with np.errstate(all="ignore"):
+        pred = model.predict(X=U, y=y[: model.max_lag, None])[:, 0]
+    return t, pred
+
+
+def np_section():
+    """Hard plants with nonlinear output feedback (one input) and a
+    Wiener-Hammerstein plant: dynamic GMDH beside MLP-NARX and FROLS."""
+    plants = [(name, lambda rng, n=name: np_plant(n, rng)) for name in NP_PLANTS]
+    plants.append(("Wiener–Hammerstein (one input)", wiener_hammerstein_plant))
+    results = {}
+    for seed, (title, plant) in enumerate(plants, start=10):
+        rng = np.random.default_rng(seed)
+        U, y0, y = plant(rng)
+        te = slice(N_ID, N)
+        rows = []
+        for name, kw in NP_GMDH:
+            model = DynamicGMDHRegressor(**kw)
+            try:
+                t = fit_timed(model, U[:N_ID], y[:N_ID])
+            except ValueError as exc:
+                rows.append((name, np.nan, None, f"no model: {exc!s:.60}"))
+                continue
+            rows.append((name, t, model.predict(U), f"{model.n_layers_} layer(s)"))
+        for name, t, pred in run_baselines(U, y):
+            if name.startswith("MLP"):
+                rows.append((name, t, pred, ""))
+        frols = _frols(U, y)
+        if frols is None:
+            rows.append(("SysIdentPy FROLS (not installed)", np.nan, None, "skipped"))
+        else:
+            rows.append(("SysIdentPy FROLS, lags 3, degree 3", *frols, ""))
+        print(f"\n### Hard plant: {title} (σ 0.05)\n")
+        print(
+            "free-run R² of the true noise-free output against the measurement "
+            f"(the ceiling): {r2_score(y[te], y0[te]):.4f}\n"
+        )
+        print("| model | fit [s] | free-run R² | notes |")
+        print("|---|---:|---:|---|")
+        r2s = {}
+        for name, t, pred, note in rows:
+            r2 = np.nan
+            if pred is not None and np.all(np.isfinite(pred[te])):
+                r2 = r2_score(y[te], pred[te])
+            elif pred is not None:
+                note = (note + "; " if note else "") + "diverged in free run"
+            r2s[name] = r2
+            print(f"| {name} | {t:.3f} | {r2:.4f} | {note} |")
+        results[title] = r2s
+    return results
 
 
 HARD_VARIANTS = [
@@ -404,6 +527,16 @@ def main():
             f"{os.cpu_count()} cores (shared: load average {load} at the start)"
         )
         hard_plants()
+        np_results = np_section()
+        print("\n### Targets (hard plants)\n")
+        for title, r2s in np_results.items():
+            gmdh = {k: v for k, v in r2s.items() if k.startswith("dyn.")}
+            best = max(gmdh, key=lambda k: -np.inf if np.isnan(gmdh[k]) else gmdh[k])
+            ok = gmdh[best] >= 0.97
+            print(
+                f"- [{'x' if ok else ' '}] {title}: best dyn. GMDH ({best}) free-run "
+                f"R² {gmdh[best]:.4f} >= 0.97 (MLP-NARX {r2s['MLP-NARX (32)']:.4f})"
+            )
         return
 
     print("## Dynamic GMDH benchmark\n")
@@ -479,11 +612,12 @@ def main():
     )
     t20 = times[(20_000, 4, ())]
     checks.append((f"20k x 4, n_d=2, default: fit {t20:.2f} s < 2 s", t20 < 2))
-    for out, (rms, worst) in mixed.items():
+    for (noise, out), (rms, worst) in mixed.items():
         ratio = rms.max() / np.median(rms)
         checks.append(
             (
-                f"DAMADICS mixed, {out}: worst held-out rms {ratio:.2f}x the median "
+                f"DAMADICS mixed, {noise} noise, {out}: worst held-out rms "
+                f"{ratio:.2f}x the median "
                 f"(<= 3x), max |error| {worst.max():.3f} of the range (<= 0.1)",
                 ratio <= 3 and worst.max() <= 0.1,
             )

@@ -22,7 +22,9 @@ from sklearn.utils.validation import (
 )
 
 from . import _bands
-from ._residuals import ResidualGenerator
+from ._base import store_params
+from ._docs import fill_doc
+from ._residuals import ResidualGenerator, _ResidualColumnsMixin
 from ._segments import check_groups, position_in_segment, segment_ids
 from ._thresholds import (
     calibrate_joint,
@@ -58,7 +60,10 @@ def _fit_fold(generator, X, names, segment_of, train, test):
     return gen, resid
 
 
-class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
+@fill_doc
+class FaultDetector(
+    _ResidualColumnsMixin, OutlierMixin, TransformerMixin, BaseEstimator
+):
     """Residual-based fault detector with cross-validated per-residual thresholds.
 
     A :class:`ResidualGenerator` (one clone of ``estimator`` per residual)
@@ -130,7 +135,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         Window length (samples) of the block-maximum calibration; incomplete
         windows at the end of a held-out segment are not used.
     statistic : {"instant", "ewma", "cusum"}, default="instant"
-        Residual evaluation, see above. ``"instant"`` is the seed's test;
+        Residual evaluation, see above. ``"instant"`` is the test of [1]_;
         the benchmark (:func:`gmdh_sklearn.damadics.benchmark_detector`)
         selects its own by measurement, see its report.
     band : {"constant", "adaptive"}, default="constant"
@@ -226,6 +231,8 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     ``decision_function < 0`` and where some residual alarms in
     ``predict_residual_alarms``.
 
+    {references_mrugalski2003}
+
     Examples
     --------
     >>> import numpy as np
@@ -289,22 +296,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         scale="mad",
         n_jobs=None,
     ):
-        self.estimator = estimator
-        self.outputs = outputs
-        self.cv = cv
-        self.false_alarm_rate = false_alarm_rate
-        self.calibration = calibration
-        self.block_length = block_length
-        self.statistic = statistic
-        self.band = band
-        self.window = window
-        self.drift = drift
-        self.threshold_scale = threshold_scale
-        self.min_alarm_duration = min_alarm_duration
-        self.alarm_hold = alarm_hold
-        self.washout = washout
-        self.scale = scale
-        self.n_jobs = n_jobs
+        store_params(self, locals())
 
     # ------------------------------------------------------------------ fit
     def _generator(self):
@@ -793,10 +785,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         ``band="adaptive"`` ``thresholds_`` times the predicted local scale
         (relative to the global one) at each sample.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -822,44 +811,14 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         """
         return self._residuals(X, groups)[0]
 
-    def fit_transform(self, X, y=None, groups=None):
-        """Fit, then return the residuals of ``X`` (``groups`` used in both).
-
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        y : array-like of shape (n_samples,), default=None
-            Fault labels (see ``fit``).
-        groups : array-like of shape (n_samples,), default=None
-
-        Returns
-        -------
-        residuals : ndarray of shape (n_samples, n_residuals)
-        """
-        return self.fit(X, y, groups=groups).transform(X, groups=groups)
-
-    def get_feature_names_out(self, input_features=None):
-        """Names of the residual columns, ``residual_<name>``.
-
-        Parameters
-        ----------
-        input_features : array-like of str, default=None
-            Only validated against the fitted column names.
-
-        Returns
-        -------
-        feature_names_out : ndarray of str objects
-        """
+    def _feature_names_out(self, input_features):
         check_is_fitted(self)
         return self.generator_.get_feature_names_out(input_features)
 
     def evaluate(self, X, groups=None):
         """Filtered statistic of every residual: what the alarms compare.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -875,10 +834,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         ``-max_j f_j / statistic_thresholds_[j]`` of the filtered statistics
         ``f_j`` (:meth:`evaluate`): below ``-1`` some residual alarms.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -892,10 +848,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def decision_function(self, X, groups=None):
         """``score_samples(X) - offset_``: negative = alarm.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -906,10 +859,7 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
     def predict(self, X, groups=None):
         """Alarms: -1 where a fault is detected, +1 where normal.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------
@@ -922,9 +872,9 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_samples, n_features)
+        {X_signals}
         y : array-like of shape (n_samples,), default=None
-        groups : array-like of shape (n_samples,), default=None
+        {groups}
 
         Returns
         -------
@@ -933,15 +883,12 @@ class FaultDetector(OutlierMixin, TransformerMixin, BaseEstimator):
         return self.fit(X, y, groups=groups).predict(X, groups=groups)
 
     def predict_residual_alarms(self, X, groups=None):
-        """Which residual fired: per-residual alarms (the seed's DM_F / DM_X).
+        """Which residual fired: per-residual alarms (DM_F / DM_X of [1]_).
 
         Residual ``j`` alarms where its filtered statistic exceeds
         ``statistic_thresholds_[j]``; ``predict`` alarms where any does.
 
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        groups : array-like of shape (n_samples,), default=None
+        {parameters_X_groups}
 
         Returns
         -------

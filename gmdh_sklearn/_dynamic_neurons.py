@@ -1,8 +1,10 @@
-"""Dynamic neuron kinds: IIR filter + tanh, and the two local-feedback neurons.
+"""Dynamic neuron kinds: IIR filter + tanh, the two local-feedback neurons, NARX.
 
 Every kind here is *linear in its parameters after the inverse activation*
-(seed eqs. 9, 12, 13-15). With ``t(k) = atanh(y(k))`` the equation-error model
-of one neuron of ``q`` inputs ``u_1..u_q`` is ::
+(eqs. 9, 12 and 13-15 of [1]_; the polynomial NARX kinds at the end of this
+module are linear in their parameters before the output bound). With
+``t(k) = atanh(y(k))`` the equation-error model of one neuron of ``q``
+inputs ``u_1..u_q`` is ::
 
     t(k) = sum_f theta_f F_f(k) + sum_{r, j} v_{r,j} u_r(k - j) + b
 
@@ -39,17 +41,23 @@ the least-squares fit; they are still simulated. Likewise a zero-weight sample
 removes its own equation *and* the equations that read its measured output as
 a feedback regressor (the next ``n_d`` rows), but not its inputs, nor its
 place in the simulation.
+
+{references_mrugalski2003}
 """
 
+import math
 from itertools import combinations_with_replacement, pairwise
 
 import numpy as np
 from numba import njit
-from scipy.linalg import LinAlgError
 from scipy.optimize import least_squares
 from scipy.signal import lfilter_zi
 
-from ._neurons import NeuronKind
+from ._docs import fill_doc, fill_text
+from ._neurons import NeuronKind, register_kind, ridge_solve
+from ._segments import bounds_to_ids, lag_matrix
+
+__doc__ = fill_text(__doc__)
 
 #: Bound on |atanh(y)| for targets that touch +-1 (never reached with the
 #: estimator's ``output_range``; guards direct kernel users).
@@ -69,6 +77,8 @@ _NARX_BLOCK = 2048
 #: Rows of free run before each scored block in the NARX screening pass
 #: (ten times the longest washout measured on the DAMADICS networks).
 _SCREEN_WARMUP = 600
+#: relative free-run error a lower NARX degree must gain to be kept
+_DEGREE_MARGIN = 0.02
 #: Restarts, window and tolerance (fraction of the output range) of the
 #: NARX trap probe (:func:`_narx_forgets`).
 _PROBE_RESTARTS = 100
@@ -150,21 +160,28 @@ def _feedback_loop(x, coef, term_lags, seg, n_d):
                 hist[j] = y0
             # hist[j] holds y(k - j) for j >= 1 at the top of step k
             for k in range(a, b):
-                acc = x[c, k]
-                for f in range(n_terms):
-                    prod = coef[c, f]
-                    for i in range(width):
-                        lg = term_lags[f, i]
-                        if lg >= 0:
-                            prod *= hist[lg]
-                    acc += prod
-                yk = np.tanh(acc)
-                out[c, k] = yk
-                for j in range(n_d, 1, -1):
-                    hist[j] = hist[j - 1]
-                if n_d >= 1:
-                    hist[1] = yk
+                out[c, k] = _feedback_step(x[c, k], coef[c], term_lags, hist, n_d)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _feedback_step(xk, coef, term_lags, hist, n_d):
+    """One output ``tanh(xk + sum_f coef_f prod_i hist[term_lags[f, i]])``;
+    shifts it into the history ``hist`` (``hist[j] = y(k - j)``)."""
+    acc = xk
+    for f in range(term_lags.shape[0]):
+        prod = coef[f]
+        for i in range(term_lags.shape[1]):
+            lg = term_lags[f, i]
+            if lg >= 0:
+                prod *= hist[lg]
+        acc += prod
+    yk = np.tanh(acc)
+    for j in range(n_d, 1, -1):
+        hist[j] = hist[j - 1]
+    if n_d >= 1:
+        hist[1] = yk
+    return yk
 
 
 # ---------------------------------------------------------------------------
@@ -205,6 +222,11 @@ class _DynamicKind(NeuronKind):
     parallel_prefer = "threads"
     #: feedback columns are built from atanh(y) (True) or from y (False)
     feedback_on_preactivation = True
+    #: IV inside the kind, OE by :meth:`refine` on the kept network
+    refinements = ("none", "iv", "oe", "iv+oe")
+    default_refinement = "iv"
+    output_maps = ("affine", "none")
+    washout_rule = "poles"
 
     def __init__(self, n_d=2, refinement="none", input_products=False):
         self.n_d = int(n_d)
@@ -355,18 +377,6 @@ class _DynamicKind(NeuronKind):
                 blocks.append(Lw)
         return G, g, w, t, F, starts, nz, blocks
 
-    @staticmethod
-    def _solve(A, b, alpha):
-        """Batched ridge solve of A x = b, A (c, P, P); never raises."""
-        P = A.shape[-1]
-        scale = np.trace(A, axis1=1, axis2=2) / P
-        scale = np.where(scale > 0, scale, 1.0)
-        A = A + (alpha * scale)[:, None, None] * np.eye(P)
-        try:
-            return np.linalg.solve(A, b[..., None])[..., 0]
-        except LinAlgError:
-            return np.einsum("cij,cj->ci", np.linalg.pinv(A), b)
-
     def fit(self, Z, y, combos, weight, segments, alpha):
         Z, combos = _used_columns(Z, combos)
         y = np.asarray(y, dtype=float)
@@ -387,7 +397,7 @@ class _DynamicKind(NeuronKind):
         G, g, nz = moments[0], moments[1], moments[6]
         cols = self._candidate_columns(Z.shape[1], combos)
         A = G[cols[:, :, None], cols[:, None, :]]
-        params = self._solve(A, g[cols], alpha)
+        params = ridge_solve(A, g[cols], alpha)
         if self.refinement == "iv" and self.n_feedback > 0 and nz.size:
             return self._iv(Z, y, combos, params, moments, cols, segments, alpha)
         return params, None
@@ -469,7 +479,7 @@ class _DynamicKind(NeuronKind):
         )
         b = g[ci]
         b[:, :n_f] = tb.reshape(nc, n_f)
-        return self._solve(A, b, alpha)
+        return ridge_solve(A, b, alpha)
 
     # -- simulation --------------------------------------------------------
     def _fir(self, Z, combos, params, segments):
@@ -521,6 +531,18 @@ class _DynamicKind(NeuronKind):
         finite = np.all(np.isfinite(params), axis=1)
         safe = np.where(finite[:, None], params, 0.0)
         return finite & (self.max_pole_modulus(safe) < 1.0)
+
+    def settling_steps(self, params, decay):
+        """Input lags plus the steps for the slowest pole of ``params`` to
+        decay to ``decay``."""
+        rho = float(np.max(self.max_pole_modulus(params), initial=0.0))
+        if rho <= 0:
+            return self.max_lag
+        return self.max_lag + math.ceil(math.log(decay) / math.log(rho))
+
+    def refine(self, Z, y, combo, params, weight, segments):
+        """Output-error refinement of one neuron (:func:`refine_output_error`)."""
+        return refine_output_error(self, Z, y, combo, params, weight, segments)
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()
@@ -657,14 +679,17 @@ def _all_pole_filter(x, den, zi, ok, seg):
     return pre
 
 
+@fill_doc
 class IIRKind(_LinearRecursionKind):
-    """IIR-filter neuron of the seed (eqs. 13-15): the default dynamic kind.
+    """IIR-filter neuron of [1]_ (eqs. 13-15): the default dynamic kind.
 
     ``s(k) = -a_1 s(k-1) - ... - a_nd s(k-nd) + sum_r sum_{j=0..nd} v_{r,j}
     u_r(k-j) + b`` and ``y(k) = tanh(s(k))``. Equation error: the filter
     state ``s`` is replaced by the measured ``atanh(y)``. Parameters per
     neuron of ``q`` inputs: ``n_d + q (n_d + 1) + 1``. With ``n_d = 0`` this is
     the static tanh neuron ``tanh(v^T u + b)``.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -686,12 +711,15 @@ class IIRKind(_LinearRecursionKind):
         return np.concatenate([np.ones((c, 1)), params[:, : self.n_d]], axis=1)
 
 
+@fill_doc
 class ActivationFeedbackKind(_LinearRecursionKind):
-    """Neuron with local activation feedback (seed eq. 9).
+    """Neuron with local activation feedback (eq. 9 of [1]_).
 
     ``phi(k) = sum_r w_r u_r(k) + sum_{j=1..nd} c_j phi(k-j) + b`` and
     ``y(k) = tanh(phi(k))``: the activation (pre-tanh sum) is fed back; the
     inputs enter at lag 0 only, as in eq. 9. Parameters: ``n_d + q + 1``.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -712,8 +740,9 @@ class ActivationFeedbackKind(_LinearRecursionKind):
         return np.concatenate([np.ones((c, 1)), -params[:, : self.n_d]], axis=1)
 
 
+@fill_doc
 class OutputFeedbackKind(_DynamicKind):
-    """Neuron with output feedback (seed eq. 12), optionally polynomial.
+    """Neuron with output feedback (eq. 12 of [1]_), optionally polynomial.
 
     ``y(k) = tanh( sum_r sum_{j=0..nd} v_{r,j} u_r(k-j) + P(y(k-1), ..,
     y(k-nd)) + b )`` where ``P`` is the linear feedback ``sum_j d_j y(k-j)``
@@ -724,12 +753,18 @@ class OutputFeedbackKind(_DynamicKind):
     ``y(k+1) = f(y(k), ..) + u(k)`` needs. Equation error regresses
     ``atanh(y(k))`` on the measured past outputs.
 
-    Stability is judged on the feedback linearised at every constant
+    Stability is first judged on the feedback linearised at every constant
     operating point ``y*`` of a grid over ``[-0.9, 0.9]``: the Jacobian
     ``J_j = (1 - y*^2) dP/dy(k-j)`` (the tanh slope times the feedback
-    slope) must have all roots of ``1 - J_1 z^-1 - ... - J_nd z^-nd``
-    strictly inside the unit circle at every grid point; :meth:`poles`
-    reports the grid point with the largest modulus.
+    slope) has all roots of ``1 - J_1 z^-1 - ... - J_nd z^-nd`` strictly
+    inside the unit circle at every grid point (a certificate);
+    :meth:`poles` reports the grid point with the largest modulus. A
+    candidate without the certificate is admitted when an empirical probe
+    on the training record shows that its free run forgets starts near
+    both output bounds (see :meth:`fit_score`); its washout is then
+    measured on the trajectory.
+
+    {references_mrugalski2003}
 
     Examples
     --------
@@ -789,6 +824,64 @@ class OutputFeedbackKind(_DynamicKind):
         info = super().describe(params, q)
         info["degree"] = self.degree
         return info
+
+    def admissible(self, params):
+        # the tanh bounds every free run: finite coefficients suffice here,
+        # :meth:`fit_score` judges the recursion (certificate or probe)
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        return np.all(np.isfinite(params), axis=1)
+
+    def _forgets(self, x, params, out, segments):
+        """Whether each free run (input part ``x``, output ``out``, both
+        (n, c)) forgets starts at +-0.999, by the NARX probe: this recursion
+        is a NARX step whose input polynomials are the constant feedback
+        coefficients and, for the constant monomial, ``x``."""
+        n, c = x.shape
+        n_f = self.n_feedback
+        C = np.empty((n, c, n_f + 1))
+        C[:, :, :n_f] = params[None, :, :n_f]
+        C[:, :, n_f] = x
+        lags = self._term_lags()
+        y_terms = np.where(lags >= 0, lags - 1, -1).astype(np.int64)
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        return _narx_forgets(
+            C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
+            np.zeros(c, dtype=np.bool_), -0.999, 0.999,
+            np.ascontiguousarray(out.T), rows, _PROBE_WINDOW, 2.0 * _PROBE_TOL,
+        )
+
+    def settling_steps(self, params, decay):
+        # a neuron admitted by the probe has no pole-based settling time
+        rho = float(np.max(self.max_pole_modulus(params), initial=0.0))
+        return None if rho >= 1.0 else super().settling_steps(params, decay)
+
+    def fit_score(self, Z, y, combos, weight, score_weights, segments, alpha):
+        """As :meth:`NeuronKind.fit_score`; a candidate is admitted when its
+        feedback is stable at every grid point (the linearisation
+        certificate) or, failing that, when its free run on ``Z`` forgets a
+        start near either output bound (:meth:`_forgets`, restarts at 100
+        rows): local poles slightly outside the unit circle on the
+        grid are harmless where the trajectory never dwells, but an
+        attractor the data never visit traps the free run."""
+        Z, combos = _used_columns(Z, combos)
+        y = np.asarray(y, dtype=float)
+        params, out = self._fit_local(Z, y, combos, weight, segments, alpha)
+        if out is None:
+            out = self._simulate(Z, combos, params, segments)[1]
+        sse = score_weights.T @ np.square(out - y[:, None])
+        if self.n_d == 0:
+            return params, sse
+        finite = np.all(np.isfinite(params), axis=1)
+        safe = np.where(finite[:, None], params, 0.0)
+        certified = finite & (self.max_pole_modulus(safe) < 1.0)
+        probe = np.flatnonzero(finite & ~certified)
+        ok = certified.copy()
+        if probe.size:
+            ok[probe] = self._forgets(
+                self._fir(Z, combos[probe], safe[probe], segments), safe[probe],
+                out[:, probe], segments,
+            )
+        return params, np.where(ok[None, :], sse, np.inf)
 
     def _recurse(self, x, params, segments):
         if self.n_d == 0:
@@ -1071,12 +1164,23 @@ class NARXKind(NeuronKind):
     transient or under a fault, freezes the neuron at its edge rather than driving
     it into a spurious, saturated state).
 
+    With ``min_degree < degree`` every degree from ``min_degree`` to
+    ``degree`` is fitted too (the monomials of a lower degree are a prefix of
+    the design, so each is a sub-block of the same normal equations); the
+    full degree is kept unless every free run of it is trapped at a bound
+    (see below), and then the next lower degree is simulated and probed
+    (its activation chosen as for ``"auto"``): a degree-3 polynomial fitted
+    on records dominated by steady operation can extrapolate into a trap in
+    the few large transients, where degree 2 often simulates sanely.
+
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
     polynomial was fitted on. A candidate whose free run does not forget a
     start at either bound within ``_PROBE_WINDOW`` steps (restarts at 100
     rows; an attractor at the bound traps the free run after a transient)
-    is ranked after every other candidate. On long records the engine
+    is not admissible (infinite criterion): kept as a mere last choice it
+    was still read by the next layer's neurons, and its trap showed in their
+    free run on new records. On long records the engine
     screens candidates first (:meth:`screen_stride`, :meth:`fit_score`
     with ``row_stride``) and fits a shortlist in full. The free run itself
     groups the polynomial by the monomials of the fed-back outputs: their
@@ -1098,35 +1202,52 @@ class NARXKind(NeuronKind):
     name = "narx"
     dynamic = True
     supports_press = False
+    #: equation-error LS on the tiny noise of the fitted records is what the
+    #: free-run selection scores: no IV / OE, and the output is clipped to
+    #: the fitted range instead of mapped
+    refinements = ("none",)
+    default_refinement = "none"
+    output_maps = ("none",)
+    #: linearised poles say little about a polynomial recursion's decay
+    washout_rule = "empirical"
     #: the kernels are nogil numba loops and BLAS calls: threads share the
     #: layer inputs instead of copying them to worker processes
     parallel_prefer = "threads"
 
-    def __init__(self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0)):
+    def __init__(
+        self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0),
+        min_degree=None,
+    ):
         if activation not in ("tanh", "linear", "auto"):
             raise ValueError(
                 f"activation must be 'tanh', 'linear' or 'auto', got {activation!r}"
             )
         self.n_d = int(n_d)
         self.degree = int(degree)
+        self.min_degree = self.degree if min_degree is None else int(min_degree)
+        if not 1 <= self.min_degree <= self.degree:
+            raise ValueError(
+                f"min_degree must be in [1, degree={self.degree}], got {min_degree!r}"
+            )
         self.activation = activation
         self.bounds = (float(bounds[0]), float(bounds[1]))
         self._terms_cache = {}
 
+    def _key(self):
+        return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds)
+
     def __repr__(self):
         return (
             f"NARXKind(n_d={self.n_d}, degree={self.degree}, "
-            f"activation={self.activation!r}, bounds={self.bounds})"
+            f"activation={self.activation!r}, bounds={self.bounds}, "
+            f"min_degree={self.min_degree})"
         )
 
     def __eq__(self, other):
-        return type(self) is type(other) and (
-            (self.n_d, self.degree, self.activation, self.bounds)
-            == (other.n_d, other.degree, other.activation, other.bounds)
-        )
+        return type(self) is type(other) and self._key() == other._key()
 
     def __hash__(self):
-        return hash(("narx", self.n_d, self.degree, self.activation, self.bounds))
+        return hash(("narx", *self._key()))
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -1204,21 +1325,16 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[key]
 
-    def _output_monomials(self, y, segments, starts, y_terms):
+    def _output_monomials(self, y, segments, y_terms):
         """Monomials of the measured past outputs (lags clamped), + [1]."""
-        n = y.shape[0]
-        lags = [y[lag_index(n, segments, j, starts)] for j in range(1, self.n_d + 1)]
-        Y = np.column_stack(lags) if lags else np.zeros((n, 0))
-        return _monomial_design(Y, y_terms)
+        Y = lag_matrix(y, self.n_d, groups=bounds_to_ids(segments))[:, 1:]
+        return _monomial_design(np.ascontiguousarray(Y), y_terms)
 
-    def _simulate(self, U, starts, coef, linear, q, segments, probe=False):
-        """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
+    def _input_part(self, U, starts, coef, q, Du=None):
+        """``C[k, c, g]``: the input polynomial multiplying output monomial g.
 
-        The input part of every group of the polynomial is a GEMM of the
-        input monomials (built block by block, in cache) over the record;
-        only the recursion in the fed-back outputs is a loop. With ``probe``
-        also returns whether each run forgets a start at either output bound
-        (:func:`_narx_forgets`).
+        One GEMM of the input monomials (``Du``, or built block by block, in
+        cache) over the record for every parameter row of ``coef``.
         """
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         k = coef.shape[0]
@@ -1228,24 +1344,44 @@ class NARXKind(NeuronKind):
         W = np.zeros((n_u, k, y_terms.shape[0] + 1))
         W[u_pos, :, y_pos] = np.where(finite[:, None], coef, 0.0).T
         W = W.reshape(n_u, -1)
+        if Du is not None:
+            return (Du @ W).reshape(n, k, -1)
         C = np.empty((n, W.shape[1]))
         for a in range(0, n, _NARX_BLOCK):
             r = np.arange(a, min(n, a + _NARX_BLOCK))
             C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
-        C = C.reshape(n, k, -1)
+        return C.reshape(n, k, -1)
+
+    def _run(self, C, coef, linear, q, segments):
+        """Free run driven by the input part ``C`` -> (k, n); NaN where the
+        coefficients are not finite."""
+        y_terms = self._split(q)[1]
         seg = np.asarray(segments, dtype=np.int64)
         linear = np.asarray(linear, dtype=np.bool_)
         out = _narx_loop(C, y_terms, seg, self.n_d, linear, *self.bounds)
-        out[~finite] = np.nan
-        if not probe:
-            return out
+        out[~np.all(np.isfinite(coef), axis=1)] = np.nan
+        return out
+
+    def _forgets(self, C, out, linear, q, segments):
+        """Whether each run forgets a start at either bound (:func:`_narx_forgets`)."""
         lo, hi = self.bounds
+        n = C.shape[0]
         rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
-        forgets = _narx_forgets(
-            C, y_terms, seg, self.n_d, linear, lo, hi, out, rows,
+        return _narx_forgets(
+            C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
+            np.asarray(linear, dtype=np.bool_), lo, hi, out, rows,
             _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
         )
-        return out, forgets & finite
+
+    def _simulate(self, U, starts, coef, linear, q, segments):
+        """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
+
+        The input part of every group of the polynomial is a GEMM of the
+        input monomials over the record (:meth:`_input_part`); only the
+        recursion in the fed-back outputs is a loop.
+        """
+        C = self._input_part(U, starts, coef, q)
+        return self._run(C, coef, linear, q, segments)
 
     def fit(self, Z, y, combos, weight, segments, alpha):
         return self._fit_simulate(Z, y, combos, weight, None, segments, alpha)[0]
@@ -1299,55 +1435,86 @@ class NARXKind(NeuronKind):
         sw = np.sqrt(w[fit_rows])
         # targets of the linear unit (column 0) and, through atanh, of tanh
         acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
-        linear = np.array([a == 0 for a in acts])
         Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
         Tw *= sw[:, None]
         u_chain, y_terms, u_pos, y_pos = self._split(q)
-        Dy = self._output_monomials(y, segments, starts, y_terms)
+        # every (degree, activation) option is a sub-block of one Gram: the
+        # monomials of degree <= d are a prefix of terms(q), the bias last
+        deg_of = (self.terms(q) >= 0).sum(axis=1)
+        # (the screening fit ranks by the full degree only)
+        blocks = [
+            np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
+            for d in range(self.degree if screen else self.min_degree, self.degree + 1)
+        ]
+        options = [(b, a) for b in range(len(blocks)) for a in range(len(acts))]
+        linear = np.array([acts[a] == 0 for _, a in options])
+        low = np.array([b < len(blocks) - 1 for b, _ in options])
+        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
+        Dy = self._output_monomials(y, segments, y_terms)
         fitted = Z[rows][:, combos]  # (rows, c, q)
         ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
         P = u_pos.size
-        k = len(acts)
+        k = len(options)
         params = np.empty((c, k, P + 1 + 2 * q))
         out = np.empty((c, k, sim_rows.size))
-        forgets = np.empty((c, k), dtype=bool)
+        on = w[sim_rows] > 0
+        if not on.any():  # no fitted row in the screened window
+            on = (
+                np.ones(sim_rows.size, dtype=bool)
+                if score_weights is None
+                else score_weights[sim_rows].any(axis=1)
+            )
+        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
+        pick = np.zeros(c, dtype=np.intp)
+        trapped = np.zeros(c, dtype=bool)
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
             U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            # row blocks keep every design in cache; the input monomials
-            # are cheap to recompute for the simulation pass
-            G = np.zeros((P + k, P + k))
+            # the full fit builds the input monomials once, for the normal
+            # equations and the free run; the screening fit reads strided
+            # rows and short windows, built block by block
+            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+            G = np.zeros((P + len(acts), P + len(acts)))
             for a in range(0, fit_rows.size, _NARX_BLOCK):
                 r = fit_rows[a : a + _NARX_BLOCK]
-                Du = _input_monomials(U, starts, self.n_d, *u_chain, r)
+                if Du is None:
+                    Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), None
+                else:
+                    Dr, dr = Du, r
                 Ps = _product_design(
-                    Du, np.arange(r.size), Dy, r, u_pos, y_pos, sw[a : a + _NARX_BLOCK],
-                    Tw[a : a + _NARX_BLOCK],
+                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
+                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
                 )
                 G += Ps.T @ Ps
-            theta = _DynamicKind._solve(
-                np.broadcast_to(G[:P, :P], (k, P, P)), G[P:, :P], alpha
-            )
+            theta = np.zeros((k, P))
+            n_a = len(acts)
+            for b, idx in enumerate(blocks):
+                A = np.broadcast_to(G[np.ix_(idx, idx)], (n_a, idx.size, idx.size))
+                # options are ordered degree-major: rows b * n_a .. + n_a
+                theta[b * n_a : (b + 1) * n_a, idx] = ridge_solve(
+                    A, G[P:, idx], alpha
+                )
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            out[i], forgets[i] = self._simulate(
-                U[sim_rows], sim_starts, theta, linear, q, sim_seg, probe=True
-            )
-        if k > 1:
-            on = w[sim_rows] > 0
-            if not on.any():  # no fitted row in the screened window
-                on = (
-                    np.ones(sim_rows.size, dtype=bool)
-                    if score_weights is None
-                    else score_weights[sim_rows].any(axis=1)
-                )
-            ys = y[sim_rows][on]
-            err = np.square(out[:, :, on] - ys) @ w[sim_rows][on]
-            err = np.where(np.isfinite(err) & forgets, err, np.inf)
-            pick = np.argmin(err, axis=1)
-        else:
-            pick = np.zeros(c, dtype=np.intp)
+            C = self._input_part(U[sim_rows], sim_starts, theta, q, Du)
+            out[i] = self._run(C, theta, linear, q, sim_seg)
+            # the option of lowest free-run error on the fitted rows (the
+            # selection part stays external) among those that forget a
+            # start at the bounds, a lower degree only where it is lower by
+            # _DEGREE_MARGIN (near-ties went to the lower degree and lost on
+            # the selection part); the probe runs lazily, best first
+            err = np.square(out[i][:, on] - y_on) @ w_on
+            err = np.where(np.isfinite(err), err * penalty, np.inf)
+            order = np.argsort(err, kind="stable")
+            pick[i], trapped[i] = order[0], True
+            for j in order:
+                if not np.isfinite(err[j]):
+                    break
+                one = slice(j, j + 1)
+                if self._forgets(C[:, one], out[i][one], linear[one], q, sim_seg)[0]:
+                    pick[i], trapped[i] = j, False
+                    break
         sel = np.arange(c)
         params, out = params[sel, pick], out[sel, pick].T
         scores = None
@@ -1356,10 +1523,9 @@ class NARXKind(NeuronKind):
             scores = score_weights[sim_rows].T @ resid
             # a free run that can be trapped at a bound ranks after every
             # other candidate (the penalty exceeds any bounded run's error)
-            lo, hi = self.bounds
-            trapped = ~forgets[sel, pick]
-            penalty = score_weights[sim_rows].sum(axis=0) * (hi - lo) ** 2
-            scores[:, trapped] += penalty[:, None]
+            # a free run that can be trapped at a bound (an attractor the
+            # data never visit) is not admissible
+            scores[:, trapped] = np.inf
         return params, scores, None if screen else out
 
     def evaluate(self, Z, combos, params, segments):
@@ -1429,13 +1595,84 @@ class NARXKind(NeuronKind):
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()
+        terms = self.terms(q)
+        used = np.flatnonzero(params[: terms.shape[0]] != 0)
         info = {
             "n_params": self.n_params(q),
             "n_d": self.n_d,
-            "degree": self.degree,
+            # the degree chosen for this neuron (see min_degree)
+            "degree": int((terms[used] >= 0).sum(axis=1).max(initial=0)),
             "activation": "linear" if params[self.n_params(q)] > 0.5 else "tanh",
             "terms_weights": _fmt(params[: self.n_params(q) - 1]),
             "bias": float(params[self.n_params(q) - 1]),
         }
         info.update(_pole_info(self, params))
         return info
+
+
+# ---------------------------------------------------------------------------
+# registry: the ``neuron`` names of DynamicGMDHRegressor
+# ---------------------------------------------------------------------------
+def _filter_refinement(refinement):
+    """The kind-level part of an estimator refinement (IV; OE is
+    :meth:`_DynamicKind.refine` on the kept network)."""
+    if refinement not in _DynamicKind.refinements:
+        raise ValueError(
+            f"refinement must be one of {_DynamicKind.refinements} or 'auto', "
+            f"got {refinement!r}"
+        )
+    return "iv" if refinement in ("iv", "iv+oe") else "none"
+
+
+def _narx_factory(activation):
+    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
+        if refinement != "none":
+            raise ValueError(
+                f"refinement={refinement!r} does not apply to NARX neurons "
+                "(plain equation-error least squares, selected on their free "
+                "run); use refinement='auto' or 'none'"
+            )
+        # "auto" also chooses the degree per candidate (degree - 1 or
+        # degree): a degree-3 polynomial extrapolates wildly in transients
+        # the fitted rows hold few of, where degree 2 may simulate sanely
+        low = max(1, degree - 1) if activation == "auto" else degree
+        return NARXKind(n_d, degree=degree, activation=activation, bounds=bounds,
+                        min_degree=low)
+
+    return make
+
+
+def _filter_factory(cls, **fixed):
+    # ``bounds`` (the estimator's output_range) scales the target of every
+    # kind; the filter kinds' tanh needs no clip to it
+    def make(n_d=2, refinement="iv", bounds=None, **params):
+        return cls(n_d, refinement=_filter_refinement(refinement), **fixed, **params)
+
+    return make
+
+
+_FILTER_TAKES = ("n_d", "refinement", "bounds")
+register_kind("iir", _filter_factory(IIRKind), dynamic=True, takes=_FILTER_TAKES)
+register_kind(
+    "iir_poly", _filter_factory(IIRKind, input_products=True), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+register_kind(
+    "output_feedback", _filter_factory(OutputFeedbackKind, degree=1), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+_poly_feedback = _filter_factory(OutputFeedbackKind)
+register_kind(
+    "output_feedback_poly",
+    lambda degree=2, **params: _poly_feedback(degree=degree, **params),
+    dynamic=True, takes=(*_FILTER_TAKES, "degree"),
+)
+register_kind(
+    "activation_feedback", _filter_factory(ActivationFeedbackKind), dynamic=True,
+    takes=_FILTER_TAKES,
+)
+for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "auto")):
+    register_kind(
+        _name, _narx_factory(_act), dynamic=True,
+        takes=("n_d", "degree", "bounds", "refinement"),
+    )

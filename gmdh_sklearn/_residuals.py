@@ -20,6 +20,8 @@ from sklearn.utils.validation import (
     validate_data,
 )
 
+from ._base import store_params
+from ._docs import fill_doc
 from ._segments import check_groups, ids_to_bounds, segment_pairs
 
 __all__ = ["ResidualGenerator"]
@@ -87,7 +89,48 @@ def _predict_one(model, X, groups, routed):
     return pred
 
 
-class ResidualGenerator(TransformerMixin, BaseEstimator):
+@fill_doc
+class _ResidualColumnsMixin:
+    """``fit_transform`` and column names of a transformer into residuals.
+
+    For :class:`ResidualGenerator` and the detector built on it: both fit on
+    ``(X, y, groups)``, transform into one column per residual and name the
+    columns in ``_feature_names_out``.
+    """
+
+    def fit_transform(self, X, y=None, groups=None):
+        """Fit, then return the residuals of ``X`` (``groups`` used in both).
+
+        Parameters
+        ----------
+        {X_signals}
+        y : array-like of shape (n_samples,), default=None
+            Passed to ``fit``: fault labels for a detector, ignored by a
+            residual generator.
+        {groups}
+
+        Returns
+        -------
+        residuals : ndarray of shape (n_samples, n_residuals)
+        """
+        return self.fit(X, y, groups=groups).transform(X, groups=groups)
+
+    def get_feature_names_out(self, input_features=None):
+        """Names of the residual columns, ``residual_<name>``.
+
+        Parameters
+        ----------
+        {input_features}
+
+        Returns
+        -------
+        feature_names_out : ndarray of str objects
+        """
+        return self._feature_names_out(input_features)
+
+
+@fill_doc
+class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
     """Models of measured outputs from their inputs; returns named residuals.
 
     One clone of ``estimator`` per residual models a measured output from
@@ -110,7 +153,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
         Which columns of ``X`` are measured outputs, and the inputs of each
         model:
 
-        - ``dict`` ``{output: [input, ...]}``, e.g. the seed's
+        - ``dict`` ``{output: [input, ...]}``, e.g. the structure of [1]_
           ``{"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}``;
           the residual is named after the output;
         - ``dict`` ``{name: (output, [input, ...])}``: a *named* residual,
@@ -138,6 +181,8 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
     feature_names_in_ : ndarray of shape (n_features_in_,)
         Column names of ``X`` if it was a DataFrame with string names.
 
+    {references_mrugalski2003}
+
     Examples
     --------
     >>> import numpy as np
@@ -164,9 +209,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
     __metadata_request__transform: ClassVar[dict] = {"groups": True}
 
     def __init__(self, estimator=None, outputs=None, *, n_jobs=None):
-        self.estimator = estimator
-        self.outputs = outputs
-        self.n_jobs = n_jobs
+        store_params(self, locals())
 
     # ---------------------------------------------------------- columns
     def _column_names(self):
@@ -372,34 +415,7 @@ class ResidualGenerator(TransformerMixin, BaseEstimator):
             resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
         return resid
 
-    def fit_transform(self, X, y=None, groups=None):
-        """Fit, then return the residuals of ``X``.
-
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, n_features)
-        y : None
-            Ignored.
-        groups : array-like of shape (n_samples,), default=None
-
-        Returns
-        -------
-        residuals : ndarray of shape (n_samples, n_residuals)
-        """
-        return self.fit(X, groups=groups).transform(X, groups=groups)
-
-    def get_feature_names_out(self, input_features=None):
-        """Names of the residual columns, ``residual_<name>``.
-
-        Parameters
-        ----------
-        input_features : array-like of str, default=None
-            Only validated against the fitted column names.
-
-        Returns
-        -------
-        feature_names_out : ndarray of str objects
-        """
+    def _feature_names_out(self, input_features):
         check_is_fitted(self, "estimators_")
         _check_feature_names_in(self, input_features)
         return np.asarray(

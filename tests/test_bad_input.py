@@ -12,9 +12,9 @@ from scipy.sparse import csr_matrix
 
 from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
 from gmdh_sklearn import _synthesis as synthesis
+from gmdh_sklearn._segments import lag_matrix
 from gmdh_sklearn.damadics import _cli
 from gmdh_sklearn.damadics import _scenarios as scenarios
-from gmdh_sklearn.damadics._table1 import lag_matrix
 from gmdh_sklearn.metrics import detection_indices, event_detection
 
 
