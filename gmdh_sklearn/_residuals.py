@@ -1,5 +1,6 @@
 """ResidualGenerator: models of measured outputs, named residual columns."""
 
+import time
 from numbers import Integral
 from typing import ClassVar
 
@@ -48,13 +49,15 @@ def _accepts(estimator, method, param):
 
 
 def _fit_one(model, X, y, groups, routed):
+    """Fit ``model``; return it with the wall-clock seconds its fit took."""
+    t0 = time.perf_counter()
     if routed is not None:
         model.fit(X, y, **routed)
     elif groups is not None and _accepts(model, "fit", "groups"):
         model.fit(X, y, groups=groups)
     else:
         model.fit(X, y)
-    return model
+    return model, time.perf_counter() - t0
 
 
 def _predict_one(model, X, groups, routed):
@@ -177,6 +180,9 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
         Residual name -> list of its model's input columns.
     measured_ : dict
         Residual name -> the measured output column it compares with.
+    fit_times_ : dict
+        Residual name -> wall-clock seconds of its model's ``fit`` (measured
+        where it ran, inside its joblib worker with ``n_jobs``).
     n_features_in_ : int
     feature_names_in_ : ndarray of shape (n_features_in_,)
         Column names of ``X`` if it was a DataFrame with string names.
@@ -365,13 +371,15 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
         triples = self._resolve_outputs()
         estimator = _default_estimator() if self.estimator is None else self.estimator
         routed = self._routed("fit", groups)
-        models = Parallel(n_jobs=self.n_jobs)(
+        fitted = Parallel(n_jobs=self.n_jobs)(
             delayed(_fit_one)(clone(estimator), X[:, ins], X[:, o], groups, routed)
             for _, o, ins in triples
         )
         names = self._column_names()
+        labels = [t[0] for t in triples]
         self._triples = triples
-        self.estimators_ = dict(zip([t[0] for t in triples], models, strict=True))
+        self.estimators_ = dict(zip(labels, [m for m, _ in fitted], strict=True))
+        self.fit_times_ = dict(zip(labels, [s for _, s in fitted], strict=True))
         self.outputs_ = {label: [names[i] for i in ins] for label, _, ins in triples}
         self.measured_ = {label: names[o] for label, o, _ in triples}
         return self
