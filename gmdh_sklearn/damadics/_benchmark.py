@@ -616,6 +616,31 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     return out, extra
 
 
+def _final_networks(detector, dynamic):
+    """Table 1's dynamic GMDH networks, when the detector already fitted them.
+
+    The detector's final refit fits one network per output of
+    :data:`SEED_OUTPUTS` on all the identification records; when its
+    estimator is ``dynamic`` (the same parameters, ``n_jobs`` aside, which
+    never changes a fitted model), that network is the dynamic GMDH of Table
+    1, so it is not fitted twice. Returns ``{output: (network, fit_s)}``,
+    ``fit_s`` being that refit's own fit time
+    (``detector.generator_.fit_times_``), or ``None``.
+    """
+    gen = detector.generator_
+    params = {k: v for k, v in dynamic.get_params().items() if k != "n_jobs"}
+    same = all(
+        type(m) is type(dynamic)
+        and {k: v for k, v in m.get_params().items() if k != "n_jobs"} == params
+        and gen.outputs_.get(o) == list(ins)
+        for o, ins in SEED_OUTPUTS.items()
+        for m in [gen.estimators_.get(o)]
+    )
+    if not same:
+        return None
+    return {o: (gen.estimators_[o], gen.fit_times_[o]) for o in SEED_OUTPUTS}
+
+
 def band_of(detector):
     """``{output: band}`` of a fitted detector (its ``thresholds_``)."""
     return dict(zip(detector.outputs_, map(float, detector.thresholds_), strict=True))
@@ -721,23 +746,6 @@ def run_benchmark(config=None, progress=None):
     timings["simulate_identification_s"] = time.perf_counter() - t0
 
     detector = benchmark_detector(config)
-    t1 = None
-    preds = {}
-    if config.table1:
-        from .. import GMDHRegressor
-
-        t0 = time.perf_counter()
-        t1, preds = _table1(
-            (X_id, id_groups),
-            (X_va, va_groups),
-            outputs=SEED_OUTPUTS,
-            dynamic=make_dynamic(config).set_params(n_jobs=config.n_jobs),
-            static=GMDHRegressor(random_state=config.random_state),
-            random_state=config.random_state,
-            progress=progress,
-        )
-        timings["table1_s"] = time.perf_counter() - t0
-
     _log(
         progress,
         "fitting the fault detector (out-of-fold thresholds, folds of whole records)",
@@ -745,6 +753,27 @@ def run_benchmark(config=None, progress=None):
     t0 = time.perf_counter()
     detector.fit(X_id[SIGNALS], groups=id_groups)
     timings["detector_fit_s"] = time.perf_counter() - t0
+
+    t1 = None
+    preds = {}
+    if config.table1:
+        from .. import GMDHRegressor
+
+        dynamic = make_dynamic(config).set_params(n_jobs=config.n_jobs)
+        t0 = time.perf_counter()
+        # after the detector: its final refit already fitted Table 1's
+        # dynamic GMDH networks (same estimator, same records)
+        t1, preds = _table1(
+            (X_id, id_groups),
+            (X_va, va_groups),
+            outputs=SEED_OUTPUTS,
+            dynamic=dynamic,
+            static=GMDHRegressor(random_state=config.random_state),
+            random_state=config.random_state,
+            progress=progress,
+            fitted=_final_networks(detector, dynamic),
+        )
+        timings["table1_s"] = time.perf_counter() - t0
     thr = band_of(detector)
     calib = dict(detector.calibration_)
     _log(

@@ -131,6 +131,19 @@ def settings_table(result):
     ]
 
 
+def _given_fits_note(t1):
+    """Says which dynamic GMDH rows are the detector's networks (or nothing)."""
+    given = [] if t1 is None else t1.attrs.get("given_fits", [])
+    if not given:
+        return ""
+    return (
+        f" Dynamic GMDH ({', '.join(given)}): the detector's final-refit "
+        "networks (the same estimator on the same identification records, "
+        "fitted once); their fit_s is that fit's, serial in one joblib worker "
+        "beside a cross-validation fold."
+    )
+
+
 def table1_markdown(t1):
     """Table 1 as markdown (model × output, SSE_t / SSE_v)."""
     if t1 is None:
@@ -333,7 +346,8 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "MLP 0.191 / 0.650, "
         "static "
         "GMDH 0.231 / 0.259, dynamic GMDH 0.163 / 0.166 (real data, other sample "
-        "sizes).",
+        "sizes)."
+        + _given_fits_note(result.table1),
         "",
         table1_markdown(result.table1),
         "",

@@ -241,6 +241,7 @@ def table1(
     washout=20,
     random_state=None,
     progress=None,
+    fitted=None,
 ):
     """SSE on training and validation data of MLP, static and dynamic GMDH.
 
@@ -263,12 +264,24 @@ def table1(
         Seed of the MLP.
     progress : callable, optional
         ``progress(message)`` for status lines.
+    fitted : mapping, default=None
+        ``{output: (model, fit_s)}``: a dynamic GMDH network of ``output``
+        already fitted on ``train`` (its raw input columns ``outputs[output]``,
+        with the training groups) in place of a fit of ``dynamic``, e.g. the
+        final refit of a :class:`~gmdh_sklearn.FaultDetector` whose estimator
+        has ``dynamic``'s parameters, with the seconds that fit took. The
+        network scales its inputs and output by the training min/max itself,
+        as the scaling here does, so it is the network a fit of ``dynamic``
+        on the scaled data grows; its predictions are scaled like the
+        measured output before the SSE.
 
     Returns
     -------
     table : DataFrame
         One row per (output, model): ``SSE_t``, ``SSE_v``, ``n_t``, ``n_v``
         (samples summed), ``fit_s`` (fit time in seconds).
+        ``table.attrs["given_fits"]`` lists the outputs whose dynamic GMDH
+        came from ``fitted``.
     predictions : dict
         ``{(output, model): (y_valid_scaled, yhat_valid_scaled)}`` for plots.
     """
@@ -296,9 +309,18 @@ def table1(
             "dynamic GMDH": (clone(dynamic), False),
         }
         for name, (model, lagged) in models.items():
-            if progress:
-                progress(f"Table 1: fitting {name} for {out}")
-            if lagged:
+            if name == "dynamic GMDH" and fitted is not None and out in fitted:
+                if progress:
+                    progress(f"Table 1: {name} for {out}: the given fitted network")
+                net, fit_s = fitted[out]
+                Rt, Rv = Xt[ins].to_numpy(float), Xv[ins].to_numpy(float)
+                pt, pv = (
+                    ys.transform(np.reshape(net.predict(R, groups=g), (-1, 1)))
+                    for R, g in ((Rt, gt), (Rv, gv))
+                )
+            elif lagged:
+                if progress:
+                    progress(f"Table 1: fitting {name} for {out}")
                 Ft = lag_matrix(Ut, n_lag, groups=gt)
                 Fv = lag_matrix(Uv, n_lag, groups=gv)
                 t0 = time.perf_counter()
@@ -306,6 +328,8 @@ def table1(
                 fit_s = time.perf_counter() - t0
                 pt, pv = model.predict(Ft), model.predict(Fv)
             else:
+                if progress:
+                    progress(f"Table 1: fitting {name} for {out}")
                 t0 = time.perf_counter()
                 model.fit(Ut, yt, groups=gt)
                 fit_s = time.perf_counter() - t0
@@ -323,7 +347,10 @@ def table1(
                 }
             )
             preds[(out, name)] = (yv, pv)
-    return pd.DataFrame(rows), preds
+    table = pd.DataFrame(rows)
+    # which dynamic GMDH rows are given fits (their fit_s is that fit's)
+    table.attrs["given_fits"] = [o for o in outputs if fitted and o in fitted]
+    return table, preds
 
 
 class LagFeatures(TransformerMixin, BaseEstimator):

@@ -506,3 +506,66 @@ def test_config_holds_estimator_and_detector_overrides_not_copies():
     assert det.washout == 10 and det.estimator.steps[-1][1].random_state == 0
     assert det.estimator is not static.estimator  # a clone: the config is reusable
     assert make_dynamic(static).max_layers == DYNAMIC_DEFAULTS["max_layers"]
+
+
+def test_table1_dynamic_row_is_the_detectors_final_refit():
+    """Table 1's dynamic GMDH is the detector's final-refit network (not a
+    second fit): the same SSE as fitting it on Table 1's scaled data, and the
+    refit's own fit time; another estimator gets its own fit."""
+    from sklearn.base import clone
+    from sklearn.preprocessing import MinMaxScaler
+
+    from gmdh_sklearn import GMDHRegressor
+    from gmdh_sklearn.damadics._benchmark import (
+        SEED_OUTPUTS,
+        BenchmarkConfig,
+        _final_networks,
+        _records,
+        benchmark_detector,
+        identification_data,
+        make_dynamic,
+        static_estimator,
+    )
+    from gmdh_sklearn.damadics._table1 import table1
+
+    cfg = BenchmarkConfig(
+        n_id_records=2, id_duration=400,
+        detector={"estimator__max_layers": 1, "estimator__n_select": 2,
+                  "block_length": 100, "false_alarm_rate": 0.2},
+    )
+    X, groups = identification_data(cfg)
+    frames, g_va = _records(1, 400, [12345], "dgen")
+    valid = (frames[0].reset_index(drop=True), g_va)
+    det = benchmark_detector(cfg).fit(X, groups=groups)
+    dynamic = make_dynamic(cfg)
+    fitted = _final_networks(det, dynamic)
+    assert set(fitted) == set(SEED_OUTPUTS)
+    kw = {"outputs": SEED_OUTPUTS, "dynamic": dynamic,
+          "static": GMDHRegressor(random_state=0), "random_state": 0}
+    reused, _ = table1((X, groups), valid, fitted=fitted, **kw)
+    refit, _ = table1((X, groups), valid, **kw)
+    dyn = reused["model"] == "dynamic GMDH"
+    for col in ("SSE_t", "SSE_v"):
+        # the same network up to rounding: the regressor rescales the
+        # already scaled inputs of a Table 1 fit by their min/max (measured:
+        # SSE equal to 3.5e-9 relative)
+        np.testing.assert_allclose(reused[col], refit[col], rtol=1e-6)
+    assert reused.loc[dyn, "fit_s"].tolist() == [
+        det.generator_.fit_times_[o] for o in SEED_OUTPUTS
+    ]
+    assert all(t > 0 for t in det.generator_.fit_times_.values())
+    # the same layers as the network a Table 1 fit grows on its scaled data
+    for o, ins in SEED_OUTPUTS.items():
+        U = MinMaxScaler((-1, 1)).fit_transform(X[ins].to_numpy(float))
+        y = MinMaxScaler((-0.8, 0.8)).fit_transform(X[[o]].to_numpy(float))
+        own = clone(dynamic).fit(U, y.ravel(), groups=groups)
+        assert own.n_layers_ == fitted[o][0].n_layers_
+        np.testing.assert_allclose(
+            own.layer_criteria_, fitted[o][0].layer_criteria_, rtol=1e-6
+        )
+    # a detector with another estimator: Table 1 fits its own network
+    other = benchmark_detector(
+        BenchmarkConfig(n_id_records=2, estimator=static_estimator(0),
+                        detector={"block_length": 100, "false_alarm_rate": 0.2})
+    ).fit(X, groups=groups)
+    assert _final_networks(other, dynamic) is None
