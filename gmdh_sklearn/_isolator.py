@@ -355,9 +355,15 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         if self.detector_ is None:
             alarm = np.ones(n, dtype=bool)
         else:
-            resid = self.detector_.transform(X, groups=groups)
+            if hasattr(self.detector_, "monitor"):
+                # a FaultDetector: one simulation of its models gives both
+                # (transform and predict would each simulate them)
+                mon = self.detector_.monitor(X, groups=groups)
+                resid, alarm = mon.residuals, np.asarray(mon.alarms, dtype=bool)
+            else:
+                resid = self.detector_.transform(X, groups=groups)
+                alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
             parts.insert(0, np.asarray(resid, dtype=float).reshape(n, -1))
-            alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
         return (np.hstack(parts) if parts else np.zeros((n, 0))), alarm
 
     def _features(self, Xv, resid, segment):
