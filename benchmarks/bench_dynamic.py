@@ -11,7 +11,8 @@ each driven by APRBS inputs with measurement noise, a scaling run (with
 residual generators in leave-one-record-out free run on the benchmark's
 ``excitation="mixed"`` identification records; a hard-plant section (the
 IIR + tanh plant at amplitude ±1, MLP-NARX beside it), also alone with
-``python benchmarks/bench_dynamic.py --hard-plants``.
+``python benchmarks/bench_dynamic.py --hard-plants``; the n_jobs comparison
+alone with ``--n-jobs-only``.
 
 Protocol for the plants: 6000 samples; the models are identified on the
 first 4000 and every model is *simulated in free run* (parallel model: from
@@ -248,6 +249,53 @@ def known_answer():
     return result
 
 
+def scaling_record(n, m, rng):
+    """The Wiener-type record of the scaling section: ``m`` APRBS inputs."""
+    X = np.column_stack([aprbs(n, rng) for _ in range(m)])
+    y = np.tanh(
+        lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
+        + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
+    ) + 0.02 * rng.standard_normal(n)
+    return X, y
+
+
+def n_jobs_section(repeats=3):
+    """n_jobs=1 against n_jobs=2 on the scaling section's 100k x 20 record.
+
+    Alternating fits, best of ``repeats`` each, with the load average and
+    ``bench_static``'s two-core control beside the ratio (only a control
+    near 2 makes the ratio a measurement).
+    """
+    import os
+
+    from bench_static import two_core_control
+
+    rng = np.random.default_rng(3)
+    scaling_record(20_000, 4, rng)  # the scaling section draws this one first
+    X, y = scaling_record(100_000, 20, rng)
+    load0 = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    times, preds = {1: [], 2: []}, {}
+    for _ in range(repeats):
+        for n_jobs in (1, 2):
+            model = DynamicGMDHRegressor(n_jobs=n_jobs)
+            times[n_jobs].append(fit_timed(model, X, y))
+            preds[n_jobs] = model.predict(X)
+    control = two_core_control()
+    load1 = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    t1, t2 = min(times[1]), min(times[2])
+    print("## n_jobs on the 100k × 20 record (default DynamicGMDHRegressor)\n")
+    print(f"command: `python benchmarks/bench_dynamic.py --n-jobs-only`; best of "
+          f"{repeats} alternating fits\n")
+    print("| n_jobs | fit time (s) | same predictions as n_jobs=1 |")
+    print("|---:|---:|---|")
+    print(f"| 1 | {t1:.2f} | — |")
+    print(f"| 2 | {t2:.2f} | {bool(np.array_equal(preds[1], preds[2]))} |")
+    print(f"\nn_jobs=2 is {t1 / t2:.2f}x faster than n_jobs=1 (load average at the "
+          f"start: {load0}, at the end: {load1}). Control: two threads of GIL-free "
+          f"numpy work ran {control:.2f}x faster than one (2.00 with two free "
+          "cores).")
+
+
 def scaling():
     print("\n### Scaling (default parameters, n_d=2, unless noted)\n")
     print("| samples | inputs | settings | fit [s] | layers | R² (train) |")
@@ -263,12 +311,7 @@ def scaling():
     data, first = {}, {}
     for n, m, kw in runs:
         if (n, m) not in data:  # the same record for every setting of a size
-            X = np.column_stack([aprbs(n, rng) for _ in range(m)])
-            y = np.tanh(
-                lfilter([0, 0.3, 0.2], [1, -1.2, 0.5], X[:, 0])
-                + lfilter([0, 0.3], [1, -0.8], X[:, m // 2])
-            ) + 0.02 * rng.standard_normal(n)
-            data[(n, m)] = X, y
+            data[(n, m)] = scaling_record(n, m, rng)
         X, y = data[(n, m)]
         model = DynamicGMDHRegressor(**kw)
         t = fit_timed(model, X, y)
@@ -519,6 +562,9 @@ def hard_plants():
 def main():
     import os
 
+    if "--n-jobs-only" in sys.argv:
+        n_jobs_section()
+        return
     if "--hard-plants" in sys.argv:
         load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
         print(
