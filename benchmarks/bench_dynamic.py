@@ -12,7 +12,8 @@ residual generators in leave-one-record-out free run on the benchmark's
 ``excitation="mixed"`` identification records; a hard-plant section (the
 IIR + tanh plant at amplitude ±1, MLP-NARX beside it), also alone with
 ``python benchmarks/bench_dynamic.py --hard-plants``; the n_jobs comparison
-alone with ``--n-jobs-only``.
+alone with ``--n-jobs-only``, the leave-one-record-out
+section (DABLib noise, fixed and chosen degree) with ``--mixed-only``.
 
 Protocol for the plants: 6000 samples; the models are identified on the
 first 4000 and every model is *simulated in free run* (parallel model: from
@@ -333,7 +334,7 @@ def scaling():
 DAMADICS_WASHOUT = 60
 
 
-def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
+def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), **params):
     """Leave-one-record-out free run on the benchmark's mixed records.
 
     The ten ``excitation="mixed"`` identification records of the DAMADICS
@@ -344,7 +345,8 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
     (``benchmark_detector(config).estimator``) is fitted on the other nine
     and simulated in free run on it. Errors in units of the output's range,
     after the first ``DAMADICS_WASHOUT`` samples, against the *measured*
-    output (so the plant-like rows include the sensor noise).
+    output (so the plant-like rows include the sensor noise). ``params``
+    are set on the network (e.g. ``degree=(2, 3)``).
     """
     from gmdh_sklearn.damadics import benchmark_detector, identification_data
     from gmdh_sklearn.damadics._benchmark import SEED_OUTPUTS, BenchmarkConfig
@@ -353,10 +355,14 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant")):
     for noise in noises:
         config = BenchmarkConfig(excitation="mixed", noise=noise)
         X, groups = identification_data(config)
-        model = benchmark_detector(config).estimator.set_params(n_jobs=n_jobs)
+        model = benchmark_detector(config).estimator.set_params(
+            n_jobs=n_jobs, **params
+        )
+        which = "with " + ", ".join(f"{k}={v!r}" for k, v in params.items()) if params \
+            else "the benchmark's residual generator"
         print(
             f"\n### DAMADICS, mixed excitation, {noise} noise: leave-one-record-out "
-            f"free run\n\n`{model!r}` (the benchmark's residual generator) fitted on "
+            f"free run\n\n`{model!r}` ({which}) fitted on "
             "9 of the 10 `excitation='mixed'` identification records, simulated on "
             "the held-out one; errors in units of the output's range, after the "
             f"first {DAMADICS_WASHOUT} s of the record.\n"
@@ -562,6 +568,12 @@ def hard_plants():
 def main():
     import os
 
+    if "--mixed-only" in sys.argv:
+        # the benchmark's network (fixed degree) and the per-candidate degree
+        # choice, DABLib noise
+        damadics_mixed(noises=("dablib",))
+        damadics_mixed(noises=("dablib",), degree=(2, 3))
+        return
     if "--n-jobs-only" in sys.argv:
         n_jobs_section()
         return

@@ -491,7 +491,7 @@ class FaultDetector(
                 UserWarning,
                 stacklevel=3,
             )
-        self._check_failed_groups(resid, used, rows, groups)
+        self._check_failed_groups(resid, used, rows, groups, list(final.outputs_))
 
         thresholds = np.where(np.isfinite(thresholds), thresholds, 0.0)
         self.generator_ = final
@@ -627,7 +627,7 @@ class FaultDetector(
             return 0
         return int(np.bincount(np.unique(segment, return_inverse=True)[1]).min())
 
-    def _check_failed_groups(self, resid, used, rows, groups):
+    def _check_failed_groups(self, resid, used, rows, groups, names):
         """Warn when one experiment's out-of-fold residuals dwarf the others'.
 
         A model that fails on one held-out record (e.g. trapped in a
@@ -640,7 +640,7 @@ class FaultDetector(
         if labels.shape[0] < 3:
             return
         r = np.abs(resid[used])
-        for j, name in enumerate(self._generator_names(resid.shape[1])):
+        for j, name in enumerate(names):
             peak = np.array([np.max(r[g == lab, j]) for lab in labels])
             typical = np.median(peak)
             bad = labels[peak > 5 * typical] if typical > 0 else labels[:0]
@@ -655,16 +655,6 @@ class FaultDetector(
                     UserWarning,
                     stacklevel=4,
                 )
-
-    def _generator_names(self, m):
-        try:
-            gen = clone(self._generator())
-            gen.n_features_in_ = self.n_features_in_
-            if hasattr(self, "feature_names_in_"):
-                gen.feature_names_in_ = self.feature_names_in_
-            return [t[0] for t in gen._resolve_outputs()]
-        except ValueError:  # pragma: no cover
-            return [str(j) for j in range(m)]
 
     # ------------------------------------------------------ the statistic
     def _filtered(self, resid, segment, wash_mask=None, local=None):

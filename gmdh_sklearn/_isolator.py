@@ -17,6 +17,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from ._base import store_params
 from ._docs import fill_doc
 from ._segments import bounds_to_ids, check_groups, position_in_segment, segment_bounds
+from ._thresholds import robust_scale
 
 __all__ = ["FaultIsolator"]
 
@@ -367,8 +368,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         return (np.hstack(parts) if parts else np.zeros((n, 0))), alarm
 
     def _features(self, Xv, resid, segment):
+        """Window features of the scaled residuals and signals, and their names."""
         scaled = resid / self.residual_scale_
-        return window_features(Xv, scaled, segment, self.windows_)[0]
+        return window_features(Xv, scaled, segment, self.windows_)
 
     # ----------------------------------------------------------------- fit
     @_fit_context(prefer_skip_nested_validation=False)
@@ -415,13 +417,10 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         resid, alarm = self._detector_outputs(X_in, groups, n)
         calm = ok & ~alarm if self.detector_ is not None else ok
         ref = resid[calm] if calm.any() else resid
-        med = np.median(ref, axis=0) if ref.shape[0] else np.zeros(resid.shape[1])
-        mad = 1.4826 * np.median(np.abs(ref - med), axis=0) if ref.shape[0] else med
-        self.residual_scale_ = np.where(mad > 0, mad, 1.0)
-        features = self._features(Xv, resid, segment)
-        self.feature_names_ = window_features(
-            Xv[:1], resid[:1] / self.residual_scale_, segment[:1], self.windows_
-        )[1]
+        self.residual_scale_ = (
+            robust_scale(ref, "mad") if ref.shape[0] else np.ones(resid.shape[1])
+        )
+        features, self.feature_names_ = self._features(Xv, resid, segment)
 
         rows = np.flatnonzero(alarm)[:: self.train_stride]
         y_train = y[rows]
@@ -540,7 +539,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         ok_col = int(np.searchsorted(self.classes_, self.ok_label_))
         has_ok = ok_col < k and self.classes_[ok_col] == self.ok_label_
         if alarm.any():
-            F = self._features(Xv, resid, segment)[alarm]
+            F = self._features(Xv, resid, segment)[0][alarm]
             cols = np.searchsorted(self.classes_, self.classifier_.classes_)
             raw = np.zeros((F.shape[0], k))
             raw[:, cols] = self.classifier_.predict_proba(F)

@@ -224,12 +224,14 @@ class ResidualDisplay:
     def from_detector(cls, detector, X, *, time=None, fault_window=None, axes=None):
         """Residuals, bands and per-residual alarms of a fitted detector.
 
-        Uses ``detector.transform`` (residuals), ``detector.bands`` (the
-        band at every sample: constant, or following the operating point
-        with ``band="adaptive"``; ``thresholds_`` for a detector without
-        it) and, if the detector has it, ``predict_residual_alarms``.
+        Uses ``detector.monitor`` where the detector has it (residuals, the
+        band at every sample -- constant, or following the operating point
+        with ``band="adaptive"`` -- and the per-residual alarms from one
+        simulation); otherwise ``detector.transform``, ``thresholds_`` and,
+        if the detector has it, ``predict_residual_alarms``.
         """
-        res = detector.transform(X)
+        mon = detector.monitor(X) if hasattr(detector, "monitor") else None
+        res = detector.transform(X) if mon is None else mon.residuals
         res = (
             res
             if isinstance(res, pd.DataFrame)
@@ -243,8 +245,8 @@ class ResidualDisplay:
             )
         # the band of each residual column, in the residual's unit (for an
         # accumulating statistic it bounds that statistic, not each sample)
-        if hasattr(detector, "bands"):
-            half = detector.bands(X)
+        if mon is not None:
+            half = mon.bands
             center = np.asarray(getattr(detector, "centers_", 0.0)) + np.zeros(
                 half.shape[1]
             )
@@ -256,8 +258,8 @@ class ResidualDisplay:
             thresholds = dict(
                 zip(res.columns, map(float, detector.thresholds_), strict=True)
             )
-        alarms = None
-        if hasattr(detector, "predict_residual_alarms"):
+        alarms = None if mon is None else mon.residual_alarms
+        if mon is None and hasattr(detector, "predict_residual_alarms"):
             alarms = detector.predict_residual_alarms(X)
         return cls(
             time,
