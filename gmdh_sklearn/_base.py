@@ -172,6 +172,8 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
     # ----------------------------------------------------------- results
     def _set_network_attributes(self, networks):
         """The fitted attributes every GMDH regressor has (see module doc)."""
+        for net in networks:
+            net.grown = []  # the unpruned layers serve the fit only
         self.networks_ = networks
         self.network_ = networks[0]
         self.n_layers_ = self.network_.n_layers

@@ -450,7 +450,6 @@ class DynamicGMDHRegressor(_BaseGMDH):
                     net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
                     self.alpha,
                 )
-            net.grown = []  # needed by the output map only
             networks.append(net)
             self.refined_.append(refined)
             maps.append(gain_offset)

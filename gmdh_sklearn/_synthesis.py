@@ -554,9 +554,10 @@ def grow_network(
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
-                if math.comb(m, min(p, m)) > MAX_CANDIDATES:
+                n_first = n_candidates(0, m, p, admix_inputs=False)
+                if n_first > MAX_CANDIDATES:
                     raise ValueError(
-                        f"layer 1 would hold {math.comb(m, min(p, m)):,} candidate "
+                        f"layer 1 would hold {n_first:,} candidate "
                         f"neurons (every {p}-combination of {m} features), more "
                         f"than the limit of {MAX_CANDIDATES:,}; lower p, or select "
                         "fewer features first"

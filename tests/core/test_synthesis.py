@@ -371,9 +371,15 @@ def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
     rng = np.random.RandomState(0)
     X = rng.uniform(-1, 1, size=(6000, 8))
     y = X[:, 0] * X[:, 3] - X[:, 5] ** 2 * X[:, 1] + 0.05 * rng.normal(size=6000)
+    def fit(n_jobs):
+        return GMDHRegressor(p=3, n_select=4, max_layers=3, n_jobs=n_jobs,
+                             random_state=0).fit(X, y)
+
+    whole = fit(1).predict(X)  # default threshold: evaluated in one part here
     monkeypatch.setattr(_synthesis, "_PARALLEL_ELEMENTS", 1000)
-    fits = [GMDHRegressor(p=3, n_select=4, max_layers=3, n_jobs=n, random_state=0)
-            .fit(X, y) for n in (1, 2)]
+    fits = [fit(n) for n in (1, 2)]
+    # in parts or whole, one worker or two: the same model
+    np.testing.assert_array_equal(fits[0].predict(X), whole)
     np.testing.assert_array_equal(fits[0].predict(X), fits[1].predict(X))
     assert fits[0].network_.history[0]["n_candidates"] == comb(8, 3)
     kind, w = QuadraticNeuron(), np.r_[np.ones(4000), np.zeros(2000)]
