@@ -15,10 +15,10 @@ honest (each fold's scale comes from a model fitted on the other folds).
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
-from scipy.signal import lfilter
 from threadpoolctl import threadpool_limits
 
 from ._segments import position_in_segment
+from ._thresholds import causal_ewma
 
 #: Half-width (samples) of the centred window that smooths the target (a
 #: 5-sample moving RMS: the scale changes within a few seconds after a
@@ -41,15 +41,6 @@ def _change(x, start):
         d[1:] = np.abs(np.diff(x, axis=0))
     d[start] = 0.0
     return d
-
-
-def _causal_mean(x, segment, window):
-    """Exponential mean of ``x`` (effective ``window``), from 0 at every start."""
-    lam = 2.0 / (window + 1.0)
-    cuts = np.flatnonzero(np.diff(segment)) + 1
-    parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
-             for part in np.split(x, cuts)]
-    return np.concatenate(parts) if parts else x.copy()
 
 
 def scale_features(U, prediction, segment):
@@ -84,11 +75,11 @@ def scale_features(U, prediction, segment):
         U,
         dU,
         pred,
-        _causal_mean(dU, segment, short),
-        _causal_mean(dU, segment, long),
+        causal_ewma(dU, segment, short),
+        causal_ewma(dU, segment, long),
         dp,
-        _causal_mean(dp, segment, short),
-        _causal_mean(pred, segment, 30) - pred,
+        causal_ewma(dp, segment, short),
+        causal_ewma(pred, segment, 30) - pred,
     ])
 
 

@@ -176,6 +176,18 @@ except ImportError:  # pragma: no cover
     pass
 
 
+def causal_ewma(x, segment, window):
+    """EWMA of ``x`` along axis 0 with effective ``window``, restarted at 0 at
+    every segment start (``segment``: one id per row, contiguous runs)."""
+    from scipy.signal import lfilter
+
+    lam = ewma_weight(window)
+    cuts = np.flatnonzero(np.diff(segment)) + 1
+    parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
+             for part in np.split(x, cuts)]
+    return np.concatenate(parts) if parts else np.array(x, dtype=float)
+
+
 def ewma_weight(window):
     """EWMA weight ``lambda = 2 / (window + 1)`` of an effective window.
 
@@ -224,13 +236,7 @@ def evaluate_residuals(
         return np.abs(z)
     starts = pos == 0
     if statistic == "ewma":
-        from scipy.signal import lfilter
-
-        lam = ewma_weight(window)
-        cuts = np.flatnonzero(starts[1:]) + 1
-        parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
-                 for part in np.split(z, cuts)]
-        return np.abs(np.concatenate(parts))
+        return np.abs(causal_ewma(z, segment, window))
     if statistic == "cusum":
         drift = np.broadcast_to(np.asarray(drift, dtype=float), (z.shape[1],))
         return _cusum_kernel(np.ascontiguousarray(z), starts, np.array(drift))
