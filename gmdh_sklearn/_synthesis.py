@@ -554,7 +554,7 @@ def grow_network(
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
-                n_first = n_candidates(0, m, p, admix_inputs=False)
+                n_first = n_candidates(m, m, p, admix_inputs=False)  # the features
                 if n_first > MAX_CANDIDATES:
                     raise ValueError(
                         f"layer 1 would hold {n_first:,} candidate "
