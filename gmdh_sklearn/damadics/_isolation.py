@@ -466,11 +466,13 @@ def _members(diagnosis):
 
 def _isolation_signals(diagnosis, fault, ok_label):
     """PID, CID and L per sample from declared diagnoses and the true fault."""
-    parts = [_members(d) for d in diagnosis]
-    pid = np.array([fault in p for p in parts])
-    is_ok = np.array([ok_label in p and fault not in p for p in parts])
-    cid = (~pid & ~is_ok).astype(float)
-    n_ind = np.array([len(p) for p in parts], dtype=float)
+    # a handful of distinct diagnoses: decide per diagnosis, index per sample
+    names, inverse = np.unique(np.asarray(diagnosis, dtype=str), return_inverse=True)
+    parts = [_members(d) for d in names]
+    pid = np.array([fault in p for p in parts], dtype=bool)[inverse]
+    is_ok = np.array([ok_label in p and fault not in p for p in parts], dtype=bool)
+    cid = (~pid & ~is_ok[inverse]).astype(float)
+    n_ind = np.array([len(p) for p in parts], dtype=float)[inverse]
     return pid, cid, n_ind
 
 
