@@ -447,6 +447,11 @@ NP_GMDH = [
                                                    "degree": (2, 3)}),
     ("dyn. GMDH narx_auto, n_d=3, degree=(2, 3)", {"neuron": "narx_auto", "n_d": 3,
                                                    "degree": (2, 3)}),
+    # rational feedback (NP ex. 2): a polynomial over 1 + sum c_j y(k-j)^2 + ..
+    ("dyn. GMDH narx_rational, n_d=2, degree=(2, 3)", {"neuron": "narx_rational",
+                                                       "n_d": 2, "degree": (2, 3)}),
+    ("dyn. GMDH narx_rational, n_d=3, degree=(2, 3)", {"neuron": "narx_rational",
+                                                       "n_d": 3, "degree": (2, 3)}),
     ("dyn. GMDH output_feedback_poly, n_d=2", {"neuron": "output_feedback_poly"}),
     ("dyn. GMDH iir (default)", {}),
 ]

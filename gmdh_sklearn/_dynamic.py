@@ -137,7 +137,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         layer holds at most 100 000 candidates, as in
         :class:`~gmdh_sklearn.GMDHRegressor` (capped with a warning).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
-"activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
+"activation_feedback", "narx", "narx_linear", "narx_auto", "narx_rational"}, \
+default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (eqs. 13-15
         of [1]_). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
         quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
@@ -161,7 +162,16 @@ class DynamicGMDHRegressor(_BaseGMDH):
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
         candidate, whichever of the two has the lower free-run error on the
-        training part.
+        training part. ``"narx_rational"``: the ``"narx_linear"`` polynomial
+        divided by ``1 + sum_j c_j y(k-j)^2 + e_j y(k-j)`` with ``c_j >= 0``
+        and the denominator at least 0.05 over the output range (no poles in
+        the free run; see
+        :class:`~gmdh_sklearn._rational_neurons.RationalNARXKind`), for
+        plants whose output feedback is a ratio (Narendra-Parthasarathy
+        example 2); fitted in the linearised form ``y (1 + D) = N`` (extra
+        regressors ``-y z_j^2``, ``-y z_j``), and per candidate only where its
+        training free run beats the polynomial's. It takes ``degree`` as the
+        ``"narx"`` kinds do.
         All are fitted by plain equation-error least squares (``refinement``
         other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
         a ``ValueError``) and are usually used with ``n_d=1``.

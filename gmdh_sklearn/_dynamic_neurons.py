@@ -1706,3 +1706,6 @@ for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "
         _name, _narx_factory(_act), dynamic=True,
         takes=("n_d", "degree", "bounds", "refinement"),
     )
+
+# the rational NARX kind subclasses NARXKind and registers itself
+from . import _rational_neurons  # noqa: E402, F401

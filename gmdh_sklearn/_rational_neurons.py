@@ -1,0 +1,511 @@
+"""Rational NARX neuron: a polynomial NARX numerator over a positive denominator.
+
+A polynomial NARX neuron (:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`)
+cannot represent a plant whose feedback is a *ratio*, such as example 2 of
+Narendra & Parthasarathy [1]_, ``y(k+1) = y(k) y(k-1) (y(k) + 2.5) /
+(1 + y(k)^2 + y(k-1)^2) + u(k)``: a polynomial fitted to it on the data
+extrapolates badly in the free run. The rational neuron is ::
+
+    y(k) = clip( N(phi(k)) / (1 + D(y(k-1), .., y(k-nd))) )
+
+with ``N`` the NARX polynomial of ``phi = [u_1(k..k-nd), .., u_q(k..k-nd),
+y(k-1..k-nd)]`` (the monomials of ``NARXKind``, up to ``degree``, plus a
+bias) and a separable quadratic denominator ::
+
+    D = sum_j c_j y(k-j)^2 + e_j y(k-j),    c_j >= 0.
+
+Each term is a shifted square ``c_j (y(k-j) - m_j)^2`` up to a constant that
+the normalisation of the denominator absorbs; the estimator scales the target
+affinely to ``output_range``, which turns the plant's ``1 + y^2`` into exactly
+such a term, hence the linear parts. The fed-back outputs are clipped to
+``bounds``, so the smallest value of ``1 + D`` over the box is exact (the sum
+of the terms' minima on ``[lo, hi]``): a neuron whose minimum is below
+``_DEN_MARGIN`` is not admissible, and every admissible free run is free of
+poles, whatever its inputs.
+
+Estimation is linear least squares in the linearised form of Billings & Zhu
+[2]_: ``y (1 + D) = N`` is ``y = N - sum_j c_j y z_j^2 - sum_j e_j y z_j``
+with the *measured* ``y`` and past outputs ``z_j = y(k-j)``. The extra
+regressors read only the measured target, so they are shared by every
+candidate of a layer and enter the candidates' normal equations as extra
+columns of the same Gram matrix. ``c_j >= 0`` is enforced by an active set:
+a term whose ``c_j`` comes out negative is dropped (with its ``e_j``) and the
+rest refitted, until every ``c_j`` is non-negative. Per candidate the plain
+polynomial (no denominator) and the rational fit are both simulated, and
+(as for ``narx_auto``) the one of lower free-run error on the fitted rows is
+kept, so the rational neuron never loses to the polynomial on the training
+part; the trap probe and the degree choice of ``NARXKind`` apply unchanged.
+
+References
+----------
+.. [1] K. S. Narendra and K. Parthasarathy, "Identification and control of
+   dynamical systems using neural networks", IEEE Trans. Neural Networks
+   1(1), 4-27, 1990.
+.. [2] S. A. Billings and Q. M. Zhu, "Rational model identification using an
+   extended least-squares algorithm", Int. J. Control 54(3), 529-546, 1991.
+"""
+
+import numpy as np
+from numba import njit
+
+from ._dynamic_neurons import (
+    _DEGREE_MARGIN,
+    _LINEARISATION_GRID,
+    _NARX_BLOCK,
+    _PROBE_RESTARTS,
+    _PROBE_TOL,
+    _PROBE_WINDOW,
+    _SCREEN_WARMUP,
+    NARXKind,
+    _companion_roots,
+    _fmt,
+    _input_monomials,
+    _narx_degrees,
+    _pole_info,
+    _product_design,
+    _warmup_windows,
+    lag_index,
+    segment_starts,
+    valid_rows,
+)
+from ._neurons import register_kind, ridge_solve
+from ._segments import bounds_to_ids, lag_matrix
+
+#: Smallest admissible ``1 + D`` over the box of fed-back outputs: bounds the
+#: gain the denominator may add (1 / margin) and keeps the free run pole-free.
+_DEN_MARGIN = 0.05
+
+
+# ---------------------------------------------------------------------------
+# compiled free run
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi):
+    """One output ``N / (1 + D)`` of candidate ``c`` at row ``k``, clipped.
+
+    ``C[k, c, g]`` is the input polynomial multiplying the output monomial
+    ``g`` (as in ``_narx_step``); ``den[c]`` is ``[c_1..c_nd, e_1..e_nd]``.
+    """
+    n_y, width = y_terms.shape
+    acc = C[k, c, n_y]
+    for g in range(n_y):
+        prod = C[k, c, g]
+        for w in range(width):
+            lg = y_terms[g, w]
+            if lg >= 0:
+                prod *= hist[lg]
+        acc += prod
+    d = 1.0
+    for j in range(n_d):
+        d += (den[c, j] * hist[j] + den[c, n_d + j]) * hist[j]
+    return min(max(acc / d, lo), hi)
+
+
+@njit(cache=True, nogil=True)
+def _rational_loop(C, y_terms, seg, n_d, den, lo, hi):
+    """Free run of every candidate, as ``_narx_loop`` with a denominator.
+
+    Each segment starts at rest: the recursion is iterated on the held first
+    input until it settles, then run over the segment; (n_cand, n).
+    """
+    n, n_cand, _ = C.shape
+    out = np.empty((n_cand, n))
+    hist = np.zeros(max(n_d, 1))
+    for c in range(n_cand):
+        for s in range(seg.shape[0] - 1):
+            a, b = seg[s], seg[s + 1]
+            if b <= a:
+                continue
+            y0 = 0.0
+            for _ in range(2000):
+                hist[:] = y0
+                y1 = _rational_step(C, a, c, y_terms, hist, den, n_d, lo, hi)
+                done = abs(y1 - y0) < 1e-12
+                y0 = y1
+                if done:
+                    break
+            hist[:] = y0
+            for k in range(a, b):
+                if k > a and n_d:
+                    for j in range(n_d - 1, 0, -1):
+                        hist[j] = hist[j - 1]
+                    hist[0] = out[c, k - 1]
+                out[c, k] = _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, window, tol):
+    """Whether each candidate forgets a start at either bound (the trap probe
+    of ``_narx_forgets`` for the rational recursion)."""
+    n_cand = C.shape[1]
+    ok = np.ones(n_cand, dtype=np.bool_)
+    hist = np.zeros(max(n_d, 1))
+    for c in range(n_cand):
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
+            for y0 in (lo, hi):
+                hist[:] = y0
+                yk = y0
+                for k in range(r, r + window):
+                    if k > r and n_d:
+                        for j in range(n_d - 1, 0, -1):
+                            hist[j] = hist[j - 1]
+                        hist[0] = yk
+                    yk = _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi)
+                if not abs(yk - warm[c, r + window - 1]) <= tol:
+                    ok[c] = False
+                    break
+            if not ok[c]:
+                break
+    return ok
+
+
+# ---------------------------------------------------------------------------
+# denominator helpers
+# ---------------------------------------------------------------------------
+def denominator_minimum(den, lo, hi):
+    """Smallest ``1 + sum_j c_j z_j^2 + e_j z_j`` over ``z`` in ``[lo, hi]^nd``.
+
+    Parameters
+    ----------
+    den : ndarray of shape (n_candidates, 2 * n_d)
+        ``[c_1..c_nd, e_1..e_nd]`` per candidate.
+    lo, hi : float
+        The box of the (clipped) fed-back outputs.
+
+    Returns
+    -------
+    minimum : ndarray of shape (n_candidates,)
+        Exact: the terms are separable, each minimised on its own interval
+        (at the vertex ``-e / 2c`` clipped to it, or at an end).
+    """
+    den = np.atleast_2d(np.asarray(den, dtype=float))
+    n_d = den.shape[1] // 2
+    c, e = den[:, :n_d], den[:, n_d:]
+
+    def term(z):
+        return (c * z + e) * z
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(c > 0, np.clip(-e / (2 * c), lo, hi), lo)
+    lows = np.minimum(np.minimum(term(lo), term(hi)), term(vertex))
+    return 1.0 + lows.sum(axis=1)
+
+
+def _fit_denominator(G, num_idx, n_num, n_d, alpha):
+    """Least squares of the linearised rational model with every ``c_j >= 0``.
+
+    ``G`` is the Gram of ``[numerator design | -y z^2 | -y z | y]``; the
+    numerator reads the columns ``num_idx``. A term whose ``c_j`` comes out
+    negative is dropped with its ``e_j`` and the others refitted (an active
+    set: ``c_j`` only leaves it, so at most ``n_d`` refits). Returns the
+    coefficients over the ``n_num + 2 n_d`` columns, zeros where dropped.
+    """
+    t = n_num + 2 * n_d
+    active = np.ones(n_d, dtype=bool)
+    theta = np.zeros(t)
+    while True:
+        on = np.flatnonzero(active)
+        idx = np.concatenate([num_idx, n_num + on, n_num + n_d + on])
+        sol = ridge_solve(G[np.ix_(idx, idx)][None], G[t, idx][None], alpha)[0]
+        c = sol[num_idx.size : num_idx.size + on.size]
+        bad = ~(c >= 0)
+        if not bad.any():
+            break
+        active[on[bad]] = False
+    theta[idx] = sol
+    return theta
+
+
+# ---------------------------------------------------------------------------
+# the kind
+# ---------------------------------------------------------------------------
+class RationalNARXKind(NARXKind):
+    """Rational NARX neuron: ``clip(N(phi) / (1 + D(y(k-1..k-nd))))``.
+
+    ``N`` is the polynomial of :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`
+    (every monomial up to ``degree`` of the lagged inputs and fed-back outputs,
+    plus a bias; the output is clipped to ``bounds`` as for its linear unit),
+    ``D = sum_j c_j y(k-j)^2 + e_j y(k-j)`` with ``c_j >= 0`` and ``1 + D >=
+    _DEN_MARGIN`` on the box of fed-back outputs (see the module docstring for
+    the estimation). Per candidate, the plain polynomial (``D = 0``) and the
+    rational model are simulated and the one of lower free-run error on the
+    fitted rows is kept; with ``min_degree < degree`` every degree is tried
+    too, as in ``NARXKind``. Parameters per neuron of ``q`` inputs: the
+    ``NARXKind`` count plus ``2 n_d``; each row of ``params`` is ``[N
+    coefficients (bias last) | c_1..c_nd | e_1..e_nd | 1.0 | input minima |
+    input maxima]`` (the ``1.0`` is ``NARXKind``'s linear-unit flag; the
+    simulation clips each input to its fitted range, as ``NARXKind`` does).
+
+    Examples
+    --------
+    >>> from gmdh_sklearn._rational_neurons import RationalNARXKind
+    >>> RationalNARXKind(n_d=1, degree=2).n_params(2)
+    23
+    """
+
+    name = "narx_rational"
+
+    def __init__(self, n_d=1, degree=2, bounds=(-1.0, 1.0), min_degree=None):
+        super().__init__(
+            n_d, degree=degree, activation="linear", bounds=bounds,
+            min_degree=min_degree,
+        )
+
+    def __repr__(self):
+        return (
+            f"RationalNARXKind(n_d={self.n_d}, degree={self.degree}, "
+            f"bounds={self.bounds}, min_degree={self.min_degree})"
+        )
+
+    def __hash__(self):
+        return hash(("narx_rational", *self._key()))
+
+    def n_numerator(self, q):
+        """Coefficients of the numerator polynomial (its bias included)."""
+        return self.terms(q).shape[0] + 1
+
+    def n_params(self, q):
+        return self.n_numerator(q) + 2 * self.n_d
+
+    # -- free run ----------------------------------------------------------
+    def _den_ok(self, coef, q):
+        """Finite coefficients and ``1 + D >= _DEN_MARGIN`` on the box."""
+        coef = np.atleast_2d(coef)
+        ok = np.all(np.isfinite(coef), axis=1)
+        if self.n_d:
+            den = np.where(ok[:, None], coef[:, self.n_numerator(q) :], 0.0)
+            ok &= denominator_minimum(den, *self.bounds) >= _DEN_MARGIN
+        return ok
+
+    def _run(self, C, coef, linear, q, segments):
+        """Free run driven by the input part ``C`` -> (k, n); ``coef`` holds
+        the whole rows (numerator, then denominator); NaN for a neuron with
+        non-finite coefficients or a denominator that may vanish. ``linear``
+        is ignored (the output is always the clipped ratio)."""
+        y_terms = self._split(q)[1]
+        ok = self._den_ok(coef, q)
+        den = np.where(ok[:, None], coef[:, self.n_numerator(q) :], 0.0)
+        out = _rational_loop(
+            C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
+            np.ascontiguousarray(den), *self.bounds,
+        )
+        out[~ok] = np.nan
+        return out
+
+    def _forgets(self, C, out, coef, q, segments):
+        """Whether each run forgets a start at either bound; ``coef`` as in
+        :meth:`_run` (``NARXKind._forgets`` takes the activation flags)."""
+        lo, hi = self.bounds
+        n = C.shape[0]
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        den = np.ascontiguousarray(coef[:, self.n_numerator(q) :])
+        return _rational_forgets(
+            C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
+            den, lo, hi, out, rows, _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+        )
+
+    def _simulate(self, U, starts, coef, linear, q, segments):
+        C = self._input_part(U, starts, coef[:, : self.n_numerator(q)], q)
+        return self._run(C, coef, linear, q, segments)
+
+    # -- fit ---------------------------------------------------------------
+    def _fit_simulate(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+    ):
+        """Parameters, their scores (or None) and the free run (or None).
+
+        As ``NARXKind._fit_simulate``, with the denominator columns appended
+        to every candidate's design and two options (polynomial, rational)
+        per degree.
+        """
+        Z = np.asarray(Z, dtype=float)
+        y = np.asarray(y, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        n = Z.shape[0]
+        c, q = combos.shape
+        n_d = self.n_d
+        starts = segment_starts(n, segments)
+        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
+        zero = np.asarray(weight) <= 0
+        for j in range(1, n_d + 1):
+            w[zero[lag_index(n, segments, j, starts)]] = 0.0
+        rows = np.flatnonzero(w > 0)
+        screen = row_stride > 1 and score_weights is not None
+        fit_rows = rows[:: int(row_stride)] if screen else rows
+        if screen:
+            sim_rows, sim_seg = _warmup_windows(
+                score_weights.any(axis=1), segments, _SCREEN_WARMUP
+            )
+        else:
+            sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
+        sim_starts = segment_starts(sim_rows.size, sim_seg)
+        sw = np.sqrt(w[fit_rows])
+        # the linearised denominator's regressors -y z^2, -y z and the target
+        # y read only the measured output: shared by every candidate, they
+        # ride along as the "targets" of the weighted design
+        Yp = lag_matrix(y, n_d, groups=bounds_to_ids(segments))[fit_rows, 1:]
+        yf = y[fit_rows, None]
+        Tw = np.column_stack([-yf * Yp**2, -yf * Yp, yf]) * sw[:, None]
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        P = u_pos.size
+        deg_of = (self.terms(q) >= 0).sum(axis=1)
+        blocks = [
+            np.append(np.flatnonzero(deg_of <= d), P - 1)
+            for d in range(self.degree if screen else self.min_degree, self.degree + 1)
+        ]
+        # options, degree-major: (block, rational?) — without feedback there
+        # is no denominator, and the rational option is the polynomial
+        kinds = (False, True) if n_d else (False,)
+        options = [(b, r) for b in range(len(blocks)) for r in kinds]
+        low = np.array([b < len(blocks) - 1 for b, _ in options])
+        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
+        Dy = self._output_monomials(y, segments, y_terms)
+        fitted = Z[rows][:, combos]  # (rows, c, q)
+        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
+        K = P + 2 * n_d
+        k = len(options)
+        params = np.empty((c, k, K + 1 + 2 * q))
+        out = np.empty((c, k, sim_rows.size))
+        on = w[sim_rows] > 0
+        if not on.any():  # no fitted row in the screened window
+            on = (
+                np.ones(sim_rows.size, dtype=bool)
+                if score_weights is None
+                else score_weights[sim_rows].any(axis=1)
+            )
+        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
+        pick = np.zeros(c, dtype=np.intp)
+        trapped = np.zeros(c, dtype=bool)
+        for i, combo in enumerate(combos):
+            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
+            Du = None if screen else _input_monomials(U, starts, n_d, *u_chain)
+            G = np.zeros((K + 1, K + 1))
+            for a in range(0, fit_rows.size, _NARX_BLOCK):
+                r = fit_rows[a : a + _NARX_BLOCK]
+                if Du is None:
+                    Dr, dr = _input_monomials(U, starts, n_d, *u_chain, r), None
+                else:
+                    Dr, dr = Du, r
+                Ps = _product_design(
+                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
+                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
+                )
+                G += Ps.T @ Ps
+            theta = np.zeros((k, K))
+            for o, (b, rational) in enumerate(options):
+                idx = blocks[b]
+                if rational:
+                    theta[o] = _fit_denominator(G, idx, P, n_d, alpha)
+                else:
+                    theta[o, idx] = ridge_solve(
+                        G[np.ix_(idx, idx)][None], G[K, idx][None], alpha
+                    )[0]
+            params[i] = np.column_stack(
+                [theta, np.ones(k), np.tile(ranges[i], (k, 1))]
+            )
+            C = self._input_part(U[sim_rows], sim_starts, theta[:, :P], q, Du)
+            out[i] = self._run(C, theta, None, q, sim_seg)
+            # as NARXKind: lowest free-run error on the fitted rows among the
+            # options that forget a start at the bounds (probed lazily, best
+            # first), a lower degree only where it gains _DEGREE_MARGIN
+            err = np.square(out[i][:, on] - y_on) @ w_on
+            err = np.where(np.isfinite(err), err * penalty, np.inf)
+            order = np.argsort(err, kind="stable")
+            pick[i], trapped[i] = order[0], True
+            for j in order:
+                if not np.isfinite(err[j]):
+                    break
+                one = slice(j, j + 1)
+                if self._forgets(C[:, one], out[i][one], theta[one], q, sim_seg)[0]:
+                    pick[i], trapped[i] = j, False
+                    break
+        sel = np.arange(c)
+        params, out = params[sel, pick], out[sel, pick].T
+        scores = None
+        if score_weights is not None:
+            resid = np.square(out - y[sim_rows, None])
+            scores = score_weights[sim_rows].T @ resid
+            # a trapped free run, or one whose denominator may vanish (NaN
+            # output), is not admissible
+            scores[:, trapped] = np.inf
+            scores[~np.isfinite(scores)] = np.inf
+        return params, scores, None if screen else out
+
+    # -- stability and summaries -------------------------------------------
+    def admissible(self, params):
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        q = self._q_of(params.shape[1])
+        return self._den_ok(params[:, : self.n_params(q)], q)
+
+    def poles(self, params):
+        """Poles of the feedback linearised where every regressor is ``y*``.
+
+        ``d(N / (1 + D)) / dy(k-j) = (N_j (1 + D) - N D_j) / (1 + D)^2`` at
+        ``y*`` on the grid over ``[-0.9, 0.9]`` of ``NARXKind.poles``; the
+        largest-modulus set over the grid, shape (n_candidates, n_d).
+        """
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        q = self._q_of(params.shape[1])
+        terms = self.terms(q)
+        n_t, n_d = terms.shape[0], self.n_d
+        n_in = q * (n_d + 1)
+        g = _LINEARISATION_GRID
+        deg = (terms >= 0).sum(axis=1)
+        lower = g[None, :] ** np.maximum(deg - 1, 0)[:, None]
+        theta, bias = params[:, :n_t], params[:, n_t]
+        cs, es = params[:, n_t + 1 : n_t + 1 + n_d], params[:, n_t + 1 + n_d :][:, :n_d]
+        num = theta @ (g[None, :] ** deg[:, None]) + bias[:, None]  # (c, g)
+        den = 1.0 + (cs.sum(axis=1)[:, None] * g**2 + es.sum(axis=1)[:, None] * g)
+        J = np.empty((params.shape[0], g.size, n_d))
+        for j in range(n_d):
+            cnt = np.sum(terms == n_in + j, axis=1)
+            dnum = theta @ (cnt[:, None] * lower)
+            dden = 2 * cs[:, j, None] * g + es[:, j, None]
+            J[:, :, j] = (dnum * den - num * dden) / den**2
+        c, n_g, nd = J.shape
+        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
+        worst = np.abs(roots).max(axis=2).argmax(axis=1)
+        return roots[np.arange(c), worst]
+
+    def describe(self, params, q):
+        params = np.asarray(params, dtype=float).ravel()
+        terms = self.terms(q)
+        n_num = self.n_numerator(q)
+        used = np.flatnonzero(params[: terms.shape[0]] != 0)
+        den = params[n_num : n_num + 2 * self.n_d]
+        info = {
+            "n_params": self.n_params(q),
+            "n_d": self.n_d,
+            "degree": int((terms[used] >= 0).sum(axis=1).max(initial=0)),
+            "activation": "rational" if np.any(den != 0) else "linear",
+            "terms_weights": _fmt(params[: n_num - 1]),
+            "bias": float(params[n_num - 1]),
+            "denominator_c": _fmt(den[: self.n_d]),
+            "denominator_e": _fmt(den[self.n_d :]),
+            "denominator_min": float(
+                denominator_minimum(den[None], *self.bounds)[0]
+            ) if self.n_d else 1.0,
+        }
+        info.update(_pole_info(self, params))
+        return info
+
+
+def _rational_factory(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
+    if refinement != "none":
+        raise ValueError(
+            f"refinement={refinement!r} does not apply to NARX neurons "
+            "(plain equation-error least squares, selected on their free "
+            "run); use refinement='auto' or 'none'"
+        )
+    low, high = _narx_degrees(degree)
+    return RationalNARXKind(n_d, degree=high, bounds=bounds, min_degree=low)
+
+
+register_kind(
+    "narx_rational", _rational_factory, dynamic=True,
+    takes=("n_d", "degree", "bounds", "refinement"),
+)
