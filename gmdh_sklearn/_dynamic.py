@@ -171,7 +171,9 @@ default="iir"
         example 2); fitted in the linearised form ``y (1 + D) = N`` (extra
         regressors ``-y z_j^2``, ``-y z_j``), and per candidate only where its
         training free run beats the polynomial's. It takes ``degree`` as the
-        ``"narx"`` kinds do.
+        ``"narx"`` kinds do, and ``refinement="oe"``: output-error least
+        squares of its rational neurons in the kept network, which removes the
+        bias of the linearised fit under output noise (seconds).
         All are fitted by plain equation-error least squares (``refinement``
         other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
         a ``ValueError``) and are usually used with ``n_d=1``.
@@ -231,7 +233,8 @@ default="iir"
         network output; slower (seconds). ``"iv+oe"``: both. ``"auto"``:
         the kind's default, ``"iv"`` for the filter and feedback kinds,
         ``"none"`` for the ``"narx"`` kinds, which take no other (a
-        ``ValueError`` names the choice).
+        ``ValueError`` names the choice) but for ``"narx_rational"``, which
+        also takes ``"oe"``.
     output_map : {"auto", "affine", "none"}, default="auto"
         ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron.
         ``output_range`` keeps the scaled target inside tanh's range, so a

@@ -47,6 +47,8 @@ References
 
 import numpy as np
 from numba import njit
+from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from ._dynamic_neurons import (
     _DEGREE_MARGIN,
@@ -74,6 +76,10 @@ from ._segments import bounds_to_ids, lag_matrix
 #: Smallest admissible ``1 + D`` over the box of fed-back outputs: bounds the
 #: gain the denominator may add (1 / margin) and keeps the free run pole-free.
 _DEN_MARGIN = 0.05
+#: Free runs one output-error refinement may spend (its finite-difference
+#: Jacobians included): about 40 iterations for the 60 parameters of a
+#: one-input neuron of degree 3, a few for the hundreds of a two-input one.
+_OE_RUNS = 2500
 
 
 # ---------------------------------------------------------------------------
@@ -163,6 +169,21 @@ def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, window, tol
     return ok
 
 
+@njit(cache=True, nogil=True)
+def _input_part_one(Du, u_pos, y_pos, coef, n_groups):
+    """``C[k, 0, g] = sum_{t: y_pos[t] = g} coef[t] Du[k, u_pos[t]]`` for one
+    neuron: the input part of ``NARXKind._input_part`` without its GEMM
+    (a narrow product that BLAS threads only slow down, called once per
+    step of the output-error search)."""
+    n = Du.shape[0]
+    C = np.zeros((n, 1, n_groups))
+    for k in range(n):
+        for t in range(coef.shape[0]):
+            if coef[t] != 0.0:
+                C[k, 0, y_pos[t]] += coef[t] * Du[k, u_pos[t]]
+    return C
+
+
 # ---------------------------------------------------------------------------
 # denominator helpers
 # ---------------------------------------------------------------------------
@@ -248,6 +269,9 @@ class RationalNARXKind(NARXKind):
     """
 
     name = "narx_rational"
+    #: output-error refinement of the kept network (:meth:`refine`)
+    refinements = ("none", "oe")
+    default_refinement = "none"
 
     def __init__(self, n_d=1, degree=2, bounds=(-1.0, 1.0), min_degree=None):
         super().__init__(
@@ -435,6 +459,100 @@ class RationalNARXKind(NARXKind):
             scores[~np.isfinite(scores)] = np.inf
         return params, scores, None if screen else out
 
+    # -- output-error refinement -------------------------------------------
+    def refine(self, Z, y, combo, params, weight, segments, max_nfev=None):
+        """Output-error refinement of one neuron, started from ``params``.
+
+        Minimises the weighted squared free-run error on the fitted rows
+        (:func:`scipy.optimize.least_squares`, trust-region reflective with
+        ``c_j >= 0`` as bounds, finite-difference Jacobian) over the
+        numerator and the denominator terms in use; a neuron kept as a
+        polynomial is returned unchanged. It removes the bias of the linearised fit
+        under output noise: the noisy measured ``y`` multiplies the
+        denominator regressors ``-y z_j^2``, so they correlate with the
+        equation error. A step whose denominator may vanish on the box is
+        scored as the worst bounded output; the search spends at most
+        ``_OE_RUNS`` free runs (``max_nfev`` iterations, by default that
+        budget over the number of free parameters plus one). The result is
+        returned only when it lowers the weighted free-run error and its free
+        run is not trapped at a bound (the probe of the fit); otherwise
+        ``params`` comes back unchanged.
+
+        Returns
+        -------
+        params : ndarray of shape (n_columns,)
+        improved : bool
+        """
+        Z = np.asarray(Z, dtype=float)
+        y = np.asarray(y, dtype=float)
+        combo = np.asarray(combo, dtype=np.intp)
+        params = np.asarray(params, dtype=float).ravel().copy()
+        q = combo.size
+        K, P = self.n_params(q), self.n_numerator(q)
+        n = Z.shape[0]
+        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
+        rows = np.flatnonzero(w > 0)
+        sw = np.sqrt(w[rows])
+        theta0 = params[:K]
+        if rows.size <= K or not self._den_ok(theta0[None], q)[0]:
+            return params, False
+        U = Z[:, combo]
+        if params.size == K + 1 + 2 * q:
+            U = np.clip(U, params[K + 1 : K + 1 + q], params[K + 1 + q :])
+        starts = segment_starts(n, segments)
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        n_groups = y_terms.shape[0] + 1
+        Du = _input_monomials(np.ascontiguousarray(U), starts, self.n_d, *u_chain)
+        # free: the whole numerator and the denominator terms in use; a
+        # neuron kept as a polynomial has no linearisation bias to remove
+        # (and the polynomial NARX kinds take no OE either)
+        on = np.flatnonzero(theta0[P : P + self.n_d] > 0)
+        if not on.size:
+            return params, False
+        free = np.concatenate(
+            [np.arange(P), P + on, P + self.n_d + on]
+        ).astype(np.intp)
+        if max_nfev is None:
+            max_nfev = max(2, _OE_RUNS // (free.size + 1))
+        lower = np.full(free.size, -np.inf)
+        lower[P : P + on.size] = 0.0
+        worst = (self.bounds[1] - self.bounds[0]) * sw
+
+        def full(x):
+            theta = theta0.copy()
+            theta[free] = x
+            return theta[None]
+
+        def simulate(theta):
+            C = _input_part_one(Du, u_pos, y_pos, theta[0, :P], n_groups)
+            return C, self._run(C, theta, None, q, segments)
+
+        def resid(x):
+            theta = full(x)
+            if not self._den_ok(theta, q)[0]:
+                return worst
+            return sw * (simulate(theta)[1][0, rows] - y[rows])
+
+        r0 = resid(theta0[free])
+        x0 = np.clip(theta0[free], lower, None)
+        # one neuron's search: many small products, which BLAS threads on a
+        # shared machine slow down by an order of magnitude
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = least_squares(
+                resid, x0, method="trf", bounds=(lower, np.inf), x_scale="jac",
+                max_nfev=max_nfev,
+            )
+        theta = full(res.x)
+        if not (self._den_ok(theta, q)[0] and 2 * res.cost < r0 @ r0):
+            return params, False
+        # the search sees only the fitted rows' error: a refined neuron that
+        # can be trapped at a bound (NARXKind's probe) is not taken
+        C, out = simulate(theta)
+        if not self._forgets(C, out, theta, q, segments)[0]:
+            return params, False
+        params[:K] = theta[0]
+        return params, True
+
     # -- stability and summaries -------------------------------------------
     def admissible(self, params):
         params = np.atleast_2d(np.asarray(params, dtype=float))
@@ -495,11 +613,14 @@ class RationalNARXKind(NARXKind):
 
 
 def _rational_factory(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
-    if refinement != "none":
+    # "oe" acts on the kept network (the estimator calls refine()); the IV
+    # passes of the filter kinds do not apply
+    if refinement not in RationalNARXKind.refinements:
         raise ValueError(
             f"refinement={refinement!r} does not apply to NARX neurons "
             "(plain equation-error least squares, selected on their free "
-            "run); use refinement='auto' or 'none'"
+            "run; narx_rational also takes 'oe'); use refinement='auto', "
+            "'none' or 'oe'"
         )
     low, high = _narx_degrees(degree)
     return RationalNARXKind(n_d, degree=high, bounds=bounds, min_degree=low)

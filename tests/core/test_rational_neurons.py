@@ -217,3 +217,69 @@ def test_summary_reports_denominator(np2):
     table = m.summary()
     assert "denominator_c" in table.columns
     assert (table["denominator_min"] >= _DEN_MARGIN).all()
+
+
+# --------------------------------------------------------------------------
+# output-error refinement
+
+
+@pytest.fixture(scope="module")
+def np2_noisy(np2):
+    U, y = np2
+    rng = np.random.default_rng(5)
+    return U, y, y + 0.05 * rng.standard_normal(y.size)
+
+
+def test_oe_refinement_removes_the_linearisation_bias(np2_noisy):
+    """Under output noise the linearised fit is biased (the noisy y
+    multiplies the denominator regressors); the output-error refinement of
+    the kept network brings the free run close to the noise-free plant."""
+    U, y0, y = np2_noisy
+    kw = {"neuron": "narx_rational", "n_d": 2, "degree": 3}
+    ls = DynamicGMDHRegressor(**kw).fit(U[:2000], y[:2000])
+    oe = DynamicGMDHRegressor(refinement="oe", **kw).fit(U[:2000], y[:2000])
+    assert oe.refined_ == [True] and ls.refined_ == [False]
+    err_ls = np.mean((ls.predict(U)[2000:] - y0[2000:]) ** 2)
+    err_oe = np.mean((oe.predict(U)[2000:] - y0[2000:]) ** 2)
+    assert err_oe < 0.5 * err_ls
+    assert r2(oe.predict(U)[2000:], y0[2000:]) > 0.995
+    table = oe.summary()
+    assert (table["denominator_min"] >= _DEN_MARGIN).all()
+
+
+def test_refine_never_raises_the_error_and_keeps_c_nonnegative(np2_noisy):
+    U, _, y = np2_noisy
+    lo, hi = y.min(), y.max()
+    Z, ys = U / 2, -0.8 + 1.6 * (y - lo) / (hi - lo)
+    kind = RationalNARXKind(n_d=2, degree=3, bounds=(-0.8, 0.8))
+    w = np.ones(len(y))
+    params, _ = fit_kind(Z, ys, kind, w)
+    combo = np.array([0])
+    seg = np.array([0, len(y)])
+
+    def err(p):
+        out = kind.evaluate(Z, combo[None], p[None], seg)[:, 0]
+        return np.sum((out[2:] - ys[2:]) ** 2)
+
+    new, improved = kind.refine(Z, ys, combo, params[0], w, seg)
+    assert improved and err(new) < err(params[0])
+    P = kind.n_numerator(1)
+    assert (new[P : P + 2] >= 0).all()
+    assert kind.admissible(new[None])[0]
+    # a budget of two iterations may not improve: then nothing changes
+    again, _ = kind.refine(Z, ys, combo, new, w, seg, max_nfev=2)
+    assert err(again) <= err(new)
+    # a neuron kept as a polynomial is returned unchanged
+    poly = params[0].copy()
+    poly[P : P + 4] = 0.0
+    same, improved = kind.refine(Z, ys, combo, poly, w, seg)
+    assert not improved and np.array_equal(same, poly)
+
+
+def test_refinement_choices():
+    assert make_kind("narx_rational", dynamic=True, refinement="oe").refinements == (
+        "none", "oe"
+    )
+    for bad in ("iv", "iv+oe"):
+        with pytest.raises(ValueError, match="does not apply to NARX"):
+            make_kind("narx_rational", dynamic=True, refinement=bad)
