@@ -76,10 +76,16 @@ from ._segments import bounds_to_ids, lag_matrix
 #: Smallest admissible ``1 + D`` over the box of fed-back outputs: bounds the
 #: gain the denominator may add (1 / margin) and keeps the free run pole-free.
 _DEN_MARGIN = 0.05
-#: Free runs one output-error refinement may spend (its finite-difference
-#: Jacobians included): about 40 iterations for the 60 parameters of a
-#: one-input neuron of degree 3, a few for the hundreds of a two-input one.
-_OE_RUNS = 2500
+#: Iterations of one output-error refinement (each one free run with its
+#: forward sensitivities, :func:`_rational_sensitivity`).
+_OE_ITERATIONS = 20
+#: Largest number of free parameters an output-error refinement takes on: a
+#: one-input neuron of degree 3 has 60 to 130, a two-input one hundreds, whose
+#: search would cost more than the whole fit for a marginal gain.
+_OE_MAX_FREE = 150
+#: Largest output sensitivity |dy / dtheta| of a searched run (outputs and
+#: scaled inputs are O(1): beyond it the run is unstable in its parameters).
+_OE_MAX_GRADIENT = 1e6
 
 
 # ---------------------------------------------------------------------------
@@ -182,6 +188,114 @@ def _input_part_one(Du, u_pos, y_pos, coef, n_groups):
             if coef[t] != 0.0:
                 C[k, 0, y_pos[t]] += coef[t] * Du[k, u_pos[t]]
     return C
+
+
+@njit(cache=True, nogil=True)
+def _sensitivity_step(Du, k, u_pos, y_pos, y_terms, num, den, on, n_d, lo, hi,
+                      hist, hS, grad):
+    """One output of the rational free run and its gradient ``grad``.
+
+    ``grad`` is d y(k) / d [numerator coefficients | c_on | e_on] given the
+    gradients ``hS[j]`` of the fed-back outputs ``hist[j] = y(k-1-j)``
+    (forward sensitivity: the direct derivative plus the chain through the
+    fed-back outputs); zero where the output is clipped. Returns y(k).
+    """
+    n_y, width = y_terms.shape
+    P = num.shape[0]
+    Cg = np.zeros(n_y + 1)
+    for t in range(P):
+        Cg[y_pos[t]] += num[t] * Du[k, u_pos[t]]
+    m = np.ones(n_y + 1)
+    dm = np.zeros((n_y + 1, max(n_d, 1)))
+    for g in range(n_y):
+        prod = 1.0
+        for w in range(width):
+            if y_terms[g, w] >= 0:
+                prod *= hist[y_terms[g, w]]
+        m[g] = prod
+        # product rule over the factors of the monomial
+        for w in range(width):
+            lg = y_terms[g, w]
+            if lg < 0:
+                continue
+            other = 1.0
+            for v in range(width):
+                if v != w and y_terms[g, v] >= 0:
+                    other *= hist[y_terms[g, v]]
+            dm[g, lg] += other
+    N = 0.0
+    for g in range(n_y + 1):
+        N += Cg[g] * m[g]
+    d = 1.0
+    for j in range(n_d):
+        d += (den[j] * hist[j] + den[n_d + j]) * hist[j]
+    v = N / d
+    grad[:] = 0.0
+    if not lo < v < hi:
+        return min(max(v, lo), hi)
+    for t in range(P):
+        grad[t] = Du[k, u_pos[t]] * m[y_pos[t]] / d
+    for i in range(on.shape[0]):
+        j = on[i]
+        grad[P + i] = -v * hist[j] ** 2 / d
+        grad[P + on.shape[0] + i] = -v * hist[j] / d
+    for j in range(n_d):
+        dN = 0.0
+        for g in range(n_y):
+            dN += Cg[g] * dm[g, j]
+        dv = (dN - v * (2 * den[j] * hist[j] + den[n_d + j])) / d
+        for f in range(grad.shape[0]):
+            grad[f] += dv * hS[j, f]
+    return v
+
+
+@njit(cache=True, nogil=True)
+def _rational_sensitivity(Du, u_pos, y_pos, y_terms, num, den, on, seg, n_d, lo, hi):
+    """Free run of one rational neuron and its Jacobian, (n,) and (n, n_free).
+
+    The run of :func:`_rational_loop` (at rest at each segment start: the
+    rest state and its gradient are iterated together on the held first
+    input) with the gradient of every output by forward sensitivity, for
+    the output-error search: one pass instead of a run per parameter.
+    """
+    n = Du.shape[0]
+    n_free = num.shape[0] + 2 * on.shape[0]
+    out = np.empty(n)
+    J = np.zeros((n, n_free))
+    hist = np.zeros(max(n_d, 1))
+    hS = np.zeros((max(n_d, 1), n_free))
+    grad = np.empty(n_free)
+    for s in range(seg.shape[0] - 1):
+        a, b = seg[s], seg[s + 1]
+        if b <= a:
+            continue
+        y0 = 0.0
+        g0 = np.zeros(n_free)
+        for _ in range(2000):
+            hist[:] = y0
+            for j in range(max(n_d, 1)):
+                hS[j] = g0
+            y1 = _sensitivity_step(Du, a, u_pos, y_pos, y_terms, num, den, on, n_d,
+                                   lo, hi, hist, hS, grad)
+            done = abs(y1 - y0) < 1e-12
+            y0 = y1
+            g0[:] = grad
+            if done:
+                break
+        hist[:] = y0
+        for j in range(max(n_d, 1)):
+            hS[j] = g0
+        for k in range(a, b):
+            if k > a and n_d:
+                for j in range(n_d - 1, 0, -1):
+                    hist[j] = hist[j - 1]
+                    hS[j] = hS[j - 1]
+                hist[0] = out[k - 1]
+                hS[0] = J[k - 1]
+            out[k] = _sensitivity_step(Du, k, u_pos, y_pos, y_terms, num, den, on,
+                                       n_d, lo, hi, hist, hS, grad)
+            J[k] = grad
+    return out, J
 
 
 # ---------------------------------------------------------------------------
@@ -465,15 +579,15 @@ class RationalNARXKind(NARXKind):
 
         Minimises the weighted squared free-run error on the fitted rows
         (:func:`scipy.optimize.least_squares`, trust-region reflective with
-        ``c_j >= 0`` as bounds, finite-difference Jacobian) over the
+        ``c_j >= 0`` as bounds, the Jacobian by forward sensitivity) over the
         numerator and the denominator terms in use; a neuron kept as a
-        polynomial is returned unchanged. It removes the bias of the linearised fit
+        polynomial, or of more than ``_OE_MAX_FREE`` such parameters, is
+        returned unchanged. It removes the bias of the linearised fit
         under output noise: the noisy measured ``y`` multiplies the
         denominator regressors ``-y z_j^2``, so they correlate with the
         equation error. A step whose denominator may vanish on the box is
-        scored as the worst bounded output; the search spends at most
-        ``_OE_RUNS`` free runs (``max_nfev`` iterations, by default that
-        budget over the number of free parameters plus one). The result is
+        scored as the worst bounded output; the search stops after
+        ``max_nfev`` iterations (default ``_OE_ITERATIONS``). The result is
         returned only when it lowers the weighted free-run error and its free
         run is not trapped at a bound (the probe of the fit); otherwise
         ``params`` comes back unchanged.
@@ -507,16 +621,18 @@ class RationalNARXKind(NARXKind):
         # neuron kept as a polynomial has no linearisation bias to remove
         # (and the polynomial NARX kinds take no OE either)
         on = np.flatnonzero(theta0[P : P + self.n_d] > 0)
-        if not on.size:
-            return params, False
         free = np.concatenate(
             [np.arange(P), P + on, P + self.n_d + on]
         ).astype(np.intp)
+        if not on.size or free.size > _OE_MAX_FREE:
+            return params, False
         if max_nfev is None:
-            max_nfev = max(2, _OE_RUNS // (free.size + 1))
+            max_nfev = _OE_ITERATIONS
         lower = np.full(free.size, -np.inf)
         lower[P : P + on.size] = 0.0
         worst = (self.bounds[1] - self.bounds[0]) * sw
+        seg = np.asarray(segments, dtype=np.int64)
+        on64 = on.astype(np.int64)
 
         def full(x):
             theta = theta0.copy()
@@ -527,23 +643,52 @@ class RationalNARXKind(NARXKind):
             C = _input_part_one(Du, u_pos, y_pos, theta[0, :P], n_groups)
             return C, self._run(C, theta, None, q, segments)
 
-        def resid(x):
-            theta = full(x)
-            if not self._den_ok(theta, q)[0]:
-                return worst
-            return sw * (simulate(theta)[1][0, rows] - y[rows])
+        last = {}
 
-        r0 = resid(theta0[free])
+        def run(x):
+            # resid and jac of one point share one sensitivity pass
+            if last.get("x") is None or not np.array_equal(last["x"], x):
+                theta = full(x)
+                ok = bool(self._den_ok(theta, q)[0])
+                out = J = None
+                if ok:
+                    out, J = _rational_sensitivity(
+                        Du, u_pos, y_pos, y_terms, theta[0, :P], theta[0, P:],
+                        on64, seg, self.n_d, *self.bounds,
+                    )
+                    # sensitivities that grow without bound (a free run
+                    # unstable in its parameters) score as the worst run
+                    ok = bool(np.abs(J[rows]).max(initial=0.0) < _OE_MAX_GRADIENT)
+                last.update(x=x.copy(), ok=ok, out=out, J=J)
+            return last
+
+        def resid(x):
+            r = run(x)
+            return sw * (r["out"][rows] - y[rows]) if r["ok"] else worst
+
+        def jac(x):
+            r = run(x)
+            if not r["ok"]:
+                return np.zeros((rows.size, free.size))
+            return sw[:, None] * r["J"][rows]
+
+        def error(theta):
+            out = simulate(theta)[1][0]
+            return float(np.sum(w[rows] * (out[rows] - y[rows]) ** 2))
+
         x0 = np.clip(theta0[free], lower, None)
-        # one neuron's search: many small products, which BLAS threads on a
+        # one neuron's search: small products, which BLAS threads on a
         # shared machine slow down by an order of magnitude
         with threadpool_limits(limits=1, user_api="blas"):
-            res = least_squares(
-                resid, x0, method="trf", bounds=(lower, np.inf), x_scale="jac",
-                max_nfev=max_nfev,
-            )
+            try:
+                res = least_squares(
+                    resid, x0, jac=jac, method="trf", bounds=(lower, np.inf),
+                    x_scale="jac", max_nfev=max_nfev,
+                )
+            except (ValueError, np.linalg.LinAlgError):  # a degenerate search
+                return params, False
         theta = full(res.x)
-        if not (self._den_ok(theta, q)[0] and 2 * res.cost < r0 @ r0):
+        if not (self._den_ok(theta, q)[0] and error(theta) < error(theta0[None])):
             return params, False
         # the search sees only the fitted rows' error: a refined neuron that
         # can be trapped at a bound (NARXKind's probe) is not taken

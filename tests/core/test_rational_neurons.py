@@ -283,3 +283,41 @@ def test_refinement_choices():
     for bad in ("iv", "iv+oe"):
         with pytest.raises(ValueError, match="does not apply to NARX"):
             make_kind("narx_rational", dynamic=True, refinement=bad)
+
+
+def test_forward_sensitivity_matches_finite_differences():
+    """The Jacobian of the output-error search (forward sensitivity through
+    the recursion, the rest state included) against central differences,
+    on two segments and a two-input neuron."""
+    from gmdh_sklearn._dynamic_neurons import _input_monomials, segment_starts
+    from gmdh_sklearn._rational_neurons import _rational_sensitivity
+
+    rng = np.random.default_rng(6)
+    n, q = 400, 2
+    kind = RationalNARXKind(n_d=2, degree=3, bounds=(-0.8, 0.8))
+    P = kind.n_numerator(q)
+    theta = np.concatenate(
+        [0.05 * rng.standard_normal(P), [0.8, 0.4, 0.1, -0.2]]
+    )
+    u_chain, y_terms, u_pos, y_pos = kind._split(q)
+    seg = np.array([0, 150, n], dtype=np.int64)
+    Du = _input_monomials(rng.uniform(-1, 1, (n, q)), segment_starts(n, seg), 2,
+                          *u_chain)
+    on = np.array([0, 1], dtype=np.int64)
+
+    def run(t):
+        return _rational_sensitivity(Du, u_pos, y_pos, y_terms, t[:P], t[P:], on,
+                                     seg, 2, -0.8, 0.8)
+
+    out, J = run(theta)
+    C = np.zeros((n, 1, y_terms.shape[0] + 1))
+    np.add.at(C[:, 0], (slice(None), y_pos), theta[:P] * Du[:, u_pos])
+    np.testing.assert_allclose(out, kind._run(C, theta[None], None, q, seg)[0],
+                               atol=1e-14)
+    h = 1e-6
+    for f in [*rng.choice(theta.size, 12, replace=False).tolist(), P, P + 3]:
+        tp, tm = theta.copy(), theta.copy()
+        tp[f] += h
+        tm[f] -= h
+        fd = (run(tp)[0] - run(tm)[0]) / (2 * h)
+        np.testing.assert_allclose(J[:, f], fd, atol=1e-7)
