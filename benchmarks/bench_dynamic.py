@@ -454,6 +454,8 @@ NP_GMDH = [
                                                        "n_d": 3, "degree": (2, 3)}),
     # output-error refinement of the kept rational neurons (the linearised
     # fit is biased under output noise)
+    ("dyn. GMDH narx_rational, n_d=2, degree=(2, 3), refinement=oe",
+     {"neuron": "narx_rational", "n_d": 2, "degree": (2, 3), "refinement": "oe"}),
     ("dyn. GMDH narx_rational, n_d=3, degree=(2, 3), refinement=oe",
      {"neuron": "narx_rational", "n_d": 3, "degree": (2, 3), "refinement": "oe"}),
     ("dyn. GMDH output_feedback_poly, n_d=2", {"neuron": "output_feedback_poly"}),
