@@ -1706,3 +1706,5 @@ for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "
         _name, _narx_factory(_act), dynamic=True,
         takes=("n_d", "degree", "bounds", "refinement"),
     )
+# the increment-form NARX kinds subclass NARXKind and register themselves
+from . import _increment_neurons  # noqa: E402, F401

@@ -155,6 +155,8 @@ def test_output_feedback_poly_fits_nonlinear_feedback_plant():
         "narx",
         "narx_linear",
         "narx_auto",
+        "narx_increment",
+        "narx_auto_increment",
     ],
 )
 def test_every_kind_fits_a_dynamic_plant(data, neuron):

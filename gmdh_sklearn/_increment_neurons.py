@@ -1,0 +1,576 @@
+"""Increment-form (velocity) polynomial NARX neuron with a bounded increment.
+
+A rate-limited servo (a pneumatic actuator whose rod speed is bounded by the
+air flow into and out of its chamber) moves by at most ``dhi`` per sample
+opening and ``dlo`` closing, whatever its set point. A polynomial NARX neuron
+in *level* form, ``y(k) = P(u(k..k-nd), y(k-1..k-nd))``, must shape that limit
+out of its polynomial: fitted on records where large set-point steps are rare,
+a cubic extrapolates in them (or falls into an attractor at a bound). In
+*increment* form the neuron is ::
+
+    y(k) = clip( y(k-1) + clip(P(phi(k)), dlo, dhi), lo, hi )
+
+with the same regressors ``phi(k)`` and polynomial ``P`` as
+:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`: the rate limit is
+represented exactly by the inner clip (as the level clip to ``[lo, hi]``
+represents the saturation of the output), and the polynomial is only needed
+where the increment is not limited. ``P`` is fitted by least squares of the
+measured increments ``y(k) - y(k-1)`` on ``phi(k)`` (the same normal
+equations as the level form, one more target column). The limits are chosen
+per candidate among quantiles of the measured increments on the fitted rows,
+by the free-run error on those rows: the extreme increments are not the rate
+limit when a stick-slip friction makes the rod jump after sticking (the
+DAMADICS records driven by DGen), and a limit at the extremes then lets
+every large closing step run two to three times too fast.
+
+:class:`IncrementNARXKind` offers the increment form alone
+(``neuron="narx_increment"``) or as a third option beside the linear and tanh
+level forms of ``"narx_auto"`` (``neuron="narx_auto_increment"``), chosen per
+candidate by the free-run error on the fitted rows, with the degree choice
+and the trap probe of :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`.
+"""
+
+import numpy as np
+from numba import njit
+
+from ._dynamic_neurons import (
+    _DEGREE_MARGIN,
+    _LINEARISATION_GRID,
+    _NARX_BLOCK,
+    _PROBE_RESTARTS,
+    _PROBE_TOL,
+    _PROBE_WINDOW,
+    _SCREEN_WARMUP,
+    NARXKind,
+    _atanh_target,
+    _companion_roots,
+    _fmt,
+    _input_monomials,
+    _narx_degrees,
+    _pole_info,
+    _product_design,
+    _warmup_windows,
+    lag_index,
+    segment_starts,
+    valid_rows,
+)
+from ._neurons import register_kind, ridge_solve
+
+#: Output forms of a candidate: level form, linear (clipped) or tanh, and
+#: the increment form.
+LINEAR, TANH, INCREMENT = 0, 1, 2
+#: Lower-tail quantiles of the fitted increments tried as the limit ``dlo``
+#: (``1 - q`` for ``dhi``): 0 is the extreme; the others leave out a rod's
+#: rare jumps after sticking, which are faster than its rate limit.
+_LIMIT_QUANTILES = (0.0, 0.002, 0.005, 0.01, 0.02, 0.05)
+#: Rows whose measured increment lies within this fraction of the limits'
+#: span from a limit are left out of the censored refit.
+_CENSOR_BAND = 0.1
+
+
+@njit(cache=True, nogil=True)
+def _inc_step(C, k, c, y_terms, hist, mode, lo, hi, dlo, dhi):
+    """One output of form ``mode`` from the input part ``C[k, c]`` and ``hist``."""
+    n_y, width = y_terms.shape
+    acc = C[k, c, n_y]
+    for g in range(n_y):
+        prod = C[k, c, g]
+        for w in range(width):
+            lg = y_terms[g, w]
+            if lg >= 0:
+                prod *= hist[lg]
+        acc += prod
+    if mode == 2:
+        acc = hist[0] + min(max(acc, dlo), dhi)
+    elif mode == 1:
+        acc = np.tanh(acc)
+    return min(max(acc, lo), hi)
+
+
+@njit(cache=True, nogil=True)
+def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
+    """Free runs ``j`` of form ``mode[j]`` driven by the input part ``C[:, col[j]]``.
+
+    As :func:`~gmdh_sklearn._dynamic_neurons._narx_loop` (rest state for
+    the held first input at every segment start, output clipped to
+    ``[lo, hi]``), with the increment form's limits ``dlo[j], dhi[j]``; the
+    column map lets several runs (limits) share one input part.
+    """
+    n = C.shape[0]
+    n_run = col.shape[0]
+    out = np.empty((n_run, n))
+    hist = np.zeros(max(n_d, 1))
+    for j in range(n_run):
+        c, md, a_lo, a_hi = col[j], mode[j], dlo[j], dhi[j]
+        for s in range(seg.shape[0] - 1):
+            a, b = seg[s], seg[s + 1]
+            if b <= a:
+                continue
+            y0 = 0.0
+            for _ in range(2000):
+                hist[:] = y0
+                y1 = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+                done = abs(y1 - y0) < 1e-12
+                y0 = y1
+                if done:
+                    break
+            hist[:] = y0
+            for k in range(a, b):
+                if k > a and n_d:
+                    for i in range(n_d - 1, 0, -1):
+                        hist[i] = hist[i - 1]
+                    hist[0] = out[j, k - 1]
+                out[j, k] = _inc_step(C, k, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
+                 window, tol):
+    """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
+    for the runs of :func:`_inc_loop` (``warm`` is their free run)."""
+    n_run = col.shape[0]
+    ok = np.ones(n_run, dtype=np.bool_)
+    hist = np.zeros(max(n_d, 1))
+    for j in range(n_run):
+        c, md = col[j], mode[j]
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
+            for y0 in (lo, hi):
+                hist[:] = y0
+                yk = y0
+                for k in range(r, r + window):
+                    if k > r and n_d:
+                        for i in range(n_d - 1, 0, -1):
+                            hist[i] = hist[i - 1]
+                        hist[0] = yk
+                    yk = _inc_step(C, k, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
+                if not abs(yk - warm[j, r + window - 1]) <= tol:
+                    ok[j] = False
+                    break
+            if not ok[j]:
+                break
+    return ok
+
+
+class IncrementNARXKind(NARXKind):
+    """Polynomial NARX neuron in increment form, its increment bounded.
+
+    ``y(k) = clip(y(k-1) + clip(P(phi(k)), dlo, dhi), lo, hi)`` with the
+    regressors ``phi(k)`` (lagged inputs ``u(k..k-nd)`` and outputs
+    ``y(k-1..k-nd)``) and the monomials of
+    :class:`~gmdh_sklearn._dynamic_neurons.NARXKind` up to ``degree``. ``P``
+    is the least-squares fit of the measured increment ``y(k) - y(k-1)`` on
+    the fitted rows; ``[dlo, dhi]`` is chosen per candidate among quantiles
+    of those increments (``_LIMIT_QUANTILES``) by the free-run error on the
+    fitted rows, first ``dlo`` with ``dhi`` at the largest increment, then
+    ``dhi``. ``[lo, hi]`` is ``bounds``, the range of the fitted target.
+
+    With ``forms="auto"`` the level forms of ``NARXKind(activation="auto")``
+    (linear clipped and tanh, from the same normal equations) compete with
+    the increment form per candidate and per degree (``min_degree``), the
+    one of lowest free-run error on the fitted rows among those that forget
+    a start at either bound being kept, as in ``NARXKind``. Requires
+    ``n_d >= 1`` (the increment adds to ``y(k-1)``).
+
+    Each row of ``params`` holds the polynomial's ``n_params(q)``
+    coefficients, the form (0 linear, 1 tanh, 2 increment), ``dlo``,
+    ``dhi`` and the ranges of the ``q`` inputs on the fitted rows (lower
+    bounds, then upper), to which the simulation clips its inputs.
+
+    Parameters
+    ----------
+    n_d : int, default=1
+        Lags of the inputs and fed-back outputs (at least 1).
+    degree : int, default=2
+        Highest total degree of the monomials (1 to 3).
+    forms : {"increment", "auto"}, default="increment"
+        The increment form only, or every form chosen per candidate.
+    bounds : tuple of two floats, default=(-1.0, 1.0)
+        Range the output is clipped to.
+    min_degree : int, default=None
+        Lowest degree tried per candidate (``degree`` when None).
+
+    Examples
+    --------
+    >>> from gmdh_sklearn._increment_neurons import IncrementNARXKind
+    >>> IncrementNARXKind(n_d=1, degree=2).n_params(2)
+    21
+    """
+
+    name = "narx_increment"
+    #: the candidates' fits are sequential in the process of their chunk
+    row_threads = False
+
+    def __init__(self, n_d=1, degree=2, forms="increment", bounds=(-1.0, 1.0),
+                 min_degree=None):
+        if forms not in ("increment", "auto"):
+            raise ValueError(f"forms must be 'increment' or 'auto', got {forms!r}")
+        if int(n_d) < 1:
+            raise ValueError(
+                f"the increment form adds to y(k-1): n_d must be >= 1, got {n_d!r}"
+            )
+        super().__init__(n_d, degree=degree, activation="auto", bounds=bounds,
+                         min_degree=min_degree)
+        self.forms = forms
+
+    def _key(self):
+        return (*super()._key(), self.forms)
+
+    def terms(self, q):
+        """Monomials as regressor indices, shape (n_terms, degree), -1 pads:
+        every monomial of the lagged inputs up to ``degree``, and each fed-back
+        output ``y(k-j)`` alone (degree one, no products).
+
+        With the fed-back outputs entering linearly, ``P = p(u) - c^T y`` has
+        one equilibrium per input: no polynomial attractor at a bound (a
+        trap) the fitted rows never visit, which a cubic in ``y(k-1)`` and
+        the inputs formed in large set-point steps of new records.
+        """
+        key = ("terms", q)
+        if key not in self._terms_cache:
+            full = NARXKind.terms(self, q)
+            n_in = q * (self.n_d + 1)
+            has_y = (full >= n_in).any(axis=1)
+            single = (full[:, 0] >= n_in) & (full[:, 1:] < 0).all(axis=1)
+            self._terms_cache[key] = full[~has_y | single]
+        return self._terms_cache[key]
+
+    def __repr__(self):
+        return (
+            f"IncrementNARXKind(n_d={self.n_d}, degree={self.degree}, "
+            f"forms={self.forms!r}, bounds={self.bounds}, "
+            f"min_degree={self.min_degree})"
+        )
+
+    def __hash__(self):
+        return hash(("narx_increment", *self._key()))
+
+    # -- simulation ----------------------------------------------------------
+    def _run_forms(self, C, q, col, mode, dlo, dhi, segments):
+        """Free runs (one per entry of ``col``) -> (runs, n)."""
+        return _inc_loop(
+            C, np.asarray(col, dtype=np.int64), self._split(q)[1],
+            np.asarray(segments, dtype=np.int64), self.n_d,
+            np.asarray(mode, dtype=np.int64), *self.bounds,
+            np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float),
+        )
+
+    def _forgets_forms(self, C, q, col, mode, dlo, dhi, warm, segments):
+        lo, hi = self.bounds
+        n = C.shape[0]
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        return _inc_forgets(
+            C, np.asarray(col, dtype=np.int64), self._split(q)[1],
+            np.asarray(segments, dtype=np.int64), self.n_d,
+            np.asarray(mode, dtype=np.int64), lo, hi,
+            np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float), warm, rows,
+            _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+        )
+
+    # -- fit -----------------------------------------------------------------
+    def fit(self, Z, y, combos, weight, segments, alpha):
+        return self._fit_forms(Z, y, combos, weight, None, segments, alpha)[0]
+
+    def fit_score(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1,
+        n_threads=1,
+    ):
+        """As :meth:`NARXKind.fit_score`, every form fitted (``n_threads``
+        is accepted and ignored: one thread per chunk)."""
+        y = np.asarray(y, dtype=float)
+        return self._fit_forms(
+            Z, y, combos, weight, score_weights, segments, alpha, row_stride
+        )[:2]
+
+    def _fit_forms(
+        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
+    ):
+        """Parameters, their scores (or None) and the free run (or None)."""
+        Z = np.asarray(Z, dtype=float)
+        y = np.asarray(y, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        n = Z.shape[0]
+        c, q = combos.shape
+        starts = segment_starts(n, segments)
+        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
+        zero = np.asarray(weight) <= 0
+        for j in range(1, self.n_d + 1):
+            w[zero[lag_index(n, segments, j, starts)]] = 0.0
+        rows = np.flatnonzero(w > 0)
+        screen = row_stride > 1 and score_weights is not None
+        fit_rows = rows[:: int(row_stride)] if screen else rows
+        if screen:
+            sim_rows, sim_seg = _warmup_windows(
+                score_weights.any(axis=1), segments, _SCREEN_WARMUP
+            )
+        else:
+            sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
+        sim_starts = segment_starts(sim_rows.size, sim_seg)
+        sw = np.sqrt(w[fit_rows])
+        # the measured increment (the first row of a segment has none: it
+        # carries no weight, its lag is clamped to itself)
+        dy = y - y[lag_index(n, segments, 1, starts)]
+        forms = [LINEAR, TANH, INCREMENT] if self.forms == "auto" else [INCREMENT]
+        targets = {LINEAR: y[fit_rows], TANH: _atanh_target(y[fit_rows]),
+                   INCREMENT: dy[fit_rows]}
+        Tw = np.column_stack([targets[f] for f in forms]) * sw[:, None]
+        qs = np.asarray(_LIMIT_QUANTILES)
+        lows = np.quantile(dy[rows], qs)
+        highs = np.quantile(dy[rows], 1.0 - qs)
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        deg_of = (self.terms(q) >= 0).sum(axis=1)
+        degrees = range(self.degree if screen else self.min_degree, self.degree + 1)
+        blocks = [np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
+                  for d in degrees]
+        n_f = len(forms)
+        # options are degree-major, n_f + 1 per degree: the forms fitted on
+        # every row, then the increment form refitted without the rows at
+        # its limits (see _censored)
+        per = n_f + 1
+        mode = np.tile(np.append(forms, INCREMENT), len(blocks)).astype(np.int64)
+        low = np.repeat(np.arange(len(blocks)) < len(blocks) - 1, per)
+        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
+        first = np.flatnonzero(np.arange(mode.size) % per < n_f)
+        second = np.flatnonzero(np.arange(mode.size) % per == n_f)
+        inc = np.flatnonzero(mode[first] == INCREMENT)
+        Dy = self._output_monomials(y, segments, y_terms)
+        fitted = Z[rows][:, combos]
+        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
+        P = u_pos.size
+        k = mode.size
+        params = np.empty((c, k, P + 3 + 2 * q))
+        out = np.empty((c, k, sim_rows.size))
+        on = w[sim_rows] > 0
+        if not on.any():
+            on = (
+                np.ones(sim_rows.size, dtype=bool)
+                if score_weights is None
+                else score_weights[sim_rows].any(axis=1)
+            )
+        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
+        pick = np.zeros(c, dtype=np.intp)
+        trapped = np.zeros(c, dtype=bool)
+        for i, combo in enumerate(combos):
+            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
+            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+
+            def gram(pos, U=U, Du=Du):
+                # normal equations (and right-hand sides) of the fitted rows
+                # at positions ``pos`` of fit_rows
+                G = np.zeros((P + n_f, P + n_f))
+                for a in range(0, pos.size, _NARX_BLOCK):
+                    p = pos[a : a + _NARX_BLOCK]
+                    r = fit_rows[p]
+                    if Du is None:
+                        Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), \
+                            np.arange(r.size)
+                    else:
+                        Dr, dr = Du, r
+                    Ps = _product_design(Dr, dr, Dy, r, u_pos, y_pos, sw[p], Tw[p])
+                    G += Ps.T @ Ps
+                return G
+
+            G = gram(np.arange(fit_rows.size))
+            theta = np.full((k, P), np.nan)
+            th1 = np.zeros((first.size, P))
+            for b, idx in enumerate(blocks):
+                A = np.broadcast_to(G[np.ix_(idx, idx)], (n_f, idx.size, idx.size))
+                th1[b * n_f : (b + 1) * n_f, idx] = ridge_solve(A, G[P:, idx], alpha)
+            theta[first] = th1
+            dlo, dhi = np.full(k, lows[0]), np.full(k, highs[0])
+            C1 = self._input_part(U[sim_rows], sim_starts, th1, q, Du)
+            out1 = self._run_forms(
+                C1, q, np.arange(first.size), mode[first], dlo[first], dhi[first],
+                sim_seg,
+            )
+            d1, h1 = dlo[first], dhi[first]
+            if inc.size:
+                self._choose_limits(C1, q, inc, d1, h1, lows, highs, sim_seg,
+                                    on, y_on, w_on, out1)
+            dlo[first], dhi[first] = d1, h1
+            out[i][first] = out1
+            # the increment refitted without the rows at the limits chosen
+            # for the full degree: there the measured increment is the limit,
+            # not the polynomial, and least squares on them flattens the
+            # polynomial's gain towards the limited slope
+            lim_lo, lim_hi = d1[inc[-1]], h1[inc[-1]]
+            band = _CENSOR_BAND * (lim_hi - lim_lo)
+            at = np.flatnonzero(
+                (dy[fit_rows] <= lim_lo + band) | (dy[fit_rows] >= lim_hi - band)
+            )
+            Gc = G - gram(at)
+            t = forms.index(INCREMENT)
+            th2 = np.zeros((second.size, P))
+            for b, idx in enumerate(blocks):
+                th2[b, idx] = ridge_solve(
+                    Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], alpha
+                )[0]
+            theta[second] = th2
+            C2 = self._input_part(U[sim_rows], sim_starts, th2, q, Du)
+            d2 = np.full(second.size, lim_lo)
+            h2 = np.full(second.size, lim_hi)
+            out2 = self._run_forms(
+                C2, q, np.arange(second.size), mode[second], d2, h2, sim_seg
+            )
+            self._choose_limits(C2, q, np.arange(second.size), d2, h2, lows, highs,
+                                sim_seg, on, y_on, w_on, out2)
+            dlo[second], dhi[second] = d2, h2
+            out[i][second] = out2
+            params[i] = np.column_stack(
+                [theta, mode.astype(float), dlo, dhi, np.tile(ranges[i], (k, 1))]
+            )
+            # non-finite coefficients: the option is void
+            bad = ~np.all(np.isfinite(theta), axis=1)
+            out[i][bad] = np.nan
+            err = np.square(out[i][:, on] - y_on) @ w_on
+            err = np.where(np.isfinite(err), err * penalty, np.inf)
+            order = np.argsort(err, kind="stable")
+            pick[i], trapped[i] = order[0], True
+            for j in order:
+                if not np.isfinite(err[j]):
+                    break
+                # the input part and column of option j
+                Cj, cj = (C1, np.searchsorted(first, j)) if j % per < n_f else \
+                    (C2, np.searchsorted(second, j))
+                one = np.array([j])
+                if self._forgets_forms(Cj, q, np.array([cj]), mode[one], dlo[one],
+                                       dhi[one], out[i][one], sim_seg)[0]:
+                    pick[i], trapped[i] = j, False
+                    break
+        sel = np.arange(c)
+        params, out = params[sel, pick], out[sel, pick].T
+        scores = None
+        if score_weights is not None:
+            resid = np.square(out - y[sim_rows, None])
+            scores = score_weights[sim_rows].T @ resid
+            # a free run that can be trapped at a bound is not admissible
+            scores[:, trapped] = np.inf
+        return params, scores, None if screen else out
+
+    def _choose_limits(self, C, q, inc, dlo, dhi, lows, highs, seg, on, y_on, w_on,
+                       out):
+        """Set the limits of the increment options ``inc`` (in place, with
+        their free runs ``out``): coordinate search over ``lows`` then
+        ``highs`` by the free-run error on the rows ``on``."""
+        n_l = lows.size
+        for side in (0, 1):
+            col = np.repeat(inc, n_l)
+            lo_try = np.repeat(dlo[inc], n_l)
+            hi_try = np.repeat(dhi[inc], n_l)
+            if side == 0:
+                lo_try = np.tile(lows, inc.size)
+            else:
+                hi_try = np.tile(highs, inc.size)
+            runs = self._run_forms(C, q, col, np.full(col.size, INCREMENT),
+                                   lo_try, hi_try, seg)
+            err = (np.square(runs[:, on] - y_on) @ w_on).reshape(inc.size, n_l)
+            err = np.where(np.isfinite(err), err, np.inf)
+            best = np.argmin(err, axis=1)
+            pos = np.arange(inc.size) * n_l + best
+            dlo[inc], dhi[inc] = lo_try[pos], hi_try[pos]
+            out[inc] = runs[pos]
+
+    # -- evaluation and inspection ---------------------------------------------
+    def evaluate(self, Z, combos, params, segments):
+        Z = np.asarray(Z, dtype=float)
+        combos = np.asarray(combos, dtype=np.intp)
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        n = Z.shape[0]
+        q = combos.shape[1]
+        P = self.n_params(q)
+        starts = segment_starts(n, segments)
+        clip = params.shape[1] == P + 3 + 2 * q
+        out = np.empty((n, combos.shape[0]))
+        for i, combo in enumerate(combos):
+            U = Z[:, combo]
+            if clip:
+                U = np.clip(U, params[i, P + 3 : P + 3 + q], params[i, P + 3 + q :])
+            coef = params[i : i + 1, :P]
+            C = self._input_part(np.ascontiguousarray(U), starts, coef, q)
+            run = self._run_forms(
+                C, q, [0], [round(params[i, P])], [params[i, P + 1]],
+                [params[i, P + 2]], segments,
+            )[0]
+            out[:, i] = run if np.all(np.isfinite(coef)) else np.nan
+        return out
+
+    def _q_of(self, n_columns):
+        q = 1
+        while self.n_params(q) + 3 <= n_columns:
+            if self.n_params(q) + 3 + 2 * q == n_columns:
+                return q
+            if self.n_params(q) + 3 == n_columns:
+                return q
+            q += 1
+        raise ValueError(f"{n_columns} parameter columns fit no increment NARX neuron")
+
+    def poles(self, params):
+        """Poles of the fed-back outputs' recursion without its clips.
+
+        The outputs enter linearly: an increment row is the level recursion
+        ``y(k) = y(k-1) + P`` (its ``y(k-1)`` coefficient plus one); a tanh
+        row is linearised on ``_LINEARISATION_GRID`` (slope ``1 - y*^2``),
+        the grid point of the largest pole modulus kept.
+        """
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        q = self._q_of(params.shape[1])
+        P = self.n_params(q)
+        terms = self.terms(q)
+        n_in = q * (self.n_d + 1)
+        a = np.zeros((params.shape[0], self.n_d))
+        for j in range(self.n_d):
+            t = np.flatnonzero((terms[:, 0] == n_in + j) & (terms[:, 1:] < 0).all(1))
+            a[:, j] = params[:, t[0]]
+        form = np.round(params[:, P])
+        a[form == INCREMENT, 0] += 1.0
+        g = _LINEARISATION_GRID
+        slope = np.where((form == TANH)[:, None], 1.0 - g[None, :] ** 2, 1.0)
+        J = a[:, None, :] * slope[:, :, None]
+        c, n_g, nd = J.shape
+        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
+        worst = np.abs(roots).max(axis=2).argmax(axis=1)
+        return roots[np.arange(c), worst]
+
+    def describe(self, params, q):
+        params = np.asarray(params, dtype=float).ravel()
+        P = self.n_params(q)
+        terms = self.terms(q)
+        used = np.flatnonzero(params[: terms.shape[0]] != 0)
+        form = round(params[P])
+        info = {
+            "n_params": P,
+            "n_d": self.n_d,
+            "degree": int((terms[used] >= 0).sum(axis=1).max(initial=0)),
+            "form": ("linear", "tanh", "increment")[form],
+            "terms_weights": _fmt(params[: P - 1]),
+            "bias": float(params[P - 1]),
+        }
+        if form == INCREMENT:
+            info["increment_limits"] = (float(params[P + 1]), float(params[P + 2]))
+        info.update(_pole_info(self, params))
+        return info
+
+
+def _increment_factory(forms):
+    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
+        if refinement != "none":
+            raise ValueError(
+                f"refinement={refinement!r} does not apply to NARX neurons "
+                "(plain equation-error least squares, selected on their free "
+                "run); use refinement='auto' or 'none'"
+            )
+        low, high = _narx_degrees(degree)
+        return IncrementNARXKind(n_d, degree=high, forms=forms, bounds=bounds,
+                                 min_degree=low)
+
+    return make
+
+
+for _name, _forms in (("narx_increment", "increment"), ("narx_auto_increment", "auto")):
+    register_kind(
+        _name, _increment_factory(_forms), dynamic=True,
+        takes=("n_d", "degree", "bounds", "refinement"),
+    )

@@ -1,0 +1,169 @@
+"""Known-answer and property tests of the increment-form NARX kinds."""
+
+import numpy as np
+import pytest
+
+from gmdh_sklearn import DynamicGMDHRegressor
+from gmdh_sklearn._increment_neurons import (
+    INCREMENT,
+    LINEAR,
+    TANH,
+    IncrementNARXKind,
+    _inc_forgets,
+    _inc_loop,
+)
+from gmdh_sklearn._neurons import make_kind
+from gmdh_sklearn.utils import aprbs
+
+N = 3000
+SEG = np.array([0, N])
+
+
+def servo(u, gain=0.5, r_close=0.02, r_open=0.06):
+    """A rate-limited first-order servo: ``y(k) = y(k-1) + clip(g (u(k) -
+    y(k-1)), -r_close, r_open)``, at rest at ``u(0)``."""
+    y = np.empty_like(u)
+    y[0] = u[0]
+    for k in range(1, u.size):
+        y[k] = y[k - 1] + np.clip(gain * (u[k] - y[k - 1]), -r_close, r_open)
+    return y
+
+
+def steps(n, rng, hold=40):
+    return np.repeat(rng.uniform(0.0, 1.0, n // hold + 1), hold)[:n]
+
+
+def test_rate_limited_servo_is_recovered():
+    """The increment form recovers the servo's gain and both rate limits,
+    and simulates new set-point steps with free-run R^2 > 0.999, where the
+    level-form NARX of the same degree does not."""
+    rng = np.random.default_rng(0)
+    u = steps(6000, rng)
+    y = servo(u)
+    fit, test = slice(0, 4000), slice(4000, None)
+    kw = {"n_d": 1, "degree": 1, "p": 1, "max_layers": 1, "n_select": 1}
+    m = DynamicGMDHRegressor(neuron="narx_increment", **kw)
+    m.fit(u[fit, None], y[fit])
+    pred = m.predict(u[:, None])
+    r2 = 1 - np.sum((pred[test] - y[test]) ** 2) / np.sum(
+        (y[test] - y[test].mean()) ** 2
+    )
+    assert r2 > 0.999
+    params = m.networks_[0].layers[-1].params[0]
+    P = m.kind_.n_params(1)
+    assert params[P] == INCREMENT
+    # limits back in the units of y
+    scale = (y[fit].max() - y[fit].min()) / np.subtract(*m.output_range_[::-1])
+    np.testing.assert_allclose(params[P + 1] * scale, -0.02, rtol=0.03)
+    np.testing.assert_allclose(params[P + 2] * scale, 0.06, rtol=0.03)
+    # the y(k-1) coefficient is -gain in any units: y and its lag share them
+    terms = m.kind_.terms(1)
+    y1 = np.flatnonzero(terms[:, 0] == 2)[0]
+    np.testing.assert_allclose(params[y1], -0.5, atol=0.01)
+    level = DynamicGMDHRegressor(neuron="narx_auto", **kw).fit(u[fit, None], y[fit])
+    assert level.score(u[test, None], y[test]) < 0.99
+
+
+def test_auto_forms_pick_increment_for_the_servo_and_level_for_a_static_map():
+    rng = np.random.default_rng(1)
+    u = steps(4000, rng)
+    kw = {"n_d": 1, "degree": 2, "p": 1, "max_layers": 1, "n_select": 1}
+    m = DynamicGMDHRegressor(neuron="narx_auto_increment", **kw)
+    m.fit(u[:, None], servo(u))
+    assert m.summary()["form"].iloc[-1] == "increment"
+    v = np.column_stack([aprbs(4000, rng)])
+    m.fit(v, np.tanh(1.5 * v[:, 0]))
+    assert m.summary()["form"].iloc[-1] in ("linear", "tanh")
+
+
+def test_fed_back_outputs_enter_linearly():
+    """No monomial multiplies a fed-back output by anything: one equilibrium
+    per input, so no attractor at a bound."""
+    kind = IncrementNARXKind(n_d=2, degree=3)
+    q = 2
+    terms = kind.terms(q)
+    n_in = q * (kind.n_d + 1)
+    with_y = (terms >= n_in).any(axis=1)
+    assert with_y.sum() == kind.n_d
+    assert np.all(terms[with_y, 1:] < 0)
+    # every input monomial up to degree 3 (C(6 + 3, 3) - 1 of them) is kept
+    assert (~with_y).sum() == 83
+    assert kind.n_params(q) == terms.shape[0] + 1
+
+
+def test_loop_forms_and_limits_known_answer():
+    """The compiled loop: level linear, tanh and clipped increment forms."""
+    kind = IncrementNARXKind(n_d=1, degree=1, bounds=(-0.8, 0.8))
+    n = 50
+    seg = np.array([0, n], dtype=np.int64)
+    # P = a y(k-1) + u(k): input part (n, runs, [y(k-1) coefficient, 1])
+    u = np.where(np.arange(n) < 10, -0.5, 0.5)
+    C = np.zeros((n, 1, 2))
+    C[:, 0, 0] = -0.5
+    C[:, 0, 1] = 0.5 * u
+    terms = kind._split(1)[1]
+    out = _inc_loop(
+        C, np.zeros(3, np.int64), terms, seg, 1, np.array([LINEAR, TANH, INCREMENT]),
+        -0.8, 0.8, np.full(3, -0.05), np.full(3, 0.1),
+    )
+    lin = np.empty(n)
+    inc = np.empty(n)
+    lin_prev = -0.5 / 3  # rest of y = -y/2 + u/2 at u = -0.5
+    inc_prev = -0.5  # rest of dy = u/2 - y/2: y = u
+    for k in range(n):
+        lin_prev = -0.5 * lin_prev + 0.5 * u[k]
+        inc_prev = inc_prev + np.clip(0.5 * u[k] - 0.5 * inc_prev, -0.05, 0.1)
+        lin[k], inc[k] = lin_prev, inc_prev
+    np.testing.assert_allclose(out[0], lin, atol=1e-12)
+    np.testing.assert_allclose(out[2], inc, atol=1e-12)
+    # the step up runs at the rate limit 0.1 per step until near the target
+    assert np.allclose(np.diff(out[2][10:17]), 0.1)
+    assert np.all(np.abs(out[1]) < 1.0)
+    ok = _inc_forgets(
+        C, np.zeros(3, np.int64), terms, seg, 1, np.array([LINEAR, TANH, INCREMENT]),
+        -0.8, 0.8, np.full(3, -0.05), np.full(3, 0.1), out,
+        np.arange(0, 20, 5, dtype=np.int64), 30, 0.01,
+    )
+    assert ok.tolist() == [True, True, True]
+
+
+def test_poles_of_increment_and_level_rows():
+    kind = IncrementNARXKind(n_d=1, degree=1)
+    P = kind.n_params(1)
+    terms = kind.terms(1)
+    y1 = np.flatnonzero(terms[:, 0] == 2)[0]
+    params = np.zeros((2, P + 3 + 2))
+    params[:, y1] = -0.3
+    params[:, P] = [INCREMENT, LINEAR]
+    poles = kind.poles(params)
+    np.testing.assert_allclose(poles[:, 0].real, [0.7, -0.3])
+
+
+@pytest.mark.parametrize("name", ["narx_increment", "narx_auto_increment"])
+def test_causal_prefix_segment_reset_and_summary(name):
+    rng = np.random.default_rng(2)
+    X = np.column_stack([steps(N, rng), aprbs(N, rng)])
+    y = servo(0.7 * X[:, 0] + 0.1 * X[:, 1] ** 2)
+    groups = np.repeat([0, 1], N // 2)
+    m = DynamicGMDHRegressor(neuron=name, n_d=1, degree=2, n_select=2, max_layers=2)
+    m.fit(X, y, groups=groups)
+    assert m.score(X, y, groups=groups) > 0.99
+    full = m.predict(X[:1000])
+    np.testing.assert_allclose(m.predict(X[:700]), full[:700], atol=1e-12)
+    both = m.predict(X, groups=groups)
+    np.testing.assert_allclose(both[N // 2 :], m.predict(X[N // 2 :]), atol=1e-12)
+    assert m.max_pole_modulus_ < 1.0
+    assert set(m.summary()["form"]) <= {"linear", "tanh", "increment"}
+
+
+def test_factory_and_arguments():
+    kind = make_kind("narx_auto_increment", dynamic=True, n_d=1, degree=(2, 3))
+    assert (kind.forms, kind.degree, kind.min_degree) == ("auto", 3, 2)
+    assert make_kind("narx_increment", dynamic=True).forms == "increment"
+    with pytest.raises(ValueError, match="n_d must be >= 1"):
+        IncrementNARXKind(n_d=0)
+    with pytest.raises(ValueError, match="forms"):
+        IncrementNARXKind(forms="level")
+    with pytest.raises(ValueError, match="does not apply"):
+        make_kind("narx_increment", dynamic=True, refinement="iv")
+    assert IncrementNARXKind(1, 2) != IncrementNARXKind(1, 2, forms="auto")
