@@ -329,6 +329,14 @@ def scaling():
     return out
 
 
+#: Parameters set on the benchmark's network for the increment-form run of
+#: ``--mixed-only``: every neuron chooses between the level forms of
+#: ``narx_auto`` and the rate-limited increment form
+#: (:mod:`gmdh_sklearn._increment_neurons`), all with the fed-back output
+#: entering linearly; ``alpha=1e-5`` shrinks the nearly collinear
+#: coefficients of u(k) and u(k-1) on the smooth DGen records.
+MIXED_INCREMENT = {"neuron": "narx_auto_increment", "alpha": 1e-5}
+
 #: Samples after a record start left out of the DAMADICS errors: the
 #: actuator start-up, the fault detector's ``washout`` in the benchmark.
 DAMADICS_WASHOUT = 60
@@ -569,10 +577,11 @@ def main():
     import os
 
     if "--mixed-only" in sys.argv:
-        # the benchmark's network (fixed degree) and the per-candidate degree
-        # choice, DABLib noise
+        # the benchmark's network, and the same network with increment-form
+        # neurons (per-candidate choice of level / increment form, the
+        # increment's rate limits fitted), DABLib noise
         damadics_mixed(noises=("dablib",))
-        damadics_mixed(noises=("dablib",), degree=(2, 3))
+        damadics_mixed(noises=("dablib",), **MIXED_INCREMENT)
         return
     if "--n-jobs-only" in sys.argv:
         n_jobs_section()

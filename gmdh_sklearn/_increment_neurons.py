@@ -10,13 +10,19 @@ a cubic extrapolates in them (or falls into an attractor at a bound). In
 
     y(k) = clip( y(k-1) + clip(P(phi(k)), dlo, dhi), lo, hi )
 
-with the same regressors ``phi(k)`` and polynomial ``P`` as
+with the regressors ``phi(k)`` of
 :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`: the rate limit is
 represented exactly by the inner clip (as the level clip to ``[lo, hi]``
 represents the saturation of the output), and the polynomial is only needed
-where the increment is not limited. ``P`` is fitted by least squares of the
-measured increments ``y(k) - y(k-1)`` on ``phi(k)`` (the same normal
-equations as the level form, one more target column). The limits are chosen
+where the increment is not limited. ``P`` holds every monomial of the
+lagged inputs up to ``degree`` but the fed-back outputs only linearly (see
+:meth:`IncrementNARXKind.terms`: a polynomial in them formed attractors at
+a bound on new records). ``P`` is fitted by least squares of the measured
+increments ``y(k) - y(k-1)`` on ``phi(k)`` (the normal equations of the
+level form, one more target column), then refitted without the rows whose
+increment lies at the chosen limits (censored: there the increment is the
+limit, not the polynomial, and least squares on those rows flattened the
+polynomial's gain). The limits are chosen
 per candidate among quantiles of the measured increments on the fitted rows,
 by the free-run error on those rows: the extreme increments are not the rate
 limit when a stick-slip friction makes the rod jump after sticking (the
@@ -25,9 +31,11 @@ every large closing step run two to three times too fast.
 
 :class:`IncrementNARXKind` offers the increment form alone
 (``neuron="narx_increment"``) or as a third option beside the linear and tanh
-level forms of ``"narx_auto"`` (``neuron="narx_auto_increment"``), chosen per
-candidate by the free-run error on the fitted rows, with the degree choice
-and the trap probe of :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`.
+level forms of ``"narx_auto"`` on the same monomials (``neuron=
+"narx_auto_increment"``), chosen per candidate by the free-run error on the
+fitted rows, with the degree choice and the trap probe of
+:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`. The increment form's fits
+use a ridge of at least ``_INCREMENT_ALPHA``.
 """
 
 import numpy as np
@@ -65,7 +73,14 @@ LINEAR, TANH, INCREMENT = 0, 1, 2
 _LIMIT_QUANTILES = (0.0, 0.002, 0.005, 0.01, 0.02, 0.05)
 #: Rows whose measured increment lies within this fraction of the limits'
 #: span from a limit are left out of the censored refit.
-_CENSOR_BAND = 0.1
+_CENSOR_BAND = 0.25
+#: Smallest relative ridge of the increment form's fits: on records of slow,
+#: smooth excitation u(k) and u(k-1) are nearly collinear, and the
+#: least-squares split of their large opposite coefficients sent the first
+#: increment after a large set-point step the wrong way on new records
+#: (DAMADICS X, leave-one-record-out: max error 0.15 of the range at the
+#: estimator's alpha=1e-8, 0.06 at 1e-5).
+_INCREMENT_ALPHA = 1e-5
 
 
 @njit(cache=True, nogil=True)
@@ -160,16 +175,20 @@ class IncrementNARXKind(NARXKind):
 
     ``y(k) = clip(y(k-1) + clip(P(phi(k)), dlo, dhi), lo, hi)`` with the
     regressors ``phi(k)`` (lagged inputs ``u(k..k-nd)`` and outputs
-    ``y(k-1..k-nd)``) and the monomials of
-    :class:`~gmdh_sklearn._dynamic_neurons.NARXKind` up to ``degree``. ``P``
-    is the least-squares fit of the measured increment ``y(k) - y(k-1)`` on
-    the fitted rows; ``[dlo, dhi]`` is chosen per candidate among quantiles
-    of those increments (``_LIMIT_QUANTILES``) by the free-run error on the
-    fitted rows, first ``dlo`` with ``dhi`` at the largest increment, then
-    ``dhi``. ``[lo, hi]`` is ``bounds``, the range of the fitted target.
+    ``y(k-1..k-nd)``) and the monomials of :meth:`terms` up to ``degree``
+    (the outputs enter linearly). ``P`` is the least-squares fit of the
+    measured increment ``y(k) - y(k-1)`` on the fitted rows; ``[dlo, dhi]``
+    is chosen per candidate among quantiles of those increments
+    (``_LIMIT_QUANTILES``) by the free-run error on the fitted rows, first
+    ``dlo`` with ``dhi`` at the largest increment, then ``dhi``; then ``P``
+    is refitted without the rows whose increment lies within
+    ``_CENSOR_BAND`` of the limits' span from a limit, the limits searched
+    again, and both fits compete as two options. ``[lo, hi]`` is
+    ``bounds``, the range of the fitted target.
 
     With ``forms="auto"`` the level forms of ``NARXKind(activation="auto")``
-    (linear clipped and tanh, from the same normal equations) compete with
+    (linear clipped and tanh, from the same normal equations and the same
+    monomials, so the outputs enter them linearly too) compete with
     the increment form per candidate and per degree (``min_degree``), the
     one of lowest free-run error on the fitted rows among those that forget
     a start at either bound being kept, as in ``NARXKind``. Requires
@@ -221,21 +240,27 @@ class IncrementNARXKind(NARXKind):
 
     def terms(self, q):
         """Monomials as regressor indices, shape (n_terms, degree), -1 pads:
-        every monomial of the lagged inputs up to ``degree``, and each fed-back
-        output ``y(k-j)`` alone (degree one, no products).
+        every monomial of the lagged inputs up to ``degree``, and each
+        fed-back output ``y(k-j)`` alone (degree one, no products), for every
+        form.
 
         With the fed-back outputs entering linearly, ``P = p(u) - c^T y`` has
         one equilibrium per input: no polynomial attractor at a bound (a
-        trap) the fitted rows never visit, which a cubic in ``y(k-1)`` and
-        the inputs formed in large set-point steps of new records.
+        trap) that the fitted rows never visit. A polynomial in ``y(k-1)``
+        and the inputs formed such traps in the large set-point steps of new
+        records (DAMADICS X on random CV steps, free run stuck at the upper
+        bound), which the probe on the fitted records does not see; with the
+        level forms keeping NARXKind's full polynomial (the increment form
+        alone linear in y), X still failed on one held-out record (max
+        error 0.12 of the range).
         """
         key = ("terms", q)
         if key not in self._terms_cache:
             full = NARXKind.terms(self, q)
             n_in = q * (self.n_d + 1)
             has_y = (full >= n_in).any(axis=1)
-            single = (full[:, 0] >= n_in) & (full[:, 1:] < 0).all(axis=1)
-            self._terms_cache[key] = full[~has_y | single]
+            alone = (full[:, 0] >= n_in) & (full[:, 1:] < 0).all(axis=1)
+            self._terms_cache[key] = full[~has_y | alone]
         return self._terms_cache[key]
 
     def __repr__(self):
@@ -325,6 +350,8 @@ class IncrementNARXKind(NARXKind):
         degrees = range(self.degree if screen else self.min_degree, self.degree + 1)
         blocks = [np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
                   for d in degrees]
+        inc_alpha = max(alpha, _INCREMENT_ALPHA)
+
         n_f = len(forms)
         # options are degree-major, n_f + 1 per degree: the forms fitted on
         # every row, then the increment form refitted without the rows at
@@ -376,9 +403,13 @@ class IncrementNARXKind(NARXKind):
             G = gram(np.arange(fit_rows.size))
             theta = np.full((k, P), np.nan)
             th1 = np.zeros((first.size, P))
+            # the increment form with its own ridge (_INCREMENT_ALPHA)
+            f_alpha = [inc_alpha if f == INCREMENT else alpha for f in forms]
             for b, idx in enumerate(blocks):
-                A = np.broadcast_to(G[np.ix_(idx, idx)], (n_f, idx.size, idx.size))
-                th1[b * n_f : (b + 1) * n_f, idx] = ridge_solve(A, G[P:, idx], alpha)
+                for t in range(n_f):
+                    th1[b * n_f + t, idx] = ridge_solve(
+                        G[np.ix_(idx, idx)][None], G[P + t, idx][None], f_alpha[t]
+                    )[0]
             theta[first] = th1
             dlo, dhi = np.full(k, lows[0]), np.full(k, highs[0])
             C1 = self._input_part(U[sim_rows], sim_starts, th1, q, Du)
@@ -406,7 +437,7 @@ class IncrementNARXKind(NARXKind):
             th2 = np.zeros((second.size, P))
             for b, idx in enumerate(blocks):
                 th2[b, idx] = ridge_solve(
-                    Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], alpha
+                    Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], inc_alpha
                 )[0]
             theta[second] = th2
             C2 = self._input_part(U[sim_rows], sim_starts, th2, q, Du)
