@@ -103,6 +103,46 @@ def _inc_step(C, k, c, y_terms, hist, mode, lo, hi, dlo, dhi):
 
 
 @njit(cache=True, nogil=True)
+def _rest(C, a, c, y_terms, hist, mode, lo, hi, dlo, dhi):
+    """Rest state for the input held at row ``a``.
+
+    Where every output monomial is one lag (the monomials of
+    :meth:`IncrementNARXKind.terms`), the held recursion is affine,
+    ``P = p + b y``, and its fixed point is closed-form where the iteration
+    converges to it (linear form ``|b| < 1``: ``p / (1 - b)``; increment
+    form ``-2 < b < 0`` and ``dlo < 0 < dhi``: ``-p / b``), clipped to
+    ``[lo, hi]`` (the clipped map's fixed point then). Otherwise the
+    recursion is iterated from 0 as in ``_narx_loop``; the iteration took
+    half the time of a free run of a record of 3300 rows.
+    """
+    n_y, width = y_terms.shape
+    single = True
+    for g in range(n_y):
+        for w in range(1, width):
+            if y_terms[g, w] >= 0:
+                single = False
+    if single and mode != 1:
+        p = C[a, c, n_y]
+        b = 0.0
+        for g in range(n_y):
+            b += C[a, c, g]
+        if mode == 0 and abs(b) < 1.0:
+            return min(max(p / (1.0 - b), lo), hi)
+        # (limits of one sign would stop the iteration short of -p / b)
+        if mode == 2 and -2.0 < b < 0.0 and dlo < 0.0 < dhi:
+            return min(max(-p / b, lo), hi)
+    y0 = 0.0
+    for _ in range(2000):
+        hist[:] = y0
+        y1 = _inc_step(C, a, c, y_terms, hist, mode, lo, hi, dlo, dhi)
+        done = abs(y1 - y0) < 1e-12
+        y0 = y1
+        if done:
+            break
+    return y0
+
+
+@njit(cache=True, nogil=True)
 def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     """Free runs ``j`` of form ``mode[j]`` driven by the input part ``C[:, col[j]]``.
 
@@ -121,15 +161,7 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
             a, b = seg[s], seg[s + 1]
             if b <= a:
                 continue
-            y0 = 0.0
-            for _ in range(2000):
-                hist[:] = y0
-                y1 = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
-                done = abs(y1 - y0) < 1e-12
-                y0 = y1
-                if done:
-                    break
-            hist[:] = y0
+            hist[:] = _rest(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
             for k in range(a, b):
                 if k > a and n_d:
                     for i in range(n_d - 1, 0, -1):
@@ -383,6 +415,11 @@ class IncrementNARXKind(NARXKind):
         for i, combo in enumerate(combos):
             U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
             Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+            # the simulated rows' input monomials, shared by the two input
+            # parts below (the screening windows' built once)
+            Ds = Du if Du is not None else _input_monomials(
+                U[sim_rows], sim_starts, self.n_d, *u_chain
+            )
 
             def gram(pos, U=U, Du=Du):
                 # normal equations (and right-hand sides) of the fitted rows
@@ -412,7 +449,7 @@ class IncrementNARXKind(NARXKind):
                     )[0]
             theta[first] = th1
             dlo, dhi = np.full(k, lows[0]), np.full(k, highs[0])
-            C1 = self._input_part(U[sim_rows], sim_starts, th1, q, Du)
+            C1 = self._input_part(U[sim_rows], sim_starts, th1, q, Ds)
             out1 = self._run_forms(
                 C1, q, np.arange(first.size), mode[first], dlo[first], dhi[first],
                 sim_seg,
@@ -440,7 +477,7 @@ class IncrementNARXKind(NARXKind):
                     Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], inc_alpha
                 )[0]
             theta[second] = th2
-            C2 = self._input_part(U[sim_rows], sim_starts, th2, q, Du)
+            C2 = self._input_part(U[sim_rows], sim_starts, th2, q, Ds)
             d2 = np.full(second.size, lim_lo)
             h2 = np.full(second.size, lim_hi)
             out2 = self._run_forms(

@@ -167,3 +167,30 @@ def test_factory_and_arguments():
     with pytest.raises(ValueError, match="does not apply"):
         make_kind("narx_increment", dynamic=True, refinement="iv")
     assert IncrementNARXKind(1, 2) != IncrementNARXKind(1, 2, forms="auto")
+
+
+@pytest.mark.parametrize(
+    ("mode", "b", "lims"),
+    [(LINEAR, 0.6, (-0.1, 0.1)), (LINEAR, -0.9, (-0.1, 0.1)), (INCREMENT, -0.3,
+     (-0.05, 0.1)), (INCREMENT, -1.7, (-0.5, 0.5)), (INCREMENT, -0.3, (0.01, 0.1)),
+     (INCREMENT, 0.2, (-0.05, 0.1)), (TANH, 0.5, (-0.1, 0.1))],
+)
+def test_rest_state_closed_form_equals_iteration(mode, b, lims):
+    """The closed-form rest of an affine held recursion is the iterated one
+    (and the iteration is kept where it would not converge to it)."""
+    from gmdh_sklearn._increment_neurons import _inc_step, _rest
+
+    kind = IncrementNARXKind(n_d=1, degree=1, bounds=(-0.8, 0.8))
+    terms = kind._split(1)[1]
+    for p in (-0.3, 0.02, 0.4):
+        C = np.array([[[b, p]]])
+        hist = np.zeros(1)
+        y0 = 0.0
+        for _ in range(20000):
+            hist[:] = y0
+            y1 = _inc_step(C, 0, 0, terms, hist, mode, -0.8, 0.8, *lims)
+            if abs(y1 - y0) < 1e-15:
+                break
+            y0 = y1
+        rest = _rest(C, 0, 0, terms, np.zeros(1), mode, -0.8, 0.8, *lims)
+        np.testing.assert_allclose(rest, y0, atol=1e-9)
