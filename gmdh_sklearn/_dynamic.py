@@ -137,7 +137,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         layer holds at most 100 000 candidates, as in
         :class:`~gmdh_sklearn.GMDHRegressor` (capped with a warning).
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
-"activation_feedback", "narx", "narx_linear", "narx_auto"}, default="iir"
+"activation_feedback", "narx", "narx_linear", "narx_auto", "narx_increment", \
+"narx_auto_increment"}, default="iir"
         Dynamic neuron kind. ``"iir"``: IIR filter then tanh (eqs. 13-15
         of [1]_). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
         quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
@@ -161,7 +162,13 @@ class DynamicGMDHRegressor(_BaseGMDH):
         nearly linear plant; a plant output that saturates at the edge of
         its range is reproduced by the clip). ``"narx_auto"``: per
         candidate, whichever of the two has the lower free-run error on the
-        training part.
+        training part. ``"narx_increment"``: increment (velocity) form with
+        a bounded increment, ``y(k) = clip(y(k-1) + clip(P, dlo, dhi))``,
+        the rate limits fitted per candidate, the fed-back outputs entering
+        ``P`` linearly, for rate-limited servos (see
+        :class:`~gmdh_sklearn._increment_neurons.IncrementNARXKind`).
+        ``"narx_auto_increment"``: per candidate, the increment form or a
+        level form of ``"narx_auto"`` on the same monomials.
         All are fitted by plain equation-error least squares (``refinement``
         other than ``"auto"`` / ``"none"`` and ``output_map="affine"`` raise
         a ``ValueError``) and are usually used with ``n_d=1``.

@@ -94,7 +94,11 @@ PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18",
 #: table1.md``). A fixed degree, not the per-candidate choice
 #: ``degree=(2, 3)``: on the same fault-free validation records the choice
 #: gave no lower error (Table 1 SSE_v 0.2847 / 0.2729 against 0.2848 /
-#: 0.2721 for F / X) at a longer fit (about 8 % more CPU).
+#: 0.2721 for F / X) at a longer fit (about 8 % more CPU). Not the
+#: increment-form neurons (``neuron="narx_auto_increment", alpha=1e-5``):
+#: they follow the random CV steps of the mixed records within 0.1 of the
+#: range (leave-one-record-out, ``bench_dynamic.py --mixed-only``) but on
+#: these DGen records raise Table 1 SSE_v to 0.3248 / 0.4851 at 2x the CPU.
 #: ``BenchmarkConfig(detector={"estimator__<name>": ...})`` overrides one for
 #: a run.
 DYNAMIC_DEFAULTS = {
