@@ -1707,5 +1707,6 @@ for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "
         takes=("n_d", "degree", "bounds", "refinement"),
     )
 
-# the rational NARX kind subclasses NARXKind and registers itself
-from . import _rational_neurons  # noqa: E402, F401
+# the rational and increment-form NARX kinds subclass NARXKind and register
+# themselves
+from . import _increment_neurons, _rational_neurons  # noqa: E402, F401
