@@ -233,7 +233,10 @@ def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
 @FUZZ
 @given(
     data=regression_data(max_rows=80),
-    neuron=st.sampled_from(["iir", "output_feedback", "activation_feedback", "narx"]),
+    neuron=st.sampled_from([
+        "iir", "output_feedback", "activation_feedback", "narx", "narx_rational",
+        "narx_auto_increment",
+    ]),
     n_d=st.integers(0, 3),
     p=st.integers(1, 3),
     washout=st.sampled_from(["auto", 0, 5, 1000]),
