@@ -55,7 +55,6 @@ from scipy.signal import lfilter_zi
 
 from ._docs import fill_doc, fill_text
 from ._neurons import NeuronKind, register_kind, ridge_solve
-from ._segments import bounds_to_ids, lag_matrix
 
 __doc__ = fill_text(__doc__)
 
@@ -1325,10 +1324,18 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[key]
 
-    def _output_monomials(self, y, segments, y_terms):
+    def _output_monomials(self, y, segments, y_terms, starts=None):
         """Monomials of the measured past outputs (lags clamped), + [1]."""
-        Y = lag_matrix(y, self.n_d, groups=bounds_to_ids(segments))[:, 1:]
-        return _monomial_design(np.ascontiguousarray(Y), y_terms)
+        n = y.shape[0]
+        if starts is None:
+            starts = segment_starts(n, segments)
+        # gathers with the clamped lag index: the values of lag_matrix, which
+        # rebuilt the segment bounds from labels on every call (a fit calls
+        # this once per chunk of candidates)
+        Y = np.empty((n, self.n_d))
+        for j in range(1, self.n_d + 1):
+            Y[:, j - 1] = y[lag_index(n, segments, j, starts)]
+        return _monomial_design(Y, y_terms)
 
     def _input_part(self, U, starts, coef, q, Du=None):
         """``C[k, c, g]``: the input polynomial multiplying output monomial g.
@@ -1424,7 +1431,9 @@ class NARXKind(NeuronKind):
             w[zero[lag_index(n, segments, j, starts)]] = 0.0
         rows = np.flatnonzero(w > 0)
         screen = row_stride > 1 and score_weights is not None
-        fit_rows = rows[:: int(row_stride)] if screen else rows
+        # contiguous: numba kernels compile slow generic loops for strided
+        # ('A' layout) arrays (about 3x slower designs)
+        fit_rows = np.ascontiguousarray(rows[:: int(row_stride)]) if screen else rows
         if screen:
             sim_rows, sim_seg = _warmup_windows(
                 score_weights.any(axis=1), segments, _SCREEN_WARMUP
@@ -1436,7 +1445,7 @@ class NARXKind(NeuronKind):
         # targets of the linear unit (column 0) and, through atanh, of tanh
         acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
         Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
-        Tw *= sw[:, None]
+        Tw = np.ascontiguousarray(Tw * sw[:, None])
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         # every (degree, activation) option is a sub-block of one Gram: the
         # monomials of degree <= d are a prefix of terms(q), the bias last
@@ -1450,9 +1459,15 @@ class NARXKind(NeuronKind):
         linear = np.array([acts[a] == 0 for _, a in options])
         low = np.array([b < len(blocks) - 1 for b, _ in options])
         penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
-        Dy = self._output_monomials(y, segments, y_terms)
-        fitted = Z[rows][:, combos]  # (rows, c, q)
-        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
+        Dy = self._output_monomials(y, segments, y_terms, starts)
+        # each input's range over the fitted rows, per column read (a copy
+        # per candidate of every fitted row cost more than the minima)
+        cols, pos = np.unique(combos, return_inverse=True)
+        fitted = Z[rows][:, cols]
+        pos = pos.reshape(c, q)
+        ranges = np.concatenate(
+            [fitted.min(axis=0)[pos], fitted.max(axis=0)[pos]], axis=1
+        )
         P = u_pos.size
         k = len(options)
         params = np.empty((c, k, P + 1 + 2 * q))
@@ -1469,20 +1484,17 @@ class NARXKind(NeuronKind):
         trapped = np.zeros(c, dtype=bool)
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
-            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            # the full fit builds the input monomials once, for the normal
-            # equations and the free run; the screening fit reads strided
-            # rows and short windows, built block by block
-            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+            U = np.ascontiguousarray(np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:]))
+            # the input monomials are built block by block, once for the
+            # normal equations and once for the free run: a block stays in
+            # cache, the whole design (tens of MB on long records, one per
+            # candidate) did not, and cost more than building it twice
             G = np.zeros((P + len(acts), P + len(acts)))
             for a in range(0, fit_rows.size, _NARX_BLOCK):
                 r = fit_rows[a : a + _NARX_BLOCK]
-                if Du is None:
-                    Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), None
-                else:
-                    Dr, dr = Du, r
                 Ps = _product_design(
-                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
+                    _input_monomials(U, starts, self.n_d, *u_chain, r),
+                    np.arange(r.size), Dy, r, u_pos, y_pos,
                     sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
                 )
                 G += Ps.T @ Ps
@@ -1497,7 +1509,7 @@ class NARXKind(NeuronKind):
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            C = self._input_part(U[sim_rows], sim_starts, theta, q, Du)
+            C = self._input_part(U[sim_rows], sim_starts, theta, q)
             out[i] = self._run(C, theta, linear, q, sim_seg)
             # the option of lowest free-run error on the fitted rows (the
             # selection part stays external) among those that forget a
