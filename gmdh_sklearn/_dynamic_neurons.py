@@ -46,6 +46,7 @@ place in the simulation.
 """
 
 import math
+import threading
 from itertools import combinations_with_replacement, pairwise
 
 import numpy as np
@@ -1064,20 +1065,23 @@ def _monomial_design(R, terms):
 
 
 @njit(cache=True, nogil=True)
-def _input_monomials(U, starts, n_d, parent, factor, rows=None):
+def _input_monomials(U, starts, n_d, parent, factor, rows=None, out=None):
     """Monomials of the lagged inputs ``u_i(k - j)`` (input-major), + [1].
 
     ``U`` is (n, q); lags are clamped at each row's segment start
     (``starts``); regressor ``i * (n_d + 1) + j`` is ``u_i(k - j)``.
     Monomial ``t`` is monomial ``parent[t]`` (the last column, 1, for
     degree one) times regressor ``factor[t]``: one product per entry.
-    Computed on ``rows`` (default: all), one output row each.
+    Computed on ``rows`` (default: all), one output row each, into ``out``
+    when given (its first rows; a work buffer reused over the blocks of a
+    fit: a fresh block of a few MB per call was page-faulted in anew each
+    time, about a third of the kernel's cost).
     """
     n, q = U.shape
     n_out = n if rows is None else rows.shape[0]
     n_terms = parent.shape[0]
     r = np.empty(q * (n_d + 1))
-    D = np.empty((n_out, n_terms + 1))
+    D = np.empty((n_out, n_terms + 1)) if out is None else out[:n_out]
     for i in range(n_out):
         k = i if rows is None else rows[i]
         for m in range(q):
@@ -1090,16 +1094,20 @@ def _input_monomials(U, starts, n_d, parent, factor, rows=None):
 
 
 @njit(cache=True, nogil=True)
-def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets):
+def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets, out=None):
     """``[sw_i Du[du_rows_i, u_pos[t]] Dy[dy_rows_i, y_pos[t]] | targets]``.
 
     The weighted design with the (already weighted) targets appended, so
     that one symmetric rank-k update gives the normal equations and their
-    right-hand sides.
+    right-hand sides. Written into the first rows of ``out`` when given (a
+    reused work buffer, as in :func:`_input_monomials`).
     """
     n_terms = u_pos.shape[0]
     n_t = targets.shape[1]
-    Phi = np.empty((du_rows.shape[0], n_terms + n_t))
+    if out is None:
+        Phi = np.empty((du_rows.shape[0], n_terms + n_t))
+    else:
+        Phi = out[: du_rows.shape[0]]
     for i in range(du_rows.shape[0]):
         a, b = du_rows[i], dy_rows[i]
         for t in range(n_terms):
@@ -1107,6 +1115,27 @@ def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets):
         for t in range(n_t):
             Phi[i, n_terms + t] = targets[i, t]
     return Phi
+
+
+_WORKSPACE = threading.local()
+
+
+def _workspace(name, shape):
+    """A work array of ``shape`` kept per thread between calls.
+
+    The NARX fit builds its designs block by block in a few MB of work
+    space. Allocated per call, that space was mapped and page-faulted in
+    anew every time (the allocator returns blocks of this size to the
+    system), which cost about as much as filling it. The caller uses it
+    before its next call from the same thread.
+    """
+    cache = getattr(_WORKSPACE, "arrays", None)
+    if cache is None:
+        cache = _WORKSPACE.arrays = {}
+    buf = cache.get(name)
+    if buf is None or buf.shape != shape:
+        buf = cache[name] = np.empty(shape)
+    return buf
 
 
 def _warmup_windows(scored, segments, warmup):
@@ -1337,11 +1366,14 @@ class NARXKind(NeuronKind):
             Y[:, j - 1] = y[lag_index(n, segments, j, starts)]
         return _monomial_design(Y, y_terms)
 
-    def _input_part(self, U, starts, coef, q, Du=None):
+    def _input_part(self, U, starts, coef, q, Du=None, work=None, out=None):
         """``C[k, c, g]``: the input polynomial multiplying output monomial g.
 
         One GEMM of the input monomials (``Du``, or built block by block, in
-        cache) over the record for every parameter row of ``coef``.
+        cache, in the buffer ``work`` of at least ``min(n, _NARX_BLOCK)``
+        rows when given) over the record for every parameter row of ``coef``;
+        into the flat buffer ``out`` (at least ``n * k * (n_y + 1)``
+        elements) when given.
         """
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         k = coef.shape[0]
@@ -1353,10 +1385,18 @@ class NARXKind(NeuronKind):
         W = W.reshape(n_u, -1)
         if Du is not None:
             return (Du @ W).reshape(n, k, -1)
-        C = np.empty((n, W.shape[1]))
+        C = (
+            np.empty((n, W.shape[1])) if out is None
+            else out[: n * W.shape[1]].reshape(n, W.shape[1])
+        )
+        if work is None:
+            work = np.empty((min(n, _NARX_BLOCK), n_u))
         for a in range(0, n, _NARX_BLOCK):
-            r = np.arange(a, min(n, a + _NARX_BLOCK))
-            C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
+            b = min(n, a + _NARX_BLOCK)
+            D = _input_monomials(
+                U, starts, self.n_d, *u_chain, np.arange(a, b), work
+            )
+            np.matmul(D, W, out=C[a:b])
         return C.reshape(n, k, -1)
 
     def _run(self, C, coef, linear, q, segments):
@@ -1482,9 +1522,15 @@ class NARXKind(NeuronKind):
         y_on, w_on = y[sim_rows][on], w[sim_rows][on]
         pick = np.zeros(c, dtype=np.intp)
         trapped = np.zeros(c, dtype=bool)
+        # work buffers of one block, reused by every block and candidate
+        work_u = _workspace("u", (_NARX_BLOCK, u_chain[0].size + 1))
+        work_p = _workspace("p", (_NARX_BLOCK, P + len(acts)))
+        work_z = _workspace("z", (n, q))
+        work_c = _workspace("c", (sim_rows.size * k * (y_terms.shape[0] + 1),))
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
-            U = np.ascontiguousarray(np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:]))
+            U = np.take(Z, combo, axis=1, out=work_z)
+            np.clip(U, ranges[i, :q], ranges[i, q:], out=U)
             # the input monomials are built block by block, once for the
             # normal equations and once for the free run: a block stays in
             # cache, the whole design (tens of MB on long records, one per
@@ -1493,9 +1539,9 @@ class NARXKind(NeuronKind):
             for a in range(0, fit_rows.size, _NARX_BLOCK):
                 r = fit_rows[a : a + _NARX_BLOCK]
                 Ps = _product_design(
-                    _input_monomials(U, starts, self.n_d, *u_chain, r),
+                    _input_monomials(U, starts, self.n_d, *u_chain, r, work_u),
                     np.arange(r.size), Dy, r, u_pos, y_pos,
-                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
+                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK], work_p,
                 )
                 G += Ps.T @ Ps
             theta = np.zeros((k, P))
@@ -1509,7 +1555,10 @@ class NARXKind(NeuronKind):
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            C = self._input_part(U[sim_rows], sim_starts, theta, q)
+            C = self._input_part(
+                U if sim_rows.size == n else U[sim_rows], sim_starts, theta, q,
+                work=work_u, out=work_c,
+            )
             out[i] = self._run(C, theta, linear, q, sim_seg)
             # the option of lowest free-run error on the fitted rows (the
             # selection part stays external) among those that forget a

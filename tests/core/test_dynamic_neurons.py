@@ -11,8 +11,10 @@ from gmdh_sklearn._dynamic_neurons import (
     NARXKind,
     OutputFeedbackKind,
     _feedback_loop,
+    _input_monomials,
     _narx_forgets,
     _narx_loop,
+    _product_design,
     _warmup_windows,
     lag_index,
     refine_output_error,
@@ -469,6 +471,56 @@ def test_narx_screening_keeps_n_jobs_independence():
     b = DynamicGMDHRegressor(**kw, n_jobs=2).fit(X, y)
     np.testing.assert_array_equal(a.predict(X), b.predict(X))
     assert a.score(X, y) > 0.8
+
+
+def test_narx_kernels_write_work_buffers_as_fresh_arrays(Z):
+    """The design kernels give into a dirty, larger work buffer exactly what
+    they return in a fresh array (the fit reuses one buffer per block)."""
+    kind = NARXKind(n_d=1, degree=3, activation="auto")
+    (parent, factor), y_terms, u_pos, y_pos = kind._split(2)
+    starts = segment_starts(N, np.array([0, 1000, N]))
+    rows = np.arange(5, N, 7)
+    fresh = _input_monomials(Z[:, :2].copy(), starts, 1, parent, factor, rows)
+    buf = np.full((rows.size + 9, parent.size + 1), np.nan)
+    into = _input_monomials(Z[:, :2].copy(), starts, 1, parent, factor, rows, buf)
+    np.testing.assert_array_equal(into, fresh)
+    assert np.shares_memory(into, buf)
+    Dy = kind._output_monomials(Z[:, 2], np.array([0, 1000, N]), y_terms)
+    sw, T = np.linspace(0.5, 1.0, rows.size), np.ones((rows.size, 2))
+    local = np.arange(rows.size)
+    design = _product_design(fresh, local, Dy, rows, u_pos, y_pos, sw, T)
+    pbuf = np.full((rows.size + 3, design.shape[1]), np.nan)
+    np.testing.assert_array_equal(
+        _product_design(fresh, local, Dy, rows, u_pos, y_pos, sw, T, pbuf), design
+    )
+
+
+def test_narx_fit_is_the_same_in_concurrent_threads(Z):
+    """The per-thread work space: fits running at once in threads (the
+    engine's n_jobs backend) equal the same fits run one after another."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    y = _narx_plant(0.5 * Z, "tanh")
+    kind = NARXKind(n_d=1, degree=3, activation="auto")
+    seg = np.array([0, 1700, N])
+    w = np.ones(N)
+    w[2400:] = 0.0
+    sel = (~(w > 0)).astype(float)[:, None]
+    jobs = [
+        (np.array([[0, 1]]), 1), (np.array([[0, 2], [1, 2]]), 4),
+        (np.array([[0, 1, 2]]), 1), (np.array([[1, 2]]), 4),
+    ] * 2
+
+    def run(job):
+        combos, stride = job
+        return kind.fit_score(0.5 * Z, y, combos, w, sel, seg, 1e-8, row_stride=stride)
+
+    serial = [run(j) for j in jobs]
+    with ThreadPoolExecutor(4) as pool:
+        threaded = list(pool.map(run, jobs))
+    for (p0, s0), (p1, s1) in zip(serial, threaded, strict=True):
+        np.testing.assert_array_equal(p0, p1)
+        np.testing.assert_array_equal(s0, s1)
 
 
 def test_narx_degree_selection_margin_and_trap_fallback(Z, monkeypatch):
