@@ -1094,6 +1094,24 @@ def _input_monomials(U, starts, n_d, parent, factor, rows=None, out=None):
 
 
 @njit(cache=True, nogil=True)
+def _clipped_columns(Z, cols, lo, hi, out):
+    """``out[:, j] = clip(Z[:, cols[j]], lo[j], hi[j])`` (NaN stays NaN).
+
+    One pass over the rows, where ``np.take`` and ``np.clip`` with
+    per-column bounds took two slow ones (a tenth of a screening fit).
+    """
+    for k in range(Z.shape[0]):
+        for j in range(cols.shape[0]):
+            v = Z[k, cols[j]]
+            if v < lo[j]:
+                v = lo[j]
+            elif v > hi[j]:
+                v = hi[j]
+            out[k, j] = v
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets, out=None):
     """``[sw_i Du[du_rows_i, u_pos[t]] Dy[dy_rows_i, y_pos[t]] | targets]``.
 
@@ -1353,17 +1371,19 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[key]
 
-    def _output_monomials(self, y, segments, y_terms, starts=None):
-        """Monomials of the measured past outputs (lags clamped), + [1]."""
+    def _output_monomials(self, y, segments, y_terms, starts=None, rows=None):
+        """Monomials of the measured past outputs (lags clamped), + [1], on
+        ``rows`` (default: all)."""
         n = y.shape[0]
         if starts is None:
             starts = segment_starts(n, segments)
         # gathers with the clamped lag index: the values of lag_matrix, which
         # rebuilt the segment bounds from labels on every call (a fit calls
         # this once per chunk of candidates)
-        Y = np.empty((n, self.n_d))
+        rows = np.arange(n) if rows is None else rows
+        Y = np.empty((rows.size, self.n_d))
         for j in range(1, self.n_d + 1):
-            Y[:, j - 1] = y[lag_index(n, segments, j, starts)]
+            Y[:, j - 1] = y[np.maximum(rows - j, starts[rows])]
         return _monomial_design(Y, y_terms)
 
     def _input_part(self, U, starts, coef, q, Du=None, work=None, out=None):
@@ -1499,7 +1519,8 @@ class NARXKind(NeuronKind):
         linear = np.array([acts[a] == 0 for _, a in options])
         low = np.array([b < len(blocks) - 1 for b, _ in options])
         penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
-        Dy = self._output_monomials(y, segments, y_terms, starts)
+        # on the fitted rows only (a screening fit reads one in row_stride)
+        Dy = self._output_monomials(y, segments, y_terms, starts, fit_rows)
         # each input's range over the fitted rows, per column read (a copy
         # per candidate of every fitted row cost more than the minima)
         cols, pos = np.unique(combos, return_inverse=True)
@@ -1529,8 +1550,7 @@ class NARXKind(NeuronKind):
         work_c = _workspace("c", (sim_rows.size * k * (y_terms.shape[0] + 1),))
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
-            U = np.take(Z, combo, axis=1, out=work_z)
-            np.clip(U, ranges[i, :q], ranges[i, q:], out=U)
+            U = _clipped_columns(Z, combo, ranges[i, :q], ranges[i, q:], work_z)
             # the input monomials are built block by block, once for the
             # normal equations and once for the free run: a block stays in
             # cache, the whole design (tens of MB on long records, one per
@@ -1540,7 +1560,7 @@ class NARXKind(NeuronKind):
                 r = fit_rows[a : a + _NARX_BLOCK]
                 Ps = _product_design(
                     _input_monomials(U, starts, self.n_d, *u_chain, r, work_u),
-                    np.arange(r.size), Dy, r, u_pos, y_pos,
+                    np.arange(r.size), Dy, np.arange(a, a + r.size), u_pos, y_pos,
                     sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK], work_p,
                 )
                 G += Ps.T @ Ps
