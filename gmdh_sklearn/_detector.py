@@ -60,6 +60,17 @@ def _fit_fold(generator, X, names, segment_of, train, test):
     return gen, resid
 
 
+def _with_model_n_jobs(generator, n_jobs):
+    """The generator with ``n_jobs`` set on its estimator, when the estimator
+    takes ``n_jobs`` and leaves it at ``None`` (an explicit choice wins)."""
+    if n_jobs is None:
+        return generator
+    params = generator.get_params(deep=True)
+    if "estimator__n_jobs" not in params or params["estimator__n_jobs"] is not None:
+        return generator
+    return clone(generator).set_params(estimator__n_jobs=n_jobs)
+
+
 @fill_doc
 class FaultDetector(
     _ResidualColumnsMixin, OutlierMixin, TransformerMixin, BaseEstimator
@@ -102,7 +113,8 @@ class FaultDetector(
        window of ``block_length`` samples (``"block_max"``; valid with
        autocorrelated residuals), and one residual's tail never sets
        another's band. Multiplied by ``threshold_scale``.
-    6. **Refit** the generator on all fault-free data.
+    6. **Refit** the generator on all fault-free data, after the folds (see
+       ``n_jobs``).
 
     Parameters
     ----------
@@ -170,7 +182,10 @@ class FaultDetector(
         Scale of each residual: 1.4826 * median absolute deviation, standard
         deviation, or none (raw residuals).
     n_jobs : int, default=None
-        Folds (and the final refit) fitted in parallel with joblib.
+        Folds fitted in parallel with joblib; the final refit follows them,
+        its models fitted one after another, each with ``n_jobs`` as its own
+        ``n_jobs`` when the estimator takes that parameter and leaves it at
+        ``None``.
 
     Attributes
     ----------
@@ -437,18 +452,25 @@ class FaultDetector(
         def segment_of(rows):
             return segment_ids(rows, None if groups is None else groups[rows])
 
-        tasks = [*folds, (kept, None)]
         results = Parallel(n_jobs=self.n_jobs)(
             delayed(_fit_fold)(generator, X, names, segment_of, tr, te)
-            for tr, te in tasks
+            for tr, te in folds
         )
-        final = results[-1][0]
+        # The refit alone, after the folds, each model with the workers as
+        # its own n_jobs: beside a fold (one more task of the same pool) each
+        # of its models ran serially on a shared machine, and the fit times
+        # it reports (generator_.fit_times_) were those of no call a user
+        # makes. No fitted model depends on n_jobs.
+        final = _fit_fold(
+            _with_model_n_jobs(generator, self.n_jobs), X, names, segment_of,
+            kept, None,
+        )[0]
 
         # held-out residuals of every fold, one segment per restart
         parts, segs, rows, pos_all, wash_all, fold_all = [], [], [], [], [], []
         seg_offset = 0
         for i, ((_, test), (gen, resid)) in enumerate(
-            zip(folds, results[:-1], strict=True)
+            zip(folds, results, strict=True)
         ):
             fold_all.append(np.full(test.shape[0], i))
             seg = segment_of(test)

@@ -139,8 +139,10 @@ def _given_fits_note(t1):
     return (
         f" Dynamic GMDH ({', '.join(given)}): the detector's final-refit "
         "networks (the same estimator on the same identification records, "
-        "fitted once); their fit_s is that fit's, serial in one joblib worker "
-        "beside a cross-validation fold."
+        "fitted once); their fit_s is that fit's: after the cross-validation "
+        "folds, one network at a time with the run's n_jobs as its own "
+        "(FaultDetector's refit), as the MLP and the static GMDH are fitted "
+        "alone."
     )
 
 

@@ -304,6 +304,34 @@ def test_n_jobs_gives_identical_results(train, fitted):
     assert_allclose(det.oof_residuals_, fitted.oof_residuals_)
 
 
+class WithNJobs(FirstOrderOE):
+    """FirstOrderOE with an ``n_jobs`` parameter that records what it got."""
+
+    def __init__(self, washout=40, n_jobs=None):
+        super().__init__(washout=washout)
+        self.n_jobs = n_jobs
+
+    def fit(self, X, y, groups=None):
+        self.fitted_n_jobs_ = self.n_jobs
+        return super().fit(X, y, groups=groups)
+
+
+@pytest.mark.parametrize(
+    ("det_jobs", "model_jobs", "refit_jobs"),
+    [(2, None, 2), (None, None, None), (2, 1, 1)],
+)
+def test_refit_models_take_n_jobs(train, fitted, det_jobs, model_jobs, refit_jobs):
+    # the final refit runs after the folds, each model with the detector's
+    # n_jobs unless the estimator chose its own; the models do not change
+    det = FaultDetector(WithNJobs(n_jobs=model_jobs), OUTPUTS, n_jobs=det_jobs)
+    det.fit(train)
+    assert [m.fitted_n_jobs_ for m in det.estimators_.values()] == [refit_jobs] * 2
+    assert det.estimator.n_jobs == model_jobs  # the given estimator is untouched
+    assert_array_equal(det.thresholds_, fitted.thresholds_)
+    for name, model in det.estimators_.items():
+        assert model.a_ == fitted.estimators_[name].a_
+
+
 def test_inputs_not_modified_and_pickle(fitted):
     X = plant(300, seed=9)
     before = X.copy()
