@@ -1136,6 +1136,9 @@ def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets, out=Non
 
 
 _WORKSPACE = threading.local()
+#: Largest work array (elements) a thread keeps between calls (16 MB): the
+#: memory held after a fit stays bounded on very long records.
+_WORKSPACE_MAX = 1 << 21
 
 
 def _workspace(name, shape):
@@ -1145,8 +1148,11 @@ def _workspace(name, shape):
     space. Allocated per call, that space was mapped and page-faulted in
     anew every time (the allocator returns blocks of this size to the
     system), which cost about as much as filling it. The caller uses it
-    before its next call from the same thread.
+    before its next call from the same thread. Arrays larger than
+    :data:`_WORKSPACE_MAX` are allocated per call and not kept.
     """
+    if math.prod(shape) > _WORKSPACE_MAX:
+        return np.empty(shape)
     cache = getattr(_WORKSPACE, "arrays", None)
     if cache is None:
         cache = _WORKSPACE.arrays = {}

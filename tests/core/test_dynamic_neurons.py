@@ -16,6 +16,7 @@ from gmdh_sklearn._dynamic_neurons import (
     _narx_loop,
     _product_design,
     _warmup_windows,
+    _workspace,
     lag_index,
     refine_output_error,
     segment_starts,
@@ -493,6 +494,14 @@ def test_narx_kernels_write_work_buffers_as_fresh_arrays(Z):
     np.testing.assert_array_equal(
         _product_design(fresh, local, Dy, rows, u_pos, y_pos, sw, T, pbuf), design
     )
+
+
+def test_workspace_is_kept_per_shape_and_bounded():
+    small = _workspace("test", (10, 3))
+    assert _workspace("test", (10, 3)) is small  # reused between calls
+    assert _workspace("test", (11, 3)) is not small  # a new shape: a new array
+    big = (1 << 21) + 1
+    assert _workspace("test_big", (big,)) is not _workspace("test_big", (big,))
 
 
 def test_narx_fit_is_the_same_in_concurrent_threads(Z):
