@@ -498,7 +498,8 @@ def benchmark_detector(config=None, **overrides):
         estimator,
         outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
         cv=min(5, max(2, config.n_id_records)),
-        # folds in parallel (the estimator itself stays serial)
+        # folds in parallel (their estimators serial), then the final refit
+        # with n_jobs as its estimators' own (FaultDetector's n_jobs)
         n_jobs=config.n_jobs,
     )
     return detector.set_params(**params)
