@@ -460,11 +460,15 @@ class FaultDetector(
         # its own n_jobs: beside a fold (one more task of the same pool) each
         # of its models ran serially on a shared machine, and the fit times
         # it reports (generator_.fit_times_) were those of no call a user
-        # makes. No fitted model depends on n_jobs.
-        final = _fit_fold(
-            _with_model_n_jobs(generator, self.n_jobs), X, names, segment_of,
-            kept, None,
-        )[0]
+        # makes. No fitted model depends on n_jobs. One task of the same
+        # pool, so that it runs in a worker that has fitted a fold (compiled
+        # kernels already loaded, as in a user's session after a first fit).
+        final = Parallel(n_jobs=self.n_jobs)(
+            [delayed(_fit_fold)(
+                _with_model_n_jobs(generator, self.n_jobs), X, names, segment_of,
+                kept, None,
+            )]
+        )[0][0]
 
         # held-out residuals of every fold, one segment per restart
         parts, segs, rows, pos_all, wash_all, fold_all = [], [], [], [], [], []
