@@ -46,6 +46,7 @@ place in the simulation.
 """
 
 import math
+import threading
 from itertools import combinations_with_replacement, pairwise
 
 import numpy as np
@@ -55,7 +56,6 @@ from scipy.signal import lfilter_zi
 
 from ._docs import fill_doc, fill_text
 from ._neurons import NeuronKind, register_kind, ridge_solve
-from ._segments import bounds_to_ids, lag_matrix
 
 __doc__ = fill_text(__doc__)
 
@@ -1065,20 +1065,23 @@ def _monomial_design(R, terms):
 
 
 @njit(cache=True, nogil=True)
-def _input_monomials(U, starts, n_d, parent, factor, rows=None):
+def _input_monomials(U, starts, n_d, parent, factor, rows=None, out=None):
     """Monomials of the lagged inputs ``u_i(k - j)`` (input-major), + [1].
 
     ``U`` is (n, q); lags are clamped at each row's segment start
     (``starts``); regressor ``i * (n_d + 1) + j`` is ``u_i(k - j)``.
     Monomial ``t`` is monomial ``parent[t]`` (the last column, 1, for
     degree one) times regressor ``factor[t]``: one product per entry.
-    Computed on ``rows`` (default: all), one output row each.
+    Computed on ``rows`` (default: all), one output row each, into ``out``
+    when given (its first rows; a work buffer reused over the blocks of a
+    fit: a fresh block of a few MB per call was page-faulted in anew each
+    time, about a third of the kernel's cost).
     """
     n, q = U.shape
     n_out = n if rows is None else rows.shape[0]
     n_terms = parent.shape[0]
     r = np.empty(q * (n_d + 1))
-    D = np.empty((n_out, n_terms + 1))
+    D = np.empty((n_out, n_terms + 1)) if out is None else out[:n_out]
     for i in range(n_out):
         k = i if rows is None else rows[i]
         for m in range(q):
@@ -1091,16 +1094,38 @@ def _input_monomials(U, starts, n_d, parent, factor, rows=None):
 
 
 @njit(cache=True, nogil=True)
-def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets):
+def _clipped_columns(Z, cols, lo, hi, out):
+    """``out[:, j] = clip(Z[:, cols[j]], lo[j], hi[j])`` (NaN stays NaN).
+
+    One pass over the rows, where ``np.take`` and ``np.clip`` with
+    per-column bounds took two slow ones (a tenth of a screening fit).
+    """
+    for k in range(Z.shape[0]):
+        for j in range(cols.shape[0]):
+            v = Z[k, cols[j]]
+            if v < lo[j]:
+                v = lo[j]
+            elif v > hi[j]:
+                v = hi[j]
+            out[k, j] = v
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets, out=None):
     """``[sw_i Du[du_rows_i, u_pos[t]] Dy[dy_rows_i, y_pos[t]] | targets]``.
 
     The weighted design with the (already weighted) targets appended, so
     that one symmetric rank-k update gives the normal equations and their
-    right-hand sides.
+    right-hand sides. Written into the first rows of ``out`` when given (a
+    reused work buffer, as in :func:`_input_monomials`).
     """
     n_terms = u_pos.shape[0]
     n_t = targets.shape[1]
-    Phi = np.empty((du_rows.shape[0], n_terms + n_t))
+    if out is None:
+        Phi = np.empty((du_rows.shape[0], n_terms + n_t))
+    else:
+        Phi = out[: du_rows.shape[0]]
     for i in range(du_rows.shape[0]):
         a, b = du_rows[i], dy_rows[i]
         for t in range(n_terms):
@@ -1108,6 +1133,33 @@ def _product_design(Du, du_rows, Dy, dy_rows, u_pos, y_pos, sw, targets):
         for t in range(n_t):
             Phi[i, n_terms + t] = targets[i, t]
     return Phi
+
+
+_WORKSPACE = threading.local()
+#: Largest work array (elements) a thread keeps between calls (16 MB): the
+#: memory held after a fit stays bounded on very long records.
+_WORKSPACE_MAX = 1 << 21
+
+
+def _workspace(name, shape):
+    """A work array of ``shape`` kept per thread between calls.
+
+    The NARX fit builds its designs block by block in a few MB of work
+    space. Allocated per call, that space was mapped and page-faulted in
+    anew every time (the allocator returns blocks of this size to the
+    system), which cost about as much as filling it. The caller uses it
+    before its next call from the same thread. Arrays larger than
+    :data:`_WORKSPACE_MAX` are allocated per call and not kept.
+    """
+    if math.prod(shape) > _WORKSPACE_MAX:
+        return np.empty(shape)
+    cache = getattr(_WORKSPACE, "arrays", None)
+    if cache is None:
+        cache = _WORKSPACE.arrays = {}
+    buf = cache.get(name)
+    if buf is None or buf.shape != shape:
+        buf = cache[name] = np.empty(shape)
+    return buf
 
 
 def _warmup_windows(scored, segments, warmup):
@@ -1325,16 +1377,29 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[key]
 
-    def _output_monomials(self, y, segments, y_terms):
-        """Monomials of the measured past outputs (lags clamped), + [1]."""
-        Y = lag_matrix(y, self.n_d, groups=bounds_to_ids(segments))[:, 1:]
-        return _monomial_design(np.ascontiguousarray(Y), y_terms)
+    def _output_monomials(self, y, segments, y_terms, starts=None, rows=None):
+        """Monomials of the measured past outputs (lags clamped), + [1], on
+        ``rows`` (default: all)."""
+        n = y.shape[0]
+        if starts is None:
+            starts = segment_starts(n, segments)
+        # gathers with the clamped lag index: the values of lag_matrix, which
+        # rebuilt the segment bounds from labels on every call (a fit calls
+        # this once per chunk of candidates)
+        rows = np.arange(n) if rows is None else rows
+        Y = np.empty((rows.size, self.n_d))
+        for j in range(1, self.n_d + 1):
+            Y[:, j - 1] = y[np.maximum(rows - j, starts[rows])]
+        return _monomial_design(Y, y_terms)
 
-    def _input_part(self, U, starts, coef, q, Du=None):
+    def _input_part(self, U, starts, coef, q, Du=None, work=None, out=None):
         """``C[k, c, g]``: the input polynomial multiplying output monomial g.
 
         One GEMM of the input monomials (``Du``, or built block by block, in
-        cache) over the record for every parameter row of ``coef``.
+        cache, in the buffer ``work`` of at least ``min(n, _NARX_BLOCK)``
+        rows when given) over the record for every parameter row of ``coef``;
+        into the flat buffer ``out`` (at least ``n * k * (n_y + 1)``
+        elements) when given.
         """
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         k = coef.shape[0]
@@ -1346,10 +1411,18 @@ class NARXKind(NeuronKind):
         W = W.reshape(n_u, -1)
         if Du is not None:
             return (Du @ W).reshape(n, k, -1)
-        C = np.empty((n, W.shape[1]))
+        C = (
+            np.empty((n, W.shape[1])) if out is None
+            else out[: n * W.shape[1]].reshape(n, W.shape[1])
+        )
+        if work is None:
+            work = np.empty((min(n, _NARX_BLOCK), n_u))
         for a in range(0, n, _NARX_BLOCK):
-            r = np.arange(a, min(n, a + _NARX_BLOCK))
-            C[r] = _input_monomials(U, starts, self.n_d, *u_chain, r) @ W
+            b = min(n, a + _NARX_BLOCK)
+            D = _input_monomials(
+                U, starts, self.n_d, *u_chain, np.arange(a, b), work
+            )
+            np.matmul(D, W, out=C[a:b])
         return C.reshape(n, k, -1)
 
     def _run(self, C, coef, linear, q, segments):
@@ -1424,7 +1497,9 @@ class NARXKind(NeuronKind):
             w[zero[lag_index(n, segments, j, starts)]] = 0.0
         rows = np.flatnonzero(w > 0)
         screen = row_stride > 1 and score_weights is not None
-        fit_rows = rows[:: int(row_stride)] if screen else rows
+        # contiguous: numba kernels compile slow generic loops for strided
+        # ('A' layout) arrays (about 3x slower designs)
+        fit_rows = np.ascontiguousarray(rows[:: int(row_stride)]) if screen else rows
         if screen:
             sim_rows, sim_seg = _warmup_windows(
                 score_weights.any(axis=1), segments, _SCREEN_WARMUP
@@ -1436,7 +1511,7 @@ class NARXKind(NeuronKind):
         # targets of the linear unit (column 0) and, through atanh, of tanh
         acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
         Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
-        Tw *= sw[:, None]
+        Tw = np.ascontiguousarray(Tw * sw[:, None])
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         # every (degree, activation) option is a sub-block of one Gram: the
         # monomials of degree <= d are a prefix of terms(q), the bias last
@@ -1450,9 +1525,16 @@ class NARXKind(NeuronKind):
         linear = np.array([acts[a] == 0 for _, a in options])
         low = np.array([b < len(blocks) - 1 for b, _ in options])
         penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
-        Dy = self._output_monomials(y, segments, y_terms)
-        fitted = Z[rows][:, combos]  # (rows, c, q)
-        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
+        # on the fitted rows only (a screening fit reads one in row_stride)
+        Dy = self._output_monomials(y, segments, y_terms, starts, fit_rows)
+        # each input's range over the fitted rows, per column read (a copy
+        # per candidate of every fitted row cost more than the minima)
+        cols, pos = np.unique(combos, return_inverse=True)
+        fitted = Z[rows][:, cols]
+        pos = pos.reshape(c, q)
+        ranges = np.concatenate(
+            [fitted.min(axis=0)[pos], fitted.max(axis=0)[pos]], axis=1
+        )
         P = u_pos.size
         k = len(options)
         params = np.empty((c, k, P + 1 + 2 * q))
@@ -1467,23 +1549,25 @@ class NARXKind(NeuronKind):
         y_on, w_on = y[sim_rows][on], w[sim_rows][on]
         pick = np.zeros(c, dtype=np.intp)
         trapped = np.zeros(c, dtype=bool)
+        # work buffers of one block, reused by every block and candidate
+        work_u = _workspace("u", (_NARX_BLOCK, u_chain[0].size + 1))
+        work_p = _workspace("p", (_NARX_BLOCK, P + len(acts)))
+        work_z = _workspace("z", (n, q))
+        work_c = _workspace("c", (sim_rows.size * k * (y_terms.shape[0] + 1),))
         for i, combo in enumerate(combos):
             # fitted on the clipped inputs it will be simulated with
-            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            # the full fit builds the input monomials once, for the normal
-            # equations and the free run; the screening fit reads strided
-            # rows and short windows, built block by block
-            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
+            U = _clipped_columns(Z, combo, ranges[i, :q], ranges[i, q:], work_z)
+            # the input monomials are built block by block, once for the
+            # normal equations and once for the free run: a block stays in
+            # cache, the whole design (tens of MB on long records, one per
+            # candidate) did not, and cost more than building it twice
             G = np.zeros((P + len(acts), P + len(acts)))
             for a in range(0, fit_rows.size, _NARX_BLOCK):
                 r = fit_rows[a : a + _NARX_BLOCK]
-                if Du is None:
-                    Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), None
-                else:
-                    Dr, dr = Du, r
                 Ps = _product_design(
-                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
-                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
+                    _input_monomials(U, starts, self.n_d, *u_chain, r, work_u),
+                    np.arange(r.size), Dy, np.arange(a, a + r.size), u_pos, y_pos,
+                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK], work_p,
                 )
                 G += Ps.T @ Ps
             theta = np.zeros((k, P))
@@ -1497,7 +1581,10 @@ class NARXKind(NeuronKind):
             params[i] = np.column_stack(
                 [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
             )
-            C = self._input_part(U[sim_rows], sim_starts, theta, q, Du)
+            C = self._input_part(
+                U if sim_rows.size == n else U[sim_rows], sim_starts, theta, q,
+                work=work_u, out=work_c,
+            )
             out[i] = self._run(C, theta, linear, q, sim_seg)
             # the option of lowest free-run error on the fitted rows (the
             # selection part stays external) among those that forget a
