@@ -48,6 +48,7 @@ place in the simulation.
 import math
 import threading
 from itertools import combinations_with_replacement, pairwise
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
@@ -1188,6 +1189,27 @@ def _warmup_windows(scored, segments, warmup):
     return rows, np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
 
 
+def _degree_penalty(block, n_blocks):
+    """Factor on the choice error of options of block (degree) ``block``: a
+    lower degree than the last block wins only by ``_DEGREE_MARGIN``."""
+    low = np.asarray(block) < n_blocks - 1
+    return np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
+
+
+def _pick_option(err, penalty, probe):
+    """``(option, trapped)``: the option of lowest ``err * penalty`` for
+    which ``probe(option)`` (it forgets a start at the bounds), probed
+    lazily, best first; the best one, trapped, when none does."""
+    err = np.where(np.isfinite(err), err * penalty, np.inf)
+    order = np.argsort(err, kind="stable")
+    for j in order:
+        if not np.isfinite(err[j]):
+            break
+        if probe(j):
+            return j, False
+    return order[0], True
+
+
 class NARXKind(NeuronKind):
     """Polynomial NARX neuron: a polynomial of lagged inputs *and* own outputs.
 
@@ -1484,61 +1506,103 @@ class NARXKind(NeuronKind):
     def _fit_simulate(
         self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
     ):
-        """Parameters, their scores (or None) and the free run (or None)."""
-        Z = np.asarray(Z, dtype=float)
-        y = np.asarray(y, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
-        n = Z.shape[0]
-        c, q = combos.shape
-        starts = segment_starts(n, segments)
+        """Parameters, their scores (or None) and the free run (or None).
+
+        The template of every NARX kind's fit: per candidate, one Gram of the
+        weighted design with the kind's targets appended
+        (:meth:`_candidate_gram`), the options solved and simulated from it
+        (:meth:`_solve_options`, the hook of the subclasses), one option
+        picked (:func:`_pick_option`) and the picked runs scored
+        (:meth:`_score`).
+        """
+        f = self._prepare_rows(Z, y, combos, weight, score_weights, segments,
+                               row_stride)
+        f.Tw = np.ascontiguousarray(self._targets(f))
+        self._options(f)
+        c, q, k = f.c, f.q, f.k
+        params = np.empty((c, k, f.width + 2 * q))
+        out = np.empty((c, k, f.sim_rows.size))
+        pick = np.zeros(c, dtype=np.intp)
+        trapped = np.zeros(c, dtype=bool)
+        # work buffer of the clipped inputs, reused by every candidate
+        work_z = _workspace("z", (f.n, q))
+        for i, combo in enumerate(f.combos):
+            # fitted on the clipped inputs it will be simulated with
+            U = _clipped_columns(f.Z, combo, f.ranges[i, :q], f.ranges[i, q:], work_z)
+            G = self._candidate_gram(f, U)
+            coef, out[i], probe = self._solve_options(f, G, U, alpha)
+            params[i] = np.column_stack([coef, np.tile(f.ranges[i], (k, 1))])
+            # the option of lowest free-run error on the fitted rows (the
+            # selection part stays external) among those that forget a
+            # start at the bounds, a lower degree only where it is lower by
+            # _DEGREE_MARGIN (near-ties went to the lower degree and lost on
+            # the selection part)
+            pick[i], trapped[i] = _pick_option(
+                self._fit_error(f, out[i]), f.penalty, probe
+            )
+        sel = np.arange(c)
+        params, out = params[sel, pick], out[sel, pick].T
+        scores = self._score(f, out, trapped, score_weights)
+        return params, scores, None if f.screen else out
+
+    def _prepare_rows(self, Z, y, combos, weight, score_weights, segments,
+                      row_stride):
+        """The rows of a fit, shared by every candidate: a namespace.
+
+        Fitted rows (every ``row_stride``-th when screening) and their
+        weights' roots ``sw``, simulated rows ``sim_rows`` (the screening
+        windows) and their segments, the rows ``on`` of the option choice,
+        the degree blocks of the options, the output monomials ``Dy`` of the
+        fitted rows and every candidate's input ranges.
+        """
+        f = SimpleNamespace()
+        f.Z = Z = np.asarray(Z, dtype=float)
+        f.y = y = np.asarray(y, dtype=float)
+        f.combos = combos = np.asarray(combos, dtype=np.intp)
+        f.segments = segments
+        f.n = n = Z.shape[0]
+        f.c, f.q = c, q = combos.shape
+        f.starts = starts = segment_starts(n, segments)
         w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
         zero = np.asarray(weight) <= 0
         for j in range(1, self.n_d + 1):
             w[zero[lag_index(n, segments, j, starts)]] = 0.0
-        rows = np.flatnonzero(w > 0)
-        screen = row_stride > 1 and score_weights is not None
+        f.rows = rows = np.flatnonzero(w > 0)
+        f.screen = screen = row_stride > 1 and score_weights is not None
         # contiguous: numba kernels compile slow generic loops for strided
         # ('A' layout) arrays (about 3x slower designs)
-        fit_rows = np.ascontiguousarray(rows[:: int(row_stride)]) if screen else rows
+        f.fit_rows = fit_rows = (
+            np.ascontiguousarray(rows[:: int(row_stride)]) if screen else rows
+        )
         if screen:
             sim_rows, sim_seg = _warmup_windows(
                 score_weights.any(axis=1), segments, _SCREEN_WARMUP
             )
         else:
             sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
-        sim_starts = segment_starts(sim_rows.size, sim_seg)
-        sw = np.sqrt(w[fit_rows])
-        # targets of the linear unit (column 0) and, through atanh, of tanh
-        acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
-        Tw = np.column_stack([y[fit_rows], _atanh_target(y[fit_rows])])[:, acts]
-        Tw = np.ascontiguousarray(Tw * sw[:, None])
-        u_chain, y_terms, u_pos, y_pos = self._split(q)
-        # every (degree, activation) option is a sub-block of one Gram: the
+        f.sim_rows, f.sim_seg = sim_rows, sim_seg
+        f.sim_starts = segment_starts(sim_rows.size, sim_seg)
+        f.sw = np.sqrt(w[fit_rows])
+        f.u_chain, f.y_terms, f.u_pos, f.y_pos = self._split(q)
+        f.P = f.u_pos.size
+        # every (degree, form) option is a sub-block of one Gram: the
         # monomials of degree <= d are a prefix of terms(q), the bias last
         deg_of = (self.terms(q) >= 0).sum(axis=1)
         # (the screening fit ranks by the full degree only)
-        blocks = [
-            np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
+        f.blocks = [
+            np.append(np.flatnonzero(deg_of <= d), f.P - 1)
             for d in range(self.degree if screen else self.min_degree, self.degree + 1)
         ]
-        options = [(b, a) for b in range(len(blocks)) for a in range(len(acts))]
-        linear = np.array([acts[a] == 0 for _, a in options])
-        low = np.array([b < len(blocks) - 1 for b, _ in options])
-        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
         # on the fitted rows only (a screening fit reads one in row_stride)
-        Dy = self._output_monomials(y, segments, y_terms, starts, fit_rows)
+        f.Dy = self._output_monomials(y, segments, f.y_terms, starts, fit_rows)
         # each input's range over the fitted rows, per column read (a copy
         # per candidate of every fitted row cost more than the minima)
         cols, pos = np.unique(combos, return_inverse=True)
         fitted = Z[rows][:, cols]
         pos = pos.reshape(c, q)
-        ranges = np.concatenate(
+        f.ranges = np.concatenate(
             [fitted.min(axis=0)[pos], fitted.max(axis=0)[pos]], axis=1
         )
-        P = u_pos.size
-        k = len(options)
-        params = np.empty((c, k, P + 1 + 2 * q))
-        out = np.empty((c, k, sim_rows.size))
         on = w[sim_rows] > 0
         if not on.any():  # no fitted row in the screened window
             on = (
@@ -1546,74 +1610,99 @@ class NARXKind(NeuronKind):
                 if score_weights is None
                 else score_weights[sim_rows].any(axis=1)
             )
-        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
-        pick = np.zeros(c, dtype=np.intp)
-        trapped = np.zeros(c, dtype=bool)
-        # work buffers of one block, reused by every block and candidate
-        work_u = _workspace("u", (_NARX_BLOCK, u_chain[0].size + 1))
-        work_p = _workspace("p", (_NARX_BLOCK, P + len(acts)))
-        work_z = _workspace("z", (n, q))
-        work_c = _workspace("c", (sim_rows.size * k * (y_terms.shape[0] + 1),))
-        for i, combo in enumerate(combos):
-            # fitted on the clipped inputs it will be simulated with
-            U = _clipped_columns(Z, combo, ranges[i, :q], ranges[i, q:], work_z)
-            # the input monomials are built block by block, once for the
-            # normal equations and once for the free run: a block stays in
-            # cache, the whole design (tens of MB on long records, one per
-            # candidate) did not, and cost more than building it twice
-            G = np.zeros((P + len(acts), P + len(acts)))
-            for a in range(0, fit_rows.size, _NARX_BLOCK):
-                r = fit_rows[a : a + _NARX_BLOCK]
-                Ps = _product_design(
-                    _input_monomials(U, starts, self.n_d, *u_chain, r, work_u),
-                    np.arange(r.size), Dy, np.arange(a, a + r.size), u_pos, y_pos,
-                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK], work_p,
-                )
-                G += Ps.T @ Ps
-            theta = np.zeros((k, P))
-            n_a = len(acts)
-            for b, idx in enumerate(blocks):
-                A = np.broadcast_to(G[np.ix_(idx, idx)], (n_a, idx.size, idx.size))
-                # options are ordered degree-major: rows b * n_a .. + n_a
-                theta[b * n_a : (b + 1) * n_a, idx] = ridge_solve(
-                    A, G[P:, idx], alpha
-                )
-            params[i] = np.column_stack(
-                [theta, linear.astype(float), np.tile(ranges[i], (k, 1))]
+        f.on, f.y_on, f.w_on = on, y[sim_rows][on], w[sim_rows][on]
+        return f
+
+    def _targets(self, f):
+        """Weighted targets appended to the design: the linear unit's
+        (column 0) and, through atanh, tanh's."""
+        f.acts = {"linear": [0], "tanh": [1], "auto": [0, 1]}[self.activation]
+        y = f.y[f.fit_rows]
+        return np.column_stack([y, _atanh_target(y)])[:, f.acts] * f.sw[:, None]
+
+    def _options(self, f):
+        """Options of a candidate (``f.k``), their degree penalty and the
+        width of a parameter row before the input ranges (``f.width``)."""
+        options = [(b, a) for b in range(len(f.blocks)) for a in range(len(f.acts))]
+        f.linear = np.array([f.acts[a] == 0 for _, a in options])
+        f.penalty = _degree_penalty([b for b, _ in options], len(f.blocks))
+        f.k = len(options)
+        f.width = f.P + 1
+
+    def _candidate_gram(self, f, U, pos=None):
+        """Gram of one candidate's weighted design and targets ``[Phi | Tw]``
+        over the fitted rows at positions ``pos`` of ``f.fit_rows`` (all).
+
+        The input monomials are built block by block, once for the normal
+        equations and once for the free run: a block stays in cache, the
+        whole design (tens of MB on long records, one per candidate) did
+        not, and cost more than building it twice.
+        """
+        width = f.P + f.Tw.shape[1]
+        work_u = _workspace("u", (_NARX_BLOCK, f.u_chain[0].size + 1))
+        work_p = _workspace("p", (_NARX_BLOCK, width))
+        G = np.zeros((width, width))
+        n_pos = f.fit_rows.size if pos is None else pos.size
+        for a in range(0, n_pos, _NARX_BLOCK):
+            p = slice(a, min(n_pos, a + _NARX_BLOCK)) if pos is None \
+                else pos[a : a + _NARX_BLOCK]
+            r = f.fit_rows[p]
+            Ps = _product_design(
+                _input_monomials(U, f.starts, self.n_d,
+                                 *f.u_chain, r, work_u),
+                np.arange(r.size), f.Dy,
+                np.arange(a, a + r.size) if pos is None else p,
+                f.u_pos, f.y_pos, f.sw[p], f.Tw[p], work_p,
             )
-            C = self._input_part(
-                U if sim_rows.size == n else U[sim_rows], sim_starts, theta, q,
-                work=work_u, out=work_c,
-            )
-            out[i] = self._run(C, theta, linear, q, sim_seg)
-            # the option of lowest free-run error on the fitted rows (the
-            # selection part stays external) among those that forget a
-            # start at the bounds, a lower degree only where it is lower by
-            # _DEGREE_MARGIN (near-ties went to the lower degree and lost on
-            # the selection part); the probe runs lazily, best first
-            err = np.square(out[i][:, on] - y_on) @ w_on
-            err = np.where(np.isfinite(err), err * penalty, np.inf)
-            order = np.argsort(err, kind="stable")
-            pick[i], trapped[i] = order[0], True
-            for j in order:
-                if not np.isfinite(err[j]):
-                    break
-                one = slice(j, j + 1)
-                if self._forgets(C[:, one], out[i][one], linear[one], q, sim_seg)[0]:
-                    pick[i], trapped[i] = j, False
-                    break
-        sel = np.arange(c)
-        params, out = params[sel, pick], out[sel, pick].T
-        scores = None
-        if score_weights is not None:
-            resid = np.square(out - y[sim_rows, None])
-            scores = score_weights[sim_rows].T @ resid
-            # a free run that can be trapped at a bound ranks after every
-            # other candidate (the penalty exceeds any bounded run's error)
-            # a free run that can be trapped at a bound (an attractor the
-            # data never visit) is not admissible
-            scores[:, trapped] = np.inf
-        return params, scores, None if screen else out
+            G += Ps.T @ Ps
+        return G
+
+    def _solve_options(self, f, G, U, alpha):
+        """Every option's coefficients from the Gram ``G``, their free runs
+        and the trap probe: ``(coef, runs, probe)``, ``coef`` the parameter
+        rows before the input ranges, ``probe(j)`` whether option ``j``
+        forgets a start at the bounds."""
+        P, k, n_a = f.P, f.k, len(f.acts)
+        theta = np.zeros((k, P))
+        for b, idx in enumerate(f.blocks):
+            A = np.broadcast_to(G[np.ix_(idx, idx)], (n_a, idx.size, idx.size))
+            # options are ordered degree-major: rows b * n_a .. + n_a
+            theta[b * n_a : (b + 1) * n_a, idx] = ridge_solve(A, G[P:, idx], alpha)
+        C = self._input_sim(f, U, theta)
+        runs = self._run(C, theta, f.linear, f.q, f.sim_seg)
+
+        def probe(j):
+            one = slice(j, j + 1)
+            return self._forgets(C[:, one], runs[one], f.linear[one], f.q, f.sim_seg)[0]
+
+        return np.column_stack([theta, f.linear.astype(float)]), runs, probe
+
+    def _input_sim(self, f, U, coef, name="c"):
+        """The input part (:meth:`_input_part`) of parameter rows ``coef`` on
+        the simulated rows, built block by block in the per-thread work
+        space ``name`` (valid until the next call with that name)."""
+        n_y = f.y_terms.shape[0] + 1
+        return self._input_part(
+            U if f.sim_rows.size == f.n else U[f.sim_rows], f.sim_starts, coef, f.q,
+            work=_workspace("u", (_NARX_BLOCK, f.u_chain[0].size + 1)),
+            out=_workspace(name, (f.sim_rows.size * coef.shape[0] * n_y,)),
+        )
+
+    def _fit_error(self, f, runs):
+        """Weighted squared free-run error of each run on the fitted rows
+        (the options' choice)."""
+        return np.square(runs[:, f.on] - f.y_on) @ f.w_on
+
+    def _score(self, f, out, trapped, score_weights):
+        """Scores of the picked runs ``out`` (rows, candidates) or None."""
+        if score_weights is None:
+            return None
+        resid = np.square(out - f.y[f.sim_rows, None])
+        scores = score_weights[f.sim_rows].T @ resid
+        # a free run that can be trapped at a bound (an attractor the data
+        # never visit) is not admissible
+        scores[:, trapped] = np.inf
+        return scores
 
     def evaluate(self, Z, combos, params, segments):
         Z = np.asarray(Z, dtype=float)
