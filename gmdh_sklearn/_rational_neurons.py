@@ -61,22 +61,17 @@ from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
 from ._dynamic_neurons import (
-    _DEGREE_MARGIN,
     _LINEARISATION_GRID,
-    _NARX_BLOCK,
     _PROBE_RESTARTS,
     _PROBE_TOL,
     _PROBE_WINDOW,
-    _SCREEN_WARMUP,
     NARXKind,
     _companion_roots,
+    _degree_penalty,
     _fmt,
     _input_monomials,
     _narx_degrees,
     _pole_info,
-    _product_design,
-    _warmup_windows,
-    lag_index,
     segment_starts,
     valid_rows,
 )
@@ -461,127 +456,53 @@ class RationalNARXKind(NARXKind):
         return self._run(C, coef, linear, q, segments)
 
     # -- fit ---------------------------------------------------------------
-    def _fit_simulate(
-        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
-    ):
-        """Parameters, their scores (or None) and the free run (or None).
+    # NARXKind._fit_simulate with the denominator columns appended to every
+    # candidate's design and two options (polynomial, rational) per degree
+    def _targets(self, f):
+        """The linearised denominator's regressors ``-y z^2, -y z`` and the
+        target ``y``, weighted: they read only the measured output, so they
+        are shared by every candidate and ride along as the "targets" of the
+        weighted design."""
+        Yp = lag_matrix(f.y, self.n_d, groups=bounds_to_ids(f.segments))
+        Yp = Yp[f.fit_rows, 1:]
+        yf = f.y[f.fit_rows, None]
+        return np.column_stack([-yf * Yp**2, -yf * Yp, yf]) * f.sw[:, None]
 
-        As ``NARXKind._fit_simulate``, with the denominator columns appended
-        to every candidate's design and two options (polynomial, rational)
-        per degree.
-        """
-        Z = np.asarray(Z, dtype=float)
-        y = np.asarray(y, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
-        n = Z.shape[0]
-        c, q = combos.shape
-        n_d = self.n_d
-        starts = segment_starts(n, segments)
-        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
-        zero = np.asarray(weight) <= 0
-        for j in range(1, n_d + 1):
-            w[zero[lag_index(n, segments, j, starts)]] = 0.0
-        rows = np.flatnonzero(w > 0)
-        screen = row_stride > 1 and score_weights is not None
-        fit_rows = rows[:: int(row_stride)] if screen else rows
-        if screen:
-            sim_rows, sim_seg = _warmup_windows(
-                score_weights.any(axis=1), segments, _SCREEN_WARMUP
-            )
-        else:
-            sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
-        sim_starts = segment_starts(sim_rows.size, sim_seg)
-        sw = np.sqrt(w[fit_rows])
-        # the linearised denominator's regressors -y z^2, -y z and the target
-        # y read only the measured output: shared by every candidate, they
-        # ride along as the "targets" of the weighted design
-        Yp = lag_matrix(y, n_d, groups=bounds_to_ids(segments))[fit_rows, 1:]
-        yf = y[fit_rows, None]
-        Tw = np.column_stack([-yf * Yp**2, -yf * Yp, yf]) * sw[:, None]
-        u_chain, y_terms, u_pos, y_pos = self._split(q)
-        P = u_pos.size
-        deg_of = (self.terms(q) >= 0).sum(axis=1)
-        blocks = [
-            np.append(np.flatnonzero(deg_of <= d), P - 1)
-            for d in range(self.degree if screen else self.min_degree, self.degree + 1)
-        ]
+    def _options(self, f):
         # options, degree-major: (block, rational?) — without feedback there
         # is no denominator, and the rational option is the polynomial
-        kinds = (False, True) if n_d else (False,)
-        options = [(b, r) for b in range(len(blocks)) for r in kinds]
-        low = np.array([b < len(blocks) - 1 for b, _ in options])
-        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
-        Dy = self._output_monomials(y, segments, y_terms)
-        fitted = Z[rows][:, combos]  # (rows, c, q)
-        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
-        K = P + 2 * n_d
-        k = len(options)
-        params = np.empty((c, k, K + 1 + 2 * q))
-        out = np.empty((c, k, sim_rows.size))
-        on = w[sim_rows] > 0
-        if not on.any():  # no fitted row in the screened window
-            on = (
-                np.ones(sim_rows.size, dtype=bool)
-                if score_weights is None
-                else score_weights[sim_rows].any(axis=1)
-            )
-        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
-        pick = np.zeros(c, dtype=np.intp)
-        trapped = np.zeros(c, dtype=bool)
-        for i, combo in enumerate(combos):
-            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            Du = None if screen else _input_monomials(U, starts, n_d, *u_chain)
-            G = np.zeros((K + 1, K + 1))
-            for a in range(0, fit_rows.size, _NARX_BLOCK):
-                r = fit_rows[a : a + _NARX_BLOCK]
-                if Du is None:
-                    Dr, dr = _input_monomials(U, starts, n_d, *u_chain, r), None
-                else:
-                    Dr, dr = Du, r
-                Ps = _product_design(
-                    Dr, np.arange(r.size) if dr is None else dr, Dy, r, u_pos, y_pos,
-                    sw[a : a + _NARX_BLOCK], Tw[a : a + _NARX_BLOCK],
-                )
-                G += Ps.T @ Ps
-            theta = np.zeros((k, K))
-            for o, (b, rational) in enumerate(options):
-                idx = blocks[b]
-                if rational:
-                    theta[o] = _fit_denominator(G, idx, P, n_d, alpha)
-                else:
-                    theta[o, idx] = ridge_solve(
-                        G[np.ix_(idx, idx)][None], G[K, idx][None], alpha
-                    )[0]
-            params[i] = np.column_stack(
-                [theta, np.ones(k), np.tile(ranges[i], (k, 1))]
-            )
-            C = self._input_part(U[sim_rows], sim_starts, theta[:, :P], q, Du)
-            out[i] = self._run(C, theta, None, q, sim_seg)
-            # as NARXKind: lowest free-run error on the fitted rows among the
-            # options that forget a start at the bounds (probed lazily, best
-            # first), a lower degree only where it gains _DEGREE_MARGIN
-            err = np.square(out[i][:, on] - y_on) @ w_on
-            err = np.where(np.isfinite(err), err * penalty, np.inf)
-            order = np.argsort(err, kind="stable")
-            pick[i], trapped[i] = order[0], True
-            for j in order:
-                if not np.isfinite(err[j]):
-                    break
-                one = slice(j, j + 1)
-                if self._forgets(C[:, one], out[i][one], theta[one], q, sim_seg)[0]:
-                    pick[i], trapped[i] = j, False
-                    break
-        sel = np.arange(c)
-        params, out = params[sel, pick], out[sel, pick].T
-        scores = None
-        if score_weights is not None:
-            resid = np.square(out - y[sim_rows, None])
-            scores = score_weights[sim_rows].T @ resid
-            # a trapped free run, or one whose denominator may vanish (NaN
-            # output), is not admissible
-            scores[:, trapped] = np.inf
+        kinds = (False, True) if self.n_d else (False,)
+        f.options = [(b, r) for b in range(len(f.blocks)) for r in kinds]
+        f.penalty = _degree_penalty([b for b, _ in f.options], len(f.blocks))
+        f.k = len(f.options)
+        f.width = f.P + 2 * self.n_d + 1
+
+    def _solve_options(self, f, G, U, alpha):
+        P, K = f.P, f.P + 2 * self.n_d
+        theta = np.zeros((f.k, K))
+        for o, (b, rational) in enumerate(f.options):
+            idx = f.blocks[b]
+            if rational:
+                theta[o] = _fit_denominator(G, idx, P, self.n_d, alpha)
+            else:
+                theta[o, idx] = ridge_solve(
+                    G[np.ix_(idx, idx)][None], G[K, idx][None], alpha
+                )[0]
+        C = self._input_sim(f, U, theta[:, :P])
+        runs = self._run(C, theta, None, f.q, f.sim_seg)
+
+        def probe(j):
+            one = slice(j, j + 1)
+            return self._forgets(C[:, one], runs[one], theta[one], f.q, f.sim_seg)[0]
+
+        return np.column_stack([theta, np.ones(f.k)]), runs, probe
+
+    def _score(self, f, out, trapped, score_weights):
+        scores = super()._score(f, out, trapped, score_weights)
+        if scores is not None:
+            # a denominator that may vanish (NaN output) is not admissible
             scores[~np.isfinite(scores)] = np.inf
-        return params, scores, None if screen else out
+        return scores
 
     # -- output-error refinement -------------------------------------------
     def refine(self, Z, y, combo, params, weight, segments, max_nfev=None):
