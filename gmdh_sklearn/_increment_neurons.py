@@ -42,25 +42,19 @@ import numpy as np
 from numba import njit
 
 from ._dynamic_neurons import (
-    _DEGREE_MARGIN,
     _LINEARISATION_GRID,
-    _NARX_BLOCK,
     _PROBE_RESTARTS,
     _PROBE_TOL,
     _PROBE_WINDOW,
-    _SCREEN_WARMUP,
     NARXKind,
     _atanh_target,
     _companion_roots,
+    _degree_penalty,
     _fmt,
-    _input_monomials,
     _narx_degrees,
     _pole_info,
-    _product_design,
-    _warmup_windows,
     lag_index,
     segment_starts,
-    valid_rows,
 )
 from ._neurons import register_kind, ridge_solve
 
@@ -328,9 +322,6 @@ class IncrementNARXKind(NARXKind):
         )
 
     # -- fit -----------------------------------------------------------------
-    def fit(self, Z, y, combos, weight, segments, alpha):
-        return self._fit_forms(Z, y, combos, weight, None, segments, alpha)[0]
-
     def fit_score(
         self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1,
         n_threads=1,
@@ -338,186 +329,104 @@ class IncrementNARXKind(NARXKind):
         """As :meth:`NARXKind.fit_score`, every form fitted (``n_threads``
         is accepted and ignored: one thread per chunk)."""
         y = np.asarray(y, dtype=float)
-        return self._fit_forms(
+        return self._fit_simulate(
             Z, y, combos, weight, score_weights, segments, alpha, row_stride
         )[:2]
 
-    def _fit_forms(
-        self, Z, y, combos, weight, score_weights, segments, alpha, row_stride=1
-    ):
-        """Parameters, their scores (or None) and the free run (or None)."""
-        Z = np.asarray(Z, dtype=float)
-        y = np.asarray(y, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
-        n = Z.shape[0]
-        c, q = combos.shape
-        starts = segment_starts(n, segments)
-        w = np.asarray(weight, dtype=float) * valid_rows(n, segments, self.max_lag)
-        zero = np.asarray(weight) <= 0
-        for j in range(1, self.n_d + 1):
-            w[zero[lag_index(n, segments, j, starts)]] = 0.0
-        rows = np.flatnonzero(w > 0)
-        screen = row_stride > 1 and score_weights is not None
-        fit_rows = rows[:: int(row_stride)] if screen else rows
-        if screen:
-            sim_rows, sim_seg = _warmup_windows(
-                score_weights.any(axis=1), segments, _SCREEN_WARMUP
-            )
-        else:
-            sim_rows, sim_seg = np.arange(n), np.asarray(segments, dtype=np.int64)
-        sim_starts = segment_starts(sim_rows.size, sim_seg)
-        sw = np.sqrt(w[fit_rows])
+    # NARXKind._fit_simulate with every form's target in the design, the
+    # limits searched and the censored refit (_solve_options)
+    def _targets(self, f):
         # the measured increment (the first row of a segment has none: it
         # carries no weight, its lag is clamped to itself)
-        dy = y - y[lag_index(n, segments, 1, starts)]
-        forms = [LINEAR, TANH, INCREMENT] if self.forms == "auto" else [INCREMENT]
-        targets = {LINEAR: y[fit_rows], TANH: _atanh_target(y[fit_rows]),
-                   INCREMENT: dy[fit_rows]}
-        Tw = np.column_stack([targets[f] for f in forms]) * sw[:, None]
+        f.dy = dy = f.y - f.y[lag_index(f.n, f.segments, 1, f.starts)]
+        f.forms = [LINEAR, TANH, INCREMENT] if self.forms == "auto" else [INCREMENT]
+        y = f.y[f.fit_rows]
+        targets = {LINEAR: y, TANH: _atanh_target(y), INCREMENT: dy[f.fit_rows]}
         qs = np.asarray(_LIMIT_QUANTILES)
-        lows = np.quantile(dy[rows], qs)
-        highs = np.quantile(dy[rows], 1.0 - qs)
-        u_chain, y_terms, u_pos, y_pos = self._split(q)
-        deg_of = (self.terms(q) >= 0).sum(axis=1)
-        degrees = range(self.degree if screen else self.min_degree, self.degree + 1)
-        blocks = [np.append(np.flatnonzero(deg_of <= d), u_pos.size - 1)
-                  for d in degrees]
-        inc_alpha = max(alpha, _INCREMENT_ALPHA)
+        f.lows = np.quantile(dy[f.rows], qs)
+        f.highs = np.quantile(dy[f.rows], 1.0 - qs)
+        return np.column_stack([targets[t] for t in f.forms]) * f.sw[:, None]
 
-        n_f = len(forms)
+    def _options(self, f):
+        n_b, n_f = len(f.blocks), len(f.forms)
         # options are degree-major, n_f + 1 per degree: the forms fitted on
         # every row, then the increment form refitted without the rows at
         # its limits (see _censored)
-        per = n_f + 1
-        mode = np.tile(np.append(forms, INCREMENT), len(blocks)).astype(np.int64)
-        low = np.repeat(np.arange(len(blocks)) < len(blocks) - 1, per)
-        penalty = np.where(low, 1.0 / (1.0 - _DEGREE_MARGIN), 1.0)
-        first = np.flatnonzero(np.arange(mode.size) % per < n_f)
-        second = np.flatnonzero(np.arange(mode.size) % per == n_f)
-        inc = np.flatnonzero(mode[first] == INCREMENT)
-        Dy = self._output_monomials(y, segments, y_terms)
-        fitted = Z[rows][:, combos]
-        ranges = np.concatenate([fitted.min(axis=0), fitted.max(axis=0)], axis=1)
-        P = u_pos.size
-        k = mode.size
-        params = np.empty((c, k, P + 3 + 2 * q))
-        out = np.empty((c, k, sim_rows.size))
-        on = w[sim_rows] > 0
-        if not on.any():
-            on = (
-                np.ones(sim_rows.size, dtype=bool)
-                if score_weights is None
-                else score_weights[sim_rows].any(axis=1)
-            )
-        y_on, w_on = y[sim_rows][on], w[sim_rows][on]
-        pick = np.zeros(c, dtype=np.intp)
-        trapped = np.zeros(c, dtype=bool)
-        for i, combo in enumerate(combos):
-            U = np.clip(Z[:, combo], ranges[i, :q], ranges[i, q:])
-            Du = None if screen else _input_monomials(U, starts, self.n_d, *u_chain)
-            # the simulated rows' input monomials, shared by the two input
-            # parts below (the screening windows' built once)
-            Ds = Du if Du is not None else _input_monomials(
-                U[sim_rows], sim_starts, self.n_d, *u_chain
-            )
+        f.per = per = n_f + 1
+        f.mode = mode = np.tile(np.append(f.forms, INCREMENT), n_b).astype(np.int64)
+        f.penalty = _degree_penalty(np.repeat(np.arange(n_b), per), n_b)
+        f.first = np.flatnonzero(np.arange(mode.size) % per < n_f)
+        f.second = np.flatnonzero(np.arange(mode.size) % per == n_f)
+        f.inc = np.flatnonzero(mode[f.first] == INCREMENT)
+        f.k = mode.size
+        f.width = f.P + 3
 
-            def gram(pos, U=U, Du=Du):
-                # normal equations (and right-hand sides) of the fitted rows
-                # at positions ``pos`` of fit_rows
-                G = np.zeros((P + n_f, P + n_f))
-                for a in range(0, pos.size, _NARX_BLOCK):
-                    p = pos[a : a + _NARX_BLOCK]
-                    r = fit_rows[p]
-                    if Du is None:
-                        Dr, dr = _input_monomials(U, starts, self.n_d, *u_chain, r), \
-                            np.arange(r.size)
-                    else:
-                        Dr, dr = Du, r
-                    Ps = _product_design(Dr, dr, Dy, r, u_pos, y_pos, sw[p], Tw[p])
-                    G += Ps.T @ Ps
-                return G
-
-            G = gram(np.arange(fit_rows.size))
-            theta = np.full((k, P), np.nan)
-            th1 = np.zeros((first.size, P))
-            # the increment form with its own ridge (_INCREMENT_ALPHA)
-            f_alpha = [inc_alpha if f == INCREMENT else alpha for f in forms]
-            for b, idx in enumerate(blocks):
-                for t in range(n_f):
-                    th1[b * n_f + t, idx] = ridge_solve(
-                        G[np.ix_(idx, idx)][None], G[P + t, idx][None], f_alpha[t]
-                    )[0]
-            theta[first] = th1
-            dlo, dhi = np.full(k, lows[0]), np.full(k, highs[0])
-            C1 = self._input_part(U[sim_rows], sim_starts, th1, q, Ds)
-            out1 = self._run_forms(
-                C1, q, np.arange(first.size), mode[first], dlo[first], dhi[first],
-                sim_seg,
-            )
-            d1, h1 = dlo[first], dhi[first]
-            if inc.size:
-                self._choose_limits(C1, q, inc, d1, h1, lows, highs, sim_seg,
-                                    on, y_on, w_on, out1)
-            dlo[first], dhi[first] = d1, h1
-            out[i][first] = out1
-            # the increment refitted without the rows at the limits chosen
-            # for the full degree: there the measured increment is the limit,
-            # not the polynomial, and least squares on them flattens the
-            # polynomial's gain towards the limited slope
-            lim_lo, lim_hi = d1[inc[-1]], h1[inc[-1]]
-            band = _CENSOR_BAND * (lim_hi - lim_lo)
-            at = np.flatnonzero(
-                (dy[fit_rows] <= lim_lo + band) | (dy[fit_rows] >= lim_hi - band)
-            )
-            Gc = G - gram(at)
-            t = forms.index(INCREMENT)
-            th2 = np.zeros((second.size, P))
-            for b, idx in enumerate(blocks):
-                th2[b, idx] = ridge_solve(
-                    Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], inc_alpha
+    def _solve_options(self, f, G, U, alpha):
+        P, q, k, n_f = f.P, f.q, f.k, len(f.forms)
+        first, second, inc, mode = f.first, f.second, f.inc, f.mode
+        inc_alpha = max(alpha, _INCREMENT_ALPHA)
+        theta = np.full((k, P), np.nan)
+        th1 = np.zeros((first.size, P))
+        # the increment form with its own ridge (_INCREMENT_ALPHA)
+        f_alpha = [inc_alpha if t == INCREMENT else alpha for t in f.forms]
+        for b, idx in enumerate(f.blocks):
+            for t in range(n_f):
+                th1[b * n_f + t, idx] = ridge_solve(
+                    G[np.ix_(idx, idx)][None], G[P + t, idx][None], f_alpha[t]
                 )[0]
-            theta[second] = th2
-            C2 = self._input_part(U[sim_rows], sim_starts, th2, q, Ds)
-            d2 = np.full(second.size, lim_lo)
-            h2 = np.full(second.size, lim_hi)
-            out2 = self._run_forms(
-                C2, q, np.arange(second.size), mode[second], d2, h2, sim_seg
-            )
-            self._choose_limits(C2, q, np.arange(second.size), d2, h2, lows, highs,
-                                sim_seg, on, y_on, w_on, out2)
-            dlo[second], dhi[second] = d2, h2
-            out[i][second] = out2
-            params[i] = np.column_stack(
-                [theta, mode.astype(float), dlo, dhi, np.tile(ranges[i], (k, 1))]
-            )
-            # non-finite coefficients: the option is void
-            bad = ~np.all(np.isfinite(theta), axis=1)
-            out[i][bad] = np.nan
-            err = np.square(out[i][:, on] - y_on) @ w_on
-            err = np.where(np.isfinite(err), err * penalty, np.inf)
-            order = np.argsort(err, kind="stable")
-            pick[i], trapped[i] = order[0], True
-            for j in order:
-                if not np.isfinite(err[j]):
-                    break
-                # the input part and column of option j
-                Cj, cj = (C1, np.searchsorted(first, j)) if j % per < n_f else \
-                    (C2, np.searchsorted(second, j))
-                one = np.array([j])
-                if self._forgets_forms(Cj, q, np.array([cj]), mode[one], dlo[one],
-                                       dhi[one], out[i][one], sim_seg)[0]:
-                    pick[i], trapped[i] = j, False
-                    break
-        sel = np.arange(c)
-        params, out = params[sel, pick], out[sel, pick].T
-        scores = None
-        if score_weights is not None:
-            resid = np.square(out - y[sim_rows, None])
-            scores = score_weights[sim_rows].T @ resid
-            # a free run that can be trapped at a bound is not admissible
-            scores[:, trapped] = np.inf
-        return params, scores, None if screen else out
+        theta[first] = th1
+        dlo, dhi = np.full(k, f.lows[0]), np.full(k, f.highs[0])
+        runs = np.empty((k, f.sim_rows.size))
+        C1 = self._input_sim(f, U, th1, "c")
+        out1 = self._run_forms(
+            C1, q, np.arange(first.size), mode[first], dlo[first], dhi[first],
+            f.sim_seg,
+        )
+        d1, h1 = dlo[first], dhi[first]
+        if inc.size:
+            self._choose_limits(C1, q, inc, d1, h1, f.lows, f.highs, f.sim_seg,
+                                f.on, f.y_on, f.w_on, out1)
+        dlo[first], dhi[first] = d1, h1
+        runs[first] = out1
+        # the increment refitted without the rows at the limits chosen for
+        # the full degree: there the measured increment is the limit, not the
+        # polynomial, and least squares on them flattens the polynomial's
+        # gain towards the limited slope
+        lim_lo, lim_hi = d1[inc[-1]], h1[inc[-1]]
+        band = _CENSOR_BAND * (lim_hi - lim_lo)
+        dy = f.dy[f.fit_rows]
+        at = np.flatnonzero((dy <= lim_lo + band) | (dy >= lim_hi - band))
+        Gc = G - self._candidate_gram(f, U, at)
+        t = f.forms.index(INCREMENT)
+        th2 = np.zeros((second.size, P))
+        for b, idx in enumerate(f.blocks):
+            th2[b, idx] = ridge_solve(
+                Gc[np.ix_(idx, idx)][None], Gc[P + t, idx][None], inc_alpha
+            )[0]
+        theta[second] = th2
+        # its own work space: C1 stays in use for the trap probe
+        C2 = self._input_sim(f, U, th2, "c2")
+        d2 = np.full(second.size, lim_lo)
+        h2 = np.full(second.size, lim_hi)
+        out2 = self._run_forms(
+            C2, q, np.arange(second.size), mode[second], d2, h2, f.sim_seg
+        )
+        self._choose_limits(C2, q, np.arange(second.size), d2, h2, f.lows, f.highs,
+                            f.sim_seg, f.on, f.y_on, f.w_on, out2)
+        dlo[second], dhi[second] = d2, h2
+        runs[second] = out2
+        # non-finite coefficients: the option is void
+        runs[~np.all(np.isfinite(theta), axis=1)] = np.nan
 
+        def probe(j):
+            # the input part and column of option j
+            Cj, cj = (C1, np.searchsorted(first, j)) if j % f.per < n_f else \
+                (C2, np.searchsorted(second, j))
+            one = np.array([j])
+            return self._forgets_forms(Cj, q, np.array([cj]), mode[one], dlo[one],
+                                       dhi[one], runs[one], f.sim_seg)[0]
+
+        return np.column_stack([theta, mode.astype(float), dlo, dhi]), runs, probe
     def _choose_limits(self, C, q, inc, dlo, dhi, lows, highs, seg, on, y_on, w_on,
                        out):
         """Set the limits of the increment options ``inc`` (in place, with
