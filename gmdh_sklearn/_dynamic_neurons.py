@@ -1307,6 +1307,10 @@ class NARXKind(NeuronKind):
         self.bounds = (float(bounds[0]), float(bounds[1]))
         self._terms_cache = {}
 
+    #: parameter columns between a row's coefficients and its input ranges
+    #: (the activation flag)
+    _n_flags = 1
+
     def _key(self):
         return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds)
 
@@ -1712,21 +1716,22 @@ class NARXKind(NeuronKind):
         q = combos.shape[1]
         P = self.n_params(q)
         starts = segment_starts(n, segments)
-        clip = params.shape[1] == P + 1 + 2 * q
+        F = self._n_flags
+        clip = params.shape[1] == P + F + 2 * q
         out = np.empty((n, combos.shape[0]))
         for i, combo in enumerate(combos):
             U = Z[:, combo]
             if clip:
-                U = np.clip(U, params[i, P + 1 : P + 1 + q], params[i, P + 1 + q :])
-            out[:, i] = self._simulate(
-                np.ascontiguousarray(U),
-                starts,
-                params[i : i + 1, :P],
-                params[i : i + 1, P] > 0.5,
-                q,
-                segments,
-            )[0]
+                U = np.clip(U, params[i, P + F : P + F + q], params[i, P + F + q :])
+            out[:, i] = self._evaluate_one(
+                np.ascontiguousarray(U), starts, params[i : i + 1], P, q, segments
+            )
         return out
+
+    def _evaluate_one(self, U, starts, row, P, q, segments):
+        """Free run of the neuron of parameter row ``row`` (1, width), its
+        ``P`` coefficients first, on its clipped inputs ``U``."""
+        return self._simulate(U, starts, row[:, :P], row[:, P] > 0.5, q, segments)[0]
 
     # -- stability ---------------------------------------------------------
     def _q_of(self, n_columns):

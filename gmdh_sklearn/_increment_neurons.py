@@ -54,7 +54,6 @@ from ._dynamic_neurons import (
     _narx_degrees,
     _pole_info,
     lag_index,
-    segment_starts,
 )
 from ._neurons import register_kind, ridge_solve
 
@@ -246,6 +245,8 @@ class IncrementNARXKind(NARXKind):
     """
 
     name = "narx_increment"
+    #: the form and the increment limits
+    _n_flags = 3
     #: the candidates' fits are sequential in the process of their chunk
     row_threads = False
 
@@ -451,28 +452,13 @@ class IncrementNARXKind(NARXKind):
             out[inc] = runs[pos]
 
     # -- evaluation and inspection ---------------------------------------------
-    def evaluate(self, Z, combos, params, segments):
-        Z = np.asarray(Z, dtype=float)
-        combos = np.asarray(combos, dtype=np.intp)
-        params = np.atleast_2d(np.asarray(params, dtype=float))
-        n = Z.shape[0]
-        q = combos.shape[1]
-        P = self.n_params(q)
-        starts = segment_starts(n, segments)
-        clip = params.shape[1] == P + 3 + 2 * q
-        out = np.empty((n, combos.shape[0]))
-        for i, combo in enumerate(combos):
-            U = Z[:, combo]
-            if clip:
-                U = np.clip(U, params[i, P + 3 : P + 3 + q], params[i, P + 3 + q :])
-            coef = params[i : i + 1, :P]
-            C = self._input_part(np.ascontiguousarray(U), starts, coef, q)
-            run = self._run_forms(
-                C, q, [0], [round(params[i, P])], [params[i, P + 1]],
-                [params[i, P + 2]], segments,
-            )[0]
-            out[:, i] = run if np.all(np.isfinite(coef)) else np.nan
-        return out
+    def _evaluate_one(self, U, starts, row, P, q, segments):
+        coef = row[:, :P]
+        C = self._input_part(U, starts, coef, q)
+        run = self._run_forms(
+            C, q, [0], [round(row[0, P])], [row[0, P + 1]], [row[0, P + 2]], segments,
+        )[0]
+        return run if np.all(np.isfinite(coef)) else np.nan
 
     def _q_of(self, n_columns):
         q = 1
