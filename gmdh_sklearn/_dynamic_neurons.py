@@ -1463,14 +1463,17 @@ class NARXKind(NeuronKind):
 
     def _forgets(self, C, out, linear, q, segments):
         """Whether each run forgets a start at either bound (:func:`_narx_forgets`)."""
-        lo, hi = self.bounds
-        n = C.shape[0]
-        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
         return _narx_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
-            np.asarray(linear, dtype=np.bool_), lo, hi, out, rows,
-            _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+            np.asarray(linear, dtype=np.bool_), *self.bounds, out,
+            *self._probe(C.shape[0]),
         )
+
+    def _probe(self, n):
+        """Restart rows, window and tolerance of the trap probe on ``n`` rows."""
+        lo, hi = self.bounds
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        return rows, _PROBE_WINDOW, _PROBE_TOL * (hi - lo)
 
     def _simulate(self, U, starts, coef, linear, q, segments):
         """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
@@ -1824,14 +1827,19 @@ def _narx_degrees(degree):
     return int(degree), int(degree)
 
 
+def _narx_refinement(refinement):
+    """Reject a refinement of a NARX neuron (only ``"none"`` applies)."""
+    if refinement != "none":
+        raise ValueError(
+            f"refinement={refinement!r} does not apply to NARX neurons "
+            "(plain equation-error least squares, selected on their free "
+            "run); use refinement='auto' or 'none'"
+        )
+
+
 def _narx_factory(activation):
     def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
-        if refinement != "none":
-            raise ValueError(
-                f"refinement={refinement!r} does not apply to NARX neurons "
-                "(plain equation-error least squares, selected on their free "
-                "run); use refinement='auto' or 'none'"
-            )
+        _narx_refinement(refinement)
         # a pair chooses the degree per candidate: a degree-3 polynomial
         # extrapolates wildly in transients the fitted rows hold few of,
         # where degree 2 may simulate sanely

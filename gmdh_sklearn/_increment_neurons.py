@@ -43,15 +43,13 @@ from numba import njit
 
 from ._dynamic_neurons import (
     _LINEARISATION_GRID,
-    _PROBE_RESTARTS,
-    _PROBE_TOL,
-    _PROBE_WINDOW,
     NARXKind,
     _atanh_target,
     _companion_roots,
     _degree_penalty,
     _fmt,
     _narx_degrees,
+    _narx_refinement,
     _pole_info,
     lag_index,
 )
@@ -311,15 +309,12 @@ class IncrementNARXKind(NARXKind):
         )
 
     def _forgets_forms(self, C, q, col, mode, dlo, dhi, warm, segments):
-        lo, hi = self.bounds
-        n = C.shape[0]
-        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
         return _inc_forgets(
             C, np.asarray(col, dtype=np.int64), self._split(q)[1],
             np.asarray(segments, dtype=np.int64), self.n_d,
-            np.asarray(mode, dtype=np.int64), lo, hi,
-            np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float), warm, rows,
-            _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+            np.asarray(mode, dtype=np.int64), *self.bounds,
+            np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float), warm,
+            *self._probe(C.shape[0]),
         )
 
     # -- fit -----------------------------------------------------------------
@@ -519,12 +514,7 @@ class IncrementNARXKind(NARXKind):
 
 def _increment_factory(forms):
     def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
-        if refinement != "none":
-            raise ValueError(
-                f"refinement={refinement!r} does not apply to NARX neurons "
-                "(plain equation-error least squares, selected on their free "
-                "run); use refinement='auto' or 'none'"
-            )
+        _narx_refinement(refinement)
         low, high = _narx_degrees(degree)
         return IncrementNARXKind(n_d, degree=high, forms=forms, bounds=bounds,
                                  min_degree=low)

@@ -62,9 +62,6 @@ from threadpoolctl import threadpool_limits
 
 from ._dynamic_neurons import (
     _LINEARISATION_GRID,
-    _PROBE_RESTARTS,
-    _PROBE_TOL,
-    _PROBE_WINDOW,
     NARXKind,
     _companion_roots,
     _degree_penalty,
@@ -442,13 +439,10 @@ class RationalNARXKind(NARXKind):
     def _forgets(self, C, out, coef, q, segments):
         """Whether each run forgets a start at either bound; ``coef`` as in
         :meth:`_run` (``NARXKind._forgets`` takes the activation flags)."""
-        lo, hi = self.bounds
-        n = C.shape[0]
-        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
         den = np.ascontiguousarray(coef[:, self.n_numerator(q) :])
         return _rational_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
-            den, lo, hi, out, rows, _PROBE_WINDOW, _PROBE_TOL * (hi - lo),
+            den, *self.bounds, out, *self._probe(C.shape[0]),
         )
 
     def _simulate(self, U, starts, coef, linear, q, segments):
