@@ -19,7 +19,10 @@ from gmdh_sklearn.utils.estimator_checks import (
 # feedback kind and the refinements
 FEEDBACK = DynamicGMDHRegressor(neuron="output_feedback_poly")
 REFINED = DynamicGMDHRegressor(n_select=3, refinement="iv+oe")
-NARX = DynamicGMDHRegressor(neuron="narx_auto", n_select=4)
+NARX_KINDS = [
+    DynamicGMDHRegressor(neuron=kind, n_select=4)
+    for kind in ("narx_auto", "narx_rational", "narx_auto_increment")
+]
 
 
 @pytest.mark.parametrize(
@@ -30,7 +33,8 @@ NARX = DynamicGMDHRegressor(neuron="narx_auto", n_select=4)
         # tanh neuron: check_nd0_equals_static does not apply
         *(
             (e, c)
-            for e, c in yield_dynamic_checks(NARX)
+            for narx in NARX_KINDS
+            for e, c in yield_dynamic_checks(narx)
             if c is not check_nd0_equals_static
         ),
         (REFINED, check_groups_reset),

@@ -12,10 +12,6 @@ from gmdh_sklearn._rational_neurons import (
     RationalNARXKind,
     denominator_minimum,
 )
-from gmdh_sklearn.utils.estimator_checks import (
-    check_nd0_equals_static,
-    yield_dynamic_checks,
-)
 
 N = 3000
 SEG = np.array([0, N])
@@ -190,24 +186,6 @@ def test_predictions_finite_beyond_training_range(np2):
         # outputs stay inside the fitted target range (clipped ratio)
         assert pred.min() >= y[:2000].min() - 1e-9
         assert pred.max() <= y[:2000].max() + 1e-9
-
-
-RATIONAL = DynamicGMDHRegressor(neuron="narx_rational", n_select=4)
-
-
-@pytest.mark.parametrize(
-    ("estimator", "check"),
-    [
-        # n_d=0 makes a NARX neuron a static polynomial, not GMDHRegressor's
-        # tanh neuron: check_nd0_equals_static does not apply (as for narx)
-        (e, c)
-        for e, c in yield_dynamic_checks(RATIONAL)
-        if c is not check_nd0_equals_static
-    ],
-    ids=lambda v: v.__name__ if callable(v) and hasattr(v, "__name__") else "",
-)
-def test_dynamic_checks_pass(estimator, check):
-    check(type(estimator).__name__, estimator)
 
 
 def test_summary_reports_denominator(np2):
