@@ -329,72 +329,106 @@ def scaling():
     return out
 
 
-#: Parameters set on the benchmark's network for the increment-form run of
-#: ``--mixed-only``: every neuron chooses between the level forms of
-#: ``narx_auto`` and the rate-limited increment form
-#: (:mod:`gmdh_sklearn._increment_neurons`), all with the fed-back output
-#: entering linearly; ``alpha=1e-5`` shrinks the nearly collinear
-#: coefficients of u(k) and u(k-1) on the smooth DGen records.
-MIXED_INCREMENT = {"neuron": "narx_auto_increment", "alpha": 1e-5}
-
 #: Samples after a record start left out of the DAMADICS errors: the
 #: actuator start-up, the fault detector's ``washout`` in the benchmark.
 DAMADICS_WASHOUT = 60
 
 
-def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), **params):
+def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), *, network=None, **params):
     """Leave-one-record-out free run on the benchmark's mixed records.
 
     The ten ``excitation="mixed"`` identification records of the DAMADICS
     benchmark (``identification_data(BenchmarkConfig(excitation="mixed",
     noise=...))``: DGen records and random CV-step records alternating,
-    3300 s each), with DABLib's sensor noise and with the plant-like noise;
-    for each record, the benchmark's network
-    (``benchmark_detector(config).estimator``) is fitted on the other nine
-    and simulated in free run on it. Errors in units of the output's range,
-    after the first ``DAMADICS_WASHOUT`` samples, against the *measured*
-    output (so the plant-like rows include the sensor noise). ``params``
-    are set on the network (e.g. ``degree=(2, 3)``).
+    3300 s each), with DABLib's sensor noise and with the plant-like noise.
+    For each record, the benchmark's detector (``benchmark_detector(config)``,
+    whose residual generator keeps per output the candidate network of
+    ``DYNAMIC_CANDIDATES`` with the lowest out-of-fold error on its own
+    folds) is fitted on the other nine, and its network of each output is
+    simulated in free run on the held-out record. ``network``: a single
+    unfitted regressor fitted directly instead (no selection), e.g. one
+    candidate alone. Errors in units of the output's range, after the first
+    ``DAMADICS_WASHOUT`` samples, against the *measured* output (so the
+    plant-like rows include the sensor noise). ``params`` are set on every
+    candidate network (e.g. ``degree=(2, 3)``).
     """
     from gmdh_sklearn.damadics import benchmark_detector, identification_data
-    from gmdh_sklearn.damadics._benchmark import SEED_OUTPUTS, BenchmarkConfig
+    from gmdh_sklearn.damadics._benchmark import (
+        DYNAMIC_CANDIDATES,
+        SEED_OUTPUTS,
+        SIGNALS,
+        BenchmarkConfig,
+    )
 
     result = {}
     for noise in noises:
-        config = BenchmarkConfig(excitation="mixed", noise=noise)
+        config = BenchmarkConfig(excitation="mixed", noise=noise, n_jobs=n_jobs)
         X, groups = identification_data(config)
-        model = benchmark_detector(config).estimator.set_params(
-            n_jobs=n_jobs, **params
+        records = np.unique(groups)
+        detector = benchmark_detector(
+            config, **{f"estimator__{k}": v for k, v in params.items()}
         )
-        which = "with " + ", ".join(f"{k}={v!r}" for k, v in params.items()) if params \
-            else "the benchmark's residual generator"
+        if network is None:
+            cands = "; ".join(
+                f"{i}: " + (", ".join(f"{k}={v!r}" for k, v in c.items()) or "defaults")
+                for i, c in enumerate(DYNAMIC_CANDIDATES)
+            )
+            which = (
+                "the benchmark's detector: `benchmark_detector(config)` fitted on 9 "
+                "of the 10 records, each output's network chosen by the detector "
+                f"among the candidates of `DYNAMIC_CANDIDATES` ({cands}) on its own "
+                "folds of those 9; `candidate` is the one it kept"
+            )
+            if params:
+                which += ", with " + ", ".join(f"{k}={v!r}" for k, v in params.items())
+            fitted = {}
+            for r in records:
+                train = groups != r
+                det = clone(detector).fit(X[SIGNALS][train], groups=groups[train])
+                fitted[r] = {
+                    out: (det.generator_.estimators_[out],
+                          det.generator_.fit_times_[out], det.selected_[out])
+                    for out in SEED_OUTPUTS
+                }
+        else:
+            model = clone(network).set_params(n_jobs=n_jobs, **params)
+            which = f"`{model!r}` fitted directly on 9 of the 10 records"
+            fitted = {r: {} for r in records}
+            for r in records:
+                train = groups != r
+                for out, ins in SEED_OUTPUTS.items():
+                    m = clone(model)
+                    t = fit_timed(
+                        m, X[ins].to_numpy(float)[train],
+                        X[out].to_numpy(float)[train], groups=groups[train],
+                    )
+                    fitted[r][out] = (m, t, "")
         print(
             f"\n### DAMADICS, mixed excitation, {noise} noise: leave-one-record-out "
-            f"free run\n\n`{model!r}` ({which}) fitted on "
-            "9 of the 10 `excitation='mixed'` identification records, simulated on "
-            "the held-out one; errors in units of the output's range, after the "
-            f"first {DAMADICS_WASHOUT} s of the record.\n"
+            f"free run\n\n{which}; simulated on the held-out record; errors in "
+            "units of the output's range, after the first "
+            f"{DAMADICS_WASHOUT} s of the record. `fit [s]`: the network's own fit "
+            "(the detector's final refit).\n"
         )
         print(
-            "| held out | excitation | output | rms error | max abs error | fit [s] |"
+            "| held out | excitation | output | candidate | rms error "
+            "| max abs error | fit [s] |"
         )
-        print("|---:|---|---|---:|---:|---:|")
-        records = np.unique(groups)
+        print("|---:|---|---|---:|---:|---:|---:|")
         for out, ins in SEED_OUTPUTS.items():
             U, y = X[ins].to_numpy(float), X[out].to_numpy(float)
             span = y.max() - y.min()
             rms, worst = [], []
             for r in records:
-                train = groups != r
-                m = clone(model)
-                t = fit_timed(m, U[train], y[train], groups=groups[train])
-                err = (m.predict(U[~train]) - y[~train])[DAMADICS_WASHOUT:] / span
+                m, t, cand = fitted[r][out]
+                test = groups == r
+                err = (m.predict(U[test]) - y[test])[DAMADICS_WASHOUT:] / span
                 rms.append(float(np.sqrt(np.mean(err**2))))
                 worst.append(float(np.abs(err).max()))
                 exc = "dgen" if r % 2 == 0 else "random"
                 print(
-                    f"| {r} | {exc} | {out} | {rms[-1]:.4f} | {worst[-1]:.3f} "
-                    f"| {t:.1f} |"
+                    f"| {r} | {exc} | {out} | {cand} | {rms[-1]:.4f} "
+                    f"| {worst[-1]:.3f} | {t:.1f} |"
                 )
             result[(noise, out)] = np.asarray(rms), np.asarray(worst)
     return result
@@ -588,11 +622,15 @@ def main():
     import os
 
     if "--mixed-only" in sys.argv:
-        # the benchmark's network, and the same network with increment-form
-        # neurons (per-candidate choice of level / increment form, the
-        # increment's rate limits fitted), DABLib noise
-        damadics_mixed(noises=("dablib",))
-        damadics_mixed(noises=("dablib",), **MIXED_INCREMENT)
+        # the benchmark's detector (structure selected per output on its
+        # folds), then its first candidate alone, DABLib noise
+        from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, make_dynamic
+
+        mixed = damadics_mixed(noises=("dablib",))
+        first = make_dynamic(BenchmarkConfig(excitation="mixed"))
+        damadics_mixed(noises=("dablib",), network=first)
+        print("\n### Target (the benchmark's detector)\n")
+        _mixed_checks(mixed)
         return
     if "--n-jobs-only" in sys.argv:
         n_jobs_section()
@@ -690,6 +728,14 @@ def main():
     )
     t20 = times[(20_000, 4, ())]
     checks.append((f"20k x 4, n_d=2, default: fit {t20:.2f} s < 2 s", t20 < 2))
+    checks += _mixed_checks(mixed, show=False)
+    for text, ok in checks:
+        print(f"- [{'x' if ok else ' '}] {text}")
+
+
+def _mixed_checks(mixed, show=True):
+    """The leave-one-record-out bar per (noise, output): ``[(text, met)]``."""
+    checks = []
     for (noise, out), (rms, worst) in mixed.items():
         ratio = rms.max() / np.median(rms)
         checks.append(
@@ -700,8 +746,10 @@ def main():
                 ratio <= 3 and worst.max() <= 0.1,
             )
         )
-    for text, ok in checks:
-        print(f"- [{'x' if ok else ' '}] {text}")
+    if show:
+        for text, ok in checks:
+            print(f"- [{'x' if ok else ' '}] {text}")
+    return checks
 
 
 if __name__ == "__main__":

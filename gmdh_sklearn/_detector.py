@@ -60,15 +60,21 @@ def _fit_fold(generator, X, names, segment_of, train, test):
     return gen, resid
 
 
-def _with_model_n_jobs(generator, n_jobs):
-    """The generator with ``n_jobs`` set on its estimator, when the estimator
-    takes ``n_jobs`` and leaves it at ``None`` (an explicit choice wins)."""
-    if n_jobs is None:
-        return generator
-    params = generator.get_params(deep=True)
-    if "estimator__n_jobs" not in params or params["estimator__n_jobs"] is not None:
-        return generator
-    return clone(generator).set_params(estimator__n_jobs=n_jobs)
+def _fold_washouts(fold_generators, labels, choice, washout):
+    """Washout of every fold: the largest ``washout_`` of the chosen models.
+
+    ``fold_generators[c][i]`` is candidate ``c`` fitted without fold ``i``;
+    residual ``labels[j]`` comes from candidate ``choice[j]``.
+    """
+    if washout != "auto":
+        return [int(washout)] * len(fold_generators[0])
+    return [
+        max(
+            int(getattr(fold_generators[c][i].estimators_[lab], "washout_", 0) or 0)
+            for lab, c in zip(labels, choice, strict=True)
+        )
+        for i in range(len(fold_generators[0]))
+    ]
 
 
 @fill_doc
@@ -118,12 +124,21 @@ class FaultDetector(
 
     Parameters
     ----------
-    estimator : regressor or ResidualGenerator, default=None
+    estimator : regressor, dict, list or ResidualGenerator, default=None
         Model of one output from its inputs, cloned once per residual (and
-        per fold); ``None`` means ``DynamicGMDHRegressor()``. Or a whole
-        unfitted :class:`ResidualGenerator` (then ``outputs`` must be
-        ``None``). A fitted attribute ``washout_`` of the models gives the
-        samples to ignore after each start.
+        per fold); ``None`` means ``DynamicGMDHRegressor()``. A dict
+        ``{residual name: regressor}`` gives each residual its own model.
+        A **list of candidates** (regressors or such dicts) selects the
+        structure by cross-validation: every candidate is fitted on every
+        fold, and each residual keeps the candidate with the lowest
+        out-of-fold RMS residual (``candidate_errors_``; ties to the first
+        listed). Its out-of-fold residuals calibrate the thresholds and its
+        refit is ``generator_``'s model of that residual; a structure that
+        fits the training records but simulates badly on a held-out one
+        (e.g. trapped in a saturated state) is not kept. Or a whole unfitted
+        :class:`ResidualGenerator` (then ``outputs`` must be ``None``). A
+        fitted attribute ``washout_`` of the models gives the samples to
+        ignore after each start.
     outputs : dict, list, str, int or None, default=None
         Which columns of ``X`` are measured outputs and the inputs of each
         model, as :class:`ResidualGenerator`'s ``outputs``: ``{output:
@@ -190,7 +205,15 @@ class FaultDetector(
     Attributes
     ----------
     generator_ : ResidualGenerator
-        Refit on all fault-free data.
+        Refit on all fault-free data (with a list of candidates, its
+        ``estimator`` is the dict of the candidates kept per residual, or the
+        kept candidate itself when every residual kept the same one).
+    candidate_errors_ : ndarray of shape (n_candidates, n_residuals)
+        Out-of-fold RMS residual of every candidate (one row for a single
+        estimator), after the washout of the candidates' fold models.
+    selected_ : dict
+        Residual name -> position in ``estimator`` of the candidate kept
+        (0 for a single estimator).
     estimators_ : dict
         Residual name -> fitted model (``generator_.estimators_``).
     outputs_ : dict
@@ -272,6 +295,8 @@ class FaultDetector(
         "estimator": [
             HasMethods(["fit", "predict"]),
             HasMethods(["fit", "transform", "get_feature_names_out"]),
+            dict,
+            list,
             None,
         ],
         "outputs": [dict, list, tuple, str, Integral, None],
@@ -314,15 +339,34 @@ class FaultDetector(
         store_params(self, locals())
 
     # ------------------------------------------------------------------ fit
-    def _generator(self):
+    def _generators(self):
+        """One unfitted ResidualGenerator per candidate structure."""
         if isinstance(self.estimator, ResidualGenerator):
             if self.outputs is not None:
                 raise ValueError(
                     "estimator is a ResidualGenerator, which holds its own "
                     "outputs; pass outputs=None to FaultDetector."
                 )
-            return self.estimator
-        return ResidualGenerator(self.estimator, self.outputs)
+            return [self.estimator]
+        if not isinstance(self.estimator, list):
+            return [ResidualGenerator(self.estimator, self.outputs)]
+        if not self.estimator:
+            raise ValueError(
+                "estimator is an empty list; list at least one candidate model "
+                "(or pass a single regressor)."
+            )
+        for i, cand in enumerate(self.estimator):
+            ok = isinstance(cand, dict) or (
+                hasattr(cand, "fit") and hasattr(cand, "predict")
+                and not isinstance(cand, ResidualGenerator)
+            )
+            if not ok:
+                raise ValueError(
+                    f"estimator[{i}] is {cand!r}: a list of candidates holds "
+                    "regressors or dicts {residual name: regressor}; pass "
+                    "outputs to the FaultDetector itself."
+                )
+        return [ResidualGenerator(c, self.outputs) for c in self.estimator]
 
     def _validate_y(self, y, n):
         fault_free = np.ones(n, dtype=bool)
@@ -436,13 +480,16 @@ class FaultDetector(
             if hasattr(self, "feature_names_in_")
             else None
         )
-        generator = self._generator()
-        # resolve the outputs before any fit, so that a wrong mapping fails fast
-        probe = clone(generator)
-        probe.n_features_in_ = self.n_features_in_
-        if names is not None:
-            probe.feature_names_in_ = np.asarray(names, dtype=object)
-        probe._resolve_outputs()
+        generators = self._generators()
+        # resolve the outputs and the per-residual models before any fit, so
+        # that a wrong mapping fails fast
+        for generator in generators:
+            probe = clone(generator)
+            probe.n_features_in_ = self.n_features_in_
+            if names is not None:
+                probe.feature_names_in_ = np.asarray(names, dtype=object)
+            labels = [t[0] for t in probe._resolve_outputs()]
+            probe._estimators_by_label(labels)
 
         fault_free = self._validate_y(y, n)
         groups = check_groups(groups, n)
@@ -452,10 +499,72 @@ class FaultDetector(
         def segment_of(rows):
             return segment_ids(rows, None if groups is None else groups[rows])
 
-        results = Parallel(n_jobs=self.n_jobs)(
-            delayed(_fit_fold)(generator, X, names, segment_of, tr, te)
+        # every candidate on every fold: one pool, one task per pair
+        flat = Parallel(n_jobs=self.n_jobs)(
+            delayed(_fit_fold)(gen, X, names, segment_of, tr, te)
+            for gen in generators
             for tr, te in folds
         )
+        n_folds = len(folds)
+        fold_gens = [
+            [g for g, _ in flat[c * n_folds:(c + 1) * n_folds]]
+            for c in range(len(generators))
+        ]
+        fold_resid = [
+            np.concatenate([r for _, r in flat[c * n_folds:(c + 1) * n_folds]])
+            for c in range(len(generators))
+        ]
+
+        # held-out rows of every fold, one segment per restart
+        segs, rows, pos_all, fold_all = [], [], [], []
+        seg_offset = 0
+        for i, (_, test) in enumerate(folds):
+            fold_all.append(np.full(test.shape[0], i))
+            seg = segment_of(test)
+            segs.append(seg + seg_offset)
+            rows.append(test)
+            pos_all.append(position_in_segment(seg))
+            seg_offset += int(seg[-1]) + 1
+        segment = np.concatenate(segs)
+        rows = np.concatenate(rows)
+        pos = np.concatenate(pos_all)
+        fold = np.concatenate(fold_all)
+        sizes = [t.shape[0] for _, t in folds]
+
+        def used_after(washouts):
+            return pos >= np.repeat(washouts, sizes)
+
+        labels = list(fold_gens[0][0].outputs_)
+        # every candidate scored on the same samples: past the longest washout
+        common = used_after(np.max(
+            [_fold_washouts(fold_gens, labels, [c] * len(labels), self.washout)
+             for c in range(len(generators))], axis=0,
+        ))
+        self.candidate_errors_ = np.sqrt(np.array(
+            [np.mean(r[common] ** 2, axis=0) for r in fold_resid]
+        )) if common.any() else np.zeros((len(generators), len(labels)))
+        # nan (a candidate that simulated to nan/inf) never wins
+        errors = np.where(np.isfinite(self.candidate_errors_),
+                          self.candidate_errors_, np.inf)
+        choice = [int(c) for c in np.argmin(errors, axis=0)]
+        self.selected_ = dict(zip(labels, choice, strict=True))
+        resid = np.column_stack(
+            [fold_resid[c][:, j] for j, c in enumerate(choice)]
+        )
+        washouts = _fold_washouts(fold_gens, labels, choice, self.washout)
+        used = used_after(washouts)
+
+        if len(set(choice)) == 1:
+            chosen = generators[choice[0]]
+        else:
+            chosen = ResidualGenerator(
+                {
+                    lab: generators[c]._estimators_by_label(labels)[lab]
+                    for lab, c in zip(labels, choice, strict=True)
+                },
+                generators[0].outputs,
+                n_jobs=generators[0].n_jobs,
+            )
         # The refit alone, after the folds, each model with the workers as
         # its own n_jobs: beside a fold (one more task of the same pool) each
         # of its models ran serially on a shared machine, and the fit times
@@ -465,38 +574,14 @@ class FaultDetector(
         # kernels already loaded, as in a user's session after a first fit).
         final = Parallel(n_jobs=self.n_jobs)(
             [delayed(_fit_fold)(
-                _with_model_n_jobs(generator, self.n_jobs), X, names, segment_of,
-                kept, None,
+                chosen._with_n_jobs(self.n_jobs), X, names, segment_of, kept, None,
             )]
         )[0][0]
-
-        # held-out residuals of every fold, one segment per restart
-        parts, segs, rows, pos_all, wash_all, fold_all = [], [], [], [], [], []
-        seg_offset = 0
-        for i, ((_, test), (gen, resid)) in enumerate(
-            zip(folds, results, strict=True)
-        ):
-            fold_all.append(np.full(test.shape[0], i))
-            seg = segment_of(test)
-            washout = gen.washout_ if self.washout == "auto" else int(self.washout)
-            parts.append(resid)
-            segs.append(seg + seg_offset)
-            rows.append(test)
-            pos_all.append(position_in_segment(seg))
-            wash_all.append(np.full(test.shape[0], washout))
-            seg_offset += int(seg[-1]) + 1
-        resid = np.concatenate(parts)
-        segment = np.concatenate(segs)
-        rows = np.concatenate(rows)
-        pos = np.concatenate(pos_all)
-        wash = np.concatenate(wash_all)
-        fold = np.concatenate(fold_all)
-        used = pos >= wash
         if not used.any():
             raise ValueError(
                 f"No calibration samples: every held-out segment (longest "
                 f"{int(pos.max()) + 1} samples) is shorter than the washout "
-                f"({int(wash.max())} samples). Pass longer fault-free records, "
+                f"({max(washouts)} samples). Pass longer fault-free records, "
                 "fewer folds (cv), or a smaller washout."
             )
 

@@ -144,8 +144,11 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
 
     Parameters
     ----------
-    estimator : regressor, default=None
+    estimator : regressor, dict or None, default=None
         Cloned once per residual. ``None`` means ``DynamicGMDHRegressor()``.
+        A dict ``{residual name: regressor}`` gives each residual its own
+        model (e.g. a different network structure per output); its keys must
+        be exactly the residual names of ``outputs``.
         ``groups`` (experiment labels) reach its ``fit`` / ``predict`` by
         scikit-learn's metadata routing: with routing enabled, as the
         estimator requests them (``set_fit_request(groups=True)``); with
@@ -206,7 +209,7 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
     """
 
     _parameter_constraints: ClassVar[dict] = {
-        "estimator": [HasMethods(["fit", "predict"]), None],
+        "estimator": [HasMethods(["fit", "predict"]), dict, None],
         "outputs": [dict, list, tuple, str, Integral, None],
         "n_jobs": [Integral, None],
     }
@@ -312,6 +315,49 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
             )
         return triples
 
+    # ------------------------------------------------------ estimators
+    def _estimators_by_label(self, labels):
+        """``{residual name: unfitted estimator}`` for the residuals ``labels``."""
+        estimator = self.estimator
+        if not isinstance(estimator, dict):
+            estimator = _default_estimator() if estimator is None else estimator
+            return dict.fromkeys(labels, estimator)
+        keys = [str(k) for k in estimator]
+        missing = [lab for lab in labels if lab not in keys]
+        extra = [k for k in keys if k not in labels]
+        if missing or extra:
+            raise ValueError(
+                f"estimator is a dict keyed by residual name, but its keys "
+                f"{keys} do not match the residuals {list(labels)} (missing: "
+                f"{missing}, unknown: {extra}). Give exactly one model per "
+                "residual name of `outputs`."
+            )
+        by_label = {str(k): v for k, v in estimator.items()}
+        for lab, est in by_label.items():
+            if not (hasattr(est, "fit") and hasattr(est, "predict")):
+                raise ValueError(
+                    f"estimator[{lab!r}] is {est!r}, which is not a regressor "
+                    "(it needs fit and predict); pass a scikit-learn regressor."
+                )
+        return {lab: by_label[lab] for lab in labels}
+
+    def _with_n_jobs(self, n_jobs):
+        """A clone whose models take ``n_jobs`` where they accept ``n_jobs``
+        and leave it at ``None`` (an explicit choice wins); no fitted model
+        depends on ``n_jobs``."""
+        def set_jobs(est):
+            params = est.get_params(deep=False) if hasattr(est, "get_params") else {}
+            if n_jobs is None or "n_jobs" not in params or params["n_jobs"] is not None:
+                return est
+            return clone(est).set_params(n_jobs=n_jobs)
+
+        gen = clone(self)
+        if isinstance(self.estimator, dict):
+            gen.estimator = {k: set_jobs(v) for k, v in self.estimator.items()}
+        elif self.estimator is not None:
+            gen.estimator = set_jobs(self.estimator)
+        return gen
+
     # ------------------------------------------------------- routing
     def get_metadata_routing(self):
         """Metadata routing: ``groups`` of ``fit`` / ``predict`` / ``transform``
@@ -321,32 +367,48 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
         -------
         routing : MetadataRouter
         """
-        estimator = _default_estimator() if self.estimator is None else self.estimator
-        return MetadataRouter(owner=self).add_self_request(self).add(
-            estimator=estimator,
-            method_mapping=MethodMapping()
-            .add(caller="fit", callee="fit")
-            .add(caller="transform", callee="predict"),
-        )
+        router = MetadataRouter(owner=self).add_self_request(self)
+        for key, estimator in self._routed_estimators().items():
+            router.add(
+                **{key: estimator},
+                method_mapping=MethodMapping()
+                .add(caller="fit", callee="fit")
+                .add(caller="transform", callee="predict"),
+            )
+        return router
 
-    def _routed(self, method, groups):
-        """Routed params of the estimator's method, or ``None`` (legacy).
+    def _routed_estimators(self):
+        """Routing names of the wrapped estimators: ``estimator``, or
+        ``estimator_<residual name>`` for a dict of them."""
+        if isinstance(self.estimator, dict):
+            return {f"estimator_{k}": v for k, v in self.estimator.items()}
+        estimator = _default_estimator() if self.estimator is None else self.estimator
+        return {"estimator": estimator}
+
+    def _routed(self, method, groups, label):
+        """Routed params of residual ``label``'s model method, or ``None``
+        (legacy).
 
         With routing enabled and the estimator's ``groups`` request set
         (``set_fit_request(groups=...)``), sklearn's ``process_routing``
         decides; otherwise the estimator gets ``groups`` when its metadata
         request accepts them.
         """
-        estimator = self.estimator
-        callee = "fit" if method == "fit" else "predict"
-        if estimator is None or not _routing_enabled():
+        if self.estimator is None or not _routing_enabled():
             return None
-        requests = getattr(get_routing_for_object(estimator), callee).requests
-        if requests.get("groups") is None:
+        callee = "fit" if method == "fit" else "predict"
+        key = f"estimator_{label}" if isinstance(self.estimator, dict) else "estimator"
+        routing = get_routing_for_object(self._routed_estimators()[key])
+        if (
+            not isinstance(routing, MetadataRouter)
+            and getattr(routing, callee).requests.get("groups") is None
+        ):
             return None
         params = {} if groups is None else {"groups": groups}
-        routed = process_routing(self, method, **params)
-        return dict(routed["estimator"][callee])
+        routed = dict(process_routing(self, method, **params)[key][callee])
+        # a router (a Pipeline) whose steps take no groups: the legacy path,
+        # which restarts such a model once per segment
+        return routed if "groups" in routed or groups is None else None
 
     # ------------------------------------------------------------ fit
     @_fit_context(prefer_skip_nested_validation=False)
@@ -369,14 +431,16 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
         X = validate_data(self, X, reset=True, dtype=np.float64, ensure_min_features=2)
         groups = check_groups(groups, X.shape[0])
         triples = self._resolve_outputs()
-        estimator = _default_estimator() if self.estimator is None else self.estimator
-        routed = self._routed("fit", groups)
+        labels = [t[0] for t in triples]
+        models = self._estimators_by_label(labels)
         fitted = Parallel(n_jobs=self.n_jobs)(
-            delayed(_fit_one)(clone(estimator), X[:, ins], X[:, o], groups, routed)
-            for _, o, ins in triples
+            delayed(_fit_one)(
+                clone(models[label]), X[:, ins], X[:, o], groups,
+                self._routed("fit", groups, label),
+            )
+            for label, o, ins in triples
         )
         names = self._column_names()
-        labels = [t[0] for t in triples]
         self._triples = triples
         self.estimators_ = dict(zip(labels, [m for m, _ in fitted], strict=True))
         self.fit_times_ = dict(zip(labels, [s for _, s in fitted], strict=True))
@@ -417,9 +481,9 @@ class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
         resid = np.empty((X.shape[0], len(self._triples)))
         if X.shape[0] == 0:
             return resid
-        routed = self._routed("transform", groups)
         for j, (label, o, ins) in enumerate(self._triples):
             model = self.estimators_[label]
+            routed = self._routed("transform", groups, label)
             resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
         return resid
 

@@ -111,6 +111,23 @@ DYNAMIC_DEFAULTS = {
     "admix_inputs": True,
 }
 
+#: The candidate structures of the benchmark's residual generator, each a
+#: set of parameters over :data:`DYNAMIC_DEFAULTS`: the detector fits every
+#: candidate on its cross-validation folds and keeps, per output, the one
+#: with the lowest out-of-fold free-run error (``FaultDetector`` with a list
+#: of estimators). Which structure simulates best depends on how the plant
+#: was excited during identification: on the DGen records the polynomial
+#: in the fed-back output tracks X's stick-slip (Table 1); on records with
+#: random CV steps the same structure can be trapped in a saturated state
+#: out of fold (0.97 of the range on X, leave-one-record-out), where the
+#: increment-form neurons (rate-limited, the fed-back output entering
+#: linearly, ridge 1e-5) stay within 0.1 (``bench_dynamic.py
+#: --mixed-only``).
+DYNAMIC_CANDIDATES = (
+    {},
+    {"neuron": "narx_auto_increment", "alpha": 1e-5},
+)
+
 #: :class:`~gmdh_sklearn.FaultDetector` parameters of
 #: :func:`benchmark_detector` (why these: its Notes).
 #: ``BenchmarkConfig(detector={...})`` overrides them for a run. ``washout``:
@@ -358,26 +375,37 @@ def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
 
 
-def make_dynamic(config):
+_PREFIX = "estimator__"
+
+
+def _estimator_params(params):
+    """The ``"estimator__<name>"`` entries of ``params``, prefix removed."""
+    return {
+        k.removeprefix(_PREFIX): v for k, v in params.items() if k.startswith(_PREFIX)
+    }
+
+
+def make_dynamic(config, candidate=None):
     """The benchmark's DynamicGMDHRegressor (unfitted) for a configuration.
 
-    :data:`DYNAMIC_DEFAULTS` with ``random_state=config.random_state``, and
+    :data:`DYNAMIC_DEFAULTS` with ``random_state=config.random_state``, then
+    ``candidate`` (parameters, e.g. one of :data:`DYNAMIC_CANDIDATES`), then
     the ``"estimator__<name>"`` entries of ``config.detector`` when the
     configuration has no estimator of its own.
     """
     from .. import DynamicGMDHRegressor
 
     model = DynamicGMDHRegressor(**DYNAMIC_DEFAULTS, random_state=config.random_state)
+    model.set_params(**(candidate or {}))
     if config.estimator is None:
-        prefix = "estimator__"
-        model.set_params(
-            **{
-                k.removeprefix(prefix): v
-                for k, v in config.detector.items()
-                if k.startswith(prefix)
-            }
-        )
+        model.set_params(**_estimator_params(config.detector))
     return model
+
+
+def make_candidates(config):
+    """The benchmark's candidate networks (unfitted), one per entry of
+    :data:`DYNAMIC_CANDIDATES`, each built by :func:`make_dynamic`."""
+    return [make_dynamic(config, c) for c in DYNAMIC_CANDIDATES]
 
 
 def static_estimator(random_state=0, *, lags=2):
@@ -422,13 +450,14 @@ def benchmark_detector(config=None, **overrides):
     Parameters
     ----------
     config : BenchmarkConfig, default=None
-        Settings (``None``: the default run): ``config.estimator`` (or
-        :func:`make_dynamic`), and ``config.detector`` over
+        Settings (``None``: the default run): ``config.estimator`` (or the
+        candidates of :func:`make_candidates`), and ``config.detector`` over
         :data:`DETECTOR_DEFAULTS`.
     **overrides
         :class:`~gmdh_sklearn.FaultDetector` parameters set on the result
-        (``set_params``) after those, e.g. ``statistic="instant"`` or
-        ``estimator__n_d=2``.
+        (``set_params``) after those, e.g. ``statistic="instant"``, and
+        ``"estimator__<name>"`` parameters set on every candidate network,
+        e.g. ``estimator__n_d=2``.
 
     Returns
     -------
@@ -495,9 +524,14 @@ def benchmark_detector(config=None, **overrides):
     from .. import FaultDetector
 
     config = BenchmarkConfig() if config is None else config
-    estimator = config.estimator
-    estimator = make_dynamic(config) if estimator is None else clone(estimator)
     params = {**DETECTOR_DEFAULTS, **config.detector, **overrides}
+    if config.estimator is None:
+        estimator = make_candidates(config)
+        for model in estimator:
+            model.set_params(**_estimator_params(overrides))
+        params = {k: v for k, v in params.items() if not k.startswith(_PREFIX)}
+    else:
+        estimator = clone(config.estimator)
     detector = FaultDetector(
         estimator,
         outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
@@ -621,22 +655,24 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     return out, extra
 
 
-def _final_networks(detector, dynamic):
+def _final_networks(detector, candidates):
     """Table 1's dynamic GMDH networks, when the detector already fitted them.
 
     The detector's final refit fits one network per output of
-    :data:`SEED_OUTPUTS` on all the identification records; when its
-    estimator is ``dynamic`` (the same parameters, ``n_jobs`` aside, which
-    never changes a fitted model), that network is the dynamic GMDH of Table
-    1, so it is not fitted twice. Returns ``{output: (network, fit_s)}``,
-    ``fit_s`` being that refit's own fit time
-    (``detector.generator_.fit_times_``), or ``None``.
+    :data:`SEED_OUTPUTS` on all the identification records, of the
+    candidate structure it kept for that output; when that network is one
+    of ``candidates`` (the same parameters, ``n_jobs`` aside, which never
+    changes a fitted model), it is the dynamic GMDH of Table 1, so it is
+    not fitted twice. Returns ``{output: (network, fit_s)}``, ``fit_s``
+    being that refit's own fit time (``detector.generator_.fit_times_``),
+    or ``None``.
     """
+    def params(model):
+        return {k: v for k, v in model.get_params().items() if k != "n_jobs"}
+
     gen = detector.generator_
-    params = {k: v for k, v in dynamic.get_params().items() if k != "n_jobs"}
     same = all(
-        type(m) is type(dynamic)
-        and {k: v for k, v in m.get_params().items() if k != "n_jobs"} == params
+        any(type(m) is type(c) and params(m) == params(c) for c in candidates)
         and gen.outputs_.get(o) == list(ins)
         for o, ins in SEED_OUTPUTS.items()
         for m in [gen.estimators_.get(o)]
@@ -765,6 +801,7 @@ def run_benchmark(config=None, progress=None):
         from .. import GMDHRegressor
 
         dynamic = make_dynamic(config).set_params(n_jobs=config.n_jobs)
+        candidates = make_candidates(config) if config.estimator is None else [dynamic]
         t0 = time.perf_counter()
         # after the detector: its final refit already fitted Table 1's
         # dynamic GMDH networks (same estimator, same records)
@@ -776,7 +813,7 @@ def run_benchmark(config=None, progress=None):
             static=GMDHRegressor(random_state=config.random_state),
             random_state=config.random_state,
             progress=progress,
-            fitted=_final_networks(detector, dynamic),
+            fitted=_final_networks(detector, candidates),
         )
         timings["table1_s"] = time.perf_counter() - t0
     thr = band_of(detector)

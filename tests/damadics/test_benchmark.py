@@ -410,7 +410,7 @@ def test_plant_noise_cli_option_and_simulator_levels():
     assert cfg.noise == "plant" and cfg.excitation == "mixed"
     assert cfg.detector["statistic"] == "cusum" and cfg.detector["drift"] == 0.25
     det = benchmark_detector(cfg)
-    assert det.statistic == "cusum" and det.estimator.degree == 2
+    assert det.statistic == "cusum" and [m.degree for m in det.estimator] == [2, 2]
     assert _noise(cfg) == PLANT_NOISE
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.noise == "dablib" and cfg.excitation == "dgen" and _noise(cfg) is True
@@ -483,6 +483,7 @@ def test_config_holds_estimator_and_detector_overrides_not_copies():
     from gmdh_sklearn.damadics import benchmark_detector
     from gmdh_sklearn.damadics._benchmark import (
         DETECTOR_DEFAULTS,
+        DYNAMIC_CANDIDATES,
         DYNAMIC_DEFAULTS,
         BenchmarkConfig,
         make_dynamic,
@@ -491,16 +492,24 @@ def test_config_holds_estimator_and_detector_overrides_not_copies():
 
     det = benchmark_detector()
     assert {k: det.get_params()[k] for k in DETECTOR_DEFAULTS} == DETECTOR_DEFAULTS
-    assert isinstance(det.estimator, DynamicGMDHRegressor)
-    assert {k: det.estimator.get_params()[k] for k in DYNAMIC_DEFAULTS} == (
+    # the candidate structures the detector selects from, per output
+    assert len(det.estimator) == len(DYNAMIC_CANDIDATES) == 2
+    for model, cand in zip(det.estimator, DYNAMIC_CANDIDATES, strict=True):
+        assert isinstance(model, DynamicGMDHRegressor)
+        assert model.get_params() == make_dynamic(BenchmarkConfig(), cand).get_params()
+    assert {k: det.estimator[0].get_params()[k] for k in DYNAMIC_DEFAULTS} == (
         DYNAMIC_DEFAULTS
+    )
+    assert (det.estimator[1].neuron, det.estimator[1].alpha) == (
+        "narx_auto_increment", 1e-5,
     )
     cfg = BenchmarkConfig(detector={"estimator__n_select": 2, "alarm_hold": 5})
     assert make_dynamic(cfg).n_select == 2  # Table 1's dynamic GMDH as well
     det = benchmark_detector(cfg, estimator__n_d=2)
-    assert (det.estimator.n_select, det.estimator.n_d, det.alarm_hold) == (2, 2, 5)
+    assert [(m.n_select, m.n_d) for m in det.estimator] == [(2, 2), (2, 2)]
+    assert det.alarm_hold == 5
     quick = config_from_args(build_parser().parse_args(["--quick"]))
-    assert benchmark_detector(quick).estimator.max_layers == 2
+    assert [m.max_layers for m in benchmark_detector(quick).estimator] == [2, 2]
     static = config_from_args(build_parser().parse_args(["--model", "static"]))
     det = benchmark_detector(static)
     assert det.washout == 10 and det.estimator.steps[-1][1].random_state == 0
@@ -523,6 +532,7 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
         _records,
         benchmark_detector,
         identification_data,
+        make_candidates,
         make_dynamic,
         static_estimator,
     )
@@ -536,10 +546,18 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
     X, groups = identification_data(cfg)
     frames, g_va = _records(1, 400, [12345], "dgen")
     valid = (frames[0].reset_index(drop=True), g_va)
-    det = benchmark_detector(cfg).fit(X, groups=groups)
+    # Table 1's network is the kept candidate; one candidate here, so that
+    # a separate fit of `dynamic` is the same network
     dynamic = make_dynamic(cfg)
-    fitted = _final_networks(det, dynamic)
+    det = benchmark_detector(cfg).set_params(estimator=[dynamic])
+    det.fit(X, groups=groups)
+    fitted = _final_networks(det, [dynamic])
     assert set(fitted) == set(SEED_OUTPUTS)
+    # with the benchmark's candidates, the networks kept are Table 1's
+    both = benchmark_detector(cfg).fit(X, groups=groups)
+    kept = _final_networks(both, make_candidates(cfg))
+    for o in SEED_OUTPUTS:
+        assert kept[o][0].get_params() == both.estimator[both.selected_[o]].get_params()
     kw = {"outputs": SEED_OUTPUTS, "dynamic": dynamic,
           "static": GMDHRegressor(random_state=0), "random_state": 0}
     reused, _ = table1((X, groups), valid, fitted=fitted, **kw)
@@ -568,4 +586,4 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
         BenchmarkConfig(n_id_records=2, estimator=static_estimator(0),
                         detector={"block_length": 100, "false_alarm_rate": 0.2})
     ).fit(X, groups=groups)
-    assert _final_networks(other, dynamic) is None
+    assert _final_networks(other, [dynamic]) is None
