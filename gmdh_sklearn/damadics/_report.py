@@ -450,6 +450,26 @@ def diagnosis_lines(result):
     return out
 
 
+def _models_sentence(det, est):
+    """How the residual generator's models were chosen (one or selected)."""
+    if not isinstance(det.estimator, list):
+        return f"one clone each of `{est}`."
+    cands = "; ".join(
+        f"{i}: `{' '.join(repr(c).split())}`" for i, c in enumerate(det.estimator)
+    )
+    kept = ", ".join(
+        f"{name}: candidate {c} (out-of-fold RMS "
+        + " / ".join(f"{e:.4g}" for e in det.candidate_errors_[:, j])
+        + ")"
+        for j, (name, c) in enumerate(det.selected_.items())
+    )
+    return (
+        "each the candidate with the lowest out-of-fold free-run RMS error on "
+        "the detector's own folds (`FaultDetector` with a list of estimators; "
+        f"`DYNAMIC_CANDIDATES`). Candidates: {cands}. Kept: {kept}."
+    )
+
+
 def setup_lines(result):
     """Markdown bullets describing exactly what the run did."""
     cfg = result.config
@@ -470,8 +490,7 @@ def setup_lines(result):
         "in that operating regime; the records differ by their noise seeds (master "
         f"seed {cfg.random_state}). " + _startup_sentence(),
         "- Models (as in Mrugalski et al. 2003, §4): F = r_F(X, P1, P2, T1) and "
-        "X = r_X(CV, P1, P2, T1), one "
-        f"clone each of `{est}`.",
+        "X = r_X(CV, P1, P2, T1), " + _models_sentence(det, est),
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
         f"{det.statistic!r}, band={det.band!r}, calibration={det.calibration!r}, "
         f"block_length={det.block_length}, false_alarm_rate={det.false_alarm_rate:g}, "
