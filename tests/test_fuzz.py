@@ -285,9 +285,10 @@ def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind,
     poison=POISON,
     far=st.sampled_from([0.01, 0.05, 0.2]),
     two_runs=st.booleans(),
+    models=st.sampled_from(["single", "per_residual", "candidates"]),
     seed=st.integers(0, 2**16),
 )
-def test_fuzz_detector_methods(n, scale, poison, far, two_runs, seed):
+def test_fuzz_detector_methods(n, scale, poison, far, two_runs, models, seed):
     rng = np.random.default_rng(seed)
     u = rng.uniform(-1, 1, (n, 2)) * scale
     X = pd.DataFrame(
@@ -298,7 +299,12 @@ def test_fuzz_detector_methods(n, scale, poison, far, two_runs, seed):
         X.iloc[rng.integers(n), rng.integers(3)] = poison
     groups = np.repeat([0, 1], [n // 2, n - n // 2]) if two_runs else None
     X0 = X.copy()
-    det = FaultDetector(LinearRegression(), {"y": ["u0", "u1"]}, false_alarm_rate=far)
+    estimator = {
+        "single": LinearRegression(),
+        "per_residual": {"y": LinearRegression()},
+        "candidates": [LinearRegression(fit_intercept=False), LinearRegression()],
+    }[models]
+    det = FaultDetector(estimator, {"y": ["u0", "u1"]}, false_alarm_rate=far)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # few calibration windows
         ok, _ = attempt(det.fit, X, groups=groups)

@@ -34,6 +34,8 @@ ESTIMATORS = [
     # too few for any dynamic network. The detector logic is model-agnostic;
     # tests/test_detector.py runs it with DynamicGMDHRegressor.
     FaultDetector(LinearRegression()),
+    # structure selection: candidates fitted on the same folds, one kept
+    FaultDetector([LinearRegression(fit_intercept=False), LinearRegression()]),
     ResidualGenerator(LinearRegression()),
     # The checks' rows are i.i.d. samples, not time: one-sample windows and
     # no smoothing make every row its own sample (tests/test_isolator.py
