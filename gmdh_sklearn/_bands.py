@@ -93,7 +93,9 @@ def log_local_scale(resid, segment):
         stop = start + part.shape[0]
         out[start:stop] = uniform_filter1d(part, 2 * _SMOOTH + 1, mode="nearest")
         start = stop
-    return 0.5 * np.log(out + np.finfo(float).tiny)
+    # the running sum of uniform_filter1d leaves rounding residue of a large
+    # spike (a model failing on one record) that can be slightly negative
+    return 0.5 * np.log(np.maximum(out, 0.0) + np.finfo(float).tiny)
 
 
 def _model(random_state=0):

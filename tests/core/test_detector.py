@@ -815,3 +815,26 @@ def test_band_features_are_causal_and_restart_per_segment():
     assert_allclose(_bands.scale_features(U2, p2, seg)[:200], f[:200])
     # a new segment starts from rest: its features do not see the previous one
     assert_allclose(_bands.scale_features(U[150:], p[150:], seg[150:]), f[150:])
+
+
+def test_local_scale_target_finite_after_a_huge_spike():
+    """A model failing on one record leaves spikes 1e9x the noise in the
+    residual; the moving mean of its square (a running sum) then rounds
+    slightly below zero next to them, and the log target must stay finite."""
+    from scipy.ndimage import uniform_filter1d
+
+    from gmdh_sklearn._bands import _SMOOTH, log_local_scale
+
+    size = 2 * _SMOOTH + 1
+    rng = np.random.default_rng(0)
+    r = 1e-5 * rng.normal(size=3000)
+    r[rng.integers(3000, size=30)] += 1e4 * rng.normal(size=30)
+    assert uniform_filter1d(r**2, size, mode="nearest").min() < 0  # the trap
+    target = log_local_scale(r, np.zeros(3000, dtype=int))
+    assert np.isfinite(target).all()
+    # unchanged where the moving mean is positive: the log of its root
+    quiet = 1e-3 * rng.normal(size=500)
+    assert_allclose(
+        log_local_scale(quiet, np.zeros(500, dtype=int)),
+        0.5 * np.log(uniform_filter1d(quiet**2, size, mode="nearest")), rtol=1e-12,
+    )
