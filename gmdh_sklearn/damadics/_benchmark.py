@@ -174,12 +174,14 @@ class BenchmarkConfig:
         Fault-free validation scenarios (measured false detection rate).
     excitation : str
         ``"dgen"`` or ``"mixed"`` (see module docstring).
-    estimator : regressor or None
+    estimator : regressor, list or None
         The residual generator of the detector (any unfitted scikit-learn
-        regressor; one clone per output). ``None``: the benchmark's
-        :class:`~gmdh_sklearn.DynamicGMDHRegressor`, built from
-        :data:`DYNAMIC_DEFAULTS` (:func:`make_dynamic`), which is also the
-        dynamic GMDH of Table 1.
+        regressor, one clone per output, or a list of candidates, see
+        :class:`~gmdh_sklearn.FaultDetector`). ``None``: the benchmark's
+        candidate :class:`~gmdh_sklearn.DynamicGMDHRegressor` networks
+        (:data:`DYNAMIC_CANDIDATES` over :data:`DYNAMIC_DEFAULTS`,
+        :func:`make_candidates`), of which the detector keeps one per output;
+        the kept networks are also the dynamic GMDH of Table 1.
     detector : dict
         Parameters of :func:`benchmark_detector` over
         :data:`DETECTOR_DEFAULTS`: :class:`~gmdh_sklearn.FaultDetector`
