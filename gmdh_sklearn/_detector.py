@@ -24,7 +24,7 @@ from sklearn.utils.validation import (
 from . import _bands
 from ._base import store_params
 from ._docs import fill_doc
-from ._residuals import ResidualGenerator, _ResidualColumnsMixin
+from ._residuals import ResidualGenerator, _EstimatorParamsMixin, _ResidualColumnsMixin
 from ._segments import check_groups, position_in_segment, segment_ids
 from ._thresholds import (
     calibrate_joint,
@@ -79,7 +79,11 @@ def _fold_washouts(fold_generators, labels, choice, washout):
 
 @fill_doc
 class FaultDetector(
-    _ResidualColumnsMixin, OutlierMixin, TransformerMixin, BaseEstimator
+    _EstimatorParamsMixin,
+    _ResidualColumnsMixin,
+    OutlierMixin,
+    TransformerMixin,
+    BaseEstimator,
 ):
     """Residual-based fault detector with cross-validated per-residual thresholds.
 

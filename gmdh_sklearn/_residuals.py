@@ -93,6 +93,39 @@ def _predict_one(model, X, groups, routed):
 
 
 @fill_doc
+class _EstimatorParamsMixin:
+    """``set_params`` that explains why ``estimator__<name>`` cannot reach a
+    dict (per residual) or list (candidates) of models."""
+
+    def set_params(self, **params):
+        """Set the parameters of this object (scikit-learn's ``set_params``).
+
+        With ``estimator`` a dict or list of models, ``estimator__<name>``
+        has no single model to reach: set ``estimator`` to new models.
+
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name.
+
+        Returns
+        -------
+        self : object
+        """
+        held = params.get("estimator", getattr(self, "estimator", None))
+        nested = sorted(k for k in params if k.startswith("estimator__"))
+        if nested and isinstance(held, (dict, list)):
+            kind = "dict of per-residual models" if isinstance(held, dict) else (
+                "list of candidate models"
+            )
+            raise ValueError(
+                f"estimator is a {kind}, so {nested} has no single model to "
+                "set; pass estimator=[...] / {...} with the models configured "
+                "(e.g. a grid over whole lists of candidates)."
+            )
+        return super().set_params(**params)
+
+
 class _ResidualColumnsMixin:
     """``fit_transform`` and column names of a transformer into residuals.
 
@@ -133,7 +166,9 @@ class _ResidualColumnsMixin:
 
 
 @fill_doc
-class ResidualGenerator(_ResidualColumnsMixin, TransformerMixin, BaseEstimator):
+class ResidualGenerator(
+    _EstimatorParamsMixin, _ResidualColumnsMixin, TransformerMixin, BaseEstimator
+):
     """Models of measured outputs from their inputs; returns named residuals.
 
     One clone of ``estimator`` per residual models a measured output from

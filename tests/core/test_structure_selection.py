@@ -160,3 +160,17 @@ def test_residual_generator_routes_groups_per_residual(data):
         gen.fit(X, groups=groups)
         routed = gen.transform(X, groups=groups)
     assert_allclose(routed, legacy.transform(X, groups=groups))
+
+
+def test_nested_params_of_a_dict_or_list_raise_a_clear_error():
+    det = FaultDetector([FirstOrderOE(), quadratic()], OUTPUTS)
+    with pytest.raises(ValueError, match="list of candidate models"):
+        det.set_params(estimator__washout=3)
+    gen = ResidualGenerator({"y_dyn": FirstOrderOE(), "y_sq": quadratic()}, OUTPUTS)
+    with pytest.raises(ValueError, match="dict of per-residual models"):
+        gen.set_params(estimator__washout=3)
+    # whole lists are parameters like any other (a grid over candidate sets)
+    det.set_params(estimator=[FirstOrderOE(washout=3)])
+    assert det.estimator[0].washout == 3
+    single = FaultDetector(FirstOrderOE(), OUTPUTS).set_params(estimator__washout=5)
+    assert single.estimator.washout == 5
