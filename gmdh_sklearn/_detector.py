@@ -46,14 +46,21 @@ def _frame(X, names, rows=None):
     return pd.DataFrame(part, columns=names, copy=False)
 
 
-def _fit_fold(generator, X, names, segment_of, train, test):
+def _fit_fold(generator, X, names, segment_of, train, test, tolerant=False):
     """Fit a clone of the residual generator on ``train`` rows.
 
     Returns the fitted generator and the residuals on ``test`` rows (``None``
-    for the final refit).
+    for the final refit). ``tolerant``: a ``ValueError`` of the fit (one
+    candidate structure that cannot be identified on this fold) is returned
+    as ``(None, error)`` instead of raised.
     """
     gen = clone(generator)
-    gen.fit(_frame(X, names, train), groups=segment_of(train))
+    try:
+        gen.fit(_frame(X, names, train), groups=segment_of(train))
+    except ValueError as exc:
+        if not tolerant:
+            raise
+        return None, exc
     if test is None:
         return gen, None
     resid = gen._residuals(X[test], segment_of(test))
@@ -66,14 +73,15 @@ def _fold_washouts(fold_generators, labels, choice, washout):
     ``fold_generators[c][i]`` is candidate ``c`` fitted without fold ``i``;
     residual ``labels[j]`` comes from candidate ``choice[j]``.
     """
+    n_folds = len(fold_generators[choice[0]])
     if washout != "auto":
-        return [int(washout)] * len(fold_generators[0])
+        return [int(washout)] * n_folds
     return [
         max(
             int(getattr(fold_generators[c][i].estimators_[lab], "washout_", 0) or 0)
             for lab, c in zip(labels, choice, strict=True)
         )
-        for i in range(len(fold_generators[0]))
+        for i in range(n_folds)
     ]
 
 
@@ -139,7 +147,9 @@ class FaultDetector(
         listed). Its out-of-fold residuals calibrate the thresholds and its
         refit is ``generator_``'s model of that residual; a structure that
         fits the training records but simulates badly on a held-out one
-        (e.g. trapped in a saturated state) is not kept. Or a whole unfitted
+        (e.g. trapped in a saturated state) is not kept. A candidate whose
+        fit raises a ``ValueError`` on some fold (a structure that cannot be
+        identified there) is dropped with a warning. Or a whole unfitted
         :class:`ResidualGenerator` (then ``outputs`` must be ``None``). A
         fitted attribute ``washout_`` of the models gives the samples to
         ignore after each start.
@@ -504,20 +514,27 @@ class FaultDetector(
             return segment_ids(rows, None if groups is None else groups[rows])
 
         # every candidate on every fold: one pool, one task per pair
+        n_cand, n_folds = len(generators), len(folds)
         flat = Parallel(n_jobs=self.n_jobs)(
-            delayed(_fit_fold)(gen, X, names, segment_of, tr, te)
+            delayed(_fit_fold)(gen, X, names, segment_of, tr, te, tolerant=n_cand > 1)
             for gen in generators
             for tr, te in folds
         )
-        n_folds = len(folds)
-        fold_gens = [
-            [g for g, _ in flat[c * n_folds:(c + 1) * n_folds]]
-            for c in range(len(generators))
-        ]
-        fold_resid = [
-            np.concatenate([r for _, r in flat[c * n_folds:(c + 1) * n_folds]])
-            for c in range(len(generators))
-        ]
+        per_cand = [flat[c * n_folds:(c + 1) * n_folds] for c in range(n_cand)]
+        ok = [c for c in range(n_cand) if all(g is not None for g, _ in per_cand[c])]
+        if not ok:  # no candidate could be fitted on every fold: say why
+            raise per_cand[0][next(i for i, (g, _) in enumerate(per_cand[0])
+                                   if g is None)][1]
+        for c in set(range(n_cand)) - set(ok):
+            i, err = next((i, r) for i, (g, r) in enumerate(per_cand[c]) if g is None)
+            warnings.warn(
+                f"Candidate estimator[{c}] could not be fitted on cv fold {i} "
+                f"({err}); it is not kept for any residual.",
+                UserWarning,
+                stacklevel=3,
+            )
+        fold_gens = {c: [g for g, _ in per_cand[c]] for c in ok}
+        fold_resid = {c: np.concatenate([r for _, r in per_cand[c]]) for c in ok}
 
         # held-out rows of every fold, one segment per restart
         segs, rows, pos_all, fold_all = [], [], [], []
@@ -538,19 +555,24 @@ class FaultDetector(
         def used_after(washouts):
             return pos >= np.repeat(washouts, sizes)
 
-        labels = list(fold_gens[0][0].outputs_)
+        labels = list(fold_gens[ok[0]][0].outputs_)
         # every candidate scored on the same samples: past the longest washout
         common = used_after(np.max(
             [_fold_washouts(fold_gens, labels, [c] * len(labels), self.washout)
-             for c in range(len(generators))], axis=0,
+             for c in ok], axis=0,
         ))
-        self.candidate_errors_ = np.sqrt(np.array(
-            [np.mean(r[common] ** 2, axis=0) for r in fold_resid]
-        )) if common.any() else np.zeros((len(generators), len(labels)))
-        # nan (a candidate that simulated to nan/inf) never wins
+        self.candidate_errors_ = np.full((n_cand, len(labels)), np.nan)
+        for c in ok:
+            self.candidate_errors_[c] = (
+                np.sqrt(np.mean(fold_resid[c][common] ** 2, axis=0))
+                if common.any() else 0.0
+            )
+        # nan (not fitted, or simulated to nan/inf) never wins
         errors = np.where(np.isfinite(self.candidate_errors_),
                           self.candidate_errors_, np.inf)
+        errors[[c for c in range(n_cand) if c not in ok]] = np.inf
         choice = [int(c) for c in np.argmin(errors, axis=0)]
+        choice = [c if c in ok else ok[0] for c in choice]
         self.selected_ = dict(zip(labels, choice, strict=True))
         resid = np.column_stack(
             [fold_resid[c][:, j] for j, c in enumerate(choice)]

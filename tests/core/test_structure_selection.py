@@ -174,3 +174,26 @@ def test_nested_params_of_a_dict_or_list_raise_a_clear_error():
     assert det.estimator[0].washout == 3
     single = FaultDetector(FirstOrderOE(), OUTPUTS).set_params(estimator__washout=5)
     assert single.estimator.washout == 5
+
+
+class _Unfittable(LinearRegression):
+    """Raises the ValueError of a structure that cannot be identified."""
+
+    def fit(self, X, y, **kw):
+        raise ValueError("no admissible neuron in layer 1")
+
+
+def test_a_candidate_that_cannot_be_fitted_is_dropped_with_a_warning(data):
+    X, groups = data
+    with pytest.warns(UserWarning, match=r"estimator\[0\] could not be fitted"):
+        det = FaultDetector([_Unfittable(), quadratic()], OUTPUTS, cv=3)
+        det.fit(X, groups=groups)
+    assert det.selected_ == {"y_dyn": 1, "y_sq": 1}
+    assert np.isnan(det.candidate_errors_[0]).all()
+    alone = FaultDetector(quadratic(), OUTPUTS, cv=3).fit(X, groups=groups)
+    assert_array_equal(det.thresholds_, alone.thresholds_)
+    # no candidate left, or a single estimator: its own error
+    with pytest.raises(ValueError, match="no admissible neuron"):
+        FaultDetector([_Unfittable(), _Unfittable()], OUTPUTS, cv=3).fit(X)
+    with pytest.raises(ValueError, match="no admissible neuron"):
+        FaultDetector(_Unfittable(), OUTPUTS, cv=3).fit(X)
