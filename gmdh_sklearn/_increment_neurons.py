@@ -146,6 +146,13 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     n_run = col.shape[0]
     out = np.empty((n_run, n))
     hist = np.zeros(max(n_d, 1))
+    # one lag fed back alone (the kind's terms at n_d=1): the step in
+    # registers, the same operations in the same order as _inc_step (a
+    # quarter of its time: the generic step's loops over the monomials and
+    # its history in memory set the pace of the free runs, a third of a fit)
+    scalar = n_d == 1 and y_terms.shape[0] == 1 and y_terms[0, 0] == 0
+    for w in range(1, y_terms.shape[1]):
+        scalar = scalar and y_terms[0, w] < 0
     for j in range(n_run):
         c, md, a_lo, a_hi = col[j], mode[j], dlo[j], dhi[j]
         for s in range(seg.shape[0] - 1):
@@ -153,6 +160,18 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
             if b <= a:
                 continue
             hist[:] = _rest(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+            if scalar:
+                yk = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+                out[j, a] = yk
+                for k in range(a + 1, b):
+                    acc = C[k, c, 1] + C[k, c, 0] * yk
+                    if md == 2:
+                        acc = yk + min(max(acc, a_lo), a_hi)
+                    elif md == 1:
+                        acc = np.tanh(acc)
+                    yk = min(max(acc, lo), hi)
+                    out[j, k] = yk
+                continue
             for k in range(a, b):
                 if k > a and n_d:
                     for i in range(n_d - 1, 0, -1):
@@ -160,6 +179,20 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
                     hist[0] = out[j, k - 1]
                 out[j, k] = _inc_step(C, k, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _run_errors(runs, idx, y_on, w_on):
+    """``sum_i w_on[i] (runs[j, idx[i]] - y_on[i])^2`` per run ``j`` (inf
+    where not finite): one pass, no gathered copy of the runs."""
+    err = np.empty(runs.shape[0])
+    for j in range(runs.shape[0]):
+        acc = 0.0
+        for i in range(idx.shape[0]):
+            d = runs[j, idx[i]] - y_on[i]
+            acc += d * d * w_on[i]
+        err[j] = acc if np.isfinite(acc) else np.inf
+    return err
 
 
 @njit(cache=True, nogil=True)
@@ -427,24 +460,48 @@ class IncrementNARXKind(NARXKind):
                        out):
         """Set the limits of the increment options ``inc`` (in place, with
         their free runs ``out``): coordinate search over ``lows`` then
-        ``highs`` by the free-run error on the rows ``on``."""
-        n_l = lows.size
+        ``highs`` by the free-run error on the rows ``on``.
+
+        Each option's limits are among the tries of either side, and its run
+        ``out`` is theirs: that try is not run again (the error of every
+        try is :func:`_run_errors` of its run, so the choice, ties to the
+        first, is that of running it).
+        """
+        n_l, n_i = lows.size, inc.size
+        idx = np.flatnonzero(on).astype(np.int64)
         for side in (0, 1):
-            col = np.repeat(inc, n_l)
-            lo_try = np.repeat(dlo[inc], n_l)
-            hi_try = np.repeat(dhi[inc], n_l)
-            if side == 0:
-                lo_try = np.tile(lows, inc.size)
-            else:
-                hi_try = np.tile(highs, inc.size)
-            runs = self._run_forms(C, q, col, np.full(col.size, INCREMENT),
+            grid = highs if side else lows
+            held = dhi[inc] if side else dlo[inc]
+            # the try each option already holds (its run is out[inc])
+            cur = np.argmax(grid[None, :] == held[:, None], axis=1)
+            new = np.ones((n_i, n_l), dtype=bool)
+            new[np.arange(n_i), cur] = grid[cur] != held
+            o, t = np.nonzero(new)
+            lo_try = lows[t] if side == 0 else dlo[inc][o]
+            hi_try = highs[t] if side else dhi[inc][o]
+            runs = self._run_forms(C, q, inc[o], np.full(o.size, INCREMENT),
                                    lo_try, hi_try, seg)
-            err = (np.square(runs[:, on] - y_on) @ w_on).reshape(inc.size, n_l)
+            err = np.empty((n_i, n_l))
+            err[o, t] = _run_errors(runs, idx, y_on, w_on)
+            held_err = _run_errors(out[inc], idx, y_on, w_on)
+            kept = ~new
+            err[kept] = held_err[np.nonzero(kept)[0]]
             err = np.where(np.isfinite(err), err, np.inf)
             best = np.argmin(err, axis=1)
-            pos = np.arange(inc.size) * n_l + best
-            dlo[inc], dhi[inc] = lo_try[pos], hi_try[pos]
-            out[inc] = runs[pos]
+            pos = np.full((n_i, n_l), -1)
+            pos[o, t] = np.arange(o.size)
+            for i in range(n_i):
+                if side:
+                    dhi[inc[i]] = highs[best[i]]
+                else:
+                    dlo[inc[i]] = lows[best[i]]
+                if pos[i, best[i]] >= 0:
+                    out[inc[i]] = runs[pos[i, best[i]]]
+
+    def _fit_error(self, f, runs):
+        # the sums of _choose_limits: an option's error is that of its limits
+        return _run_errors(runs, np.flatnonzero(f.on).astype(np.int64), f.y_on,
+                           f.w_on)
 
     # -- evaluation and inspection ---------------------------------------------
     def _evaluate_one(self, U, starts, row, P, q, segments):

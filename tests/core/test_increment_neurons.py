@@ -194,3 +194,84 @@ def test_rest_state_closed_form_equals_iteration(mode, b, lims):
             y0 = y1
         rest = _rest(C, 0, 0, terms, np.zeros(1), mode, -0.8, 0.8, *lims)
         np.testing.assert_allclose(rest, y0, atol=1e-9)
+
+
+def _two_lag_terms(C):
+    """The same recursion through the generic step: ``y(k-1)`` twice, the
+    second copy with coefficient 0 (``C`` -> its input part, terms)."""
+    n, k, _ = C.shape
+    C2 = np.zeros((n, k, 3))
+    C2[:, :, 0], C2[:, :, 2] = C[:, :, 0], C[:, :, 1]
+    return C2, np.array([[0, -1, -1], [0, -1, -1]], dtype=np.int64)
+
+
+def test_scalar_loop_is_the_generic_step():
+    """The free run of one fed-back lag (registers) is bit for bit the
+    generic step's, every form, rest states at every segment start."""
+    rng = np.random.default_rng(5)
+    n = 900
+    seg = np.array([0, 250, 250, 600, n], dtype=np.int64)
+    C = np.empty((n, 3, 2))
+    C[:, :, 0] = rng.uniform(-0.9, -0.1, 3)
+    wave = 0.3 * np.sin(np.arange(n) / 40.0)[:, None]
+    C[:, :, 1] = wave + rng.normal(0, 0.05, (n, 3))
+    terms = IncrementNARXKind(n_d=1, degree=3)._split(1)[1]
+    assert terms.tolist() == [[0, -1, -1]]
+    col = np.array([0, 1, 2, 2, 1], np.int64)
+    mode = np.array([LINEAR, TANH, INCREMENT, INCREMENT, INCREMENT], np.int64)
+    dlo, dhi = np.array([-1, -1, -0.02, -0.05, 0.01]), np.array([1, 1, 0.03, 0.08, 0.1])
+    fast = _inc_loop(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi)
+    C2, terms2 = _two_lag_terms(C)
+    generic = _inc_loop(C2, col, terms2, seg, 1, mode, -0.7, 0.7, dlo, dhi)
+    np.testing.assert_array_equal(fast, generic)
+    # the limits bind somewhere and the level clip too: every branch is run
+    assert np.any(np.isclose(np.abs(np.diff(fast[2, 250:600])), 0.03))
+    assert np.any(np.abs(fast[0]) == 0.7) or np.any(np.abs(fast[2]) == 0.7)
+
+
+def test_limit_search_equals_running_every_try():
+    """The coordinate search that reuses the held try's run picks the
+    limits (ties to the first quantile) and runs of running all of them."""
+    from gmdh_sklearn._increment_neurons import _run_errors
+
+    rng = np.random.default_rng(7)
+    u = steps(2000, rng, hold=60)
+    y = servo(u, gain=0.4, r_close=0.015, r_open=0.04)
+    # rare jumps, faster than the rate limit: not the extreme quantiles
+    y[[300, 900, 1500]] += 0.08
+    y += rng.normal(0.0, 3e-4, y.size)  # distinct quantiles: no ties
+    kind = IncrementNARXKind(n_d=1, degree=1, bounds=(0.0, 1.0))
+    seg = np.array([0, 1000, 2000], dtype=np.int64)
+    # two increment options: the true gain and a wrong one
+    C = np.empty((2000, 2, 2))
+    C[:, 0, 0], C[:, 0, 1] = -0.4, 0.4 * u
+    C[:, 1, 0], C[:, 1, 1] = -0.25, 0.25 * u
+    dy = np.diff(y, prepend=y[0])
+    qs = np.array([0.0, 0.002, 0.005, 0.01, 0.02, 0.05])
+    lows, highs = np.quantile(dy, qs), np.quantile(dy, 1 - qs)
+    on = np.ones(2000, dtype=bool)
+    on[[0, 1000]] = False
+    w = rng.uniform(0.5, 1.5, on.sum())
+    inc = np.array([0, 1])
+    dlo, dhi = np.full(2, lows[0]), np.full(2, highs[0])
+    run = kind._run_forms(C, 1, inc, [INCREMENT] * 2, dlo, dhi, seg)
+    kind._choose_limits(C, 1, inc, dlo, dhi, lows, highs, seg, on, y[on], w, run)
+    # every try run, side by side
+    idx = np.flatnonzero(on)
+    lo_ref, hi_ref = np.full(2, lows[0]), np.full(2, highs[0])
+    for side in (0, 1):
+        for i in inc:
+            los = lows if side == 0 else np.full(6, lo_ref[i])
+            his = highs if side else np.full(6, hi_ref[i])
+            tries = kind._run_forms(C, 1, np.full(6, i), [INCREMENT] * 6, los, his, seg)
+            best = np.argmin(_run_errors(tries, idx, y[on], w))
+            lo_ref[i], hi_ref[i] = los[best], his[best]
+            ref_run = tries[best]
+            if side:
+                np.testing.assert_array_equal(run[i], ref_run)
+    np.testing.assert_array_equal(dlo, lo_ref)
+    np.testing.assert_array_equal(dhi, hi_ref)
+    # the true gain finds the servo's limits among the inner quantiles
+    assert dlo[0] != lows[0] and dhi[0] != highs[0]
+    assert dlo[0] == pytest.approx(-0.015, rel=0.05)
+    assert dhi[0] == pytest.approx(0.04, rel=0.05)
