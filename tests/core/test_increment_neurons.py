@@ -275,3 +275,31 @@ def test_limit_search_equals_running_every_try():
     assert dlo[0] != lows[0] and dhi[0] != highs[0]
     assert dlo[0] == pytest.approx(-0.015, rel=0.05)
     assert dhi[0] == pytest.approx(0.04, rel=0.05)
+
+
+def test_input_part_sets_the_output_coefficients():
+    """The input part with the fed-back outputs' columns set equals the
+    GEMM over every column: those columns exactly, the polynomial to
+    rounding; a non-finite row is zeros as there."""
+    from gmdh_sklearn._dynamic_neurons import NARXKind, segment_starts
+
+    rng = np.random.default_rng(3)
+    kind = IncrementNARXKind(n_d=2, degree=3)
+    q, n = 2, 5000
+    U = rng.uniform(-1, 1, (n, q))
+    starts = segment_starts(n, np.array([0, 1800, n]))
+    coef = rng.normal(size=(4, kind.n_params(q)))
+    coef[2, 5] = np.nan
+    mine = kind._input_part(U, starts, coef, q)
+    ref = NARXKind._input_part(kind, U, starts, coef, q)
+    n_y = kind._split(q)[1].shape[0]
+    assert mine.shape == ref.shape == (n, 4, n_y + 1) and n_y == 2
+    np.testing.assert_array_equal(mine[:, :, :n_y], ref[:, :, :n_y])
+    np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12)
+    assert np.all(mine[:, 2] == 0.0)
+    Du = rng.normal(size=(n, kind._split(q)[0][0].size + 1))
+    Du[:, -1] = 1.0  # the monomials' constant
+    np.testing.assert_allclose(
+        kind._input_part(U, starts, coef, q, Du=Du),
+        NARXKind._input_part(kind, U, starts, coef, q, Du=Du), rtol=1e-12, atol=1e-12,
+    )
