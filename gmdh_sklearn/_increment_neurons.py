@@ -43,13 +43,11 @@ from numba import njit
 
 from ._dynamic_neurons import (
     _LINEARISATION_GRID,
-    _NARX_BLOCK,
     NARXKind,
     _atanh_target,
     _companion_roots,
     _degree_penalty,
     _fmt,
-    _input_monomials,
     _narx_degrees,
     _narx_refinement,
     _pole_info,
@@ -133,6 +131,40 @@ def _rest(C, a, c, y_terms, hist, mode, lo, hi, dlo, dhi):
         if done:
             break
     return y0
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _input_poly(U, starts, n_d, parent, factor, Wt, const, C):
+    """The input part ``C[k, c]`` of parameter rows ``c`` whose fed-back
+    outputs enter alone: ``const[c]`` (their coefficients), then the input
+    polynomial ``Wt[c] . D[k]``, ``D[k]`` the input monomials of row ``k``
+    (as :func:`~gmdh_sklearn._dynamic_neurons._input_monomials`).
+
+    One row's monomials stay in L1 for the dot products, which a GEMM
+    of the monomials of a block of rows (MB, out of cache) by a few columns
+    read back from memory: half the time of a candidate's input part (its
+    sums reassociated: equal to rounding).
+    """
+    n, q = U.shape
+    n_terms = parent.shape[0]
+    n_c, n_y = const.shape
+    r = np.empty(q * (n_d + 1))
+    d = np.empty(n_terms + 1)
+    d[n_terms] = 1.0
+    for k in range(n):
+        for m in range(q):
+            for j in range(n_d + 1):
+                r[m * (n_d + 1) + j] = U[max(k - j, starts[k]), m]
+        for t in range(n_terms):
+            d[t] = d[parent[t]] * r[factor[t]]
+        for c in range(n_c):
+            acc = 0.0
+            for t in range(n_terms + 1):
+                acc += d[t] * Wt[c, t]
+            for g in range(n_y):
+                C[k, c, g] = const[c, g]
+            C[k, c, n_y] = acc
+    return C
 
 
 @njit(cache=True, nogil=True)
@@ -373,13 +405,7 @@ class IncrementNARXKind(NARXKind):
     # -- simulation ----------------------------------------------------------
     def _input_part(self, U, starts, coef, q, Du=None, work=None, out=None):
         """:meth:`NARXKind._input_part` with the fed-back outputs' columns
-        set, not multiplied out.
-
-        A fed-back output enters alone (:meth:`terms`): its factor ``C[k, c,
-        g]`` is its coefficient on every row, which the GEMM of the input
-        monomials formed as ``1 * coef`` plus zeros. Only the input
-        polynomial is multiplied: the GEMM over half the columns.
-        """
+        set, not multiplied out (:func:`_input_poly`)."""
         u_chain, y_terms, u_pos, y_pos = self._split(q)
         n_y = y_terms.shape[0]
         n_u = u_chain[0].size + 1
@@ -388,24 +414,20 @@ class IncrementNARXKind(NARXKind):
             return super()._input_part(U, starts, coef, q, Du, work, out)
         k, n = coef.shape[0], U.shape[0]
         coef = np.where(np.all(np.isfinite(coef), axis=1)[:, None], coef, 0.0)
-        W = np.zeros((n_u, k))
-        W[u_pos[poly]] = coef[:, poly].T
+        Wt = np.zeros((k, n_u))
+        Wt[:, u_pos[poly]] = coef[:, poly]
+        const = np.zeros((k, n_y))
+        const[:, y_pos[~poly]] = coef[:, ~poly]
         C = (
             np.empty((n, k, n_y + 1)) if out is None
             else out[: n * k * (n_y + 1)].reshape(n, k, n_y + 1)
         )
-        for t in np.flatnonzero(~poly):
-            C[:, :, y_pos[t]] = coef[:, t]
         if Du is not None:
-            C[:, :, n_y] = Du @ W
+            C[:, :, :n_y] = const
+            C[:, :, n_y] = Du @ Wt.T
             return C
-        if work is None:
-            work = np.empty((min(n, _NARX_BLOCK), n_u))
-        for a in range(0, n, _NARX_BLOCK):
-            b = min(n, a + _NARX_BLOCK)
-            D = _input_monomials(U, starts, self.n_d, *u_chain, np.arange(a, b), work)
-            C[a:b, :, n_y] = D @ W
-        return C
+        return _input_poly(np.ascontiguousarray(U, dtype=float), starts, self.n_d,
+                           *u_chain, Wt, const, C)
 
     def _run_forms(self, C, q, col, mode, dlo, dhi, segments):
         """Free runs (one per entry of ``col``) -> (runs, n)."""
