@@ -133,6 +133,30 @@ def _rest(C, a, c, y_terms, hist, mode, lo, hi, dlo, dhi):
     return y0
 
 
+@njit(cache=True, nogil=True)
+def _one_lag(y_terms, n_d):
+    """Whether the fed-back output is ``y(k-1)`` alone (the kind's terms at
+    ``n_d=1``): the step of :func:`_one_lag_step` then."""
+    ok = n_d == 1 and y_terms.shape[0] == 1 and y_terms[0, 0] == 0
+    for w in range(1, y_terms.shape[1]):
+        ok = ok and y_terms[0, w] < 0
+    return ok
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _one_lag_step(C, k, c, md, y, lo, hi, dlo, dhi):
+    """:func:`_inc_step` with the one fed-back lag ``y`` in a register: the
+    same operations in the same order (a quarter of its time: the generic
+    step's loops over the monomials and its history in memory set the pace
+    of the free runs, a third of a fit)."""
+    acc = C[k, c, 1] + C[k, c, 0] * y
+    if md == 2:
+        acc = y + min(max(acc, dlo), dhi)
+    elif md == 1:
+        acc = np.tanh(acc)
+    return min(max(acc, lo), hi)
+
+
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _input_poly(U, starts, n_d, parent, factor, Wt, const, C):
     """The input part ``C[k, c]`` of parameter rows ``c`` whose fed-back
@@ -190,15 +214,9 @@ def _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out):
             out[j, a] = ys[j]
         for k in range(a + 1, b):
             for j in range(n_run):
-                c, md, yk = col[j], mode[j], ys[j]
-                acc = C[k, c, 1] + C[k, c, 0] * yk
-                if md == 2:
-                    acc = yk + min(max(acc, dlo[j]), dhi[j])
-                elif md == 1:
-                    acc = np.tanh(acc)
-                yk = min(max(acc, lo), hi)
-                ys[j] = yk
-                out[j, k] = yk
+                ys[j] = _one_lag_step(C, k, col[j], mode[j], ys[j], lo, hi, dlo[j],
+                                      dhi[j])
+                out[j, k] = ys[j]
     return out
 
 
@@ -215,13 +233,7 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     n_run = col.shape[0]
     out = np.empty((n_run, n))
     hist = np.zeros(max(n_d, 1))
-    # one lag fed back alone (the kind's terms at n_d=1): the step in
-    # registers, the same operations in the same order as _inc_step (a
-    # quarter of its time: the generic step's loops over the monomials and
-    # its history in memory set the pace of the free runs, a third of a fit)
-    scalar = n_d == 1 and y_terms.shape[0] == 1 and y_terms[0, 0] == 0
-    for w in range(1, y_terms.shape[1]):
-        scalar = scalar and y_terms[0, w] < 0
+    scalar = _one_lag(y_terms, n_d)
     if scalar and n_run > 1:
         return _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out)
     for j in range(n_run):
@@ -235,12 +247,7 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
                 yk = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
                 out[j, a] = yk
                 for k in range(a + 1, b):
-                    acc = C[k, c, 1] + C[k, c, 0] * yk
-                    if md == 2:
-                        acc = yk + min(max(acc, a_lo), a_hi)
-                    elif md == 1:
-                        acc = np.tanh(acc)
-                    yk = min(max(acc, lo), hi)
+                    yk = _one_lag_step(C, k, c, md, yk, lo, hi, a_lo, a_hi)
                     out[j, k] = yk
                 continue
             for k in range(a, b):
@@ -274,11 +281,23 @@ def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
     n_run = col.shape[0]
     ok = np.ones(n_run, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
+    scalar = _one_lag(y_terms, n_d)
     for j in range(n_run):
         c, md = col[j], mode[j]
         for r in rows:
             s = np.searchsorted(seg, r, side="right") - 1
             if r + window > seg[s + 1]:
+                continue
+            if scalar:
+                # both starts side by side (as in _scalar_runs)
+                y_lo, y_hi = lo, hi
+                for k in range(r, r + window):
+                    y_lo = _one_lag_step(C, k, c, md, y_lo, lo, hi, dlo[j], dhi[j])
+                    y_hi = _one_lag_step(C, k, c, md, y_hi, lo, hi, dlo[j], dhi[j])
+                end = warm[j, r + window - 1]
+                if not (abs(y_lo - end) <= tol and abs(y_hi - end) <= tol):
+                    ok[j] = False
+                    break
                 continue
             for y0 in (lo, hi):
                 hist[:] = y0

@@ -224,6 +224,19 @@ def test_scalar_loop_is_the_generic_step():
     C2, terms2 = _two_lag_terms(C)
     generic = _inc_loop(C2, col, terms2, seg, 1, mode, -0.7, 0.7, dlo, dhi)
     np.testing.assert_array_equal(fast, generic)
+    # the trap probe too (restarts at both bounds), where it passes and not
+    rows = np.arange(0, 800, 50, dtype=np.int64)
+    for warm in (fast, fast + 0.05):
+        np.testing.assert_array_equal(
+            _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi, warm,
+                         rows, 60, 0.01),
+            _inc_forgets(C2, col, terms2, seg, 1, mode, -0.7, 0.7, dlo, dhi, warm,
+                         rows, 60, 0.01),
+        )
+    assert _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi, fast,
+                        rows, 60, 0.01).any()
+    assert not _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi,
+                            fast + 0.05, rows, 60, 0.01).any()
     # the limits bind somewhere and the level clip too: every branch is run
     assert np.any(np.isclose(np.abs(np.diff(fast[2, 250:600])), 0.03))
     assert np.any(np.abs(fast[0]) == 0.7) or np.any(np.abs(fast[2]) == 0.7)
