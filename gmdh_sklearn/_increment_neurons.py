@@ -134,6 +134,93 @@ def _rest(C, a, c, y_terms, hist, mode, lo, hi, dlo, dhi):
 
 
 @njit(cache=True, nogil=True)
+def _one_lag(y_terms, n_d):
+    """Whether the fed-back output is ``y(k-1)`` alone (the kind's terms at
+    ``n_d=1``): the step of :func:`_one_lag_step` then."""
+    ok = n_d == 1 and y_terms.shape[0] == 1 and y_terms[0, 0] == 0
+    for w in range(1, y_terms.shape[1]):
+        ok = ok and y_terms[0, w] < 0
+    return ok
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _one_lag_step(C, k, c, md, y, lo, hi, dlo, dhi):
+    """:func:`_inc_step` with the one fed-back lag ``y`` in a register: the
+    same operations in the same order (a quarter of its time: the generic
+    step's loops over the monomials and its history in memory set the pace
+    of the free runs, a third of a fit)."""
+    acc = C[k, c, 1] + C[k, c, 0] * y
+    if md == 2:
+        acc = y + min(max(acc, dlo), dhi)
+    elif md == 1:
+        acc = np.tanh(acc)
+    return min(max(acc, lo), hi)
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _input_poly(U, starts, n_d, parent, factor, Wt, const, C):
+    """The input part ``C[k, c]`` of parameter rows ``c`` whose fed-back
+    outputs enter alone: ``const[c]`` (their coefficients), then the input
+    polynomial ``Wt[c] . D[k]``, ``D[k]`` the input monomials of row ``k``
+    (as :func:`~gmdh_sklearn._dynamic_neurons._input_monomials`).
+
+    One row's monomials stay in L1 for the dot products, which a GEMM
+    of the monomials of a block of rows (MB, out of cache) by a few columns
+    read back from memory: half the time of a candidate's input part (its
+    sums reassociated: equal to rounding).
+    """
+    n, q = U.shape
+    n_terms = parent.shape[0]
+    n_c, n_y = const.shape
+    r = np.empty(q * (n_d + 1))
+    d = np.empty(n_terms + 1)
+    d[n_terms] = 1.0
+    for k in range(n):
+        for m in range(q):
+            for j in range(n_d + 1):
+                r[m * (n_d + 1) + j] = U[max(k - j, starts[k]), m]
+        for t in range(n_terms):
+            d[t] = d[parent[t]] * r[factor[t]]
+        for c in range(n_c):
+            acc = 0.0
+            for t in range(n_terms + 1):
+                acc += d[t] * Wt[c, t]
+            for g in range(n_y):
+                C[k, c, g] = const[c, g]
+            C[k, c, n_y] = acc
+    return C
+
+
+@njit(cache=True, nogil=True)
+def _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out):
+    """The runs of :func:`_inc_loop` with one fed-back lag, side by side.
+
+    Each run is a chain of dependent operations; stepping every run at
+    each row lets the processor overlap the chains (the limit search: 2.4x
+    faster for 5 to 10 runs). Each run's operations are those of running it
+    alone.
+    """
+    n_run = col.shape[0]
+    hist = np.zeros(1)
+    ys = np.empty(n_run)
+    for s in range(seg.shape[0] - 1):
+        a, b = seg[s], seg[s + 1]
+        if b <= a:
+            continue
+        for j in range(n_run):
+            c, md = col[j], mode[j]
+            hist[:] = _rest(C, a, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
+            ys[j] = _inc_step(C, a, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
+            out[j, a] = ys[j]
+        for k in range(a + 1, b):
+            for j in range(n_run):
+                ys[j] = _one_lag_step(C, k, col[j], mode[j], ys[j], lo, hi, dlo[j],
+                                      dhi[j])
+                out[j, k] = ys[j]
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     """Free runs ``j`` of form ``mode[j]`` driven by the input part ``C[:, col[j]]``.
 
@@ -146,6 +233,9 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     n_run = col.shape[0]
     out = np.empty((n_run, n))
     hist = np.zeros(max(n_d, 1))
+    scalar = _one_lag(y_terms, n_d)
+    if scalar and n_run > 1:
+        return _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out)
     for j in range(n_run):
         c, md, a_lo, a_hi = col[j], mode[j], dlo[j], dhi[j]
         for s in range(seg.shape[0] - 1):
@@ -153,6 +243,13 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
             if b <= a:
                 continue
             hist[:] = _rest(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+            if scalar:
+                yk = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
+                out[j, a] = yk
+                for k in range(a + 1, b):
+                    yk = _one_lag_step(C, k, c, md, yk, lo, hi, a_lo, a_hi)
+                    out[j, k] = yk
+                continue
             for k in range(a, b):
                 if k > a and n_d:
                     for i in range(n_d - 1, 0, -1):
@@ -163,6 +260,20 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
 
 
 @njit(cache=True, nogil=True)
+def _run_errors(runs, idx, y_on, w_on):
+    """``sum_i w_on[i] (runs[j, idx[i]] - y_on[i])^2`` per run ``j`` (inf
+    where not finite): one pass, no gathered copy of the runs."""
+    err = np.empty(runs.shape[0])
+    for j in range(runs.shape[0]):
+        acc = 0.0
+        for i in range(idx.shape[0]):
+            d = runs[j, idx[i]] - y_on[i]
+            acc += d * d * w_on[i]
+        err[j] = acc if np.isfinite(acc) else np.inf
+    return err
+
+
+@njit(cache=True, nogil=True)
 def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
                  window, tol):
     """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
@@ -170,11 +281,23 @@ def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
     n_run = col.shape[0]
     ok = np.ones(n_run, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
+    scalar = _one_lag(y_terms, n_d)
     for j in range(n_run):
         c, md = col[j], mode[j]
         for r in rows:
             s = np.searchsorted(seg, r, side="right") - 1
             if r + window > seg[s + 1]:
+                continue
+            if scalar:
+                # both starts side by side (as in _scalar_runs)
+                y_lo, y_hi = lo, hi
+                for k in range(r, r + window):
+                    y_lo = _one_lag_step(C, k, c, md, y_lo, lo, hi, dlo[j], dhi[j])
+                    y_hi = _one_lag_step(C, k, c, md, y_hi, lo, hi, dlo[j], dhi[j])
+                end = warm[j, r + window - 1]
+                if not (abs(y_lo - end) <= tol and abs(y_hi - end) <= tol):
+                    ok[j] = False
+                    break
                 continue
             for y0 in (lo, hi):
                 hist[:] = y0
@@ -299,6 +422,32 @@ class IncrementNARXKind(NARXKind):
         return hash(("narx_increment", *self._key()))
 
     # -- simulation ----------------------------------------------------------
+    def _input_part(self, U, starts, coef, q, Du=None, work=None, out=None):
+        """:meth:`NARXKind._input_part` with the fed-back outputs' columns
+        set, not multiplied out (:func:`_input_poly`)."""
+        u_chain, y_terms, u_pos, y_pos = self._split(q)
+        n_y = y_terms.shape[0]
+        n_u = u_chain[0].size + 1
+        poly = y_pos == n_y
+        if np.any(u_pos[~poly] != n_u - 1):  # an output times an input
+            return super()._input_part(U, starts, coef, q, Du, work, out)
+        k, n = coef.shape[0], U.shape[0]
+        coef = np.where(np.all(np.isfinite(coef), axis=1)[:, None], coef, 0.0)
+        Wt = np.zeros((k, n_u))
+        Wt[:, u_pos[poly]] = coef[:, poly]
+        const = np.zeros((k, n_y))
+        const[:, y_pos[~poly]] = coef[:, ~poly]
+        C = (
+            np.empty((n, k, n_y + 1)) if out is None
+            else out[: n * k * (n_y + 1)].reshape(n, k, n_y + 1)
+        )
+        if Du is not None:
+            C[:, :, :n_y] = const
+            C[:, :, n_y] = Du @ Wt.T
+            return C
+        return _input_poly(np.ascontiguousarray(U, dtype=float), starts, self.n_d,
+                           *u_chain, Wt, const, C)
+
     def _run_forms(self, C, q, col, mode, dlo, dhi, segments):
         """Free runs (one per entry of ``col``) -> (runs, n)."""
         return _inc_loop(
@@ -427,24 +576,48 @@ class IncrementNARXKind(NARXKind):
                        out):
         """Set the limits of the increment options ``inc`` (in place, with
         their free runs ``out``): coordinate search over ``lows`` then
-        ``highs`` by the free-run error on the rows ``on``."""
-        n_l = lows.size
+        ``highs`` by the free-run error on the rows ``on``.
+
+        Each option's limits are among the tries of either side, and its run
+        ``out`` is theirs: that try is not run again (the error of every
+        try is :func:`_run_errors` of its run, so the choice, ties to the
+        first, is that of running it).
+        """
+        n_l, n_i = lows.size, inc.size
+        idx = np.flatnonzero(on).astype(np.int64)
         for side in (0, 1):
-            col = np.repeat(inc, n_l)
-            lo_try = np.repeat(dlo[inc], n_l)
-            hi_try = np.repeat(dhi[inc], n_l)
-            if side == 0:
-                lo_try = np.tile(lows, inc.size)
-            else:
-                hi_try = np.tile(highs, inc.size)
-            runs = self._run_forms(C, q, col, np.full(col.size, INCREMENT),
+            grid = highs if side else lows
+            held = dhi[inc] if side else dlo[inc]
+            # the try each option already holds (its run is out[inc])
+            cur = np.argmax(grid[None, :] == held[:, None], axis=1)
+            new = np.ones((n_i, n_l), dtype=bool)
+            new[np.arange(n_i), cur] = grid[cur] != held
+            o, t = np.nonzero(new)
+            lo_try = lows[t] if side == 0 else dlo[inc][o]
+            hi_try = highs[t] if side else dhi[inc][o]
+            runs = self._run_forms(C, q, inc[o], np.full(o.size, INCREMENT),
                                    lo_try, hi_try, seg)
-            err = (np.square(runs[:, on] - y_on) @ w_on).reshape(inc.size, n_l)
+            err = np.empty((n_i, n_l))
+            err[o, t] = _run_errors(runs, idx, y_on, w_on)
+            held_err = _run_errors(out[inc], idx, y_on, w_on)
+            kept = ~new
+            err[kept] = held_err[np.nonzero(kept)[0]]
             err = np.where(np.isfinite(err), err, np.inf)
             best = np.argmin(err, axis=1)
-            pos = np.arange(inc.size) * n_l + best
-            dlo[inc], dhi[inc] = lo_try[pos], hi_try[pos]
-            out[inc] = runs[pos]
+            pos = np.full((n_i, n_l), -1)
+            pos[o, t] = np.arange(o.size)
+            for i in range(n_i):
+                if side:
+                    dhi[inc[i]] = highs[best[i]]
+                else:
+                    dlo[inc[i]] = lows[best[i]]
+                if pos[i, best[i]] >= 0:
+                    out[inc[i]] = runs[pos[i, best[i]]]
+
+    def _fit_error(self, f, runs):
+        # the sums of _choose_limits: an option's error is that of its limits
+        return _run_errors(runs, np.flatnonzero(f.on).astype(np.int64), f.y_on,
+                           f.w_on)
 
     # -- evaluation and inspection ---------------------------------------------
     def _evaluate_one(self, U, starts, row, P, q, segments):
