@@ -31,15 +31,21 @@ solved for a whole chunk of candidates by one batched ``np.linalg.solve``;
 collinear or constant inputs never raise ``LinAlgError``.
 
 For polynomial kinds with ``q <= 3`` the Gram matrix of a candidate is made
-of weighted moments such as ``sum_k w_k z_ik^a z_jk^b``. These are computed
-for every candidate of a chunk by a few matrix products over the layer
-inputs (row blocks of :data:`_ROW_BLOCK`), with the fit weights, the score
-weights and the target folded into the left factor; the selection error is
-then the quadratic form ``SSE = sum s y^2 - 2 theta.r_s + theta.G_s.theta``,
-so no per-candidate design matrix is ever built. Other cases (four or more
-inputs, tanh, PRESS) build the ``(c, n, k)`` design stack.
+of weighted moments such as ``sum_k w_k z_ik^a z_jk^b``, computed for every
+candidate of a chunk at once (row blocks of :data:`_ROW_BLOCK`) by one of
+two kernels: when the chunk's candidates share most of their design terms
+(a whole layer over a few dozen inputs), the Gram ``T^T W T`` of the
+chunk's distinct terms and the target, one symmetric BLAS product per row
+block, of which every candidate's Gram and right-hand side are sub-matrices;
+otherwise a few matrix products grouped by the candidates' slot patterns,
+with the weights and the target folded into the left factor. The selection
+error is then the quadratic form ``SSE = sum s y^2 - 2 theta.r_s +
+theta.G_s.theta``, so no per-candidate design matrix is ever built. Other
+cases (four or more inputs, tanh, PRESS) build the ``(c, n, k)`` design
+stack.
 """
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
 from itertools import combinations
 
@@ -58,6 +64,12 @@ _ROW_BLOCK = 4096
 _PLANS = {}
 # Elements of a (candidates x samples x params) design stack per chunk.
 _DESIGN_ELEMENTS = 1 << 21
+#: The term Gram (see _Polynomial._term_gram_fit) is used while its
+#: per-row work, ``(F + 1)^2 / 2`` for ``F`` distinct terms, is at most this
+#: many times that of the grouped products; a single BLAS call beats many
+#: smaller products and gathers by about this factor (measured on 2000-70000
+#: rows).
+_TERM_GRAM_RATIO = 6.0
 #: Fitted rows a screening pass works on (at most): ranking candidates needs
 #: far fewer rows than fitting the kept ones.
 _SCREEN_ROWS = 2000
@@ -73,6 +85,28 @@ def _map_blocks(func, blocks, n_threads):
         return [func(b) for b in blocks]
     with ThreadPoolExecutor(min(n_threads, len(blocks))) as pool:
         return list(pool.map(func, blocks))
+
+
+def _term_gram_is_cheaper(n_terms, pos, n_cols, groups):
+    """Whether a chunk's term Gram costs less than its grouped products.
+
+    The grouped products of a group cost, per row, its left columns (one
+    per distinct tuple of the leading slots' columns and request) times the
+    chunk's columns; the term Gram costs ``(F + 1)^2 / 2``.
+    """
+    grouped = 0
+    for (lead, _), reqs in groups.items():
+        width = 1
+        if lead:
+            code = pos[:, lead[0]]
+            for s in lead[1:]:
+                code = code * n_cols + pos[:, s]
+            # distinct tuples by a presence table (no sort)
+            seen = np.zeros(n_cols ** len(lead), bool)
+            seen[code] = True
+            width = int(np.count_nonzero(seen))
+        grouped += width * len(reqs) * n_cols
+    return (n_terms + 1) ** 2 / 2 <= _TERM_GRAM_RATIO * grouped
 
 
 class _Polynomial(NeuronKind):
@@ -338,6 +372,149 @@ class _Polynomial(NeuronKind):
         self, Z, y, combos, weight, score_weights, alpha, n_threads=1
     ):
         """Fit (and score) a chunk from weighted moments, no design stack.
+
+        Two kernels give the same moments (up to rounding): the Gram of the
+        chunk's distinct design terms (:meth:`_term_gram_fit`, one BLAS
+        call per row block) when the chunk's candidates share most of
+        their terms, else the grouped products of :meth:`_grouped_fit`,
+        which compute only moments of the chunk's own slot patterns. The
+        choice depends on the chunk and the rows, never on ``n_threads``.
+        Returns ``(params, G)`` without score weights (``G`` the ridge-free
+        Gram of every candidate), else ``(params, sse)``.
+        """
+        q = combos.shape[1]
+        cols, pos = np.unique(combos, return_inverse=True)
+        pos = pos.reshape(combos.shape)
+        plan = self._term_plan(pos, len(cols))
+        if plan is not None and _term_gram_is_cheaper(
+            len(plan[0]), pos, len(cols), self._moment_plan(q)[2]
+        ):
+            return self._term_gram_fit(
+                Z, y, combos, cols, pos, plan, weight, score_weights, alpha,
+                n_threads,
+            )
+        return self._grouped_fit(
+            Z, y, combos, weight, score_weights, alpha, n_threads
+        )
+
+    def _term_plan(self, pos, n_cols):
+        """Distinct design terms of a chunk, or ``None`` (a term of 3+ inputs).
+
+        A term is coded by the chunk columns it multiplies: ``0`` the
+        constant, ``1 + a`` column ``a``, ``1 + C + a * C + b`` the product
+        of columns ``a <= b`` (``C = n_cols``). Returns the sorted distinct
+        codes and, per candidate and design term, the index of its code.
+        """
+        terms = self._terms(pos.shape[1])
+        if any(len(term) > 2 for term in terms):
+            return None
+        codes = np.empty((len(pos), len(terms)), np.intp)
+        for t, term in enumerate(terms):
+            if not term:
+                codes[:, t] = 0
+            elif len(term) == 1:
+                codes[:, t] = 1 + pos[:, term[0]]
+            else:
+                a, b = pos[:, term[0]], pos[:, term[1]]
+                codes[:, t] = 1 + n_cols + np.minimum(a, b) * n_cols + np.maximum(a, b)
+        # a presence table instead of np.unique: codes are small integers
+        seen = np.zeros(1 + n_cols + n_cols * n_cols, bool)
+        seen[codes.ravel()] = True
+        ucodes = np.flatnonzero(seen)
+        rank = np.cumsum(seen) - 1
+        return ucodes, rank[codes]
+
+    def _term_gram_fit(
+        self, Z, y, combos, cols, pos, plan, weight, score_weights, alpha,
+        n_threads,
+    ):
+        """:meth:`_moment_fit` from the Gram of the chunk's distinct terms.
+
+        Every Gram entry of a candidate is the weighted inner product of two
+        of its design terms, and so every candidate's Gram (and right-hand
+        side, and ``sum w t^2``) is a sub-matrix of ``M = T^T W T``, ``T``
+        the ``(rows, F + 1)`` matrix of the chunk's ``F`` distinct terms and
+        the target. ``M`` is one symmetric rank-k update per row block of
+        :data:`_ROW_BLOCK` (``sqrt(w)`` folded into ``T``), summed in block
+        order, so ``n_threads`` changes no bit. ``T`` is built transposed:
+        a term is a contiguous row, and gathering rows is a copy where
+        gathering columns of a row-major array is a slow strided walk.
+        """
+        ucodes, idx = plan
+        n_cols = len(cols)
+        n_f = len(ucodes)
+        # Rows of T: [constant?, single columns..., products...] (code order).
+        has_one = bool(ucodes[0] == 0)
+        single = ucodes[(ucodes >= 1) & (ucodes <= n_cols)] - 1
+        pa, pb = np.divmod(ucodes[ucodes > n_cols] - 1 - n_cols, n_cols)
+        s0 = int(has_one)
+        p0 = s0 + len(single)
+        # products grouped by their first column (contiguous in code order)
+        starts = np.flatnonzero(np.r_[True, pa[1:] != pa[:-1]]).tolist()
+        prod_groups = [
+            (p0 + a, p0 + b, pa[a], pb[a:b])
+            for a, b in itertools.pairwise([*starts, len(pa)])
+        ] if len(pa) else []
+        ZT = np.ascontiguousarray(Z[:, cols].T)
+        t_all = self._target(y)
+
+        def block_gram(rows, sw, lo, hi, fit_set):
+            U = np.take(ZT, rows, axis=1)  # C-ordered (C, rows)
+            ranges = (U.min(axis=1), U.max(axis=1)) if fit_set else None
+            if lo is not None:
+                np.clip(U, lo[:, None], hi[:, None], out=U)
+            T = np.empty((n_f + 1, len(rows)))
+            if has_one:
+                T[0] = 1.0
+            T[s0:p0] = U[single]
+            # one product per first column: gathering both factors of all
+            # products at once makes two large temporaries (slower here)
+            for a, b, first, others in prod_groups:
+                np.multiply(U[others], U[first], out=T[a:b])
+            T[n_f] = t_all[rows]
+            T *= sw
+            return T @ T.T, ranges
+
+        def gram_sum(w_all, lo, hi, fit_set):
+            nz = np.flatnonzero(w_all)
+            sw = np.sqrt(w_all[nz])
+            blocks = [slice(a, a + _ROW_BLOCK) for a in range(0, len(nz), _ROW_BLOCK)]
+            parts = _map_blocks(
+                lambda b: block_gram(nz[b], sw[b], lo, hi, fit_set), blocks,
+                n_threads,
+            )
+            M = np.zeros((n_f + 1, n_f + 1))
+            lo_b = [r[0] for _, r in parts if r is not None]
+            hi_b = [r[1] for _, r in parts if r is not None]
+            for part, _ in parts:  # block order: bitwise the same on threads
+                M += part
+            return M, lo_b, hi_b
+
+        M0, lo_b, hi_b = gram_sum(weight, None, None, True)
+        lo = hi = None
+        if self.clip_margin is not None and lo_b:
+            lo, hi = np.min(lo_b, axis=0), np.max(hi_b, axis=0)
+            pad = self.clip_margin * (hi - lo)
+            lo, hi = lo - pad, hi + pad
+        flat = idx[:, :, None] * (n_f + 1) + idx[:, None, :]
+        G0 = M0.ravel()[flat]
+        coef = _ridge_solve(G0, M0[idx, n_f], alpha)
+        params = self._pack(coef, combos, pos, lo, hi)
+        if score_weights is None:
+            return params, G0
+        sse = np.empty((score_weights.shape[1], len(combos)))
+        for j, w_s in enumerate(score_weights.T):
+            M = gram_sum(w_s, lo, hi, False)[0]
+            quad = np.einsum("ck,ckl,cl->c", coef, M.ravel()[flat], coef)
+            lin = np.einsum("ck,ck->c", coef, M[idx, n_f])
+            # The quadratic form cancels to rounding error near a perfect fit.
+            sse[j] = np.maximum(M[n_f, n_f] - 2 * lin + quad, 0.0)
+        return params, sse
+
+    def _grouped_fit(
+        self, Z, y, combos, weight, score_weights, alpha, n_threads=1
+    ):
+        """:meth:`_moment_fit` from grouped moment products.
 
         Every Gram entry of a candidate is a moment ``sum_k w_k prod_s
         u_s,k^e_s`` of its inputs, and so is every right-hand side entry

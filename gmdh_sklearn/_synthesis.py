@@ -346,8 +346,13 @@ def _full_fit(
     does not depend on ``n_jobs`` (cutting the shortlist into smaller
     chunks instead would change the models in the last digits).
     """
-    workers = min(effective_n_jobs(n_jobs), cpu_count())
-    if len(chunks) == 1 and workers > 1 and getattr(kind, "row_threads", False):
+    # cpu_count() reads the cgroup files (about 0.4 ms): only when it matters
+    workers = 1
+    if len(chunks) == 1 and getattr(kind, "row_threads", False):
+        workers = effective_n_jobs(n_jobs)
+        if workers > 1:
+            workers = min(workers, cpu_count())
+    if workers > 1:
         return [
             _score_chunk(
                 kind, Z, y, chunks[0], weight, select, segments, alpha, criterion,

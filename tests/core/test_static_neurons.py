@@ -210,8 +210,71 @@ def test_fit_press_equals_weighted_loo_sum(data, q):
     np.testing.assert_allclose(press2, press, rtol=1e-10)
 
 
+@pytest.fixture(params=["term_gram", "grouped"])
+def moment_kernel(request, monkeypatch):
+    """Force one of the two moment kernels of the static kinds."""
+    from gmdh_sklearn import _static_neurons
+
+    ratio = np.inf if request.param == "term_gram" else 0.0
+    monkeypatch.setattr(_static_neurons, "_TERM_GRAM_RATIO", ratio)
+    return request.param
+
+
+@pytest.mark.parametrize("name", ["linear", "linear_cov", "quadratic"])
+@pytest.mark.parametrize("q", [1, 2, 3])
+def test_moment_kernels_equal_direct_numpy(moment_kernel, name, q):
+    # weights other than 0/1, selection rows beyond the fitting range (so
+    # the clipping of the score moments matters): Gram, parameters, bounds
+    # and the selection SSE against a per-candidate numpy computation
+    rng = np.random.RandomState(7)
+    n = 400
+    Z = rng.normal(size=(n, 6))
+    y = Z[:, 0] - Z[:, 1] * Z[:, 3] + 0.3 * Z[:, 2] ** 2 + 0.1 * rng.normal(size=n)
+    fit = rng.uniform(size=n) < 0.6
+    Z[~fit] *= 1.5
+    w = np.where(fit, rng.uniform(0.2, 3.0, n), 0.0)
+    s = np.where(fit, 0.0, rng.uniform(0.2, 3.0, n))
+    kind = STATIC_KINDS[name]()
+    combos = candidate_combos(6, q)
+    k, alpha = kind.n_params(q), 1e-5
+    params, G = kind._moment_fit(Z, y, combos, w, None, alpha)
+    params_s, sse = kind._moment_fit(Z, y, combos, w, s[:, None], alpha)
+    np.testing.assert_array_equal(params_s, params)
+    for c, combo in enumerate(combos):
+        D = _design(kind, Z[:, combo])
+        np.testing.assert_allclose(G[c], D.T @ (w[:, None] * D), rtol=1e-12,
+                                   atol=1e-12)
+        ref = _reference_fit(kind, Z, y, combo, w, alpha)
+        np.testing.assert_allclose(params[c, :k], ref, rtol=1e-9, atol=1e-12)
+        lo, hi = Z[fit][:, combo].min(axis=0), Z[fit][:, combo].max(axis=0)
+        lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
+        np.testing.assert_allclose(params[c, k:], np.r_[lo, hi], rtol=1e-15)
+        out = _design(kind, np.clip(Z[:, combo], lo, hi)) @ params[c, :k]
+        np.testing.assert_allclose(sse[0, c], s @ (y - out) ** 2, rtol=1e-9)
+
+
+def test_term_gram_kernel_is_chosen_for_dense_chunks():
+    # a layer-like chunk (most triples of 18 columns) shares its terms and
+    # takes the term Gram; a chunk of a few triples of 40 columns does not
+    from gmdh_sklearn._static_neurons import _term_gram_is_cheaper
+
+    kind = QuadraticNeuron()
+    groups = kind._moment_plan(3)[2]
+
+    def cheaper(combos):
+        cols, pos = np.unique(combos, return_inverse=True)
+        pos = pos.reshape(combos.shape)
+        n_terms = len(kind._term_plan(pos, len(cols))[0])
+        return _term_gram_is_cheaper(n_terms, pos, len(cols), groups)
+
+    dense = candidate_combos(18, 3)
+    assert cheaper(dense[dense[:, 0] < 8])
+    sparse = candidate_combos(40, 3)
+    assert not cheaper(sparse[sparse[:, 0] == 0][:335])
+
+
 @pytest.mark.parametrize("clip_margin", [0.1, None])
-def test_moment_fit_on_threads_is_bitwise_the_same(clip_margin):
+def test_moment_fit_on_threads_is_bitwise_the_same(moment_kernel, clip_margin):
     # several row blocks, split fitting and selection rows: the moments are
     # summed in block order whatever the thread count
     from gmdh_sklearn import _static_neurons
