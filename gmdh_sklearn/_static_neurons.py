@@ -66,10 +66,11 @@ _PLANS = {}
 _DESIGN_ELEMENTS = 1 << 21
 #: The term Gram (see _Polynomial._term_gram_fit) is used while its
 #: per-row work, ``(F + 1)^2 / 2`` for ``F`` distinct terms, is at most this
-#: many times that of the grouped products; a single BLAS call beats many
-#: smaller products and gathers by about this factor (measured on 2000-70000
-#: rows).
-_TERM_GRAM_RATIO = 6.0
+#: many times that of the grouped products: one BLAS call beats the grouped
+#: kernel's many products and gathers by about this factor (the two took
+#: the same time at a ratio of 4.1 on 2857 rows; the term Gram took 0.66x
+#: at 2.45 and 1.44x at 5.75, on 1500-7000 rows x 18-40 inputs).
+_TERM_GRAM_RATIO = 4.0
 #: Fitted rows a screening pass works on (at most): ranking candidates needs
 #: far fewer rows than fitting the kept ones.
 _SCREEN_ROWS = 2000
@@ -544,12 +545,16 @@ class _Polynomial(NeuronKind):
             if lead not in prefix:
                 tup, inv = np.unique(pos[:, lead], axis=0, return_inverse=True)
                 prefix[lead] = (tup, inv.reshape(-1))
+        # Transposed (columns x rows): the gathers below take whole rows,
+        # where taking columns of a row-major array is a slow strided walk.
+        ZT = np.ascontiguousarray(Z[:, cols].T)
+
         def block_moments(wi, w_all, rows, lo, hi):
             """Moments of one row block (and its column ranges on weight set 0)."""
-            U = Z[np.ix_(rows, cols)]
-            ranges = (U.min(axis=0), U.max(axis=0)) if wi == 0 else None
+            U = np.take(ZT, rows, axis=1)
+            ranges = (U.min(axis=1), U.max(axis=1)) if wi == 0 else None
             if wi > 0 and lo is not None:
-                np.clip(U, lo, hi, out=U)
+                np.clip(U, lo[:, None], hi[:, None], out=U)
             powers = [None, U]
             for _ in range(2, max_p + 1):
                 powers.append(powers[-1] * U)
@@ -560,17 +565,17 @@ class _Polynomial(NeuronKind):
             for (lead, e_last), reqs in groups.items():
                 tup = prefix[lead][0]
                 width = len(tup)
-                L = np.empty((len(rows), width * len(reqs)))
+                L = np.empty((width * len(reqs), len(rows)))
                 for f, (g, lead_e) in enumerate(reqs):
-                    blk = L[:, f * width : (f + 1) * width]
-                    blk[:] = wt[g][:, None]
+                    blk = L[f * width : (f + 1) * width]
+                    blk[:] = wt[g]
                     for c, a in enumerate(lead_e):
                         key = (lead, c, a)
                         if key not in gathered:
-                            gathered[key] = powers[a][:, tup[:, c]]
+                            gathered[key] = powers[a][tup[:, c]]
                         blk *= gathered[key]
                 # The right factor spans all the chunk's columns: no copy.
-                prod = L.T @ powers[e_last]
+                prod = L @ powers[e_last].T
                 for f, (g, lead_e) in enumerate(reqs):
                     part[g, lead, lead_e, e_last] = prod[f * width : (f + 1) * width]
             return part, ranges
