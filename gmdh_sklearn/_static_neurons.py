@@ -369,6 +369,19 @@ class _Polynomial(NeuronKind):
             _PLANS[key] = (expo, gram_e, groups, scalar_req)
         return _PLANS[key]
 
+    def _gram_map(self, q):
+        """Distinct Gram exponents and the ``(k, k)`` index of each entry's."""
+        key = (type(self), q, "map")
+        if key not in _PLANS:
+            expo, gram_e, _, _ = self._moment_plan(q)
+            gram_list = sorted(gram_e)
+            where = {e: j for j, e in enumerate(gram_list)}
+            gram_map = np.array(
+                [[where[tuple(np.add(e1, e2).tolist())] for e2 in expo] for e1 in expo]
+            )
+            _PLANS[key] = (gram_list, gram_map)
+        return _PLANS[key]
+
     def _moment_fit(
         self, Z, y, combos, weight, score_weights, alpha, n_threads=1
     ):
@@ -534,7 +547,6 @@ class _Polynomial(NeuronKind):
         pos = pos.reshape(combos.shape)
         lo = hi = None
         expo, gram_e, groups, scalar_req = self._moment_plan(q)
-        k = len(expo)
         wsets = [weight] if score_weights is None else [weight, *score_weights.T]
         n_w = len(wsets)
         t = self._target(y)
@@ -616,13 +628,14 @@ class _Polynomial(NeuronKind):
             blk = acc[g, lead, tuple(e[s] for s in lead), e[last], wi]
             return blk[prefix[lead][1], pos[:, last]]
 
+        gram_list, gram_map = self._gram_map(q)
+
         def gram(wi):
-            G = np.empty((len(combos), k, k))
-            for r, e1 in enumerate(expo):
-                for c, e2 in enumerate(expo[r:], start=r):
-                    e = tuple(map(sum, zip(e1, e2, strict=True)))
-                    G[:, r, c] = G[:, c, r] = moment("g", e, wi)
-            return G
+            # each distinct moment once (35 for the 55 entries of q = 3)
+            mom = np.empty((len(combos), len(gram_list)))
+            for j, e in enumerate(gram_list):
+                mom[:, j] = moment("g", e, wi)
+            return mom[:, gram_map]
 
         def rhs(wi):
             return np.column_stack([moment("r", e, wi) for e in expo])
