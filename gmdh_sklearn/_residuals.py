@@ -92,7 +92,6 @@ def _predict_one(model, X, groups, routed):
     return pred
 
 
-@fill_doc
 class _EstimatorParamsMixin:
     """``set_params`` that explains why ``estimator__<name>`` cannot reach a
     dict (per residual) or list (candidates) of models."""
@@ -126,6 +125,7 @@ class _EstimatorParamsMixin:
         return super().set_params(**params)
 
 
+@fill_doc
 class _ResidualColumnsMixin:
     """``fit_transform`` and column names of a transformer into residuals.
 
