@@ -67,6 +67,35 @@ def _fit_fold(generator, X, names, segment_of, train, test, tolerant=False):
     return gen, resid
 
 
+def _usable_candidates(per_candidate):
+    """Fold models and concatenated out-of-fold residuals of the candidates
+    fitted on every fold: ``({c: [generator per fold]}, {c: residuals})``.
+
+    A candidate whose fit failed on some fold (``(None, error)`` from
+    :func:`_fit_fold`) is dropped with a warning; with none left, the first
+    candidate's error is raised.
+    """
+    failed = {
+        c: next((i, r) for i, (g, r) in enumerate(folds) if g is None)
+        for c, folds in enumerate(per_candidate)
+        if any(g is None for g, _ in folds)
+    }
+    if len(failed) == len(per_candidate):
+        raise failed[0][1]
+    for c, (i, err) in failed.items():
+        warnings.warn(
+            f"Candidate estimator[{c}] could not be fitted on cv fold {i} "
+            f"({err}); it is not kept for any residual.",
+            UserWarning,
+            stacklevel=4,
+        )
+    usable = [c for c in range(len(per_candidate)) if c not in failed]
+    return (
+        {c: [g for g, _ in per_candidate[c]] for c in usable},
+        {c: np.concatenate([r for _, r in per_candidate[c]]) for c in usable},
+    )
+
+
 def _fold_washouts(fold_generators, labels, choice, washout):
     """Washout of every fold: the largest ``washout_`` of the chosen models.
 
@@ -520,21 +549,9 @@ class FaultDetector(
             for gen in generators
             for tr, te in folds
         )
-        per_cand = [flat[c * n_folds:(c + 1) * n_folds] for c in range(n_cand)]
-        ok = [c for c in range(n_cand) if all(g is not None for g, _ in per_cand[c])]
-        if not ok:  # no candidate could be fitted on every fold: say why
-            raise per_cand[0][next(i for i, (g, _) in enumerate(per_cand[0])
-                                   if g is None)][1]
-        for c in set(range(n_cand)) - set(ok):
-            i, err = next((i, r) for i, (g, r) in enumerate(per_cand[c]) if g is None)
-            warnings.warn(
-                f"Candidate estimator[{c}] could not be fitted on cv fold {i} "
-                f"({err}); it is not kept for any residual.",
-                UserWarning,
-                stacklevel=3,
-            )
-        fold_gens = {c: [g for g, _ in per_cand[c]] for c in ok}
-        fold_resid = {c: np.concatenate([r for _, r in per_cand[c]]) for c in ok}
+        fold_gens, fold_resid = _usable_candidates(
+            [flat[c * n_folds:(c + 1) * n_folds] for c in range(n_cand)]
+        )
 
         # held-out rows of every fold, one segment per restart
         segs, rows, pos_all, fold_all = [], [], [], []
@@ -555,30 +572,20 @@ class FaultDetector(
         def used_after(washouts):
             return pos >= np.repeat(washouts, sizes)
 
-        labels = list(fold_gens[ok[0]][0].outputs_)
-        # every candidate scored on the same samples: past the longest washout
-        common = used_after(np.max(
-            [_fold_washouts(fold_gens, labels, [c] * len(labels), self.washout)
-             for c in ok], axis=0,
-        ))
-        self.candidate_errors_ = np.full((n_cand, len(labels)), np.nan)
-        for c in ok:
-            self.candidate_errors_[c] = (
-                np.sqrt(np.mean(fold_resid[c][common] ** 2, axis=0))
-                if common.any() else 0.0
-            )
-        # nan (not fitted, or simulated to nan/inf) never wins
-        errors = np.where(np.isfinite(self.candidate_errors_),
-                          self.candidate_errors_, np.inf)
-        errors[[c for c in range(n_cand) if c not in ok]] = np.inf
-        choice = [int(c) for c in np.argmin(errors, axis=0)]
-        choice = [c if c in ok else ok[0] for c in choice]
-        self.selected_ = dict(zip(labels, choice, strict=True))
+        labels = list(next(iter(fold_gens.values()))[0].outputs_)
+        choice = self._select(fold_gens, fold_resid, labels, n_cand, used_after)
         resid = np.column_stack(
             [fold_resid[c][:, j] for j, c in enumerate(choice)]
         )
         washouts = _fold_washouts(fold_gens, labels, choice, self.washout)
         used = used_after(washouts)
+        if not used.any():
+            raise ValueError(
+                f"No calibration samples: every held-out segment (longest "
+                f"{int(pos.max()) + 1} samples) is shorter than the washout "
+                f"({max(washouts)} samples). Pass longer fault-free records, "
+                "fewer folds (cv), or a smaller washout."
+            )
 
         if len(set(choice)) == 1:
             chosen = generators[choice[0]]
@@ -603,13 +610,6 @@ class FaultDetector(
                 chosen._with_n_jobs(self.n_jobs), X, names, segment_of, kept, None,
             )]
         )[0][0]
-        if not used.any():
-            raise ValueError(
-                f"No calibration samples: every held-out segment (longest "
-                f"{int(pos.max()) + 1} samples) is shorter than the washout "
-                f"({max(washouts)} samples). Pass longer fault-free records, "
-                "fewer folds (cv), or a smaller washout."
-            )
 
         local = None
         self.scale_models_ = None
@@ -668,6 +668,33 @@ class FaultDetector(
             info["drift"] = float(self.drift)
         self.calibration_ = info
         return self
+
+    def _select(self, fold_gens, fold_resid, labels, n_cand, used_after):
+        """Per residual, the candidate with the lowest out-of-fold RMS.
+
+        Sets ``candidate_errors_`` and ``selected_``; returns the choice, one
+        candidate position per residual. Every candidate is scored on the
+        same samples, past the longest of their washouts.
+        """
+        ok = list(fold_gens)
+        common = used_after(np.max(
+            [_fold_washouts(fold_gens, labels, [c] * len(labels), self.washout)
+             for c in ok], axis=0,
+        ))
+        errors = np.full((n_cand, len(labels)), np.nan)
+        for c in ok:
+            errors[c] = (
+                np.sqrt(np.mean(fold_resid[c][common] ** 2, axis=0))
+                if common.any() else 0.0
+            )
+        self.candidate_errors_ = errors
+        # nan (not fitted, or simulated to nan/inf) never wins
+        score = np.where(np.isfinite(errors), errors, np.inf)
+        choice = [
+            int(c) if c in fold_gens else ok[0] for c in np.argmin(score, axis=0)
+        ]
+        self.selected_ = dict(zip(labels, choice, strict=True))
+        return choice
 
     def _fit_bands(self, X, resid, segment, used, fold, generator):
         """Cross-fitted relative local scales and the final scale models.
