@@ -9,11 +9,14 @@ Narendra-Parthasarathy nonlinear output feedback, output-error IIR+tanh),
 each driven by APRBS inputs with measurement noise, a scaling run (with
 ``n_jobs=1`` against ``n_jobs=2`` on the same record), and the DAMADICS
 residual generators in leave-one-record-out free run on the benchmark's
-``excitation="mixed"`` identification records; a hard-plant section (the
+``excitation="mixed"`` identification records (the benchmark's detector,
+which selects each output's structure among its candidates); a hard-plant
+section (the
 IIR + tanh plant at amplitude ±1, MLP-NARX beside it), also alone with
 ``python benchmarks/bench_dynamic.py --hard-plants``; the n_jobs comparison
 alone with ``--n-jobs-only``, the leave-one-record-out
-section (DABLib noise, fixed and chosen degree) with ``--mixed-only``.
+section (DABLib noise: the benchmark's detector, then its first candidate
+network alone) with ``--mixed-only``.
 
 Protocol for the plants: 6000 samples; the models are identified on the
 first 4000 and every model is *simulated in free run* (parallel model: from
