@@ -83,9 +83,10 @@ _MODE_CODE = {
 #: al. 2003) and one fault per group.
 PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18", "S"))
 
-#: The benchmark's residual generator: parameters of the
-#: :class:`~gmdh_sklearn.DynamicGMDHRegressor` of every output (and of Table
-#: 1's dynamic GMDH), ``random_state`` aside. Chosen on fault-free records
+#: The benchmark's first candidate network (see :data:`DYNAMIC_CANDIDATES`),
+#: the one its detector keeps for both outputs on the DGen records: parameters
+#: of the :class:`~gmdh_sklearn.DynamicGMDHRegressor` of every output (and of
+#: Table 1's dynamic GMDH), ``random_state`` aside. Chosen on fault-free records
 #: only (identification records for fitting, other fault-free records for
 #: validation): polynomial NARX neurons of degree 3 with one fed-back output
 #: (``"narx_auto"``) and 3 inputs per neuron cut the free-run validation SSE
@@ -95,10 +96,11 @@ PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18",
 #: ``degree=(2, 3)``: on the same fault-free validation records the choice
 #: gave no lower error (Table 1 SSE_v 0.2847 / 0.2729 against 0.2848 /
 #: 0.2721 for F / X) at a longer fit (about 8 % more CPU). Not the
-#: increment-form neurons (``neuron="narx_auto_increment", alpha=1e-5``):
-#: they follow the random CV steps of the mixed records within 0.1 of the
-#: range (leave-one-record-out, ``bench_dynamic.py --mixed-only``) but on
-#: these DGen records raise Table 1 SSE_v to 0.3248 / 0.4851 at 2x the CPU.
+#: increment-form neurons (``neuron="narx_auto_increment", alpha=1e-5``,
+#: the second candidate): they follow the random CV steps of the mixed
+#: records within 0.1 of the range (leave-one-record-out, ``bench_dynamic.py
+#: --mixed-only``) but on these DGen records raise Table 1 SSE_v to 0.3248 /
+#: 0.4851.
 #: ``BenchmarkConfig(detector={"estimator__<name>": ...})`` overrides one for
 #: a run.
 DYNAMIC_DEFAULTS = {
@@ -510,7 +512,9 @@ def benchmark_detector(config=None, **overrides):
       (F) and 100 % (X) of the fault-free runs, allowance 0.5 in 18 % / 62
       %, the EWMA of 240 s in 18 % / 100 %, the instant test in none; no
       fault-free window alarmed with any of them: the option uses degree 2
-      and ``drift=0.25`` (31 of 44 detected at r_fd 0.00 %).
+      and ``drift=0.25``. With the two candidate structures the detector
+      keeps the (degree-2) increment network for F and X there: 30 of 44
+      detected at r_fd 0.00 % (31 with ``narx_auto`` alone).
 
     Examples
     --------
