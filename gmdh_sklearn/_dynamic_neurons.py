@@ -616,6 +616,19 @@ def _companion_roots(coeffs):
     return np.linalg.eigvals(C)
 
 
+def _worst_grid_roots(J):
+    """Per candidate, the roots at the grid point of the largest modulus.
+
+    ``J[c, g, j]`` is the derivative of candidate ``c``'s recursion in
+    ``y(k-1-j)`` linearised at grid point ``g``; the roots are those of
+    ``z^n - J_1 z^(n-1) - ... - J_n``.
+    """
+    c, n_g, nd = J.shape
+    roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
+    worst = np.abs(roots).max(axis=2).argmax(axis=1)
+    return roots[np.arange(c), worst]
+
+
 class _LinearRecursionKind(_DynamicKind):
     """Kinds whose recursion is linear before tanh: simulated with lfilter."""
 
@@ -816,10 +829,7 @@ class OutputFeedbackKind(_DynamicKind):
     def poles(self, params):
         params = np.atleast_2d(np.asarray(params, dtype=float))
         J = self._jacobian(params)
-        c, n_g, nd = J.shape
-        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
-        worst = np.abs(roots).max(axis=2).argmax(axis=1)
-        return roots[np.arange(c), worst]
+        return _worst_grid_roots(J)
 
     def describe(self, params, q):
         info = super().describe(params, q)
@@ -1764,10 +1774,7 @@ class NARXKind(NeuronKind):
         J = np.einsum("ct,tgj->cgj", params[:, : terms.shape[0]], D)
         tanh = params[:, terms.shape[0] + 1] <= 0.5
         J[tanh] *= (1.0 - g**2)[None, :, None]
-        c, n_g, nd = J.shape
-        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
-        worst = np.abs(roots).max(axis=2).argmax(axis=1)
-        return roots[np.arange(c), worst]
+        return _worst_grid_roots(J)
 
     def max_pole_modulus(self, params):
         """Largest modulus of the linearised feedback's poles (0 without feedback)."""

@@ -45,12 +45,12 @@ from ._dynamic_neurons import (
     _LINEARISATION_GRID,
     NARXKind,
     _atanh_target,
-    _companion_roots,
     _degree_penalty,
     _fmt,
     _narx_degrees,
     _narx_refinement,
     _pole_info,
+    _worst_grid_roots,
     lag_index,
 )
 from ._neurons import register_kind, ridge_solve
@@ -233,8 +233,7 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     n_run = col.shape[0]
     out = np.empty((n_run, n))
     hist = np.zeros(max(n_d, 1))
-    scalar = _one_lag(y_terms, n_d)
-    if scalar and n_run > 1:
+    if _one_lag(y_terms, n_d):
         return _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out)
     for j in range(n_run):
         c, md, a_lo, a_hi = col[j], mode[j], dlo[j], dhi[j]
@@ -243,13 +242,6 @@ def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
             if b <= a:
                 continue
             hist[:] = _rest(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
-            if scalar:
-                yk = _inc_step(C, a, c, y_terms, hist, md, lo, hi, a_lo, a_hi)
-                out[j, a] = yk
-                for k in range(a + 1, b):
-                    yk = _one_lag_step(C, k, c, md, yk, lo, hi, a_lo, a_hi)
-                    out[j, k] = yk
-                continue
             for k in range(a, b):
                 if k > a and n_d:
                     for i in range(n_d - 1, 0, -1):
@@ -660,10 +652,7 @@ class IncrementNARXKind(NARXKind):
         g = _LINEARISATION_GRID
         slope = np.where((form == TANH)[:, None], 1.0 - g[None, :] ** 2, 1.0)
         J = a[:, None, :] * slope[:, :, None]
-        c, n_g, nd = J.shape
-        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
-        worst = np.abs(roots).max(axis=2).argmax(axis=1)
-        return roots[np.arange(c), worst]
+        return _worst_grid_roots(J)
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()

@@ -63,12 +63,12 @@ from threadpoolctl import threadpool_limits
 from ._dynamic_neurons import (
     _LINEARISATION_GRID,
     NARXKind,
-    _companion_roots,
     _degree_penalty,
     _fmt,
     _input_monomials,
     _narx_degrees,
     _pole_info,
+    _worst_grid_roots,
     segment_starts,
     valid_rows,
 )
@@ -654,10 +654,7 @@ class RationalNARXKind(NARXKind):
             dnum = theta @ (cnt[:, None] * lower)
             dden = 2 * cs[:, j, None] * g + es[:, j, None]
             J[:, :, j] = (dnum * den - num * dden) / den**2
-        c, n_g, nd = J.shape
-        roots = _companion_roots(-J.reshape(c * n_g, nd)).reshape(c, n_g, nd)
-        worst = np.abs(roots).max(axis=2).argmax(axis=1)
-        return roots[np.arange(c), worst]
+        return _worst_grid_roots(J)
 
     def describe(self, params, q):
         params = np.asarray(params, dtype=float).ravel()
