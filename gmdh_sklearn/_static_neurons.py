@@ -408,7 +408,7 @@ class _Polynomial(NeuronKind):
                 n_threads,
             )
         return self._grouped_fit(
-            Z, y, combos, weight, score_weights, alpha, n_threads
+            Z, y, combos, cols, pos, weight, score_weights, alpha, n_threads
         )
 
     def _term_plan(self, pos, n_cols):
@@ -526,7 +526,7 @@ class _Polynomial(NeuronKind):
         return params, sse
 
     def _grouped_fit(
-        self, Z, y, combos, weight, score_weights, alpha, n_threads=1
+        self, Z, y, combos, cols, pos, weight, score_weights, alpha, n_threads=1
     ):
         """:meth:`_moment_fit` from grouped moment products.
 
@@ -543,8 +543,6 @@ class _Polynomial(NeuronKind):
         chunk) without changing a bit of the result.
         """
         q = combos.shape[1]
-        cols, pos = np.unique(combos, return_inverse=True)
-        pos = pos.reshape(combos.shape)
         lo = hi = None
         expo, gram_e, groups, scalar_req = self._moment_plan(q)
         wsets = [weight] if score_weights is None else [weight, *score_weights.T]
