@@ -183,6 +183,10 @@ class NeuronKind:
     #: (workers then share the inputs, nothing is copied), ``None`` for
     #: joblib's default (worker processes).
     parallel_prefer = None
+    #: Memory order (``"C"`` or ``"F"``) of the layer inputs the engine
+    #: hands the kernels; ``"F"`` for kernels that gather whole input
+    #: columns, which are then contiguous copies instead of strided walks.
+    memory_layout = "C"
 
     def n_params(self, q):
         """Number of parameters of one neuron of ``q`` inputs."""

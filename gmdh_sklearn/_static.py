@@ -1,5 +1,6 @@
 """GMDHRegressor: the static GMDH network (multilayer iterative algorithm)."""
 
+import sys
 from numbers import Integral
 from typing import ClassVar
 
@@ -259,7 +260,10 @@ class GMDHRegressor(_BaseGMDH):
         # statistics free of overflow (1e300) and underflow (1e-300)
         self.x_mean_, x_std = weighted_mean_std(X, sw)
         self.x_std_ = np.where(x_std > 0, x_std, 1.0)
-        Zs = (X - self.x_mean_) / self.x_std_
+        # in the memory order the kind's kernels read (saves the engine a copy)
+        Zs = np.empty(X.shape, order=kind.memory_layout)
+        np.subtract(X, self.x_mean_, out=Zs)
+        Zs /= self.x_std_
         if self.neuron == "tanh":
             y_min, y_max = Yu.min(axis=0), Yu.max(axis=0)
             self.y_scale_ = (y_max - y_min) / (out_hi - out_lo)
@@ -292,10 +296,7 @@ class GMDHRegressor(_BaseGMDH):
         pos = np.flatnonzero(sw > 0)
         units = None
         if self.shuffle:
-            rows = np.ascontiguousarray(np.column_stack([X[pos], Y[pos]]))
-            # One opaque item per row: sorting bytes is cheaper than axis=0.
-            keys = rows.view(np.dtype((np.void, rows.strides[0]))).ravel()
-            units = np.unique(keys, return_inverse=True)[1].reshape(-1)
+            units = _row_units(np.column_stack([X[pos], Y[pos]]))
         return self._split(sw, [pos], units=units, rng=rng)
 
     def predict(self, X):
@@ -340,3 +341,24 @@ class GMDHRegressor(_BaseGMDH):
         """
         y_pred = self.predict(X)
         return r2_score_scaled(check_target(y), y_pred, sample_weight=sample_weight)
+
+
+def _row_units(rows):
+    """Label of every distinct row, numbered in the byte order of the rows.
+
+    The labels are those of ``np.unique`` over the rows as opaque byte
+    strings (memcmp order). When the first 8 bytes of the rows are all
+    distinct, as for any continuous first column, they alone decide that
+    order: read big-endian, they are integers ordered as memcmp orders the
+    bytes, and sorting them is some 10x cheaper than sorting whole rows.
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    lead = rows[:, 0].view(np.uint64)
+    if sys.byteorder == "little":
+        lead = lead.byteswap()
+    distinct, inverse = np.unique(lead, return_inverse=True)
+    if len(distinct) == len(rows):
+        return inverse.reshape(-1)
+    # One opaque item per row: sorting bytes is cheaper than axis=0.
+    keys = rows.view(np.dtype((np.void, rows.strides[0]))).ravel()
+    return np.unique(keys, return_inverse=True)[1].reshape(-1)

@@ -40,7 +40,11 @@ block, of which every candidate's Gram and right-hand side are sub-matrices;
 otherwise a few matrix products grouped by the candidates' slot patterns,
 with the weights and the target folded into the left factor. The selection
 error is then the quadratic form ``SSE = sum s y^2 - 2 theta.r_s +
-theta.G_s.theta``, so no per-candidate design matrix is ever built. Other
+theta.G_s.theta``, so no per-candidate design matrix is ever built. The
+term Gram's row blocks (:func:`_term_block_rows`), its block sum and the
+candidates' solves (blocks of :data:`_SOLVE_BLOCK`) run on ``n_threads``
+threads, all in a fixed order: a whole layer's screening pass is one such
+chunk (:meth:`_Polynomial.fits_in_one_chunk`). Other
 cases (four or more inputs, tanh, PRESS) build the ``(c, n, k)`` design
 stack.
 """
@@ -74,6 +78,42 @@ _TERM_GRAM_RATIO = 4.0
 #: Fitted rows a screening pass works on (at most): ranking candidates needs
 #: far fewer rows than fitting the kept ones.
 _SCREEN_ROWS = 2000
+#: Rows per block of :meth:`_Polynomial.evaluate` (its passes stay in cache).
+_EVALUATE_BLOCK = 8192
+#: Candidates per block of the term Gram's solves (threads share blocks).
+_SOLVE_BLOCK = 1024
+#: Most distinct design terms of one term Gram (``M`` is 8 MB at this size).
+_MAX_TERMS = 1023
+
+
+def _term_block_rows(n_rows):
+    """Rows per block of the term Gram (a function of the rows alone).
+
+    :data:`_ROW_BLOCK` on long data; on fewer rows about a quarter of them
+    (a multiple of 512), so that row threads share even a screening pass
+    of a few thousand rows. Not fewer than 512: every block adds a Gram of
+    the chunk's terms (6 MB for a whole layer over 40 inputs) to the sum.
+    """
+    quarter = -(-n_rows // 4)
+    return int(min(_ROW_BLOCK, max(512, -(-quarter // 512) * 512)))
+
+
+def _sum_in_order(parts, n, n_threads):
+    """``0 + parts[0] + parts[1] + ...`` of ``(n, n)`` matrices, in list order.
+
+    The rows are summed on ``n_threads`` threads, each row in list order:
+    bitwise the same sum for any thread count. A whole layer's term Grams
+    are megabytes each, and their sum would be serial work otherwise.
+    """
+    M = np.zeros((n, n))
+    step = -(-n // max(1, n_threads))
+
+    def add(rows):
+        for part in parts:
+            M[rows] += part[rows]
+
+    _map_blocks(add, [slice(a, a + step) for a in range(0, n, step)], n_threads)
+    return M
 
 
 def _map_blocks(func, blocks, n_threads):
@@ -119,6 +159,8 @@ class _Polynomial(NeuronKind):
     # fit_score(..., n_threads=k) spreads the moment row blocks over k
     # threads, bitwise the same result for every k (see _moment_fit).
     row_threads = True
+    # The moment kernels and evaluate gather whole input columns.
+    memory_layout = "F"
 
     def __init__(self, clip_margin=0.1):
         self.clip_margin = clip_margin
@@ -213,26 +255,34 @@ class _Polynomial(NeuronKind):
         q = combos.shape[1]
         terms = self._terms(q)
         k = len(terms)
-        # (q, c, n) layout: every input of every candidate is one contiguous
-        # row, and the output accumulates term by term (no design stack).
-        U = np.ascontiguousarray(Z.T)[combos.T]
-        if params.shape[1] >= k + 2 * q:
-            for s in range(q):
-                lo, hi = params[:, k + s, None], params[:, k + q + s, None]
-                np.clip(U[s], lo, hi, out=U[s])
-        out = np.zeros(U.shape[1:])
-        tmp = np.empty_like(out)
-        for t, term in enumerate(terms):
-            coef = params[:, t, None]
-            if not term:
-                out += coef
-                continue
-            if len(term) == 1:
-                np.multiply(U[term[0]], coef, out=tmp)
-            else:
-                np.multiply(U[term[0]], U[term[1]], out=tmp)
-                tmp *= coef
-            out += tmp
+        bounded = params.shape[1] >= k + 2 * q
+        ZT = np.ascontiguousarray(Z.T)
+        out = np.empty((len(combos), Z.shape[0]))
+        # Row blocks keep the per-term passes in cache; every element is
+        # computed by the same operations whatever the blocks.
+        for a in range(0, Z.shape[0], _EVALUATE_BLOCK):
+            rows = slice(a, a + _EVALUATE_BLOCK)
+            # (q, c, n) layout: every input of every candidate is one
+            # contiguous row, and the output accumulates term by term.
+            U = ZT[:, rows][combos.T]
+            if bounded:
+                for s in range(q):
+                    lo, hi = params[:, k + s, None], params[:, k + q + s, None]
+                    np.clip(U[s], lo, hi, out=U[s])
+            acc = np.zeros(U.shape[1:])
+            tmp = np.empty_like(acc)
+            for t, term in enumerate(terms):
+                coef = params[:, t, None]
+                if not term:
+                    acc += coef
+                    continue
+                if len(term) == 1:
+                    np.multiply(U[term[0]], coef, out=tmp)
+                else:
+                    np.multiply(U[term[0]], U[term[1]], out=tmp)
+                    tmp *= coef
+                acc += tmp
+            out[:, rows] = acc
         return self._link(out).T
 
     def screen_stride(self, n_fitted, q):
@@ -411,6 +461,30 @@ class _Polynomial(NeuronKind):
             Z, y, combos, cols, pos, weight, score_weights, alpha, n_threads
         )
 
+    def fits_in_one_chunk(self, combos):
+        """Whether ``combos`` are best fitted as one chunk, on row threads.
+
+        True when their distinct design terms are few (at most
+        :data:`_MAX_TERMS`) and their term Gram is cheaper than the grouped
+        products: one Gram serves every candidate, where chunks would each
+        build their own. The engine then passes the whole set (a layer's
+        screening pass) in one call with ``n_threads``; a function of
+        ``combos`` alone, so the results do not depend on ``n_jobs``.
+        """
+        q = combos.shape[1]
+        if not self._moments_ok(q):
+            return False
+        cols, pos = np.unique(combos, return_inverse=True)
+        pos = pos.reshape(combos.shape)
+        plan = self._term_plan(pos, len(cols))
+        return (
+            plan is not None
+            and len(plan[0]) <= _MAX_TERMS
+            and _term_gram_is_cheaper(
+                len(plan[0]), pos, len(cols), self._moment_plan(q)[2]
+            )
+        )
+
     def _term_plan(self, pos, n_cols):
         """Distinct design terms of a chunk, or ``None`` (a term of 3+ inputs).
 
@@ -492,16 +566,15 @@ class _Polynomial(NeuronKind):
         def gram_sum(w_all, lo, hi, fit_set):
             nz = np.flatnonzero(w_all)
             sw = np.sqrt(w_all[nz])
-            blocks = [slice(a, a + _ROW_BLOCK) for a in range(0, len(nz), _ROW_BLOCK)]
+            step = _term_block_rows(len(nz))
+            blocks = [slice(a, a + step) for a in range(0, len(nz), step)]
             parts = _map_blocks(
                 lambda b: block_gram(nz[b], sw[b], lo, hi, fit_set), blocks,
                 n_threads,
             )
-            M = np.zeros((n_f + 1, n_f + 1))
             lo_b = [r[0] for _, r in parts if r is not None]
             hi_b = [r[1] for _, r in parts if r is not None]
-            for part, _ in parts:  # block order: bitwise the same on threads
-                M += part
+            M = _sum_in_order([g for g, _ in parts], n_f + 1, n_threads)
             return M, lo_b, hi_b
 
         M0, lo_b, hi_b = gram_sum(weight, None, None, True)
@@ -510,20 +583,40 @@ class _Polynomial(NeuronKind):
             lo, hi = np.min(lo_b, axis=0), np.max(hi_b, axis=0)
             pad = self.clip_margin * (hi - lo)
             lo, hi = lo - pad, hi + pad
-        flat = idx[:, :, None] * (n_f + 1) + idx[:, None, :]
-        G0 = M0.ravel()[flat]
-        coef = _ridge_solve(G0, M0[idx, n_f], alpha)
+        scored = (
+            []
+            if score_weights is None
+            else [gram_sum(w_s, lo, hi, False)[0] for w_s in score_weights.T]
+        )
+
+        def solve(part):
+            # a candidate's system and score are its own: blocks of fixed
+            # size on threads change no bit
+            sub = idx[part]
+            flat = sub[:, :, None] * (n_f + 1) + sub[:, None, :]
+            G0 = M0.ravel()[flat]
+            coef = _ridge_solve(G0, M0[sub, n_f], alpha)
+            if score_weights is None:
+                return coef, G0
+            sse = np.empty((len(scored), len(sub)))
+            for j, M in enumerate(scored):
+                quad = np.einsum("ck,ckl,cl->c", coef, M.ravel()[flat], coef)
+                lin = np.einsum("ck,ck->c", coef, M[sub, n_f])
+                # The quadratic form cancels to rounding error near a perfect
+                # fit.
+                sse[j] = np.maximum(M[n_f, n_f] - 2 * lin + quad, 0.0)
+            return coef, sse
+
+        parts = _map_blocks(
+            solve,
+            [slice(a, a + _SOLVE_BLOCK) for a in range(0, len(combos), _SOLVE_BLOCK)],
+            n_threads,
+        )
+        coef = np.concatenate([c for c, _ in parts])
         params = self._pack(coef, combos, pos, lo, hi)
         if score_weights is None:
-            return params, G0
-        sse = np.empty((score_weights.shape[1], len(combos)))
-        for j, w_s in enumerate(score_weights.T):
-            M = gram_sum(w_s, lo, hi, False)[0]
-            quad = np.einsum("ck,ckl,cl->c", coef, M.ravel()[flat], coef)
-            lin = np.einsum("ck,ck->c", coef, M[idx, n_f])
-            # The quadratic form cancels to rounding error near a perfect fit.
-            sse[j] = np.maximum(M[n_f, n_f] - 2 * lin + quad, 0.0)
-        return params, sse
+            return params, np.concatenate([g for _, g in parts])
+        return params, np.concatenate([e for _, e in parts], axis=1)
 
     def _grouped_fit(
         self, Z, y, combos, cols, pos, weight, score_weights, alpha, n_threads=1

@@ -117,10 +117,15 @@ backend (e.g. ``joblib.parallel_config("dask")``). ``kind.parallel_prefer``
 ``joblib.Parallel(prefer=...)``; a backend chosen by the caller wins.
 Workers return only ``(params, Q)``. A screening pass of a static kind
 (``kind.dynamic`` false) gets only its row subsample (rows ``::stride``,
-taken once per layer; the criteria equal ``row_stride=stride`` on all rows),
-in worker processes, two tasks per worker; on long records the kept neurons are
-evaluated in :data:`_EVALUATE_PARTS` parts, each on the columns it reads
-(the outputs do not depend on the split).
+taken once per layer; the criteria equal ``row_stride=stride`` on all rows):
+as one chunk on the kind's row threads when the kind says the layer
+``fits_in_one_chunk`` (one Gram of the layer's distinct terms), else in
+worker processes, two tasks per worker, or in this process when it is too
+small to pay for them. Pools are opened once per network (:class:`_Pools`).
+On long records the kept neurons are evaluated in :data:`_EVALUATE_PARTS`
+parts (row ranges of a static kind, groups of neurons of a dynamic one),
+each on the columns it reads (the outputs do not depend on the split). The
+layer inputs are built in ``kind.memory_layout`` order.
 
 Parameters are not validated here: the estimators do it once
 (:class:`gmdh_sklearn._base._BaseGMDH`) and the engine trusts them.
@@ -132,6 +137,7 @@ import itertools
 import math
 import time
 import warnings
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -154,6 +160,11 @@ _EVALUATE_PARTS = 4
 #: joblib backend of a static kind's screening pass on its row subsample
 #: (see _screen).
 _STATIC_SCREEN_PREFER = "processes"
+#: Candidates x rows of a static screening pass below which it runs in this
+#: process: worker processes cost tens of milliseconds per call, more than
+#: they save on such a pass (the 1140 candidates x 2858 rows of the first
+#: layer of the 100k x 20 benchmark took 0.026 s here, 0.07 s in workers).
+_SCREEN_POOL_ELEMENTS = 1 << 23
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
 _TOURNAMENT_SIZE = 2
@@ -210,7 +221,8 @@ def candidate_combos(m, p, n_neurons=None):
     and combinations made only of them are dropped.
     """
     q = min(p, m)
-    combos = np.array(list(combinations(range(m), q)), dtype=np.intp)
+    flat = itertools.chain.from_iterable(combinations(range(m), q))
+    combos = np.fromiter(flat, dtype=np.intp, count=math.comb(m, q) * q)
     combos = combos.reshape(-1, q)
     if n_neurons is not None and n_neurons < m:
         combos = combos[combos[:, 0] < n_neurons]
@@ -258,30 +270,55 @@ def _chunks(combos, kind, n_samples):
     return [combos[i : i + size] for i in range(0, len(combos), size)]
 
 
-def _evaluate(parallel, kind, Z, combos, params, segments):
-    """Outputs of the kept neurons, evaluated in parallel parts.
+def _evaluate(parallel, kind, Z, combos, params, segments, out):
+    """Write the outputs of the kept neurons into ``out``, in parallel parts.
 
     Each neuron's output depends on its own inputs and parameters only, so
     neither the split nor handing a part only the columns it reads changes
     them. On long records (at least :data:`_PARALLEL_ELEMENTS` neuron-rows)
-    the neurons go to :data:`_EVALUATE_PARTS` tasks: large GIL-free numpy
-    work that threads share.
+    the work goes to :data:`_EVALUATE_PARTS` tasks, large GIL-free numpy
+    work that threads share: row ranges for a static kind (its rows are
+    independent; each range gets the sequence boundaries inside it), groups
+    of neurons for a dynamic one.
     """
     long = Z.shape[0] * len(combos) >= _PARALLEL_ELEMENTS
-    parts = _EVALUATE_PARTS if long else 1
-    bounds = np.linspace(0, len(combos), min(parts, len(combos)) + 1)
-    bounds = bounds.round().astype(int)
+    size = len(combos) if kind.dynamic else Z.shape[0]
+    bounds = np.linspace(0, size, min(_EVALUATE_PARTS if long else 1, size) + 1)
+    parts = [slice(a, b) for a, b in itertools.pairwise(bounds.round().astype(int))]
+    if len(parts) == 1:
+        parts = [slice(None)]
+    whole = slice(None)
+    tasks = [(whole, p) for p in parts] if kind.dynamic else [(p, whole) for p in parts]
+    # the parts come back (a worker process cannot write into ``out``)
     outs = parallel(
-        delayed(_evaluate_part)(kind, Z, combos[a:b], params[a:b], segments)
-        for a, b in itertools.pairwise(bounds)
+        delayed(_evaluate_part)(kind, Z, combos, params, segments, rows, neurons)
+        for rows, neurons in tasks
     )
-    return np.hstack(outs)
+    for (rows, neurons), part in zip(tasks, outs, strict=True):
+        out[rows, neurons] = part
 
 
-def _evaluate_part(kind, Z, combos, params, segments):
+def _evaluate_part(kind, Z, combos, params, segments, rows, neurons):
+    combos, params = combos[neurons], params[neurons]
     cols, pos = np.unique(combos, return_inverse=True)
+    if rows != slice(None):
+        Z = Z[rows]
+        segments = np.unique(np.clip(segments, rows.start, rows.stop)) - rows.start
     with _single_thread(), np.errstate(all="ignore"):
         return kind.evaluate(Z[:, cols], pos.reshape(combos.shape), params, segments)
+
+
+def _layer_inputs(n_samples, n_prev, features, order):
+    """Empty layer inputs ``[outputs of the layer below, features?]``.
+
+    The features (``None`` without admixture) are copied in; the caller
+    writes the outputs into the first ``n_prev`` columns.
+    """
+    n_feat = 0 if features is None else features.shape[1]
+    Zl = np.empty((n_samples, n_prev + n_feat), order=order)
+    if n_feat:
+        Zl[:, n_prev:] = features
+    return Zl
 
 
 _CONTROLLER = []
@@ -346,12 +383,9 @@ def _full_fit(
     does not depend on ``n_jobs`` (cutting the shortlist into smaller
     chunks instead would change the models in the last digits).
     """
-    # cpu_count() reads the cgroup files (about 0.4 ms): only when it matters
     workers = 1
     if len(chunks) == 1 and getattr(kind, "row_threads", False):
-        workers = effective_n_jobs(n_jobs)
-        if workers > 1:
-            workers = min(workers, cpu_count())
+        workers = _row_threads(n_jobs)
     if workers > 1:
         return [
             _score_chunk(
@@ -365,6 +399,13 @@ def _full_fit(
         )
         for chunk in chunks
     )
+
+
+def _row_threads(n_jobs):
+    """Threads for a kind's row blocks: ``n_jobs``, at most the CPU count."""
+    workers = effective_n_jobs(n_jobs)
+    # cpu_count() reads the cgroup files (about 0.4 ms): only when it matters
+    return min(workers, cpu_count()) if workers > 1 else 1
 
 
 def shortlist_size(n_select):
@@ -384,21 +425,46 @@ def _score_chunks(kind, Z, y, chunks, weight, select, segments, alpha, stride):
     )
 
 
+class _Pools:
+    """The joblib pools of one network's growth, by backend hint.
+
+    Each is opened on first use and kept for every layer: entering a
+    ``Parallel`` context costs tens of milliseconds with worker processes
+    (34 ms against 11 ms for a call in an open one, here), several times
+    per layer otherwise.
+    """
+
+    def __init__(self, n_jobs, stack):
+        self.n_jobs = n_jobs
+        self._stack = stack
+        self._open = {}
+
+    def get(self, prefer):
+        if prefer not in self._open:
+            self._open[prefer] = self._stack.enter_context(
+                Parallel(n_jobs=self.n_jobs, prefer=prefer)
+            )
+        return self._open[prefer]
+
+
 def _screen(
-    n_jobs, kind, Z, y, combos, weight, select, segments, alpha, criterion,
+    pools, kind, Z, y, combos, weight, select, segments, alpha, criterion,
     n_train, n_select,
 ):
     """Indices of the candidates to score in full, in candidate order.
 
     A static kind's screening fit on every ``stride``-th row is a fit on
-    those rows alone (rows are independent), so the engine hands the
-    workers just that subsample, taken once per layer: a few thousand rows,
-    cheap to send to worker processes. Processes, not the kind's threads:
-    on so few rows the pass is thousands of small numpy calls that hold the
-    GIL between them, and with threads ``n_jobs=2`` was slower than
-    ``n_jobs=1`` (``benchmarks/results/static.md``). The criteria are those
-    of ``kind.fit_score(..., row_stride=stride)`` on all rows. A dynamic
-    kind needs the whole record (lags, simulation) and screens it with
+    those rows alone (rows are independent), so the engine hands the kind
+    just that subsample, taken once per layer: a few thousand rows. When
+    the kind ``fits_in_one_chunk`` the whole layer (a layer over a few
+    dozen inputs: one Gram of its distinct terms serves every candidate),
+    it is one call on the kind's row threads. Otherwise the chunks go to
+    worker processes, not threads: on so few rows the grouped kernels are
+    thousands of small numpy calls that hold the GIL between them, and with
+    threads ``n_jobs=2`` was slower than ``n_jobs=1``
+    (``benchmarks/results/static.md``). The criteria are those of
+    ``kind.fit_score(..., row_stride=stride)`` on all rows. A dynamic kind
+    needs the whole record (lags, simulation) and screens it with
     ``row_stride`` and its own backend hint.
     """
     everyone = np.arange(len(combos))
@@ -413,17 +479,32 @@ def _screen(
         Z, y, weight, select = Z[rows], y[rows], weight[rows], select[rows]
         segments, stride = np.array([0, len(y)], np.intp), 1
         prefer = _STATIC_SCREEN_PREFER
-    # a few tasks per worker: the grouping never changes the criteria
-    n_tasks = min(len(chunks), 2 * effective_n_jobs(n_jobs))
-    bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
-    with Parallel(n_jobs=n_jobs, prefer=prefer) as parallel:
-        results = parallel(
-            delayed(_score_chunks)(
-                kind, Z, y, chunks[a:b], weight, select, segments, alpha, stride
-            )
-            for a, b in itertools.pairwise(bounds)
+    if not kind.dynamic and getattr(kind, "row_threads", False) and (
+        kind.fits_in_one_chunk(combos)
+    ):
+        # one Gram for the whole layer, its row blocks on threads
+        crit = _score_chunk(
+            kind, Z, y, combos, weight, select, segments, alpha, "regularity",
+            threads=_row_threads(pools.n_jobs),
+        )[1]
+    elif not kind.dynamic and len(combos) * len(y) < _SCREEN_POOL_ELEMENTS:
+        # sending the work to workers would cost more than it saves
+        crit = _score_chunks(
+            kind, Z, y, chunks, weight, select, segments, alpha, stride
         )
-    crit = np.concatenate(results)
+    else:
+        # a few tasks per worker: the grouping never changes the criteria
+        n_tasks = min(len(chunks), 2 * effective_n_jobs(pools.n_jobs))
+        bounds = np.linspace(0, len(chunks), n_tasks + 1).round().astype(int)
+        crit = np.concatenate(
+            pools.get(prefer)(
+                delayed(_score_chunks)(
+                    kind, Z, y, chunks[a:b], weight, select, segments, alpha,
+                    stride,
+                )
+                for a, b in itertools.pairwise(bounds)
+            )
+        )
     finite = np.flatnonzero(np.isfinite(crit))
     if finite.size == 0:
         return everyone
@@ -549,13 +630,17 @@ def grow_network(
     grown = []  # unpruned kept neurons of every grown layer
     layer_criteria, history = [], []
     best, best_layer = np.inf, 0
-    prev_out, n_prev = None, 0
+    next_inputs, n_prev = None, 0
     feature_refs = np.stack([np.zeros(m, np.intp), np.arange(m)], axis=1)
     # The kind says whether its kernels release the GIL (threads then share
     # the layer inputs instead of copying them to worker processes); a
     # joblib backend set by the caller (e.g. dask) wins over the hint.
     prefer = getattr(kind, "parallel_prefer", None)
-    with Parallel(n_jobs=n_jobs, prefer=prefer) as parallel, _single_thread():
+    order = getattr(kind, "memory_layout", "C")
+    Z = np.asarray(Z, order=order)
+    with ExitStack() as stack, _single_thread():
+        pools = _Pools(n_jobs, stack)
+        parallel = pools.get(prefer)
         for layer in range(1, int(max_layers) + 1):
             t0 = time.perf_counter()
             if layer == 1:
@@ -574,9 +659,7 @@ def grow_network(
                 )
                 if admix_inputs:
                     refs = np.concatenate([refs, feature_refs])
-                    Zl = np.hstack([prev_out, Z])
-                else:
-                    Zl = prev_out
+                Zl = next_inputs
                 combos = candidate_combos(
                     len(refs), p, n_prev if admix_inputs else None
                 )
@@ -592,7 +675,7 @@ def grow_network(
                     )
                 break
             cand = _screen(
-                n_jobs, kind, Zl, y, combos, weight, select, segments, alpha,
+                pools, kind, Zl, y, combos, weight, select, segments, alpha,
                 criterion, n_train, n_select,
             )
             results = _full_fit(
@@ -647,8 +730,12 @@ def grow_network(
                 if n_prev == 0:
                     break
                 kept = kept[:n_prev]  # best first
-                prev_out = _evaluate(
-                    parallel, kind, Zl, combos[kept], params[kept], segments
+                next_inputs = _layer_inputs(
+                    n, n_prev, Z if admix_inputs else None, order
+                )
+                _evaluate(
+                    parallel, kind, Zl, combos[kept], params[kept], segments,
+                    out=next_inputs[:, :n_prev],
                 )
     return Network(
         layers=_prune(grown[:best_layer]),

@@ -315,3 +315,28 @@ def test_bad_sample_weight(friedman):
         GMDHRegressor().fit(Xtr, ytr, sample_weight=-np.ones(len(ytr)))
     with pytest.raises(ValueError):
         GMDHRegressor().fit(Xtr, ytr, sample_weight=np.ones(3))
+
+
+def test_row_units_are_the_byte_order_labels_of_distinct_rows():
+    # the split's units: np.unique over the rows as byte strings, by the
+    # first 8 bytes alone when those are distinct, by whole rows otherwise
+    from gmdh_sklearn._static import _row_units
+
+    def by_bytes(rows):
+        rows = np.ascontiguousarray(rows)
+        keys = rows.view(np.dtype((np.void, rows.strides[0]))).ravel()
+        return np.unique(keys, return_inverse=True)[1].reshape(-1)
+
+    rng = np.random.RandomState(0)
+    continuous = rng.normal(size=(500, 4)) * np.array([1e-3, 1.0, 1e3, 1e9])
+    continuous[::7, 0] *= -1  # sign bits in the leading bytes
+    ties = continuous.copy()
+    ties[:, 0] = rng.randint(0, 3, size=500)  # first column decides nothing
+    ties[250:] = ties[:250]  # and every row has a copy
+    signed_zero = continuous.copy()
+    signed_zero[:2, 0] = [0.0, -0.0]  # equal numbers, different bytes
+    for rows in (continuous, ties, signed_zero):
+        np.testing.assert_array_equal(_row_units(rows), by_bytes(rows))
+    units = _row_units(ties)
+    np.testing.assert_array_equal(units[:250], units[250:])
+    assert units.max() == 249

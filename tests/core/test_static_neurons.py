@@ -298,3 +298,54 @@ def test_moment_fit_on_threads_is_bitwise_the_same(moment_kernel, clip_margin):
     coef, _ = kind._solve_design(D, y, w, 1e-6)
     np.testing.assert_allclose(ref[0][:, : kind.n_params(3)], coef, rtol=1e-7,
                                atol=1e-9)
+
+
+def test_whole_layer_in_one_chunk_on_threads_is_bitwise_the_same(monkeypatch):
+    # a screening pass over a whole layer: one term Gram, its row blocks
+    # and candidate blocks on threads; the fit is the least-squares one and
+    # no bit depends on the thread count
+    from gmdh_sklearn import _static_neurons
+
+    rng = np.random.RandomState(4)
+    n, m = 2100, 12
+    Z = rng.normal(size=(n, m))
+    y = Z[:, 0] * Z[:, 5] - Z[:, 7] ** 2 + 0.1 * rng.normal(size=n)
+    w = (rng.uniform(size=n) < 0.7).astype(float)
+    s = 1.0 - w
+    combos = candidate_combos(m, 3)
+    kind = QuadraticNeuron()
+    assert kind.fits_in_one_chunk(combos)
+    assert _static_neurons._term_block_rows(int(w.sum())) == 512  # 3 blocks
+    monkeypatch.setattr(_static_neurons, "_SOLVE_BLOCK", 37)  # 6 blocks
+    ref = kind.fit_score(Z, y, combos, w, s[:, None], SEG, 1e-6)
+    for k in (2, 3):
+        got = kind.fit_score(Z, y, combos, w, s[:, None], SEG, 1e-6, n_threads=k)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+    k_par = kind.n_params(3)
+    for c in (0, 100, len(combos) - 1):
+        theta = _reference_fit(kind, Z, y, combos[c], w, 1e-6)
+        np.testing.assert_allclose(ref[0][c, :k_par], theta, rtol=1e-7, atol=1e-9)
+
+
+def test_fits_in_one_chunk_only_for_few_shared_terms():
+    kind = QuadraticNeuron()
+    assert kind.fits_in_one_chunk(candidate_combos(40, 3))  # 861 terms
+    # 50 inputs have 1326 distinct terms: too large a Gram for one chunk
+    assert not kind.fits_in_one_chunk(candidate_combos(50, 3))
+    # four inputs, or tanh, have no moment path
+    assert not kind.fits_in_one_chunk(candidate_combos(8, 4))
+    assert not TanhNeuron().fits_in_one_chunk(candidate_combos(8, 3))
+
+
+def test_sum_in_order_is_bitwise_the_same_on_threads():
+    from gmdh_sklearn._static_neurons import _sum_in_order
+
+    rng = np.random.RandomState(5)
+    parts = [rng.normal(size=(101, 101)) * 10.0 ** rng.randint(-8, 8) for _ in range(7)]
+    ref = np.zeros((101, 101))
+    for p in parts:
+        ref += p
+    for k in (1, 2, 3, 8):
+        np.testing.assert_array_equal(_sum_in_order(parts, 101, k), ref)
+    np.testing.assert_array_equal(_sum_in_order([], 3, 2), np.zeros((3, 3)))

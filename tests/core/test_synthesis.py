@@ -1,6 +1,7 @@
 """The synthesis engine: candidates, criteria, selection, stopping, pruning."""
 
 import pickle
+from contextlib import ExitStack
 from math import comb
 
 import numpy as np
@@ -377,6 +378,8 @@ def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
 
     whole = fit(1).predict(X)  # default threshold: evaluated in one part here
     monkeypatch.setattr(_synthesis, "_PARALLEL_ELEMENTS", 1000)
+    # screens in worker processes even on data this small
+    monkeypatch.setattr(_synthesis, "_SCREEN_POOL_ELEMENTS", 1)
     fits = [fit(n) for n in (1, 2)]
     # in parts or whole, one worker or two: the same model
     np.testing.assert_array_equal(fits[0].predict(X), whole)
@@ -386,8 +389,9 @@ def test_parallel_screening_chunks_and_evaluation_do_not_change_the_model(
     Z, s = (X - X.mean(0)) / X.std(0), 1.0 - w
     combos = _synthesis.candidate_combos(8, 3)
     seg = np.array([0, 6000])
-    kept = _synthesis._screen(None, kind, Z, y, combos, w, s, seg, 1e-4,
-                              "regularity", 4000, 4)
+    with ExitStack() as stack:
+        kept = _synthesis._screen(_synthesis._Pools(2, stack), kind, Z, y, combos,
+                                  w, s, seg, 1e-4, "regularity", 4000, 4)
     _, sse = kind.fit_score(Z, y, combos, w, s[:, None], seg, 1e-4, row_stride=2)
     best = np.sort(np.argsort(sse[0], kind="stable")[: _synthesis.shortlist_size(4)])
     np.testing.assert_array_equal(kept, best)
