@@ -137,6 +137,7 @@ import itertools
 import math
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -270,32 +271,45 @@ def _chunks(combos, kind, n_samples):
     return [combos[i : i + size] for i in range(0, len(combos), size)]
 
 
-def _evaluate(parallel, kind, Z, combos, params, segments, out):
+def _evaluate(pools, kind, Z, combos, params, segments, out):
     """Write the outputs of the kept neurons into ``out``, in parallel parts.
 
     Each neuron's output depends on its own inputs and parameters only, so
     neither the split nor handing a part only the columns it reads changes
     them. On long records (at least :data:`_PARALLEL_ELEMENTS` neuron-rows)
-    the work goes to :data:`_EVALUATE_PARTS` tasks, large GIL-free numpy
-    work that threads share: row ranges for a static kind (its rows are
-    independent; each range gets the sequence boundaries inside it), groups
-    of neurons for a dynamic one.
+    the work goes to :data:`_EVALUATE_PARTS` tasks of large GIL-free numpy
+    work. A kind with ``row_threads`` (static: rows are independent) gets
+    row ranges, on its threads like its fits, each writing its rows of
+    ``out``; otherwise groups of neurons go through the joblib pool and
+    come back (a worker process cannot write into ``out``).
     """
     long = Z.shape[0] * len(combos) >= _PARALLEL_ELEMENTS
-    size = len(combos) if kind.dynamic else Z.shape[0]
+    by_rows = not kind.dynamic and getattr(kind, "row_threads", False)
+    size = Z.shape[0] if by_rows else len(combos)
     bounds = np.linspace(0, size, min(_EVALUATE_PARTS if long else 1, size) + 1)
     parts = [slice(a, b) for a, b in itertools.pairwise(bounds.round().astype(int))]
     if len(parts) == 1:
         parts = [slice(None)]
     whole = slice(None)
-    tasks = [(whole, p) for p in parts] if kind.dynamic else [(p, whole) for p in parts]
-    # the parts come back (a worker process cannot write into ``out``)
-    outs = parallel(
-        delayed(_evaluate_part)(kind, Z, combos, params, segments, rows, neurons)
-        for rows, neurons in tasks
+    if by_rows:
+
+        def write(rows):
+            out[rows] = _evaluate_part(kind, Z, combos, params, segments, rows, whole)
+
+        workers = _row_threads(pools.n_jobs) if len(parts) > 1 else 1
+        if workers > 1:
+            with ThreadPoolExecutor(workers) as pool:
+                list(pool.map(write, parts))
+        else:
+            for rows in parts:
+                write(rows)
+        return
+    outs = pools.get(getattr(kind, "parallel_prefer", None))(
+        delayed(_evaluate_part)(kind, Z, combos, params, segments, whole, neurons)
+        for neurons in parts
     )
-    for (rows, neurons), part in zip(tasks, outs, strict=True):
-        out[rows, neurons] = part
+    for neurons, part in zip(parts, outs, strict=True):
+        out[:, neurons] = part
 
 
 def _evaluate_part(kind, Z, combos, params, segments, rows, neurons):
@@ -734,7 +748,7 @@ def grow_network(
                     n, n_prev, Z if admix_inputs else None, order
                 )
                 _evaluate(
-                    parallel, kind, Zl, combos[kept], params[kept], segments,
+                    pools, kind, Zl, combos[kept], params[kept], segments,
                     out=next_inputs[:, :n_prev],
                 )
     return Network(
