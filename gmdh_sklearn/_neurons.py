@@ -45,10 +45,39 @@ the kind does not take, so none is silently ignored. The kinds' modules
 register themselves on import.
 """
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError
+
+_THREAD_POOLS = {}
+_THREAD_POOLS_LOCK = threading.Lock()
+# a forked child has the pools but not their threads
+os.register_at_fork(after_in_child=_THREAD_POOLS.clear)
+
+
+def thread_map(func, items, n_threads):
+    """``[func(x) for x in items]``, on ``n_threads`` threads when > 1.
+
+    For kernels of large GIL-free numpy work that share their inputs. The
+    thread pools live as long as the process: starting the threads anew
+    cost about 50 microseconds each, some hundred times per fit. ``func``
+    must not call this itself (a pool waiting on its own tasks).
+    """
+    items = list(items)
+    if n_threads <= 1 or len(items) <= 1:
+        return [func(x) for x in items]
+    size = min(n_threads, len(items))
+    with _THREAD_POOLS_LOCK:
+        pool = _THREAD_POOLS.get(size)
+        if pool is None:
+            pool = _THREAD_POOLS[size] = ThreadPoolExecutor(
+                size, thread_name_prefix="gmdh-rows"
+            )
+    return list(pool.map(func, items))
 
 
 def ridge(G, alpha):

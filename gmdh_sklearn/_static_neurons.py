@@ -50,12 +50,11 @@ stack.
 """
 
 import itertools
-from concurrent.futures import ThreadPoolExecutor
 from itertools import combinations
 
 import numpy as np
 
-from ._neurons import NeuronKind, register_kind
+from ._neurons import NeuronKind, register_kind, thread_map
 from ._neurons import ridge as _ridge
 from ._neurons import ridge_solve as _ridge_solve
 
@@ -122,10 +121,7 @@ def _map_blocks(func, blocks, n_threads):
     The block kernels are matrix products and large ufunc passes that
     release the GIL, and threads share the layer inputs without copies.
     """
-    if n_threads <= 1 or len(blocks) <= 1:
-        return [func(b) for b in blocks]
-    with ThreadPoolExecutor(min(n_threads, len(blocks))) as pool:
-        return list(pool.map(func, blocks))
+    return thread_map(func, blocks, n_threads)
 
 
 def _term_gram_is_cheaper(n_terms, pos, n_cols, groups):

@@ -137,7 +137,6 @@ import itertools
 import math
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -148,6 +147,7 @@ from sklearn.utils import check_random_state
 from threadpoolctl import ThreadpoolController
 
 from ._docs import fill_text
+from ._neurons import thread_map
 
 __doc__ = fill_text(__doc__)
 
@@ -297,12 +297,7 @@ def _evaluate(pools, kind, Z, combos, params, segments, out):
             out[rows] = _evaluate_part(kind, Z, combos, params, segments, rows, whole)
 
         workers = _row_threads(pools.n_jobs) if len(parts) > 1 else 1
-        if workers > 1:
-            with ThreadPoolExecutor(workers) as pool:
-                list(pool.map(write, parts))
-        else:
-            for rows in parts:
-                write(rows)
+        thread_map(write, parts, workers)
         return
     outs = pools.get(getattr(kind, "parallel_prefer", None))(
         delayed(_evaluate_part)(kind, Z, combos, params, segments, whole, neurons)
@@ -322,17 +317,34 @@ def _evaluate_part(kind, Z, combos, params, segments, rows, neurons):
         return kind.evaluate(Z[:, cols], pos.reshape(combos.shape), params, segments)
 
 
-def _layer_inputs(n_samples, n_prev, features, order):
-    """Empty layer inputs ``[outputs of the layer below, features?]``.
+class _LayerInputs:
+    """The input arrays of the layers above the first: ``[outputs, features?]``.
 
-    The features (``None`` without admixture) are copied in; the caller
-    writes the outputs into the first ``n_prev`` columns.
+    Layer ``l + 1``'s inputs are written while layer ``l``'s are read. In
+    ``"F"`` order two arrays serve every layer, allocated once with room
+    for ``n_out`` outputs and the features copied in once; a layer of
+    ``n_prev`` outputs is the contiguous view of the last columns. A
+    column range of a ``"C"`` array is not contiguous: one array per layer.
     """
-    n_feat = 0 if features is None else features.shape[1]
-    Zl = np.empty((n_samples, n_prev + n_feat), order=order)
-    if n_feat:
-        Zl[:, n_prev:] = features
-    return Zl
+
+    def __init__(self, n_samples, n_out, features, order):
+        n_feat = 0 if features is None else features.shape[1]
+        self._shape = (n_samples, n_out + n_feat)
+        self._n_out, self._features, self._order = n_out, features, order
+        self._arrays, self._turn = [], 0
+
+    def next(self, n_prev):
+        """Inputs of the next layer; its first ``n_prev`` columns to be written."""
+        if self._order != "F" or len(self._arrays) < 2:
+            array = np.empty(self._shape, order=self._order)
+            if self._features is not None:
+                array[:, self._n_out :] = self._features
+            if self._order == "F":
+                self._arrays.append(array)
+        else:
+            array = self._arrays[self._turn]
+        self._turn ^= 1
+        return array[:, self._n_out - n_prev :]
 
 
 _CONTROLLER = []
@@ -652,6 +664,7 @@ def grow_network(
     prefer = getattr(kind, "parallel_prefer", None)
     order = getattr(kind, "memory_layout", "C")
     Z = np.asarray(Z, order=order)
+    buffers = _LayerInputs(n, n_select, Z if admix_inputs else None, order)
     with ExitStack() as stack, _single_thread():
         pools = _Pools(n_jobs, stack)
         parallel = pools.get(prefer)
@@ -744,9 +757,7 @@ def grow_network(
                 if n_prev == 0:
                     break
                 kept = kept[:n_prev]  # best first
-                next_inputs = _layer_inputs(
-                    n, n_prev, Z if admix_inputs else None, order
-                )
+                next_inputs = buffers.next(n_prev)
                 _evaluate(
                     pools, kind, Zl, combos[kept], params[kept], segments,
                     out=next_inputs[:, :n_prev],

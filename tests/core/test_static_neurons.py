@@ -349,3 +349,21 @@ def test_sum_in_order_is_bitwise_the_same_on_threads():
     for k in (1, 2, 3, 8):
         np.testing.assert_array_equal(_sum_in_order(parts, 101, k), ref)
     np.testing.assert_array_equal(_sum_in_order([], 3, 2), np.zeros((3, 3)))
+
+
+def test_thread_map_keeps_order_and_works_in_a_forked_child():
+    import os
+    import signal
+
+    from gmdh_sklearn._neurons import thread_map
+
+    assert thread_map(lambda x: x * x, range(10), 3) == [x * x for x in range(10)]
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork on this platform")
+    pid = os.fork()
+    if pid == 0:  # the pool of 3 threads exists here, its threads do not
+        signal.alarm(20)  # a hang is a failure, not a stuck suite
+        ok = thread_map(lambda x: x + 1, range(4), 3) == [1, 2, 3, 4]
+        os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
