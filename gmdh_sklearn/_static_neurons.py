@@ -598,8 +598,7 @@ class _Polynomial(NeuronKind):
             for j, M in enumerate(scored):
                 quad = np.einsum("ck,ckl,cl->c", coef, M.ravel()[flat], coef)
                 lin = np.einsum("ck,ck->c", coef, M[sub, n_f])
-                # The quadratic form cancels to rounding error near a perfect
-                # fit.
+                # The quadratic form cancels to rounding error near a perfect fit.
                 sse[j] = np.maximum(M[n_f, n_f] - 2 * lin + quad, 0.0)
             return coef, sse
 

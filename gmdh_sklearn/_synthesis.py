@@ -328,22 +328,25 @@ class _LayerInputs:
     """
 
     def __init__(self, n_samples, n_out, features, order):
-        n_feat = 0 if features is None else features.shape[1]
-        self._shape = (n_samples, n_out + n_feat)
-        self._n_out, self._features, self._order = n_out, features, order
+        self._n_samples, self._n_out = n_samples, n_out
+        self._features, self._order = features, order
         self._arrays, self._turn = [], 0
+
+    def _new(self, n_out):
+        n_feat = 0 if self._features is None else self._features.shape[1]
+        array = np.empty((self._n_samples, n_out + n_feat), order=self._order)
+        if n_feat:
+            array[:, n_out:] = self._features
+        return array
 
     def next(self, n_prev):
         """Inputs of the next layer; its first ``n_prev`` columns to be written."""
-        if self._order != "F" or len(self._arrays) < 2:
-            array = np.empty(self._shape, order=self._order)
-            if self._features is not None:
-                array[:, self._n_out :] = self._features
-            if self._order == "F":
-                self._arrays.append(array)
-        else:
-            array = self._arrays[self._turn]
-        self._turn ^= 1
+        if self._order != "F":
+            return self._new(n_prev)
+        if len(self._arrays) < 2:
+            self._arrays.append(self._new(self._n_out))
+        array = self._arrays[self._turn % len(self._arrays)]
+        self._turn += 1
         return array[:, self._n_out - n_prev :]
 
 
