@@ -12,7 +12,7 @@ Prints markdown tables (commit them as ``benchmarks/results/static.md``):
    with ``n_select=20`` (otherwise defaults: p="auto" takes 3-input neurons,
    whose layers of C(40, 3) candidates are screened on a row subsample).
 4. ``n_jobs=1`` against ``n_jobs=2`` on the 100k case (alone with
-   ``--n-jobs-only``).
+   ``--n-jobs-only``; ``--phases`` profiles it by engine phase instead).
 
 Fit times are the best of ``--repeats`` runs (the machine is shared, the
 minimum is the least noisy estimate), after one warm-up fit per model.
@@ -183,6 +183,68 @@ def n_jobs_ratio(X, y, repeats):
     print()
 
 
+def phases(X, y, repeats):
+    """Wall and CPU time of the engine's phases, n_jobs=1 against 2.
+
+    A profile, not a benchmark number: it wraps three private functions of
+    ``gmdh_sklearn._synthesis`` (the screening pass, the full fit of the
+    shortlists, the layer outputs); "the rest" is the fit's other work
+    (checks, split, scaling, bookkeeping), all of it serial. ``cores busy``
+    is process CPU time over wall time (2.00: both cores all the time).
+    """
+    from gmdh_sklearn import _synthesis
+
+    names = {"_screen": "screen", "_full_fit": "full fit of the shortlists",
+             "_evaluate": "layer outputs"}
+    spent = {}
+    real = {name: getattr(_synthesis, name) for name in names}
+
+    def timed(name):
+        def wrapper(*args, **kwargs):
+            t0, c0 = time.perf_counter(), time.process_time()
+            out = real[name](*args, **kwargs)
+            wall, cpu = spent.get(name, (0.0, 0.0))
+            spent[name] = (wall + time.perf_counter() - t0,
+                           cpu + time.process_time() - c0)
+            return out
+        return wrapper
+
+    rows = {(k, n): [] for k in [*names, "rest"] for n in (1, 2)}
+    try:
+        for name in names:
+            setattr(_synthesis, name, timed(name))
+        for n_jobs in (1, 2):
+            GMDHRegressor(n_select=20, n_jobs=n_jobs, random_state=0).fit(X, y)
+        for _ in range(repeats):
+            for n_jobs in (1, 2):
+                spent.clear()
+                t0, c0 = time.perf_counter(), time.process_time()
+                GMDHRegressor(n_select=20, n_jobs=n_jobs, random_state=0).fit(X, y)
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                for name in names:
+                    rows[name, n_jobs].append(spent[name])
+                    wall, cpu = wall - spent[name][0], cpu - spent[name][1]
+                rows["rest", n_jobs].append((wall, cpu))
+    finally:
+        for name in names:
+            setattr(_synthesis, name, real[name])
+    print(f"## Phases of the 100k × 20 fit ({repeats} fits each, min-max)\n")
+    print("| phase | n_jobs=1 wall (s) | n_jobs=2 wall (s) | n_jobs=2 cores busy "
+          "| CPU n_jobs=2 / n_jobs=1 |")
+    print("|---|---:|---:|---:|---:|")
+
+    def span(values):
+        return f"{min(values):.3f}-{max(values):.3f}"
+
+    for key, label in [*names.items(), ("rest", "the rest")]:
+        one, two = rows[key, 1], rows[key, 2]
+        busy = [c / w for w, c in two]
+        inflation = [b[1] / a[1] for a, b in zip(one, two, strict=True)]
+        print(f"| {label} | {span([w for w, _ in one])} | {span([w for w, _ in two])} "
+              f"| {span(busy)} | {span(inflation)} |")
+    print()
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -190,17 +252,21 @@ def main():
         "--n-jobs-only", action="store_true",
         help="only the n_jobs section (the 100k x 20 record), --repeats runs each",
     )
+    parser.add_argument(
+        "--phases", action="store_true",
+        help="only a profile of the n_jobs case by engine phase (--repeats pairs)",
+    )
     args = parser.parse_args()
     print(
         f"machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}"
         f"; Python {platform.python_version()}, numpy {np.__version__}, "
         f"scikit-learn {sklearn.__version__}; best of {args.repeats} fits\n"
     )
-    if args.n_jobs_only:
+    if args.n_jobs_only or args.phases:
         X, y = make_friedman1(
             n_samples=100_000, n_features=20, noise=1.0, random_state=0
         )
-        n_jobs_ratio(X, y, args.repeats)
+        (phases if args.phases else n_jobs_ratio)(X, y, args.repeats)
         return
     known_answer()
     friedman(args.repeats)
