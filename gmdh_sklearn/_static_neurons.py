@@ -442,13 +442,8 @@ class _Polynomial(NeuronKind):
         Returns ``(params, G)`` without score weights (``G`` the ridge-free
         Gram of every candidate), else ``(params, sse)``.
         """
-        q = combos.shape[1]
-        cols, pos = np.unique(combos, return_inverse=True)
-        pos = pos.reshape(combos.shape)
-        plan = self._term_plan(pos, len(cols))
-        if plan is not None and _term_gram_is_cheaper(
-            len(plan[0]), pos, len(cols), self._moment_plan(q)[2]
-        ):
+        cols, pos, plan = self._kernel_plan(combos)
+        if plan is not None:
             return self._term_gram_fit(
                 Z, y, combos, cols, pos, plan, weight, score_weights, alpha,
                 n_threads,
@@ -456,6 +451,19 @@ class _Polynomial(NeuronKind):
         return self._grouped_fit(
             Z, y, combos, cols, pos, weight, score_weights, alpha, n_threads
         )
+
+    def _kernel_plan(self, combos):
+        """``(cols, pos, plan)`` of a chunk: its distinct columns, each slot's
+        position among them, and the :meth:`_term_plan` when the term Gram
+        is the cheaper kernel (else ``None``: the grouped products)."""
+        cols, pos = np.unique(combos, return_inverse=True)
+        pos = pos.reshape(combos.shape)
+        plan = self._term_plan(pos, len(cols))
+        if plan is not None and not _term_gram_is_cheaper(
+            len(plan[0]), pos, len(cols), self._moment_plan(combos.shape[1])[2]
+        ):
+            plan = None
+        return cols, pos, plan
 
     def fits_in_one_chunk(self, combos):
         """Whether ``combos`` are best fitted as one chunk, on row threads.
@@ -467,19 +475,10 @@ class _Polynomial(NeuronKind):
         screening pass) in one call with ``n_threads``; a function of
         ``combos`` alone, so the results do not depend on ``n_jobs``.
         """
-        q = combos.shape[1]
-        if not self._moments_ok(q):
+        if not self._moments_ok(combos.shape[1]):
             return False
-        cols, pos = np.unique(combos, return_inverse=True)
-        pos = pos.reshape(combos.shape)
-        plan = self._term_plan(pos, len(cols))
-        return (
-            plan is not None
-            and len(plan[0]) <= _MAX_TERMS
-            and _term_gram_is_cheaper(
-                len(plan[0]), pos, len(cols), self._moment_plan(q)[2]
-            )
-        )
+        plan = self._kernel_plan(combos)[2]
+        return plan is not None and len(plan[0]) <= _MAX_TERMS
 
     def _term_plan(self, pos, n_cols):
         """Distinct design terms of a chunk, or ``None`` (a term of 3+ inputs).
@@ -518,9 +517,9 @@ class _Polynomial(NeuronKind):
         of its design terms, and so every candidate's Gram (and right-hand
         side, and ``sum w t^2``) is a sub-matrix of ``M = T^T W T``, ``T``
         the ``(rows, F + 1)`` matrix of the chunk's ``F`` distinct terms and
-        the target. ``M`` is one symmetric rank-k update per row block of
-        :data:`_ROW_BLOCK` (``sqrt(w)`` folded into ``T``), summed in block
-        order, so ``n_threads`` changes no bit. ``T`` is built transposed:
+        the target. ``M`` is one symmetric rank-k update per row block
+        (:func:`_term_block_rows`; ``sqrt(w)`` folded into ``T``), summed in
+        block order, so ``n_threads`` changes no bit. ``T`` is built transposed:
         a term is a contiguous row, and gathering rows is a copy where
         gathering columns of a row-major array is a slow strided walk.
         """
