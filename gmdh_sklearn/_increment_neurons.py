@@ -564,6 +564,7 @@ class IncrementNARXKind(NARXKind):
                                        dhi[one], runs[one], f.sim_seg)[0]
 
         return np.column_stack([theta, mode.astype(float), dlo, dhi]), runs, probe
+
     def _choose_limits(self, C, q, inc, dlo, dhi, lows, highs, seg, on, y_on, w_on,
                        out):
         """Set the limits of the increment options ``inc`` (in place, with
@@ -596,15 +597,11 @@ class IncrementNARXKind(NARXKind):
             err[kept] = held_err[np.nonzero(kept)[0]]
             err = np.where(np.isfinite(err), err, np.inf)
             best = np.argmin(err, axis=1)
+            (dhi if side else dlo)[inc] = grid[best]
             pos = np.full((n_i, n_l), -1)
             pos[o, t] = np.arange(o.size)
-            for i in range(n_i):
-                if side:
-                    dhi[inc[i]] = highs[best[i]]
-                else:
-                    dlo[inc[i]] = lows[best[i]]
-                if pos[i, best[i]] >= 0:
-                    out[inc[i]] = runs[pos[i, best[i]]]
+            ran = pos[np.arange(n_i), best]  # -1: the held try, its run kept
+            out[inc[ran >= 0]] = runs[ran[ran >= 0]]
 
     def _fit_error(self, f, runs):
         # the sums of _choose_limits: an option's error is that of its limits
