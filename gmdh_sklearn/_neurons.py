@@ -63,8 +63,9 @@ def thread_map(func, items, n_threads):
     """``[func(x) for x in items]``, on ``n_threads`` threads when > 1.
 
     For kernels of large GIL-free numpy work that share their inputs. The
-    thread pools live as long as the process: starting the threads anew
-    cost about 50 microseconds each, some hundred times per fit. ``func``
+    thread pools live as long as the process: starting two threads for a
+    call cost 0.4 ms against 0.1 ms on kept ones
+    (``benchmarks/bench_static.py --parts``), some hundred calls per fit. ``func``
     must not call this itself (a pool waiting on its own tasks).
     """
     items = list(items)

@@ -163,8 +163,9 @@ _EVALUATE_PARTS = 4
 _STATIC_SCREEN_PREFER = "processes"
 #: Candidates x rows of a static screening pass below which it runs in this
 #: process: worker processes cost tens of milliseconds per call, more than
-#: they save on such a pass (the 1140 candidates x 2858 rows of the first
-#: layer of the 100k x 20 benchmark took 0.026 s here, 0.07 s in workers).
+#: they save on such a pass (the first layer of the 100k x 20 case, 1140
+#: candidates x 2858 rows: 20 ms here, 34 ms in two workers;
+#: ``benchmarks/bench_static.py --parts``).
 _SCREEN_POOL_ELEMENTS = 1 << 23
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
@@ -459,8 +460,9 @@ class _Pools:
 
     Each is opened on first use and kept for every layer: entering a
     ``Parallel`` context costs tens of milliseconds with worker processes
-    (34 ms against 11 ms for a call in an open one, here), several times
-    per layer otherwise.
+    (four small tasks: 22 ms against 10 ms in an open one,
+    ``benchmarks/bench_static.py --parts``), several times per layer
+    otherwise.
     """
 
     def __init__(self, n_jobs, stack):
