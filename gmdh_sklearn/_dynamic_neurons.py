@@ -854,11 +854,10 @@ class OutputFeedbackKind(_DynamicKind):
         C[:, :, n_f] = x
         lags = self._term_lags()
         y_terms = np.where(lags >= 0, lags - 1, -1).astype(np.int64)
-        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
         return _narx_forgets(
             C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
             np.zeros(c, dtype=np.bool_), -0.999, 0.999,
-            np.ascontiguousarray(out.T), rows, _PROBE_WINDOW, 2.0 * _PROBE_TOL,
+            np.ascontiguousarray(out.T), *probe_rows(segments), 2.0 * _PROBE_TOL,
         )
 
     def settling_steps(self, params, decay):
@@ -1023,39 +1022,68 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
 
 
 @njit(cache=True, nogil=True)
-def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, window, tol):
+def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, ends, tol):
     """Whether each candidate forgets an initial state at either bound.
 
-    From every row of ``rows`` (whose segment has ``window`` more rows) the
-    recursion of :func:`_narx_loop` is restarted with every fed-back output
-    at ``lo`` and at ``hi``; a candidate forgets when after ``window`` steps
-    each restart is within ``tol`` of the uninterrupted run ``warm`` (c, n).
-    A candidate that stays at a bound (an attractor the data never visit:
-    a "trapped" free run) does not.
+    From every row ``rows[i]`` the recursion of :func:`_narx_loop` is
+    restarted with every fed-back output at ``lo`` and at ``hi``; a restart
+    rejoins when ``max(n_d, 1)`` consecutive outputs (the whole fed-back
+    state) are within ``tol`` of the uninterrupted run ``warm`` (c, n), and a
+    candidate forgets when every restart rejoins before row ``ends[i]``. A
+    candidate that stays at a bound (an attractor the data never visit: a
+    "trapped" free run) does not; a slow one only takes longer to rejoin.
     """
     n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
+    need = max(n_d, 1)
     for c in range(n_cand):
-        for r in rows:
-            s = np.searchsorted(seg, r, side="right") - 1
-            if r + window > seg[s + 1]:
-                continue
+        for i in range(rows.shape[0]):
+            r, e = rows[i], ends[i]
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                for k in range(r, r + window):
+                run = 0
+                for k in range(r, e):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
                     yk = _narx_step(C, k, c, y_terms, hist, linear[c], lo, hi)
-                if not abs(yk - warm[c, r + window - 1]) <= tol:
+                    run = run + 1 if abs(yk - warm[c, k]) <= tol else 0
+                    if run >= need:
+                        break
+                if run < need:
                     ok[c] = False
                     break
             if not ok[c]:
                 break
     return ok
+
+
+def probe_rows(segments):
+    """Restart rows of the trap probe and the row each must rejoin by.
+
+    Up to ``_PROBE_RESTARTS`` rows spread over the sequences; each restart
+    has half of its sequence (at least ``_PROBE_WINDOW`` rows) to rejoin the
+    uninterrupted run, so the test scales with the record, not with a fixed
+    window a slow or integrating plant needs longer than.
+    """
+    seg = np.asarray(segments, dtype=np.int64)
+    lengths = np.diff(seg)
+    total = max(int(lengths.sum()), 1)
+    rows, ends = [], []
+    for a, n in zip(seg[:-1], lengths, strict=True):
+        horizon = max(_PROBE_WINDOW, int(n) // 2)
+        if n < horizon:
+            continue
+        k = max(1, round(_PROBE_RESTARTS * n / total))
+        r = a + np.unique(np.linspace(0, n - horizon, k).astype(np.int64))
+        rows.append(r)
+        ends.append(r + horizon)
+    if not rows:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(rows), np.concatenate(ends)
 
 
 @njit(cache=True, nogil=True)
@@ -1260,8 +1288,10 @@ class NARXKind(NeuronKind):
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
     polynomial was fitted on. A candidate whose free run does not forget a
-    start at either bound within ``_PROBE_WINDOW`` steps (restarts at 100
-    rows; an attractor at the bound traps the free run after a transient)
+    start at either bound (restarts at 100 rows, each given half of its
+    sequence to rejoin the uninterrupted run, :func:`probe_rows`, so a slow
+    or integrating plant is not mistaken for a trap; an attractor at the
+    bound traps the free run after a transient)
     is not admissible (infinite criterion): kept as a mere last choice it
     was still read by the next layer's neurons, and its trap showed in their
     free run on new records. On long records the engine
@@ -1367,8 +1397,14 @@ class NARXKind(NeuronKind):
             )
         return self._terms_cache[q]
 
+    def n_terms(self, q):
+        """Number of rows of :meth:`terms`, counted without building them
+        (a too-large neuron is rejected at once, not after listing millions
+        of monomials)."""
+        return math.comb(self.n_regressors(q) + self.degree, self.degree) - 1
+
     def n_params(self, q):
-        return self.terms(q).shape[0] + 1
+        return self.n_terms(q) + 1
 
     def chunk_size(self, n_samples, q):
         # candidates are fitted one by one (tens of ms each on long records):
@@ -1476,14 +1512,14 @@ class NARXKind(NeuronKind):
         return _narx_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
             np.asarray(linear, dtype=np.bool_), *self.bounds, out,
-            *self._probe(C.shape[0]),
+            *self._probe(segments),
         )
 
-    def _probe(self, n):
-        """Restart rows, window and tolerance of the trap probe on ``n`` rows."""
+    def _probe(self, segments):
+        """Restart rows, their rejoin-by rows and the tolerance of the trap
+        probe on the sequences ``segments`` (:func:`probe_rows`)."""
         lo, hi = self.bounds
-        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
-        return rows, _PROBE_WINDOW, _PROBE_TOL * (hi - lo)
+        return (*probe_rows(segments), _PROBE_TOL * (hi - lo))
 
     def _simulate(self, U, starts, coef, linear, q, segments):
         """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.

@@ -38,6 +38,8 @@ fitted rows, with the degree choice and the trap probe of
 use a ridge of at least ``_INCREMENT_ALPHA``.
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -267,40 +269,47 @@ def _run_errors(runs, idx, y_on, w_on):
 
 @njit(cache=True, nogil=True)
 def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
-                 window, tol):
+                 ends, tol):
     """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
     for the runs of :func:`_inc_loop` (``warm`` is their free run)."""
     n_run = col.shape[0]
     ok = np.ones(n_run, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
     scalar = _one_lag(y_terms, n_d)
+    need = max(n_d, 1)
     for j in range(n_run):
         c, md = col[j], mode[j]
-        for r in rows:
-            s = np.searchsorted(seg, r, side="right") - 1
-            if r + window > seg[s + 1]:
-                continue
+        for i in range(rows.shape[0]):
+            r, e = rows[i], ends[i]
             if scalar:
                 # both starts side by side (as in _scalar_runs)
                 y_lo, y_hi = lo, hi
-                for k in range(r, r + window):
+                joined = False
+                for k in range(r, e):
                     y_lo = _one_lag_step(C, k, c, md, y_lo, lo, hi, dlo[j], dhi[j])
                     y_hi = _one_lag_step(C, k, c, md, y_hi, lo, hi, dlo[j], dhi[j])
-                end = warm[j, r + window - 1]
-                if not (abs(y_lo - end) <= tol and abs(y_hi - end) <= tol):
+                    w = warm[j, k]
+                    if abs(y_lo - w) <= tol and abs(y_hi - w) <= tol:
+                        joined = True
+                        break
+                if not joined:
                     ok[j] = False
                     break
                 continue
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                for k in range(r, r + window):
+                run = 0
+                for k in range(r, e):
                     if k > r and n_d:
-                        for i in range(n_d - 1, 0, -1):
-                            hist[i] = hist[i - 1]
+                        for m in range(n_d - 1, 0, -1):
+                            hist[m] = hist[m - 1]
                         hist[0] = yk
                     yk = _inc_step(C, k, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
-                if not abs(yk - warm[j, r + window - 1]) <= tol:
+                    run = run + 1 if abs(yk - warm[j, k]) <= tol else 0
+                    if run >= need:
+                        break
+                if run < need:
                     ok[j] = False
                     break
             if not ok[j]:
@@ -403,6 +412,11 @@ class IncrementNARXKind(NARXKind):
             self._terms_cache[key] = full[~has_y | alone]
         return self._terms_cache[key]
 
+    def n_terms(self, q):
+        # the monomials of the lagged inputs, and each fed-back output alone
+        n_in = q * (self.n_d + 1)
+        return math.comb(n_in + self.degree, self.degree) - 1 + self.n_d
+
     def __repr__(self):
         return (
             f"IncrementNARXKind(n_d={self.n_d}, degree={self.degree}, "
@@ -455,7 +469,7 @@ class IncrementNARXKind(NARXKind):
             np.asarray(segments, dtype=np.int64), self.n_d,
             np.asarray(mode, dtype=np.int64), *self.bounds,
             np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float), warm,
-            *self._probe(C.shape[0]),
+            *self._probe(segments),
         )
 
     # -- fit -----------------------------------------------------------------

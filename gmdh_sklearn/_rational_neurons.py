@@ -149,27 +149,30 @@ def _rational_loop(C, y_terms, seg, n_d, den, lo, hi):
 
 
 @njit(cache=True, nogil=True)
-def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, window, tol):
+def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, ends, tol):
     """Whether each candidate forgets a start at either bound (the trap probe
     of ``_narx_forgets`` for the rational recursion)."""
     n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
+    need = max(n_d, 1)
     for c in range(n_cand):
-        for r in rows:
-            s = np.searchsorted(seg, r, side="right") - 1
-            if r + window > seg[s + 1]:
-                continue
+        for i in range(rows.shape[0]):
+            r, e = rows[i], ends[i]
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                for k in range(r, r + window):
+                run = 0
+                for k in range(r, e):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
                     yk = _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi)
-                if not abs(yk - warm[c, r + window - 1]) <= tol:
+                    run = run + 1 if abs(yk - warm[c, k]) <= tol else 0
+                    if run >= need:
+                        break
+                if run < need:
                     ok[c] = False
                     break
             if not ok[c]:
@@ -406,7 +409,7 @@ class RationalNARXKind(NARXKind):
 
     def n_numerator(self, q):
         """Coefficients of the numerator polynomial (its bias included)."""
-        return self.terms(q).shape[0] + 1
+        return self.n_terms(q) + 1
 
     def n_params(self, q):
         return self.n_numerator(q) + 2 * self.n_d
@@ -442,7 +445,7 @@ class RationalNARXKind(NARXKind):
         den = np.ascontiguousarray(coef[:, self.n_numerator(q) :])
         return _rational_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
-            den, *self.bounds, out, *self._probe(C.shape[0]),
+            den, *self.bounds, out, *self._probe(segments),
         )
 
     def _simulate(self, U, starts, coef, linear, q, segments):

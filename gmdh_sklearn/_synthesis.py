@@ -401,6 +401,38 @@ def _score_chunk(
     return params, np.where(ok, crit, np.inf)
 
 
+
+def _no_admissible_message(kind, params, crit):
+    """Why no layer-1 candidate is admissible, counted per reason, and the fix."""
+    with np.errstate(all="ignore"):
+        finite = np.all(np.isfinite(params), axis=1)
+        allowed = np.asarray(kind.admissible(params), dtype=bool)
+    n_nan = int(np.count_nonzero(~finite))
+    n_unstable = int(np.count_nonzero(finite & ~allowed))
+    n_trapped = int(np.count_nonzero(finite & allowed & ~np.isfinite(crit)))
+    reasons = []
+    if n_nan:
+        reasons.append(
+            f"{n_nan} with non-finite parameters (extreme or collinear inputs: "
+            "check the inputs, increase alpha)"
+        )
+    if n_unstable:
+        reasons.append(
+            f"{n_unstable} unstable (a pole on or outside the unit circle: lower "
+            "n_d, or use neuron='narx_linear', whose clipped free run is bounded)"
+        )
+    if n_trapped:
+        reasons.append(
+            f"{n_trapped} whose free run is trapped at an output bound or not "
+            "finite (it never rejoins the data after a start at a bound: lower "
+            "degree, use neuron='narx_linear', or widen output_range)"
+        )
+    return (
+        f"no admissible {kind.name!r} neuron in layer 1 of "
+        f"{len(crit)} fitted candidates: " + "; ".join(reasons)
+    )
+
+
 def _full_fit(
     parallel, n_jobs, kind, Z, y, chunks, weight, select, segments, alpha, criterion
 ):
@@ -722,11 +754,7 @@ def grow_network(
             if not np.any(np.isfinite(crit)):
                 if layer == 1:
                     raise ValueError(
-                        f"no admissible {kind.name!r} neuron in layer 1: every "
-                        "candidate has non-finite parameters or criterion, or "
-                        "is rejected by the neuron kind (e.g. unstable); check "
-                        "the inputs for extreme values, increase alpha, or "
-                        "choose another neuron kind"
+                        _no_admissible_message(kind, params[cand], crit[cand])
                     )
                 break
             kept = select_neurons(crit, selection, n_select, rng, selection_tol)

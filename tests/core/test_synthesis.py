@@ -282,7 +282,8 @@ def test_parameters_are_checked_once_by_the_estimators(friedman):
 def test_errors_say_what_to_change(friedman):
     Z, y = friedman
     w, s = _split(len(y))
-    with pytest.raises(ValueError, match="no admissible"):
+    # the reason is named per kind of rejection, with its fix
+    with pytest.raises(ValueError, match=r"no admissible .* \d+ unstable .*lower n_d"):
         grow_network(Z, y, RejectAll(), train_weight=w, select_mask=s)
     few = np.zeros(len(y))
     few[:4] = 1
