@@ -143,11 +143,12 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
 
     # ------------------------------------------------------------ growth
     def _grow(self, Z, y, kind, train_weight, select_weight, *, segments=None,
-              p=None, random_state=None):
+              p=None, random_state=None, max_layers=None):
         """One network grown by the engine with this estimator's parameters.
 
-        ``p`` defaults to ``self.p``; ``random_state`` (default
-        ``self.random_state``) seeds the ``"soft"`` selection.
+        ``p`` defaults to ``self.p``, ``max_layers`` to ``self.max_layers``;
+        ``random_state`` (default ``self.random_state``) seeds the ``"soft"``
+        selection.
         """
         return grow_network(
             Z,
@@ -160,7 +161,7 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
             selection=self.selection,
             n_select=self.n_select,
             p=self.p if p is None else p,
-            max_layers=self.max_layers,
+            max_layers=self.max_layers if max_layers is None else max_layers,
             tol=self.tol,
             alpha=self.alpha,
             admix_inputs=self.admix_inputs,

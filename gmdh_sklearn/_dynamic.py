@@ -9,7 +9,7 @@ NARX neurons).
 
 import copy
 import itertools
-from numbers import Integral
+from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
@@ -26,6 +26,7 @@ from ._docs import fill_doc
 from ._dynamic_neurons import valid_rows
 from ._neurons import kind_names, make_kind
 from ._segments import segment_bounds
+from ._structure import AUTO_ORDERS, choose_order
 from ._synthesis import (
     layer_outputs,
     predict_network,
@@ -128,10 +129,16 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
     Parameters
     ----------
-    n_d : int, default=2
+    n_d : int or "auto", default=2
         Filter order (``n_d`` of [1]_): number of fed-back past values and
         of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
-        ``tanh(v^T u + b)`` neurons.
+        ``tanh(v^T u + b)`` neurons. ``"auto"``: chosen by the external
+        criterion, as the rest of the structure: the first layer is grown
+        for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn until two in a row
+        do not lower its best criterion (the free-run error on the
+        selection part), and the network is grown with the order of the
+        lowest (``n_d_``, every order's criterion in ``order_criteria_``;
+        :mod:`gmdh_sklearn._structure`).
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection). A
         layer holds at most 100 000 candidates, as in
@@ -260,6 +267,16 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``"affine"`` raises a ``ValueError`` there). ``"none"``: the network
         output of [1]_. ``"auto"``: ``"affine"`` where the kind supports it,
         else ``"none"``.
+    headroom : float, default=0.0
+        ``"narx"``, ``"narx_linear"`` and ``"narx_auto"`` only: the fraction
+        of its training range by which the simulated output, and each
+        neuron's inputs, may leave that range before they are clipped (on
+        each side). ``0``: the clip at the training range, a guard against
+        spurious saturated states in transients or under faults. A record
+        whose test amplitude exceeds the training amplitude (extrapolation)
+        needs some: ``0.25`` is the setting of the system-identification
+        benchmarks (``benchmarks/results/sysid.md``). The other kinds raise
+        a ``ValueError`` for a headroom above 0.
     {n_jobs}
     {verbose}
     random_state : int, RandomState instance or None, default=None
@@ -271,6 +288,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
         The pruned network of each output column.
     kind_ : NeuronKind
         The neuron kind used.
+    n_d_ : int
+        The order used (``n_d``, or the one ``n_d="auto"`` chose).
+    order_criteria_ : dict
+        ``n_d="auto"`` only (else empty): ``{order: criterion}`` of every
+        order tried, the best layer-1 criterion summed over outputs.
     n_outputs_ : int
         Number of output columns.
     washout_ : int
@@ -326,12 +348,13 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
     _parameter_constraints: ClassVar[dict] = {
         **_BaseGMDH._parameter_constraints,
-        "n_d": [Interval(Integral, 0, None, closed="left")],
+        "n_d": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
         "neuron": [StrOptions(set(NEURONS))],
         "degree": [Interval(Integral, 1, 3, closed="both"), tuple, list, None],
         "washout": [StrOptions({"auto"}), Interval(Integral, 0, None, closed="left")],
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],
+        "headroom": [Interval(Real, 0, None, closed="left")],
     }
 
     def __init__(
@@ -353,6 +376,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         washout="auto",
         refinement="auto",
         output_map="auto",
+        headroom=0.0,
         n_jobs=None,
         verbose=0,
         random_state=None,
@@ -401,11 +425,16 @@ class DynamicGMDHRegressor(_BaseGMDH):
         self.n_outputs_ = Y.shape[1]
 
         # the kind says which parameters it takes and rejects the others
-        self.kind_ = make_kind(
-            self.neuron, dynamic=True, n_d=self.n_d, degree=self.degree,
-            bounds=(lo, hi),
-            refinement=None if self.refinement == "auto" else self.refinement,
-        )
+        def kind_of(n_d):
+            return make_kind(
+                self.neuron, dynamic=True, n_d=n_d, degree=self.degree,
+                bounds=(lo, hi),
+                refinement=None if self.refinement == "auto" else self.refinement,
+                headroom=self.headroom or None,
+            )
+
+        auto_order = isinstance(self.n_d, str)
+        self.kind_ = kind_of(AUTO_ORDERS[0] if auto_order else self.n_d)
         refinement = (
             self.kind_.default_refinement
             if self.refinement == "auto" else self.refinement
@@ -452,6 +481,22 @@ class DynamicGMDHRegressor(_BaseGMDH):
         # in units of a power of two of |y| (exact): no overflow near 1e308
         unit = pow2_unit(Y)
         Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
+
+        self.order_criteria_ = {}
+        if auto_order:
+            def layer_criterion(n_d):
+                kind = kind_of(n_d)
+                self._check_enough_samples(n, segments, train_w, select_w,
+                                           X.shape[1], kind)
+                return sum(
+                    self._grow(Xs, Ys[:, j], kind, train_w, select_w,
+                               segments=segments, max_layers=1).layer_criteria[0]
+                    for j in range(self.n_outputs_)
+                )
+
+            n_d, self.order_criteria_ = choose_order(layer_criterion)
+            self.kind_ = kind_of(n_d)
+        self.n_d_ = self.kind_.n_d
 
         networks = []
         self.refined_ = []
@@ -500,23 +545,25 @@ class DynamicGMDHRegressor(_BaseGMDH):
         )
         return self
 
-    def _check_enough_samples(self, n, segments, train_w, select_w, n_features):
+    def _check_enough_samples(self, n, segments, train_w, select_w, n_features,
+                              kind=None):
+        kind = self.kind_ if kind is None else kind
         q = min(self.p, n_features)
-        k = self.kind_.n_params(q)
-        filled = valid_rows(n, segments, self.kind_.max_lag)
+        k = kind.n_params(q)
+        filled = valid_rows(n, segments, kind.max_lag)
         usable = int(np.count_nonzero((train_w > 0) & filled))
         if usable < k or not np.any(select_w > 0):
             raise ValueError(
                 f"too few samples: got {n} sample(s), of which {usable} can fit a "
-                f"neuron of {k} parameters (n_d={self.n_d}, p={self.p}; the first "
-                f"{self.kind_.max_lag} rows of every sequence only fill the "
+                f"neuron of {k} parameters (n_d={kind.n_d}, p={self.p}; the first "
+                f"{kind.max_lag} rows of every sequence only fill the "
                 f"filter, and validation_fraction={self.validation_fraction} of "
                 "each sequence is kept for selection); provide more samples, "
                 "lower n_d or p, or lower validation_fraction"
             )
 
     def _network_poles(self, net):
-        rows = [self.kind_.poles(la.params) if self.n_d else
+        rows = [self.kind_.poles(la.params) if self.n_d_ else
                 np.zeros((la.n_neurons, 0), complex) for la in net.layers]
         return np.concatenate(rows, axis=0)
 

@@ -1330,7 +1330,7 @@ class NARXKind(NeuronKind):
 
     def __init__(
         self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0),
-        min_degree=None,
+        min_degree=None, headroom=0.0,
     ):
         if activation not in ("tanh", "linear", "auto"):
             raise ValueError(
@@ -1344,7 +1344,13 @@ class NARXKind(NeuronKind):
                 f"min_degree must be in [1, degree={self.degree}], got {min_degree!r}"
             )
         self.activation = activation
-        self.bounds = (float(bounds[0]), float(bounds[1]))
+        if not (np.isfinite(headroom) and headroom >= 0):
+            raise ValueError(f"headroom must be a float >= 0, got {headroom!r}")
+        self.headroom = float(headroom)
+        # the clip: the fitted output range widened by the headroom
+        lo, hi = float(bounds[0]), float(bounds[1])
+        wide = self.headroom * (hi - lo)
+        self.bounds = (lo - wide, hi + wide) if wide else (lo, hi)
         self._terms_cache = {}
 
     #: parameter columns between a row's coefficients and its input ranges
@@ -1352,13 +1358,15 @@ class NARXKind(NeuronKind):
     _n_flags = 1
 
     def _key(self):
-        return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds)
+        return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds,
+                self.headroom)
 
     def __repr__(self):
         return (
             f"NARXKind(n_d={self.n_d}, degree={self.degree}, "
             f"activation={self.activation!r}, bounds={self.bounds}, "
-            f"min_degree={self.min_degree})"
+            f"min_degree={self.min_degree}"
+            + (f", headroom={self.headroom})" if self.headroom else ")")
         )
 
     def __eq__(self, other):
@@ -1656,6 +1664,9 @@ class NARXKind(NeuronKind):
         f.ranges = np.concatenate(
             [fitted.min(axis=0)[pos], fitted.max(axis=0)[pos]], axis=1
         )
+        if self.headroom:
+            wide = self.headroom * (f.ranges[:, q:] - f.ranges[:, :q])
+            f.ranges = f.ranges + np.concatenate([-wide, wide], axis=1)
         on = w[sim_rows] > 0
         if not on.any():  # no fitted row in the screened window
             on = (
@@ -1881,14 +1892,14 @@ def _narx_refinement(refinement):
 
 
 def _narx_factory(activation):
-    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none"):
+    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none", headroom=0.0):
         _narx_refinement(refinement)
         # a pair chooses the degree per candidate: a degree-3 polynomial
         # extrapolates wildly in transients the fitted rows hold few of,
         # where degree 2 may simulate sanely
         low, high = _narx_degrees(degree)
         return NARXKind(n_d, degree=high, activation=activation, bounds=bounds,
-                        min_degree=low)
+                        min_degree=low, headroom=headroom)
 
     return make
 
@@ -1936,7 +1947,7 @@ register_kind(
 for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "auto")):
     register_kind(
         _name, _narx_factory(_act), dynamic=True,
-        takes=("n_d", "degree", "bounds", "refinement"),
+        takes=("n_d", "degree", "bounds", "refinement", "headroom"),
     )
 
 # the rational and increment-form NARX kinds subclass NARXKind and register
