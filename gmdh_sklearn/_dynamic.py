@@ -26,7 +26,7 @@ from ._docs import fill_doc
 from ._dynamic_neurons import valid_rows
 from ._neurons import kind_names, make_kind
 from ._segments import segment_bounds
-from ._structure import AUTO_ORDERS, choose_order
+from ._structure import AUTO_ORDERS, auto_orders, choose_order
 from ._synthesis import (
     layer_outputs,
     predict_network,
@@ -134,10 +134,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
         of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
         ``tanh(v^T u + b)`` neurons. ``"auto"``: chosen by the external
         criterion, as the rest of the structure: the first layer is grown
-        for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn until two in a row
-        do not lower its best criterion (the free-run error on the
-        selection part), and the network is grown with the order of the
-        lowest (``n_d_``, every order's criterion in ``order_criteria_``;
+        for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn (those whose neuron
+        has at most 1500 parameters) until two in a row do not lower its
+        best criterion (the free-run error on the selection part), and the
+        network is grown with the order of the lowest (``n_d_``; every
+        order's criterion in ``order_criteria_``; see
         :mod:`gmdh_sklearn._structure`).
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection). A
@@ -494,7 +495,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
                     for j in range(self.n_outputs_)
                 )
 
-            n_d, self.order_criteria_ = choose_order(layer_criterion)
+            q = min(self.p, X.shape[1])
+            orders = auto_orders(lambda o: kind_of(o).n_params(q))
+            n_d, self.order_criteria_ = choose_order(layer_criterion, orders)
             self.kind_ = kind_of(n_d)
         self.n_d_ = self.kind_.n_d
 

@@ -9,6 +9,8 @@ the *simulated* output over the selection part; the search stops when
 :data:`AUTO_PATIENCE` orders in a row do not lower the best criterion (the
 GMDH stopping rule, applied to the order), and the order of the lowest
 criterion is kept. The estimator then grows its network with that order.
+Orders whose neuron would have more than :data:`AUTO_MAX_PARAMS`
+parameters are not tried.
 """
 
 import numpy as np
@@ -17,6 +19,15 @@ import numpy as np
 AUTO_ORDERS = (1, 2, 3, 4, 5, 6, 8, 10)
 #: Consecutive orders without a lower criterion that end the search.
 AUTO_PATIENCE = 2
+#: Orders whose neuron would hold more parameters are not tried (the cost
+#: of one fit grows with their square: seconds, not minutes).
+AUTO_MAX_PARAMS = 1500
+
+
+def auto_orders(n_params, orders=AUTO_ORDERS, max_params=AUTO_MAX_PARAMS):
+    """The orders of ``orders`` whose neuron has at most ``max_params``
+    parameters (``n_params(n_d)``), the first one always."""
+    return tuple(o for i, o in enumerate(orders) if not i or n_params(o) <= max_params)
 
 
 def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
