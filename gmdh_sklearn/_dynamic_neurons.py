@@ -857,7 +857,8 @@ class OutputFeedbackKind(_DynamicKind):
         return _narx_forgets(
             C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
             np.zeros(c, dtype=np.bool_), -0.999, 0.999,
-            np.ascontiguousarray(out.T), *probe_rows(segments), 2.0 * _PROBE_TOL,
+            np.ascontiguousarray(out.T), *probe_rows(segments), _PROBE_WINDOW,
+            2.0 * _PROBE_TOL,
         )
 
     def settling_steps(self, params, decay):
@@ -1022,38 +1023,61 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
 
 
 @njit(cache=True, nogil=True)
-def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, ends, tol):
+def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, ends, cut, window,
+                  tol):
     """Whether each candidate forgets an initial state at either bound.
 
     From every row ``rows[i]`` the recursion of :func:`_narx_loop` is
-    restarted with every fed-back output at ``lo`` and at ``hi``; a restart
-    rejoins when ``max(n_d, 1)`` consecutive outputs (the whole fed-back
-    state) are within ``tol`` of the uninterrupted run ``warm`` (c, n), and a
-    candidate forgets when every restart rejoins before row ``ends[i]``. A
+    restarted with every fed-back output at ``lo`` and at ``hi``. A restart
+    rejoins the uninterrupted run ``warm`` (c, n) when, after ``window``
+    steps, its output is within ``tol`` of it, or later, before row
+    ``ends[i]``, ``max(n_d, 1)`` consecutive outputs (the whole fed-back
+    state) are; a candidate forgets when every restart rejoins. The rows
+    with ``cut[i]`` (too close to their sequence's end for the long test;
+    after the others) are given twice the longest rejoin time the others
+    needed (the candidate's own settling; ``window`` when every other row
+    rejoined within it), and pass when their sequence ends before that. A
     candidate that stays at a bound (an attractor the data never visit: a
-    "trapped" free run) does not; a slow one only takes longer to rejoin.
+    "trapped" free run) does not forget;
+    a slow one only takes longer than the window. A candidate that rejoins
+    within ``window`` everywhere is judged as by a fixed window.
     """
     n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
     need = max(n_d, 1)
     for c in range(n_cand):
+        settle = window
         for i in range(rows.shape[0]):
             r, e = rows[i], ends[i]
+            decisive = True
+            if cut[i]:  # judged over the settling of the rows before
+                # (twice the slowest rejoin seen: a restart may start farther)
+                span = settle if settle == window else 2 * settle
+                decisive = r + span <= e
+                e = min(e, r + span)
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
                 run = 0
+                joined = False
                 for k in range(r, e):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
                     yk = _narx_step(C, k, c, y_terms, hist, linear[c], lo, hi)
-                    run = run + 1 if abs(yk - warm[c, k]) <= tol else 0
-                    if run >= need:
+                    near = abs(yk - warm[c, k]) <= tol
+                    if k == r + window - 1 and near:
+                        joined = True
                         break
-                if run < need:
+                    run = run + 1 if near else 0
+                    if k >= r + window and run >= need:
+                        joined = True
+                        if not cut[i]:
+                            settle = max(settle, k - r + 1)
+                        break
+                if not joined and decisive:
                     ok[c] = False
                     break
             if not ok[c]:
@@ -1061,29 +1085,28 @@ def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, ends, tol):
     return ok
 
 
-def probe_rows(segments):
-    """Restart rows of the trap probe and the row each must rejoin by.
+def probe_rows(segments, n_restarts=_PROBE_RESTARTS, window=_PROBE_WINDOW):
+    """Restart rows of the trap probe, the row each must rejoin by, and
+    whether it is cut short by its sequence's end (:func:`_narx_forgets`).
 
-    Up to ``_PROBE_RESTARTS`` rows spread over the sequences; each restart
-    has half of its sequence (at least ``_PROBE_WINDOW`` rows) to rejoin the
-    uninterrupted run, so the test scales with the record, not with a fixed
-    window a slow or integrating plant needs longer than.
+    ``n_restarts`` rows evenly over the record (those with at least
+    ``window`` rows left in their sequence). Each may take up to half of its
+    sequence to rejoin; a row with less than that left is ``cut`` (judged
+    over the candidate's settling on the others), and comes last. The test
+    so scales with the record and the candidate: a slow or integrating
+    plant, which takes longer than the window, is not mistaken for a trap.
     """
     seg = np.asarray(segments, dtype=np.int64)
-    lengths = np.diff(seg)
-    total = max(int(lengths.sum()), 1)
-    rows, ends = [], []
-    for a, n in zip(seg[:-1], lengths, strict=True):
-        horizon = max(_PROBE_WINDOW, int(n) // 2)
-        if n < horizon:
-            continue
-        k = max(1, round(_PROBE_RESTARTS * n / total))
-        r = a + np.unique(np.linspace(0, n - horizon, k).astype(np.int64))
-        rows.append(r)
-        ends.append(r + horizon)
-    if not rows:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    return np.concatenate(rows), np.concatenate(ends)
+    n = int(seg[-1])
+    rows = np.arange(0, n, max(1, n // n_restarts), dtype=np.int64)
+    s = np.minimum(np.searchsorted(seg, rows, side="right") - 1, seg.size - 2)
+    a, b = seg[s], seg[s + 1]
+    keep = rows + window <= b
+    rows, a, b = rows[keep], a[keep], b[keep]
+    horizon = rows + np.maximum(window, (b - a) // 2)
+    cut = horizon > b
+    order = np.argsort(cut, kind="stable")
+    return rows[order], np.minimum(b, horizon)[order], cut[order]
 
 
 @njit(cache=True, nogil=True)
@@ -1288,8 +1311,8 @@ class NARXKind(NeuronKind):
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
     polynomial was fitted on. A candidate whose free run does not forget a
-    start at either bound (restarts at 100 rows, each given half of its
-    sequence to rejoin the uninterrupted run, :func:`probe_rows`, so a slow
+    start at either bound within ``_PROBE_WINDOW`` steps, or later within
+    half of its sequence (restarts at 100 rows, :func:`probe_rows`: a slow
     or integrating plant is not mistaken for a trap; an attractor at the
     bound traps the free run after a transient)
     is not admissible (infinite criterion): kept as a mere last choice it
@@ -1524,10 +1547,10 @@ class NARXKind(NeuronKind):
         )
 
     def _probe(self, segments):
-        """Restart rows, their rejoin-by rows and the tolerance of the trap
-        probe on the sequences ``segments`` (:func:`probe_rows`)."""
+        """Restart rows, their rejoin-by rows, the window and the tolerance
+        of the trap probe on the sequences ``segments`` (:func:`probe_rows`)."""
         lo, hi = self.bounds
-        return (*probe_rows(segments), _PROBE_TOL * (hi - lo))
+        return (*probe_rows(segments), _PROBE_WINDOW, _PROBE_TOL * (hi - lo))
 
     def _simulate(self, U, starts, coef, linear, q, segments):
         """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
@@ -1949,7 +1972,3 @@ for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "
         _name, _narx_factory(_act), dynamic=True,
         takes=("n_d", "degree", "bounds", "refinement", "headroom"),
     )
-
-# the rational and increment-form NARX kinds subclass NARXKind and register
-# themselves
-from . import _increment_neurons, _rational_neurons  # noqa: E402, F401

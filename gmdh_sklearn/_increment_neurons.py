@@ -269,7 +269,7 @@ def _run_errors(runs, idx, y_on, w_on):
 
 @njit(cache=True, nogil=True)
 def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
-                 ends, tol):
+                 ends, cut, window, tol):
     """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
     for the runs of :func:`_inc_loop` (``warm`` is their free run)."""
     n_run = col.shape[0]
@@ -279,8 +279,15 @@ def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
     need = max(n_d, 1)
     for j in range(n_run):
         c, md = col[j], mode[j]
+        settle = window
         for i in range(rows.shape[0]):
             r, e = rows[i], ends[i]
+            decisive = True
+            if cut[i]:  # judged over the settling of the rows before
+                # (twice the slowest rejoin seen: a restart may start farther)
+                span = settle if settle == window else 2 * settle
+                decisive = r + span <= e
+                e = min(e, r + span)
             if scalar:
                 # both starts side by side (as in _scalar_runs)
                 y_lo, y_hi = lo, hi
@@ -289,10 +296,13 @@ def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
                     y_lo = _one_lag_step(C, k, c, md, y_lo, lo, hi, dlo[j], dhi[j])
                     y_hi = _one_lag_step(C, k, c, md, y_hi, lo, hi, dlo[j], dhi[j])
                     w = warm[j, k]
-                    if abs(y_lo - w) <= tol and abs(y_hi - w) <= tol:
+                    if k >= r + window - 1 and abs(y_lo - w) <= tol \
+                            and abs(y_hi - w) <= tol:
                         joined = True
+                        if not cut[i]:
+                            settle = max(settle, k - r + 1)
                         break
-                if not joined:
+                if not joined and decisive:
                     ok[j] = False
                     break
                 continue
@@ -300,16 +310,24 @@ def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
                 hist[:] = y0
                 yk = y0
                 run = 0
+                joined = False
                 for k in range(r, e):
                     if k > r and n_d:
                         for m in range(n_d - 1, 0, -1):
                             hist[m] = hist[m - 1]
                         hist[0] = yk
                     yk = _inc_step(C, k, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
-                    run = run + 1 if abs(yk - warm[j, k]) <= tol else 0
-                    if run >= need:
+                    near = abs(yk - warm[j, k]) <= tol
+                    if k == r + window - 1 and near:
+                        joined = True
                         break
-                if run < need:
+                    run = run + 1 if near else 0
+                    if k >= r + window and run >= need:
+                        joined = True
+                        if not cut[i]:
+                            settle = max(settle, k - r + 1)
+                        break
+                if not joined and decisive:
                     ok[j] = False
                     break
             if not ok[j]:

@@ -150,8 +150,15 @@ def register_kind(name, factory, *, dynamic, takes=()):
 
 def _load_kinds():
     # the kinds' modules register themselves; importing them here keeps the
-    # registry complete whichever estimator was imported first
-    from . import _dynamic_neurons, _static_neurons  # noqa: F401
+    # registry complete whichever estimator was imported first (the
+    # rational and increment kinds subclass NARXKind: they import
+    # _dynamic_neurons, which imports neither of them)
+    from . import (  # noqa: F401
+        _dynamic_neurons,
+        _increment_neurons,
+        _rational_neurons,
+        _static_neurons,
+    )
 
 
 def kind_names(dynamic):

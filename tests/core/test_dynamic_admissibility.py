@@ -80,10 +80,16 @@ def test_trap_probe_waits_for_a_slow_run_and_rejects_a_trapped_one():
     terms = NARXKind(n_d=1, degree=1)._split(1)[1]
     lin = np.array([True, True])
     warm = _narx_loop(C, terms, seg, 1, lin, -0.8, 0.8)
-    rows, ends = probe_rows(seg)
-    assert rows.size > 10 and np.all(ends - rows >= n // 2)
-    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, ends, 0.03)
+    rows, ends, cut = probe_rows(seg)
+    assert rows.size > 10 and np.all(ends[~cut] - rows[~cut] == n // 2)
+    assert np.all(ends[cut] == n) and np.all(np.diff(cut.astype(int)) >= 0)
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, ends, cut, 120,
+                       0.03)
     assert ok.tolist() == [True, False]
+    # the fixed window of 120 steps alone rejects the slow one too
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, rows + 120,
+                       np.zeros(rows.size, bool), 120, 0.03)
+    assert ok.tolist() == [False, False]
 
 
 def test_a_huge_narx_neuron_is_rejected_at_once():
