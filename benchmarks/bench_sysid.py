@@ -46,7 +46,10 @@ if not DATA.exists():  # a worktree two levels below /work
     DATA = Path("/work/shared/sysid")
 WASHOUT = 50
 #: the one documented setting for both records (see the estimator's docstring)
-SETTING = {"neuron": "narx", "n_d": "auto", "degree": 3}
+SETTING = {
+    "neuron": "narx_linear", "n_d": "auto", "degree": 3, "headroom": 0.25,
+    "max_layers": 1,
+}
 NA = 4  # MLP NARX lags
 
 PUBLISHED = {  # method: (multisine, arrow, arrow no extrapolation, WH), mV
@@ -123,7 +126,7 @@ class MLPNARX:
 
 def run(quick=False):
     rows = {}  # model -> {column: rms}, fit seconds per record
-    times = {}
+    times, notes = {}, {}
     for name, u, y, tests in records():
         if quick:
             u, y = u[:20000], y[:20000]
@@ -141,27 +144,33 @@ def run(quick=False):
             else:
                 model.fit(u[:, None], y)
             times.setdefault(label, {})[name] = time.perf_counter() - t0
+            if not isinstance(model, MLPNARX):
+                notes.setdefault(label, []).append(
+                    f"{name}: n_d={model.n_d_}, {model.n_layers_} layer(s)"
+                )
             for col, (ut, yt) in tests.items():
                 yhat = model.predict(ut) if isinstance(model, MLPNARX) else \
                     model.predict(ut[:, None])
                 rows.setdefault(label, {})[col] = rms_mv(yt, yhat)
             print(f"{name} {label}: {rows[label]} {times[label]}", file=sys.stderr)
-    return rows, times
+    return rows, times, notes
 
 
-def table(rows, times):
+def table(rows, times, notes):
     out = [
-        "| model | " + " | ".join(COLUMNS) + " | fit Silverbox [s] | fit WH [s] |",
-        "| --- |" + " ---: |" * (len(COLUMNS) + 2),
+        "| model | " + " | ".join(COLUMNS)
+        + " | fit Silverbox [s] | fit WH [s] | structure |",
+        "| --- |" + " ---: |" * (len(COLUMNS) + 2) + " --- |",
     ]
     for label, r in rows.items():
         cells = [f"{r[c]:.2f}" if c in r else "—" for c in COLUMNS]
         t = times[label]
         cells += [f"{t[k]:.1f}" if k in t else "—" for k in ("Silverbox", "WH")]
+        cells.append("; ".join(notes.get(label, [])))
         out.append(f"| {label} | " + " | ".join(cells) + " |")
     for label, vals in PUBLISHED.items():
         cells = [f"{v:g}" for v in vals]
-        out.append(f"| published: {label} | " + " | ".join(cells) + " | | |")
+        out.append(f"| published: {label} | " + " | ".join(cells) + " | | | |")
     return "\n".join(out)
 
 
@@ -170,7 +179,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     load = os.getloadavg()
-    rows, times = run(args.quick)
+    rows, times, notes = run(args.quick)
     if not rows:
         print(f"no benchmark data under {DATA}: skipped")
         return
@@ -182,7 +191,7 @@ def main(argv=None):
         f"the official test rows, y[{WASHOUT}:], mV; fit on the official "
         "estimation rows.\n"
     )
-    print(table(rows, times))
+    print(table(rows, times, notes))
 
 
 if __name__ == "__main__":
