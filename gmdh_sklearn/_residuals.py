@@ -218,6 +218,8 @@ class ResidualGenerator(
         Residual name -> list of its model's input columns.
     measured_ : dict
         Residual name -> the measured output column it compares with.
+    columns_ : dict
+        Residual name -> ``(output position, [input positions])`` in ``X``.
     fit_times_ : dict
         Residual name -> wall-clock seconds of its model's ``fit`` (measured
         where it ran, inside its joblib worker with ``n_jobs``).
@@ -315,6 +317,12 @@ class ResidualGenerator(
                 o = self._column_index(out, names)
                 if isinstance(ins, (str, Integral)):
                     ins = [ins]
+                if not isinstance(ins, (list, tuple)):
+                    raise ValueError(
+                        f"outputs[{key!r}] is {ins!r}: give the input columns of "
+                        "that output as a list (e.g. {'F': ['X', 'P1']}), or a "
+                        "named residual as (output, [inputs])."
+                    )
                 i = [self._column_index(c, names) for c in ins]
                 if not i:
                     raise ValueError(
@@ -332,6 +340,11 @@ class ResidualGenerator(
                     )
                 triples.append((names[o] if label is None else label, o, i))
         else:
+            if not isinstance(spec, (list, tuple)):
+                raise ValueError(
+                    f"outputs is {spec!r}: pass a dict {{output: [inputs]}}, a "
+                    "list of output columns, one output column, or None."
+                )
             outs = [self._column_index(c, names) for c in spec]
             if not outs:
                 raise ValueError("outputs is empty; name at least one output.")
@@ -376,10 +389,51 @@ class ResidualGenerator(
                 )
         return {lab: by_label[lab] for lab in labels}
 
-    def _with_n_jobs(self, n_jobs):
-        """A clone whose models take ``n_jobs`` where they accept ``n_jobs``
-        and leave it at ``None`` (an explicit choice wins); no fitted model
-        depends on ``n_jobs``."""
+    def plan(self, columns):
+        """The residuals that ``fit`` would build on such columns, unfitted.
+
+        Resolves ``outputs`` and ``estimator`` without any data: a wrong
+        mapping raises here the ``ValueError`` that ``fit`` would raise.
+
+        Parameters
+        ----------
+        columns : int or list of str
+            The number of columns of an array ``X``, or the column names of
+            a DataFrame ``X``.
+
+        Returns
+        -------
+        plan : dict
+            Residual name -> ``(output position, [input positions], unfitted
+            model)``, in residual order.
+        """
+        probe = clone(self)
+        if isinstance(columns, Integral):
+            probe.n_features_in_ = int(columns)
+        else:
+            probe.feature_names_in_ = np.asarray(
+                [str(c) for c in columns], dtype=object
+            )
+            probe.n_features_in_ = len(probe.feature_names_in_)
+        triples = probe._resolve_outputs()
+        models = probe._estimators_by_label([t[0] for t in triples])
+        return {lab: (o, list(ins), models[lab]) for lab, o, ins in triples}
+
+    def with_n_jobs(self, n_jobs):
+        """An unfitted clone whose models take ``n_jobs`` where they accept
+        ``n_jobs`` and leave it at ``None`` (an explicit choice wins).
+
+        No fitted model depends on ``n_jobs``; a caller that runs the
+        generator alone on the machine hands it its workers this way.
+
+        Parameters
+        ----------
+        n_jobs : int or None
+
+        Returns
+        -------
+        generator : ResidualGenerator
+        """
         def set_jobs(est):
             params = est.get_params(deep=False) if hasattr(est, "get_params") else {}
             if n_jobs is None or "n_jobs" not in params or params["n_jobs"] is not None:
@@ -477,6 +531,7 @@ class ResidualGenerator(
         )
         names = self._column_names()
         self._triples = triples
+        self.columns_ = {label: (o, list(ins)) for label, o, ins in triples}
         self.estimators_ = dict(zip(labels, [m for m, _ in fitted], strict=True))
         self.fit_times_ = dict(zip(labels, [s for _, s in fitted], strict=True))
         self.outputs_ = {label: [names[i] for i in ins] for label, _, ins in triples}

@@ -1,10 +1,10 @@
 """Threshold calibration and alarm logic for residual-based fault detection.
 
-Pure functions on arrays (no estimators): segments of a time-ordered record,
-robust residual scales, the evaluation statistics (instant, EWMA, CUSUM),
-the split-conformal per-residual joint calibration and its block-maximum
+Pure functions on arrays (no estimators): robust residual scales, the
+split-conformal per-residual joint calibration and its block-maximum
 variant, and the alarm filters (washout, persistence, hold) that
-:class:`~gmdh_sklearn.FaultDetector` applies.
+:class:`~gmdh_sklearn.FaultDetector` applies. The evaluation statistics
+are objects of :mod:`gmdh_sklearn.evaluation`.
 
 Throughout, ``segment`` is an integer array, one entry per sample, that
 changes value at every restart of the time series (new experiment, a gap
@@ -17,7 +17,7 @@ import math
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-from ._segments import position_in_segment, segment_ids  # noqa: F401 (re-exported)
+from ._segments import position_in_segment
 
 #: 1 / Phi^{-1}(3/4): makes the MAD a consistent estimator of a Gaussian sigma.
 MAD_TO_SIGMA = 1.482602218505602
@@ -146,101 +146,6 @@ def persistent_scores(scores, segment, *, washout=0, min_duration=1, hold=1):
         ]
         s = np.concatenate(parts)
     return s
-
-
-# ---------------------------------------------------------------------------
-# residual evaluation: per-sample statistics that accumulate evidence
-# ---------------------------------------------------------------------------
-def _cusum_kernel(z, starts, drift):
-    """Two-sided CUSUM ``max(S+, S-)`` of ``z`` restarted at ``starts``."""
-    n, m = z.shape
-    out = np.empty((n, m))
-    hi = np.zeros(m)
-    lo = np.zeros(m)
-    for k in range(n):
-        if starts[k]:
-            hi[:] = 0.0
-            lo[:] = 0.0
-        for j in range(m):
-            hi[j] = max(0.0, hi[j] + z[k, j] - drift[j])
-            lo[j] = max(0.0, lo[j] - z[k, j] - drift[j])
-            out[k, j] = max(hi[j], lo[j])
-    return out
-
-
-try:  # a time-stepping loop: compiled when numba is there, plain otherwise
-    from numba import njit
-
-    _cusum_kernel = njit(cache=True)(_cusum_kernel)
-except ImportError:  # pragma: no cover
-    pass
-
-
-def causal_ewma(x, segment, window):
-    """EWMA of ``x`` along axis 0 with effective ``window``, restarted at 0 at
-    every segment start (``segment``: one id per row, contiguous runs)."""
-    from scipy.signal import lfilter
-
-    lam = ewma_weight(window)
-    cuts = np.flatnonzero(np.diff(segment)) + 1
-    parts = [lfilter([lam], [1.0, lam - 1.0], part, axis=0)
-             for part in np.split(x, cuts)]
-    return np.concatenate(parts) if parts else np.array(x, dtype=float)
-
-
-def ewma_weight(window):
-    """EWMA weight ``lambda = 2 / (window + 1)`` of an effective window.
-
-    An EWMA with this weight has the same variance-reduction of white noise
-    as a moving mean of ``window`` samples: ``lambda / (2 - lambda) =
-    1 / window``.
-    """
-    return 2.0 / (float(window) + 1.0)
-
-
-def evaluate_residuals(
-    z, segment, *, statistic="instant", window=30, drift=0.5, washout=0
-):
-    """Per-residual evaluation statistic (non-negative, higher = more abnormal).
-
-    Parameters
-    ----------
-    z : ndarray of shape (n, m)
-        Normalised residuals ``(r - center) / scale``.
-    segment : ndarray of int of shape (n,)
-        Segment ids: every statistic restarts at a new segment.
-    statistic : {"instant", "ewma", "cusum"}
-        ``"instant"``: ``|z|``. ``"ewma"``: ``|e_k|`` with ``e_k = lambda
-        z_k + (1 - lambda) e_{k-1}``, ``e = 0`` before the first sample,
-        ``lambda = 2 / (window + 1)``. ``"cusum"``: two-sided CUSUM of a
-        mean shift, ``max(S+_k, S-_k)`` with ``S+_k = max(0, S+_{k-1} + z_k -
-        drift)`` and ``S-_k = max(0, S-_{k-1} - z_k - drift)``.
-    window : int
-        Effective window of the EWMA (samples).
-    drift : float or ndarray of shape (m,)
-        CUSUM allowance in units of ``z`` (half the shift to detect fast).
-    washout : int
-        Samples after every segment start that are set to 0 before the
-        recursion (the cold-start transient never enters the memory).
-
-    Returns
-    -------
-    g : ndarray of shape (n, m)
-    """
-    z = np.array(z, dtype=float)  # copy: washout zeroing must not leak out
-    if z.ndim == 1:
-        z = z[:, None]
-    pos = position_in_segment(segment)
-    z[pos < washout] = 0.0
-    if statistic == "instant" or z.shape[0] == 0:
-        return np.abs(z)
-    starts = pos == 0
-    if statistic == "ewma":
-        return np.abs(causal_ewma(z, segment, window))
-    if statistic == "cusum":
-        drift = np.broadcast_to(np.asarray(drift, dtype=float), (z.shape[1],))
-        return _cusum_kernel(np.ascontiguousarray(z), starts, np.array(drift))
-    raise ValueError(f"unknown statistic {statistic!r}")
 
 
 def _ranks(values):

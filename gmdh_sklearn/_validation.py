@@ -144,3 +144,50 @@ def r2_score_scaled(y_true, y_pred, sample_weight=None):
     if y_true.ndim == 1:
         unit = unit[0]
     return r2_score(y_true / unit, y_pred / unit, sample_weight=sample_weight)
+
+
+def check_fault_labels(y, n):
+    """Fault-free mask of per-row fault labels (``0`` = fault-free).
+
+    Parameters
+    ----------
+    y : array-like of shape (n,) or None
+        Numeric or boolean labels or strengths; ``None``: every row
+        fault-free.
+    n : int
+        Rows of ``X``.
+
+    Returns
+    -------
+    fault_free : ndarray of bool of shape (n,)
+    """
+    from sklearn.utils.validation import column_or_1d
+
+    if y is None:
+        return np.ones(n, dtype=bool)
+    labels = column_or_1d(np.asarray(y), warn=False)
+    if labels.shape[0] != n:
+        raise ValueError(
+            f"y (fault labels) has {labels.shape[0]} entries but X has {n} "
+            "rows; pass one label per row of X (0 = fault-free, nonzero = "
+            "faulty), or y=None."
+        )
+    try:
+        if labels.dtype.kind not in "biufO":
+            raise TypeError
+        labels = labels.astype(float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"Unknown label type: y (fault labels) must be numeric or "
+            f"boolean; got dtype {labels.dtype}. Use 0 for fault-free "
+            "rows, nonzero for faulty ones."
+        ) from None
+    if not np.all(np.isfinite(labels)):
+        raise ValueError("y (fault labels) contains NaN or infinity.")
+    fault_free = labels == 0
+    if not fault_free.any():
+        raise ValueError(
+            "y marks every row as faulty (nonzero); the detector needs "
+            "fault-free rows (y == 0) to fit and calibrate."
+        )
+    return fault_free

@@ -85,7 +85,7 @@ def test_detector_folds_on_dask_equal_local(client):
     remote, keys = on_dask(client, fit)
     assert any("_fit_fold" in k for k in keys)  # folds x outputs ran as tasks
     pd.testing.assert_series_equal(
-        pd.Series(local.thresholds_), pd.Series(remote.thresholds_)
+        pd.Series(local.residual_bands_), pd.Series(remote.residual_bands_)
     )
     np.testing.assert_array_equal(
         local.decision_function(X), remote.decision_function(X)

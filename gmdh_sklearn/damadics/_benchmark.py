@@ -689,8 +689,10 @@ def _final_networks(detector, candidates):
 
 
 def band_of(detector):
-    """``{output: band}`` of a fitted detector (its ``thresholds_``)."""
-    return dict(zip(detector.outputs_, map(float, detector.thresholds_), strict=True))
+    """``{output: band}`` of a fitted detector (its ``residual_bands_``)."""
+    return dict(
+        zip(detector.outputs_, map(float, detector.residual_bands_), strict=True)
+    )
 
 
 def _scenario_objects(cells, config):

@@ -17,7 +17,8 @@ from sklearn.model_selection import GridSearchCV, KFold, LeaveOneGroupOut
 from sklearn.utils.validation import validate_data
 
 from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector
-from gmdh_sklearn._thresholds import segment_ids
+from gmdh_sklearn._segments import segment_ids
+from gmdh_sklearn.evaluation import CUSUM, EWMA, Instant
 from gmdh_sklearn.metrics import detection_indices, make_detection_scorer
 
 
@@ -117,14 +118,15 @@ def test_block_max_bounds_alarms_per_window(train):
     assert windows.mean() <= 2 * 0.05
     # per window, not per sample: a much higher threshold than the quantile
     quantile = FaultDetector(FirstOrderOE(), OUTPUTS, false_alarm_rate=0.05)
-    assert np.all(det.thresholds_ > quantile.fit(train).thresholds_)
+    assert np.all(det.residual_bands_ > quantile.fit(train).residual_bands_)
 
 
 @pytest.mark.parametrize(("faulty", "quiet"), [("y2", "y1"), ("y1", "y2")])
 def test_step_fault_detected_by_its_residual(fitted, faulty, quiet):
     X = plant(3000, seed=3)
     X.loc[1500:, faulty] += 0.25  # sensor bias, ~12 noise sigmas
-    alarms = fitted.predict_residual_alarms(X)
+    with pytest.warns(FutureWarning, match="monitor"):
+        alarms = fitted.predict_residual_alarms(X)  # deprecated, still working
     assert list(alarms.columns) == ["residual_y1", "residual_y2"]
     assert alarms.index.equals(X.index)
     assert alarms[f"residual_{faulty}"].iloc[1500:].mean() > 0.97
@@ -145,7 +147,7 @@ def test_persistence_filter_and_washout(fitted):
     assert np.all(long_[700:704] == 1) and np.all(long_[704:] == -1)
     # against a manual filter on the transform output
     # (persistence per residual, then any residual)
-    s = np.abs(det.transform(X)) > det.thresholds_
+    s = np.abs(det.transform(X)) > det.residual_bands_
     s[: det.washout_] = False
     manual = np.array(
         [s[max(k - 4, 0) : k + 1].all(axis=0).any() and k >= 4 for k in range(1000)]
@@ -167,7 +169,7 @@ def test_alarm_hold_bridges_intermittent_alarms(fitted):
     fs = np.r_[np.zeros(600), np.ones(600)]
     assert detection_indices(plain, fs).t_dt > 500
     assert detection_indices(held, fs).t_dt <= 20.0
-    assert det.predict_residual_alarms(X)["residual_y2"].iloc[620:].all()
+    assert det.monitor(X).residual_alarms[620:, 1].all()
 
 
 def test_washout_auto_and_groups_at_predict(fitted, train):
@@ -200,11 +202,15 @@ def test_decision_score_predict_consistency(fitted):
     assert_array_equal(fitted.predict(X), np.where(decision < 0, -1, 1))
     assert fitted.predict(X).dtype.kind == "i"
     assert fitted.offset_ == -1.0
-    assert_allclose(fitted.thresholds_, fitted.statistic_thresholds_ * fitted.scales_)
+    assert_allclose(
+        fitted.residual_bands_, fitted.statistic_thresholds_ * fitted.scales_
+    )
+    with pytest.warns(FutureWarning, match="residual_bands_"):
+        assert_array_equal(fitted.thresholds_, fitted.residual_bands_)
     assert_array_equal(fitted.statistic_thresholds_, fitted.calibrated_thresholds_)
     # predict is the OR of the per-residual alarms
     assert_array_equal(
-        fitted.predict(X) == -1, fitted.predict_residual_alarms(X).any(axis=1)
+        fitted.predict(X) == -1, fitted.monitor(X).residual_alarms.any(axis=1)
     )
 
 
@@ -248,15 +254,14 @@ def test_plain_linear_regression_arrays_default_outputs():
     assert det.washout_ == 0
     assert det.outputs_ == {"x3": ["x0", "x1", "x2"]}
     assert det.get_feature_names_out().tolist() == ["residual_x3"]
-    assert det.predict_residual_alarms(X).shape == (1500, 1)
-    assert isinstance(det.predict_residual_alarms(X), np.ndarray)
+    assert det.monitor(X).residual_alarms.shape == (1500, 1)
     assert_allclose(det.transform(X)[:, 0], y - det.estimators_["x3"].predict(U))
     Xf = X.copy()
     Xf[700:, 3] += 1.0
     assert np.mean(det.predict(Xf)[700:] == -1) > 0.99
     # list of outputs: inputs are all other columns
     det2 = FaultDetector(LinearRegression(), outputs=[3]).fit(X)
-    assert_allclose(det2.thresholds_, det.thresholds_)
+    assert_allclose(det2.residual_bands_, det.residual_bands_)
     assert FaultDetector(LinearRegression(), outputs=[2, 3]).fit(X).outputs_ == {
         "x2": ["x0", "x1"], "x3": ["x0", "x1"]}
 
@@ -273,12 +278,12 @@ def test_fault_labels_exclude_rows_and_split_the_record(train):
     ref = FaultDetector(FirstOrderOE(), OUTPUTS).fit(
         X[keep], groups=np.r_[np.zeros(1000), np.ones(1800)]
     )
-    assert_allclose(det.thresholds_, ref.thresholds_)
+    assert_allclose(det.residual_bands_, ref.residual_bands_)
     assert_allclose(det.scales_, ref.scales_)
     assert det.calibration_["n_fault_free"] == 2800
     # and a threshold as if the fault were not there
     clean = FaultDetector(FirstOrderOE(), OUTPUTS).fit(train)
-    assert_allclose(det.thresholds_, clean.thresholds_, rtol=0.2)
+    assert_allclose(det.residual_bands_, clean.residual_bands_, rtol=0.2)
 
 
 def test_groups_make_group_folds(train):
@@ -300,7 +305,7 @@ def test_cv_splitter_and_iterable(train):
 
 def test_n_jobs_gives_identical_results(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, n_jobs=2).fit(train)
-    assert_array_equal(det.thresholds_, fitted.thresholds_)
+    assert_array_equal(det.residual_bands_, fitted.residual_bands_)
     assert_allclose(det.oof_residuals_, fitted.oof_residuals_)
 
 
@@ -327,7 +332,7 @@ def test_refit_models_take_n_jobs(train, fitted, det_jobs, model_jobs, refit_job
     det.fit(train)
     assert [m.fitted_n_jobs_ for m in det.estimators_.values()] == [refit_jobs] * 2
     assert det.estimator.n_jobs == model_jobs  # the given estimator is untouched
-    assert_array_equal(det.thresholds_, fitted.thresholds_)
+    assert_array_equal(det.residual_bands_, fitted.residual_bands_)
     for name, model in det.estimators_.items():
         assert model.a_ == fitted.estimators_[name].a_
 
@@ -484,8 +489,8 @@ def test_detector_properties(
     assert pred.shape == (n,) and set(np.unique(pred)) <= {-1, 1}
     assert np.all(pred[: washout + min_alarm_duration - 1] == 1)
     assert_allclose(det.decision_function(Xt), det.score_samples(Xt) - det.offset_)
-    assert np.all(np.isfinite(det.thresholds_)) and np.all(det.thresholds_ >= 0)
-    alarms = det.predict_residual_alarms(Xt)
+    assert np.all(np.isfinite(det.residual_bands_)) and np.all(det.residual_bands_ >= 0)
+    alarms = det.monitor(Xt).residual_alarms
     assert alarms.shape == (n, 1) and alarms.dtype == bool
     # one residual: its alarms are exactly predict's
     assert_array_equal(alarms[:, 0], pred == -1)
@@ -521,9 +526,9 @@ def test_dynamic_gmdh_detector_calibrated_and_detects(train):
     assert np.mean(det.predict(fresh) == -1) <= 2 * 0.01
     X = plant(2000, seed=12)
     X.loc[1000:, "y2"] += 0.25
-    alarms = det.predict_residual_alarms(X)
-    assert alarms["residual_y2"].iloc[1000:].mean() > 0.9
-    assert alarms["residual_y1"].iloc[1000:].mean() < 0.05
+    alarms = det.monitor(X).residual_alarms
+    assert alarms[1000:, 1].mean() > 0.9
+    assert alarms[1000:, 0].mean() < 0.05
     # groups reach the network: a restart equals a separate simulation
     groups = np.r_[np.zeros(1000), np.ones(1000)]
     assert_allclose(det.transform(X, groups=groups)[1000:],
@@ -568,7 +573,7 @@ def test_issue8_case02_nan_groups_rejected():
     det = FaultDetector(LinearRegression()).fit(H)
     bad = np.r_[np.zeros(750), np.full(750, np.nan)]
     for method in (det.predict, det.transform, det.decision_function,
-                   det.predict_residual_alarms):
+                   det.monitor):
         with pytest.raises(ValueError, match="missing or infinite label"):
             method(H, groups=bad)
     with pytest.raises(ValueError, match="missing or infinite label"):
@@ -629,21 +634,16 @@ def test_calibrate_joint_known_answer():
     assert alarms.sum() == 2
 
 
-def test_evaluate_residuals_known_answers():
-    from gmdh_sklearn._thresholds import evaluate_residuals
-
+def test_statistics_known_answers():
     z = np.array([1.0, 1.0, 1.0, -3.0, 0.0, 2.0])
     seg = np.array([0, 0, 0, 0, 1, 1])
-    assert_allclose(evaluate_residuals(z, seg)[:, 0], np.abs(z))
+    assert_allclose(Instant().evaluate(z, seg)[:, 0], np.abs(z))
     # EWMA with window 3 -> lambda 0.5, restarted at the new segment
-    e = evaluate_residuals(z, seg, statistic="ewma", window=3)[:, 0]
+    e = EWMA(window=3).evaluate(z, seg)[:, 0]
     assert_allclose(e, [0.5, 0.75, 0.875, 1.0625, 0.0, 1.0])
-    # CUSUM with drift 0.5: S+ 0.5, 1, 1.5, 0 | 0, 1.5; S- 0, 0, 0, 2.5 | 0, 0
-    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5)[:, 0]
+    # CUSUM with allowance 0.5: S+ 0.5, 1, 1.5, 0 | 0, 1.5; S- 0, 0, 0, 2.5 | 0, 0
+    c = CUSUM(allowance=0.5).evaluate(z, seg)[:, 0]
     assert_allclose(c, [0.5, 1.0, 1.5, 2.5, 0.0, 1.5])
-    # washout: the memory starts after it
-    c = evaluate_residuals(z, seg, statistic="cusum", drift=0.5, washout=2)[:, 0]
-    assert_allclose(c, [0.0, 0.0, 0.5, 2.5, 0.0, 0.0])
     assert z[3] == -3.0  # input not modified
 
 
@@ -748,7 +748,7 @@ def test_one_failed_experiment_warns_and_keeps_other_bands():
     clean = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(
         plant(3000, seed=0), groups=groups
     )
-    assert det.thresholds_[0] == pytest.approx(clean.thresholds_[0], rel=0.15)
+    assert det.residual_bands_[0] == pytest.approx(clean.residual_bands_[0], rel=0.15)
 
 
 def _heteroscedastic_plant(n, seed):
@@ -767,14 +767,16 @@ def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
     alarms = det.predict(fresh) == -1
     windows = alarms[: 40000 // 100 * 100].reshape(-1, 100).any(axis=1)
     assert windows.mean() <= 2 * 0.05
-    bands = det.bands(fresh)
+    bands = det.monitor(fresh).bands
     noisy = (fresh["u2"] > 0.3).to_numpy()
     # y2's band is wider where its noise is, y1's (homoscedastic) barely moves
     assert np.median(bands[noisy, 1]) > 1.3 * np.median(bands[~noisy, 1])
     assert np.median(bands[noisy, 0]) < 1.2 * np.median(bands[~noisy, 0])
     const = FaultDetector(FirstOrderOE(), OUTPUTS, **kw).fit(train)
-    assert_allclose(const.bands(fresh), np.broadcast_to(const.thresholds_, (40000, 2)))
-    assert len(det.scale_models_) == 2 and const.scale_models_ is None
+    assert_allclose(
+        const.monitor(fresh).bands, np.broadcast_to(const.residual_bands_, (40000, 2))
+    )
+    assert len(det.band_models_) == 2 and const.band_models_ is None
 
 
 @pytest.mark.parametrize("band", ["constant", "adaptive"])
@@ -786,21 +788,29 @@ def test_monitor_is_every_method_from_one_simulation(train, band):
     groups = np.repeat([0, 1], 400)
     out = det.monitor(X, groups=groups)
     assert_allclose(out.residuals, det.transform(X, groups=groups))
-    assert_allclose(out.statistics, det.evaluate(X, groups=groups))
-    if band == "constant":
-        assert_allclose(out.bands, np.broadcast_to(det.thresholds_, out.bands.shape))
-    else:  # the band follows the operating point, around the calibrated one
-        local = out.bands / det.thresholds_
-        assert np.all(local > 0) and np.all(local.std(axis=0) > 0.01)
-    assert_array_equal(
-        out.residual_alarms, det.predict_residual_alarms(X, groups=groups)
+    assert_allclose(
+        -np.max(out.statistics / det.statistic_thresholds_, axis=1),
+        det.score_samples(X, groups=groups),
     )
+    if band == "constant":
+        assert_allclose(
+            out.bands, np.broadcast_to(det.residual_bands_, out.bands.shape)
+        )
+    else:  # the band follows the operating point, around the calibrated one
+        local = out.bands / det.residual_bands_
+        assert np.all(local > 0) and np.all(local.std(axis=0) > 0.01)
+    with pytest.warns(FutureWarning):  # the deprecated methods, one release
+        assert_array_equal(out.statistics, det.evaluate(X, groups=groups))
+        assert_array_equal(out.bands, det.bands(X, groups=groups))
+        assert_array_equal(
+            out.residual_alarms, det.predict_residual_alarms(X, groups=groups)
+        )
     assert_array_equal(out.alarms, det.predict(X, groups=groups) == -1)
     assert out.alarms[450:].mean() > 0.9 and out.alarms[:400].mean() < 0.1
 
 
 def test_band_features_are_causal_and_restart_per_segment():
-    from gmdh_sklearn import _bands
+    from gmdh_sklearn.evaluation import bands as _bands
 
     rng = np.random.default_rng(4)
     U = rng.normal(size=(300, 2))
@@ -823,7 +833,7 @@ def test_local_scale_target_finite_after_a_huge_spike():
     slightly below zero next to them, and the log target must stay finite."""
     from scipy.ndimage import uniform_filter1d
 
-    from gmdh_sklearn._bands import _SMOOTH, log_local_scale
+    from gmdh_sklearn.evaluation.bands import _SMOOTH, log_local_scale
 
     size = 2 * _SMOOTH + 1
     rng = np.random.default_rng(0)

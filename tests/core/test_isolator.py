@@ -184,10 +184,10 @@ def test_detector_prefit_is_used_as_is_and_unfitted_is_fitted(fitted):
     frozen = FrozenEstimator(det)
     iso2 = _isolator(classifier=None).set_params(detector=frozen)
     iso2.set_params(classifier=HistGradientBoostingClassifier(max_iter=30))
-    thr = det.thresholds_.copy()
+    thr = det.residual_bands_.copy()
     iso2.fit(X, y, groups=g)
     assert iso2.detector_ is frozen
-    np.testing.assert_array_equal(det.thresholds_, thr)
+    np.testing.assert_array_equal(det.residual_bands_, thr)
 
 
 def test_unseen_fault_in_predict_data_is_not_an_error(fitted):

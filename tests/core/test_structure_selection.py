@@ -67,7 +67,7 @@ def test_selection_equals_the_per_residual_detector(data, selected):
     direct = FaultDetector(
         {"y_dyn": FirstOrderOE(), "y_sq": quadratic()}, OUTPUTS, cv=3
     ).fit(X, groups=groups)
-    assert_allclose(direct.thresholds_, selected.thresholds_, rtol=1e-12)
+    assert_allclose(direct.residual_bands_, selected.residual_bands_, rtol=1e-12)
     assert_allclose(direct.scales_, selected.scales_, rtol=1e-12)
     assert_array_equal(
         np.isnan(direct.oof_residuals_), np.isnan(selected.oof_residuals_)
@@ -85,7 +85,7 @@ def test_one_candidate_is_the_plain_detector(data):
     X, groups = data
     single = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3).fit(X, groups=groups)
     listed = FaultDetector([FirstOrderOE()], OUTPUTS, cv=3).fit(X, groups=groups)
-    assert_array_equal(single.thresholds_, listed.thresholds_)
+    assert_array_equal(single.residual_bands_, listed.residual_bands_)
     assert single.candidate_errors_.shape == (1, 2)
     assert single.selected_ == listed.selected_ == {"y_dyn": 0, "y_sq": 0}
     # every residual kept the same candidate: the refit holds it as given
@@ -105,7 +105,7 @@ def test_a_candidate_that_simulates_to_nan_never_wins(data):
     det.fit(X, groups=groups)
     assert det.selected_ == {"y_dyn": 1, "y_sq": 1}
     assert np.isnan(det.candidate_errors_[0]).all()
-    assert np.isfinite(det.thresholds_).all()
+    assert np.isfinite(det.residual_bands_).all()
 
 
 @pytest.mark.parametrize(
@@ -191,7 +191,7 @@ def test_a_candidate_that_cannot_be_fitted_is_dropped_with_a_warning(data):
     assert det.selected_ == {"y_dyn": 1, "y_sq": 1}
     assert np.isnan(det.candidate_errors_[0]).all()
     alone = FaultDetector(quadratic(), OUTPUTS, cv=3).fit(X, groups=groups)
-    assert_array_equal(det.thresholds_, alone.thresholds_)
+    assert_array_equal(det.residual_bands_, alone.residual_bands_)
     # no candidate left, or a single estimator: its own error
     with pytest.raises(ValueError, match="no admissible neuron"):
         FaultDetector([_Unfittable(), _Unfittable()], OUTPUTS, cv=3).fit(X)

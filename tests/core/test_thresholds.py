@@ -6,15 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
+from gmdh_sklearn._segments import position_in_segment, segment_ids
 from gmdh_sklearn._thresholds import (
     MAD_TO_SIGMA,
     block_maxima,
     calibrate_joint,
     conformal_rank,
     persistent_scores,
-    position_in_segment,
     robust_scale,
-    segment_ids,
 )
 
 

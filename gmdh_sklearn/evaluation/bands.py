@@ -1,0 +1,332 @@
+"""Band models: how wide each residual's band is at each sample.
+
+A band model predicts the *relative local scale* of one residual (1 = the
+residual's global scale); the detector divides the normalised residual by
+it before the statistic, and the band in the residual's unit is the
+threshold times the scale times that local scale.
+
+* :class:`ConstantBand`: local scale 1 everywhere, one band per residual.
+* :class:`AdaptiveBand`: a regressor of the log of the residual's smoothed
+  magnitude on what the model sees (its inputs, their recent change and its
+  own prediction, now and over the last tens of samples), never on the
+  measured output itself (a fault there would widen its own band). A
+  residual generator's error is largest in transients and in the corners of
+  the operating range; a constant band is set by the worst phase.
+
+Both have a batch form (``features`` then ``relative_scale``, causal: the
+band at sample ``k`` uses nothing after ``k``) and an ``update(U,
+prediction)`` that carries the features' state between calls of one running
+record and gives the batch numbers whatever the block sizes (exactly with
+the default trees, see :meth:`AdaptiveBand.update`).
+"""
+
+from typing import ClassVar
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+from sklearn.base import BaseEstimator, clone
+from sklearn.utils._param_validation import HasMethods
+from sklearn.utils.validation import check_is_fitted
+from threadpoolctl import threadpool_limits
+
+from .._segments import position_in_segment
+from .statistics import _ewma_filter, causal_ewma, ewma_weight
+
+__all__ = ["AdaptiveBand", "ConstantBand"]
+
+#: Half-width (samples) of the centred window that smooths the target (a
+#: 5-sample moving RMS: the scale changes within a few samples after a
+#: set-point step, a wider window blurs it and widens the band there).
+_SMOOTH = 2
+#: Effective windows (samples) of the causal exponential means of the
+#: features' recent history: a model error after a set-point change lasts
+#: for tens of samples (the plant's and the model's own transients), which
+#: the change of the inputs at one sample does not show.
+_HISTORY = (10, 60)
+#: Effective window of the prediction's mean (how far it moved lately).
+_DRIFT_WINDOW = 30
+#: Lower bound of the local scale, relative to the residual's global scale:
+#: a band never shrinks below a fifth of the constant one.
+_FLOOR = 0.2
+
+
+def _change(x, start):
+    """``|x(k) - x(k-1)|``, 0 at every segment start."""
+    d = np.zeros_like(x)
+    if x.shape[0] > 1:
+        d[1:] = np.abs(np.diff(x, axis=0))
+    d[start] = 0.0
+    return d
+
+
+def scale_features(U, prediction, segment):
+    """Features of the local-scale model: inputs, their change, the prediction.
+
+    Parameters
+    ----------
+    U : ndarray of shape (n, p)
+        The residual's model inputs.
+    prediction : ndarray of shape (n,)
+        The model's output (measured output minus residual).
+    segment : ndarray of int of shape (n,)
+
+    Returns
+    -------
+    features : ndarray of shape (n, 4 p + 4)
+        ``U``, ``|U(k) - U(k-1)|`` (0 at a segment start), the prediction,
+        the causal exponential means of ``|U(k) - U(k-1)|`` over the windows
+        :data:`_HISTORY`, ``|p(k) - p(k-1)|`` of the prediction ``p`` and
+        its mean over the shorter window, and ``mean(p) - p`` over
+        :data:`_DRIFT_WINDOW` samples. All causal.
+    """
+    U = np.asarray(U, dtype=float)
+    pred = np.asarray(prediction, dtype=float)
+    segment = np.asarray(segment)
+    start = position_in_segment(segment) == 0
+    dU = _change(U, start)
+    dp = _change(pred, start)
+    short, long = _HISTORY
+    return np.column_stack([
+        U,
+        dU,
+        pred,
+        causal_ewma(dU, segment, short),
+        causal_ewma(dU, segment, long),
+        dp,
+        causal_ewma(dp, segment, short),
+        causal_ewma(pred, segment, _DRIFT_WINDOW) - pred,
+    ])
+
+
+def log_local_scale(resid, segment):
+    """Target: log of the centred moving RMS of a residual, per segment."""
+    r2 = np.asarray(resid, dtype=float) ** 2
+    out = np.empty_like(r2)
+    cuts = np.flatnonzero(np.diff(segment)) + 1
+    start = 0
+    for part in np.split(r2, cuts):
+        stop = start + part.shape[0]
+        out[start:stop] = uniform_filter1d(part, 2 * _SMOOTH + 1, mode="nearest")
+        start = stop
+    # the running sum of uniform_filter1d leaves rounding residue of a large
+    # spike (a model failing on one record) that can be slightly negative
+    return 0.5 * np.log(np.maximum(out, 0.0) + np.finfo(float).tiny)
+
+
+def _default_estimator():
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    # no early stopping: its random validation split of autocorrelated rows
+    # stops at a different iteration for another row order (the fitted band
+    # then depended on the order of the folds)
+    return HistGradientBoostingRegressor(
+        max_iter=100, max_leaf_nodes=15, learning_rate=0.1, early_stopping=False,
+        random_state=0,
+    )
+
+
+class _Band(BaseEstimator):
+    """What both band models share: the two forms of the features."""
+
+    def reset(self):
+        """Forget the state of :meth:`update`: the next call starts a record.
+
+        Returns
+        -------
+        self : object
+        """
+        self.state_ = None
+        return self
+
+
+class ConstantBand(_Band):
+    """One band per residual: the relative local scale is 1 everywhere.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.evaluation import ConstantBand
+    >>> ConstantBand().update(np.zeros((3, 2)), np.zeros(3)).tolist()
+    [1.0, 1.0, 1.0]
+    """
+
+    def features(self, U, prediction, segment):
+        """No features: an empty array of ``len(prediction)`` rows."""
+        return np.zeros((np.shape(prediction)[0], 0))
+
+    def fit(self, features, residual, segment, scale):
+        """Nothing to fit.
+
+        Returns
+        -------
+        self : ConstantBand
+        """
+        self.fitted_ = True
+        return self
+
+    def relative_scale(self, features):
+        """Ones, one per row of ``features``."""
+        return np.ones(np.shape(features)[0])
+
+    def update(self, U, prediction):
+        """Ones, one per row of the block."""
+        return np.ones(np.shape(prediction)[0])
+
+
+class AdaptiveBand(_Band):
+    """A band that follows the operating point: a model of the local scale.
+
+    The target is the log of the residual's centred 5-sample moving RMS
+    relative to its global scale; the features (:func:`scale_features`)
+    are the model's inputs, their change and its prediction, now and as
+    causal exponential means over the last 10 and 60 samples. The
+    predicted relative scale is floored at 0.2 (a band never narrower
+    than a fifth of the constant one).
+
+    Parameters
+    ----------
+    estimator : regressor or None, default=None
+        Model of the log local scale, cloned for every fit; ``None``: a
+        ``HistGradientBoostingRegressor(max_iter=100, max_leaf_nodes=15,
+        learning_rate=0.1, early_stopping=False, random_state=0)``.
+
+    Attributes
+    ----------
+    estimator_ : regressor
+        Fitted by :meth:`fit`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.linear_model import LinearRegression
+    >>> from gmdh_sklearn.evaluation import AdaptiveBand
+    >>> rng = np.random.default_rng(0)
+    >>> U = rng.normal(size=(400, 1))
+    >>> r = rng.normal(size=400) * (1 + (U[:, 0] > 0))   # wider for u > 0
+    >>> seg = np.zeros(400, dtype=int)
+    >>> band = AdaptiveBand(LinearRegression())
+    >>> F = band.features(U, np.zeros(400), seg)
+    >>> local = band.fit(F, r, seg, scale=1.0).relative_scale(F)
+    >>> bool(local[U[:, 0] > 0].mean() > local[U[:, 0] < 0].mean())
+    True
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "estimator": [HasMethods(["fit", "predict"]), None],
+    }
+
+    def __init__(self, estimator=None):
+        self.estimator = estimator
+
+    def features(self, U, prediction, segment):
+        """The features of a whole record, restarted at every segment start.
+
+        Parameters
+        ----------
+        U : ndarray of shape (n_samples, n_inputs)
+            The residual's model inputs.
+        prediction : ndarray of shape (n_samples,)
+            The model's output.
+        segment : ndarray of int of shape (n_samples,)
+
+        Returns
+        -------
+        features : ndarray of shape (n_samples, 4 n_inputs + 4)
+        """
+        return scale_features(U, prediction, segment)
+
+    def fit(self, features, residual, segment, scale):
+        """Fit the local-scale model on rows of one residual.
+
+        Parameters
+        ----------
+        features : ndarray of shape (n_samples, n_features)
+            From :meth:`features`.
+        residual : ndarray of shape (n_samples,)
+            The (centred) fault-free residual at those rows.
+        segment : ndarray of int of shape (n_samples,)
+            Segment ids (the target's smoothing does not cross a change).
+        scale : float
+            The residual's global scale.
+
+        Returns
+        -------
+        self : AdaptiveBand
+        """
+        self._validate_params()
+        model = (
+            _default_estimator() if self.estimator is None else clone(self.estimator)
+        )
+        # one thread: these small fits run inside joblib workers and next to
+        # the residual generators; OpenMP threads on top of them only contend
+        with threadpool_limits(limits=1, user_api="openmp"):
+            model.fit(features, log_local_scale(residual, segment) - np.log(scale))
+        self.estimator_ = model
+        return self
+
+    def relative_scale(self, features):
+        """Predicted local scale relative to the global one, floored.
+
+        Parameters
+        ----------
+        features : ndarray of shape (n_samples, n_features)
+
+        Returns
+        -------
+        local : ndarray of shape (n_samples,)
+        """
+        check_is_fitted(self, "estimator_")
+        with threadpool_limits(limits=1, user_api="openmp"):
+            pred = self.estimator_.predict(features)
+        return np.maximum(np.exp(pred), _FLOOR)
+
+    def update(self, U, prediction):
+        """Relative local scale of the next rows of one running record.
+
+        Parameters
+        ----------
+        U : ndarray of shape (n_samples, n_inputs)
+        prediction : ndarray of shape (n_samples,)
+
+        Returns
+        -------
+        local : ndarray of shape (n_samples,)
+            Equal to :meth:`relative_scale` of :meth:`features` over the
+            whole record so far, whatever the block sizes: the features
+            exactly, the scale exactly for an estimator that predicts row
+            by row (trees, the default) and to rounding for one whose
+            ``predict`` is a matrix product.
+        """
+        return self.relative_scale(self._update_features(U, prediction))
+
+    def _update_features(self, U, prediction):
+        U = np.atleast_2d(np.asarray(U, dtype=float))
+        pred = np.asarray(prediction, dtype=float).reshape(-1)
+        state = getattr(self, "state_", None)
+        start = np.zeros(U.shape[0], dtype=bool)
+        if state is None:
+            p = U.shape[1]
+            state = {
+                "U": U[:1], "pred": pred[:1],
+                "ewma": [np.zeros(p), np.zeros(p), np.zeros(()), np.zeros(())],
+            }
+            start[:1] = True
+        dU = _change(np.vstack([state["U"], U]), np.r_[False, start])[1:]
+        dp = _change(np.r_[state["pred"], pred], np.r_[False, start])[1:]
+        short, long = _HISTORY
+        means = []
+        for k, (x, w) in enumerate(
+            [(dU, short), (dU, long), (dp, short), (pred, _DRIFT_WINDOW)]
+        ):
+            e, state["ewma"][k] = _ewma_filter(x, ewma_weight(w), state["ewma"][k])
+            means.append(e)
+        if U.shape[0]:
+            state["U"], state["pred"] = U[-1:], pred[-1:]
+        self.state_ = state
+        return np.column_stack(
+            [U, dU, pred, means[0], means[1], dp, means[2], means[3] - pred]
+        )
+
+
+#: The string shorthands of ``FaultDetector(band=...)``.
+BANDS = {"constant": ConstantBand, "adaptive": AdaptiveBand}

@@ -1,0 +1,131 @@
+"""The evaluation parts: statistics and band models, batch equal to update."""
+
+import pickle
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from sklearn.base import clone
+from sklearn.linear_model import LinearRegression
+
+from gmdh_sklearn.evaluation import CUSUM, EWMA, AdaptiveBand, ConstantBand, Instant
+from gmdh_sklearn.evaluation.bands import scale_features
+
+STATISTICS = [Instant(), EWMA(window=7), EWMA(window=1), CUSUM(allowance=0.3),
+              CUSUM(allowance=[0.0, 0.5, 1.0])]
+
+
+def _blocks(n, size):
+    return [slice(a, min(a + size, n)) for a in range(0, n, size)]
+
+
+@pytest.mark.parametrize("stat", STATISTICS, ids=repr)
+@pytest.mark.parametrize("size", [1, 7, 100, 1000])
+def test_statistic_update_in_blocks_equals_batch_exactly(stat, size):
+    z = np.random.default_rng(0).normal(size=(1000, 3))
+    batch = stat.evaluate(z)
+    running = clone(stat)
+    got = np.vstack([running.update(z[s]) for s in _blocks(1000, size)])
+    assert_array_equal(got, batch)
+    # one sample as a 1-D row
+    one = clone(stat)
+    assert_array_equal(np.vstack([one.update(row) for row in z[:20]]), batch[:20])
+
+
+@pytest.mark.parametrize("stat", STATISTICS, ids=repr)
+def test_statistic_pickled_mid_record_resumes(stat):
+    z = np.random.default_rng(1).normal(size=(300, 3))
+    running = clone(stat)
+    first = running.update(z[:123])
+    resumed = pickle.loads(pickle.dumps(running))
+    assert_array_equal(np.vstack([first, resumed.update(z[123:])]), stat.evaluate(z))
+
+
+@pytest.mark.parametrize("stat", STATISTICS, ids=repr)
+def test_statistic_restarts_at_segments_and_reset(stat):
+    z = np.random.default_rng(2).normal(size=(200, 3))
+    seg = np.repeat([0, 1], 100)
+    batch = stat.evaluate(z, seg)
+    assert_array_equal(batch[100:], stat.evaluate(z[100:]))
+    running = clone(stat)
+    running.update(z[:100])
+    assert_array_equal(running.reset().update(z[100:]), batch[100:])
+
+
+@pytest.mark.parametrize("stat", STATISTICS, ids=repr)
+def test_non_finite_residual_is_an_alarm_and_skipped(stat):
+    z = np.random.default_rng(3).normal(size=(50, 3))
+    bad = z.copy()
+    bad[20, 1] = np.nan
+    bad[30, 0] = np.inf
+    g = stat.evaluate(bad)
+    assert g[20, 1] == np.inf and g[30, 0] == np.inf
+    # the recursion skips it: the sample enters as 0
+    zero = z.copy()
+    zero[20, 1] = 0.0
+    zero[30, 0] = 0.0
+    ok = np.isfinite(bad)
+    assert_array_equal(g[ok], stat.evaluate(zero)[ok])
+    running = clone(stat)
+    assert_array_equal(np.vstack([running.update(r) for r in bad]), g)
+
+
+def test_statistic_parameters_are_validated():
+    with pytest.raises(ValueError, match="window"):
+        EWMA(window=0).evaluate(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="allowance"):
+        CUSUM(allowance=-1.0).evaluate(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="allowance"):
+        CUSUM(allowance=[0.5, -0.1]).evaluate(np.zeros((3, 2)))
+
+
+def _band_data(n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    U = rng.normal(size=(n, 2)).cumsum(axis=0) * 0.1
+    pred = np.tanh(U[:, 0])
+    r = rng.normal(size=n) * (1 + 2 * (U[:, 1] > 0))
+    return U, pred, r
+
+
+@pytest.mark.parametrize("band", [AdaptiveBand(), AdaptiveBand(LinearRegression())],
+                         ids=repr)
+@pytest.mark.parametrize("size", [1, 7, 100, 600])
+def test_band_update_in_blocks_equals_batch_exactly(band, size):
+    U, pred, r = _band_data()
+    seg = np.zeros(600, dtype=int)
+    F = band.features(U, pred, seg)
+    fitted = clone(band).fit(F, r, seg, scale=1.0)
+    batch = fitted.relative_scale(F)
+    got = np.concatenate([fitted.update(U[s], pred[s]) for s in _blocks(600, size)])
+    if band.estimator is None:  # trees predict row by row: exactly
+        assert_array_equal(got, batch)
+    else:  # a BLAS product of 1 row or of 600 rounds differently
+        assert_allclose(got, batch, rtol=1e-13)
+    fitted.reset()
+    feats = [fitted._update_features(U[s], pred[s]) for s in _blocks(600, size)]
+    assert_array_equal(np.vstack(feats), F)  # the carried state: exactly
+    # pickled mid-record, resumed
+    fitted.reset()
+    first = fitted.update(U[:250], pred[:250])
+    resumed = pickle.loads(pickle.dumps(fitted))
+    assert_allclose(np.r_[first, resumed.update(U[250:], pred[250:])], batch,
+                    rtol=0 if band.estimator is None else 1e-13)
+
+
+def test_adaptive_band_widens_where_the_residual_does():
+    U, pred, r = _band_data(3000)
+    seg = np.zeros(3000, dtype=int)
+    band = AdaptiveBand()
+    F = band.features(U, pred, seg)
+    local = band.fit(F, r, seg, scale=1.0).relative_scale(F)
+    wide = U[:, 1] > 0
+    assert np.median(local[wide]) > 2 * np.median(local[~wide])
+    assert local.min() >= 0.2  # the floor
+    assert_array_equal(F, scale_features(U, pred, seg))
+
+
+def test_constant_band_is_one():
+    band = ConstantBand()
+    assert_array_equal(band.fit(None, None, None, 1.0).relative_scale(np.zeros((4, 0))),
+                       np.ones(4))
+    assert_array_equal(band.update(np.zeros((3, 2)), np.zeros(3)), np.ones(3))
