@@ -252,8 +252,181 @@ def _alarm_statistic(det, z, segment, wash):
     return g
 
 
+def _cross_validate(det, X, names, fault_free, groups):
+    """Out-of-fold residuals of detector ``det``'s candidates on the
+    fault-free rows, the candidate kept per residual and its refit."""
+    generators = _generators(det.estimator, det.outputs)
+    # a wrong mapping of outputs or models fails before any fit
+    plans = [g.plan(det.n_features_in_ if names is None else names)
+             for g in generators]
+    kept = np.flatnonzero(fault_free)
+    folds = fold_splits(det.cv, X, groups, kept)
+    segment_of = segment_function(groups)
+    fold_gens, fold_resid = fit_candidates(
+        generators, X, names, segment_of, folds, det.n_jobs
+    )
+    held = HeldOut(folds, segment_of)
+    labels = list(plans[0])
+    errors, choice = select_candidates(
+        fold_gens, fold_resid, labels, len(generators), held, det.washout
+    )
+    resid = np.column_stack([fold_resid[c][:, j] for j, c in enumerate(choice)])
+    _check_finite(resid, labels, held, groups)
+    used = held.used_after(fold_washouts(fold_gens, labels, choice, det.washout))
+    if not used.any():
+        raise ValueError(
+            f"No calibration samples: every held-out segment (longest "
+            f"{int(held.position.max()) + 1} samples) is shorter than the "
+            "washout. Pass longer fault-free records, fewer folds (cv), or "
+            "a smaller washout."
+        )
+    chosen = generators[choice[0]] if len(set(choice)) == 1 else (
+        ResidualGenerator(
+            {lab: plans[c][lab][2] for lab, c in zip(labels, choice, strict=True)},
+            generators[0].outputs, n_jobs=generators[0].n_jobs,
+        )
+    )
+    # The refit alone, after the folds, its models with the workers as
+    # their own n_jobs (fit_times_ are then those of a user's own fit),
+    # in a worker of the same pool (compiled kernels already loaded).
+    final = Parallel(n_jobs=det.n_jobs)([delayed(fit_fold)(
+        chosen.with_n_jobs(det.n_jobs), X, names, segment_of, kept, None,
+    )])[0][0]
+    return Bunch(
+        generator=final, residuals=resid, held=held, used=used, errors=errors,
+        selected=dict(zip(labels, choice, strict=True)),
+        n_fault_free=int(kept.shape[0]),
+    )
+
+
+def _calibrate(self, X_held, resid, held, used, n):
+    """Scales, centres, bands and thresholds of detector ``self`` from its
+    out-of-fold residuals (set as its fitted attributes)."""
+    self.scales_ = robust_scale(resid[used], self.scale)
+    constant = isinstance(self.band_, ConstantBand)
+    if isinstance(self.statistic_, Instant) and constant:
+        self.centers_ = np.zeros(resid.shape[1])
+    else:
+        self.centers_ = np.median(resid[used], axis=0)
+    local, self.band_models_ = None, None
+    if not constant:
+        local, self.band_models_ = _cross_fit_bands(
+            self.band_, X_held, resid, held, used,
+            list(self.generator_.columns_.values()), self.scales_,
+            self.centers_, self.n_jobs,
+        )
+    _check_lengths(self, self.statistic_, held.segment[used])
+    stats = _statistic(self, resid, held.segment, ~used, local)
+    thresholds, info = calibrate_joint(
+        stats[used], held.segment[used], false_alarm_rate=self.false_alarm_rate,
+        method=self.calibration, block_length=self.block_length,
+    )
+    if info["n_scores"] == 0:
+        raise ValueError(
+            f"No complete window of block_length={self.block_length} samples "
+            "in any held-out segment after the washout; pass a smaller "
+            "block_length, fewer folds (cv), or longer records."
+        )
+    if not info["exact"]:
+        _warn_inexact(info, self.false_alarm_rate, self.calibration)
+    thresholds = np.where(np.isfinite(thresholds), thresholds, 0.0)
+    self.calibrated_thresholds_ = thresholds
+    self.statistic_thresholds_ = self.threshold_scale * thresholds
+    self.residual_bands_ = self.statistic_thresholds_ * self.scales_
+    self.offset_ = -1.0
+    rows = held.rows
+    self.oof_statistics_ = np.full((n, resid.shape[1]), np.nan)
+    self.oof_statistics_[rows[used]] = stats[used]
+    self.oof_scores_ = np.full(n, np.nan)
+    self.oof_scores_[rows[used]] = np.max(stats[used] / np.maximum(
+        thresholds, np.finfo(float).tiny), axis=1)
+    info.update(
+        statistic=self.statistic if isinstance(self.statistic, str) else repr(
+            self.statistic_),
+        n_samples=int(used.sum()),
+        per_residual={
+            name: {"threshold": float(t),
+                   "n_windows" if self.calibration == "block_max" else
+                   "n_samples": info["n_scores"]}
+            for name, t in zip(self.outputs_, thresholds, strict=True)
+        },
+    )
+    if isinstance(self.statistic_, EWMA):
+        info["window"] = int(self.statistic_.window)
+    allowance = getattr(self.statistic_, "allowance", None)
+    if isinstance(self.statistic_, CUSUM) and np.ndim(allowance) == 0:
+        info["drift"] = float(allowance)
+    self.calibration_ = info
+
+
+def _statistic(self, resid, segment, wash, local=None):
+    """Filtered statistic of raw residuals of detector ``self`` (``wash``:
+    washout mask)."""
+    z = (resid - self.centers_) / self.scales_
+    if local is not None:
+        z = z / local
+    return _alarm_statistic(self, z, segment, wash)
+
+def _local_scale(self, X, resid, segment):
+    """Relative local scale of every residual of detector ``self``."""
+    if self.band_models_ is None:
+        return None
+    local = np.ones_like(resid)
+    for j, (o, ins) in enumerate(self.generator_.columns_.values()):
+        band = self.band_models_[j]
+        feat = band.features(X[:, ins], X[:, o] - resid[:, j], segment)
+        local[:, j] = band.relative_scale(feat)
+    return local
+
+
+class _DeprecatedOutputs:
+    """The detector's output methods and attributes renamed in this release:
+    each warns with a ``FutureWarning`` and gives what it gave before."""
+
+    @deprecated("evaluate() is deprecated: use monitor(X, groups).statistics.")
+    def evaluate(self, X, groups=None):
+        """Deprecated: ``monitor(X, groups).statistics``."""
+        return self.monitor(X, groups).statistics
+
+    @deprecated("bands() is deprecated: use monitor(X, groups).bands.")
+    def bands(self, X, groups=None):
+        """Deprecated: ``monitor(X, groups).bands``."""
+        return self.monitor(X, groups).bands
+
+    @deprecated(
+        "predict_residual_alarms() is deprecated: use "
+        "monitor(X, groups).residual_alarms."
+    )
+    def predict_residual_alarms(self, X, groups=None):
+        """Deprecated: ``monitor(X, groups).residual_alarms`` (a DataFrame
+        with ``X``'s index for a DataFrame ``X``)."""
+        alarms = self.monitor(X, groups).residual_alarms
+        if not hasattr(X, "iloc"):
+            return alarms
+        import pandas as pd
+
+        return pd.DataFrame(
+            alarms, index=X.index, columns=self.get_feature_names_out()
+        )
+
+    @property
+    @deprecated("thresholds_ is deprecated: the band is residual_bands_.")
+    def thresholds_(self):
+        """Deprecated: ``residual_bands_``."""
+        return self.residual_bands_
+
+    @property
+    @deprecated("scale_models_ is deprecated: use band_models_[j].estimator_.")
+    def scale_models_(self):
+        """Deprecated: the estimators of ``band_models_``."""
+        if self.band_models_ is None:
+            return None
+        return [b.estimator_ for b in self.band_models_]
+
+
 @fill_doc
 class FaultDetector(
+    _DeprecatedOutputs,
     _EstimatorParamsMixin,
     _ResidualColumnsMixin,
     OutlierMixin,
@@ -314,7 +487,7 @@ class FaultDetector(
     calibration : {"quantile", "block_max"}, default="quantile"
         Per-sample, or per-window (valid with autocorrelated residuals).
     block_length : int, default=100
-        Window of ``"block_max"``; incomplete windows are not used.
+        Window of ``"block_max"`` (incomplete windows are not used).
     statistic : {"instant", "ewma", "cusum"} or statistic object, default="instant"
         :class:`~gmdh_sklearn.evaluation.Instant` (the test of [1]_),
         :class:`~gmdh_sklearn.evaluation.EWMA`,
@@ -326,10 +499,9 @@ class FaultDetector(
         :class:`~gmdh_sklearn.evaluation.ConstantBand` or
         :class:`~gmdh_sklearn.evaluation.AdaptiveBand` (a band that follows
         the operating point), or their shorthands.
-    window : int >= 1, default=30
-        Effective window of ``statistic="ewma"``.
-    drift : float >= 0, default=0.5
-        Allowance of ``statistic="cusum"``, in residual scales.
+    window, drift : int >= 1, float >= 0, default=30, 0.5
+        Effective window of ``statistic="ewma"``; allowance of
+        ``statistic="cusum"`` (in residual scales).
     threshold_scale : float > 0, default=1.0
         Multiplier of the calibrated thresholds (< 1: earlier detection,
         more false alarms).
@@ -358,9 +530,8 @@ class FaultDetector(
     estimators_, outputs_ : dict
         Residual name -> fitted model / list of input names.
     statistic_, band_ : objects
-        The statistic and band model used (from the shorthands or clones).
-    band_models_ : list or None
-        The fitted band model of each residual (``None``: constant band).
+        The statistic and band model used; ``band_models_``: the fitted band
+        model of each residual (``None`` for a constant band).
     scales_, centers_ : ndarray of shape (n_residuals,)
         Residual scales and centres (centres zero for an instant statistic
         with a constant band).
@@ -372,21 +543,17 @@ class FaultDetector(
     residual_bands_ : ndarray of shape (n_residuals,)
         ``statistic_thresholds_ * scales_``: the band in the residual's unit
         (times the local scale with an adaptive band).
-    offset_ : float
-        ``-1.0``; ``decision_function = score_samples - offset_``.
-    washout_ : int
-        Washout used at prediction time.
-    oof_residuals_, oof_statistics_ : ndarray of shape (n_samples, n_residuals)
-        Out-of-fold residuals and filtered statistics aligned with the rows
-        of ``X``; ``nan`` where not used.
-    oof_scores_ : ndarray of shape (n_samples,)
-        ``max_j oof_statistics_[:, j] / calibrated_thresholds_[j]``.
+    offset_, washout_ : float, int
+        ``-1.0`` (``decision_function = score_samples - offset_``); the
+        washout used at prediction time.
+    oof_residuals_, oof_statistics_, oof_scores_ : ndarray
+        Out-of-fold residuals, filtered statistics and ``max_j statistic_j /
+        calibrated_thresholds_[j]``, row for row with ``X`` (``nan`` unused).
     calibration_ : dict
         ``method``, ``statistic``, ``n_scores``, ``n_samples``, ``rank``,
         ``common_rank``, ``false_alarm_rate``, ``block_length``, ``exact``,
         ``n_folds``, ``n_fault_free``, ``per_residual``.
-    n_features_in_ : int
-    feature_names_in_ : ndarray of shape (n_features_in_,)
+    n_features_in_, feature_names_in_ : int, ndarray of str
 
     See Also
     --------
@@ -490,135 +657,20 @@ class FaultDetector(
         self.band_ = BANDS[self.band]() if isinstance(self.band, str) else clone(
             self.band
         )
-        generators = _generators(self.estimator, self.outputs)
-        # a wrong mapping of outputs or models fails before any fit
-        plans = [g.plan(self.n_features_in_ if names is None else names)
-                 for g in generators]
-        fault_free = check_fault_labels(y, n)
         groups = check_groups(groups, n)
-        kept = np.flatnonzero(fault_free)
-        folds = fold_splits(self.cv, X, groups, kept)
-        segment_of = segment_function(groups)
-        fold_gens, fold_resid = fit_candidates(
-            generators, X, names, segment_of, folds, self.n_jobs
-        )
-        held = HeldOut(folds, segment_of)
-        labels = list(plans[0])
-        self.candidate_errors_, choice = select_candidates(
-            fold_gens, fold_resid, labels, len(generators), held, self.washout
-        )
-        self.selected_ = dict(zip(labels, choice, strict=True))
-        resid = np.column_stack([fold_resid[c][:, j] for j, c in enumerate(choice)])
-        _check_finite(resid, labels, held, groups)
-        used = held.used_after(fold_washouts(fold_gens, labels, choice, self.washout))
-        if not used.any():
-            raise ValueError(
-                f"No calibration samples: every held-out segment (longest "
-                f"{int(held.position.max()) + 1} samples) is shorter than the "
-                "washout. Pass longer fault-free records, fewer folds (cv), or "
-                "a smaller washout."
-            )
-        chosen = generators[choice[0]] if len(set(choice)) == 1 else (
-            ResidualGenerator(
-                {lab: plans[c][lab][2] for lab, c in zip(labels, choice, strict=True)},
-                generators[0].outputs, n_jobs=generators[0].n_jobs,
-            )
-        )
-        # The refit alone, after the folds, its models with the workers as
-        # their own n_jobs (fit_times_ are then those of a user's own fit),
-        # in a worker of the same pool (compiled kernels already loaded).
-        final = Parallel(n_jobs=self.n_jobs)([delayed(fit_fold)(
-            chosen.with_n_jobs(self.n_jobs), X, names, segment_of, kept, None,
-        )])[0][0]
+        cv = _cross_validate(self, X, names, check_fault_labels(y, n), groups)
+        final, resid, held, used = cv.generator, cv.residuals, cv.held, cv.used
+        self.candidate_errors_, self.selected_ = cv.errors, cv.selected
         self.generator_ = final
         self.estimators_ = final.estimators_
         self.outputs_ = final.outputs_
         self.washout_ = final.washout_ if self.washout == "auto" else int(self.washout)
-        _warn_failing_experiments(resid, used, held.rows, groups, labels)
-        self._calibrate(X[held.rows], resid, held, used, n)
-        n_res = resid.shape[1]
-        self.oof_residuals_ = np.full((n, n_res), np.nan)
+        _warn_failing_experiments(resid, used, held.rows, groups, list(final.outputs_))
+        _calibrate(self, X[held.rows], resid, held, used, n)
+        self.oof_residuals_ = np.full((n, resid.shape[1]), np.nan)
         self.oof_residuals_[held.rows] = resid
-        self.calibration_.update(n_folds=len(folds), n_fault_free=int(kept.shape[0]))
+        self.calibration_.update(n_folds=len(held.sizes), n_fault_free=cv.n_fault_free)
         return self
-
-    def _calibrate(self, X_held, resid, held, used, n):
-        """Scales, centres, bands and thresholds from out-of-fold residuals."""
-        self.scales_ = robust_scale(resid[used], self.scale)
-        constant = isinstance(self.band_, ConstantBand)
-        if isinstance(self.statistic_, Instant) and constant:
-            self.centers_ = np.zeros(resid.shape[1])
-        else:
-            self.centers_ = np.median(resid[used], axis=0)
-        local, self.band_models_ = None, None
-        if not constant:
-            local, self.band_models_ = _cross_fit_bands(
-                self.band_, X_held, resid, held, used,
-                list(self.generator_.columns_.values()), self.scales_,
-                self.centers_, self.n_jobs,
-            )
-        _check_lengths(self, self.statistic_, held.segment[used])
-        stats = self._statistic(resid, held.segment, ~used, local)
-        thresholds, info = calibrate_joint(
-            stats[used], held.segment[used], false_alarm_rate=self.false_alarm_rate,
-            method=self.calibration, block_length=self.block_length,
-        )
-        if info["n_scores"] == 0:
-            raise ValueError(
-                f"No complete window of block_length={self.block_length} samples "
-                "in any held-out segment after the washout; pass a smaller "
-                "block_length, fewer folds (cv), or longer records."
-            )
-        if not info["exact"]:
-            _warn_inexact(info, self.false_alarm_rate, self.calibration)
-        thresholds = np.where(np.isfinite(thresholds), thresholds, 0.0)
-        self.calibrated_thresholds_ = thresholds
-        self.statistic_thresholds_ = self.threshold_scale * thresholds
-        self.residual_bands_ = self.statistic_thresholds_ * self.scales_
-        self.offset_ = -1.0
-        rows = held.rows
-        self.oof_statistics_ = np.full((n, resid.shape[1]), np.nan)
-        self.oof_statistics_[rows[used]] = stats[used]
-        self.oof_scores_ = np.full(n, np.nan)
-        self.oof_scores_[rows[used]] = np.max(stats[used] / np.maximum(
-            thresholds, np.finfo(float).tiny), axis=1)
-        info.update(
-            statistic=self.statistic if isinstance(self.statistic, str) else repr(
-                self.statistic_),
-            n_samples=int(used.sum()),
-            per_residual={
-                name: {"threshold": float(t),
-                       "n_windows" if self.calibration == "block_max" else
-                       "n_samples": info["n_scores"]}
-                for name, t in zip(self.outputs_, thresholds, strict=True)
-            },
-        )
-        if isinstance(self.statistic_, EWMA):
-            info["window"] = int(self.statistic_.window)
-        allowance = getattr(self.statistic_, "allowance", None)
-        if isinstance(self.statistic_, CUSUM) and np.ndim(allowance) == 0:
-            info["drift"] = float(allowance)
-        self.calibration_ = info
-
-
-    def _statistic(self, resid, segment, wash, local=None):
-        """Filtered statistic of raw residuals (``wash``: washout mask)."""
-        z = (resid - self.centers_) / self.scales_
-        if local is not None:
-            z = z / local
-        return _alarm_statistic(self, z, segment, wash)
-
-    # ---------------------------------------------------------- prediction
-    def _local_scale(self, X, resid, segment):
-        """Relative local scale of every residual at every sample."""
-        if self.band_models_ is None:
-            return None
-        local = np.ones_like(resid)
-        for j, (o, ins) in enumerate(self.generator_.columns_.values()):
-            band = self.band_models_[j]
-            feat = band.features(X[:, ins], X[:, o] - resid[:, j], segment)
-            local[:, j] = band.relative_scale(feat)
-        return local
 
     def monitor(self, X, groups=None):
         """Everything the detector says about a record, from one simulation.
@@ -656,17 +708,11 @@ class FaultDetector(
         >>> bool(np.array_equal(out.alarms, det.predict(X) == -1))
         True
         """
-        check_is_fitted(self)
-        X = validate_data(self, X, reset=False, dtype=np.float64)
-        groups = check_groups(groups, X.shape[0])
-        segment = segment_ids(groups=groups, n_samples=X.shape[0])
-        names = getattr(self, "feature_names_in_", None)
-        resid = np.asarray(
-            self.generator_.transform(frame(X, names), groups=segment), dtype=float
-        ).reshape(X.shape[0], -1)
-        local = self._local_scale(X, resid, segment)
+        X, segment, resid = self._simulate(X, groups)
+        resid = np.asarray(resid, dtype=float).reshape(X.shape[0], -1)
+        local = _local_scale(self, X, resid, segment)
         wash = position_in_segment(segment) < self.washout_
-        stats = self._statistic(resid, segment, wash, local)
+        stats = _statistic(self, resid, segment, wash, local)
         residual_alarms = stats / np.maximum(
             self.statistic_thresholds_, np.finfo(float).tiny
         ) > 1.0
@@ -690,12 +736,16 @@ class FaultDetector(
             Columns ``residual_<name>`` (``get_feature_names_out``); a
             DataFrame with ``X``'s index after ``set_output(transform="pandas")``.
         """
+        return self._simulate(X, groups)[2]
+
+    def _simulate(self, X, groups):
+        """Validated ``X``, its segment ids and its residuals."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        groups = check_groups(groups, X.shape[0])
-        segment = segment_ids(groups=groups, n_samples=X.shape[0])
+        segment = segment_ids(groups=check_groups(groups, X.shape[0]),
+                              n_samples=X.shape[0])
         names = getattr(self, "feature_names_in_", None)
-        return self.generator_.transform(frame(X, names), groups=segment)
+        return X, segment, self.generator_.transform(frame(X, names), groups=segment)
 
     def _feature_names_out(self, input_features):
         check_is_fitted(self)
@@ -757,47 +807,6 @@ class FaultDetector(
         labels : ndarray of int of shape (n_samples,)
         """
         return self.fit(X, y, groups=groups).predict(X, groups=groups)
-
-    # ------------------------------------------- deprecated, one release
-    @deprecated("evaluate() is deprecated: use monitor(X, groups).statistics.")
-    def evaluate(self, X, groups=None):
-        """Deprecated: ``monitor(X, groups).statistics``."""
-        return self.monitor(X, groups).statistics
-
-    @deprecated("bands() is deprecated: use monitor(X, groups).bands.")
-    def bands(self, X, groups=None):
-        """Deprecated: ``monitor(X, groups).bands``."""
-        return self.monitor(X, groups).bands
-
-    @deprecated(
-        "predict_residual_alarms() is deprecated: use "
-        "monitor(X, groups).residual_alarms."
-    )
-    def predict_residual_alarms(self, X, groups=None):
-        """Deprecated: ``monitor(X, groups).residual_alarms`` (a DataFrame
-        with ``X``'s index for a DataFrame ``X``)."""
-        alarms = self.monitor(X, groups).residual_alarms
-        if not hasattr(X, "iloc"):
-            return alarms
-        import pandas as pd
-
-        return pd.DataFrame(
-            alarms, index=X.index, columns=self.get_feature_names_out()
-        )
-
-    @property
-    @deprecated("thresholds_ is deprecated: the band is residual_bands_.")
-    def thresholds_(self):
-        """Deprecated: ``residual_bands_``."""
-        return self.residual_bands_
-
-    @property
-    @deprecated("scale_models_ is deprecated: use band_models_[j].estimator_.")
-    def scale_models_(self):
-        """Deprecated: the estimators of ``band_models_``."""
-        if self.band_models_ is None:
-            return None
-        return [b.estimator_ for b in self.band_models_]
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
