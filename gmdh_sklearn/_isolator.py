@@ -18,6 +18,7 @@ from ._base import store_params
 from ._docs import fill_doc
 from ._segments import bounds_to_ids, check_groups, position_in_segment, segment_bounds
 from ._thresholds import robust_scale
+from ._validation import check_items
 
 __all__ = ["FaultIsolator"]
 
@@ -157,6 +158,130 @@ def _py(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
+def _resolve_ok_label(ok_label, y):
+    """The fault-free label, of the type of the labels ``y``.
+
+    An ``ok_label`` of another type would turn every class into a string
+    (numpy's common type of ints and a string), so it is rejected.
+    """
+    text = y.dtype.kind in "US" or (
+        y.dtype.kind == "O" and y.shape[0] > 0 and isinstance(y[0], str)
+    )
+    if ok_label == "auto":
+        return "OK" if text else 0
+    if isinstance(ok_label, str) != text:
+        kind = "a string" if isinstance(ok_label, str) else "a number"
+        raise ValueError(
+            f"ok_label={ok_label!r} is {kind}, but the labels y are "
+            f"{'strings' if text else 'numbers'} (e.g. {_py(y[0])!r}); pass "
+            "the fault-free label as it appears in y, or ok_label='auto' "
+            + ("('OK')." if text else "(0).")
+        )
+    return ok_label
+
+
+def _detector_outputs(self, X, groups, n):
+    """Residuals (n, q) and alarms (n,) of isolator ``self``'s detector and
+    further residual generators (no alarm gating without a detector)."""
+    parts = [
+        np.asarray(g.transform(X, groups=groups), dtype=float).reshape(n, -1)
+        for g in self.residual_generators_
+    ]
+    if self.detector_ is None:
+        alarm = np.ones(n, dtype=bool)
+    else:
+        if hasattr(self.detector_, "monitor"):
+            # a FaultDetector: one simulation of its models gives both
+            # (transform and predict would each simulate them)
+            mon = self.detector_.monitor(X, groups=groups)
+            resid, alarm = mon.residuals, np.asarray(mon.alarms, dtype=bool)
+        else:
+            resid = self.detector_.transform(X, groups=groups)
+            alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
+        parts.insert(0, np.asarray(resid, dtype=float).reshape(n, -1))
+    return (np.hstack(parts) if parts else np.zeros((n, 0))), alarm
+
+
+def _out_of_fold(self, classifier, F, y, groups):
+    """Out-of-fold probabilities of isolator ``self``'s classifier, aligned
+    with its ``classes_`` (or ``None`` with fewer than 2 folds)."""
+    _, counts = np.unique(y, return_counts=True)
+    # A class seen in fewer records than folds is held out with its
+    # records like any other: its rows are then predicted by a model
+    # that never saw it, which is what its confusion should measure.
+    if groups is not None:
+        n_splits = min(self.cv, np.unique(groups).shape[0])
+        splitter = StratifiedGroupKFold(n_splits) if n_splits >= 2 else None
+    else:
+        n_splits = min(self.cv, int(counts.max()))
+        splitter = StratifiedKFold(n_splits) if n_splits >= 2 else None
+    if splitter is None:
+        return None
+    proba = np.zeros((F.shape[0], self.classes_.shape[0]))
+    with warnings.catch_warnings():
+        # "The least populated class has only k members": see above
+        warnings.simplefilter("ignore", UserWarning)
+        splits = list(splitter.split(F, y, groups))
+    for train, test in splits:
+        model = clone(classifier).fit(F[train], y[train])
+        cols = np.searchsorted(self.classes_, model.classes_)
+        proba[np.ix_(test, cols)] = model.predict_proba(F[test])
+    return proba
+
+
+def _membership(self):
+    """``(n_classes, n_diagnoses)`` 0/1 matrix of isolator ``self``: class in
+    diagnosis."""
+    member = np.zeros((self.classes_.shape[0], len(self.diagnoses_)))
+    for d, diag in enumerate(self.diagnoses_):
+        member[np.searchsorted(self.classes_, np.asarray(diag)), d] = 1.0
+    return member
+
+
+def _declare(self, X, groups):
+    """Smoothed probabilities, declared diagnosis, residuals and alarms of
+    isolator ``self`` on ``X``."""
+    check_is_fitted(self)
+    X_in = X
+    Xv = validate_data(self, X, reset=False, dtype=np.float64)
+    n = Xv.shape[0]
+    k = self.classes_.shape[0]
+    groups = check_groups(groups, n)
+    segment = bounds_to_ids(segment_bounds(groups, n))
+    if n == 0:
+        q = self.residual_scale_.shape[0]
+        return (
+            np.zeros((0, k)),
+            np.zeros(0, dtype=np.intp),
+            np.zeros((0, q)),
+            np.zeros(0, dtype=bool),
+        )
+    resid, alarm = _detector_outputs(self, X_in, groups, n)
+    proba = np.zeros((n, k))
+    ok_col = int(np.searchsorted(self.classes_, self.ok_label_))
+    has_ok = ok_col < k and self.classes_[ok_col] == self.ok_label_
+    if alarm.any():
+        F = self._features(Xv, resid, segment)[0][alarm]
+        cols = np.searchsorted(self.classes_, self.classifier_.classes_)
+        raw = np.zeros((F.shape[0], k))
+        raw[:, cols] = self.classifier_.predict_proba(F)
+        # alarm episodes: runs of alarm inside a segment
+        full = np.zeros((n, k))
+        full[alarm] = raw
+        episode = segment * 2 + alarm
+        episode = np.cumsum(np.r_[True, episode[1:] != episode[:-1]])
+        lo = _window_starts(episode, self.smoothing)
+        proba[alarm] = _rolling_mean(full, lo)[alarm]
+    if has_ok:
+        proba[~alarm, ok_col] = 1.0
+    member = _membership(self)
+    declared = np.argmax(proba @ member, axis=1)
+    if has_ok:
+        ok_diag = int(np.argmax(member[ok_col]))
+        declared[~alarm] = ok_diag
+    return proba, declared, resid, alarm
+
+
 @fill_doc
 class FaultIsolator(ClassifierMixin, BaseEstimator):
     """Fault isolation: which fault, from windows of residuals and inputs.
@@ -166,17 +291,11 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     diagnosis is "OK" while the detector does not alarm, and a group of
     faults (an *elementary diagnosis*) while it does.
 
-    Features (per sample, causal, windows cut at every record start; see
-    :func:`window_features`): the residuals ``r_j = transform(X)`` of the
-    detector divided by their robust scale on the fault-free training rows,
-    and the columns of ``X``; for every window ``w`` in ``windows`` the mean
-    and standard deviation of each residual and signal and the change of
-    each residual's mean over the window (rate); over the longest window
-    the angle of each pair of mean residuals (``arctan2``: the signature's
-    direction, i.e. signs and ratio), the length of the mean residual vector
-    and the correlation of each residual with each signal (how the fault
-    effect depends on the operating point, e.g. on ``CV`` or ``X``); and
-    the current values.
+    Features (per sample, causal, windows cut at every record start): the
+    detector's residuals divided by their robust fault-free scale and the
+    columns of ``X``, with their window statistics (:func:`window_features`:
+    means, standard deviations, rates, the direction and length of the mean
+    residual vector, each residual's correlation with each signal).
 
     Fitting:
 
@@ -203,13 +322,8 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
     contains ``ok_label`` is declared (``ok_label`` alone if no diagnosis
     holds it). ``predict`` returns the most probable class *inside* the
     declared diagnosis, so the predicted label always belongs to it.
-    :meth:`diagnose` returns the declared diagnoses, the probabilities, the
-    residuals and the alarms together, from one call of the detector.
-
-    A fault never seen in ``fit`` is not an error: the isolator declares the
-    known diagnosis whose features it resembles most, or "OK" while the
-    detector does not alarm; ``predict_proba`` still sums to 1 over
-    ``classes_``.
+    :meth:`diagnose` returns all of it from one call of the detector. A
+    fault never seen in ``fit`` gets the known diagnosis it resembles most.
 
     Parameters
     ----------
@@ -248,7 +362,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         Keep every ``train_stride``-th training row (neighbouring rows carry
         nearly the same window features; a stride makes training cheaper).
     ok_label : "auto", int or str, default="auto"
-        Label of fault-free rows: ``"OK"`` for string labels, 0 otherwise.
+        Label of fault-free rows, of the type of ``y`` (classes keep their
+        type; another type is rejected): ``"auto"`` is ``"OK"`` for string
+        labels, 0 otherwise.
     random_state : int, RandomState or None, default=None
         Seed of the default classifier.
 
@@ -347,26 +463,6 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             )
         return tuple(int(v) for v in w)
 
-    def _detector_outputs(self, X, groups, n):
-        """Residuals (n, q) and alarms (n,) of the detector (none without)."""
-        parts = [
-            np.asarray(g.transform(X, groups=groups), dtype=float).reshape(n, -1)
-            for g in self.residual_generators_
-        ]
-        if self.detector_ is None:
-            alarm = np.ones(n, dtype=bool)
-        else:
-            if hasattr(self.detector_, "monitor"):
-                # a FaultDetector: one simulation of its models gives both
-                # (transform and predict would each simulate them)
-                mon = self.detector_.monitor(X, groups=groups)
-                resid, alarm = mon.residuals, np.asarray(mon.alarms, dtype=bool)
-            else:
-                resid = self.detector_.transform(X, groups=groups)
-                alarm = np.asarray(self.detector_.predict(X, groups=groups)) == -1
-            parts.insert(0, np.asarray(resid, dtype=float).reshape(n, -1))
-        return (np.hstack(parts) if parts else np.zeros((n, 0))), alarm
-
     def _features(self, Xv, resid, segment):
         """Window features of the scaled residuals and signals, and their names."""
         scaled = resid / self.residual_scale_
@@ -398,10 +494,9 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         n = Xv.shape[0]
         groups = check_groups(groups, n)
         segment = bounds_to_ids(segment_bounds(groups, n))
-        if self.ok_label == "auto":
-            self.ok_label_ = "OK" if y.dtype.kind in "OUS" else 0
-        else:
-            self.ok_label_ = self.ok_label
+        self.ok_label_ = _resolve_ok_label(self.ok_label, y)
+        check_items(self.residual_generators, [HasMethods(["transform"])],
+                    "residual_generators")
         labels = np.unique(y)
         if labels.shape[0] < 2:
             raise ValueError(
@@ -414,7 +509,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         self.residual_generators_ = [
             self._resolve(g, X_in, ok, groups) for g in self.residual_generators
         ]
-        resid, alarm = self._detector_outputs(X_in, groups, n)
+        resid, alarm = _detector_outputs(self, X_in, groups, n)
         calm = ok & ~alarm if self.detector_ is not None else ok
         ref = resid[calm] if calm.any() else resid
         self.residual_scale_ = (
@@ -439,7 +534,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         F = features[rows]
         g_train = None if groups is None else groups[rows]
         classifier = self._make_classifier()
-        proba = self._out_of_fold(classifier, F, y_train, g_train)
+        proba = _out_of_fold(self, classifier, F, y_train, g_train)
         if proba is None:
             self.confusion_ = None
             self.diagnoses_ = [(c,) for c in self.classes_.tolist()]
@@ -484,81 +579,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             )
         return clone(detector).fit(X, (~ok).astype(int), groups=groups)
 
-    def _out_of_fold(self, classifier, F, y, groups):
-        """Out-of-fold probabilities aligned with ``classes_`` (or ``None``)."""
-        _, counts = np.unique(y, return_counts=True)
-        # A class seen in fewer records than folds is held out with its
-        # records like any other: its rows are then predicted by a model
-        # that never saw it, which is what its confusion should measure.
-        if groups is not None:
-            n_splits = min(self.cv, np.unique(groups).shape[0])
-            splitter = StratifiedGroupKFold(n_splits) if n_splits >= 2 else None
-        else:
-            n_splits = min(self.cv, int(counts.max()))
-            splitter = StratifiedKFold(n_splits) if n_splits >= 2 else None
-        if splitter is None:
-            return None
-        proba = np.zeros((F.shape[0], self.classes_.shape[0]))
-        with warnings.catch_warnings():
-            # "The least populated class has only k members": see above
-            warnings.simplefilter("ignore", UserWarning)
-            splits = list(splitter.split(F, y, groups))
-        for train, test in splits:
-            model = clone(classifier).fit(F[train], y[train])
-            cols = np.searchsorted(self.classes_, model.classes_)
-            proba[np.ix_(test, cols)] = model.predict_proba(F[test])
-        return proba
-
     # ---------------------------------------------------------- prediction
-    def _membership(self):
-        """``(n_classes, n_diagnoses)`` 0/1 matrix: class in diagnosis."""
-        member = np.zeros((self.classes_.shape[0], len(self.diagnoses_)))
-        for d, diag in enumerate(self.diagnoses_):
-            member[np.searchsorted(self.classes_, np.asarray(diag)), d] = 1.0
-        return member
-
-    def _declare(self, X, groups):
-        """Smoothed probabilities, declared diagnosis, residuals and alarms."""
-        check_is_fitted(self)
-        X_in = X
-        Xv = validate_data(self, X, reset=False, dtype=np.float64)
-        n = Xv.shape[0]
-        k = self.classes_.shape[0]
-        groups = check_groups(groups, n)
-        segment = bounds_to_ids(segment_bounds(groups, n))
-        if n == 0:
-            q = self.residual_scale_.shape[0]
-            return (
-                np.zeros((0, k)),
-                np.zeros(0, dtype=np.intp),
-                np.zeros((0, q)),
-                np.zeros(0, dtype=bool),
-            )
-        resid, alarm = self._detector_outputs(X_in, groups, n)
-        proba = np.zeros((n, k))
-        ok_col = int(np.searchsorted(self.classes_, self.ok_label_))
-        has_ok = ok_col < k and self.classes_[ok_col] == self.ok_label_
-        if alarm.any():
-            F = self._features(Xv, resid, segment)[0][alarm]
-            cols = np.searchsorted(self.classes_, self.classifier_.classes_)
-            raw = np.zeros((F.shape[0], k))
-            raw[:, cols] = self.classifier_.predict_proba(F)
-            # alarm episodes: runs of alarm inside a segment
-            full = np.zeros((n, k))
-            full[alarm] = raw
-            episode = segment * 2 + alarm
-            episode = np.cumsum(np.r_[True, episode[1:] != episode[:-1]])
-            lo = _window_starts(episode, self.smoothing)
-            proba[alarm] = _rolling_mean(full, lo)[alarm]
-        if has_ok:
-            proba[~alarm, ok_col] = 1.0
-        member = self._membership()
-        declared = np.argmax(proba @ member, axis=1)
-        if has_ok:
-            ok_diag = int(np.argmax(member[ok_col]))
-            declared[~alarm] = ok_diag
-        return proba, declared, resid, alarm
-
     def _diagnosis_names(self, declared):
         names = np.asarray(
             ["|".join(str(c) for c in diag) for diag in self.diagnoses_], dtype=object
@@ -590,7 +611,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             ``residual_generators_``, unscaled), ``alarm`` (bool ndarray: the
             detector's ``predict(X) == -1``; all True without a detector).
         """
-        proba, declared, resid, alarm = self._declare(X, groups)
+        proba, declared, resid, alarm = _declare(self, X, groups)
         return Bunch(
             diagnosis=self._diagnosis_names(declared),
             proba=proba,
@@ -610,7 +631,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         proba : ndarray of shape (n_samples, n_classes)
             Columns in the order of ``classes_``; rows sum to 1.
         """
-        return self._declare(X, groups)[0]
+        return _declare(self, X, groups)[0]
 
     def predict(self, X, groups=None):
         """Most probable class inside the declared diagnosis, per sample.
@@ -622,8 +643,8 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
         labels : ndarray of shape (n_samples,)
             ``ok_label_`` while the detector does not alarm.
         """
-        proba, declared = self._declare(X, groups)[:2]
-        inside = np.where(self._membership().T[declared] > 0, proba, -1.0)
+        proba, declared = _declare(self, X, groups)[:2]
+        inside = np.where(_membership(self).T[declared] > 0, proba, -1.0)
         return self.classes_[np.argmax(inside, axis=1)]
 
     def predict_diagnosis(self, X, groups=None):
@@ -637,7 +658,7 @@ class FaultIsolator(ClassifierMixin, BaseEstimator):
             E.g. ``"f1|f15"``; the diagnosis holding ``ok_label`` while the
             detector does not alarm.
         """
-        return self._diagnosis_names(self._declare(X, groups)[1])
+        return self._diagnosis_names(_declare(self, X, groups)[1])
 
     def score(self, X, y, groups=None, sample_weight=None):
         """Accuracy of ``predict(X, groups)`` against ``y``.

@@ -191,3 +191,35 @@ def check_fault_labels(y, n):
             "fault-free rows (y == 0) to fit and calibrate."
         )
     return fault_free
+
+
+def check_items(values, constraints, name):
+    """Every item of a list parameter satisfies one of ``constraints``.
+
+    scikit-learn's parameter validation checks that a parameter is a list;
+    this checks its items with the same constraint objects (``HasMethods``,
+    types, ``Interval``) and the same wording.
+
+    Parameters
+    ----------
+    values : list or tuple
+    constraints : list
+        Constraints as in ``_parameter_constraints``.
+    name : str
+        The parameter's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        Naming the first item that fits none of them, and what it must be.
+    """
+    from sklearn.utils._param_validation import make_constraint
+
+    made = [make_constraint(c) for c in constraints]
+    for i, value in enumerate(values):
+        if not any(c.is_satisfied_by(value) for c in made):
+            kinds = " or ".join(str(c) for c in made)
+            raise ValueError(
+                f"{name}[{i}] must be {kinds}; got {value!r}. Pass a list of "
+                "such objects."
+            )

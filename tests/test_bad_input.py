@@ -275,3 +275,127 @@ def test_case15_long_simulation_estimate(monkeypatch, capsys):
         scenarios.fault_free_record(3600)  # an hour or less: no estimate
     with pytest.raises(ValueError, match="simulate the record in pieces"):
         scenarios.fault_free_record(10**9)
+
+
+# -- issue 23: the detector and the isolator --------------------------------
+class _NaNAbove:
+    """A regressor that returns NaN where its first input exceeds ``limit``
+    (a model that diverges on data unlike its training data)."""
+
+    def __init__(self, limit=1e9):
+        self.limit = limit
+
+    def get_params(self, deep=True):
+        return {"limit": self.limit}
+
+    def set_params(self, **params):
+        self.limit = params.get("limit", self.limit)
+        return self
+
+    def fit(self, X, y):
+        from sklearn.linear_model import LinearRegression
+
+        self.model_ = LinearRegression().fit(X, y)
+        return self
+
+    def predict(self, X):
+        X = np.asarray(X, dtype=float)
+        pred = self.model_.predict(X)
+        return np.where(X[:, 0] > self.limit, np.nan, pred)
+
+
+def _record(n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 2))
+    return np.column_stack([u, u @ [1.0, -0.5] + 0.1 * rng.normal(size=n)])
+
+
+def test_min_alarm_duration_longer_than_every_fold_raises():
+    from sklearn.linear_model import LinearRegression
+
+    from gmdh_sklearn import FaultDetector
+
+    H = _record()  # 5 folds of 120 rows
+    with pytest.raises(ValueError, match="min_alarm_duration=200 is longer than"):
+        FaultDetector(LinearRegression(), min_alarm_duration=200).fit(H)
+    # longer than some held-out segments only: a warning that names it
+    groups = np.repeat(np.arange(6), [40, 112, 112, 112, 112, 112])
+    for param in ({"min_alarm_duration": 60}, {"alarm_hold": 60},
+                  {"statistic": "ewma", "window": 60}):
+        name = next(iter(param)) if "window" not in param else "window"
+        with pytest.warns(UserWarning, match=f"{name}=60 is longer than the shortest"):
+            FaultDetector(LinearRegression(), cv=6, false_alarm_rate=0.05,
+                          **param).fit(H, groups=groups)
+
+
+def test_non_finite_out_of_fold_residual_raises_naming_it():
+    from gmdh_sklearn import FaultDetector
+
+    H = _record()
+    H[400:410, 0] = 5.0  # rows the model cannot simulate
+    named = r"residual 'x2' is not finite .*cv fold 3, rows 400..409"
+    with pytest.raises(ValueError, match=named):
+        FaultDetector(_NaNAbove(limit=4.0)).fit(H)
+    groups = np.repeat(np.arange(6), 100)
+    with pytest.raises(ValueError, match=r"experiment\(s\) \[4\]"):
+        FaultDetector(_NaNAbove(limit=4.0), cv=6).fit(H, groups=groups)
+
+
+@pytest.mark.parametrize("statistic", ["instant", "ewma", "cusum"])
+@pytest.mark.parametrize("min_alarm_duration", [1, 5])
+def test_nan_model_output_while_monitoring_is_an_alarm(statistic, min_alarm_duration):
+    from gmdh_sklearn import FaultDetector
+
+    det = FaultDetector(_NaNAbove(limit=4.0), statistic=statistic,
+                        min_alarm_duration=min_alarm_duration).fit(_record())
+    X = _record(seed=1)
+    X[300:, 0] = 10.0  # the model returns NaN from row 300 on
+    X[300:, 2] = X[300:, 1] * -0.5 + 10.0
+    X[150, 0] = 10.0  # and at one isolated row
+    out = det.monitor(X)
+    bad = np.zeros(600, dtype=bool)
+    bad[300:] = bad[150] = True
+    assert np.isnan(out.residuals[bad]).all()
+    assert np.isposinf(out.statistics[bad]).all()
+    assert out.alarms[bad].all()
+    assert (det.predict(X)[bad] == -1).all()  # never "normal"
+    assert np.isneginf(det.score_samples(X)[bad]).all()
+    assert np.isfinite(det.score_samples(X)[~bad]).all()
+
+
+def test_isolator_keeps_the_labels_type():
+    from gmdh_sklearn import FaultIsolator
+
+    rng = np.random.default_rng(0)
+    y = np.repeat([0, 1, 18], 200)
+    X = rng.normal(size=(600, 2)) + np.c_[y == 1, y == 18] * 3.0
+    g = np.repeat(np.arange(6), 100)
+    with pytest.raises(ValueError, match="ok_label='OK' is a string, but the labels"):
+        FaultIsolator(ok_label="OK").fit(X, y, groups=g)
+    with pytest.raises(ValueError, match="ok_label=0 is a number, but the labels"):
+        FaultIsolator(ok_label=0).fit(X, y.astype(str), groups=g)
+    iso = FaultIsolator(windows=(5,), smoothing=1, ok_label=0, random_state=0)
+    iso.fit(X, y, groups=g)
+    assert iso.classes_.dtype.kind == "i" and iso.classes_.tolist() == [0, 1, 18]
+    assert iso.score(X, y, groups=g) > 0.9
+
+
+def test_list_and_mapping_parameters_validated_by_kind():
+    import pandas as pd
+    from sklearn.linear_model import LinearRegression
+
+    from gmdh_sklearn import FaultDetector, FaultIsolator, ResidualGenerator
+
+    X = pd.DataFrame(_record(), columns=["u1", "u2", "F"])
+    with pytest.raises(ValueError, match=r"outputs\['F'\] is None: give the input"):
+        ResidualGenerator(LinearRegression(), {"F": None}).fit(X)
+    with pytest.raises(ValueError, match=r"outputs\['F'\] is 3.5"):
+        FaultDetector(LinearRegression(), {"F": 3.5}).fit(X)
+    with pytest.raises(ValueError, match="'outputs' parameter"):  # a set
+        ResidualGenerator(LinearRegression(), {"F"}).fit(X)
+    det = FaultDetector(LinearRegression(), ["F"]).fit(X)
+    y = np.r_[np.zeros(300, dtype=int), np.ones(300, dtype=int)]
+    for bad in ([None], [det, "F"]):
+        with pytest.raises(ValueError, match=r"residual_generators\[\d\] must be an "
+                           "object implementing 'transform'"):
+            FaultIsolator(det, residual_generators=bad).fit(X, y)

@@ -18,7 +18,7 @@ from sklearn.utils.validation import validate_data
 
 from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector
 from gmdh_sklearn._segments import segment_ids
-from gmdh_sklearn.evaluation import CUSUM, EWMA, Instant
+from gmdh_sklearn.evaluation import CUSUM, EWMA, AdaptiveBand, Instant
 from gmdh_sklearn.metrics import detection_indices, make_detection_scorer
 
 
@@ -848,3 +848,28 @@ def test_local_scale_target_finite_after_a_huge_spike():
         log_local_scale(quiet, np.zeros(500, dtype=int)),
         0.5 * np.log(uniform_filter1d(quiet**2, size, mode="nearest")), rtol=1e-12,
     )
+
+
+@pytest.mark.parametrize(("short", "part"), [
+    ({"statistic": "cusum", "drift": 0.25}, {"statistic": CUSUM(allowance=0.25)}),
+    ({"statistic": "ewma", "window": 12}, {"statistic": EWMA(window=12)}),
+    ({"band": "adaptive"}, {"band": AdaptiveBand()}),
+])
+def test_parts_as_objects_equal_their_string_shorthands(train, short, part):
+    X = plant(1500, seed=31)
+    X.loc[700:, "y2"] += 0.2
+    a = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3, **short).fit(train.iloc[:3000])
+    b = FaultDetector(FirstOrderOE(), OUTPUTS, cv=3, **part).fit(train.iloc[:3000])
+    assert_array_equal(a.statistic_thresholds_, b.statistic_thresholds_)
+    assert_array_equal(a.decision_function(X), b.decision_function(X))
+    assert type(a.statistic_) is type(b.statistic_)
+    # grid-searchable: the part's own parameters through set_params
+    if "statistic" in part:
+        key = next(iter(part["statistic"].get_params()))
+        b.set_params(**{f"statistic__{key}": 1.0 if key == "allowance" else 3})
+
+
+def test_shorthand_parameter_with_a_statistic_object_is_rejected():
+    X = plant(600, seed=32)
+    with pytest.raises(ValueError, match="window=10 applies to the string forms"):
+        FaultDetector(FirstOrderOE(), OUTPUTS, statistic=CUSUM(), window=10).fit(X)
