@@ -49,7 +49,7 @@ def _cli_exit(capsys, monkeypatch, argv):
 
 
 # -- groups ------------------------------------------------------------------
-def test_case02_nan_groups_rejected(data):
+def test_nan_groups_rejected_by_dynamic_fit_and_predict(data):
     X, y = data
     groups = np.r_[np.zeros(150), np.full(150, np.nan)]
     with pytest.raises(ValueError, match="missing or infinite label at row 150"):
@@ -80,7 +80,7 @@ def test_case02_nan_groups_rejected(data):
 
 
 # -- CLI ---------------------------------------------------------------------
-def test_case03_cli_out_existing_file_or_unwritable(tmp_path, capsys, monkeypatch):
+def test_cli_out_rejects_existing_file_or_unwritable(tmp_path, capsys, monkeypatch):
     existing = tmp_path / "report.txt"
     existing.write_text("keep me")
     code, err = _cli_exit(capsys, monkeypatch, ["--out", str(existing)])
@@ -94,7 +94,7 @@ def test_case03_cli_out_existing_file_or_unwritable(tmp_path, capsys, monkeypatc
     assert new.is_dir() and args.out == str(new)
 
 
-def test_case07_all_comma_scenarios(capsys, monkeypatch, tmp_path):
+def test_cli_scenarios_of_only_commas_rejected(capsys, monkeypatch, tmp_path):
     for spec in (",", " , ,", ",,,"):
         code, err = _cli_exit(
             capsys, monkeypatch, ["--scenarios", spec, "--out", str(tmp_path)]
@@ -102,7 +102,7 @@ def test_case07_all_comma_scenarios(capsys, monkeypatch, tmp_path):
         assert code == 2 and "names no scenario" in err
 
 
-def test_case08_negative_seed(capsys, monkeypatch, tmp_path):
+def test_cli_rejects_bad_seed_and_n_jobs(capsys, monkeypatch, tmp_path):
     for seed in ("-1", str(2**32), "1.5"):
         code, err = _cli_exit(
             capsys, monkeypatch, ["--seed", seed, "--out", str(tmp_path)]
@@ -116,7 +116,7 @@ def test_case08_negative_seed(capsys, monkeypatch, tmp_path):
     assert _cli.parse_args(["--seed", str(2**32 - 1), "--out", str(tmp_path)])
 
 
-def test_case14_empty_scenarios_and_out(capsys, monkeypatch, tmp_path):
+def test_cli_rejects_empty_scenarios_and_out(capsys, monkeypatch, tmp_path):
     code, err = _cli_exit(
         capsys, monkeypatch, ["--scenarios", "", "--out", str(tmp_path)]
     )
@@ -128,7 +128,7 @@ def test_case14_empty_scenarios_and_out(capsys, monkeypatch, tmp_path):
 
 # -- numerical range ---------------------------------------------------------
 @pytest.mark.parametrize("factor", [1e300, 1e160, 1e-300])
-def test_case04_huge_inputs_scale(data, factor):
+def test_static_fit_invariant_to_huge_or_tiny_input_scale(data, factor):
     X, y = data
     ref = _static().fit(X, y)
     with warnings.catch_warnings():
@@ -142,7 +142,7 @@ def test_case04_huge_inputs_scale(data, factor):
     assert dyn_score == pytest.approx(_dynamic().fit(X, y).score(X, y), abs=1e-6)
 
 
-def test_case04_spread_beyond_float64_rejected(data):
+def test_input_spread_beyond_float64_rejected(data):
     X, y = data
     X = X.copy()
     X[:, 0] = np.where(X[:, 0] > 0, 1.7e308, -1.7e308)
@@ -151,7 +151,7 @@ def test_case04_spread_beyond_float64_rejected(data):
 
 
 @pytest.mark.parametrize("factor", [1e300, 1e-300])
-def test_case05_huge_target_scales(data, factor):
+def test_static_fit_invariant_to_huge_or_tiny_target_scale(data, factor):
     X, y = data
     ref = _static().fit(X, y)
     with warnings.catch_warnings():
@@ -170,7 +170,7 @@ def test_case05_huge_target_scales(data, factor):
     assert np.isfinite(dyn_score)
 
 
-def test_case05_constancy_is_relative(data):
+def test_target_constancy_is_relative_to_its_magnitude(data):
     X, y = data
     # a tiny but varying target fits; a huge offset with noise in the last
     # digits is constant
@@ -182,7 +182,7 @@ def test_case05_constancy_is_relative(data):
 
 
 # -- cost guard --------------------------------------------------------------
-def test_case06_candidate_count_capped(data):
+def test_candidate_count_capped_with_warning(data):
     X, y = data
     with pytest.warns(UserWarning, match=r"layer 5 would hold 14,903,067 candidate"):
         model = GMDHRegressor(
@@ -195,7 +195,7 @@ def test_case06_candidate_count_capped(data):
     assert model.score(X, y) > 0.99
 
 
-def test_case06_first_layer_over_limit_raises(monkeypatch):
+def test_first_layer_over_candidate_limit_raises(monkeypatch):
     monkeypatch.setattr(synthesis, "MAX_CANDIDATES", 100)
     X = np.random.RandomState(0).uniform(-1, 1, (60, 20))
     y = X[:, 0] - X[:, 1]
@@ -206,7 +206,7 @@ def test_case06_first_layer_over_limit_raises(monkeypatch):
 
 
 # -- times -------------------------------------------------------------------
-def test_case09_nan_times():
+def test_detection_indices_reject_nonfinite_times():
     fs = np.r_[np.zeros(50), np.ones(50)]
     dd = np.zeros(100, dtype=bool)
     for kwargs in ({"t_on": np.nan}, {"t_hor": np.nan}, {"t_on": -np.inf},
@@ -222,7 +222,7 @@ def test_case09_nan_times():
 
 # -- targets -----------------------------------------------------------------
 @pytest.mark.parametrize("make", [_static, _dynamic])
-def test_case10_bool_target(data, make):
+def test_bool_target_fits_as_float(data, make):
     X, y = data
     target = y > 0
     model = make().fit(X, target)
@@ -235,7 +235,7 @@ def test_case10_bool_target(data, make):
 
 
 @pytest.mark.parametrize("make", [_static, _dynamic])
-def test_case11_text_target(data, make):
+def test_text_or_complex_target_rejected(data, make):
     X, y = data
     with pytest.raises(ValueError, match=r"y must hold numbers.*such as 'a'"):
         make().fit(X, np.where(y > 0, "a", "b"))
@@ -250,7 +250,7 @@ def test_case11_text_target(data, make):
 
 
 @pytest.mark.parametrize("make", [_static, _dynamic])
-def test_case12_sparse_target(data, make):
+def test_sparse_target_equals_dense(data, make):
     X, y = data
     dense = make().fit(X, y[:, None]).predict(X)
     pred = make().fit(X, csr_matrix(y[:, None])).predict(X)
@@ -260,7 +260,7 @@ def test_case12_sparse_target(data, make):
 
 
 # -- simulator ---------------------------------------------------------------
-def test_case15_long_simulation_estimate(monkeypatch, capsys):
+def test_long_simulation_warns_once_with_estimate(monkeypatch, capsys):
     monkeypatch.setattr(scenarios, "_LONG_WALL_S", 0.0)  # any run is "long"
     with pytest.warns(scenarios.LongSimulationWarning) as rec:
         scenarios.fault_free_record(4000, verbose=True)

@@ -547,7 +547,7 @@ def test_metadata_routing_carries_groups_to_fit():
 
 
 # ---------------------------------------------------------------------------
-# issue 8: bad input in the detector
+# bad input in the detector
 # ---------------------------------------------------------------------------
 def _h_record():
     from gmdh_sklearn.damadics import fault_free_record
@@ -555,7 +555,7 @@ def _h_record():
     return fault_free_record(1500, random_state=0)[["CV", "P1", "P2", "T1", "X", "F"]]
 
 
-def test_issue8_case01_default_outputs_string_columns():
+def test_default_outputs_model_the_last_column_from_the_rest():
     H = _h_record()
     det = FaultDetector(LinearRegression()).fit(H)  # documented: last column
     assert det.outputs_ == {"F": ["CV", "P1", "P2", "T1", "X"]}
@@ -563,7 +563,7 @@ def test_issue8_case01_default_outputs_string_columns():
     assert det.predict(H).shape == (1500,)
 
 
-def test_issue8_case02_nan_groups_rejected():
+def test_detector_rejects_nan_or_unhashable_groups():
     H = _h_record()
     det = FaultDetector(LinearRegression()).fit(H)
     bad = np.r_[np.zeros(750), np.full(750, np.nan)]
@@ -579,7 +579,7 @@ def test_issue8_case02_nan_groups_rejected():
         det.predict(H, groups=lists)
 
 
-def test_issue8_case13_cv_indices_outside_the_data():
+def test_cv_indices_outside_the_data_rejected():
     H = _h_record()
     cv = [(np.arange(100), np.arange(5000, 5100))]
     with pytest.raises(ValueError, match="cv fold 0 has test indices outside"):
