@@ -11,8 +11,8 @@ works without it (``pip install "gmdh-sklearn[plot]"`` adds it).
   and the fault window (as Fig. 9 of [1]_).
 
 The DAMADICS detection-table heat-map lives with the benchmark it belongs to,
-:class:`gmdh_sklearn.damadics.DetectionTableDisplay`; the name is still
-importable from here.
+:class:`gmdh_sklearn.damadics.DetectionTableDisplay` (importing it from here
+is deprecated).
 
 References
 ----------
@@ -21,20 +21,15 @@ References
    Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
 """
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
 __all__ = ["ModelOutputDisplay", "ResidualDisplay"]
 
 
-def _pyplot():
-    try:
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "Plotting needs matplotlib: pip install 'gmdh-sklearn[plot]'."
-        ) from exc
-    return plt
+from ._pyplot import pyplot as _pyplot
 
 
 def _as_1d(name, values, n=None):
@@ -320,10 +315,16 @@ class ResidualDisplay:
 
 
 def __getattr__(name):
-    # Forwarded lazily: importing the generic displays must not import the
-    # DAMADICS subpackage (data flows damadics -> core, never back).
+    # The old home of the DAMADICS display, kept for one release; importing
+    # the generic displays never imports the DAMADICS subpackage.
     if name == "DetectionTableDisplay":
-        from .damadics._display import DetectionTableDisplay
+        warnings.warn(
+            "gmdh_sklearn.plotting.DetectionTableDisplay is deprecated and will "
+            "be removed in the next release; import it from gmdh_sklearn.damadics.",
+            FutureWarning,
+            stacklevel=2,
+        )
+        from importlib import import_module
 
-        return DetectionTableDisplay
+        return import_module("gmdh_sklearn.damadics").DetectionTableDisplay
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -61,10 +61,39 @@ DetectionTableDisplay(table, *, reference=None, modes=("S", "M", "B", "I"))
     Heat-map of a Table-2-style detection table (needs matplotlib).
 PLANT_NOISE
     Sensor-noise sigmas measured on the real actuator (``noise=PLANT_NOISE``).
+
+The benchmark (``gmdh-damadics`` is a thin map of flags onto these)
+-------------------------------------------------------------------
+BenchmarkConfig(...), BenchmarkConfig.plant_like(), .static_model(), .quick(),
+BenchmarkConfig.from_options(plant_noise=False, model="dynamic", quick=False)
+    Every setting the command runs, validated; ``PLANT_LIKE``, ``QUICK``,
+    ``DETECTOR_DEFAULTS``, ``DYNAMIC_DEFAULTS``, ``DYNAMIC_CANDIDATES`` hold
+    their values.
+run_benchmark(config=None, progress=None) -> BenchmarkResult
+    The whole run (Table 1, Table 2, fault-free validation, Table 3);
+    ``write_report(result, out)`` writes its report folder.
 benchmark_detector(config=None, **overrides)
-    The unfitted FaultDetector of the ``gmdh-damadics`` benchmark.
-identification_data(config=None)
-    Its identification records ``(X, groups)``.
+    The unfitted FaultDetector of the benchmark.
+identification_data(config=None), validation_data(config=None)
+    Its identification and Table-1 validation records ``(X, groups)``.
+benchmark_seeds(config), benchmark_scenarios(config), fault_free_runs(config),
+step1_runs(config)
+    The seeds, Step-I scenario objects and simulated runs of a run.
+score_scenario(detector, scenario, frame), score_fault_free(detector, frame)
+    One scored row, as the benchmark scores it.
+parse_scenarios(spec), make_dynamic(config), make_candidates(config),
+static_estimator(random_state), simulator_noise(config), PAPER_OUTPUTS, SIGNALS
+    The pieces: scenario lists, the residual generators, the model structure
+    of the paper, the measured signals.
+table1(...), table2(cells), published_table2(), compare_table2(ours),
+n_detected(table)
+    Table 1 (SSE of the MLP, static and dynamic GMDH) and Table 2 (beside the
+    published one).
+IsolationTrainingConfig, isolation_training_data, make_isolator,
+ISOLATOR_SETTINGS, out_of_fold_isolation, run_isolation, table3,
+IsolationResult, plot_isolation_confusion, isolation_markdown,
+scenario_table_markdown, summary_markdown
+    Fault isolation (Table 3).
 
 Output columns: ``CV, P1, P2, T1, X, F`` (plus ``L`` for the tank loop,
 ``Pz, CVI, Ps`` when ``extended=True``), ``fault`` (active fault id, 0 if
@@ -95,12 +124,53 @@ True
 """
 
 from .._docs import fill_text
-from ._benchmark import benchmark_detector, identification_data
+from ._benchmark import (
+    DETECTOR_DEFAULTS,
+    DYNAMIC_CANDIDATES,
+    DYNAMIC_DEFAULTS,
+    PAPER_OUTPUTS,
+    PLANT_LIKE,
+    QUICK,
+    BenchmarkConfig,
+    BenchmarkResult,
+    BenchmarkSeeds,
+    benchmark_detector,
+    benchmark_scenarios,
+    benchmark_seeds,
+    fault_free_runs,
+    identification_data,
+    make_candidates,
+    make_dynamic,
+    parse_scenarios,
+    run_benchmark,
+    score_fault_free,
+    score_scenario,
+    simulator_noise,
+    static_estimator,
+    step1_runs,
+    validation_data,
+)
 from ._display import DetectionTableDisplay
 from ._faults import FAULTS, MODES, FaultInfo, FaultSchedule, fault_info
+from ._isolation import (
+    ISOLATOR_SETTINGS,
+    IsolationResult,
+    IsolationTrainingConfig,
+    isolation_markdown,
+    isolation_training_data,
+    make_isolator,
+    out_of_fold_isolation,
+    plot_isolation_confusion,
+    run_isolation,
+    scenario_table_markdown,
+    summary_markdown,
+    table3,
+)
+from ._report import write_report
 from ._scenarios import (
     NOISE_STD,
     PLANT_NOISE,
+    SIGNALS,
     Scenario,
     dgen_inputs,
     fault_free_record,
@@ -111,30 +181,72 @@ from ._scenarios import (
     simulate_tank_loop,
     step1_scenarios,
 )
-from ._table1 import NARXMLP, LagFeatures
+from ._table1 import NARXMLP, LagFeatures, table1
+from ._tables import compare_table2, n_detected, published_table2, table2
 
 __doc__ = fill_text(__doc__)
 
 __all__ = [
+    "DETECTOR_DEFAULTS",
+    "DYNAMIC_CANDIDATES",
+    "DYNAMIC_DEFAULTS",
     "FAULTS",
+    "ISOLATOR_SETTINGS",
     "MODES",
     "NARXMLP",
     "NOISE_STD",
+    "PAPER_OUTPUTS",
+    "PLANT_LIKE",
     "PLANT_NOISE",
+    "QUICK",
+    "SIGNALS",
+    "BenchmarkConfig",
+    "BenchmarkResult",
+    "BenchmarkSeeds",
     "DetectionTableDisplay",
     "FaultInfo",
     "FaultSchedule",
+    "IsolationResult",
+    "IsolationTrainingConfig",
     "LagFeatures",
     "Scenario",
     "benchmark_detector",
+    "benchmark_scenarios",
+    "benchmark_seeds",
+    "compare_table2",
     "dgen_inputs",
     "fault_free_record",
     "fault_free_records",
+    "fault_free_runs",
     "fault_info",
     "identification_data",
+    "isolation_markdown",
+    "isolation_training_data",
+    "make_candidates",
+    "make_dynamic",
+    "make_isolator",
+    "n_detected",
+    "out_of_fold_isolation",
+    "parse_scenarios",
+    "plot_isolation_confusion",
+    "published_table2",
+    "run_benchmark",
+    "run_isolation",
     "run_scenario",
     "run_scenarios",
+    "scenario_table_markdown",
+    "score_fault_free",
+    "score_scenario",
     "simulate",
     "simulate_tank_loop",
+    "simulator_noise",
+    "static_estimator",
+    "step1_runs",
     "step1_scenarios",
+    "summary_markdown",
+    "table1",
+    "table2",
+    "table3",
+    "validation_data",
+    "write_report",
 ]

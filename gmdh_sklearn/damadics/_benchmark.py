@@ -37,72 +37,58 @@ References
 .. [2] {ref_dablib}
 """
 
-import os
 import time
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
+from numbers import Integral, Real
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
+from sklearn.utils._param_validation import (
+    HasMethods,
+    Interval,
+    StrOptions,
+    validate_parameter_constraints,
+)
 
 from .._docs import fill_text
-from ._faults import MODES
+from ._isolation import IsolationTrainingConfig
+from ._scenarios import SIGNALS
 from ._scoring import score_residual_alarms
 from ._table1 import table1 as _table1
 from ._tables import (
     DGEN_MODES,
-    MODE_CODES,
+    MODE_CODE_OF,
     ROWS,
+    cell_of,
     compare_table2,
     n_detected,
-    seed_table2,
+    published_table2,
     step1_cells,
     table2,
 )
 
 __doc__ = fill_text(__doc__)
 
-#: The model structure of Mrugalski, Arinton & Korbicz (2003), §4.
-SEED_OUTPUTS = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}
-
-#: Measured signals the detector sees (the basic DAMADICS set).
-SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
+#: The model structure of Mrugalski, Arinton & Korbicz (2003), §4: the
+#: inputs of the residual generator of each measured output.
+PAPER_OUTPUTS = {"F": ["X", "P1", "P2", "T1"], "X": ["CV", "P1", "P2", "T1"]}
 
 #: Ramp duration (s) the long incipient ramps (1 day) are compressed to by
 #: default: the fault reaches strength 1 after one hour instead of 24 h, i.e.
 #: like the "medium" incipient class. ``full=True`` keeps 86 400 s.
 DEFAULT_COMPRESSED_RAMP = 3600.0
 
-#: A mode as ``--scenarios`` may spell it (a mode name of :data:`MODES` or
-#: its code) -> its code.
-_MODE_CODE = {
-    **dict(zip(MODES, MODE_CODES, strict=True)),
-    **{c: c for c in MODE_CODES},
-}
-
 #: Faults whose residual traces the report plots: f17 (Fig. 9 of Mrugalski et
 #: al. 2003) and one fault per group.
 PLOT_SCENARIOS = (("f17", "B"), ("f1", "B"), ("f10", "B"), ("f13", "S"), ("f18", "S"))
 
-#: The benchmark's first candidate network (see :data:`DYNAMIC_CANDIDATES`),
-#: the one its detector keeps for both outputs on the DGen records: parameters
-#: of the :class:`~gmdh_sklearn.DynamicGMDHRegressor` of every output (and of
-#: Table 1's dynamic GMDH), ``random_state`` aside. Chosen on fault-free records
-#: only (identification records for fitting, other fault-free records for
-#: validation): polynomial NARX neurons of degree 3 with one fed-back output
-#: (``"narx_auto"``) and 3 inputs per neuron cut the free-run validation SSE
-#: of both models below the MLP's, where the IIR neurons of Mrugalski,
-#: Arinton & Korbicz (2003) stay 10-20x above it (``benchmarks/results/
-#: table1.md``). A fixed degree, not the per-candidate choice
-#: ``degree=(2, 3)``: on the same fault-free validation records the choice
-#: gave no lower error (Table 1 SSE_v 0.2847 / 0.2729 against 0.2848 /
-#: 0.2721 for F / X) at a longer fit (about 8 % more CPU). Not the
-#: increment-form neurons (``neuron="narx_auto_increment", alpha=1e-5``,
-#: the second candidate): they follow the random CV steps of the mixed
-#: records within 0.1 of the range (leave-one-record-out, ``bench_dynamic.py
-#: --mixed-only``) but on these DGen records raise Table 1 SSE_v to 0.3248 /
-#: 0.4851.
-#: ``BenchmarkConfig(detector={"estimator__<name>": ...})`` overrides one for
-#: a run.
+#: Parameters of the benchmark's :class:`~gmdh_sklearn.DynamicGMDHRegressor`
+#: (every output, and Table 1's dynamic GMDH), ``random_state`` aside.
+#: Chosen on fault-free records only, by the free-run validation error of
+#: Table 1 (``benchmarks/results/table1.md``, ``dynamic.md``).
+#: ``BenchmarkConfig(detector={"estimator__<name>": ...})`` overrides one.
 DYNAMIC_DEFAULTS = {
     "neuron": "narx_auto",
     "degree": 3,
@@ -114,29 +100,23 @@ DYNAMIC_DEFAULTS = {
 }
 
 #: The candidate structures of the benchmark's residual generator, each a
-#: set of parameters over :data:`DYNAMIC_DEFAULTS`: the detector fits every
-#: candidate on its cross-validation folds and keeps, per output, the one
-#: with the lowest out-of-fold free-run error (``FaultDetector`` with a list
-#: of estimators). Which structure simulates best depends on how the plant
-#: was excited during identification: on the DGen records the polynomial
-#: in the fed-back output tracks X's stick-slip (Table 1); on records with
-#: random CV steps the same structure can be trapped in a saturated state
-#: out of fold (0.97 of the range on X, leave-one-record-out), where the
-#: increment-form neurons (rate-limited, the fed-back output entering
-#: linearly, ridge 1e-5) stay within 0.1 (``bench_dynamic.py
-#: --mixed-only``).
+#: set of parameters over :data:`DYNAMIC_DEFAULTS`: the detector keeps, per
+#: output, the one with the lowest out-of-fold free-run error. Which one
+#: simulates best depends on how the plant was excited during identification
+#: (the increment form is rate-limited, so random CV steps cannot trap it in
+#: a saturated state; ``benchmarks/results/dynamic.md``).
 DYNAMIC_CANDIDATES = (
     {},
     {"neuron": "narx_auto_increment", "alpha": 1e-5},
 )
 
 #: :class:`~gmdh_sklearn.FaultDetector` parameters of
-#: :func:`benchmark_detector` (why these: its Notes).
-#: ``BenchmarkConfig(detector={...})`` overrides them for a run. ``washout``:
-#: samples after every record start that the thresholds ignore and that
-#: never alarm; 60 s covers the actuator's start-up from rest, which the
-#: identification records contain but which is not normal operation (the
-#: residual generator's own ``washout_`` is shorter).
+#: :func:`benchmark_detector`, chosen on fault-free data only
+#: (``benchmarks/bench_detector_evaluation.py``, table in
+#: ``benchmarks/results/damadics_benchmark.md``).
+#: ``BenchmarkConfig(detector={...})`` overrides them for a run. ``washout``
+#: covers the actuator's start-up from rest, which the identification records
+#: contain but which is not normal operation.
 DETECTOR_DEFAULTS = {
     "false_alarm_rate": 0.02,
     "calibration": "block_max",
@@ -151,31 +131,104 @@ DETECTOR_DEFAULTS = {
     "washout": 60,
 }
 
+#: The plant-like setting (``gmdh-damadics --plant-noise``,
+#: :meth:`BenchmarkConfig.plant_like`): sensor noise measured on the real
+#: actuator, mixed DGen / random-step identification records, and the
+#: evaluation chosen for them on fault-free data. ``estimator__degree`` applies
+#: to the dynamic GMDH only: degree-3 networks fail out of fold on the
+#: random-step records (``benchmarks/results/damadics_benchmark.md``).
+PLANT_LIKE = {
+    "noise": "plant",
+    "excitation": "mixed",
+    "detector": {"statistic": "cusum", "drift": 0.25, "estimator__degree": 2},
+}
+
+#: Detector parameters of the static comparison model (``--model static``):
+#: the lag transient plus a margin (a static model has no ``washout_``).
+STATIC_DETECTOR = {"washout": 10}
+
+#: The small configuration of ``--quick`` (tests and smoke runs):
+#: :meth:`BenchmarkConfig.quick`.
+QUICK = {
+    "n_id_records": 2,
+    "id_duration": 1200.0,
+    "n_valid_records": 1,
+    "n_ff_scenarios": 2,
+    "detector": {"block_length": 300},
+    "dynamic": {"estimator__n_select": 4, "estimator__max_layers": 2},
+    "isolation_training": {
+        "n_per_fault": 1,
+        "n_fault_free": 2,
+        "duration": 700,
+        "t_from": (200.0, 300.0),
+    },
+}
+
+#: One identification record is at most this long (s): the simulator keeps
+#: every record in memory at 1 s.
+MAX_RECORD_S = 30 * 86400.0
+
+_PREFIX = "estimator__"
+
+_CONFIG_CONSTRAINTS = {
+    "random_state": [Interval(Integral, 0, 2**32 - 1, closed="both")],
+    "full": ["boolean"],
+    "compressed_ramp": [Interval(Real, 0, 86400.0, closed="right")],
+    "scenarios": [None, str, list, tuple],
+    "n_jobs": [Integral, None],
+    "n_id_records": [Interval(Integral, 2, None, closed="left")],
+    "id_duration": [Interval(Real, 0, MAX_RECORD_S, closed="right")],
+    "n_valid_records": [Interval(Integral, 1, None, closed="left")],
+    "n_ff_scenarios": [Interval(Integral, 1, None, closed="left")],
+    "excitation": [StrOptions({"dgen", "mixed"})],
+    "estimator": [None, HasMethods(["fit", "predict"]), list],
+    "detector": [dict],
+    "noise": [StrOptions({"dablib", "plant"})],
+    "table1": ["boolean"],
+    "isolation": ["boolean"],
+    "isolation_training": [None, IsolationTrainingConfig],
+}
+
 
 @dataclass
 class BenchmarkConfig:
     """Settings of one benchmark run (all documented in the report).
 
+    ``BenchmarkConfig()`` is the default ``gmdh-damadics`` run; every other
+    setting the command runs has a named constructor:
+    :meth:`plant_like` (``--plant-noise``), :meth:`static_model`
+    (``--model static``) and :meth:`quick` (``--quick``), combined by
+    :meth:`from_options`. The fields are checked when the configuration is
+    made and again by every function that takes it (a field set later is
+    checked too).
+
     Attributes
     ----------
     random_state : int
-        Master seed; every record and scenario seed derives from it.
+        Master random seed, 0 … 2**32 - 1; every record and scenario seed
+        derives from it.
     full : bool
         Run the 1-day incipient scenarios at full length.
     compressed_ramp : float
-        Ramp length (s) of the long incipient scenarios when not ``full``.
-    scenarios : list of (fault, mode) or None
-        Subset of the 44 (``None`` = all).
+        Ramp length (s) of the long incipient scenarios when not ``full``
+        (0 < ramp ≤ 86 400).
+    scenarios : list of (fault, mode), str or None
+        Subset of the 44 (``None`` = all); a string is parsed by
+        :func:`parse_scenarios` (e.g. ``"f18B,f19"``), a list must hold
+        Step-I cells such as ``("f18", "B")``.
     n_jobs : int or None
-        joblib workers for the scenario simulations.
+        joblib workers for the scenario simulations (non-zero).
     n_id_records, id_duration : int, float
-        Fault-free identification records and their length (s).
+        Fault-free identification records (at least 2: the thresholds are
+        cross-validated over whole records) and their length (s), longer
+        than the detector's ``washout`` plus one ``block_length``.
     n_valid_records : int
-        Fault-free records for Table-1 validation.
+        Fault-free records for Table-1 validation (at least 1).
     n_ff_scenarios : int
-        Fault-free validation scenarios (measured false detection rate).
-    excitation : str
-        ``"dgen"`` or ``"mixed"`` (see module docstring).
+        Fault-free validation scenarios (measured false detection rate; at
+        least 1).
+    excitation : {"dgen", "mixed"}
+        See the module docstring.
     estimator : regressor, list or None
         The residual generator of the detector (any unfitted scikit-learn
         regressor, one clone per output, or a list of candidates, see
@@ -190,18 +243,28 @@ class BenchmarkConfig:
         parameters (``"statistic"``, ``"washout"``, ``"block_length"``, …)
         and, as ``"estimator__<name>"``, parameters of the residual
         generator (e.g. ``{"estimator__n_select": 2}``).
+    noise : {"dablib", "plant"}
+        The simulator's measurement noise: DABLib's, or
+        :data:`~gmdh_sklearn.damadics.PLANT_NOISE` on F and X.
     table1 : bool
         Compute Table 1.
     isolation : bool
         Also compute Table 3 (fault isolation, on by default as in
-        ``gmdh-damadics``; ``--no-isolation`` / ``False`` skips it): after
-        the Step-I runs, :func:`~gmdh_sklearn.damadics._isolation.run_isolation`
+        ``gmdh-damadics``): after the Step-I runs, :func:`run_isolation`
         trains a :class:`~gmdh_sklearn.FaultIsolator` around the fitted
-        detector and scores the same runs (``BenchmarkResult.isolation``,
-        timed as ``timings["isolation_s"]``).
+        detector and scores the same runs (``BenchmarkResult.isolation``).
     isolation_training : IsolationTrainingConfig or None
         Its training records; ``None``: the default
         ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.damadics import BenchmarkConfig
+    >>> cfg = BenchmarkConfig.plant_like()
+    >>> cfg.noise, cfg.excitation, cfg.detector["drift"]
+    ('plant', 'mixed', 0.25)
+    >>> BenchmarkConfig(scenarios="f18B").scenarios
+    [('f18', 'B')]
     """
 
     random_state: int = 0
@@ -221,21 +284,221 @@ class BenchmarkConfig:
     isolation: bool = True
     isolation_training: object = None
 
+    def __post_init__(self):
+        if isinstance(self.scenarios, str):
+            self.scenarios = parse_scenarios(self.scenarios)
+        self.detector = dict(self.detector) if isinstance(self.detector, dict) else (
+            self.detector
+        )
+        self.validate()
+
+    def validate(self):
+        """Check every field (types, ranges, lengths against the records).
+
+        Returns
+        -------
+        self : BenchmarkConfig
+
+        Raises
+        ------
+        ValueError, TypeError
+            Naming the field, what it got and what it takes.
+        """
+        validate_parameter_constraints(
+            _CONFIG_CONSTRAINTS, dict(vars(self)), caller_name="BenchmarkConfig"
+        )
+        if self.n_jobs == 0:
+            raise ValueError(
+                "The 'n_jobs' field of BenchmarkConfig must be a non-zero integer "
+                "(a number of workers, or -1 for all cores) or None, got 0."
+            )
+        if isinstance(self.scenarios, (list, tuple)):
+            self.scenarios = _check_cells(self.scenarios)
+        if isinstance(self.estimator, list) and not all(
+            hasattr(m, "fit") and hasattr(m, "predict") for m in self.estimator
+        ):
+            raise TypeError(
+                "The 'estimator' field of BenchmarkConfig must be a regressor or "
+                "a list of regressors (objects with fit and predict), got "
+                f"{self.estimator!r}."
+            )
+        bad = [k for k in self.detector if not isinstance(k, str)]
+        if bad:
+            raise TypeError(
+                f"The keys of BenchmarkConfig.detector are parameter names "
+                f"(str), got {bad!r}."
+            )
+        params = {**DETECTOR_DEFAULTS, **self.detector}
+        washout, block = params.get("washout"), params.get("block_length")
+        if isinstance(washout, Real) and isinstance(block, Real):
+            need = float(washout) + (
+                float(block) if params.get("calibration") == "block_max" else 1.0
+            )
+            if self.id_duration < need:
+                raise ValueError(
+                    f"id_duration={self.id_duration!r} s is shorter than the "
+                    f"detector's washout ({washout}) plus one calibration window "
+                    f"(block_length {block}): {need:g} s; use longer "
+                    "identification records or a shorter washout / block_length."
+                )
+        return self
+
+    @classmethod
+    def from_options(cls, *, plant_noise=False, model="dynamic", quick=False,
+                     **fields):
+        """The configuration of a ``gmdh-damadics`` command line.
+
+        Parameters
+        ----------
+        plant_noise : bool, default=False
+            The plant-like setting (:data:`PLANT_LIKE`, ``--plant-noise``).
+        model : {"dynamic", "static"}, default="dynamic"
+            The residual generator: the benchmark's dynamic GMDH candidates,
+            or :func:`static_estimator` (``--model static``).
+        quick : bool, default=False
+            The small configuration of :data:`QUICK` (``--quick``).
+        **fields
+            Other :class:`BenchmarkConfig` fields (``random_state``,
+            ``scenarios``, ``n_jobs``, ...); a ``detector`` dict is merged
+            over the setting's.
+
+        Returns
+        -------
+        config : BenchmarkConfig
+
+        Examples
+        --------
+        >>> from gmdh_sklearn.damadics import BenchmarkConfig
+        >>> cfg = BenchmarkConfig.from_options(plant_noise=True, quick=True)
+        >>> cfg == BenchmarkConfig.plant_like().quick()
+        True
+        """
+        if model not in ("dynamic", "static"):
+            raise ValueError(f"model must be 'dynamic' or 'static', got {model!r}.")
+        extra = dict(fields.pop("detector", None) or {})
+        detector = {}
+        if plant_noise:
+            fields = {"noise": PLANT_LIKE["noise"],
+                      "excitation": PLANT_LIKE["excitation"], **fields}
+            detector.update(PLANT_LIKE["detector"])
+        if model == "static":
+            fields.setdefault(
+                "estimator", static_estimator(fields.get("random_state", 0))
+            )
+            # the setting's network degree belongs to the dynamic GMDH only
+            detector = {k: v for k, v in detector.items() if not k.startswith(_PREFIX)}
+            detector.update(STATIC_DETECTOR)
+        cfg = cls(**fields, detector={**detector, **extra})
+        return cfg.quick() if quick else cfg
+
+    @classmethod
+    def plant_like(cls, **fields):
+        """The plant-like setting of ``gmdh-damadics --plant-noise``.
+
+        :data:`PLANT_LIKE`: plant sensor noise, mixed identification, CUSUM
+        of allowance 0.25 on degree-2 networks; ``fields`` as in
+        :meth:`from_options`.
+
+        Returns
+        -------
+        config : BenchmarkConfig
+        """
+        return cls.from_options(plant_noise=True, **fields)
+
+    @classmethod
+    def static_model(cls, **fields):
+        """The static comparison model of ``gmdh-damadics --model static``.
+
+        :func:`static_estimator` seeded by ``random_state`` and
+        :data:`STATIC_DETECTOR`; ``fields`` as in :meth:`from_options`.
+
+        Returns
+        -------
+        config : BenchmarkConfig
+        """
+        return cls.from_options(model="static", **fields)
+
+    def quick(self):
+        """A copy with the small sizes of :data:`QUICK` (``--quick``).
+
+        Fewer and shorter records, shorter calibration windows, a smaller
+        dynamic GMDH (when the configuration has no estimator of its own) and
+        fewer isolation training records; the other settings are kept.
+
+        Returns
+        -------
+        config : BenchmarkConfig
+        """
+        detector = {**QUICK["detector"], **self.detector}
+        if self.estimator is None:
+            detector = {**QUICK["dynamic"], **detector}
+        training = IsolationTrainingConfig(
+            random_state=self.random_state,
+            n_jobs=self.n_jobs,
+            **QUICK["isolation_training"],
+        )
+        sizes = {k: QUICK[k] for k in (
+            "n_id_records", "id_duration", "n_valid_records", "n_ff_scenarios")}
+        return replace(self, **sizes, detector=detector,
+                       isolation_training=training)
+
+
+def _check_cells(cells):
+    """``cells`` as a list of Step-I ``(fault, mode)`` pairs, or a ValueError."""
+    known = set(step1_cells())
+    out = []
+    for c in cells:
+        cell = tuple(c) if isinstance(c, (list, tuple)) else c
+        if cell not in known:
+            raise ValueError(
+                f"BenchmarkConfig.scenarios holds {c!r}, which is not a Step-I "
+                "scenario; use (fault, mode) pairs such as ('f18', 'B'), or a "
+                "string such as 'f18B,f19' (see parse_scenarios)."
+            )
+        out.append(cell)
+    if not out:
+        raise ValueError(
+            "BenchmarkConfig.scenarios is empty; name at least one scenario, "
+            "or None for all 44."
+        )
+    return out
+
+
+def check_config(config):
+    """``config`` checked (``None``: the default run); raises for anything else.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig or None
+
+    Returns
+    -------
+    config : BenchmarkConfig
+    """
+    if config is None:
+        return BenchmarkConfig()
+    if not isinstance(config, BenchmarkConfig):
+        raise TypeError(
+            "config must be a BenchmarkConfig (or None for the default run), got "
+            f"{type(config).__name__}; build one with BenchmarkConfig(**fields)."
+        )
+    return config.validate()
+
 
 @dataclass
 class BenchmarkResult:
     """Everything a benchmark run produced (tables, settings, plot data).
 
-    ``isolation`` is the :class:`~gmdh_sklearn.damadics._isolation.IsolationResult`
-    (Table 3) of a run with ``BenchmarkConfig(isolation=True)`` (the default),
-    else ``None``.
+    ``published_table2`` is Table 2 as Mrugalski et al. (2003) published it;
+    ``isolation`` is the :class:`IsolationResult` (Table 3) of a run with
+    ``BenchmarkConfig(isolation=True)`` (the default), else ``None``.
     """
 
     config: BenchmarkConfig
     scenarios: pd.DataFrame
     table1: pd.DataFrame | None
     table2: pd.DataFrame
-    seed_table2: pd.DataFrame
+    published_table2: pd.DataFrame
     comparison: pd.DataFrame
     validation: pd.DataFrame
     summary: dict
@@ -244,6 +507,29 @@ class BenchmarkResult:
     plot_data: dict
     calibration: dict = field(default_factory=dict)
     isolation: object = None
+
+    @property
+    def seed_table2(self):
+        """Deprecated name of ``published_table2`` (removed in the next release)."""
+        warnings.warn(
+            "BenchmarkResult.seed_table2 is deprecated and will be removed in the "
+            "next release; use published_table2.",
+            FutureWarning,
+            stacklevel=2,
+        )
+        return self.published_table2
+
+
+def __getattr__(name):
+    if name == "SEED_OUTPUTS":
+        warnings.warn(
+            "SEED_OUTPUTS is deprecated and will be removed in the next release; "
+            "use PAPER_OUTPUTS (the paper's model structure).",
+            FutureWarning,
+            stacklevel=2,
+        )
+        return PAPER_OUTPUTS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def parse_scenarios(spec):
@@ -316,7 +602,7 @@ def parse_scenarios(spec):
         if not rest:
             chosen.update((fault, m) for m in DGEN_MODES[fault])
             continue
-        mode = _MODE_CODE.get(rest.upper() if len(rest) == 1 else rest)
+        mode = MODE_CODE_OF.get(rest.upper() if len(rest) == 1 else rest)
         if mode is None:
             raise ValueError(f"Unknown mode {rest!r} in {item!r}; use S, M, B or I.")
         if mode not in DGEN_MODES[fault]:
@@ -333,19 +619,9 @@ def _log(progress, msg):
         progress(msg)
 
 
-#: Seconds dropped at the start of every identification record. The actuator
-#: starts at rest (X = 0) and needs a few seconds to reach the set point
-#: (DABLib v1.22); every scenario and fault-free validation run starts that
-#: way, so the residual generators are identified on it too: a polynomial NARX
-#: network identified without it met start-up inputs far outside its training
-#: range and could be trapped in a saturated state for hundreds of seconds
-#: (measured on fault-free validation runs).
-STARTUP_S = 0
-
-
 def _records(n, duration, seeds, excitation, noise=True, n_jobs=None):
     """Fault-free records (simulated together), one group label per record."""
-    from . import fault_free_records
+    from ._scenarios import fault_free_records
 
     seeds = [int(s) for s in seeds[:n]]
     kinds = (
@@ -353,33 +629,30 @@ def _records(n, duration, seeds, excitation, noise=True, n_jobs=None):
         if excitation == "mixed"
         else excitation
     )
-    frames = [
-        df.iloc[STARTUP_S:]
-        for df in fault_free_records(
-            int(duration) + STARTUP_S, seeds, excitation=kinds, noise=noise,
-            n_jobs=n_jobs,
-        )
-    ]
+    frames = fault_free_records(
+        int(duration), seeds, excitation=kinds, noise=noise, n_jobs=n_jobs
+    )
     groups = [np.full(len(df), i) for i, df in enumerate(frames)]
     return frames, np.concatenate(groups)
 
 
-def _noise(config):
-    """The simulator's ``noise`` argument of a benchmark setting."""
+def simulator_noise(config):
+    """The simulator's ``noise`` argument of a benchmark setting.
+
+    ``True`` (DABLib's noise) for ``config.noise == "dablib"``, a copy of
+    :data:`~gmdh_sklearn.damadics.PLANT_NOISE` for ``"plant"``.
+    """
     from ._scenarios import PLANT_NOISE
 
-    if config.noise == "dablib":
-        return True
-    if config.noise == "plant":
-        return dict(PLANT_NOISE)
-    raise ValueError(f"noise must be 'dablib' or 'plant', got {config.noise!r}.")
+    config = check_config(config)
+    return True if config.noise == "dablib" else dict(PLANT_NOISE)
+
+
+_noise = simulator_noise
 
 
 def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
-
-
-_PREFIX = "estimator__"
 
 
 def _estimator_params(params):
@@ -468,53 +741,26 @@ def benchmark_detector(config=None, **overrides):
     detector : FaultDetector
         Unfitted.
 
+    Raises
+    ------
+    ValueError, TypeError
+        For a configuration that is not a valid :class:`BenchmarkConfig`, or
+        parameters the detector or its estimator do not have; before any
+        data is simulated.
+
     Notes
     -----
-    Evaluation and calibration: one cross-validation pass over whole
-    records (5 folds); per-residual thresholds calibrated jointly on the
-    statistic that alarms (after the persistence filter of
-    ``min_alarm_duration`` samples and the ``alarm_hold``), at a
-    ``false_alarm_rate`` per window of ``block_length`` samples.
-
-    Why these defaults. Chosen on fault-free data only, never on which
-    scenarios a setting detects: one cross-validation pass of the default
-    identification records, every setting re-calibrated from the same
-    out-of-fold residuals and run on the 40 fault-free validation runs
-    (``benchmarks/bench_detector_evaluation.py``, seed 0, table in
-    ``benchmarks/results/damadics_benchmark.md``). The criteria: the share
-    of fault-free 600-s windows that alarm against the target
-    ``false_alarm_rate`` (0.02), the width of the bands at that rate
-    (geometric mean over the fault-free runs: narrower = sharper), and the
-    share of the fault-free runs in which a sensor bias of half a residual
-    scale, added from t = 900 s, raises an alarm.
-
-    * DGen identification (the default run): the two-sided CUSUM
-      (allowance ``drift=0.5`` scales) on the adaptive band
-      (``band="adaptive"``), no persistence filter. It was one of the two
-      settings with no fault-free window alarmed (target 2 %) that caught
-      the half-scale bias in every run (the EWMA of 40 s was the other;
-      the CUSUM keeps the plant-like setting's evaluation). The instant
-      test, the seed's, alarmed in 3.8 % of the fault-free windows with the
-      adaptive band (11 % with a constant one) and caught the bias in 2-5
-      % of the runs. The adaptive band's local-scale model sees the recent
-      history of the inputs and of the prediction: 24 % narrower bands on
-      X at the same window rate than one that sees the present sample
-      only. Measured in the full run: see the report (37 of 44, r_fd 0.00
-      % on the fault-free runs and the pre-fault zones in the evaluation
-      script; every detection there holds with the thresholds raised by
-      50 %).
-    * Plant-like noise, mixed identification (``gmdh-damadics
-      --plant-noise``): degree-3 networks fail out of fold on the
-      random-step records (X: rms 0.06-0.12 there against 0.026 on the
-      DGen records, peaks up to 0.9), which sets the X band at ~1600
-      scales for the CUSUM; degree-2 networks do not (rms 0.027-0.043).
-      The CUSUM of allowance 0.25 scales caught the half-scale bias in 95 %
-      (F) and 100 % (X) of the fault-free runs, allowance 0.5 in 18 % / 62
-      %, the EWMA of 240 s in 18 % / 100 %, the instant test in none; no
-      fault-free window alarmed with any of them: the option uses degree 2
-      and ``drift=0.25``. With the two candidate structures the detector
-      keeps the (degree-2) increment network for F and X there: 30 of 44
-      detected at r_fd 0.00 % (31 with ``narx_auto`` alone).
+    One cross-validation pass over whole records (5 folds); per-residual
+    thresholds calibrated jointly on the statistic that alarms (after the
+    persistence filter of ``min_alarm_duration`` samples and the
+    ``alarm_hold``), at a ``false_alarm_rate`` per window of
+    ``block_length`` samples. The defaults were chosen on fault-free data
+    only, never on which scenarios a setting detects: the share of
+    fault-free windows that alarm against the target rate, the width of the
+    bands, and how often a half-scale sensor bias is caught
+    (``benchmarks/bench_detector_evaluation.py``; its tables, for the
+    default and the plant-like setting, are in
+    ``benchmarks/results/damadics_benchmark.md``).
 
     Examples
     --------
@@ -529,18 +775,20 @@ def benchmark_detector(config=None, **overrides):
 
     from .. import FaultDetector
 
-    config = BenchmarkConfig() if config is None else config
-    params = {**DETECTOR_DEFAULTS, **config.detector, **overrides}
+    config = check_config(config)
+    if overrides:
+        config = replace(config, detector={**config.detector, **overrides})
+    params = {**DETECTOR_DEFAULTS, **config.detector}
     if config.estimator is None:
+        # the candidates take their "estimator__<name>" entries in
+        # make_dynamic; a single estimator takes them through the detector
         estimator = make_candidates(config)
-        for model in estimator:
-            model.set_params(**_estimator_params(overrides))
         params = {k: v for k, v in params.items() if not k.startswith(_PREFIX)}
     else:
         estimator = clone(config.estimator)
     detector = FaultDetector(
         estimator,
-        outputs={k: list(v) for k, v in SEED_OUTPUTS.items()},
+        outputs={k: list(v) for k, v in PAPER_OUTPUTS.items()},
         cv=min(5, max(2, config.n_id_records)),
         # folds in parallel (their estimators serial), then the final refit
         # with n_jobs as its estimators' own (FaultDetector's n_jobs)
@@ -566,18 +814,35 @@ def identification_data(config=None):
     X : DataFrame
     groups : ndarray of int
     """
-    config = BenchmarkConfig() if config is None else config
-    id_seeds = _purpose_seeds(config)[0]
+    config = check_config(config)
     frames, groups = _records(
-        config.n_id_records, config.id_duration, id_seeds, config.excitation,
-        noise=_noise(config), n_jobs=config.n_jobs,
+        config.n_id_records, config.id_duration, benchmark_seeds(config).identification,
+        config.excitation, noise=simulator_noise(config), n_jobs=config.n_jobs,
     )
     return _concat(frames)[SIGNALS], groups
 
 
-def residual_alarms(detector, df):
-    """Per-output alarm arrays ``{"F": ..., "X": ...}`` of a fitted detector."""
-    return _alarm_dict(detector, detector.monitor(df[SIGNALS]))
+def validation_data(config=None):
+    """Table 1's fault-free validation records: ``(X, groups)``.
+
+    As :func:`identification_data`, ``config.n_valid_records`` records of
+    ``config.id_duration`` s with seeds of their own.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    X : DataFrame
+    groups : ndarray of int
+    """
+    config = check_config(config)
+    frames, groups = _records(
+        config.n_valid_records, config.id_duration, benchmark_seeds(config).validation,
+        config.excitation, noise=simulator_noise(config), n_jobs=config.n_jobs,
+    )
+    return _concat(frames)[SIGNALS], groups
 
 
 def _alarm_dict(detector, monitored):
@@ -595,14 +860,40 @@ def _indices(dd, t, fs, t_on, t_from, t_hor):
     return {k: float(getattr(res, k)) for k in ("t_dt", "r_fd", "r_td", "fs_d")}
 
 
-def _scenario_row(detector, sc, df, keep, min_duration=0.0):
-    t = df.index.to_numpy(dtype=float)
+def score_scenario(detector, scenario, frame, *, keep=False):
+    """Score one simulated Step-I run with a fitted detector, as the benchmark does.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted on the benchmark's signals (:func:`benchmark_detector`).
+    scenario : Scenario
+        The scenario that was run (its time zones).
+    frame : DataFrame
+        Its run (:func:`~gmdh_sklearn.damadics.run_scenario`), with the
+        columns of :data:`SIGNALS` and ``fault_strength``.
+    keep : bool, default=False
+        Also return the time traces the report plots.
+
+    Returns
+    -------
+    row : dict
+        ``fault``, ``mode``, ``strength``, the time zones, ``detected``,
+        ``label`` (the Table 2 cell), the DAMADICS indices ``t_dt``, ``r_fd``,
+        ``r_td``, ``fs_d`` of the detector's decision (its persistence filter
+        and alarm hold inside), ``pre_fault_alarm`` and, per residual, the
+        95th percentile of |residual| / threshold near the horizon
+        (``effect_<output>``) and before the fault (``noise_<output>``).
+    traces : dict or None
+        With ``keep``: time, residuals, decision, alarms, fault window, bands.
+    """
+    sc = _sc_dict(scenario)
+    t = frame.index.to_numpy(dtype=float)
     # The detector's own decision (persistence filter and alarm hold inside),
     # its residuals and bands: one simulation of the models
-    mon = detector.monitor(df[SIGNALS])
+    mon = detector.monitor(frame[SIGNALS])
     alarms = _alarm_dict(detector, mon)
-    decision = mon.alarms
-    fs = df["fault_strength"].to_numpy(dtype=float)
+    fs = frame["fault_strength"].to_numpy(dtype=float)
     row = score_residual_alarms(
         alarms,
         t,
@@ -611,12 +902,12 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
         sc["t_hor"],
         indices=_indices,
         fault_strength=fs,
-        decision=decision,
-        min_duration=min_duration,
+        decision=mon.alarms,
+        min_duration=detector.alarm_hold,
     )
     dd = row.pop("dd")
     res = pd.DataFrame(
-        mon.residuals, columns=detector.get_feature_names_out(), index=df.index
+        mon.residuals, columns=detector.get_feature_names_out(), index=frame.index
     )
     thr = band_of(detector)
     pre = (t >= sc["t_on"]) & (t < sc["t_from"])
@@ -626,9 +917,8 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
     post = (t >= max(sc["t_from"], sc["t_hor"] - 600.0)) & (t < sc["t_hor"])
     for k in detector.outputs_:
         r = np.abs(res[f"residual_{k}"].to_numpy(dtype=float))
-        # 95th percentile of |r| / threshold: > 1 means the residual leaves
-        # its band for a good part of the time; the fault-free value shows
-        # the margin the threshold keeps above the model error and noise.
+        # > 1 means the residual leaves its band for a good part of the time;
+        # the fault-free value shows the margin above model error and noise.
         row[f"effect_{k}"] = (
             float(np.quantile(r[post], 0.95) / thr[k]) if post.any() else np.nan
         )
@@ -639,33 +929,67 @@ def _scenario_row(detector, sc, df, keep, min_duration=0.0):
         **{k: sc[k] for k in ("fault", "mode", "strength", "t_on", "t_from", "t_hor")},
         **row,
     }
-    extra = None
-    if keep:
-        extra = {
-            "time": t,
-            "residuals": res.reset_index(drop=True),
-            "dd": dd,
-            "alarms": pd.DataFrame(alarms),
-            "fault_window": (sc["t_from"], sc["t_hor"]),
-            # the band at every sample (it follows the operating point with
-            # band="adaptive"), around the residual's centre
-            "thresholds": {
-                f"residual_{k}": np.column_stack(
-                    [c - mon.bands[:, j], c + mon.bands[:, j]]
-                )
-                for j, (k, c) in enumerate(
-                    zip(detector.outputs_, detector.centers_, strict=True)
-                )
-            },
-        }
-    return out, extra
+    if not keep:
+        return out, None
+    traces = {
+        "time": t,
+        "residuals": res.reset_index(drop=True),
+        "dd": dd,
+        "alarms": pd.DataFrame(alarms),
+        "fault_window": (sc["t_from"], sc["t_hor"]),
+        # the band at every sample (it follows the operating point with
+        # band="adaptive"), around the residual's centre
+        "thresholds": {
+            f"residual_{k}": np.column_stack(
+                [c - mon.bands[:, j], c + mon.bands[:, j]]
+            )
+            for j, (k, c) in enumerate(
+                zip(detector.outputs_, detector.centers_, strict=True)
+            )
+        },
+    }
+    return out, traces
+
+
+#: The zone of a fault-free validation run that is scored (s): the Step-I
+#: time zones from ``t_on`` to ``t_hor``.
+FAULT_FREE_ZONE = (300.0, 1500.0)
+
+
+def score_fault_free(detector, frame):
+    """Score one fault-free validation run: the false detection rate and count.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted.
+    frame : DataFrame
+        A fault-free run of at least :data:`FAULT_FREE_ZONE`'s end.
+
+    Returns
+    -------
+    row : dict
+        ``r_fd`` (share of the zone alarmed), ``false_detections`` (alarm
+        onsets in the zone) and ``alarm_rate_<output>`` per residual.
+    """
+    t = frame.index.to_numpy(dtype=float)
+    mon = detector.monitor(frame[SIGNALS])
+    alarms = _alarm_dict(detector, mon)
+    dd = mon.alarms
+    zone = (t >= FAULT_FREE_ZONE[0]) & (t < FAULT_FREE_ZONE[1])
+    edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
+    return {
+        "r_fd": float(dd[zone].mean()),
+        "false_detections": len(edges),
+        **{f"alarm_rate_{k}": float(v[zone].mean()) for k, v in alarms.items()},
+    }
 
 
 def _final_networks(detector, candidates):
     """Table 1's dynamic GMDH networks, when the detector already fitted them.
 
     The detector's final refit fits one network per output of
-    :data:`SEED_OUTPUTS` on all the identification records, of the
+    :data:`PAPER_OUTPUTS` on all the identification records, of the
     candidate structure it kept for that output; when that network is one
     of ``candidates`` (the same parameters, ``n_jobs`` aside, which never
     changes a fitted model), it is the dynamic GMDH of Table 1, so it is
@@ -680,12 +1004,12 @@ def _final_networks(detector, candidates):
     same = all(
         any(type(m) is type(c) and params(m) == params(c) for c in candidates)
         and gen.outputs_.get(o) == list(ins)
-        for o, ins in SEED_OUTPUTS.items()
+        for o, ins in PAPER_OUTPUTS.items()
         for m in [gen.estimators_.get(o)]
     )
     if not same:
         return None
-    return {o: (gen.estimators_[o], gen.fit_times_[o]) for o in SEED_OUTPUTS}
+    return {o: (gen.estimators_[o], gen.fit_times_[o]) for o in PAPER_OUTPUTS}
 
 
 def band_of(detector):
@@ -693,14 +1017,25 @@ def band_of(detector):
     return dict(zip(detector.outputs_, map(float, detector.thresholds_), strict=True))
 
 
-def _scenario_objects(cells, config):
-    """Step-I scenario objects of the simulator for the chosen cells.
+def benchmark_scenarios(config=None):
+    """The Step-I scenario objects of a configuration, in table order.
 
-    Unless ``config.full``, the long (1-day) incipient ramps are replaced by
-    ``config.compressed_ramp``-second ramps (``t_hor = t_from + ramp + 600``).
+    ``config.scenarios`` (default all 44); unless ``config.full``, the long
+    (1-day) incipient ramps are replaced by ``config.compressed_ramp``-second
+    ramps (``t_hor = t_from + ramp + 600``).
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    scenarios : list of Scenario
     """
-    from . import step1_scenarios
+    from ._scenarios import step1_scenarios
 
+    config = check_config(config)
+    cells = parse_scenarios(None) if config.scenarios is None else config.scenarios
     by_cell = {}
     for s in step1_scenarios():
         if (
@@ -709,14 +1044,19 @@ def _scenario_objects(cells, config):
             and s.t_fd > config.compressed_ramp
         ):
             s = s.compressed(t_fd=config.compressed_ramp)
-        by_cell[(f"f{int(s.fault)}", _MODE_CODE[s.mode])] = s
+        by_cell[cell_of(s)] = s
     return [by_cell[c] for c in cells]
 
 
+def _scenario_objects(cells, config):
+    return benchmark_scenarios(replace(config, scenarios=list(cells)))
+
+
 def _sc_dict(s):
+    fault, mode = cell_of(s)
     return {
-        "fault": f"f{int(s.fault)}",
-        "mode": _MODE_CODE[s.mode],
+        "fault": fault,
+        "mode": mode,
         "strength": float(s.fs_max) * int(s.direction),
         "t_on": float(s.t_on),
         "t_from": float(s.t_from),
@@ -725,20 +1065,100 @@ def _sc_dict(s):
     }
 
 
-def _purpose_seeds(config):
-    """Noise seeds: identification, Table-1 validation, fault-free runs, scenarios."""
+class BenchmarkSeeds(NamedTuple):
+    """The noise seeds of a benchmark run, one independent stream per purpose."""
+
+    #: One seed per identification record.
+    identification: list
+    #: One seed per Table-1 validation record.
+    validation: list
+    #: One seed per fault-free validation run.
+    fault_free: list
+    #: The ``random_state`` of the Step-I scenario simulations.
+    scenarios: int
+
+
+def benchmark_seeds(config=None):
+    """The noise seeds of a benchmark run (derived from ``config.random_state``).
+
+    One child stream of ``SeedSequence(random_state)`` per purpose, so that
+    changing how many records or validation runs there are never changes the
+    others' seeds.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    seeds : BenchmarkSeeds
+    """
+    config = check_config(config)
     root = np.random.SeedSequence(config.random_state)
     id_ss, val_ss, ff_ss, sc_ss = root.spawn(4)
 
     def ints(ss, n):
         return [int(c.generate_state(1)[0]) for c in ss.spawn(n)]
 
-    return (
+    return BenchmarkSeeds(
         ints(id_ss, config.n_id_records),
         ints(val_ss, config.n_valid_records),
         ints(ff_ss, config.n_ff_scenarios),
         ints(sc_ss, 1)[0],
     )
+
+
+_purpose_seeds = benchmark_seeds
+
+
+def fault_free_runs(config=None):
+    """The benchmark's fault-free validation runs (DGen, 1500 s, own seeds).
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    frames : list of DataFrame
+        ``config.n_ff_scenarios`` runs, seeds ``benchmark_seeds(config).fault_free``.
+    """
+    from ._scenarios import fault_free_records
+
+    config = check_config(config)
+    return fault_free_records(
+        int(FAULT_FREE_ZONE[1]), benchmark_seeds(config).fault_free,
+        excitation="dgen", noise=simulator_noise(config), n_jobs=config.n_jobs,
+    )
+
+
+def step1_runs(config=None, scenarios=None):
+    """The benchmark's Step-I runs: independent noise per scenario.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+    scenarios : list of Scenario, default=None
+        Default: :func:`benchmark_scenarios` of ``config``.
+
+    Returns
+    -------
+    scenarios : list of Scenario
+    frames : list of DataFrame
+        One run per scenario, in the same order.
+    """
+    from ._scenarios import run_scenarios
+
+    config = check_config(config)
+    scen = benchmark_scenarios(config) if scenarios is None else list(scenarios)
+    # Independent noise per scenario: 44 realisations of the fault-free
+    # stretch [t_on, t_from) instead of one shared by all (DABLib's fixed seeds).
+    frames = run_scenarios(
+        scen, n_jobs=config.n_jobs, random_state=benchmark_seeds(config).scenarios,
+        independent_noise=True, noise=simulator_noise(config),
+    )
+    frames = list(frames.values()) if isinstance(frames, dict) else list(frames)
+    return scen, frames
 
 
 def run_benchmark(config=None, progress=None):
@@ -747,7 +1167,9 @@ def run_benchmark(config=None, progress=None):
     Parameters
     ----------
     config : BenchmarkConfig, optional
-        Settings; defaults to the CLI's default run.
+        Settings; defaults to the CLI's default run
+        (``BenchmarkConfig.from_options(...)`` gives every other setting the
+        CLI runs).
     progress : callable, optional
         ``progress(message)`` receives status lines (the CLI prints them on
         stderr).
@@ -756,22 +1178,26 @@ def run_benchmark(config=None, progress=None):
     -------
     BenchmarkResult
 
+    Raises
+    ------
+    ValueError, TypeError
+        For an invalid configuration, before any simulation.
+
     Examples
     --------
-    >>> from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, run_benchmark
-    >>> cfg = BenchmarkConfig(scenarios=[("f18", "B")], n_id_records=2, id_duration=900,
+    >>> from gmdh_sklearn.damadics import BenchmarkConfig, run_benchmark
+    >>> cfg = BenchmarkConfig(scenarios="f18B", n_id_records=2, id_duration=900,
     ...                       n_ff_scenarios=1, table1=False)
     >>> res = run_benchmark(cfg)  # doctest: +SKIP
     >>> res.scenarios[["fault", "mode", "label"]]  # doctest: +SKIP
     """
-    from . import run_scenarios
-
-    config = BenchmarkConfig() if config is None else config
+    config = check_config(config)
+    # built first: a parameter the detector or its estimator lacks fails
+    # here, before any simulation
+    detector = benchmark_detector(config)
     timings = {}
     t_start = time.perf_counter()
-    # One independent stream per purpose, so that changing how many records
-    # or validation runs there are never changes the others' seeds.
-    id_seeds, val_seeds, ff_seeds, scen_seed = _purpose_seeds(config)
+    seeds = benchmark_seeds(config)
 
     _log(
         progress,
@@ -779,20 +1205,19 @@ def run_benchmark(config=None, progress=None):
         f"{config.id_duration:.0f} s ({config.excitation} excitation)",
     )
     t0 = time.perf_counter()
-    noise = _noise(config)
+    noise = simulator_noise(config)
     id_frames, id_groups = _records(
-        config.n_id_records, config.id_duration, id_seeds, config.excitation,
-        noise=noise, n_jobs=config.n_jobs,
+        config.n_id_records, config.id_duration, seeds.identification,
+        config.excitation, noise=noise, n_jobs=config.n_jobs,
     )
     X_id = _concat(id_frames)
     va_frames, va_groups = _records(
-        config.n_valid_records, config.id_duration, val_seeds, config.excitation,
-        noise=noise, n_jobs=config.n_jobs,
+        config.n_valid_records, config.id_duration, seeds.validation,
+        config.excitation, noise=noise, n_jobs=config.n_jobs,
     )
     X_va = _concat(va_frames)
     timings["simulate_identification_s"] = time.perf_counter() - t0
 
-    detector = benchmark_detector(config)
     _log(
         progress,
         "fitting the fault detector (out-of-fold thresholds, folds of whole records)",
@@ -814,7 +1239,7 @@ def run_benchmark(config=None, progress=None):
         t1, preds = _table1(
             (X_id, id_groups),
             (X_va, va_groups),
-            outputs=SEED_OUTPUTS,
+            outputs=PAPER_OUTPUTS,
             dynamic=dynamic,
             static=GMDHRegressor(random_state=config.random_state),
             random_state=config.random_state,
@@ -835,35 +1260,17 @@ def run_benchmark(config=None, progress=None):
     # no fault, seeds never used above.
     _log(progress, f"fault-free validation: {config.n_ff_scenarios} scenarios × 1500 s")
     t0 = time.perf_counter()
-    val_rows = []
-    from . import fault_free_records
-
-    ff_frames = fault_free_records(
-        1500, [int(s) for s in ff_seeds], excitation="dgen", noise=noise,
-        n_jobs=config.n_jobs,
+    validation = pd.DataFrame(
+        [
+            {"seed": int(seed), **score_fault_free(detector, df)}
+            for seed, df in zip(
+                seeds.fault_free, fault_free_runs(config), strict=True
+            )
+        ]
     )
-    for seed, df in zip(ff_seeds, ff_frames, strict=True):
-        t = df.index.to_numpy(dtype=float)
-        mon = detector.monitor(df[SIGNALS])
-        alarms = _alarm_dict(detector, mon)
-        dd = mon.alarms
-        zone = (t >= 300.0) & (t < 1500.0)
-        edges = np.flatnonzero(dd & ~np.concatenate([[False], dd[:-1]]) & zone)
-        val_rows.append(
-            {
-                "seed": int(seed),
-                "r_fd": float(dd[zone].mean()),
-                "false_detections": len(edges),
-                **{f"alarm_rate_{k}": float(v[zone].mean()) for k, v in alarms.items()},
-            }
-        )
-    validation = pd.DataFrame(val_rows)
     timings["validation_s"] = time.perf_counter() - t0
 
-    cells = (
-        parse_scenarios(None) if config.scenarios is None else list(config.scenarios)
-    )
-    scen = _scenario_objects(cells, config)
+    scen = benchmark_scenarios(config)
     _log(
         progress,
         f"simulating {len(scen)} Step-I scenarios (n_jobs={config.n_jobs})"
@@ -874,28 +1281,21 @@ def run_benchmark(config=None, progress=None):
         ),
     )
     t0 = time.perf_counter()
-    # Independent noise per scenario: 44 realisations of the fault-free
-    # stretch [t_on, t_from) instead of one shared by all (DABLib's fixed seeds).
-    frames = run_scenarios(
-        scen, n_jobs=config.n_jobs, random_state=scen_seed, independent_noise=True,
-        noise=noise,
-    )
+    scen, frames = step1_runs(config, scen)
     timings["simulate_scenarios_s"] = time.perf_counter() - t0
-    frames = list(frames.values()) if isinstance(frames, dict) else list(frames)
 
     _log(progress, "scoring scenarios")
     t0 = time.perf_counter()
     rows, plot_traces = [], {}
     for s, df in zip(scen, frames, strict=True):
-        sc = _sc_dict(s)
-        keep = (sc["fault"], sc["mode"]) in PLOT_SCENARIOS
-        row, extra = _scenario_row(detector, sc, df, keep, detector.alarm_hold)
+        cell = cell_of(s)
+        row, extra = score_scenario(detector, s, df, keep=cell in PLOT_SCENARIOS)
         rows.append(row)
         if extra is not None:
-            plot_traces[(sc["fault"], sc["mode"])] = extra
+            plot_traces[cell] = extra
         _log(
             progress,
-            f"  {sc['fault']:>3} {sc['mode']}: {row['label']}"
+            f"  {row['fault']:>3} {row['mode']}: {row['label']}"
             + (f"  t_dt={row['t_dt']:.0f} s" if row["detected"] else ""),
         )
     scen_df = pd.DataFrame(rows)
@@ -923,11 +1323,12 @@ def run_benchmark(config=None, progress=None):
             f"(detected {iso_sum['n_detected']})",
         )
 
-    ours = table2(scen_df.assign(label=scen_df["label"]))
-    seed = seed_table2()
-    comparison = compare_table2(ours, seed=seed)
+    ours = table2(scen_df)
+    published = published_table2()
+    comparison = compare_table2(ours, reference=published)
     timings["total_s"] = time.perf_counter() - t_start
 
+    cells = [cell_of(s) for s in scen]
     summary = summarize(scen_df, validation, t1, timings, cells)
     plot_data = {
         "traces": plot_traces,
@@ -939,7 +1340,7 @@ def run_benchmark(config=None, progress=None):
         scenarios=scen_df,
         table1=t1,
         table2=ours,
-        seed_table2=seed,
+        published_table2=published,
         comparison=comparison,
         validation=validation,
         summary=summary,
@@ -952,11 +1353,14 @@ def run_benchmark(config=None, progress=None):
 
 
 def summarize(scen_df, validation, t1, timings, cells=None):
-    """Headline numbers and pass/fail of the issue's bars.
+    """Headline numbers of a run, beside the published ones.
 
     Returns
     -------
     summary : dict
+        Counts (``n_detected`` and ``published_detected_same_scenarios``, the
+        scenarios Mrugalski et al. 2003 detected among those run), rates,
+        times and the best model of Table 1 per output.
     """
     n = len(scen_df)
     n_det = int(scen_df["detected"].sum()) if n else 0
@@ -972,7 +1376,7 @@ def summarize(scen_df, validation, t1, timings, cells=None):
     out = {
         "n_scenarios": n,
         "n_detected": n_det,
-        "seed_detected_same_scenarios": n_detected_seed(cells),
+        "published_detected_same_scenarios": n_detected_published(cells),
         "false_detection_rate": fdr,
         "pre_fault_rate": pre,
         "n_false_detections": int(validation["false_detections"].sum())
@@ -996,14 +1400,20 @@ def summarize(scen_df, validation, t1, timings, cells=None):
     return out
 
 
-def n_detected_seed(cells=None):
+def n_detected_published(cells=None):
     """Scenarios Mrugalski et al. (2003) detected, among ``cells`` (default all 44)."""
-    seed = seed_table2()
+    published = published_table2()
     if cells is None:
-        return n_detected(seed)
-    return int(sum(seed.loc[f, m] not in ("", "ND") for f, m in cells))
+        return n_detected(published)
+    return int(sum(published.loc[f, m] not in ("", "ND") for f, m in cells))
 
 
-def default_n_jobs():
-    """Workers for the default run: all cores (2 on the reference machine)."""
-    return os.cpu_count() or 1
+def n_detected_seed(cells=None):
+    """Deprecated name of :func:`n_detected_published` (removed in the next release)."""
+    warnings.warn(
+        "n_detected_seed() is deprecated and will be removed in the next release; "
+        "use n_detected_published().",
+        FutureWarning,
+        stacklevel=2,
+    )
+    return n_detected_published(cells)

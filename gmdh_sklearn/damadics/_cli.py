@@ -26,9 +26,9 @@ from pathlib import Path
 
 from ._benchmark import (
     BenchmarkConfig,
+    benchmark_detector,
     parse_scenarios,
     run_benchmark,
-    static_estimator,
 )
 
 #: Seeds reach numpy's and scikit-learn's RandomState, which takes 32 bits.
@@ -67,7 +67,8 @@ def build_parser():
         type=int,
         default=None,
         help="parallel workers for the scenario simulations, > 0 or joblib's -1 "
-        "(all cores), -2 (all but one), … (default: all cores)",
+        "(all cores), -2 (all but one), … (default: all cores; with --dask all "
+        "workers)",
     )
     p.add_argument(
         "--seed",
@@ -119,7 +120,7 @@ def build_parser():
         "simulated records disjoint from the test and Table 3, the DAMADICS "
         "isolation indices, is reported)",
     )
-    # Isolation used to be opt-in: old command lines keep working.
+    # Deprecated (isolation is on by default): warns, removed next release.
     p.add_argument("--isolation", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     # Hidden: a small configuration for tests and smoke runs.
@@ -132,9 +133,11 @@ def validate_args(parser, args):
 
     Checks the seed (0 … 2**32 - 1), ``--n-jobs`` (non-zero; a negative
     value, joblib's "all cores but ``|n| - 1``", at least ``-cpu_count``),
-    the scenario list (parsed; empty or all-comma lists are errors) and the
-    report folder: a non-empty path that is not an existing file, created
-    if missing, and writable (a file is created in it and removed).
+    the settings (:func:`config_from_args`: the scenario list, parsed once,
+    and the detector of the setting, built, so that a combination it cannot
+    take fails here) and the report folder: a non-empty path that is not an
+    existing file, created if missing, and writable (a file is created in it
+    and removed).
 
     Parameters
     ----------
@@ -142,6 +145,11 @@ def validate_args(parser, args):
         The parser of :func:`build_parser` (its ``error`` exits with 2).
     args : argparse.Namespace
         Parsed arguments; not modified.
+
+    Returns
+    -------
+    config : BenchmarkConfig
+        The run's settings.
     """
     if not 0 <= args.seed <= _MAX_SEED:
         parser.error(
@@ -154,12 +162,24 @@ def validate_args(parser, args):
             f"argument --n-jobs: must be a positive number of workers, or -1 … "
             f"-{cores} (all cores, all but one, …), got {args.n_jobs}"
         )
-    if args.scenarios is not None:
-        try:
-            parse_scenarios(args.scenarios)
-        except ValueError as exc:
-            parser.error(f"argument --scenarios: {exc}")
+    if getattr(args, "isolation", False):
+        print(
+            f"{parser.prog}: warning: --isolation is deprecated and will be "
+            "removed in the next release: fault isolation runs by default "
+            "(--no-isolation skips it)",
+            file=sys.stderr,
+        )
+    try:
+        cells = parse_scenarios(args.scenarios)
+    except ValueError as exc:
+        parser.error(f"argument --scenarios: {exc}")
+    try:
+        cfg = config_from_args(args, cells=cells)
+        benchmark_detector(cfg)
+    except (ValueError, TypeError) as exc:
+        parser.error(f"these settings cannot run together: {exc}")
     _check_out(parser, args.out)
+    return cfg
 
 
 def _check_out(parser, out):
@@ -167,18 +187,20 @@ def _check_out(parser, out):
     if not str(out).strip():
         parser.error("argument --out: the report folder is an empty path; name one")
     path = Path(out)
-    if path.exists() and not path.is_dir():
-        parser.error(
-            f"argument --out: {out} exists and is not a folder; name a new or an "
-            "existing folder for the report"
-        )
     try:
+        if path.exists() and not path.is_dir():
+            parser.error(
+                f"argument --out: {out} exists and is not a folder; name a new or "
+                "an existing folder for the report"
+            )
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=path):
             pass
     except OSError as exc:
+        text = str(out)
+        shown = text if len(text) <= 80 else f"{text[:60]}… ({len(text)} characters)"
         parser.error(
-            f"argument --out: cannot write the report into {out} "
+            f"argument --out: cannot write the report into {shown} "
             f"({exc.strerror or exc}); choose a writable folder"
         )
 
@@ -218,51 +240,39 @@ def _write_report_or_fallback(result, out, *, command, figures):
     return fallback, 1
 
 
-def config_from_args(args):
-    """Translate parsed arguments into a :class:`BenchmarkConfig`."""
-    try:
-        cells = parse_scenarios(args.scenarios)
-    except ValueError as exc:
-        raise SystemExit(f"gmdh-damadics: error: --scenarios: {exc}") from None
-    if args.n_jobs is not None and args.n_jobs == 0:
-        raise SystemExit("gmdh-damadics: error: --n-jobs must be a non-zero integer.")
-    cfg = BenchmarkConfig(
+def config_from_args(args, *, cells=None):
+    """Translate parsed arguments into a :class:`BenchmarkConfig`.
+
+    The flags map onto :meth:`BenchmarkConfig.from_options`
+    (``--plant-noise``, ``--model``, ``--quick``) and its fields; the one
+    default set here is ``n_jobs``: all cores, or every dask worker with
+    ``--dask`` (joblib's -1). ``cells``: the scenarios already parsed from
+    ``args.scenarios`` (by :func:`validate_args`), else it is parsed here.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For settings :class:`BenchmarkConfig` rejects.
+    """
+    n_jobs = args.n_jobs
+    if n_jobs is None:
+        n_jobs = -1 if getattr(args, "dask", None) else (os.cpu_count() or 1)
+    return BenchmarkConfig.from_options(
+        plant_noise=getattr(args, "plant_noise", False),
+        model=args.model,
+        quick=args.quick,
         random_state=args.seed,
         full=args.full,
-        scenarios=None if args.scenarios is None else cells,
-        n_jobs=args.n_jobs if args.n_jobs is not None else (os.cpu_count() or 1),
+        scenarios=None if args.scenarios is None else (
+            args.scenarios if cells is None else cells
+        ),
+        n_jobs=n_jobs,
         table1=not args.no_table1,
         isolation=not args.no_isolation,
     )
-    if getattr(args, "plant_noise", False):
-        # chosen on fault-free data (see benchmark_detector): degree-2 networks
-        # (degree 3 fails out of fold on random-step records), a CUSUM of
-        # allowance 0.25 (caught a half-scale bias on the fault-free runs)
-        cfg.noise, cfg.excitation = "plant", "mixed"
-        cfg.detector.update(statistic="cusum", drift=0.25, estimator__degree=2)
-    if args.model == "static":
-        cfg.estimator = static_estimator(args.seed)
-        cfg.detector["washout"] = 10  # lag transient plus margin (no washout_)
-    if args.quick:
-        cfg.n_id_records, cfg.id_duration = 2, 1200.0
-        cfg.n_valid_records, cfg.n_ff_scenarios = 1, 2
-        cfg.detector["block_length"] = 300
-        if cfg.estimator is None:  # the dynamic GMDH, smaller
-            cfg.detector.update(estimator__n_select=4, estimator__max_layers=2)
-        from ._isolation import IsolationTrainingConfig
-
-        cfg.isolation_training = IsolationTrainingConfig(
-            random_state=cfg.random_state,
-            n_per_fault=1,
-            n_fault_free=2,
-            duration=700,
-            t_from=(200.0, 300.0),
-            n_jobs=cfg.n_jobs,
-        )
-    return cfg
 
 
-def _use_dask(stack, address, cfg, *, n_jobs_given):
+def _use_dask(stack, address):
     """Route joblib to the dask scheduler at ``address`` for the ``stack``'s life."""
     try:
         from distributed import Client
@@ -281,8 +291,6 @@ def _use_dask(stack, address, cfg, *, n_jobs_given):
             "pass the address of a running dask scheduler."
         ) from None
     stack.enter_context(parallel_config(backend="dask"))
-    if not n_jobs_given:
-        cfg.n_jobs = -1  # every worker thread of the cluster
     return client
 
 
@@ -306,8 +314,9 @@ def main(argv=None):
     >>> main(["--scenarios", "f18B", "--quick", "--out", "/tmp/r"])  # doctest: +SKIP
     0
     """
-    args = parse_args(argv)
-    cfg = config_from_args(args)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    cfg = validate_args(parser, args)
     t0 = time.perf_counter()
 
     def progress(msg):
@@ -325,7 +334,7 @@ def main(argv=None):
         )
     with contextlib.ExitStack() as stack:
         if args.dask is not None:
-            _use_dask(stack, args.dask, cfg, n_jobs_given=args.n_jobs is not None)
+            _use_dask(stack, args.dask)
             progress(f"parallel parts run on the dask cluster at {args.dask}")
         result = run_benchmark(cfg, progress=progress)
     # Wall clock of the whole command so far (numba compilation included).
@@ -346,7 +355,7 @@ def main(argv=None):
     )
     print(table1_markdown(result.table1), file=out)
     print(
-        "\n## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
+        "\n## Table 2 — fault detection (S, M, B, I: this package; paper S … paper I: "
         "Mrugalski, Arinton & Korbicz 2003)\n",
         file=out,
     )

@@ -7,7 +7,7 @@ matplotlib is imported only inside :meth:`DetectionTableDisplay.plot`
 import numpy as np
 
 from .._docs import fill_doc
-from ..plotting import _pyplot
+from .._pyplot import pyplot
 from ._tables import LABELS, MODE_CODES
 
 # Colour index per cell: "not detected" first, then by residual; blank = no
@@ -83,7 +83,7 @@ class DetectionTableDisplay:
         -------
         self : DetectionTableDisplay
         """
-        plt = _pyplot()
+        plt = pyplot()
         from matplotlib.colors import ListedColormap
 
         tables = (

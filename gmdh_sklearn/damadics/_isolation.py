@@ -21,14 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ._scenarios import SIGNALS
+
 #: Child ``spawn_key`` of ``SeedSequence(random_state)`` that seeds the
 #: isolation training records. The benchmark's own streams are children
 #: 0-3 of the same root (identification, Table-1 validation, fault-free
 #: validation, scenarios), so these seeds never coincide with theirs.
 ISOLATION_STREAM = 1010
-
-#: Measured signals (the basic DAMADICS set), as the detector sees them.
-SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 
 #: Column names of Table 3, in order.
 TABLE3_COLUMNS = [
@@ -126,7 +125,8 @@ def _record_plan(config):
 
 def _simulate_record(item, config):
     from ..utils import aprbs
-    from . import FaultSchedule, dgen_inputs, fault_info, simulate
+    from ._faults import FaultSchedule, fault_info
+    from ._scenarios import dgen_inputs, simulate
 
     n = int(config.duration)
     inputs = dgen_inputs(n + item["phase"]).iloc[item["phase"] :].reset_index(drop=True)
@@ -507,13 +507,13 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     result : IsolationResult
     """
     from ..metrics import isolation_indices
-    from ._benchmark import _MODE_CODE
+    from ._tables import cell_of
 
     ok = str(isolator.ok_label_)
     rows, det, sig_rows, traces = [], [], [], {}
     keys = []
     for sc, df in zip(scenarios, frames, strict=True):
-        fault, mode = f"f{int(sc.fault)}", _MODE_CODE[sc.mode]
+        fault, mode = cell_of(sc)
         X = df[SIGNALS]
         t = df.index.to_numpy(dtype=float)
         fs = df["fault_strength"].to_numpy(dtype=float)

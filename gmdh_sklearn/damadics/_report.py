@@ -8,20 +8,6 @@ import numpy as np
 
 from ._tables import MODE_CODES, n_detected, to_markdown
 
-
-def _startup_sentence():
-    from ._benchmark import STARTUP_S
-
-    if STARTUP_S:
-        return (
-            f"The first {STARTUP_S} s of each record (actuator start-up from rest) "
-            "are dropped."
-        )
-    return (
-        "Each record keeps its start (actuator start-up from rest), as every "
-        "scenario and validation run starts."
-    )
-
 #: Why scenarios stay below the noise, from the fault effects measured with a
 #: faithful DABLib simulation in the DGen setting (this simulator) and the
 #: fault formulas of DABLib v1.22. Used to annotate undetected scenarios in the report.
@@ -47,7 +33,8 @@ def _fmt_s(v):
 
 
 def summary_lines(result):
-    """Plain-text summary with the issue's bars (also printed by the CLI)."""
+    """Plain-text summary of the results beside the published ones (also
+    printed by the CLI)."""
     s = result.summary
     cfg = result.config
     lines = []
@@ -58,42 +45,27 @@ def summary_lines(result):
         f"(DD incl. {result.detector.alarm_hold}-s hold, t_on…t_hor): "
         f"{100 * fdr:.2f} % "
         f"({s['n_false_detections']} false detections; pre-fault zones of the "
-        f"scenarios: {100 * s.get('pre_fault_rate', np.nan):.2f} %)  [bar ≤ 1 %: "
-        f"{'PASS' if fdr <= 0.01 else 'FAIL'}]"
+        f"scenarios: {100 * s.get('pre_fault_rate', np.nan):.2f} %)"
     )
-    n, nd, seed_n = s["n_scenarios"], s["n_detected"], s["seed_detected_same_scenarios"]
+    n, nd = s["n_scenarios"], s["n_detected"]
+    paper_n = s["published_detected_same_scenarios"]
     lines.append(
-        f"Detected scenarios: {nd} of {n} (Mrugalski et al. 2003: {seed_n} of the "
+        f"Detected scenarios: {nd} of {n} (Mrugalski et al. 2003: {paper_n} of the "
         f"same {n})"
-        + (
-            f"  [bar ≥ 37: {'PASS' if nd >= 37 else 'FAIL'}; Mrugalski et al. 31]"
-            if n == 44
-            else ""
-        )
     )
     lines.append(
         f"Mean t_dt over detected big abrupt faults: {_fmt_s(s['mean_t_dt_big'])} s "
         f"({s['n_big_detected']} of {s['n_big']} big detected)"
-        + (
-            ""
-            if np.isnan(s["mean_t_dt_big"])
-            else f"  [bar ≤ 10 s: {'PASS' if s['mean_t_dt_big'] <= 10 else 'FAIL'}]"
-        )
     )
     if "table1_best_valid" in s:
         best = ", ".join(f"{k}: {v}" for k, v in s["table1_best_valid"].items())
-        lines.append(
-            f"Table 1 lowest validation SSE — {best}  [bar dynamic GMDH lowest for "
-            "both: "
-            f"{'PASS' if s['table1_dynamic_best'] else 'FAIL'}]"
-        )
+        lines.append(f"Table 1 lowest validation SSE — {best}")
     mlp = s.get("mlp_fit_s_F", np.nan)
     lines.append(
         f"Runtime: {s['runtime_s']:.1f} s (n_jobs={cfg.n_jobs})"
         + (
             f" = {s['runtime_s'] / mlp:.0f} × the MLP fit for F in Table 1 "
-            f"({mlp:.2f} s)  [bar ≤ 25 ×: "
-            f"{'PASS' if s['runtime_s'] <= 25 * mlp else 'FAIL'}]"
+            f"({mlp:.2f} s)"
             if n == 44 and not cfg.full and np.isfinite(mlp)
             else ""
         )
@@ -157,7 +129,7 @@ def table1_markdown(t1):
 
 
 def table2_markdown(result):
-    """Our Table 2 beside the published one (columns ``seed S`` … ``seed I``)."""
+    """Our Table 2 beside the published one (columns ``paper S`` … ``paper I``)."""
     comp = result.comparison.copy()
     return to_markdown(comp, index_name="fault")
 
@@ -225,7 +197,8 @@ def write_figures(result, out):
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..plotting import DetectionTableDisplay, ModelOutputDisplay, ResidualDisplay
+    from ..plotting import ModelOutputDisplay, ResidualDisplay
+    from ._display import DetectionTableDisplay
 
     names = []
     preds = result.plot_data.get("table1_predictions") or {}
@@ -268,11 +241,11 @@ def write_figures(result, out):
         plt.close(ax.figure)
         names.append("table3_confusion.png")
     d = DetectionTableDisplay(
-        result.table2, reference=result.seed_table2, modes=MODE_CODES
+        result.table2, reference=result.published_table2, modes=MODE_CODES
     ).plot(
         titles=(
             f"gmdh-sklearn ({n_detected(result.table2)} detected)",
-            f"seed paper ({n_detected(result.seed_table2)} detected)",
+            f"Mrugalski et al. 2003 ({n_detected(result.published_table2)} detected)",
         )
     )
     d.figure_.tight_layout()
@@ -288,7 +261,7 @@ def write_report(result, out, *, command="gmdh-damadics", figures=True):
     out.mkdir(parents=True, exist_ok=True)
     result.scenarios.to_csv(out / "scenarios.csv", index=False)
     result.table2.to_csv(out / "table2.csv")
-    result.seed_table2.to_csv(out / "table2_seed.csv")
+    result.published_table2.to_csv(out / "table2_published.csv")
     result.comparison.to_csv(out / "table2_comparison.csv")
     result.validation.to_csv(out / "validation_fault_free.csv", index=False)
     if result.table1 is not None:
@@ -353,11 +326,12 @@ def render_report(result, *, command="gmdh-damadics", figures=()):
         "",
         table1_markdown(result.table1),
         "",
-        "## Table 2 — fault detection (S, M, B, I: this package; seed S … seed I: "
+        "## Table 2 — fault detection (S, M, B, I: this package; paper S … paper I: "
         "Mrugalski, Arinton & Korbicz 2003)",
         "",
         f"Detected: this package {n_detected(result.table2)}, Mrugalski et al. "
-        f"{result.summary['seed_detected_same_scenarios']} (of the scenarios run). "
+        f"{result.summary['published_detected_same_scenarios']} "
+        "(of the scenarios run). "
         "Blank = DGen defines no such scenario.",
         "",
         table2_markdown(result),
@@ -488,7 +462,8 @@ def setup_lines(result):
         f"{cfg.id_duration:.0f} s, excitation `{cfg.excitation}`: the 44 Step-I "
         "scenarios run on the DGen sines, so the residual generators are identified "
         "in that operating regime; the records differ by their noise seeds (master "
-        f"seed {cfg.random_state}). " + _startup_sentence(),
+        f"seed {cfg.random_state}). Each record keeps its start (actuator "
+        "start-up from rest), as every scenario and validation run starts.",
         "- Models (as in Mrugalski et al. 2003, §4): F = r_F(X, P1, P2, T1) and "
         "X = r_X(CV, P1, P2, T1), " + _models_sentence(det, est),
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="

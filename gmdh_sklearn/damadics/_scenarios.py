@@ -53,6 +53,9 @@ _SINE_50HZ = 0.0025  # amplitude of the 50 Hz part of the transducer noise
 #: ``noise=PLANT_NOISE`` to any simulator function.
 PLANT_NOISE = {"F": 0.05, "X": 0.025}
 
+#: Measured signals of a run (the basic DAMADICS set), as a detector sees them.
+SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
+
 
 def _check_noise(noise):
     """``True``/``False``, or ``{measurement: sigma}`` (others: NOISE_STD)."""

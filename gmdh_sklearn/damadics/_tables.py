@@ -12,6 +12,8 @@ and descriptions are a view of the fault table :data:`._faults.FAULTS`.
 {references_mrugalski2003}
 """
 
+import warnings
+
 import pandas as pd
 
 from .._docs import fill_text
@@ -24,6 +26,19 @@ __doc__ = fill_text(__doc__)
 #: :data:`~gmdh_sklearn.damadics.MODES` (abrupt small / medium / big,
 #: incipient), in its order.
 MODE_CODES = tuple(mode[0].upper() for mode in _DGEN_MODES)
+
+#: A mode as ``--scenarios`` may spell it (a mode name of
+#: :data:`~gmdh_sklearn.damadics.MODES` or its code) -> its code.
+MODE_CODE_OF = {
+    **dict(zip(_DGEN_MODES, MODE_CODES, strict=True)),
+    **{c: c for c in MODE_CODES},
+}
+
+
+def cell_of(scenario):
+    """The table cell ``(fault, mode code)`` of a scenario, e.g. ``("f18", "B")``."""
+    return f"f{int(scenario.fault)}", MODE_CODE_OF[scenario.mode]
+
 
 #: Human-readable column headers.
 MODE_NAMES = {m: "incipient" if m == "I" else f"abrupt {m}" for m in MODE_CODES}
@@ -46,7 +61,7 @@ ROWS = tuple(DGEN_MODES)
 #: data from the paper, shown beside our result. f10 abrupt S is blank in the
 #: paper's table (a Step-I scenario it did not report); it is shown as "–"
 #: and counts as not detected there.
-SEED_TABLE2 = {
+PUBLISHED_TABLE2 = {
     ("f1", "S"): "DM_X",
     ("f1", "M"): "DM_F,X",
     ("f1", "B"): "DM_X",
@@ -201,7 +216,7 @@ def table2(cells):
     return table
 
 
-def seed_table2():
+def published_table2():
     """Table 2 as published by Mrugalski, Arinton & Korbicz (2003), same layout.
 
     The reference data of the paper (see the module references).
@@ -213,11 +228,34 @@ def seed_table2():
 
     Examples
     --------
-    >>> from gmdh_sklearn.damadics._tables import seed_table2
-    >>> seed_table2().loc["f17", "B"]
+    >>> from gmdh_sklearn.damadics import published_table2
+    >>> published_table2().loc["f17", "B"]
     'DM_F,X'
     """
-    return table2(SEED_TABLE2)
+    return table2(PUBLISHED_TABLE2)
+
+
+def seed_table2():
+    """Deprecated name of :func:`published_table2` (removed in the next release)."""
+    warnings.warn(
+        "seed_table2() is deprecated and will be removed in the next release; "
+        "use published_table2() (the paper's table, not a random seed).",
+        FutureWarning,
+        stacklevel=2,
+    )
+    return published_table2()
+
+
+def __getattr__(name):
+    if name == "SEED_TABLE2":
+        warnings.warn(
+            "SEED_TABLE2 is deprecated and will be removed in the next release; "
+            "use PUBLISHED_TABLE2.",
+            FutureWarning,
+            stacklevel=2,
+        )
+        return PUBLISHED_TABLE2
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def n_detected(table):
@@ -225,43 +263,54 @@ def n_detected(table):
 
     Examples
     --------
-    >>> from gmdh_sklearn.damadics._tables import n_detected, seed_table2
-    >>> n_detected(seed_table2())
+    >>> from gmdh_sklearn.damadics._tables import n_detected, published_table2
+    >>> n_detected(published_table2())
     31
     """
     values = table[list(MODE_CODES)].to_numpy().ravel()
     return int(sum(v not in ("", "ND") for v in values))
 
 
-def compare_table2(ours, *, seed=None):
+def compare_table2(ours, *, reference=None, seed=None):
     """Our Table 2 beside the published one: four mode columns each.
 
     Parameters
     ----------
     ours : DataFrame
         Output of :func:`table2`.
+    reference : DataFrame, optional
+        The reference table; defaults to :func:`published_table2` (the
+        paper's).
     seed : DataFrame, optional
-        The reference table; defaults to :func:`seed_table2` (the paper's).
+        Deprecated name of ``reference`` (removed in the next release).
 
     Returns
     -------
     table : DataFrame
         Columns ``description``, ``S``, ``M``, ``B``, ``I`` (ours) and
-        ``seed S`` … ``seed I``; blank where DGen defines no scenario,
+        ``paper S`` … ``paper I``; blank where DGen defines no scenario,
         ``"–"`` for a scenario that exists but has no result (not run here,
-        or not reported in the reference). The ``seed`` prefix names the
+        or not reported in the reference). The ``paper`` prefix names the
         reference, Mrugalski, Arinton & Korbicz (2003) by default.
 
     Examples
     --------
     >>> from gmdh_sklearn.damadics._tables import compare_table2, table2
     >>> c = compare_table2(table2({("f18", "S"): "ND"}))
-    >>> c.loc["f18", "S"], c.loc["f18", "seed S"], c.loc["f18", "M"]
+    >>> c.loc["f18", "S"], c.loc["f18", "paper S"], c.loc["f18", "M"]
     ('ND', 'DM_F', '–')
     """
-    seed = seed_table2() if seed is None else seed
+    if seed is not None:
+        warnings.warn(
+            "compare_table2(seed=...) is deprecated and will be removed in the "
+            "next release; pass reference=...",
+            FutureWarning,
+            stacklevel=2,
+        )
+        reference = seed if reference is None else reference
+    reference = published_table2() if reference is None else reference
     out = ours[["description"]].copy()
-    for prefix, tab in (("", ours), ("seed ", seed)):
+    for prefix, tab in (("", ours), ("paper ", reference)):
         for mode in MODE_CODES:
             out[prefix + mode] = [
                 (tab.loc[f, mode] or "–") if mode in DGEN_MODES[f] else ""

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gmdh_sklearn.damadics import DetectionTableDisplay
-from gmdh_sklearn.damadics._tables import seed_table2, table2
+from gmdh_sklearn.damadics._tables import published_table2, table2
 from gmdh_sklearn.plotting import ModelOutputDisplay, ResidualDisplay
 
 
@@ -92,7 +92,7 @@ def test_residual_display_errors():
 
 def test_detection_table_display_heatmap_codes():
     ours = table2({("f18", "S"): "DM_F", ("f1", "B"): "DM_X", ("f14", "S"): "ND"})
-    d = DetectionTableDisplay(ours, reference=seed_table2()).plot()
+    d = DetectionTableDisplay(ours, reference=published_table2()).plot()
     assert len(d.axes_) == 2
     img = d.axes_[0].images[0].get_array()
     rows = list(ours.index)
@@ -104,10 +104,11 @@ def test_detection_table_display_heatmap_codes():
     assert {"F", "X", "F,X", "ND"} <= texts
 
 
-def test_detection_table_display_keeps_its_old_import_path():
+def test_detection_table_display_old_import_path_warns_and_still_works():
     from gmdh_sklearn import plotting
 
-    assert plotting.DetectionTableDisplay is DetectionTableDisplay
+    with pytest.warns(FutureWarning, match="import it from gmdh_sklearn.damadics"):
+        assert plotting.DetectionTableDisplay is DetectionTableDisplay
     with pytest.raises(AttributeError, match="no attribute 'Nope'"):
         plotting.Nope  # noqa: B018
 

@@ -15,11 +15,11 @@ from gmdh_sklearn.damadics._scoring import (
 from gmdh_sklearn.damadics._table1 import NARXMLP
 from gmdh_sklearn.damadics._tables import (
     DGEN_MODES,
-    SEED_TABLE2,
+    PUBLISHED_TABLE2,
     compare_table2,
     detection_label,
     n_detected,
-    seed_table2,
+    published_table2,
     step1_cells,
     table2,
 )
@@ -47,11 +47,11 @@ def test_step1_cells_match_the_simulator():
     assert sorted(got) == sorted(step1_cells())
 
 
-def test_seed_table_is_the_published_one():
-    seed = seed_table2()
+def test_published_table_is_the_papers_table2():
+    seed = published_table2()
     assert n_detected(seed) == 31
     # f10 abrupt S is blank in the seed's table (not reported)
-    assert set(SEED_TABLE2) == set(step1_cells()) - {("f10", "S")}
+    assert set(PUBLISHED_TABLE2) == set(step1_cells()) - {("f10", "S")}
     assert (seed.loc["f14", ["S", "M", "B"]] == "ND").all()
     assert seed.loc["f17", "I"] == "DM_F,X"
     assert seed.loc["f3", "S"] == ""  # DGen defines no abrupt f3
@@ -100,16 +100,16 @@ def test_compare_table2_cells():
         "M",
         "B",
         "I",
-        "seed S",
-        "seed M",
-        "seed B",
-        "seed I",
+        "paper S",
+        "paper M",
+        "paper B",
+        "paper I",
     ]
-    assert (comp.loc["f18", "S"], comp.loc["f18", "seed S"]) == ("ND", "DM_F")
-    assert (comp.loc["f1", "B"], comp.loc["f1", "seed B"]) == ("DM_F,X", "DM_X")
-    assert (comp.loc["f1", "S"], comp.loc["f1", "seed S"]) == ("–", "DM_X")  # not run
-    assert comp.loc["f10", "seed S"] == "–"  # not reported by the seed
-    assert comp.loc["f3", "S"] == comp.loc["f3", "seed S"] == ""
+    assert (comp.loc["f18", "S"], comp.loc["f18", "paper S"]) == ("ND", "DM_F")
+    assert (comp.loc["f1", "B"], comp.loc["f1", "paper B"]) == ("DM_F,X", "DM_X")
+    assert (comp.loc["f1", "S"], comp.loc["f1", "paper S"]) == ("–", "DM_X")  # not run
+    assert comp.loc["f10", "paper S"] == "–"  # not reported by the paper
+    assert comp.loc["f3", "S"] == comp.loc["f3", "paper S"] == ""
 
 
 def test_detection_label():
@@ -275,7 +275,7 @@ def test_summarize_bars():
     s = summarize(
         scen, val, t1, {"total_s": 12.0}, [("f1", "B"), ("f18", "B"), ("f19", "S")]
     )
-    assert s["n_detected"] == 2 and s["seed_detected_same_scenarios"] == 3
+    assert s["n_detected"] == 2 and s["published_detected_same_scenarios"] == 3
     assert s["mean_t_dt_big"] == 6.0
     assert s["false_detection_rate"] == pytest.approx(0.01)
     assert s["n_false_detections"] == 1
@@ -403,7 +403,7 @@ def test_plant_noise_cli_option_and_simulator_levels():
         benchmark_detector,
         fault_free_record,
     )
-    from gmdh_sklearn.damadics._benchmark import _noise
+    from gmdh_sklearn.damadics import simulator_noise as _noise
     from gmdh_sklearn.damadics._cli import build_parser, config_from_args
 
     cfg = config_from_args(build_parser().parse_args(["--plant-noise"]))
@@ -526,7 +526,7 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
 
     from gmdh_sklearn import GMDHRegressor
     from gmdh_sklearn.damadics._benchmark import (
-        SEED_OUTPUTS,
+        PAPER_OUTPUTS,
         BenchmarkConfig,
         _final_networks,
         _records,
@@ -552,13 +552,13 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
     det = benchmark_detector(cfg).set_params(estimator=[dynamic])
     det.fit(X, groups=groups)
     fitted = _final_networks(det, [dynamic])
-    assert set(fitted) == set(SEED_OUTPUTS)
+    assert set(fitted) == set(PAPER_OUTPUTS)
     # with the benchmark's candidates, the networks kept are Table 1's
     both = benchmark_detector(cfg).fit(X, groups=groups)
     kept = _final_networks(both, make_candidates(cfg))
-    for o in SEED_OUTPUTS:
+    for o in PAPER_OUTPUTS:
         assert kept[o][0].get_params() == both.estimator[both.selected_[o]].get_params()
-    kw = {"outputs": SEED_OUTPUTS, "dynamic": dynamic,
+    kw = {"outputs": PAPER_OUTPUTS, "dynamic": dynamic,
           "static": GMDHRegressor(random_state=0), "random_state": 0}
     reused, _ = table1((X, groups), valid, fitted=fitted, **kw)
     refit, _ = table1((X, groups), valid, **kw)
@@ -569,11 +569,11 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
         # SSE equal to 3.5e-9 relative)
         np.testing.assert_allclose(reused[col], refit[col], rtol=1e-6)
     assert reused.loc[dyn, "fit_s"].tolist() == [
-        det.generator_.fit_times_[o] for o in SEED_OUTPUTS
+        det.generator_.fit_times_[o] for o in PAPER_OUTPUTS
     ]
     assert all(t > 0 for t in det.generator_.fit_times_.values())
     # the same layers as the network a Table 1 fit grows on its scaled data
-    for o, ins in SEED_OUTPUTS.items():
+    for o, ins in PAPER_OUTPUTS.items():
         U = MinMaxScaler((-1, 1)).fit_transform(X[ins].to_numpy(float))
         y = MinMaxScaler((-0.8, 0.8)).fit_transform(X[[o]].to_numpy(float))
         own = clone(dynamic).fit(U, y.ravel(), groups=groups)

@@ -8,7 +8,12 @@ import pandas as pd
 import pytest
 
 from gmdh_sklearn.damadics import _cli
-from gmdh_sklearn.damadics._cli import build_parser, config_from_args, main
+from gmdh_sklearn.damadics._cli import (
+    build_parser,
+    config_from_args,
+    main,
+    validate_args,
+)
 
 
 @pytest.fixture(scope="module")
@@ -157,12 +162,18 @@ def test_isolation_is_default_and_no_isolation_skips_it():
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.isolation and cfg.isolation_training is None  # the default set
     assert not config_from_args(build_parser().parse_args(["--no-isolation"])).isolation
-    # the former opt-in flag is still accepted (a no-op)
-    assert config_from_args(build_parser().parse_args(["--isolation"])).isolation
     cfg = config_from_args(build_parser().parse_args(["--quick"]))
     assert cfg.isolation and cfg.isolation_training.n_per_fault == 1
     text = build_parser().format_help()
     assert "--no-isolation" in text and "--isolation " not in text
+
+
+def test_deprecated_isolation_flag_warns_and_changes_nothing(tmp_path, capsys):
+    parser = build_parser()
+    args = parser.parse_args(["--isolation", "--out", str(tmp_path)])
+    cfg = validate_args(parser, args)
+    assert "--isolation is deprecated" in capsys.readouterr().err
+    assert cfg == validate_args(parser, parser.parse_args(["--out", str(tmp_path)]))
 
 
 def test_cli_default_run_reports_table3(report):

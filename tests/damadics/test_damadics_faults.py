@@ -162,7 +162,7 @@ def test_table2_layout_is_a_view_of_the_fault_table():
     assert len(cells) == 44
     assert cells == {sc.name for sc in step1_scenarios()}
     assert _tables.DGEN_MODES["f13"] == "SMBI" and _tables.DGEN_MODES["f15"] == "B"
-    seed = _tables.seed_table2()
+    seed = _tables.published_table2()
     assert seed.loc["f8", "description"] == FAULTS[8].name
     assert seed.loc["f8", "description"] == "Twisted servomotor's piston rod"
     assert _tables.n_detected(seed) == 31
