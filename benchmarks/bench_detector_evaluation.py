@@ -2,13 +2,14 @@
 
 Run:  python benchmarks/bench_detector_evaluation.py [--plant-noise] [--n-jobs 2]
 
-Fits ``benchmark_detector()`` once on the benchmark's identification records
-(one cross-validation pass), then re-calibrates it for every evaluation
-setting below from the same out-of-fold residuals (the residual generators
-do not depend on the evaluation, so this equals fitting each setting anew,
-without refitting the models twelve times), and scores each on the
-benchmark's 40 fault-free validation runs and 44 Step-I scenarios exactly
-as ``gmdh-damadics`` does. Prints one markdown row per setting.
+Fits ``benchmark_detector(config)`` on the benchmark's identification records
+for every evaluation setting below (``config`` is ``BenchmarkConfig()`` or,
+with ``--plant-noise``, ``BenchmarkConfig.plant_like()``: the settings of
+``gmdh-damadics`` and ``gmdh-damadics --plant-noise``), and scores each on the
+benchmark's 40 fault-free validation runs and 44 Step-I scenarios exactly as
+``gmdh-damadics`` does. Public API only: one full fit per setting, so a run
+takes a while (results and times: ``benchmarks/results/damadics_benchmark.md``).
+Prints one markdown row per setting.
 
 Fault-free columns first (what the default is chosen on): the share of the
 80 fault-free 600-s windows (two per validation run, [300, 1500) s) with
@@ -27,14 +28,19 @@ false-alarm rate).
 """
 
 import argparse
-import copy
 import time
 
 import numpy as np
 
-from gmdh_sklearn.damadics import _benchmark as B
-from gmdh_sklearn.damadics import fault_free_records, run_scenarios
-from gmdh_sklearn.damadics._scoring import score_residual_alarms
+from gmdh_sklearn.damadics import (
+    SIGNALS,
+    BenchmarkConfig,
+    benchmark_detector,
+    fault_free_runs,
+    identification_data,
+    score_scenario,
+    step1_runs,
+)
 
 GRID = [
     {"statistic": "instant", "band": "constant", "min_alarm_duration": 3},
@@ -53,73 +59,38 @@ GRID = [
 MARGIN = (1.15, 1.3, 1.5)
 
 
-def _recalibrated(det, X, params, oof):
-    """``det`` with the evaluation ``params``, calibrated on its own
-    out-of-fold residuals (what ``fit`` would give with those params)."""
-    resid, segment, used, fold = oof
-    d = copy.deepcopy(det).set_params(**params)
-    local = None
-    d.scale_models_ = None
-    if d.band == "adaptive":
-        local, d.scale_models_ = d._fit_bands(
-            X, resid, segment, used, fold, d.generator_
-        )
-    _, thr, _ = d._calibrate(resid, segment, used, local)
-    d.calibrated_thresholds_ = thr
-    d.statistic_thresholds_ = d.threshold_scale * thr
-    d.thresholds_ = d.statistic_thresholds_ * d.scales_
-    return d
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--plant-noise", action="store_true")
     p.add_argument("--n-jobs", type=int, default=2)
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: the --quick configuration, two settings")
     args = p.parse_args()
-    cfg = B.BenchmarkConfig(n_jobs=args.n_jobs)
-    if args.plant_noise:
-        # the networks of `gmdh-damadics --plant-noise`
-        cfg.noise, cfg.excitation = "plant", "mixed"
-        cfg.detector["estimator__degree"] = 2
-    noise = B._noise(cfg)
-    t0 = time.perf_counter()
-    X, groups = B.identification_data(cfg)
-    det = B.benchmark_detector(cfg).fit(X, groups=groups)
-    fit_s = time.perf_counter() - t0
-    from sklearn.model_selection import GroupKFold
-
-    from gmdh_sklearn._thresholds import position_in_segment
-
-    seg = np.asarray(groups)
-    used = position_in_segment(seg) >= int(det.washout)
-    fold = np.empty(seg.shape[0], dtype=int)
-    for i, (_, te) in enumerate(GroupKFold(det.calibration_["n_folds"]).split(
-            X, groups=seg)):
-        fold[te] = i
-    oof = (det.oof_residuals_, seg, used, fold)
-    Xa = X.to_numpy(float)
-
-    _, _, ff_seeds, scen_seed = B._purpose_seeds(cfg)
-    ff = fault_free_records(1500, [int(s) for s in ff_seeds], noise=noise,
-                            n_jobs=cfg.n_jobs)
-    scen = B._scenario_objects(B.parse_scenarios(None), cfg)
-    frames = run_scenarios(scen, n_jobs=cfg.n_jobs, random_state=scen_seed,
-                           independent_noise=True, noise=noise)
+    cfg = BenchmarkConfig.from_options(
+        plant_noise=args.plant_noise, quick=args.quick, n_jobs=args.n_jobs
+    )
+    X, groups = identification_data(cfg)
+    ff = fault_free_runs(cfg)
+    scen, frames = step1_runs(cfg)
     name = "plant-like noise, mixed" if args.plant_noise else "DABLib noise, dgen"
-    print(f"Setting: {name} identification; one CV pass + refit {fit_s:.0f} s\n")
+    print(f"Setting: {name} identification\n")
     print("| statistic | band | min_alarm_duration | windows alarmed (target) "
           "| band F, X (gmean) | half-scale bias caught F, X | detected "
-          "| r_fd fault-free | r_fd pre-fault | mean t_dt (big) | missed |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| r_fd fault-free | r_fd pre-fault | mean t_dt (big) | missed | fit |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     # the evaluation gmdh-damadics uses in this setting: CUSUM on the
     # adaptive band, allowance 0.25 (plant-like) or 0.5
     chosen = GRID[-2] if args.plant_noise else GRID[-1]
     rows = GRID + [{**chosen, "threshold_scale": s} for s in MARGIN]
+    if args.quick:
+        rows = [GRID[0], chosen]
     for params in rows:
-        d = _recalibrated(det, Xa, params, oof)
+        t0 = time.perf_counter()
+        d = benchmark_detector(cfg, **params).fit(X, groups=groups)
+        fit_s = time.perf_counter() - t0
         r_fd, windows, bands = [], [], []
         for df in ff:
-            mon = d.monitor(df[B.SIGNALS])
+            mon = d.monitor(df[SIGNALS])
             dd = mon.alarms
             t = df.index.to_numpy(float)
             r_fd.append(dd[(t >= 300) & (t < 1500)].mean())
@@ -131,28 +102,20 @@ def main():
             col = d.generator_.measured_[name]
             hits = []
             for df in ff:
-                x = df[B.SIGNALS].copy()
+                x = df[SIGNALS].copy()
                 late = x.index >= 900
                 x.loc[late, col] += 0.5 * d.scales_[j]
                 hits.append(d.monitor(x).alarms[late].any())
             caught.append(100 * np.mean(hits))
         n_det, big, pre, missed = 0, [], [], []
         for s, df in zip(scen, frames, strict=True):
-            sc = B._sc_dict(s)
-            t = df.index.to_numpy(float)
-            mon = d.monitor(df[B.SIGNALS])
-            dd = mon.alarms
-            row = score_residual_alarms(
-                B._alarm_dict(d, mon), t, sc["t_on"], sc["t_from"], sc["t_hor"],
-                indices=B._indices, fault_strength=df["fault_strength"].to_numpy(float),
-                decision=dd, min_duration=d.alarm_hold,
-            )
+            row, _ = score_scenario(d, s, df)
             n_det += row["detected"]
-            pre.append(dd[(t >= sc["t_on"]) & (t < sc["t_from"])].mean())
-            if row["detected"] and sc["mode"] == "B":
+            pre.append(row["pre_fault_alarm"])
+            if row["detected"] and row["mode"] == "B":
                 big.append(row["t_dt"])
             if not row["detected"]:
-                missed.append(f"{sc['fault']} {sc['mode']}")
+                missed.append(f"{row['fault']} {row['mode']}")
         stat = params["statistic"] + (
             f" (window {params['window']})" if "window" in params
             else f" (drift {params['drift']})" if "drift" in params else "") + (
@@ -164,8 +127,9 @@ def main():
             f"| {100 * np.mean(windows):.1f} % ({100 * d.false_alarm_rate:.0f} %) "
             f"| {gmean[0]:.4f}, {gmean[1]:.4f} "
             f"| {caught[0]:.0f} %, {caught[1]:.0f} % "
-            f"| {n_det}/44 | {100 * np.mean(r_fd):.2f} % "
-            f"| {100 * np.mean(pre):.2f} % | {tdt:.1f} s | {', '.join(missed)} |",
+            f"| {n_det}/{len(scen)} | {100 * np.mean(r_fd):.2f} % "
+            f"| {100 * np.mean(pre):.2f} % | {tdt:.1f} s | {', '.join(missed)} "
+            f"| {fit_s:.0f} s |",
             flush=True,
         )
 

@@ -8,10 +8,10 @@ plain ``gmdh-damadics`` does, isolation included), and prints:
 2. Table 3 against the issue's bars, the isolability structure and the
    residual signatures;
 3. with ``--select``: the out-of-fold isolation of the *training* records
-   (:func:`gmdh_sklearn.damadics._isolation.out_of_fold_isolation`, records
+   (:func:`gmdh_sklearn.damadics.out_of_fold_isolation`, records
    held out by whole record, never the Step-I scenarios) over the grid of
    declaration settings (``smoothing`` x ``merge_threshold``) that chose
-   :data:`~gmdh_sklearn.damadics._isolation.ISOLATOR_SETTINGS`, and the
+   :data:`~gmdh_sklearn.damadics.ISOLATOR_SETTINGS`, and the
    same with ``HistGradientBoostingClassifier`` (the ``FaultIsolator``
    default) at its former settings with ``--hgb``, with wall times;
 4. with ``--extra``: a third residual, F from CV instead of X
@@ -36,7 +36,7 @@ from threadpoolctl import threadpool_limits
 
 
 def _build(quick):
-    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig
+    from gmdh_sklearn.damadics import BenchmarkConfig
 
     n_jobs = os.cpu_count() or 1
     if quick:
@@ -53,19 +53,16 @@ def _build(quick):
 
 def _extra_generator(cfg):
     """F from CV (not X): a third residual, fitted on identification data."""
+    from dataclasses import replace
+
     from gmdh_sklearn import FaultDetector
-    from gmdh_sklearn.damadics._benchmark import (
-        SIGNALS,
-        _concat,
-        _purpose_seeds,
-        _records,
+    from gmdh_sklearn.damadics import (
         benchmark_detector,
+        identification_data,
         make_dynamic,
     )
 
-    id_seeds = _purpose_seeds(cfg)[0]
-    frames, groups = _records(cfg.n_id_records, cfg.id_duration, id_seeds, "dgen")
-    X = _concat(frames)[SIGNALS]
+    X, groups = identification_data(replace(cfg, excitation="dgen"))
     gen = FaultDetector(
         make_dynamic(cfg),
         outputs={"F": ["CV", "P1", "P2", "T1"]},
@@ -77,7 +74,7 @@ def _extra_generator(cfg):
 
 
 def _oof_row(name, isolator, data):
-    from gmdh_sklearn.damadics._isolation import out_of_fold_isolation
+    from gmdh_sklearn.damadics import out_of_fold_isolation
 
     t0 = time.perf_counter()
     rec = out_of_fold_isolation(isolator, *data)
@@ -105,7 +102,7 @@ def choose(scores, max_r_mi=0.1, tie=0.01):
 def _select(detector, data, n_jobs, random_state, hgb=False):
     from sklearn.ensemble import HistGradientBoostingClassifier
 
-    from gmdh_sklearn.damadics._isolation import ISOLATOR_SETTINGS, make_isolator
+    from gmdh_sklearn.damadics import ISOLATOR_SETTINGS, make_isolator
 
     print("## How the declaration rule was chosen (out of fold, training records)\n")
     print(
@@ -159,11 +156,11 @@ def _select(detector, data, n_jobs, random_state, hgb=False):
 
 
 def main(argv=None):
-    from gmdh_sklearn.damadics._benchmark import run_benchmark
-    from gmdh_sklearn.damadics._isolation import (
+    from gmdh_sklearn.damadics import (
         isolation_markdown,
         make_isolator,
         plot_isolation_confusion,
+        run_benchmark,
         scenario_table_markdown,
         table3,
     )
@@ -189,7 +186,7 @@ def main(argv=None):
     t_run = time.perf_counter() - t0
     run.timings["wall_s"] = t_run
     if args.report:
-        from gmdh_sklearn.damadics._report import write_report
+        from gmdh_sklearn.damadics import write_report
 
         write_report(
             run,
@@ -259,22 +256,13 @@ def main(argv=None):
     if args.select:
         _select(run.detector, data, cfg.n_jobs, cfg.random_state, hgb=args.hgb)
     if args.extra:
+        from dataclasses import replace
+
         from sklearn.frozen import FrozenEstimator
 
-        from gmdh_sklearn.damadics import run_scenarios
-        from gmdh_sklearn.damadics._benchmark import (
-            _purpose_seeds,
-            _scenario_objects,
-            parse_scenarios,
-        )
+        from gmdh_sklearn.damadics import step1_runs
 
-        scen = _scenario_objects(parse_scenarios(None), cfg)
-        frames = run_scenarios(
-            scen,
-            n_jobs=cfg.n_jobs,
-            random_state=_purpose_seeds(cfg)[3],
-            independent_noise=True,
-        )
+        scen, frames = step1_runs(replace(cfg, scenarios=None))
         t0 = time.perf_counter()
         gen = _extra_generator(cfg)
         t_gen = time.perf_counter() - t0

@@ -9,7 +9,7 @@ Run from the repository root::
 Builds the benchmark's identification and validation records exactly as
 ``gmdh-damadics`` does (``BenchmarkConfig()`` defaults, 10 x 3300 s
 identification, 2 x 3300 s validation) and prints the Table-1 rows
-(``gmdh_sklearn.damadics._table1.table1``) as markdown: SSE on training and
+(``gmdh_sklearn.damadics.table1``) as markdown: SSE on training and
 validation data in the scaled output units, and the fit time of each model
 (fit plus the free-run predictions on both sets, as Table 1 measures it).
 """
@@ -23,15 +23,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gmdh_sklearn import GMDHRegressor
-from gmdh_sklearn.damadics._benchmark import (
-    SEED_OUTPUTS,
+from gmdh_sklearn.damadics import (
+    PAPER_OUTPUTS,
     BenchmarkConfig,
-    _concat,
-    _purpose_seeds,
-    _records,
+    identification_data,
     make_dynamic,
+    table1,
+    validation_data,
 )
-from gmdh_sklearn.damadics._table1 import table1
 
 
 def main(argv=None):
@@ -46,20 +45,15 @@ def main(argv=None):
     config = BenchmarkConfig(
         excitation=args.excitation, random_state=args.random_state, n_jobs=args.n_jobs
     )
-    id_seeds, val_seeds, _, _ = _purpose_seeds(config)
     t0 = time.perf_counter()
-    id_frames, id_groups = _records(
-        config.n_id_records, config.id_duration, id_seeds, config.excitation
-    )
-    va_frames, va_groups = _records(
-        config.n_valid_records, config.id_duration, val_seeds, config.excitation
-    )
+    identification = identification_data(config)
+    validation = validation_data(config)
     t_sim = time.perf_counter() - t0
     dynamic = make_dynamic(config).set_params(n_jobs=config.n_jobs)
     t1, _ = table1(
-        (_concat(id_frames), id_groups),
-        (_concat(va_frames), va_groups),
-        outputs=SEED_OUTPUTS,
+        identification,
+        validation,
+        outputs=PAPER_OUTPUTS,
         dynamic=dynamic,
         static=GMDHRegressor(random_state=config.random_state),
         random_state=config.random_state,

@@ -31,10 +31,12 @@ from sklearn.frozen import FrozenEstimator
 from threadpoolctl import threadpool_limits
 
 from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector, FaultIsolator
-from gmdh_sklearn.damadics import Scenario, fault_free_record, run_scenario
-from gmdh_sklearn.damadics._isolation import (
+from gmdh_sklearn.damadics import (
     IsolationTrainingConfig,
+    Scenario,
+    fault_free_record,
     isolation_training_data,
+    run_scenario,
 )
 from gmdh_sklearn.metrics import isolation_indices
 

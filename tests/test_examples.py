@@ -26,3 +26,26 @@ def test_example_runs(script, tmp_path):
 
 def test_there_are_examples():
     assert any(p.name == "plot_static_gmdh.py" for p in EXAMPLES)
+
+
+#: Scripts of the system-identification benchmarks, moved to public names by
+#: their own change; every other script must already use public names only.
+_SYSID_SCRIPTS = {"bench_static.py", "bench_dynamic.py", "bench_sysid.py"}
+
+
+def test_examples_and_benchmarks_import_public_names_only():
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    private = re.compile(
+        r"from gmdh_sklearn\.[a-z_.]*\._|import gmdh_sklearn\.[a-z_.]*\._"
+    )
+    scripts = [*EXAMPLES, *sorted((root / "benchmarks").glob("*.py"))]
+    offenders = [
+        f"{p.name}:{i}"
+        for p in scripts
+        if p.name not in _SYSID_SCRIPTS
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if private.search(line)
+    ]
+    assert offenders == []
