@@ -11,6 +11,15 @@ from sklearn.linear_model import LinearRegression
 from gmdh_sklearn._tree_eval import CompiledTrees, compile_trees
 
 
+@pytest.fixture(autouse=True)
+def _one_openmp_thread():
+    # the small fits here only contend for a shared machine's cores
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="openmp"):
+        yield
+
+
 def _data(rng, n, p, nan_share):
     X = rng.normal(size=(n, p))
     X[:, 0] = np.round(X[:, 0], 1)  # ties on the thresholds
