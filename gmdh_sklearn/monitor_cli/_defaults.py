@@ -1,0 +1,85 @@
+"""The plant-data settings of ``gmdh-monitor fit`` and the detector they build.
+
+Chosen for noisy, wandering measurements on the package's plant-like
+simulator data (sensor noise of the real actuator, random set-point steps
+and DGen sines): which settings keep their false-alarm rate on held-out
+fault-free records and still catch a small sensor bias
+(``benchmarks/bench_monitoring.py --defaults``, table in
+``benchmarks/results/monitoring.md``).
+"""
+
+#: The residual models: degree-2 polynomial NARX networks with one fed-back
+#: output, because degree-3 ones can be trapped in a saturated state on
+#: held-out records with random set-point steps.
+PLANT_NETWORK = {
+    "neuron": "narx_auto",
+    "degree": 2,
+    "n_d": 1,
+    "n_select": 4,
+    "max_layers": 6,
+    "p": 3,
+    "admix_inputs": True,
+}
+
+#: The detector: a CUSUM of small allowance accumulates a persistent shift
+#: (a sensor bias) that no single noisy sample shows; thresholds 1.5 x the
+#: calibrated ones, because the out-of-fold tail of a CUSUM over a few records
+#: is itself uncertain and the calibrated rate did not hold on new records.
+PLANT_DETECTOR = {
+    "statistic": "cusum",
+    "drift": 0.25,
+    "band": "constant",
+    "calibration": "quantile",
+    "false_alarm_rate": 0.001,
+    "block_length": 600,
+    "threshold_scale": 1.5,
+    "alarm_hold": 1,
+    "min_alarm_duration": 1,
+    "washout": 60,
+    "cv": 5,
+}
+
+
+def plant_detector(outputs, *, random_state=0, n_jobs=None, network=None,
+                   **detector_params):
+    """The unfitted detector of ``gmdh-monitor fit`` for residual models.
+
+    Parameters
+    ----------
+    outputs : dict
+        ``{output: [inputs]}``, one residual per output.
+    random_state : int, default=0
+        Seeds the GMDH networks' data split.
+    n_jobs : int or None, default=None
+        Cross-validation folds fitted in parallel.
+    network : dict or None, default=None
+        :class:`~gmdh_sklearn.DynamicGMDHRegressor` parameters over
+        :data:`PLANT_NETWORK`.
+    **detector_params
+        :class:`~gmdh_sklearn.FaultDetector` parameters over
+        :data:`PLANT_DETECTOR`.
+
+    Returns
+    -------
+    detector : FaultDetector
+        Unfitted.
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.monitor_cli import plant_detector
+    >>> det = plant_detector({"F": ["X", "P1"]}, band="adaptive")
+    >>> det.statistic, det.drift, det.band, det.estimator.degree
+    ('cusum', 0.25, 'adaptive', 2)
+    """
+    from .. import DynamicGMDHRegressor, FaultDetector
+
+    model = DynamicGMDHRegressor(
+        **{**PLANT_NETWORK, **(network or {})}, random_state=random_state
+    )
+    params = {**PLANT_DETECTOR, **detector_params}
+    return FaultDetector(
+        model,
+        outputs={str(k): [str(c) for c in v] for k, v in outputs.items()},
+        n_jobs=n_jobs,
+        **params,
+    )

@@ -1,0 +1,210 @@
+"""``gmdh-monitor fit`` / ``run`` end to end on plant-like CSVs, and bad input."""
+
+import subprocess
+import sys
+
+import joblib
+import numpy as np
+import pandas as pd
+import pytest
+
+from gmdh_sklearn.monitor_cli import main
+
+SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
+SPECS = ["--residual", "F=X,P1,P2,T1", "--residual", "X=CV,P1,P2,T1"]
+#: A small network and 3 folds: the quick test fits in about a second.
+SMALL = ["--max-layers", "1", "--cv", "3", "-q"]
+ONSET = 600  # the bias starts this many seconds into the watched record
+BIAS = 0.15  # added to F: 3 x the plant's sensor noise sigma on F
+
+
+@pytest.fixture(scope="module")
+def plant(tmp_path_factory):
+    """Fault-free CSV (two records, a gap, a few NaN rows) and a biased one."""
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+
+    recs = fault_free_records(
+        1200, [11, 12, 13], excitation="dgen", noise=dict(PLANT_NOISE)
+    )
+    parts, t0 = [], 0
+    for r in recs:
+        d = r[SIGNALS].reset_index(drop=True)
+        d.insert(0, "time", t0 + np.arange(len(d), dtype=float))
+        t0 += len(d) + 300
+        parts.append(d)
+    folder = tmp_path_factory.mktemp("plant")
+    ff = pd.concat(parts[:2], ignore_index=True)
+    ff.loc[500:503, "F"] = np.nan
+    ff.to_csv(folder / "ff.csv", index=False)
+    new = parts[2].copy()
+    new.loc[new["time"] - new["time"].iloc[0] >= ONSET, "F"] += BIAS
+    new.to_csv(folder / "bias.csv", index=False)
+    parts[2].to_csv(folder / "ok.csv", index=False)
+    return folder
+
+
+def _fit(plant, out, *extra):
+    return main(["fit", str(plant / "ff.csv"), *SPECS, "--out", str(out), *SMALL,
+                 *extra])
+
+
+def test_fit_then_run_alarms_the_bias_not_the_fault_free_part(plant, tmp_path, capsys):
+    assert _fit(plant, tmp_path) == 0
+    for name in ("detector.joblib", "report.md", "fit.png"):
+        assert (tmp_path / name).is_file()
+    report = (tmp_path / "report.md").read_text()
+    assert "missing values at t=500.0..503.0 (in F)" in report
+    assert "gap of 301 s" in report
+    assert "| F | X, P1, P2, T1 |" in report
+
+    assert main(["run", str(tmp_path / "detector.joblib"), str(plant / "bias.csv"),
+                 "--out", str(tmp_path), "-q"]) == 0
+    alarms = pd.read_csv(tmp_path / "alarms.csv")
+    assert len(alarms) == 1200  # one row per input row
+    t = alarms["time"] - alarms["time"].iloc[0]
+    before, after = alarms[t < ONSET], alarms[t >= ONSET]
+    assert before["alarm"].sum() == 0
+    assert after["alarm"].any()
+    first = after.loc[after["alarm"] == 1].iloc[0]
+    assert first["residuals"] == "F"
+    assert first["statistic_F"] > first["threshold_F"]
+    assert (tmp_path / "run.png").is_file()
+    summary = capsys.readouterr().out
+    assert "1 alarm episode(s)" in summary
+
+
+@pytest.mark.slow
+def test_default_network_keeps_the_fault_free_record_quiet(plant, tmp_path):
+    out = tmp_path / "fit"
+    assert main(["fit", str(plant / "ff.csv"), *SPECS, "--out", str(out), "-q"]) == 0
+    assert main(["run", str(out / "detector.joblib"), str(plant / "ok.csv"),
+                 "--out", str(tmp_path), "-q"]) == 0
+    assert pd.read_csv(tmp_path / "alarms.csv")["alarm"].sum() == 0
+    assert main(["run", str(out / "detector.joblib"), str(plant / "bias.csv"),
+                 "--out", str(tmp_path), "-q"]) == 0
+    alarms = pd.read_csv(tmp_path / "alarms.csv")
+    t = alarms["time"] - alarms["time"].iloc[0]
+    assert alarms.loc[t >= ONSET, "alarm"].mean() > 0.5
+
+
+@pytest.mark.slow
+def test_run_keeps_missing_rows_and_dates(plant, tmp_path):
+    """Date-time stamps in, the same stamps out; NaN rows have no alarm."""
+    df = pd.read_csv(plant / "ff.csv")
+    df["time"] = pd.Timestamp("2024-03-01") + pd.to_timedelta(df["time"], unit="s")
+    df.to_csv(tmp_path / "ff_dates.csv", index=False)
+    assert main(["fit", str(tmp_path / "ff_dates.csv"), *SPECS, "--out",
+                 str(tmp_path), *SMALL]) == 0
+    assert main(["run", str(tmp_path / "detector.joblib"),
+                 str(tmp_path / "ff_dates.csv"), "--out", str(tmp_path), "-q"]) == 0
+    alarms = pd.read_csv(tmp_path / "alarms.csv")
+    assert alarms["time"].tolist() == df["time"].astype(str).tolist()
+    assert alarms.loc[500:503, "alarm"].isna().all()
+    assert (alarms.loc[500:503, "segment"] == -1).all()
+    assert alarms["alarm"].notna().sum() == len(df) - 4
+
+
+def test_config_file_gives_the_same_detector(plant, tmp_path):
+    pytest.importorskip("tomllib")
+    (tmp_path / "m.toml").write_text(
+        'time = "time"\n[residuals]\nF = ["X", "P1", "P2", "T1"]\n'
+        '[detector]\ncv = 3\nstatistic = "ewma"\n[network]\nmax_layers = 1\n'
+    )
+    assert main(["fit", str(plant / "ff.csv"), "--config", str(tmp_path / "m.toml"),
+                 "--out", str(tmp_path), "-q"]) == 0
+    det = joblib.load(tmp_path / "detector.joblib")["detector"]
+    assert det.statistic == "ewma" and det.cv == 3
+    assert list(det.outputs_) == ["F"]
+    assert det.estimator.max_layers == 1 and det.estimator.degree == 2
+
+
+# ------------------------------------------------------------------ bad input
+def _bad(capsys, argv):
+    code = main([*argv, "-q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1, err
+    return err[0]
+
+
+@pytest.fixture()
+def small_csv(tmp_path):
+    rng = np.random.default_rng(0)
+    n = 400
+    df = pd.DataFrame({"time": np.arange(n, dtype=float),
+                       "u": rng.normal(size=n), "y": rng.normal(size=n)})
+    df.to_csv(tmp_path / "d.csv", index=False)
+    return tmp_path, df
+
+
+def test_missing_column(capsys, small_csv):
+    folder, _ = small_csv
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u,w",
+                        "--out", str(folder)])
+    assert "no column(s) w" in msg and "it has: time, u, y" in msg
+
+
+def test_non_numeric_data(capsys, small_csv):
+    folder, df = small_csv
+    df["u"] = df["u"].astype(object)
+    df.loc[7, "u"] = "broken"
+    df.to_csv(folder / "d.csv", index=False)
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u",
+                        "--out", str(folder)])
+    assert "column 'u' is not numeric" in msg and "'broken' in data row 8" in msg
+
+
+def test_time_going_backwards(capsys, small_csv):
+    folder, df = small_csv
+    df.loc[10, "time"] = 3.0
+    df.to_csv(folder / "d.csv", index=False)
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u",
+                        "--out", str(folder)])
+    assert "goes backwards at data row 11" in msg and "sort the file" in msg
+
+
+def test_too_little_fault_free_data(capsys, small_csv):
+    folder, _ = small_csv
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u",
+                        "--out", str(folder)])
+    # 5 folds of 80 rows, 60 washed out at each start: 100 samples; 0.001 needs 999
+    assert "too little fault-free data" in msg
+    assert "100 out-of-fold samples" in msg and "at least 999 samples" in msg
+    assert not (folder / "detector.joblib").exists()
+
+
+def test_unreadable_files(capsys, small_csv):
+    folder, _ = small_csv
+    msg = _bad(capsys, ["fit", str(folder / "nope.csv"), "--residual", "y=u",
+                        "--out", str(folder)])
+    assert "no such file" in msg
+    (folder / "d.parquet").write_bytes(b"not parquet")
+    msg = _bad(capsys, ["fit", str(folder / "d.parquet"), "--residual", "y=u",
+                        "--out", str(folder)])
+    assert "Parquet" in msg
+    msg = _bad(capsys, ["run", str(folder / "d.csv"), str(folder / "d.csv"),
+                        "--out", str(folder)])
+    assert "saved detector" in msg
+
+
+def test_bad_specs_and_settings(capsys, small_csv):
+    folder, _ = small_csv
+    data = str(folder / "d.csv")
+    assert "not OUTPUT=INPUT" in _bad(
+        capsys, ["fit", data, "--residual", "y", "--out", str(folder)])
+    assert "no residual models" in _bad(capsys, ["fit", data, "--out", str(folder)])
+    assert "no time column 'when'" in _bad(
+        capsys, ["fit", data, "--residual", "y=u", "--time", "when", "--out",
+                 str(folder)])
+    assert "must be > 0" in _bad(
+        capsys, ["fit", data, "--residual", "y=u", "--cv", "0", "--out", str(folder)])
+    assert "false_alarm_rate" in _bad(
+        capsys, ["fit", data, "--residual", "y=u", "--false-alarm-rate", "0.7",
+                 "--out", str(folder)])
+
+
+@pytest.mark.slow
+def test_entry_point_runs_as_a_module():
+    proc = subprocess.run([sys.executable, "-m", "gmdh_sklearn.monitor_cli", "fit",
+                           "--help"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "--residual" in proc.stdout
