@@ -34,6 +34,7 @@ from gmdh_sklearn.damadics import (
     run_scenario,
     simulate,
 )
+from gmdh_sklearn.evaluation import CUSUM, EWMA, AdaptiveBand, ConstantBand, Instant
 from gmdh_sklearn.metrics import (
     detection_indices,
     event_detection,
@@ -554,3 +555,147 @@ def _record_exit(store):
         raise SystemExit(status)
 
     return exit_
+
+
+# ---------------------------------------------------------------------------
+# the detector's parts and settings (issue 23): lengths against the data,
+# statistics as objects, band models; no output silently NaN
+# ---------------------------------------------------------------------------
+class NaNAbove(BaseEstimator):
+    """A linear model that returns NaN where its first input exceeds 10 (one
+    that diverges off its training range)."""
+
+    def fit(self, X, y):
+        self.model_ = LinearRegression().fit(X, y)
+        return self
+
+    def predict(self, X):
+        X = np.asarray(X, dtype=float)
+        return np.where(X[:, 0] > 10.0, np.nan, self.model_.predict(X))
+
+
+@settings(FUZZ, max_examples=min(FUZZ.max_examples, 40))  # fits of many folds
+@given(
+    n=st.integers(2, 300),
+    statistic=st.sampled_from(
+        ["instant", "ewma", "cusum", Instant(), EWMA(window=5), CUSUM(allowance=0.0),
+         CUSUM(allowance=2.0)]
+    ),
+    band=st.sampled_from(
+        ["constant", ConstantBand(), AdaptiveBand(LinearRegression())]
+    ),
+    min_alarm_duration=st.sampled_from([1, 3, 50, 500]),
+    alarm_hold=st.sampled_from([1, 20, 1000]),
+    window=st.sampled_from([1, 30, 1000]),
+    cv=st.sampled_from([2, 5, 10]),
+    calibration=st.sampled_from(["quantile", "block_max"]),
+    nan_from=st.one_of(st.none(), st.floats(0.0, 1.0)),
+    seed=st.integers(0, 2**16),
+)
+def test_fuzz_detector_settings_and_model_nan(
+    n, statistic, band, min_alarm_duration, alarm_hold, window, cv, calibration,
+    nan_from, seed,
+):
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-1, 1, (n, 2))
+    X = np.column_stack([u, u[:, 0] - 0.5 * u[:, 1] + 0.01 * rng.standard_normal(n)])
+    params = {"window": window} if isinstance(statistic, str) else {}
+    det = FaultDetector(
+        NaNAbove(), {2: [0, 1]}, statistic=statistic, band=band,
+        min_alarm_duration=min_alarm_duration, alarm_hold=alarm_hold, cv=cv,
+        calibration=calibration, block_length=20, **params,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # short data: warned
+        ok, _ = attempt(det.fit, X)
+        if not ok:
+            return
+        assert np.all(np.isfinite(det.statistic_thresholds_))
+        assert np.all(det.statistic_thresholds_ >= 0)
+        X_new = X.copy()
+        bad = np.zeros(n, dtype=bool)
+        if nan_from is not None:  # the model's input where it returns NaN
+            bad[int(nan_from * (n - 1)):] = True
+            X_new[bad, 0] = 100.0
+        ok, out = attempt(det.monitor, X_new)
+        assert ok, out
+    resid_ok = np.isfinite(out.residuals).all(axis=1)
+    # no output silently NaN: a residual that cannot be evaluated alarms
+    assert not np.isnan(out.statistics).any()
+    assert out.alarms[~resid_ok].all()
+    assert np.isfinite(out.statistics[resid_ok]).all()
+    assert not np.isnan(out.bands[resid_ok]).any()
+
+
+def _blocks_of(n, sizes):
+    cuts, a = [], 0
+    for s in sizes:
+        if a >= n:
+            break
+        cuts.append(slice(a, min(a + s, n)))
+        a += s
+    if a < n:
+        cuts.append(slice(a, n))
+    return cuts
+
+
+@FUZZ
+@given(
+    z=st.lists(
+        st.lists(st.one_of(st.floats(-1e300, 1e300),
+                           st.sampled_from([np.nan, np.inf, -np.inf])),
+                 min_size=2, max_size=2),
+        min_size=0, max_size=60,
+    ),
+    stat=st.sampled_from([Instant(), EWMA(window=1), EWMA(window=7),
+                          CUSUM(allowance=0.5), CUSUM(allowance=[0.0, 3.0])]),
+    sizes=st.lists(st.integers(1, 20), min_size=1, max_size=10),
+)
+def test_fuzz_statistics_update_equals_evaluate(z, stat, sizes):
+    from sklearn.base import clone
+
+    z = np.array(z, dtype=float).reshape(-1, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        batch = stat.evaluate(z)
+        running = clone(stat)
+        parts = [running.update(z[s]) for s in _blocks_of(z.shape[0], sizes)]
+    got = np.vstack(parts) if parts else np.zeros((0, 2))
+    np.testing.assert_array_equal(got, batch)
+    assert not np.isnan(batch).any()
+    assert (batch >= 0).all()
+    assert np.isposinf(batch[~np.isfinite(z)]).all()
+
+
+JUNK = [None, 3.5, [], ["nope"], "u0", ("y", ["u0"]), {"u0"}, [None], [["u0"]]]
+
+
+@settings(FUZZ, max_examples=min(FUZZ.max_examples, 40))
+@given(
+    inputs=st.sampled_from(JUNK),
+    generators=st.sampled_from([[], [None], [1], ["x"], [LinearRegression()]]),
+    ok_label=st.sampled_from(["auto", 0, 1, "OK", "f1", -7]),
+    text_labels=st.booleans(),
+)
+def test_fuzz_generator_and_isolator_arguments(inputs, generators, ok_label,
+                                              text_labels):
+    from gmdh_sklearn import FaultIsolator, ResidualGenerator
+
+    rng = np.random.default_rng(0)
+    X = pd.DataFrame(rng.normal(size=(120, 3)), columns=["u0", "u1", "y"])
+    ok, _ = attempt(ResidualGenerator(LinearRegression(), {"y": inputs}).fit, X)
+    y = np.repeat([0, 1], 60)
+    if text_labels:
+        y = np.where(y == 0, "OK", "f1").astype(object)
+    from sklearn.tree import DecisionTreeClassifier
+
+    iso = FaultIsolator(None, DecisionTreeClassifier(max_depth=2, random_state=0),
+                        residual_generators=generators, ok_label=ok_label,
+                        windows=(5,), cv=2)
+    ok, _ = attempt(iso.fit, X, y)
+    if ok:
+        assert type(iso.classes_[0]) is type(np.asarray(y)[0]) or (
+            np.asarray(iso.classes_).dtype.kind == np.asarray(y).dtype.kind
+        )
+        pred = iso.predict(X)
+        assert set(pred.tolist()) <= set(np.asarray(y).tolist())

@@ -274,8 +274,18 @@ class AdaptiveBand(_Band):
         Returns
         -------
         local : ndarray of shape (n_samples,)
+            1 (the constant band) at rows whose features are not finite.
         """
         check_is_fitted(self, "estimator_")
+        features = np.asarray(features, dtype=float)
+        finite = np.isfinite(features).all(axis=1)
+        if not finite.all():
+            # a model output that is not finite (its residual alarms anyway)
+            # poisons the features' means: the constant band there
+            local = np.ones(features.shape[0])
+            if finite.any():
+                local[finite] = self.relative_scale(features[finite])
+            return local
         with threadpool_limits(limits=1, user_api="openmp"):
             pred = self.estimator_.predict(features)
         return np.maximum(np.exp(pred), _FLOOR)
