@@ -41,6 +41,7 @@ from ._selection import (
 from ._thresholds import calibrate_joint, persistent_scores, robust_scale
 from ._validation import check_fault_labels
 from .evaluation.bands import BANDS, ConstantBand
+from .evaluation.online import ResidualEvaluator
 from .evaluation.statistics import CUSUM, EWMA, STATISTICS, Instant
 
 __all__ = ["FaultDetector"]
@@ -675,10 +676,8 @@ class FaultDetector(
     def monitor(self, X, groups=None):
         """Everything the detector says about a record, from one simulation.
 
-        The answer to "watch this record": the residuals, what the alarms
-        compare, the bands, which residual alarms and whether the detector
-        alarms, all from one simulation of the models (``transform`` and
-        ``predict`` would each simulate them).
+        The answer to "watch this record" (``transform`` and ``predict``
+        would each simulate the models again).
 
         {parameters_X_groups}
 
@@ -703,8 +702,6 @@ class FaultDetector(
         >>> X = np.column_stack([u, 2 * u[:, 0] + 0.1 * rng.normal(size=1000)])
         >>> det = FaultDetector(LinearRegression()).fit(X)
         >>> out = det.monitor(X)
-        >>> out.residuals.shape, out.alarms.shape
-        ((1000, 1), (1000,))
         >>> bool(np.array_equal(out.alarms, det.predict(X) == -1))
         True
         """
@@ -724,6 +721,21 @@ class FaultDetector(
             residuals=resid, statistics=stats, bands=bands,
             residual_alarms=residual_alarms, alarms=residual_alarms.any(axis=1),
         )
+
+    def evaluator(self):
+        """A stateful evaluator of a running record's residuals.
+
+        Everything :meth:`monitor` does after the models' simulation, with
+        its state carried between calls: ``evaluator().update(X_block,
+        residual_block)`` over consecutive blocks gives exactly the rows of
+        ``monitor`` on the whole record; the ground of online monitoring.
+
+        Returns
+        -------
+        evaluator : ResidualEvaluator
+        """
+        check_is_fitted(self)
+        return ResidualEvaluator(self)
 
     def transform(self, X, groups=None):
         """Residuals ``measured - model`` of every residual.

@@ -49,9 +49,25 @@ Band models
 -----------
 :class:`ConstantBand`, :class:`AdaptiveBand`; shorthands ``"constant"`` and
 ``"adaptive"``.
+
+A running record
+----------------
+:class:`AlarmFilter` (persistence and hold) and :class:`ResidualEvaluator`
+(``FaultDetector.evaluator()``: all of the above with their state, equal to
+``FaultDetector.monitor`` block by block).
 """
 
 from .bands import AdaptiveBand, ConstantBand
+from .filters import AlarmFilter
+from .online import ResidualEvaluator
 from .statistics import CUSUM, EWMA, Instant
 
-__all__ = ["CUSUM", "EWMA", "AdaptiveBand", "ConstantBand", "Instant"]
+__all__ = [
+    "CUSUM",
+    "EWMA",
+    "AdaptiveBand",
+    "AlarmFilter",
+    "ConstantBand",
+    "Instant",
+    "ResidualEvaluator",
+]

@@ -129,3 +129,48 @@ def test_constant_band_is_one():
     assert_array_equal(band.fit(None, None, None, 1.0).relative_scale(np.zeros((4, 0))),
                        np.ones(4))
     assert_array_equal(band.update(np.zeros((3, 2)), np.zeros(3)), np.ones(3))
+
+
+@pytest.mark.parametrize("min_duration", [1, 4])
+@pytest.mark.parametrize("hold", [1, 9])
+@pytest.mark.parametrize("size", [1, 7, 100, 10_000])
+def test_alarm_filter_update_equals_batch(min_duration, hold, size):
+    from gmdh_sklearn.evaluation.filters import AlarmFilter
+
+    g = np.abs(np.random.default_rng(5).normal(size=(500, 2)))
+    g[100:110] = np.inf
+    f = AlarmFilter(min_duration, hold)
+    batch = f.evaluate(g)
+    got = np.vstack([f.update(g[s]) for s in _blocks(500, size)])
+    assert_array_equal(got, batch)
+
+
+@pytest.mark.parametrize(("name", "size"), [
+    pytest.param(name, size, marks=[pytest.mark.slow] * (
+        size == 1 and "adaptive" in name))  # one tree predict per row
+    for name in ["instant_constant", "cusum_adaptive", "ewma_filters_block",
+                 "candidates_groups"]
+    for size in [1, 7, 100, 600]
+])
+def test_detector_evaluator_in_blocks_equals_monitor(name, size):
+    _check_evaluator(name, size)
+
+
+def _check_evaluator(name, size):
+    from _detector_reference import data, make
+
+    X, X_test, _ = data()
+    det, _ = make(name)
+    det.fit(X)
+    whole = det.monitor(X_test)
+    ev = pickle.loads(pickle.dumps(det.evaluator()))  # a restarted process
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(600, size)]
+    for key in ("statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
+    # a residual that cannot be evaluated alarms, then the record goes on
+    resid = whole.residuals.copy()
+    resid[250:260, 0] = np.nan
+    out = ev.reset().update(X_test, resid)
+    assert np.isposinf(out.statistics[250:260, 0]).all()
+    assert out.alarms[250:260].all()
+    assert_array_equal(out.statistics[:250], whole.statistics[:250])

@@ -1,0 +1,124 @@
+"""Residual evaluation of a running record: a fitted detector's, stateful.
+
+:class:`ResidualEvaluator` holds everything a fitted
+:class:`~gmdh_sklearn.FaultDetector` does with residuals after its models
+have simulated them -- normalisation, band models, statistic, washout,
+alarm filters, thresholds -- with the state of each carried between calls.
+``update(X, residuals)`` on consecutive blocks of a record gives exactly the
+rows of ``FaultDetector.monitor`` on the whole record (statistics, bands,
+alarms). What an online monitor adds is the models' own simulation state.
+"""
+
+import copy
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.utils import Bunch
+
+from .filters import AlarmFilter
+
+__all__ = ["ResidualEvaluator"]
+
+
+class ResidualEvaluator:
+    """Stateful evaluation of one running record's residuals.
+
+    Made by :meth:`gmdh_sklearn.FaultDetector.evaluator`; picklable, so a
+    restarted process resumes where it stopped.
+
+    Parameters
+    ----------
+    detector : FaultDetector
+        Fitted; its parts are copied (the detector is not changed).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.linear_model import LinearRegression
+    >>> from gmdh_sklearn import FaultDetector
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.normal(size=(1000, 1))
+    >>> X = np.column_stack([u, 2 * u[:, 0] + 0.1 * rng.normal(size=1000)])
+    >>> det = FaultDetector(LinearRegression(), statistic="cusum").fit(X)
+    >>> whole = det.monitor(X)
+    >>> ev = det.evaluator()
+    >>> parts = [ev.update(X[a:a + 64], whole.residuals[a:a + 64]).alarms
+    ...          for a in range(0, 1000, 64)]
+    >>> bool(np.array_equal(np.concatenate(parts), whole.alarms))
+    True
+    """
+
+    def __init__(self, detector):
+        self.centers = np.array(detector.centers_)
+        self.scales = np.array(detector.scales_)
+        self.thresholds = np.array(detector.statistic_thresholds_)
+        self.residual_bands = np.array(detector.residual_bands_)
+        self.columns = list(detector.generator_.columns_.values())
+        self.washout = int(detector.washout_)
+        self.statistic = clone(detector.statistic_)
+        self.band_models = None if detector.band_models_ is None else [
+            copy.deepcopy(b).reset() for b in detector.band_models_
+        ]
+        self.alarm_filter = AlarmFilter(
+            detector.min_alarm_duration, detector.alarm_hold
+        )
+        self.n_seen = 0
+
+    def reset(self):
+        """Start a new record (a restart of the plant, a new experiment).
+
+        Returns
+        -------
+        self : ResidualEvaluator
+        """
+        self.statistic.reset()
+        self.alarm_filter.reset()
+        for band in self.band_models or ():
+            band.reset()
+        self.n_seen = 0
+        return self
+
+    def update(self, X, residuals):
+        """Statistics, bands and alarms of the next rows of the record.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_samples, n_features)
+            The rows of the record (the detector's columns), in time order.
+        residuals : ndarray of shape (n_samples, n_residuals)
+            Their residuals (``FaultDetector.transform`` of the record).
+
+        Returns
+        -------
+        result : Bunch
+            ``statistics``, ``bands``, ``residual_alarms``, ``alarms``: the
+            rows of ``FaultDetector.monitor`` of the whole record.
+        """
+        X = np.asarray(X, dtype=float)
+        resid = np.asarray(residuals, dtype=float).reshape(X.shape[0], -1)
+        z = (resid - self.centers) / self.scales
+        local = None
+        if self.band_models is not None:
+            local = np.ones_like(resid)
+            for j, (o, ins) in enumerate(self.columns):
+                local[:, j] = self.band_models[j].update(
+                    X[:, ins], X[:, o] - resid[:, j]
+                )
+            z = z / local
+        evaluable = np.isfinite(z)
+        wash = self.n_seen + np.arange(X.shape[0]) < self.washout
+        z = np.where(wash[:, None], 0.0, z)
+        g = self.statistic.update(z)
+        g[wash] = 0.0
+        g = self.alarm_filter.update(g)
+        g[~evaluable] = np.inf
+        self.n_seen += X.shape[0]
+        residual_alarms = g / np.maximum(self.thresholds, np.finfo(float).tiny) > 1.0
+        bands = (
+            np.broadcast_to(self.residual_bands, resid.shape).copy()
+            if local is None else local * self.residual_bands
+        )
+        return Bunch(
+            statistics=g, bands=bands, residual_alarms=residual_alarms,
+            alarms=residual_alarms.any(axis=1),
+        )
