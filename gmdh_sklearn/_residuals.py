@@ -92,6 +92,107 @@ def _predict_one(model, X, groups, routed):
     return pred
 
 
+def _column_index(key, names, named):
+    """Position of column ``key`` among ``names`` (a name when ``named``, the
+    columns of a DataFrame; an int otherwise)."""
+    if named:
+        if isinstance(key, str) and key in names:
+            return names.index(key)
+        raise ValueError(
+            f"outputs refers to column {key!r}, which is not a column of X "
+            f"(columns: {names}). Fix `outputs` or pass an X that has it."
+        )
+    if isinstance(key, Integral) and not isinstance(key, bool):
+        p = len(names)
+        if -p <= key < p:
+            return int(key) % p
+        raise ValueError(
+            f"outputs refers to column {key}, but X has {p} columns "
+            f"(positions 0..{p - 1}). Fix `outputs` or pass an X that has it."
+        )
+    raise ValueError(
+        f"outputs refers to column {key!r}, but X has no column names (it "
+        "is not a DataFrame with string column names): use integer column "
+        "positions, or pass X as a DataFrame."
+    )
+
+def resolve_outputs(spec, names, named):
+    """``[(name, output position, [input positions])]`` of every residual of
+    the ``outputs`` specification ``spec`` over the columns ``names``."""
+    p = len(names)
+    if spec is None:
+        # the last column, by name for a DataFrame, by position otherwise
+        spec = [names[-1] if named else p - 1]
+    elif isinstance(spec, (str, Integral)):
+        spec = [spec]
+    triples = []
+    if isinstance(spec, dict):
+        if not spec:
+            raise ValueError("outputs is an empty dict; name at least one output.")
+        for key, ins in spec.items():
+            # {name: (output, [inputs])} names the residual; a tuple of
+            # input names is just the inputs of the output ``key``
+            labelled = (
+                isinstance(ins, tuple)
+                and len(ins) == 2
+                and isinstance(ins[1], (list, tuple))
+            )
+            if labelled:
+                out, ins = ins
+                label = str(key)
+            else:
+                out = key
+                label = None
+            o = _column_index(out, names, named)
+            if isinstance(ins, (str, Integral)):
+                ins = [ins]
+            if not isinstance(ins, (list, tuple)):
+                raise ValueError(
+                    f"outputs[{key!r}] is {ins!r}: give the input columns of "
+                    "that output as a list (e.g. {'F': ['X', 'P1']}), or a "
+                    "named residual as (output, [inputs])."
+                )
+            i = [_column_index(c, names, named) for c in ins]
+            if not i:
+                raise ValueError(
+                    f"output {names[o]!r} has no input columns; list at least "
+                    f"one input in outputs[{key!r}]."
+                )
+            if o in i:
+                raise ValueError(
+                    f"output {names[o]!r} is listed among its own inputs; "
+                    f"remove it from outputs[{key!r}]."
+                )
+            if len(set(i)) != len(i):
+                raise ValueError(
+                    f"outputs[{key!r}] lists an input twice; list each once."
+                )
+            triples.append((names[o] if label is None else label, o, i))
+    else:
+        if not isinstance(spec, (list, tuple)):
+            raise ValueError(
+                f"outputs is {spec!r}: pass a dict {{output: [inputs]}}, a "
+                "list of output columns, one output column, or None."
+            )
+        outs = [_column_index(c, names, named) for c in spec]
+        if not outs:
+            raise ValueError("outputs is empty; name at least one output.")
+        ins = [c for c in range(p) if c not in outs]
+        if not ins:
+            raise ValueError(
+                f"outputs lists every column of X ({p} column(s)); leave at "
+                "least one input column, or map outputs to inputs with a dict."
+            )
+        triples = [(names[o], o, ins) for o in outs]
+    labels = [t[0] for t in triples]
+    if len(set(labels)) != len(labels):
+        raise ValueError(
+            "outputs names a residual twice; give each residual its own name "
+            "(e.g. {'F_a': ('F', [...]), 'F_b': ('F', [...])})."
+        )
+    return triples
+
+
 class _EstimatorParamsMixin:
     """``set_params`` that explains why ``estimator__<name>`` cannot reach a
     dict (per residual) or list (candidates) of models."""
@@ -263,105 +364,11 @@ class ResidualGenerator(
             return [str(c) for c in self.feature_names_in_]
         return [f"x{i}" for i in range(self.n_features_in_)]
 
-    def _column_index(self, key, names):
-        """Position of column ``key`` (a name for DataFrames, an int otherwise)."""
-        if hasattr(self, "feature_names_in_"):
-            if isinstance(key, str) and key in names:
-                return names.index(key)
-            raise ValueError(
-                f"outputs refers to column {key!r}, which is not a column of X "
-                f"(columns: {names}). Fix `outputs` or pass an X that has it."
-            )
-        if isinstance(key, Integral) and not isinstance(key, bool):
-            p = self.n_features_in_
-            if -p <= key < p:
-                return int(key) % p
-            raise ValueError(
-                f"outputs refers to column {key}, but X has {p} columns "
-                f"(positions 0..{p - 1}). Fix `outputs` or pass an X that has it."
-            )
-        raise ValueError(
-            f"outputs refers to column {key!r}, but X has no column names (it "
-            "is not a DataFrame with string column names): use integer column "
-            "positions, or pass X as a DataFrame."
-        )
-
     def _resolve_outputs(self):
         """``[(name, output position, [input positions])]`` of every residual."""
-        names = self._column_names()
-        p = self.n_features_in_
-        spec = self.outputs
-        if spec is None:
-            # the last column, by name for a DataFrame, by position otherwise
-            spec = [names[-1] if hasattr(self, "feature_names_in_") else p - 1]
-        elif isinstance(spec, (str, Integral)):
-            spec = [spec]
-        triples = []
-        if isinstance(spec, dict):
-            if not spec:
-                raise ValueError("outputs is an empty dict; name at least one output.")
-            for key, ins in spec.items():
-                # {name: (output, [inputs])} names the residual; a tuple of
-                # input names is just the inputs of the output ``key``
-                named = (
-                    isinstance(ins, tuple)
-                    and len(ins) == 2
-                    and isinstance(ins[1], (list, tuple))
-                )
-                if named:
-                    out, ins = ins
-                    label = str(key)
-                else:
-                    out = key
-                    label = None
-                o = self._column_index(out, names)
-                if isinstance(ins, (str, Integral)):
-                    ins = [ins]
-                if not isinstance(ins, (list, tuple)):
-                    raise ValueError(
-                        f"outputs[{key!r}] is {ins!r}: give the input columns of "
-                        "that output as a list (e.g. {'F': ['X', 'P1']}), or a "
-                        "named residual as (output, [inputs])."
-                    )
-                i = [self._column_index(c, names) for c in ins]
-                if not i:
-                    raise ValueError(
-                        f"output {names[o]!r} has no input columns; list at least "
-                        f"one input in outputs[{key!r}]."
-                    )
-                if o in i:
-                    raise ValueError(
-                        f"output {names[o]!r} is listed among its own inputs; "
-                        f"remove it from outputs[{key!r}]."
-                    )
-                if len(set(i)) != len(i):
-                    raise ValueError(
-                        f"outputs[{key!r}] lists an input twice; list each once."
-                    )
-                triples.append((names[o] if label is None else label, o, i))
-        else:
-            if not isinstance(spec, (list, tuple)):
-                raise ValueError(
-                    f"outputs is {spec!r}: pass a dict {{output: [inputs]}}, a "
-                    "list of output columns, one output column, or None."
-                )
-            outs = [self._column_index(c, names) for c in spec]
-            if not outs:
-                raise ValueError("outputs is empty; name at least one output.")
-            ins = [c for c in range(p) if c not in outs]
-            if not ins:
-                raise ValueError(
-                    f"outputs lists every column of X ({p} column(s)); leave at "
-                    "least one input column, or map outputs to inputs with a dict."
-                )
-            triples = [(names[o], o, ins) for o in outs]
-        labels = [t[0] for t in triples]
-        if len(set(labels)) != len(labels):
-            raise ValueError(
-                "outputs names a residual twice; give each residual its own name "
-                "(e.g. {'F_a': ('F', [...]), 'F_b': ('F', [...])})."
-            )
-        return triples
+        return resolve_outputs(
+            self.outputs, self._column_names(), hasattr(self, "feature_names_in_")
+        )
 
     # ------------------------------------------------------ estimators
     def _estimators_by_label(self, labels):
@@ -476,7 +483,8 @@ class ResidualGenerator(
 
     def _routed(self, method, groups, label):
         """Routed params of residual ``label``'s model method, or ``None``
-        (legacy).
+        (then :func:`_predict_one` / :func:`_fit_one` pass ``groups`` when the
+        model accepts them, or restart it once per segment).
 
         With routing enabled and the estimator's ``groups`` request set
         (``set_fit_request(groups=...)``), sklearn's ``process_routing``
@@ -495,8 +503,8 @@ class ResidualGenerator(
             return None
         params = {} if groups is None else {"groups": groups}
         routed = dict(process_routing(self, method, **params)[key][callee])
-        # a router (a Pipeline) whose steps take no groups: the legacy path,
-        # which restarts such a model once per segment
+        # a router (a Pipeline) whose steps take no groups: restarted once
+        # per segment
         return routed if "groups" in routed or groups is None else None
 
     # ------------------------------------------------------------ fit
