@@ -36,14 +36,15 @@ class ResidualEvaluator:
     >>> import numpy as np
     >>> from sklearn.linear_model import LinearRegression
     >>> from gmdh_sklearn import FaultDetector
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.normal(size=(1000, 1))
-    >>> X = np.column_stack([u, 2 * u[:, 0] + 0.1 * rng.normal(size=1000)])
+    >>> t = np.arange(1200.0)
+    >>> noise = np.random.default_rng(1).normal(scale=0.05, size=1200)
+    >>> X = np.column_stack([np.sin(t / 50), 3 * np.sin(t / 50) + noise])
     >>> det = FaultDetector(LinearRegression(), statistic="cusum").fit(X)
+    >>> X[600:, 1] += 0.2                       # a sensor bias from t = 600
     >>> whole = det.monitor(X)
-    >>> ev = det.evaluator()
+    >>> ev = det.evaluator()                    # block by block
     >>> parts = [ev.update(X[a:a + 64], whole.residuals[a:a + 64]).alarms
-    ...          for a in range(0, 1000, 64)]
+    ...          for a in range(0, 1200, 64)]
     >>> bool(np.array_equal(np.concatenate(parts), whole.alarms))
     True
     """
