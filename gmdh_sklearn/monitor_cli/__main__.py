@@ -4,4 +4,7 @@ import sys
 
 from . import main
 
-sys.exit(main())
+# Guarded so that importing every module (the numba-cache test walks the
+# package) does not run the command.
+if __name__ == "__main__":
+    sys.exit(main())
