@@ -38,7 +38,7 @@ def _timed(fn):
 _COLD = (
     "import time; t = time.perf_counter();"
     "from gmdh_sklearn.damadics import Scenario, run_scenario;"
-    "run_scenario(Scenario(1, 'big', duration=20), random_state=0);"
+    "run_scenario(Scenario(1, 'big', t_on=0, t_from=10, duration=20), random_state=0);"
     "print(time.perf_counter() - t)"
 )
 
@@ -55,8 +55,8 @@ def cold_start_seconds():
 def speed_table(n_jobs):
     rows = [("import + numba compilation (cold cache), 20-s run", 20,
              cold_start_seconds())]
-    _, t_first = _timed(lambda: run_scenario(Scenario(1, "big", duration=20),
-                                             random_state=0))
+    short = Scenario(1, "big", t_on=0, t_from=10, duration=20)
+    _, t_first = _timed(lambda: run_scenario(short, random_state=0))
     rows.append(("first call in this process (cached kernel), 20-s run", 20,
                  t_first))
     for sc in (Scenario(1, "big"), Scenario(13, "incipient"),

@@ -47,6 +47,11 @@ _NOT_DETERMINABLE = -1.0
 # ---------------------------------------------------------------------------
 # input validation helpers
 # ---------------------------------------------------------------------------
+#: A bound of the benchmark zone: a finite time (a NaN bound would silently
+#: mean "no zone" and every index "not determinable").
+_ZONE_TIME = Interval(Real, None, None, closed="neither")
+
+
 def _as_binary(values, name):
     """1-D boolean array from a binary decision signal (nonzero = detection)."""
     arr = column_or_1d(np.asarray(values), warn=False)
@@ -168,9 +173,8 @@ class DetectionIndices:
         "decision": ["array-like"],
         "fault_strength": ["array-like"],
         "t": ["array-like", None],
-        # finite times: a NaN zone bound would silently mean "no zone"
-        "t_on": [Interval(Real, None, None, closed="neither")],
-        "t_hor": [Interval(Real, None, None, closed="neither"), None],
+        "t_on": [_ZONE_TIME],
+        "t_hor": [_ZONE_TIME, None],
     },
     prefer_skip_nested_validation=True,
 )
@@ -657,8 +661,8 @@ def _as_count(values, name):
         "t": ["array-like", None],
         "complementary": ["array-like", None],
         "n_indicated": ["array-like", None],
-        "t_on": [Real],
-        "t_hor": [Real, None],
+        "t_on": [_ZONE_TIME],
+        "t_hor": [_ZONE_TIME, None],
     },
     prefer_skip_nested_validation=True,
 )

@@ -177,7 +177,8 @@ def validate_args(parser, args):
         cfg = config_from_args(args, cells=cells)
         benchmark_detector(cfg)
     except (ValueError, TypeError) as exc:
-        parser.error(f"these settings cannot run together: {exc}")
+        one_line = " ".join(str(exc).split())  # whatever the message's layout
+        parser.error(f"these settings cannot run together: {one_line}")
     _check_out(parser, args.out)
     return cfg
 

@@ -15,11 +15,14 @@
   signatures. :func:`plot_isolation_confusion` draws the confusion matrix.
 """
 
+import math
 import time
 from dataclasses import dataclass, field
+from numbers import Integral, Real
 
 import numpy as np
 import pandas as pd
+from sklearn.utils._param_validation import Interval, validate_parameter_constraints
 
 from ._scenarios import SIGNALS
 
@@ -28,6 +31,21 @@ from ._scenarios import SIGNALS
 #: 0-3 of the same root (identification, Table-1 validation, fault-free
 #: validation, scenarios), so these seeds never coincide with theirs.
 ISOLATION_STREAM = 1010
+
+_TRAINING_CONSTRAINTS = {
+    "random_state": [Interval(Integral, 0, 2**32 - 1, closed="both")],
+    "faults": [tuple, list],
+    "n_per_fault": [Interval(Integral, 1, None, closed="left")],
+    "n_fault_free": [Interval(Integral, 1, None, closed="left")],
+    "duration": [Interval(Integral, 2, 30 * 86400, closed="both")],
+    "t_from": [tuple, list],
+    "strength": [tuple, list],
+    "ramp": [tuple, list],
+    "mixed_share": [Interval(Real, 0, 1, closed="both")],
+    "mixed_cv": [Interval(Real, 0, 1, closed="both")],
+    "max_phase": [Interval(Integral, 0, 30 * 86400, closed="both")],
+    "n_jobs": [Integral, None],
+}
 
 #: Column names of Table 3, in order.
 TABLE3_COLUMNS = [
@@ -89,6 +107,60 @@ class IsolationTrainingConfig:
     mixed_cv: float = 0.05
     max_phase: int = 3000
     n_jobs: int | None = None
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        """Check every field (types, ranges, ranges against ``duration``).
+
+        Returns
+        -------
+        self : IsolationTrainingConfig
+
+        Raises
+        ------
+        ValueError, TypeError
+            Naming the field, what it got and what it takes.
+        """
+        validate_parameter_constraints(
+            _TRAINING_CONSTRAINTS, dict(vars(self)),
+            caller_name="IsolationTrainingConfig",
+        )
+        if self.n_jobs == 0:
+            raise ValueError(
+                "The 'n_jobs' field of IsolationTrainingConfig must be a non-zero "
+                "integer or None, got 0."
+            )
+        faults = tuple(self.faults)
+        if not faults or not all(
+            isinstance(f, Integral) and not isinstance(f, bool) and 1 <= f <= 19
+            for f in faults
+        ):
+            raise ValueError(
+                "The 'faults' field of IsolationTrainingConfig must name at least "
+                f"one fault id 1 … 19, got {self.faults!r}."
+            )
+        self.faults = faults
+        # (low, high, whether high itself is allowed): a fault must start
+        # inside its record
+        limits = {"t_from": (0.0, self.duration, False), "strength": (0.0, 1.0, True),
+                  "ramp": (0.0, math.inf, True)}
+        for name, (low, high, closed) in limits.items():
+            value = getattr(self, name)
+            ok = len(value) == 2 and all(
+                isinstance(v, Real) and math.isfinite(v) for v in value
+            )
+            ok = ok and low < value[0] <= value[1]
+            ok = ok and (value[1] <= high if closed else value[1] < high)
+            if not ok:
+                top = "" if high == math.inf else f" {'<=' if closed else '<'} {high:g}"
+                raise ValueError(
+                    f"The '{name}' field of IsolationTrainingConfig must be a "
+                    f"range (low, high) of finite numbers with {low:g} < low <= "
+                    f"high{top}, got {value!r}."
+                )
+        return self
 
 
 def isolation_seed_sequence(random_state):
@@ -175,7 +247,14 @@ def isolation_training_data(config=None):
     """
     from joblib import Parallel, delayed
 
-    config = IsolationTrainingConfig() if config is None else config
+    if config is None:
+        config = IsolationTrainingConfig()
+    elif not isinstance(config, IsolationTrainingConfig):
+        raise TypeError(
+            "config must be an IsolationTrainingConfig (or None for the default), "
+            f"got {type(config).__name__}."
+        )
+    config.validate()
     t0 = time.perf_counter()
     plan = _record_plan(config)
     frames = Parallel(n_jobs=config.n_jobs)(
@@ -383,6 +462,11 @@ def run_isolation(
 
     if training is None:
         training = IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)
+    if len(scenarios) != len(frames):
+        raise ValueError(
+            f"run_isolation needs one run per scenario, got {len(scenarios)} "
+            f"scenarios and {len(frames)} runs."
+        )
     timings = {}
     t_start = time.perf_counter()
     # HistGradientBoosting's OpenMP threads spin against the other processes

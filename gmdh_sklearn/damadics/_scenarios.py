@@ -15,6 +15,7 @@ import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 import pandas as pd
@@ -641,6 +642,18 @@ class Scenario:
         info = FAULTS[fid]
         info.check_mode(self.mode)
         set_ = object.__setattr__
+        for name in ("t_on", "t_from", "t_fd", "t_hor"):
+            value = getattr(self, name)
+            optional = name in ("t_fd", "t_hor")
+            if (value is None and optional) or (
+                isinstance(value, (Real, np.number)) and not isinstance(value, bool)
+            ):
+                continue
+            raise TypeError(
+                f"Scenario.{name} must be a number of seconds"
+                + (" or None (the default)" if optional else "")
+                + f", got {value!r}"
+            )
         set_(self, "fault", fid)
         if self.fs_max is None:
             set_(self, "fs_max", MODES[self.mode])
@@ -671,6 +684,14 @@ class Scenario:
             raise ValueError(
                 "time zones must satisfy 0 <= t_on <= t_from < t_hor; got "
                 f"t_on={self.t_on}, t_from={self.t_from}, t_hor={self.t_hor}"
+            )
+        if self.duration <= self.t_from:
+            # the run would end before the fault starts: a fault-free record
+            raise ValueError(
+                f"Scenario duration={self.duration} s ends before the fault starts "
+                f"(t_from={self.t_from} s), so the run would hold no fault; pass "
+                f"duration > t_from, e.g. the default ceil(t_hor) = "
+                f"{math.ceil(self.t_hor)}"
             )
         # validates fs_max, direction and range
         _parse_faults({fid: self.schedule}, 1)

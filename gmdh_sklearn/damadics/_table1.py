@@ -66,6 +66,21 @@ def _mlp_forward(mlp, x):
     return h
 
 
+def _check_lag(n_lag, groups, n_samples):
+    """A lag shorter than the longest sequence, or a ValueError saying so.
+
+    A row sees its own sequence only: with ``n_lag`` at least the sequence
+    length every lag repeats the sequence's first sample.
+    """
+    longest = int(np.diff(segment_bounds(groups, n_samples)).max(initial=0))
+    if n_lag >= longest:
+        raise ValueError(
+            f"n_lag={n_lag} needs sequences of more than {n_lag} samples, but the "
+            f"longest has {longest} sample{'s' if longest != 1 else ''}; pass "
+            f"n_lag < {longest} or longer records."
+        )
+
+
 @fill_doc
 class NARXMLP(RegressorMixin, BaseEstimator):
     """MLP-NARX: a regressor on lagged inputs and outputs, simulated in free run.
@@ -162,6 +177,7 @@ class NARXMLP(RegressorMixin, BaseEstimator):
         """
         X, y = validate_data(self, X, y, y_numeric=True)
         groups = check_groups(groups, X.shape[0])
+        _check_lag(self.n_lag, groups, X.shape[0])
         if self.estimator is None:
             model = MLPRegressor(
                 hidden_layer_sizes=(16,),
@@ -383,7 +399,8 @@ class LagFeatures(TransformerMixin, BaseEstimator):
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         """Check ``X``; nothing to learn."""
-        validate_data(self, X, dtype=np.float64)
+        X = validate_data(self, X, dtype=np.float64)
+        _check_lag(self.n_lag, None, X.shape[0])
         self.washout_ = int(self.n_lag)
         return self
 

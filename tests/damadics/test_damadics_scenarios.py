@@ -239,9 +239,9 @@ def test_tank_loop_compensates_bypass_fault():
 
 
 def test_verbose_progress(capsys):
-    run_scenario(Scenario(1, "big", duration=600), verbose=True)
+    run_scenario(Scenario(1, "big", duration=1000), verbose=True)
     err = capsys.readouterr().err
-    assert "500/600 s simulated" in err and "600/600 s simulated" in err
+    assert "500/1000 s simulated" in err and "1000/1000 s simulated" in err
 
 
 @settings(max_examples=12, deadline=None)
