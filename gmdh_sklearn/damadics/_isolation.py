@@ -280,7 +280,7 @@ def isolation_training_data(config=None):
 #: scenarios; ``benchmarks/bench_isolation.py --select`` prints the grid).
 #: Extremely randomised trees: one multi-class tree per member instead of
 #: gradient boosting's one tree per class and iteration (20 classes), as
-#: accurate out of fold and about 10x cheaper to fit and to predict.
+#: accurate out of fold and cheaper (``benchmarks/results/isolation.md``).
 ISOLATOR_SETTINGS = {
     "train_stride": 5,
     "smoothing": 1,
@@ -469,8 +469,8 @@ def run_isolation(
         )
     timings = {}
     t_start = time.perf_counter()
-    # HistGradientBoosting's OpenMP threads spin against the other processes
-    # of a loaded machine (measured 100x slower on small fits): one thread.
+    # OpenMP threads of the classifiers spin against the other processes of
+    # a loaded machine, slowing small fits many times: one thread.
     with threadpool_limits(1, user_api="openmp"):
         t0 = time.perf_counter()
         X, y, groups, info = isolation_training_data(training)
