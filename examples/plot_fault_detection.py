@@ -63,7 +63,7 @@ detector = FaultDetector(
 detector.fit(X_train, groups=groups)
 print(
     "thresholds:",
-    dict(zip(detector.get_feature_names_out(), detector.thresholds_, strict=True)),
+    dict(zip(detector.get_feature_names_out(), detector.residual_bands_, strict=True)),
 )
 
 # %%
@@ -79,7 +79,11 @@ print(
     f"f17 big: detected={ind.detected}, t_dt={ind.t_dt:.0f} s, "
     f"r_fd={ind.r_fd:.3f}, r_td={ind.r_td:.3f}"
 )
-which = detector.predict_residual_alarms(df[SIGNALS])
+which = pd.DataFrame(
+    detector.monitor(df[SIGNALS]).residual_alarms,
+    index=df.index,
+    columns=detector.get_feature_names_out(),
+)
 print(
     "share of the fault window alarmed per residual:",
     which.loc[scenario.t_from :].mean().round(3).to_dict(),

@@ -133,7 +133,7 @@ class ResidualDisplay:
         array of shape (n_samples,) (a time-varying band, drawn as
         ``±band[k]``), or an array of shape (n_samples, 2) of lower and upper
         limits (a band around a centre, as
-        :meth:`~gmdh_sklearn.FaultDetector.bands` gives with
+        :meth:`~gmdh_sklearn.FaultDetector.monitor` gives (``.bands``) with
         ``band="adaptive"``).
     alarms : DataFrame or array-like of bool, optional
         Alarm decision, one column per residual or a single column for the
@@ -222,8 +222,8 @@ class ResidualDisplay:
         Uses ``detector.monitor`` where the detector has it (residuals, the
         band at every sample -- constant, or following the operating point
         with ``band="adaptive"`` -- and the per-residual alarms from one
-        simulation); otherwise ``detector.transform``, ``thresholds_`` and,
-        if the detector has it, ``predict_residual_alarms``.
+        simulation); otherwise ``detector.transform`` and its constant bands
+        (``residual_bands_``).
         """
         mon = detector.monitor(X) if hasattr(detector, "monitor") else None
         res = detector.transform(X) if mon is None else mon.residuals
@@ -251,11 +251,9 @@ class ResidualDisplay:
             }
         else:
             thresholds = dict(
-                zip(res.columns, map(float, detector.thresholds_), strict=True)
+                zip(res.columns, map(float, detector.residual_bands_), strict=True)
             )
         alarms = None if mon is None else mon.residual_alarms
-        if mon is None and hasattr(detector, "predict_residual_alarms"):
-            alarms = detector.predict_residual_alarms(X)
         return cls(
             time,
             res.reset_index(drop=True),

@@ -164,7 +164,7 @@ def test_residual_display_draws_the_adaptive_band_of_the_detector():
     det = FaultDetector(LinearRegression(), ["y"], band="adaptive", cv=3).fit(X)
     d = ResidualDisplay.from_detector(det, X.iloc[:500])
     lower, upper = (line.get_ydata() for line in d.axes_[0].lines[1:3])
-    half = det.bands(X.iloc[:500])[:, 0]
+    half = det.monitor(X.iloc[:500]).bands[:, 0]
     np.testing.assert_allclose(upper - lower, 2 * half)
     np.testing.assert_allclose(upper, det.centers_[0] + half)
     assert np.ptp(upper) > 0.5 * np.median(half)  # it does vary with u

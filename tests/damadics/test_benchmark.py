@@ -391,7 +391,7 @@ def test_users_detector_is_the_benchmarks():
     res = run_benchmark(cfg)
     X, groups = identification_data(cfg)
     det = benchmark_detector(cfg).fit(X, groups=groups)
-    np.testing.assert_array_equal(det.thresholds_, res.detector.thresholds_)
+    np.testing.assert_array_equal(det.residual_bands_, res.detector.residual_bands_)
     assert det.calibration_["n_scores"] == res.detector.calibration_["n_scores"]
     # overrides are FaultDetector parameters
     assert benchmark_detector(cfg, statistic="cusum").statistic == "cusum"
