@@ -814,11 +814,7 @@ def identification_data(config=None):
     X : DataFrame
     groups : ndarray of int
     """
-    config = check_config(config)
-    frames, groups = _records(
-        config.n_id_records, config.id_duration, benchmark_seeds(config).identification,
-        config.excitation, noise=simulator_noise(config), n_jobs=config.n_jobs,
-    )
+    frames, groups = _fault_free_frames(check_config(config), "identification")
     return _concat(frames)[SIGNALS], groups
 
 
@@ -837,12 +833,17 @@ def validation_data(config=None):
     X : DataFrame
     groups : ndarray of int
     """
-    config = check_config(config)
-    frames, groups = _records(
-        config.n_valid_records, config.id_duration, benchmark_seeds(config).validation,
+    frames, groups = _fault_free_frames(check_config(config), "validation")
+    return _concat(frames)[SIGNALS], groups
+
+
+def _fault_free_frames(config, purpose):
+    """The identification or Table-1 validation records of a run, and groups."""
+    n = config.n_id_records if purpose == "identification" else config.n_valid_records
+    return _records(
+        n, config.id_duration, getattr(benchmark_seeds(config), purpose),
         config.excitation, noise=simulator_noise(config), n_jobs=config.n_jobs,
     )
-    return _concat(frames)[SIGNALS], groups
 
 
 def _alarm_dict(detector, monitored):
@@ -1207,16 +1208,9 @@ def run_benchmark(config=None, progress=None):
         f"{config.id_duration:.0f} s ({config.excitation} excitation)",
     )
     t0 = time.perf_counter()
-    noise = simulator_noise(config)
-    id_frames, id_groups = _records(
-        config.n_id_records, config.id_duration, seeds.identification,
-        config.excitation, noise=noise, n_jobs=config.n_jobs,
-    )
+    id_frames, id_groups = _fault_free_frames(config, "identification")
     X_id = _concat(id_frames)
-    va_frames, va_groups = _records(
-        config.n_valid_records, config.id_duration, seeds.validation,
-        config.excitation, noise=noise, n_jobs=config.n_jobs,
-    )
+    va_frames, va_groups = _fault_free_frames(config, "validation")
     X_va = _concat(va_frames)
     timings["simulate_identification_s"] = time.perf_counter() - t0
 

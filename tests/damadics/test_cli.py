@@ -191,3 +191,23 @@ def test_cli_default_run_reports_table3(report):
     s = result.isolation.summary
     assert f"**{s['n_isolated']} / 7**" in stdout
     assert 0 < result.timings["isolation_s"] < result.timings["total_s"]
+
+
+@pytest.mark.slow
+def test_plant_noise_flag_gives_the_report_of_the_public_plant_like_call(tmp_path):
+    """``gmdh-damadics --plant-noise`` is ``run_benchmark(BenchmarkConfig
+    .plant_like())``: the same tables, cell for cell (small configuration)."""
+    from gmdh_sklearn.damadics import BenchmarkConfig, run_benchmark, write_report
+
+    flags = ["--scenarios", "f18B", "--no-table1", "--no-isolation",
+             "--no-figures", "--quiet", "--n-jobs", "1", "--quick"]
+    assert main(["--plant-noise", *flags, "--out", str(tmp_path / "cli")]) == 0
+    cfg = BenchmarkConfig.plant_like(
+        scenarios="f18B", table1=False, isolation=False, n_jobs=1
+    ).quick()
+    write_report(run_benchmark(cfg), tmp_path / "api", figures=False)
+    for name in ("scenarios.csv", "table2_comparison.csv", "validation_fault_free.csv"):
+        cli = pd.read_csv(tmp_path / "cli" / name)
+        api = pd.read_csv(tmp_path / "api" / name)
+        pd.testing.assert_frame_equal(cli, api)
+    assert len(pd.read_csv(tmp_path / "api" / "scenarios.csv")) == 1
