@@ -49,17 +49,19 @@ def _plant_records(n, duration, seed0):
     return [f[SIGNALS].reset_index(drop=True) for f in frames]
 
 
+ONE = ({},)  # the first of PLANT_CANDIDATES alone
 DEFAULT_GRID = [
-    ("instant, constant band", {"statistic": "instant"}),
-    ("cusum 0.5, constant band", {"drift": 0.5}),
-    ("cusum 0.25, constant band", {"band": "constant"}),
-    ("cusum 0.25, adaptive band", {"band": "adaptive"}),
-    ("cusum 0.25, constant band, block_max 600 at 0.02",
-     {"band": "constant", "calibration": "block_max", "false_alarm_rate": 0.02}),
-    ("cusum 0.25, adaptive band, block_max 600 at 0.02, hold 100 "
+    ("instant, one network", {"statistic": "instant", "threshold_scale": 1.0}, ONE),
+    ("one network, thresholds x1", {"threshold_scale": 1.0}, ONE),
+    ("one network, thresholds x1.5", {}, ONE),
+    ("two candidates, thresholds x1.5 (chosen)", {}, None),
+    ("two candidates, adaptive band", {"band": "adaptive"}, None),
+    ("two candidates, block_max 600 at 0.02",
+     {"calibration": "block_max", "false_alarm_rate": 0.02}, None),
+    ("two candidates, adaptive, block_max 600 at 0.02, hold 100, x1 "
      "(gmdh-damadics --plant-noise)",
      {"band": "adaptive", "calibration": "block_max", "false_alarm_rate": 0.02,
-      "alarm_hold": 100}),
+      "alarm_hold": 100, "threshold_scale": 1.0}, None),
 ]
 #: Sensor biases tried, in units of the sensor noise sigma of PLANT_NOISE.
 BIASES = (0.5, 1.0, 2.0)
@@ -79,8 +81,10 @@ def _defaults(quick):
     net = {"max_layers": 2} if quick else {}
     print(
         f"### Plant-data defaults of `gmdh-monitor fit`\n\n"
-        f"`plant_detector(outputs, **setting)` fitted on {n_id} fault-free "
-        f"records of {dur} s (DGen and random-step excitation alternating, "
+        f"`plant_detector(outputs, **setting)` (cusum, drift 0.25, constant band, "
+        f"quantile calibration at 0.001 per sample unless said) fitted on "
+        f"{n_id} fault-free records of {dur} s (DGen and random-step "
+        f"excitation alternating, "
         f"`noise=PLANT_NOISE`), watching {n_test} other records. False alarms: "
         f"share of the held-out samples after the {washout}-s washout that "
         f"alarm, and share of 600-s windows with an alarm. Bias: b x the sensor "
@@ -93,8 +97,10 @@ def _defaults(quick):
     print("| setting | fit [s] | threshold F, X | false-alarm samples | windows "
           "alarmed | " + " | ".join(head) + " |")
     print("|---|" + "---:|" * (4 + len(head)))
-    for name, params in DEFAULT_GRID:
-        det = plant_detector(OUTPUTS, network=net, **params)
+    for name, params, candidates in DEFAULT_GRID:
+        det = plant_detector(OUTPUTS, network=net, **params,
+                             **({} if candidates is None else
+                                {"candidates": candidates}))
         t0 = time.perf_counter()
         try:
             det.fit(X, groups=groups)
@@ -128,15 +134,150 @@ def _defaults(quick):
     print()
 
 
+# -------------------------------------------------------------- throughput
+def _fitted_benchmark_detector(cache):
+    """``benchmark_detector()`` fitted on ``identification_data()`` (cached)."""
+    import joblib
+
+    from gmdh_sklearn.damadics import benchmark_detector, identification_data
+
+    if cache and os.path.exists(cache):
+        return joblib.load(cache), None
+    X, groups = identification_data()
+    det = benchmark_detector()
+    t0 = time.perf_counter()
+    det.fit(X, groups=groups)
+    fit_s = time.perf_counter() - t0
+    if cache:
+        joblib.dump(det, cache)
+    return det, fit_s
+
+
+def _best(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times))
+
+
+def _record(n, seed):
+    from gmdh_sklearn.damadics import fault_free_record
+
+    return fault_free_record(n, random_state=seed)[SIGNALS].reset_index(drop=True)
+
+
+def _throughput(det, quick):
+    lengths = (3600, 36_000)
+    print("### Batch throughput of the benchmark's detector\n")
+    print("| record [samples] | call | best [s] | median [s] | samples/s (best) |")
+    print("|---:|---|---:|---:|---:|")
+    for n in lengths:
+        rec = _record(n, 7)
+        det.monitor(rec.iloc[:100])  # kernels loaded
+        for name, fn in (("monitor", det.monitor), ("predict", det.predict)):
+            best, med = _best(lambda fn=fn, rec=rec: fn(rec), 2 if quick else 5)
+            print(f"| {n} | {name} | {best:.3f} | {med:.3f} | {n / best:,.0f} |")
+    print("\n### Cost of one `monitor` call\n")
+    print("| rows | best [ms] | median [ms] | per row [us] |")
+    print("|---:|---:|---:|---:|")
+    rec = _record(1000, 8)
+    for n in (1, 100, 1000):
+        best, med = _best(lambda n=n: det.monitor(rec.iloc[:n]), 5 if quick else 30)
+        print(f"| {n} | {1e3 * best:.2f} | {1e3 * med:.2f} | {1e6 * best / n:.1f} |")
+    print()
+
+
+def _trees(det, quick):
+    """The band's HGB: sklearn ``predict`` against the compiled evaluator."""
+    from threadpoolctl import threadpool_limits
+
+    from gmdh_sklearn.utils import compile_trees
+
+    model = det.scale_models_[0]
+    compiled = compile_trees(model)
+    # rows spread over each feature's split range (the band's own features
+    # are not public): every tree is walked to varied depths
+    rng = np.random.default_rng(0)
+    lo = np.zeros(compiled.n_features_in_)
+    hi = np.ones(compiled.n_features_in_)
+    for f in range(compiled.n_features_in_):
+        t = compiled.threshold[(compiled.feature == f) & ~compiled.is_leaf]
+        if t.size:
+            lo[f], hi[f] = t.min(), t.max()
+    n_trees = compiled.roots.shape[0]
+    print(f"### The adaptive band's trees ({n_trees} trees, "
+          f"{compiled.is_leaf.sum()} leaves; one thread)\n")
+    print("| rows | `HistGradientBoostingRegressor.predict` [ms] | "
+          "`compile_trees(model).predict` [ms] | ratio | max abs difference |")
+    print("|---:|---:|---:|---:|---:|")
+    with threadpool_limits(limits=1, user_api="openmp"):
+        for n in (1, 100, 36_000):
+            Z = lo + (hi - lo) * rng.uniform(-0.1, 1.1, size=(n, lo.shape[0]))
+            compiled.predict(Z)
+            r = 3 if n > 1000 else 30
+            a, _ = _best(lambda Z=Z: model.predict(Z), r)
+            b, _ = _best(lambda Z=Z: compiled.predict(Z), r)
+            diff = float(np.max(np.abs(model.predict(Z) - compiled.predict(Z))))
+            print(f"| {n} | {1e3 * a:.3f} | {1e3 * b:.3f} | {a / b:.1f} | "
+                  f"{diff:.1e} |")
+    print()
+
+
+def _profile(det):
+    """Where ``monitor`` spends its time on 36 000 rows (cProfile)."""
+    import cProfile
+    import pstats
+
+    rec = _record(36_000, 7)
+    det.monitor(rec.iloc[:100])
+    prof = cProfile.Profile()
+    prof.enable()
+    det.monitor(rec)
+    prof.disable()
+    stats = pstats.Stats(prof)
+    total = sum(v[2] for v in stats.stats.values())  # tottime
+    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][3], reverse=True)
+    print(f"### cProfile of `monitor` on 36 000 rows ({total:.3f} s of own time)\n")
+    print("| function | calls | cumulative [s] | share | own [s] |")
+    print("|---|---:|---:|---:|---:|")
+    shown = 0
+    for (file, line, func), (_, ncalls, tt, ct, _) in rows:
+        if shown >= 18:
+            break
+        where = f"{os.path.basename(file)}:{line} {func}"
+        if "cProfile" in file or func.startswith("<"):
+            continue
+        print(f"| `{where}` | {ncalls} | {ct:.3f} | {ct / total:.0%} | {tt:.3f} |")
+        shown += 1
+    print()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--defaults", action="store_true")
+    parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
+    print(f"command: `python benchmarks/bench_monitoring.py"
+          f"{' ' + ' '.join(argv) if argv else ''}`; machine: {os.cpu_count()} "
+          f"cores, load average {_load()} at the start\n")
     if args.defaults:
         _defaults(args.quick)
+        return
+    det, fit_s = _fitted_benchmark_detector(args.cache)
+    if fit_s is not None:
+        print(f"`benchmark_detector().fit(*identification_data())`: {fit_s:.0f} s\n")
+    if args.profile:
+        _profile(det)
+        return
+    _throughput(det, args.quick)
+    _trees(det, args.quick)
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1:])

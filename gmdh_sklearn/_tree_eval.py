@@ -131,7 +131,7 @@ def compile_trees(model):
     --------
     >>> import numpy as np
     >>> from sklearn.ensemble import HistGradientBoostingRegressor
-    >>> from gmdh_sklearn._tree_eval import compile_trees
+    >>> from gmdh_sklearn.utils import compile_trees
     >>> rng = np.random.default_rng(0)
     >>> X = rng.normal(size=(500, 3))
     >>> model = HistGradientBoostingRegressor(max_iter=20).fit(X, X[:, 0] ** 2)

@@ -13,7 +13,7 @@ from gmdh_sklearn.monitor_cli import main
 SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 SPECS = ["--residual", "F=X,P1,P2,T1", "--residual", "X=CV,P1,P2,T1"]
 #: A small network and 3 folds: the quick test fits in about a second.
-SMALL = ["--max-layers", "1", "--cv", "3", "-q"]
+SMALL = ["--max-layers", "1", "--one-network", "--cv", "3", "-q"]
 ONSET = 600  # the bias starts this many seconds into the watched record
 BIAS = 0.15  # added to F: 3 x the plant's sensor noise sigma on F
 
@@ -115,7 +115,8 @@ def test_config_file_gives_the_same_detector(plant, tmp_path):
     det = joblib.load(tmp_path / "detector.joblib")["detector"]
     assert det.statistic == "ewma" and det.cv == 3
     assert list(det.outputs_) == ["F"]
-    assert det.estimator.max_layers == 1 and det.estimator.degree == 2
+    assert [m.neuron for m in det.estimator] == ["narx_auto", "narx_auto_increment"]
+    assert all(m.max_layers == 1 and m.degree == 2 for m in det.estimator)
 
 
 # ------------------------------------------------------------------ bad input

@@ -22,9 +22,15 @@ import shlex
 import sys
 
 from ._data import InputError
-from ._defaults import PLANT_DETECTOR, PLANT_NETWORK, plant_detector
+from ._defaults import PLANT_CANDIDATES, PLANT_DETECTOR, PLANT_NETWORK, plant_detector
 
-__all__ = ["PLANT_DETECTOR", "PLANT_NETWORK", "main", "plant_detector"]
+__all__ = [
+    "PLANT_CANDIDATES",
+    "PLANT_DETECTOR",
+    "PLANT_NETWORK",
+    "main",
+    "plant_detector",
+]
 
 PROG = "gmdh-monitor"
 
@@ -73,6 +79,8 @@ def build_parser():
     g = fit.add_argument_group("residual models (defaults: PLANT_NETWORK)")
     g.add_argument("--degree", type=_positive(int))
     g.add_argument("--max-layers", type=_positive(int))
+    g.add_argument("--one-network", action="store_true",
+                   help="fit only the first of PLANT_CANDIDATES (half the time)")
     g.add_argument("--seed", type=int, default=0, help="random seed of the fit")
     for p in (fit,):
         p.add_argument("--gap-factor", type=_positive(float),

@@ -21,6 +21,16 @@ PLANT_NETWORK = {
     "admix_inputs": True,
 }
 
+#: The candidate structures over :data:`PLANT_NETWORK`; the detector keeps,
+#: per residual, the one with the lowest out-of-fold free-run error. The
+#: increment-form neurons (rate-limited, the fed-back output entering
+#: linearly) stay near the data on held-out records where the polynomial one
+#: is trapped in a saturated state after random set-point steps.
+PLANT_CANDIDATES = (
+    {},
+    {"neuron": "narx_auto_increment", "alpha": 1e-5},
+)
+
 #: The detector: a CUSUM of small allowance accumulates a persistent shift
 #: (a sensor bias) that no single noisy sample shows; thresholds 1.5 x the
 #: calibrated ones, because the out-of-fold tail of a CUSUM over a few records
@@ -41,7 +51,7 @@ PLANT_DETECTOR = {
 
 
 def plant_detector(outputs, *, random_state=0, n_jobs=None, network=None,
-                   **detector_params):
+                   candidates=PLANT_CANDIDATES, **detector_params):
     """The unfitted detector of ``gmdh-monitor fit`` for residual models.
 
     Parameters
@@ -54,7 +64,10 @@ def plant_detector(outputs, *, random_state=0, n_jobs=None, network=None,
         Cross-validation folds fitted in parallel.
     network : dict or None, default=None
         :class:`~gmdh_sklearn.DynamicGMDHRegressor` parameters over
-        :data:`PLANT_NETWORK`.
+        :data:`PLANT_NETWORK`, for every candidate.
+    candidates : sequence of dict, default=PLANT_CANDIDATES
+        Parameters of each candidate structure over those; one entry (e.g.
+        ``[{}]``) fits a single network per residual (half the fit time).
     **detector_params
         :class:`~gmdh_sklearn.FaultDetector` parameters over
         :data:`PLANT_DETECTOR`.
@@ -68,17 +81,21 @@ def plant_detector(outputs, *, random_state=0, n_jobs=None, network=None,
     --------
     >>> from gmdh_sklearn.monitor_cli import plant_detector
     >>> det = plant_detector({"F": ["X", "P1"]}, band="adaptive")
-    >>> det.statistic, det.drift, det.band, det.estimator.degree
-    ('cusum', 0.25, 'adaptive', 2)
+    >>> det.statistic, det.drift, det.band, det.estimator[1].neuron
+    ('cusum', 0.25, 'adaptive', 'narx_auto_increment')
     """
     from .. import DynamicGMDHRegressor, FaultDetector
 
-    model = DynamicGMDHRegressor(
-        **{**PLANT_NETWORK, **(network or {})}, random_state=random_state
-    )
+    if not candidates:
+        raise ValueError("candidates is empty; pass at least one, e.g. [{}].")
+    base = {**PLANT_NETWORK, **(network or {})}
+    models = [
+        DynamicGMDHRegressor(**{**base, **c}, random_state=random_state)
+        for c in candidates
+    ]
     params = {**PLANT_DETECTOR, **detector_params}
     return FaultDetector(
-        model,
+        models if len(models) > 1 else models[0],
         outputs={str(k): [str(c) for c in v] for k, v in outputs.items()},
         n_jobs=n_jobs,
         **params,

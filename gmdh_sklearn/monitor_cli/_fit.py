@@ -17,7 +17,7 @@ from ._data import (
     require_columns,
     time_seconds,
 )
-from ._defaults import PLANT_DETECTOR, PLANT_NETWORK, plant_detector
+from ._defaults import PLANT_CANDIDATES, PLANT_DETECTOR, PLANT_NETWORK, plant_detector
 from ._figures import plot_statistics
 from ._report import fit_report
 from ._spec import parse_residual, read_config
@@ -59,12 +59,15 @@ def _build(outputs, detector, network, args):
     try:
         det = plant_detector(
             outputs, random_state=args.seed, n_jobs=args.n_jobs, network=network,
+            candidates=PLANT_CANDIDATES[:1] if args.one_network else PLANT_CANDIDATES,
             **detector,
         )
         # the parameter checks of fit, run now so that a wrong value is reported
         # before minutes of fitting
         det._validate_params()
-        det.estimator._validate_params()
+        for model in det.estimator if isinstance(det.estimator, list) else [
+                det.estimator]:
+            model._validate_params()
     except (TypeError, ValueError) as exc:
         first = str(exc).splitlines()[0]
         raise InputError(f"bad detector or network setting: {first}") from None

@@ -1,5 +1,6 @@
-"""Utilities: excitation signals and checks for dynamic estimators."""
+"""Utilities: excitation signals, checks for dynamic estimators, compiled trees."""
 
+from .._tree_eval import CompiledTrees, compile_trees
 from ._signals import aprbs
 
-__all__ = ["aprbs"]
+__all__ = ["CompiledTrees", "aprbs", "compile_trees"]

@@ -8,7 +8,7 @@ from sklearn.ensemble import HistGradientBoostingRegressor
 from sklearn.exceptions import NotFittedError
 from sklearn.linear_model import LinearRegression
 
-from gmdh_sklearn._tree_eval import CompiledTrees, compile_trees
+from gmdh_sklearn.utils import CompiledTrees, compile_trees
 
 
 @pytest.fixture(autouse=True)
