@@ -209,3 +209,36 @@ def test_entry_point_runs_as_a_module():
     proc = subprocess.run([sys.executable, "-m", "gmdh_sklearn.monitor_cli", "fit",
                            "--help"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "--residual" in proc.stdout
+
+
+@pytest.mark.slow
+def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
+    from gmdh_sklearn import FaultIsolator
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+
+    assert _fit(plant, tmp_path) == 0
+    bundle = joblib.load(tmp_path / "detector.joblib")
+    frames, labels, groups = [], [], []
+    recs = fault_free_records(1200, [21, 22, 23, 24], noise=dict(PLANT_NOISE))
+    for i, rec in enumerate(recs):
+        out, label = ("F", "F bias") if i % 2 == 0 else ("X", "X bias")
+        d = rec[SIGNALS].reset_index(drop=True)
+        d.loc[300:, out] += 3 * PLANT_NOISE[out]
+        frames.append(d)
+        labels += ["OK"] * 300 + [label] * (len(d) - 300)
+        groups += [i] * len(d)
+    X = pd.concat(frames, ignore_index=True)[bundle["columns"]]
+    from threadpoolctl import threadpool_limits
+
+    iso = FaultIsolator(bundle["detector"], windows=(30,), cv=2, random_state=0)
+    with threadpool_limits(limits=1, user_api="openmp"):  # small fits, shared cores
+        iso.fit(X, np.array(labels), groups=np.array(groups))
+    joblib.dump(iso, tmp_path / "iso.joblib")
+    assert main(["run", str(tmp_path / "detector.joblib"), str(plant / "bias.csv"),
+                 "--isolator", str(tmp_path / "iso.joblib"), "--out", str(tmp_path),
+                 "-q"]) == 0
+    alarms = pd.read_csv(tmp_path / "alarms.csv", keep_default_na=False)
+    on = alarms["alarm"] == 1
+    assert on.any()
+    assert (alarms.loc[~on, "diagnosis"] == "OK").all()
+    assert (alarms.loc[on, "diagnosis"].str.contains("F bias")).mean() > 0.8
