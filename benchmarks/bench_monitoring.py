@@ -5,9 +5,9 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 1. (default) ``monitor`` / ``predict`` of ``benchmark_detector()`` fitted on
    ``identification_data()`` over a 36 000- and a 3 600-sample fault-free
    record (samples/s), the cost of one call on 1 / 100 / 1 000 rows, and
-   ``HistGradientBoostingRegressor.predict`` against the compiled tree
-   evaluator ``gmdh_sklearn.tree_eval.predict_trees`` on 1 / 100 / 36 000 rows
-   of an adaptive band's features.
+   ``HistGradientBoostingRegressor.predict`` of the adaptive band against the
+   compiled trees (``gmdh_sklearn.utils.compile_trees``) on 1 / 100 / 36 000
+   rows of the band's features (``--cache FILE`` keeps the fitted detector).
 2. ``--profile``: a cProfile breakdown of ``monitor`` on 36 000 rows.
 3. ``--defaults``: the settings of ``gmdh-monitor fit`` measured on the
    plant-like simulator data (sensor noise of the real actuator, mixed DGen
@@ -195,17 +195,16 @@ def _trees(det, quick):
 
     from gmdh_sklearn.utils import compile_trees
 
-    model = det.scale_models_[0]
+    # the band of the first residual on its own features over a fault-free
+    # record (AdaptiveBand.features of the model's inputs and prediction)
+    band = det.band_models_[0]
+    name, inputs = next(iter(det.outputs_.items()))
+    rec = _record(36_000, 9)
+    resid = det.monitor(rec).residuals[:, 0]
+    feats = band.features(rec[inputs].to_numpy(), rec[name].to_numpy() - resid,
+                          np.zeros(len(rec), dtype=np.intp))
+    model = band.estimator_
     compiled = compile_trees(model)
-    # rows spread over each feature's split range (the band's own features
-    # are not public): every tree is walked to varied depths
-    rng = np.random.default_rng(0)
-    lo = np.zeros(compiled.n_features_in_)
-    hi = np.ones(compiled.n_features_in_)
-    for f in range(compiled.n_features_in_):
-        t = compiled.threshold[(compiled.feature == f) & ~compiled.is_leaf]
-        if t.size:
-            lo[f], hi[f] = t.min(), t.max()
     n_trees = compiled.roots.shape[0]
     print(f"### The adaptive band's trees ({n_trees} trees, "
           f"{compiled.is_leaf.sum()} leaves; one thread)\n")
@@ -214,7 +213,7 @@ def _trees(det, quick):
     print("|---:|---:|---:|---:|---:|")
     with threadpool_limits(limits=1, user_api="openmp"):
         for n in (1, 100, 36_000):
-            Z = lo + (hi - lo) * rng.uniform(-0.1, 1.1, size=(n, lo.shape[0]))
+            Z = feats[:n]
             compiled.predict(Z)
             r = 3 if n > 1000 else 30
             a, _ = _best(lambda Z=Z: model.predict(Z), r)

@@ -80,7 +80,7 @@ def fit_report(det, *, data, table, segs, t, X, figure, figure_note, command,
     lines += _table(
         ["residual", "scale", "centre", "threshold [scales]", "band [output unit]"],
         [[name, f"{det.scales_[j]:.4g}", f"{det.centers_[j]:.4g}",
-          f"{det.statistic_thresholds_[j]:.4g}", f"{det.thresholds_[j]:.4g}"]
+          f"{det.statistic_thresholds_[j]:.4g}", f"{det.residual_bands_[j]:.4g}"]
          for j, name in enumerate(det.outputs_)],
     )
     unit = "windows" if cal["method"] == "block_max" else "samples"
