@@ -88,7 +88,7 @@ def test_default_network_keeps_the_fault_free_record_quiet(plant, tmp_path):
 
 
 @pytest.mark.slow
-def test_run_keeps_missing_rows_and_dates(plant, tmp_path):
+def test_run_keeps_missing_rows_and_dates(plant, tmp_path, monkeypatch):
     """Date-time stamps in, the same stamps out; NaN rows have no alarm."""
     df = pd.read_csv(plant / "ff.csv")
     df["time"] = pd.Timestamp("2024-03-01") + pd.to_timedelta(df["time"], unit="s")
@@ -102,6 +102,14 @@ def test_run_keeps_missing_rows_and_dates(plant, tmp_path):
     assert alarms.loc[500:503, "alarm"].isna().all()
     assert (alarms.loc[500:503, "segment"] == -1).all()
     assert alarms["alarm"].notna().sum() == len(df) - 4
+    # a long record is monitored a few whole segments per call: the same output
+    from gmdh_sklearn.monitor_cli import _run
+
+    monkeypatch.setattr(_run, "CHUNK_ROWS", 300)
+    assert main(["run", str(tmp_path / "detector.joblib"),
+                 str(tmp_path / "ff_dates.csv"), "--out", str(tmp_path / "c"),
+                 "-q"]) == 0
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "c" / "alarms.csv"), alarms)
 
 
 def test_config_file_gives_the_same_detector(plant, tmp_path):
