@@ -51,13 +51,16 @@ def _plant_records(n, duration, seed0):
 
 ONE = ({},)  # the first of PLANT_CANDIDATES alone
 DEFAULT_GRID = [
-    ("instant, one network", {"statistic": "instant", "threshold_scale": 1.0}, ONE),
-    ("one network, thresholds x1", {"threshold_scale": 1.0}, ONE),
-    ("one network, thresholds x1.5", {}, ONE),
-    ("two candidates, thresholds x1.5 (chosen)", {}, None),
-    ("two candidates, adaptive band", {"band": "adaptive"}, None),
+    ("instant, one network",
+     {"statistic": "instant", "band": "constant", "threshold_scale": 1.0}, ONE),
+    ("one network, thresholds x1", {"band": "constant", "threshold_scale": 1.0},
+     ONE),
+    ("one network, thresholds x1.5", {"band": "constant"}, ONE),
+    ("two candidates, thresholds x1.5", {"band": "constant"}, None),
+    ("two candidates, adaptive band (chosen)", {}, None),
     ("two candidates, block_max 600 at 0.02",
-     {"calibration": "block_max", "false_alarm_rate": 0.02}, None),
+     {"band": "constant", "calibration": "block_max", "false_alarm_rate": 0.02},
+     None),
     ("two candidates, adaptive, block_max 600 at 0.02, hold 100, x1 "
      "(gmdh-damadics --plant-noise)",
      {"band": "adaptive", "calibration": "block_max", "false_alarm_rate": 0.02,
@@ -81,8 +84,9 @@ def _defaults(quick):
     net = {"max_layers": 2} if quick else {}
     print(
         f"### Plant-data defaults of `gmdh-monitor fit`\n\n"
-        f"`plant_detector(outputs, **setting)` (cusum, drift 0.25, constant band, "
-        f"quantile calibration at 0.001 per sample unless said) fitted on "
+        f"`plant_detector(outputs, **setting)` (`PLANT_DETECTOR`: cusum, drift "
+        f"0.25, adaptive band, quantile calibration at 0.001 per sample, "
+        f"thresholds x1.5, unless the setting says otherwise) fitted on "
         f"{n_id} fault-free records of {dur} s (DGen and random-step "
         f"excitation alternating, "
         f"`noise=PLANT_NOISE`), watching {n_test} other records. False alarms: "
@@ -131,6 +135,44 @@ def _defaults(quick):
         thr = ", ".join(f"{v:.3g}" for v in det.statistic_thresholds_)
         print(f"| {name} | {fit_s:.1f} | {thr} | {np.mean(fa):.4f} | "
               f"{np.mean(win):.3f} | " + " | ".join(cells) + " |", flush=True)
+    print()
+
+
+def _small_data(quick):
+    """Little history (two DGen records of 20 min): thresholds x1 and x1.5."""
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+    from gmdh_sklearn.monitor_cli import plant_detector
+
+    n_id, n_test, dur, onset = 2, 6, 1200, 600
+    recs = [
+        r[SIGNALS].reset_index(drop=True)
+        for r in fault_free_records(dur, list(range(11, 11 + n_id + n_test)),
+                                    excitation="dgen", noise=dict(PLANT_NOISE))
+    ]
+    X = pd.concat(recs[:n_id], ignore_index=True)
+    groups = np.repeat(np.arange(n_id), dur)
+    print(f"### Little history: thresholds x1 or x1.5\n\n`plant_detector(outputs, "
+          f"cv=3, threshold_scale=s)` fitted on {n_id} DGen records of {dur} s "
+          f"(plant noise), watching {n_test} others; bias +1 sigma on F from "
+          f"t = {onset} s. Load at the start: {_load()}.\n")
+    print("| thresholds | false-alarm samples per record | records with a false "
+          "alarm | F bias detected (median delay, s) |")
+    print("|---|---|---:|---:|")
+    for scale in (1.0, 1.5):
+        det = plant_detector(OUTPUTS, cv=3, threshold_scale=scale)
+        det.fit(X, groups=groups)
+        fa = [float((det.predict(r) == -1).mean()) for r in recs[n_id:]]
+        delays = []
+        for r in recs[n_id:]:
+            biased = r.copy()
+            biased.loc[onset:, "F"] += PLANT_NOISE["F"]
+            which = det.monitor(biased).residual_alarms[onset:, 0]
+            if which.any():
+                delays.append(int(np.argmax(which)))
+        med = f" ({np.median(delays):.0f})" if delays else ""
+        print(f"| x{scale:g} | {', '.join(f'{v:.4f}' for v in fa)} | "
+              f"{sum(v > 0 for v in fa)}/{n_test} | "
+              f"{len(delays)}/{n_test}{med} |", flush=True)
     print()
 
 
@@ -258,6 +300,8 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--defaults", action="store_true")
+    parser.add_argument("--small-data", action="store_true",
+                        help="only the little-history part of --defaults")
     parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
     print(f"command: `python benchmarks/bench_monitoring.py"
@@ -265,6 +309,10 @@ def main(argv=None):
           f"cores, load average {_load()} at the start\n")
     if args.defaults:
         _defaults(args.quick)
+        _small_data(args.quick)
+        return
+    if args.small_data:
+        _small_data(args.quick)
         return
     det, fit_s = _fitted_benchmark_detector(args.cache)
     if fit_s is not None:

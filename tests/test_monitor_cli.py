@@ -12,8 +12,10 @@ from gmdh_sklearn.monitor_cli import main
 
 SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 SPECS = ["--residual", "F=X,P1,P2,T1", "--residual", "X=CV,P1,P2,T1"]
-#: A small network and 3 folds: the quick test fits in about a second.
-SMALL = ["--max-layers", "1", "--one-network", "--cv", "3", "-q"]
+#: A small network, a constant band and 3 folds: the quick test fits in about
+#: a second (the slow tests run the defaults).
+SMALL = ["--max-layers", "1", "--one-network", "--band", "constant", "--cv", "3",
+         "-q"]
 ONSET = 600  # the bias starts this many seconds into the watched record
 BIAS = 0.15  # added to F: 3 x the plant's sensor noise sigma on F
 

@@ -32,13 +32,15 @@ PLANT_CANDIDATES = (
 )
 
 #: The detector: a CUSUM of small allowance accumulates a persistent shift
-#: (a sensor bias) that no single noisy sample shows; thresholds 1.5 x the
-#: calibrated ones, because the out-of-fold tail of a CUSUM over a few records
-#: is itself uncertain and the calibrated rate did not hold on new records.
+#: (a sensor bias) that no single noisy sample shows; the adaptive band
+#: follows the operating point (the models' error is larger in transients);
+#: thresholds 1.5 x the calibrated ones, because the out-of-fold tail of a
+#: CUSUM over a few records is itself uncertain and the calibrated rate did
+#: not hold on new records with little history.
 PLANT_DETECTOR = {
     "statistic": "cusum",
     "drift": 0.25,
-    "band": "constant",
+    "band": "adaptive",
     "calibration": "quantile",
     "false_alarm_rate": 0.001,
     "block_length": 600,
@@ -80,9 +82,9 @@ def plant_detector(outputs, *, random_state=0, n_jobs=None, network=None,
     Examples
     --------
     >>> from gmdh_sklearn.monitor_cli import plant_detector
-    >>> det = plant_detector({"F": ["X", "P1"]}, band="adaptive")
+    >>> det = plant_detector({"F": ["X", "P1"]}, band="constant")
     >>> det.statistic, det.drift, det.band, det.estimator[1].neuron
-    ('cusum', 0.25, 'adaptive', 'narx_auto_increment')
+    ('cusum', 0.25, 'constant', 'narx_auto_increment')
     """
     from .. import DynamicGMDHRegressor, FaultDetector
 
