@@ -5,9 +5,9 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 1. (default) ``monitor`` / ``predict`` of ``benchmark_detector()`` fitted on
    ``identification_data()`` over a 36 000- and a 3 600-sample fault-free
    record (samples/s), the cost of one call on 1 / 100 / 1 000 rows, and
-   ``HistGradientBoostingRegressor.predict`` against the compiled tree
-   evaluator ``gmdh_sklearn.tree_eval.predict_trees`` on 1 / 100 / 36 000 rows
-   of an adaptive band's features.
+   ``HistGradientBoostingRegressor.predict`` of the adaptive band against the
+   compiled trees (``gmdh_sklearn.utils.compile_trees``) on 1 / 100 / 36 000
+   rows of the band's features (``--cache FILE`` keeps the fitted detector).
 2. ``--profile``: a cProfile breakdown of ``monitor`` on 36 000 rows.
 3. ``--defaults``: the settings of ``gmdh-monitor fit`` measured on the
    plant-like simulator data (sensor noise of the real actuator, mixed DGen
@@ -49,17 +49,22 @@ def _plant_records(n, duration, seed0):
     return [f[SIGNALS].reset_index(drop=True) for f in frames]
 
 
+ONE = ({},)  # the first of PLANT_CANDIDATES alone
 DEFAULT_GRID = [
-    ("instant, constant band", {"statistic": "instant"}),
-    ("cusum 0.5, constant band", {"drift": 0.5}),
-    ("cusum 0.25, constant band", {"band": "constant"}),
-    ("cusum 0.25, adaptive band", {"band": "adaptive"}),
-    ("cusum 0.25, constant band, block_max 600 at 0.02",
-     {"band": "constant", "calibration": "block_max", "false_alarm_rate": 0.02}),
-    ("cusum 0.25, adaptive band, block_max 600 at 0.02, hold 100 "
+    ("instant, one network",
+     {"statistic": "instant", "band": "constant", "threshold_scale": 1.0}, ONE),
+    ("one network, thresholds x1", {"band": "constant", "threshold_scale": 1.0},
+     ONE),
+    ("one network, thresholds x1.5", {"band": "constant"}, ONE),
+    ("two candidates, thresholds x1.5", {"band": "constant"}, None),
+    ("two candidates, adaptive band (chosen)", {}, None),
+    ("two candidates, block_max 600 at 0.02",
+     {"band": "constant", "calibration": "block_max", "false_alarm_rate": 0.02},
+     None),
+    ("two candidates, adaptive, block_max 600 at 0.02, hold 100, x1 "
      "(gmdh-damadics --plant-noise)",
      {"band": "adaptive", "calibration": "block_max", "false_alarm_rate": 0.02,
-      "alarm_hold": 100}),
+      "alarm_hold": 100, "threshold_scale": 1.0}, None),
 ]
 #: Sensor biases tried, in units of the sensor noise sigma of PLANT_NOISE.
 BIASES = (0.5, 1.0, 2.0)
@@ -79,8 +84,11 @@ def _defaults(quick):
     net = {"max_layers": 2} if quick else {}
     print(
         f"### Plant-data defaults of `gmdh-monitor fit`\n\n"
-        f"`plant_detector(outputs, **setting)` fitted on {n_id} fault-free "
-        f"records of {dur} s (DGen and random-step excitation alternating, "
+        f"`plant_detector(outputs, **setting)` (`PLANT_DETECTOR`: cusum, drift "
+        f"0.25, adaptive band, quantile calibration at 0.001 per sample, "
+        f"thresholds x1.5, unless the setting says otherwise) fitted on "
+        f"{n_id} fault-free records of {dur} s (DGen and random-step "
+        f"excitation alternating, "
         f"`noise=PLANT_NOISE`), watching {n_test} other records. False alarms: "
         f"share of the held-out samples after the {washout}-s washout that "
         f"alarm, and share of 600-s windows with an alarm. Bias: b x the sensor "
@@ -93,8 +101,10 @@ def _defaults(quick):
     print("| setting | fit [s] | threshold F, X | false-alarm samples | windows "
           "alarmed | " + " | ".join(head) + " |")
     print("|---|" + "---:|" * (4 + len(head)))
-    for name, params in DEFAULT_GRID:
-        det = plant_detector(OUTPUTS, network=net, **params)
+    for name, params, candidates in DEFAULT_GRID:
+        det = plant_detector(OUTPUTS, network=net, **params,
+                             **({} if candidates is None else
+                                {"candidates": candidates}))
         t0 = time.perf_counter()
         try:
             det.fit(X, groups=groups)
@@ -128,15 +138,193 @@ def _defaults(quick):
     print()
 
 
+def _small_data(quick):
+    """Little history (two DGen records of 20 min): thresholds x1 and x1.5."""
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+    from gmdh_sklearn.monitor_cli import plant_detector
+
+    n_id, n_test, dur, onset = 2, 6, 1200, 600
+    recs = [
+        r[SIGNALS].reset_index(drop=True)
+        for r in fault_free_records(dur, list(range(11, 11 + n_id + n_test)),
+                                    excitation="dgen", noise=dict(PLANT_NOISE))
+    ]
+    X = pd.concat(recs[:n_id], ignore_index=True)
+    groups = np.repeat(np.arange(n_id), dur)
+    print(f"### Little history: thresholds x1 or x1.5\n\n`plant_detector(outputs, "
+          f"cv=3, threshold_scale=s)` fitted on {n_id} DGen records of {dur} s "
+          f"(plant noise), watching {n_test} others; bias +1 sigma on F from "
+          f"t = {onset} s. Load at the start: {_load()}.\n")
+    print("| thresholds | false-alarm samples per record | records with a false "
+          "alarm | F bias detected (median delay, s) |")
+    print("|---|---|---:|---:|")
+    for scale in (1.0, 1.5):
+        det = plant_detector(OUTPUTS, cv=3, threshold_scale=scale)
+        det.fit(X, groups=groups)
+        fa = [float((det.predict(r) == -1).mean()) for r in recs[n_id:]]
+        delays = []
+        for r in recs[n_id:]:
+            biased = r.copy()
+            biased.loc[onset:, "F"] += PLANT_NOISE["F"]
+            which = det.monitor(biased).residual_alarms[onset:, 0]
+            if which.any():
+                delays.append(int(np.argmax(which)))
+        med = f" ({np.median(delays):.0f})" if delays else ""
+        print(f"| x{scale:g} | {', '.join(f'{v:.4f}' for v in fa)} | "
+              f"{sum(v > 0 for v in fa)}/{n_test} | "
+              f"{len(delays)}/{n_test}{med} |", flush=True)
+    print()
+
+
+# -------------------------------------------------------------- throughput
+def _fitted_benchmark_detector(cache):
+    """``benchmark_detector()`` fitted on ``identification_data()`` (cached)."""
+    import joblib
+
+    from gmdh_sklearn.damadics import benchmark_detector, identification_data
+
+    if cache and os.path.exists(cache):
+        return joblib.load(cache), None
+    X, groups = identification_data()
+    det = benchmark_detector()
+    t0 = time.perf_counter()
+    det.fit(X, groups=groups)
+    fit_s = time.perf_counter() - t0
+    if cache:
+        joblib.dump(det, cache)
+    return det, fit_s
+
+
+def _best(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times))
+
+
+def _record(n, seed):
+    from gmdh_sklearn.damadics import fault_free_record
+
+    return fault_free_record(n, random_state=seed)[SIGNALS].reset_index(drop=True)
+
+
+def _throughput(det, quick):
+    lengths = (3600, 36_000)
+    print("### Batch throughput of the benchmark's detector\n")
+    print("| record [samples] | call | best [s] | median [s] | samples/s (best) |")
+    print("|---:|---|---:|---:|---:|")
+    for n in lengths:
+        rec = _record(n, 7)
+        det.monitor(rec.iloc[:100])  # kernels loaded
+        for name, fn in (("monitor", det.monitor), ("predict", det.predict)):
+            best, med = _best(lambda fn=fn, rec=rec: fn(rec), 2 if quick else 5)
+            print(f"| {n} | {name} | {best:.3f} | {med:.3f} | {n / best:,.0f} |")
+    print("\n### Cost of one `monitor` call\n")
+    print("| rows | best [ms] | median [ms] | per row [us] |")
+    print("|---:|---:|---:|---:|")
+    rec = _record(1000, 8)
+    for n in (1, 100, 1000):
+        best, med = _best(lambda n=n: det.monitor(rec.iloc[:n]), 5 if quick else 30)
+        print(f"| {n} | {1e3 * best:.2f} | {1e3 * med:.2f} | {1e6 * best / n:.1f} |")
+    print()
+
+
+def _trees(det, quick):
+    """The band's HGB: sklearn ``predict`` against the compiled evaluator."""
+    from threadpoolctl import threadpool_limits
+
+    from gmdh_sklearn.utils import compile_trees
+
+    # the band of the first residual on its own features over a fault-free
+    # record (AdaptiveBand.features of the model's inputs and prediction)
+    band = det.band_models_[0]
+    name, inputs = next(iter(det.outputs_.items()))
+    rec = _record(36_000, 9)
+    resid = det.monitor(rec).residuals[:, 0]
+    feats = band.features(rec[inputs].to_numpy(), rec[name].to_numpy() - resid,
+                          np.zeros(len(rec), dtype=np.intp))
+    model = band.estimator_
+    compiled = compile_trees(model)
+    n_trees = compiled.roots.shape[0]
+    print(f"### The adaptive band's trees ({n_trees} trees, "
+          f"{compiled.is_leaf.sum()} leaves; one thread)\n")
+    print("| rows | `HistGradientBoostingRegressor.predict` [ms] | "
+          "`compile_trees(model).predict` [ms] | ratio | max abs difference |")
+    print("|---:|---:|---:|---:|---:|")
+    with threadpool_limits(limits=1, user_api="openmp"):
+        for n in (1, 100, 36_000):
+            Z = feats[:n]
+            compiled.predict(Z)
+            r = 3 if n > 1000 else 30
+            a, _ = _best(lambda Z=Z: model.predict(Z), r)
+            b, _ = _best(lambda Z=Z: compiled.predict(Z), r)
+            diff = float(np.max(np.abs(model.predict(Z) - compiled.predict(Z))))
+            print(f"| {n} | {1e3 * a:.3f} | {1e3 * b:.3f} | {a / b:.1f} | "
+                  f"{diff:.1e} |")
+    print()
+
+
+def _profile(det):
+    """Where ``monitor`` spends its time on 36 000 rows (cProfile)."""
+    import cProfile
+    import pstats
+
+    rec = _record(36_000, 7)
+    det.monitor(rec.iloc[:100])
+    prof = cProfile.Profile()
+    prof.enable()
+    det.monitor(rec)
+    prof.disable()
+    stats = pstats.Stats(prof)
+    total = sum(v[2] for v in stats.stats.values())  # tottime
+    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][3], reverse=True)
+    print(f"### cProfile of `monitor` on 36 000 rows ({total:.3f} s of own time)\n")
+    print("| function | calls | cumulative [s] | share | own [s] |")
+    print("|---|---:|---:|---:|---:|")
+    shown = 0
+    for (file, line, func), (_, ncalls, tt, ct, _) in rows:
+        if shown >= 18:
+            break
+        where = f"{os.path.basename(file)}:{line} {func}"
+        if "cProfile" in file or func.startswith("<"):
+            continue
+        print(f"| `{where}` | {ncalls} | {ct:.3f} | {ct / total:.0%} | {tt:.3f} |")
+        shown += 1
+    print()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--defaults", action="store_true")
+    parser.add_argument("--small-data", action="store_true",
+                        help="only the little-history part of --defaults")
+    parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
+    print(f"command: `python benchmarks/bench_monitoring.py"
+          f"{' ' + ' '.join(argv) if argv else ''}`; machine: {os.cpu_count()} "
+          f"cores, load average {_load()} at the start\n")
     if args.defaults:
         _defaults(args.quick)
+        _small_data(args.quick)
+        return
+    if args.small_data:
+        _small_data(args.quick)
+        return
+    det, fit_s = _fitted_benchmark_detector(args.cache)
+    if fit_s is not None:
+        print(f"`benchmark_detector().fit(*identification_data())`: {fit_s:.0f} s\n")
+    if args.profile:
+        _profile(det)
+        return
+    _throughput(det, args.quick)
+    _trees(det, args.quick)
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1:])
