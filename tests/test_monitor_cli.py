@@ -12,8 +12,10 @@ from gmdh_sklearn.monitor_cli import main
 
 SIGNALS = ["CV", "P1", "P2", "T1", "X", "F"]
 SPECS = ["--residual", "F=X,P1,P2,T1", "--residual", "X=CV,P1,P2,T1"]
-#: A small network and 3 folds: the quick test fits in about a second.
-SMALL = ["--max-layers", "1", "--cv", "3", "-q"]
+#: A small network, a constant band and 3 folds: the quick test fits in about
+#: a second (the slow tests run the defaults).
+SMALL = ["--max-layers", "1", "--one-network", "--band", "constant", "--cv", "3",
+         "-q"]
 ONSET = 600  # the bias starts this many seconds into the watched record
 BIAS = 0.15  # added to F: 3 x the plant's sensor noise sigma on F
 
@@ -88,7 +90,7 @@ def test_default_network_keeps_the_fault_free_record_quiet(plant, tmp_path):
 
 
 @pytest.mark.slow
-def test_run_keeps_missing_rows_and_dates(plant, tmp_path):
+def test_run_keeps_missing_rows_and_dates(plant, tmp_path, monkeypatch):
     """Date-time stamps in, the same stamps out; NaN rows have no alarm."""
     df = pd.read_csv(plant / "ff.csv")
     df["time"] = pd.Timestamp("2024-03-01") + pd.to_timedelta(df["time"], unit="s")
@@ -102,6 +104,14 @@ def test_run_keeps_missing_rows_and_dates(plant, tmp_path):
     assert alarms.loc[500:503, "alarm"].isna().all()
     assert (alarms.loc[500:503, "segment"] == -1).all()
     assert alarms["alarm"].notna().sum() == len(df) - 4
+    # a long record is monitored a few whole segments per call: the same output
+    from gmdh_sklearn.monitor_cli import _run
+
+    monkeypatch.setattr(_run, "CHUNK_ROWS", 300)
+    assert main(["run", str(tmp_path / "detector.joblib"),
+                 str(tmp_path / "ff_dates.csv"), "--out", str(tmp_path / "c"),
+                 "-q"]) == 0
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "c" / "alarms.csv"), alarms)
 
 
 def test_config_file_gives_the_same_detector(plant, tmp_path):
@@ -115,7 +125,8 @@ def test_config_file_gives_the_same_detector(plant, tmp_path):
     det = joblib.load(tmp_path / "detector.joblib")["detector"]
     assert det.statistic == "ewma" and det.cv == 3
     assert list(det.outputs_) == ["F"]
-    assert det.estimator.max_layers == 1 and det.estimator.degree == 2
+    assert [m.neuron for m in det.estimator] == ["narx_auto", "narx_auto_increment"]
+    assert all(m.max_layers == 1 and m.degree == 2 for m in det.estimator)
 
 
 # ------------------------------------------------------------------ bad input
@@ -208,3 +219,36 @@ def test_entry_point_runs_as_a_module():
     proc = subprocess.run([sys.executable, "-m", "gmdh_sklearn.monitor_cli", "fit",
                            "--help"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "--residual" in proc.stdout
+
+
+@pytest.mark.slow
+def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
+    from gmdh_sklearn import FaultIsolator
+    from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
+
+    assert _fit(plant, tmp_path) == 0
+    bundle = joblib.load(tmp_path / "detector.joblib")
+    frames, labels, groups = [], [], []
+    recs = fault_free_records(1200, [21, 22, 23, 24], noise=dict(PLANT_NOISE))
+    for i, rec in enumerate(recs):
+        out, label = ("F", "F bias") if i % 2 == 0 else ("X", "X bias")
+        d = rec[SIGNALS].reset_index(drop=True)
+        d.loc[300:, out] += 3 * PLANT_NOISE[out]
+        frames.append(d)
+        labels += ["OK"] * 300 + [label] * (len(d) - 300)
+        groups += [i] * len(d)
+    X = pd.concat(frames, ignore_index=True)[bundle["columns"]]
+    from threadpoolctl import threadpool_limits
+
+    iso = FaultIsolator(bundle["detector"], windows=(30,), cv=2, random_state=0)
+    with threadpool_limits(limits=1, user_api="openmp"):  # small fits, shared cores
+        iso.fit(X, np.array(labels), groups=np.array(groups))
+    joblib.dump(iso, tmp_path / "iso.joblib")
+    assert main(["run", str(tmp_path / "detector.joblib"), str(plant / "bias.csv"),
+                 "--isolator", str(tmp_path / "iso.joblib"), "--out", str(tmp_path),
+                 "-q"]) == 0
+    alarms = pd.read_csv(tmp_path / "alarms.csv", keep_default_na=False)
+    on = alarms["alarm"] == 1
+    assert on.any()
+    assert (alarms.loc[~on, "diagnosis"] == "OK").all()
+    assert (alarms.loc[on, "diagnosis"].str.contains("F bias")).mean() > 0.8
