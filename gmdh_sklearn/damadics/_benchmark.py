@@ -648,8 +648,6 @@ def simulator_noise(config):
     return True if config.noise == "dablib" else dict(PLANT_NOISE)
 
 
-_noise = simulator_noise
-
 
 def _concat(frames):
     return pd.concat([f.reset_index(drop=True) for f in frames], ignore_index=True)
@@ -1051,10 +1049,6 @@ def benchmark_scenarios(config=None):
     return [by_cell[c] for c in cells]
 
 
-def _scenario_objects(cells, config):
-    return benchmark_scenarios(replace(config, scenarios=list(cells)))
-
-
 def _sc_dict(s):
     fault, mode = cell_of(s)
     return {
@@ -1110,8 +1104,6 @@ def benchmark_seeds(config=None):
         ints(sc_ss, 1)[0],
     )
 
-
-_purpose_seeds = benchmark_seeds
 
 
 def fault_free_runs(config=None):

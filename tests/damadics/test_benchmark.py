@@ -326,8 +326,9 @@ def test_score_residual_alarms_uses_given_decision():
         score_residual_alarms(a, t, 10, 50, 100, decision=np.zeros(5, bool))
 
 
-def test_purpose_seeds_are_independent_of_counts():
-    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, _purpose_seeds
+def test_benchmark_seeds_are_independent_of_counts():
+    from gmdh_sklearn.damadics import BenchmarkConfig
+    from gmdh_sklearn.damadics import benchmark_seeds as _purpose_seeds
 
     a = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=3))
     b = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=7))
