@@ -11,8 +11,8 @@ works without it (``pip install "gmdh-sklearn[plot]"`` adds it).
   and the fault window (as Fig. 9 of [1]_).
 
 The DAMADICS detection-table heat-map lives with the benchmark it belongs to,
-:class:`gmdh_sklearn.damadics.DetectionTableDisplay`; the name is still
-importable from here.
+:class:`gmdh_sklearn.damadics.DetectionTableDisplay` (importing it from here
+is deprecated).
 
 References
 ----------
@@ -21,20 +21,15 @@ References
    Proc. 5th IFAC Symposium SAFEPROCESS 2003, Washington D.C., pp. 969–974.
 """
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
 __all__ = ["ModelOutputDisplay", "ResidualDisplay"]
 
 
-def _pyplot():
-    try:
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "Plotting needs matplotlib: pip install 'gmdh-sklearn[plot]'."
-        ) from exc
-    return plt
+from ._pyplot import pyplot as _pyplot
 
 
 def _as_1d(name, values, n=None):
@@ -138,7 +133,7 @@ class ResidualDisplay:
         array of shape (n_samples,) (a time-varying band, drawn as
         ``±band[k]``), or an array of shape (n_samples, 2) of lower and upper
         limits (a band around a centre, as
-        :meth:`~gmdh_sklearn.FaultDetector.bands` gives with
+        :meth:`~gmdh_sklearn.FaultDetector.monitor` gives (``.bands``) with
         ``band="adaptive"``).
     alarms : DataFrame or array-like of bool, optional
         Alarm decision, one column per residual or a single column for the
@@ -227,8 +222,8 @@ class ResidualDisplay:
         Uses ``detector.monitor`` where the detector has it (residuals, the
         band at every sample -- constant, or following the operating point
         with ``band="adaptive"`` -- and the per-residual alarms from one
-        simulation); otherwise ``detector.transform``, ``thresholds_`` and,
-        if the detector has it, ``predict_residual_alarms``.
+        simulation); otherwise ``detector.transform`` and its constant bands
+        (``residual_bands_``).
         """
         mon = detector.monitor(X) if hasattr(detector, "monitor") else None
         res = detector.transform(X) if mon is None else mon.residuals
@@ -256,11 +251,9 @@ class ResidualDisplay:
             }
         else:
             thresholds = dict(
-                zip(res.columns, map(float, detector.thresholds_), strict=True)
+                zip(res.columns, map(float, detector.residual_bands_), strict=True)
             )
         alarms = None if mon is None else mon.residual_alarms
-        if mon is None and hasattr(detector, "predict_residual_alarms"):
-            alarms = detector.predict_residual_alarms(X)
         return cls(
             time,
             res.reset_index(drop=True),
@@ -320,10 +313,16 @@ class ResidualDisplay:
 
 
 def __getattr__(name):
-    # Forwarded lazily: importing the generic displays must not import the
-    # DAMADICS subpackage (data flows damadics -> core, never back).
+    # The old home of the DAMADICS display, kept for one release; importing
+    # the generic displays never imports the DAMADICS subpackage.
     if name == "DetectionTableDisplay":
-        from .damadics._display import DetectionTableDisplay
+        warnings.warn(
+            "gmdh_sklearn.plotting.DetectionTableDisplay is deprecated and will "
+            "be removed in the next release; import it from gmdh_sklearn.damadics.",
+            FutureWarning,
+            stacklevel=2,
+        )
+        from importlib import import_module
 
-        return DetectionTableDisplay
+        return import_module("gmdh_sklearn.damadics").DetectionTableDisplay
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

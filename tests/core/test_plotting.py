@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gmdh_sklearn.damadics import DetectionTableDisplay
-from gmdh_sklearn.damadics._tables import seed_table2, table2
+from gmdh_sklearn.damadics._tables import published_table2, table2
 from gmdh_sklearn.plotting import ModelOutputDisplay, ResidualDisplay
 
 
@@ -92,7 +92,7 @@ def test_residual_display_errors():
 
 def test_detection_table_display_heatmap_codes():
     ours = table2({("f18", "S"): "DM_F", ("f1", "B"): "DM_X", ("f14", "S"): "ND"})
-    d = DetectionTableDisplay(ours, reference=seed_table2()).plot()
+    d = DetectionTableDisplay(ours, reference=published_table2()).plot()
     assert len(d.axes_) == 2
     img = d.axes_[0].images[0].get_array()
     rows = list(ours.index)
@@ -104,10 +104,11 @@ def test_detection_table_display_heatmap_codes():
     assert {"F", "X", "F,X", "ND"} <= texts
 
 
-def test_detection_table_display_keeps_its_old_import_path():
+def test_detection_table_display_old_import_path_warns_and_still_works():
     from gmdh_sklearn import plotting
 
-    assert plotting.DetectionTableDisplay is DetectionTableDisplay
+    with pytest.warns(FutureWarning, match="import it from gmdh_sklearn.damadics"):
+        assert plotting.DetectionTableDisplay is DetectionTableDisplay
     with pytest.raises(AttributeError, match="no attribute 'Nope'"):
         plotting.Nope  # noqa: B018
 
@@ -163,7 +164,7 @@ def test_residual_display_draws_the_adaptive_band_of_the_detector():
     det = FaultDetector(LinearRegression(), ["y"], band="adaptive", cv=3).fit(X)
     d = ResidualDisplay.from_detector(det, X.iloc[:500])
     lower, upper = (line.get_ydata() for line in d.axes_[0].lines[1:3])
-    half = det.bands(X.iloc[:500])[:, 0]
+    half = det.monitor(X.iloc[:500]).bands[:, 0]
     np.testing.assert_allclose(upper - lower, 2 * half)
     np.testing.assert_allclose(upper, det.centers_[0] + half)
     assert np.ptp(upper) > 0.5 * np.median(half)  # it does vary with u

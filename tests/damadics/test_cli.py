@@ -8,7 +8,12 @@ import pandas as pd
 import pytest
 
 from gmdh_sklearn.damadics import _cli
-from gmdh_sklearn.damadics._cli import build_parser, config_from_args, main
+from gmdh_sklearn.damadics._cli import (
+    build_parser,
+    config_from_args,
+    main,
+    validate_args,
+)
 
 
 @pytest.fixture(scope="module")
@@ -157,12 +162,18 @@ def test_isolation_is_default_and_no_isolation_skips_it():
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.isolation and cfg.isolation_training is None  # the default set
     assert not config_from_args(build_parser().parse_args(["--no-isolation"])).isolation
-    # the former opt-in flag is still accepted (a no-op)
-    assert config_from_args(build_parser().parse_args(["--isolation"])).isolation
     cfg = config_from_args(build_parser().parse_args(["--quick"]))
     assert cfg.isolation and cfg.isolation_training.n_per_fault == 1
     text = build_parser().format_help()
     assert "--no-isolation" in text and "--isolation " not in text
+
+
+def test_deprecated_isolation_flag_warns_and_changes_nothing(tmp_path, capsys):
+    parser = build_parser()
+    args = parser.parse_args(["--isolation", "--out", str(tmp_path)])
+    cfg = validate_args(parser, args)
+    assert "--isolation is deprecated" in capsys.readouterr().err
+    assert cfg == validate_args(parser, parser.parse_args(["--out", str(tmp_path)]))
 
 
 def test_cli_default_run_reports_table3(report):
@@ -180,3 +191,23 @@ def test_cli_default_run_reports_table3(report):
     s = result.isolation.summary
     assert f"**{s['n_isolated']} / 7**" in stdout
     assert 0 < result.timings["isolation_s"] < result.timings["total_s"]
+
+
+@pytest.mark.slow
+def test_plant_noise_flag_gives_the_report_of_the_public_plant_like_call(tmp_path):
+    """``gmdh-damadics --plant-noise`` is ``run_benchmark(BenchmarkConfig
+    .plant_like())``: the same tables, cell for cell (small configuration)."""
+    from gmdh_sklearn.damadics import BenchmarkConfig, run_benchmark, write_report
+
+    flags = ["--scenarios", "f18B", "--no-table1", "--no-isolation",
+             "--no-figures", "--quiet", "--n-jobs", "1", "--quick"]
+    assert main(["--plant-noise", *flags, "--out", str(tmp_path / "cli")]) == 0
+    cfg = BenchmarkConfig.plant_like(
+        scenarios="f18B", table1=False, isolation=False, n_jobs=1
+    ).quick()
+    write_report(run_benchmark(cfg), tmp_path / "api", figures=False)
+    for name in ("scenarios.csv", "table2_comparison.csv", "validation_fault_free.csv"):
+        cli = pd.read_csv(tmp_path / "cli" / name)
+        api = pd.read_csv(tmp_path / "api" / name)
+        pd.testing.assert_frame_equal(cli, api)
+    assert len(pd.read_csv(tmp_path / "api" / "scenarios.csv")) == 1
