@@ -3,7 +3,9 @@
 :class:`GMDHRegressor` (static GMDH) and :class:`DynamicGMDHRegressor` (the
 dynamic GMDH network of Mrugalski, Arinton & Korbicz [1]_), model-based
 fault detection with their residuals (:class:`ResidualGenerator`,
-:class:`FaultDetector`) and isolation (:class:`FaultIsolator`), the
+:class:`FaultDetector`, built of the parts in
+:mod:`gmdh_sklearn.evaluation`: statistics, band models, alarm filters) and
+isolation (:class:`FaultIsolator`), the
 benchmark's indices (:mod:`gmdh_sklearn.metrics`), and a simulator of the
 DAMADICS valve-actuator benchmark [2]_, [3]_ (:mod:`gmdh_sklearn.damadics`).
 
