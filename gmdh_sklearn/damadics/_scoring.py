@@ -28,12 +28,42 @@ the share on its own (they alternate), the one with the largest share is
 named.
 """
 
+from numbers import Real
+
 import numpy as np
+from sklearn.utils._param_validation import Interval, validate_params
 
 from .._docs import fill_doc
 from ._tables import detection_label
 
+#: A zone bound: a finite time (a NaN bound would silently mean "no zone").
+_TIME = Interval(Real, None, None, closed="neither")
+#: A duration or share: finite, non-negative.
+_NON_NEGATIVE = Interval(Real, 0, None, closed="left")
 
+
+def _check_zones(t_from, t_hor, t_on=None):
+    """The zones in order, ``t_on <= t_from < t_hor``, or a ValueError."""
+    low = t_from if t_on is None else t_on
+    if not (low <= t_from < t_hor):
+        zones = ("" if t_on is None else f"t_on={t_on}, ") + (
+            f"t_from={t_from}, t_hor={t_hor}"
+        )
+        raise ValueError(
+            f"The benchmark zones must satisfy t_on <= t_from < t_hor; got {zones}."
+        )
+
+
+@validate_params(
+    {
+        "dd": ["array-like"],
+        "time": ["array-like"],
+        "t_from": [_TIME],
+        "t_hor": [_TIME],
+        "min_duration": [_NON_NEGATIVE],
+    },
+    prefer_skip_nested_validation=True,
+)
 def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
     """Last rising edge of ``dd`` in ``[t_from, t_hor)`` if it lasts to t_hor.
 
@@ -65,8 +95,17 @@ def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
     >>> permanent_detection([0, 1, 1, 0], [0, 1, 2, 3], 1, 4) is None
     True
     """
+    _check_zones(t_from, t_hor)
+    if min_duration >= t_hor - t_from:
+        raise ValueError(
+            f"min_duration={min_duration} s is not shorter than the fault zone "
+            f"[t_from, t_hor) = [{t_from}, {t_hor}) s, so no detection could "
+            "count; pass a shorter min_duration (the alarm hold) or a later t_hor."
+        )
     dd = np.asarray(dd, dtype=bool).ravel()
     t = np.asarray(time, dtype=float).ravel()
+    if dd.shape != t.shape:
+        raise ValueError(f"dd has {dd.shape[0]} samples, time has {t.shape[0]}.")
     zone = (t >= t_from) & (t < t_hor)
     if not zone.any() or not dd[zone][-1]:
         return None
@@ -81,6 +120,21 @@ def permanent_detection(dd, time, t_from, t_hor, min_duration=0.0):
 
 
 @fill_doc
+@validate_params(
+    {
+        "alarms": [dict],
+        "time": ["array-like"],
+        "t_on": [_TIME],
+        "t_from": [_TIME],
+        "t_hor": [_TIME],
+        "indices": [callable, None],
+        "fault_strength": ["array-like", None],
+        "min_share": [Interval(Real, 0, 1, closed="both")],
+        "decision": ["array-like", None],
+        "min_duration": [_NON_NEGATIVE],
+    },
+    prefer_skip_nested_validation=True,
+)
 def score_residual_alarms(
     alarms,
     time,
@@ -143,6 +197,7 @@ def score_residual_alarms(
     ('DM_F', 12.0)
 
     """
+    _check_zones(t_from, t_hor, t_on)
     t = np.asarray(time, dtype=float).ravel()
     names = list(alarms)
     arrs = {k: np.asarray(v, dtype=bool).ravel() for k, v in alarms.items()}

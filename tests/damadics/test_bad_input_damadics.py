@@ -215,6 +215,26 @@ def test_a_lag_as_long_as_the_data_is_a_clear_error(n_lag):
 # ------------------------------------------------------------ metrics ---
 
 
+def test_scenario_scoring_rejects_bad_zones_and_durations():
+    from gmdh_sklearn.damadics._scoring import score_residual_alarms
+
+    t = np.arange(100.0)
+    alarms = {"F": t >= 60}
+    for args, kw, match in [
+        ((np.nan, 50, 100), {}, "'t_on'"),
+        ((10, np.nan, 100), {}, "'t_from'"),
+        ((10, 50, np.inf), {}, "'t_hor'"),
+        ((60, 50, 100), {}, "t_on <= t_from < t_hor"),
+        ((10, 50, 100), {"min_duration": -1}, "'min_duration'"),
+        ((10, 50, 100), {"min_duration": 1e9}, "not shorter than the fault zone"),
+        ((10, 50, 100), {"min_share": 2.0}, "'min_share'"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            score_residual_alarms(alarms, t, *args, **kw)
+    assert score_residual_alarms(alarms, t, 10, 50, 100)["detected"]
+
+
+
 @pytest.mark.parametrize("bound", ["t_on", "t_hor"])
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
 def test_isolation_indices_reject_a_non_finite_zone_bound_like_detection(bound, value):
