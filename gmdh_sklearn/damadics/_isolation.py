@@ -22,7 +22,12 @@ from numbers import Integral, Real
 
 import numpy as np
 import pandas as pd
-from sklearn.utils._param_validation import Interval, validate_parameter_constraints
+from sklearn.utils._param_validation import (
+    HasMethods,
+    Interval,
+    validate_parameter_constraints,
+    validate_params,
+)
 
 from ._scenarios import SIGNALS
 
@@ -333,6 +338,18 @@ def make_isolator(detector, random_state=0, n_jobs=None, **params):
     return FaultIsolator(FrozenEstimator(detector), random_state=random_state, **params)
 
 
+@validate_params(
+    {
+        "isolator": [HasMethods(["fit", "diagnose"])],
+        "X": ["array-like"],
+        "y": ["array-like"],
+        "groups": ["array-like"],
+        "cv": [Interval(Integral, 2, None, closed="left")],
+        "t_on": [Interval(Real, None, None, closed="neither")],
+        "max_faults": [Interval(Integral, 1, None, closed="left")],
+    },
+    prefer_skip_nested_validation=False,
+)
 def out_of_fold_isolation(isolator, X, y, groups, *, cv=3, t_on=300.0, max_faults=3):
     """Isolation indices of every training record, out of fold.
 
@@ -560,6 +577,17 @@ def _isolation_signals(diagnosis, fault, ok_label):
     return pid, cid, n_ind
 
 
+@validate_params(
+    {
+        "detector": [HasMethods(["monitor"])],
+        "scenarios": [list, tuple],
+        "frames": [list, tuple],
+        "isolator": [HasMethods(["diagnose"])],
+        "max_faults": [Interval(Integral, 1, None, closed="left")],
+        "keep": [list, tuple, set, frozenset],
+    },
+    prefer_skip_nested_validation=True,
+)
 def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     """Table 3: DAMADICS isolation indices of every Step-I scenario.
 
@@ -593,6 +621,11 @@ def table3(detector, scenarios, frames, isolator, *, max_faults=3, keep=()):
     from ..metrics import isolation_indices
     from ._tables import cell_of
 
+    if len(scenarios) != len(frames):
+        raise ValueError(
+            f"table3 needs one run per scenario, got {len(scenarios)} scenarios "
+            f"and {len(frames)} runs."
+        )
     ok = str(isolator.ok_label_)
     rows, det, sig_rows, traces = [], [], [], {}
     keys = []

@@ -41,7 +41,7 @@ from sklearn.base import (
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import MinMaxScaler
-from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.utils._param_validation import HasMethods, Interval, validate_params
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .._docs import fill_doc, fill_text
@@ -246,6 +246,21 @@ def _washout_mask(groups, n, washout):
     return mask
 
 
+@validate_params(
+    {
+        "train": [tuple],
+        "valid": [tuple],
+        "outputs": [dict],
+        "dynamic": [HasMethods(["fit", "predict"])],
+        "static": [HasMethods(["fit", "predict"])],
+        "n_lag": [Interval(Integral, 0, None, closed="left")],
+        "washout": [Interval(Integral, 0, None, closed="left")],
+        "random_state": ["random_state"],
+        "progress": [callable, None],
+        "fitted": [dict, None],
+    },
+    prefer_skip_nested_validation=False,
+)
 def table1(
     train,
     valid,

@@ -212,6 +212,39 @@ def test_a_lag_as_long_as_the_data_is_a_clear_error(n_lag):
     assert NARXMLP(n_lag=2, random_state=0).fit(X, y, groups=groups).n_lag == 2
 
 
+def test_isolation_and_table1_functions_check_their_arguments():
+    from types import SimpleNamespace
+
+    from gmdh_sklearn.damadics import (
+        PAPER_OUTPUTS,
+        make_dynamic,
+        out_of_fold_isolation,
+        run_isolation,
+        table1,
+        table3,
+    )
+
+    def nothing(*args):
+        return None
+
+    part = SimpleNamespace(monitor=nothing, diagnose=nothing, fit=nothing)
+    with pytest.raises(ValueError, match="'max_faults'"):
+        table3(part, [], [], part, max_faults=0)
+    with pytest.raises(ValueError, match="'detector'"):
+        table3(object(), [], [], part)
+    with pytest.raises(ValueError, match="one run per scenario"):
+        table3(part, [Scenario(18, "big")], [], part)
+    with pytest.raises(ValueError, match="'cv'"):
+        out_of_fold_isolation(part, [[0]], [0], [0], cv=1)
+    with pytest.raises(ValueError, match="one run per scenario"):
+        run_isolation(None, [Scenario(18, "big")], [], IsolationTrainingConfig())
+    dynamic = make_dynamic(BenchmarkConfig())
+    for kw, match in [({"washout": -1}, "'washout'"), ({"n_lag": 1.5}, "'n_lag'")]:
+        with pytest.raises(ValueError, match=match):
+            table1((None, None), (None, None), outputs=PAPER_OUTPUTS,
+                   dynamic=dynamic, static=dynamic, **kw)
+
+
 # ------------------------------------------------------------ metrics ---
 
 
