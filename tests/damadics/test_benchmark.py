@@ -588,3 +588,26 @@ def test_table1_dynamic_row_is_the_detectors_final_refit():
                         detector={"block_length": 100, "false_alarm_rate": 0.2})
     ).fit(X, groups=groups)
     assert _final_networks(other, [dynamic]) is None
+
+
+def test_seed_names_of_the_paper_are_deprecated_for_published_ones():
+    """The paper's table and structure were named "seed"; the old names warn
+    for one release and give the same values."""
+    from gmdh_sklearn.damadics import _benchmark, _tables
+
+    with pytest.warns(FutureWarning, match="published_table2"):
+        old = _tables.seed_table2()
+    assert old.equals(published_table2())
+    with pytest.warns(FutureWarning, match="PUBLISHED_TABLE2"):
+        assert _tables.SEED_TABLE2 is PUBLISHED_TABLE2
+    with pytest.warns(FutureWarning, match="PAPER_OUTPUTS"):
+        assert _benchmark.SEED_OUTPUTS is _benchmark.PAPER_OUTPUTS
+    with pytest.warns(FutureWarning, match="n_detected_published"):
+        assert _benchmark.n_detected_seed() == _benchmark.n_detected_published() == 31
+    ours = table2({("f18", "S"): "ND"})
+    with pytest.warns(FutureWarning, match="reference="):
+        old = compare_table2(ours, seed=published_table2())
+    assert old.equals(compare_table2(ours))
+    result = _benchmark.BenchmarkResult(*[None] * 4, published_table2(), *[None] * 6)
+    with pytest.warns(FutureWarning, match="published_table2"):
+        assert result.seed_table2 is result.published_table2
