@@ -489,7 +489,7 @@ def setup_lines(result):
         "- Detected: DD has a rising edge in [t_from, t_hor) after which it stays high "
         "up to t_hor (PICalc's last rising edge starts a permanent detection). "
         "DM_F / DM_X: the residual(s) whose own held alarm "
-        "(`predict_residual_alarms`) covers at least half of [t_edge, t_hor).",
+        "(`monitor(X).residual_alarms`) covers at least half of [t_edge, t_hor).",
         f"- Fault-free validation: {cfg.n_ff_scenarios} DGen runs of 1500 s with seeds "
         "never used for identification or calibration; false detection rate = share "
         "of [t_on, t_hor) = [300, 1500) s with DD high (hold included). The Step-I "
