@@ -22,14 +22,23 @@ Pipeline (:func:`run_benchmark`), everything seeded by ``random_state``:
    row each: fault, mode, strength, detected, by which residual, and the
    DAMADICS indices ``t_dt``, ``r_fd``, ``r_td``, ``fs_d`` of the decision
    (see :mod:`._scoring` for the exact detection criterion).
-6. **Table 2** in the layout of [1]_, beside its published table.
+6. **Table 2** in the layout of [1]_, beside its published table; with
+   ``isolation=True`` (the default) **Table 3**, fault isolation.
+
+Each step is a public function of its own (:func:`identification_data`,
+:func:`benchmark_detector`, :func:`fault_free_runs`, :func:`step1_runs`,
+:func:`score_scenario`, :func:`score_fault_free`), so a script can run one
+step as the benchmark does.
 
 The 1-day incipient ramps are time-compressed by default (see
 :data:`DEFAULT_COMPRESSED_RAMP`); ``full=True`` runs them at full length.
 
 What the detector and its residual generator are is set in one place:
 :data:`DETECTOR_DEFAULTS` and :data:`DYNAMIC_DEFAULTS`, overridden per run by
-``BenchmarkConfig(detector=..., estimator=...)``.
+``BenchmarkConfig(detector=..., estimator=...)``. The other settings
+``gmdh-damadics`` runs are named constructors of :class:`BenchmarkConfig`
+(:data:`PLANT_LIKE`, :data:`STATIC_DETECTOR`, :data:`QUICK`); the command
+only maps its flags onto :meth:`BenchmarkConfig.from_options`.
 
 References
 ----------
