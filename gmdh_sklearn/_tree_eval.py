@@ -1,11 +1,11 @@
 """A compiled evaluator of a fitted ``HistGradientBoostingRegressor``.
 
 scikit-learn's ``predict`` walks the trees one at a time through Python (a
-call and an output pass per tree), which costs about a millisecond per call
-whatever the number of rows. Here the node arrays of all trees are packed
-once into flat arrays and one numba loop walks every tree for every row,
-adding the leaf values in the order ``predict`` does (baseline, then tree 1,
-2, ...), so the predictions are the same numbers.
+call and an output pass per tree), a fixed cost per call whatever the number
+of rows. Here the node arrays of all trees are packed once into flat arrays
+and one numba loop walks every tree for blocks of rows, adding the leaf
+values in the order ``predict`` does (baseline, then tree 1, 2, ...), so the
+predictions are the same numbers (``benchmarks/results/monitoring.md``).
 
 Only numerical features and single-output regression losses are supported;
 a model with categorical features raises ``ValueError``.
@@ -19,26 +19,35 @@ from sklearn.utils.validation import check_array, check_is_fitted
 __all__ = ["CompiledTrees", "compile_trees"]
 
 
-def _walk_trees(X, feature, threshold, missing_left, left, right, is_leaf, value,
-                roots, baseline, out):
-    """``out[i] = baseline + sum over trees of the leaf that row i reaches``."""
-    n_trees = roots.shape[0]
-    for i in range(X.shape[0]):
-        acc = baseline
-        for t in range(n_trees):
+#: Rows walked through one tree before the next (the tree's nodes stay in
+#: the first-level cache while the rows stream by).
+_BLOCK = 1024
+
+
+def _walk_trees(X, feature, threshold, missing_left, left, right, value, roots,
+                baseline, out):
+    """``out[i] = baseline + leaf value of row i in tree 1 + ... + in tree T``.
+
+    ``feature`` is -1 at a leaf; ``left``/``right`` are absolute node indices.
+    """
+    n = X.shape[0]
+    for b0 in range(0, n, _BLOCK):
+        b1 = min(n, b0 + _BLOCK)
+        for i in range(b0, b1):
+            out[i] = baseline
+        for t in range(roots.shape[0]):
             root = roots[t]
-            node = root
-            while not is_leaf[node]:
-                v = X[i, feature[node]]
-                if v != v:  # NaN: the side the missing values took in fit
-                    child = left[node] if missing_left[node] else right[node]
-                elif v <= threshold[node]:
-                    child = left[node]
-                else:
-                    child = right[node]
-                node = root + child
-            acc += value[node]
-        out[i] = acc
+            for i in range(b0, b1):
+                node = root
+                while feature[node] >= 0:
+                    v = X[i, feature[node]]
+                    if v <= threshold[node]:
+                        node = left[node]
+                    elif v != v:  # NaN: the side the missing values took in fit
+                        node = left[node] if missing_left[node] else right[node]
+                    else:
+                        node = right[node]
+                out[i] += value[node]
     return out
 
 
@@ -59,8 +68,8 @@ class CompiledTrees:
     Attributes
     ----------
     feature, threshold, missing_left, left, right, is_leaf, value : ndarray
-        Node fields of all trees, tree after tree (children index within
-        their tree).
+        Node fields of all trees, tree after tree; ``feature`` is -1 at a
+        leaf, ``left``/``right`` index the packed nodes.
     roots : ndarray of int64
         First node of every tree.
     baseline : float
@@ -104,7 +113,7 @@ class CompiledTrees:
         out = np.empty(X.shape[0])
         _walk_trees(
             X, self.feature, self.threshold, self.missing_left, self.left,
-            self.right, self.is_leaf, self.value, self.roots, self.baseline, out,
+            self.right, self.value, self.roots, self.baseline, out,
         )
         return np.exp(out) if self.link == "log" else out
 
@@ -169,14 +178,17 @@ def compile_trees(model):
         )
 
         packed = np.zeros(0, dtype=PREDICTOR_RECORD_DTYPE)
+    is_leaf = packed["is_leaf"].astype(np.bool_)
+    # children as absolute indices into the packed nodes
+    offset = np.repeat(roots, sizes)
     return CompiledTrees(
-        feature=np.ascontiguousarray(packed["feature_idx"], dtype=np.int64),
+        feature=np.where(is_leaf, -1, packed["feature_idx"]).astype(np.int64),
         threshold=np.ascontiguousarray(packed["num_threshold"], dtype=np.float64),
         missing_left=np.ascontiguousarray(packed["missing_go_to_left"],
                                           dtype=np.bool_),
-        left=np.ascontiguousarray(packed["left"], dtype=np.int64),
-        right=np.ascontiguousarray(packed["right"], dtype=np.int64),
-        is_leaf=np.ascontiguousarray(packed["is_leaf"], dtype=np.bool_),
+        left=packed["left"].astype(np.int64) + offset,
+        right=packed["right"].astype(np.int64) + offset,
+        is_leaf=is_leaf,
         value=np.ascontiguousarray(packed["value"], dtype=np.float64),
         roots=roots,
         baseline=float(np.ravel(model._baseline_prediction)[0]),
