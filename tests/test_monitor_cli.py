@@ -252,3 +252,15 @@ def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
     assert on.any()
     assert (alarms.loc[~on, "diagnosis"] == "OK").all()
     assert (alarms.loc[on, "diagnosis"].str.contains("F bias")).mean() > 0.8
+
+
+def test_config_without_a_toml_reader_says_what_to_do(capsys, small_csv, monkeypatch):
+    """Python 3.10 without tomli: one line naming both ways out."""
+    folder, _ = small_csv
+    (folder / "m.toml").write_text('[residuals]\ny = ["u"]\n')
+    monkeypatch.setitem(sys.modules, "tomllib", None)
+    monkeypatch.setitem(sys.modules, "tomli", None)
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--config",
+                        str(folder / "m.toml"), "--out", str(folder)])
+    assert "needs Python 3.11+ (tomllib) or the tomli package" in msg
+    assert "--residual" in msg
