@@ -326,8 +326,9 @@ def test_score_residual_alarms_uses_given_decision():
         score_residual_alarms(a, t, 10, 50, 100, decision=np.zeros(5, bool))
 
 
-def test_purpose_seeds_are_independent_of_counts():
-    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, _purpose_seeds
+def test_benchmark_seeds_are_independent_of_counts():
+    from gmdh_sklearn.damadics import BenchmarkConfig
+    from gmdh_sklearn.damadics import benchmark_seeds as _purpose_seeds
 
     a = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=3))
     b = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=7))
@@ -391,7 +392,7 @@ def test_users_detector_is_the_benchmarks():
     res = run_benchmark(cfg)
     X, groups = identification_data(cfg)
     det = benchmark_detector(cfg).fit(X, groups=groups)
-    np.testing.assert_array_equal(det.thresholds_, res.detector.thresholds_)
+    np.testing.assert_array_equal(det.residual_bands_, res.detector.residual_bands_)
     assert det.calibration_["n_scores"] == res.detector.calibration_["n_scores"]
     # overrides are FaultDetector parameters
     assert benchmark_detector(cfg, statistic="cusum").statistic == "cusum"
