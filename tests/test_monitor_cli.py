@@ -118,7 +118,8 @@ def test_config_file_gives_the_same_detector(plant, tmp_path):
     pytest.importorskip("tomllib")
     (tmp_path / "m.toml").write_text(
         'time = "time"\n[residuals]\nF = ["X", "P1", "P2", "T1"]\n'
-        '[detector]\ncv = 3\nstatistic = "ewma"\n[network]\nmax_layers = 1\n'
+        '[detector]\ncv = 3\nstatistic = "ewma"\nband = "constant"\n'
+        '[network]\nmax_layers = 1\n'
     )
     assert main(["fit", str(plant / "ff.csv"), "--config", str(tmp_path / "m.toml"),
                  "--out", str(tmp_path), "-q"]) == 0
