@@ -265,3 +265,22 @@ def test_config_without_a_toml_reader_says_what_to_do(capsys, small_csv, monkeyp
                         str(folder / "m.toml"), "--out", str(folder)])
     assert "needs Python 3.11+ (tomllib) or the tomli package" in msg
     assert "--residual" in msg
+
+
+def test_run_checks_the_new_data_before_any_work(capsys, small_csv):
+    from gmdh_sklearn.monitor_cli._fit import BUNDLE_FORMAT
+
+    folder, df = small_csv
+    bundle = {"format": BUNDLE_FORMAT, "detector": None, "columns": ["u", "y", "w"],
+              "time_column": "time", "gap_factor": 3.0, "median_step": 1.0,
+              "isolator": None}
+    joblib.dump(bundle, folder / "det.joblib")
+    run = ["run", str(folder / "det.joblib"), str(folder / "d.csv"), "--out",
+           str(folder)]
+    assert "no column(s) w" in _bad(capsys, run)
+    df["w"] = 1.0
+    df.loc[5, "time"] = 5.5
+    df.loc[6, "time"] = 5.5
+    df.to_csv(folder / "d.csv", index=False)
+    assert "repeats a time at data row 7" in _bad(capsys, run)
+    assert not (folder / "alarms.csv").exists()
