@@ -185,13 +185,15 @@ def check_nd0_equals_static(name, estimator):
       parameter (the static model has no gain and offset after the output
       neuron's activation).
 
-    Applies to estimators with an ``n_d`` parameter; the static model gets
-    the shared structural parameters of the dynamic one.
+    Applies to estimators with an ``n_d`` parameter whose neuron kind is a
+    filter (an ``n_d=0`` NARX neuron is a static polynomial, not ``tanh`` of
+    a weighted sum); the static model gets the shared structural parameters
+    of the dynamic one.
     """
     from gmdh_sklearn import GMDHRegressor
 
     params = estimator.get_params()
-    if "n_d" not in params:
+    if "n_d" not in params or str(params.get("neuron", "")).startswith("narx"):
         return
     X, y = make_dynamic_data()
     n = len(y)

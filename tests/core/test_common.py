@@ -28,6 +28,9 @@ ESTIMATORS = [
     # targets of some checks from producing a pole exactly at 1 (an
     # integrator, inadmissible, so no neuron would survive).
     DynamicGMDHRegressor(n_d=1, alpha=1e-3),
+    # the order chosen by the data, the clip widened (issue 19's setting,
+    # degree 1 for the checks' 10-30 rows)
+    DynamicGMDHRegressor(neuron="narx_linear", n_d="auto", degree=1, headroom=0.25),
     # outputs=None: the last column is the output, the others its inputs. The
     # wrapped model is LinearRegression because the checks fit on 10-30 rows,
     # which cv=5 folds (and fault labels in the checks' y) cut to 2-6 rows:
@@ -47,7 +50,16 @@ ESTIMATORS = [
 ]
 
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.
-DYNAMIC_ESTIMATORS = [DynamicGMDHRegressor(n_select=4, max_layers=3)]
+DYNAMIC_ESTIMATORS = [
+    DynamicGMDHRegressor(n_select=4, max_layers=3),
+    # the system-identification setting (benchmarks/results/sysid.md) at
+    # degree 2: at degree 3 the fit on A + A with groups matches the fit on A
+    # to 5e-8 only (the rounding of an ill-conditioned Gram summed in another
+    # order), not to check_groups_reset's 1e-9
+    DynamicGMDHRegressor(
+        neuron="narx_linear", n_d="auto", degree=2, headroom=0.25, max_layers=1
+    ),
+]
 
 _ROWS_ARE_TIME = (
     "rows are time steps: a dynamic model's prediction at row k depends on "
