@@ -192,7 +192,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
         All NARX kinds are fitted by plain equation-error least squares
         (``refinement`` other than ``"auto"`` / ``"none"``, bar
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
-        ``ValueError``) and are usually used with ``n_d=1``.
+        ``ValueError``). For a single-input record (system identification),
+        ``neuron="narx_linear", n_d="auto", degree=3, headroom=0.25,
+        max_layers=1`` is the setting of ``benchmarks/results/sysid.md``.
     p : int, default=2
         Inputs per neuron.
     degree : int or (int, int), default=None
