@@ -706,7 +706,7 @@ class FaultDetector(
         True
         """
         X, segment, resid = self._simulate(X, groups)
-        resid = np.asarray(resid, dtype=float).reshape(X.shape[0], -1)
+        resid = np.asarray(resid, dtype=float).reshape(X.shape[0], len(self.scales_))
         local = _local_scale(self, X, resid, segment)
         wash = position_in_segment(segment) < self.washout_
         stats = _statistic(self, resid, segment, wash, local)

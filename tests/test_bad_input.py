@@ -374,7 +374,10 @@ def test_isolator_keeps_the_labels_type():
         FaultIsolator(ok_label="OK").fit(X, y, groups=g)
     with pytest.raises(ValueError, match="ok_label=0 is a number, but the labels"):
         FaultIsolator(ok_label=0).fit(X, y.astype(str), groups=g)
-    iso = FaultIsolator(windows=(5,), smoothing=1, ok_label=0, random_state=0)
+    from sklearn.tree import DecisionTreeClassifier
+
+    iso = FaultIsolator(classifier=DecisionTreeClassifier(random_state=0),
+                        windows=(5,), smoothing=1, ok_label=0)
     iso.fit(X, y, groups=g)
     assert iso.classes_.dtype.kind == "i" and iso.classes_.tolist() == [0, 1, 18]
     assert iso.score(X, y, groups=g) > 0.9

@@ -278,6 +278,8 @@ class AdaptiveBand(_Band):
         """
         check_is_fitted(self, "estimator_")
         features = np.asarray(features, dtype=float)
+        if features.shape[0] == 0:  # an empty block of a running record
+            return np.zeros(0)
         finite = np.isfinite(features).all(axis=1)
         if not finite.all():
             # a model output that is not finite (its residual alarms anyway)

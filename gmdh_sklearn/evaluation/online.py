@@ -96,7 +96,7 @@ class ResidualEvaluator:
             rows of ``FaultDetector.monitor`` of the whole record.
         """
         X = np.asarray(X, dtype=float)
-        resid = np.asarray(residuals, dtype=float).reshape(X.shape[0], -1)
+        resid = np.asarray(residuals, dtype=float).reshape(X.shape[0], len(self.scales))
         z = (resid - self.centers) / self.scales
         local = None
         if self.band_models is not None:

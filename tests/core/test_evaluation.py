@@ -1,5 +1,6 @@
 """The evaluation parts: statistics and band models, batch equal to update."""
 
+import functools
 import pickle
 
 import numpy as np
@@ -96,13 +97,16 @@ def test_band_update_in_blocks_equals_batch_exactly(band, size):
     F = band.features(U, pred, seg)
     fitted = clone(band).fit(F, r, seg, scale=1.0)
     batch = fitted.relative_scale(F)
-    got = np.concatenate([fitted.update(U[s], pred[s]) for s in _blocks(600, size)])
+    # one-row blocks over the first rows (a tree predict per call), then one
+    n = 120 if size == 1 else 600
+    blocks = [*_blocks(n, size), slice(n, 600)]
+    got = np.concatenate([fitted.update(U[s], pred[s]) for s in blocks])
     if band.estimator is None:  # trees predict row by row: exactly
         assert_array_equal(got, batch)
     else:  # a BLAS product of 1 row or of 600 rounds differently
         assert_allclose(got, batch, rtol=1e-13)
     fitted.reset()
-    feats = [fitted._update_features(U[s], pred[s]) for s in _blocks(600, size)]
+    feats = [fitted._update_features(U[s], pred[s]) for s in blocks]
     assert_array_equal(np.vstack(feats), F)  # the carried state: exactly
     # pickled mid-record, resumed
     fitted.reset()
@@ -156,15 +160,21 @@ def test_detector_evaluator_in_blocks_equals_monitor(name, size):
     _check_evaluator(name, size)
 
 
-def _check_evaluator(name, size):
+@functools.cache
+def _fitted(name):
     from _detector_reference import data, make
 
     X, X_test, _ = data()
     det, _ = make(name)
-    det.fit(X)
+    return det.fit(X), X_test
+
+
+def _check_evaluator(name, size):
+    det, X_test = _fitted(name)
     whole = det.monitor(X_test)
     ev = pickle.loads(pickle.dumps(det.evaluator()))  # a restarted process
-    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(600, size)]
+    blocks = [slice(0, 0), *_blocks(600, size), slice(600, 600)]  # empty ones too
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in blocks]
     for key in ("statistics", "bands", "residual_alarms", "alarms"):
         assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
     # a residual that cannot be evaluated alarms, then the record goes on
