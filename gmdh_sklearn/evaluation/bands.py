@@ -314,6 +314,8 @@ class AdaptiveBand(_Band):
     def _update_features(self, U, prediction):
         U = np.atleast_2d(np.asarray(U, dtype=float))
         pred = np.asarray(prediction, dtype=float).reshape(-1)
+        if pred.shape[0] == 0:  # an empty block: no features, the state as it was
+            return np.zeros((0, 4 * U.shape[1] + 4))
         state = getattr(self, "state_", None)
         start = np.zeros(U.shape[0], dtype=bool)
         if state is None:

@@ -43,6 +43,8 @@ def _ewma_filter(x, lam, state=None):
     the filter state after the last row (``state``: the one before)."""
     if state is None:
         return lfilter([lam], [1.0, lam - 1.0], x, axis=0), None
+    if x.shape[0] == 0:  # lfilter returns an uninitialised final state then
+        return np.array(x, dtype=float), state
     e, final = lfilter([lam], [1.0, lam - 1.0], x, axis=0, zi=state[None])
     return e, final[0]
 
