@@ -649,7 +649,7 @@ def _blocks_of(n, sizes):
     ),
     stat=st.sampled_from([Instant(), EWMA(window=1), EWMA(window=7),
                           CUSUM(allowance=0.5), CUSUM(allowance=[0.0, 3.0])]),
-    sizes=st.lists(st.integers(1, 20), min_size=1, max_size=10),
+    sizes=st.lists(st.integers(0, 20), min_size=1, max_size=10),  # 0: empty blocks
 )
 def test_fuzz_statistics_update_equals_evaluate(z, stat, sizes):
     from sklearn.base import clone
