@@ -442,14 +442,18 @@ class FaultDetector(
     the plant is healthy, a fault pushes it out. Words as in the glossary of
     :mod:`gmdh_sklearn.evaluation` (residual, statistic, threshold, band).
 
+    One method per question: :meth:`predict` (is there a fault?),
+    :meth:`score_samples` / :meth:`decision_function` (how abnormal?),
+    :meth:`transform` (the residuals), :meth:`monitor` (all of it with the
+    statistics, bands and which residual alarms), :meth:`evaluator` (the
+    same for a running record, block by block).
+
     Fitting, one cross-validation pass and one refit:
 
     1. **Out-of-fold residuals** of every candidate model on every fold of
-       ``cv``: a model's residuals on its own training data are too small, a
-       threshold taken from them raises false alarms in operation.
-    2. **Scale** ``scales_[j]`` of each residual after the washout;
-       ``z_j = (r_j - centers_[j]) / scales_[j]``, divided by the band
-       model's relative local scale (cross-fitted over the folds).
+       ``cv`` (a model's own training residuals are too small).
+    2. **Scale** ``scales_[j]`` of each residual after the washout; ``z_j =
+       (r_j - centers_[j]) / scales_[j]`` / the band model's local scale.
     3. **Statistic** of ``z_j`` (``statistic``), then the **filters**: zero
        during ``washout`` samples after every start, persistence (minimum
        over ``min_alarm_duration`` samples), hold (maximum over
@@ -574,8 +578,7 @@ class FaultDetector(
 
     Examples
     --------
-    >>> import numpy as np
-    >>> import pandas as pd
+    >>> import numpy as np, pandas as pd
     >>> from sklearn.linear_model import LinearRegression
     >>> from gmdh_sklearn import FaultDetector
     >>> rng = np.random.default_rng(0)
@@ -591,21 +594,16 @@ class FaultDetector(
     """
 
     _parameter_constraints: ClassVar[dict] = {
-        "estimator": [
-            HasMethods(["fit", "predict"]),
-            HasMethods(["fit", "transform", "get_feature_names_out"]),
-            dict, list, None,
-        ],
+        "estimator": [HasMethods(["fit", "predict"]), dict, list, None,
+                      HasMethods(["fit", "transform", "get_feature_names_out"])],
         "outputs": [dict, list, tuple, str, Integral, None],
         "cv": ["cv_object"],
         "false_alarm_rate": [Interval(Real, 0, 0.5, closed="neither")],
         "calibration": [StrOptions({"quantile", "block_max"})],
         "block_length": [Interval(Integral, 1, None, closed="left")],
         "statistic": [StrOptions(set(STATISTICS)), HasMethods(["evaluate", "update"])],
-        "band": [
-            StrOptions(set(BANDS)),
-            HasMethods(["features", "fit", "relative_scale", "update"]),
-        ],
+        "band": [StrOptions(set(BANDS)),
+                 HasMethods(["features", "fit", "relative_scale", "update"])],
         "window": [Interval(Integral, 1, None, closed="left")],
         "drift": [Interval(Real, 0, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
