@@ -777,6 +777,9 @@ def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
         const.monitor(fresh).bands, np.broadcast_to(const.residual_bands_, (40000, 2))
     )
     assert len(det.band_models_) == 2 and const.band_models_ is None
+    with pytest.warns(FutureWarning, match="band_models_"):
+        models = det.scale_models_  # deprecated: the band models' estimators
+    assert models == [b.estimator_ for b in det.band_models_]
 
 
 @pytest.mark.parametrize("band", ["constant", "adaptive"])
