@@ -118,7 +118,8 @@ def test_config_file_gives_the_same_detector(plant, tmp_path):
     pytest.importorskip("tomllib")
     (tmp_path / "m.toml").write_text(
         'time = "time"\n[residuals]\nF = ["X", "P1", "P2", "T1"]\n'
-        '[detector]\ncv = 3\nstatistic = "ewma"\n[network]\nmax_layers = 1\n'
+        '[detector]\ncv = 3\nstatistic = "ewma"\nband = "constant"\n'
+        '[network]\nmax_layers = 1\n'
     )
     assert main(["fit", str(plant / "ff.csv"), "--config", str(tmp_path / "m.toml"),
                  "--out", str(tmp_path), "-q"]) == 0
@@ -252,3 +253,34 @@ def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
     assert on.any()
     assert (alarms.loc[~on, "diagnosis"] == "OK").all()
     assert (alarms.loc[on, "diagnosis"].str.contains("F bias")).mean() > 0.8
+
+
+def test_config_without_a_toml_reader_says_what_to_do(capsys, small_csv, monkeypatch):
+    """Python 3.10 without tomli: one line naming both ways out."""
+    folder, _ = small_csv
+    (folder / "m.toml").write_text('[residuals]\ny = ["u"]\n')
+    monkeypatch.setitem(sys.modules, "tomllib", None)
+    monkeypatch.setitem(sys.modules, "tomli", None)
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--config",
+                        str(folder / "m.toml"), "--out", str(folder)])
+    assert "needs Python 3.11+ (tomllib) or the tomli package" in msg
+    assert "--residual" in msg
+
+
+def test_run_checks_the_new_data_before_any_work(capsys, small_csv):
+    from gmdh_sklearn.monitor_cli._fit import BUNDLE_FORMAT
+
+    folder, df = small_csv
+    bundle = {"format": BUNDLE_FORMAT, "detector": None, "columns": ["u", "y", "w"],
+              "time_column": "time", "gap_factor": 3.0, "median_step": 1.0,
+              "isolator": None}
+    joblib.dump(bundle, folder / "det.joblib")
+    run = ["run", str(folder / "det.joblib"), str(folder / "d.csv"), "--out",
+           str(folder)]
+    assert "no column(s) w" in _bad(capsys, run)
+    df["w"] = 1.0
+    df.loc[5, "time"] = 5.5
+    df.loc[6, "time"] = 5.5
+    df.to_csv(folder / "d.csv", index=False)
+    assert "repeats a time at data row 7" in _bad(capsys, run)
+    assert not (folder / "alarms.csv").exists()
