@@ -276,14 +276,14 @@ SMALL = {
 
 
 def test_isolation_seeds_are_disjoint_from_the_benchmark_streams():
-    from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, _purpose_seeds
+    from gmdh_sklearn.damadics import BenchmarkConfig, benchmark_seeds
     from gmdh_sklearn.damadics._isolation import IsolationTrainingConfig, _record_plan
 
     for seed in (0, 1, 2):
         plan = _record_plan(IsolationTrainingConfig(random_state=seed))
         ours = {p["seed"] for p in plan}
         cfg = BenchmarkConfig(random_state=seed)
-        ident, valid, ff, scen = _purpose_seeds(cfg)
+        ident, valid, ff, scen = benchmark_seeds(cfg)
         assert not ours & {*ident, *valid, *ff, scen}
         assert len(ours) == len(plan)  # one noise seed per record
         strengths = np.array([p["strength"] for p in plan])
