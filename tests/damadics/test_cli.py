@@ -61,7 +61,7 @@ def test_cli_writes_report_csvs_and_pngs(report):
         "scenarios.csv",
         "table1.csv",
         "table2.csv",
-        "table2_seed.csv",
+        "table2_published.csv",
         "table2_comparison.csv",
         "validation_fault_free.csv",
         "table2_heatmap.png",
