@@ -99,12 +99,15 @@ def test_cli_dask_option_routes_joblib_to_the_cluster(client):
 
     from gmdh_sklearn.damadics._cli import _use_dask, build_parser, config_from_args
 
-    cfg = config_from_args(build_parser().parse_args(["--quick"]))
+    address = client.scheduler.address
+    cfg = config_from_args(build_parser().parse_args(["--quick", "--dask", address]))
+    assert cfg.n_jobs == -1  # all workers, unless --n-jobs says otherwise
+    given = ["--quick", "--dask", address, "--n-jobs", "3"]
+    assert config_from_args(build_parser().parse_args(given)).n_jobs == 3
     with contextlib.ExitStack() as stack:
-        remote = _use_dask(stack, client.scheduler.address, cfg, n_jobs_given=False)
+        remote = _use_dask(stack, address)
         assert type(get_active_backend()[0]).__name__ == "DaskDistributedBackend"
         assert remote.scheduler_info()["id"] == client.scheduler_info()["id"]
-        assert cfg.n_jobs == -1  # all workers, unless --n-jobs says otherwise
     assert type(get_active_backend()[0]).__name__ != "DaskDistributedBackend"
     args = build_parser().parse_args(["--dask", "tcp://10.0.0.5:8786"])
     assert args.dask == "tcp://10.0.0.5:8786"
