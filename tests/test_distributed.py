@@ -102,6 +102,8 @@ def test_cli_dask_option_routes_joblib_to_the_cluster(client):
     address = client.scheduler.address
     cfg = config_from_args(build_parser().parse_args(["--quick", "--dask", address]))
     assert cfg.n_jobs == -1  # all workers, unless --n-jobs says otherwise
+    given = ["--quick", "--dask", address, "--n-jobs", "3"]
+    assert config_from_args(build_parser().parse_args(given)).n_jobs == 3
     with contextlib.ExitStack() as stack:
         remote = _use_dask(stack, address)
         assert type(get_active_backend()[0]).__name__ == "DaskDistributedBackend"
