@@ -105,9 +105,9 @@ def test_run_keeps_missing_rows_and_dates(plant, tmp_path, monkeypatch):
     assert (alarms.loc[500:503, "segment"] == -1).all()
     assert alarms["alarm"].notna().sum() == len(df) - 4
     # a long record is monitored a few whole segments per call: the same output
-    from gmdh_sklearn.monitor_cli import _run
+    from gmdh_sklearn.monitor_cli import _screen
 
-    monkeypatch.setattr(_run, "CHUNK_ROWS", 300)
+    monkeypatch.setattr(_screen, "CHUNK_ROWS", 300)
     assert main(["run", str(tmp_path / "detector.joblib"),
                  str(tmp_path / "ff_dates.csv"), "--out", str(tmp_path / "c"),
                  "-q"]) == 0
@@ -284,3 +284,26 @@ def test_run_checks_the_new_data_before_any_work(capsys, small_csv):
     df.to_csv(folder / "d.csv", index=False)
     assert "repeats a time at data row 7" in _bad(capsys, run)
     assert not (folder / "alarms.csv").exists()
+
+
+@pytest.mark.slow
+def test_several_records_in_parallel_give_each_its_own_alarms(plant, tmp_path, capsys):
+    assert _fit(plant, tmp_path) == 0
+    det = str(tmp_path / "detector.joblib")
+    for name in ("bias", "ok"):
+        assert main(["run", det, str(plant / f"{name}.csv"), "--out",
+                     str(tmp_path / "one" / name), "-q"]) == 0
+    capsys.readouterr()
+    assert main(["run", det, str(plant / "bias.csv"), str(plant / "ok.csv"),
+                 "--n-jobs", "2", "--out", str(tmp_path / "many"), "-q"]) == 0
+    summary = capsys.readouterr().out
+    assert summary.index("bias.csv") < summary.index("ok.csv")
+    for name in ("bias", "ok"):
+        pd.testing.assert_frame_equal(
+            pd.read_csv(tmp_path / "many" / name / "alarms.csv"),
+            pd.read_csv(tmp_path / "one" / name / "alarms.csv"),
+        )
+    code = main(["run", det, str(plant / "ok.csv"), str(plant / "ok.csv"),
+                 "--out", str(tmp_path), "-q"])
+    assert code == 2
+    assert "share the file name 'ok'" in capsys.readouterr().err

@@ -4,8 +4,9 @@
 dynamic GMDH model per residual on a CSV (or Parquet) record of fault-free
 operation, calibrates the alarm thresholds out of fold and writes
 ``DIR/detector.joblib``, ``DIR/report.md`` and ``DIR/fit.png``.
-``gmdh-monitor run DETECTOR DATA --out DIR`` watches new data with it and
-writes ``DIR/alarms.csv`` and ``DIR/run.png``, and prints a summary.
+``gmdh-monitor run DETECTOR DATA [DATA ...] --out DIR`` watches new data with
+it, writes ``DIR/alarms.csv`` and ``DIR/run.png`` (``DIR/<file name>/`` for
+several records, screened in parallel with ``--n-jobs``) and prints a summary.
 
 The record is cut into segments (the detector's ``groups``: models,
 statistics and filters restart in each) at time gaps (a step longer than
@@ -87,7 +88,9 @@ def build_parser():
                        help="a step > this x the median step cuts (default 3)")
     run = sub.add_parser("run", help="watch new data with a saved detector")
     run.add_argument("detector", help="detector.joblib written by fit")
-    run.add_argument("data", help="CSV (or Parquet) to watch")
+    run.add_argument("data", nargs="+",
+                     help="CSV (or Parquet) records to watch (several: in parallel "
+                     "with --n-jobs, outputs in --out/<file name>)")
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--isolator", metavar="JOBLIB",
                      help="a fitted FaultIsolator (joblib.dump) for the diagnosis")

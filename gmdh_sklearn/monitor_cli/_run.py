@@ -1,6 +1,11 @@
-"""``gmdh-monitor run``: a saved detector on new data -> alarms, figure, summary."""
+"""``gmdh-monitor run``: a saved detector on new records -> alarms, figures, summary.
+
+Every record is read and checked first (exit 2 before any monitoring); the
+records are then screened in parallel (``--n-jobs``, joblib).
+"""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -13,10 +18,7 @@ from ._data import (
     require_columns,
     time_seconds,
 )
-from ._figures import plot_statistics
-
-#: Rows monitored per call on long records (a progress line after each).
-CHUNK_ROWS = 200_000
+from ._screen import screen
 
 
 def load_bundle(path):
@@ -54,146 +56,70 @@ def load_isolator(path):
     return isolator
 
 
-def _monitor(det, X, ids, say):
-    """``det.monitor`` over the used rows, whole segments per call."""
-    n = X.shape[0]
-    bounds = np.r_[0, np.flatnonzero(np.diff(ids)) + 1, n]
-    chunks, a = [], 0
-    for b in bounds[1:]:
-        if b - a >= CHUNK_ROWS or b == n:
-            chunks.append((a, int(b)))
-            a = int(b)
-    parts = []
-    for a, b in chunks:
-        parts.append(det.monitor(X.iloc[a:b], groups=ids[a:b]))
-        if len(chunks) > 1:
-            say(f"  monitored {b} of {n} rows")
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-
-
-def episodes(alarm, residual_alarms, ids, t_raw, names, ratio):
-    """Alarm episodes: start, end, duration (rows), residuals, peak ratio."""
-    edges = np.diff(np.r_[0, alarm.astype(np.int8), 0])
-    out = []
-    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
-                    strict=True):
-        which = [names[j] for j in np.flatnonzero(residual_alarms[a:b].any(axis=0))]
-        out.append({
-            "start": t_raw[a], "end": t_raw[b - 1], "rows": int(b - a),
-            "residuals": "|".join(which), "peak": float(np.nanmax(ratio[a:b])),
-            "last": int(b - 1),
-        })
-    return out
-
-
-def run_run(args, say, echo):
-    """The ``run`` command; returns the exit status."""
-    bundle = load_bundle(args.detector)
-    isolator = load_isolator(args.isolator) if args.isolator else bundle["isolator"]
-    det = bundle["detector"]
-    time_col = args.time or bundle["time_column"]
+def prepare_record(path, bundle, time_col, isolator, say):
+    """Read and check one record; everything :func:`screen` needs."""
     columns = bundle["columns"]
-    table = read_table(args.data)
-    require_columns(table, columns, args.data)
+    table = read_table(path)
+    require_columns(table, columns, path)
+    iso_cols = None
+    if isolator is not None:
+        iso_cols = [str(c) for c in getattr(isolator, "feature_names_in_", columns)]
+        require_columns(table, iso_cols, path)
+        numeric_signals(table, iso_cols)
     t = time_seconds(table, time_col)
     signals = numeric_signals(table, columns)
     segs = cut_segments(
         t, signals, table[time_col], gap_factor=bundle["gap_factor"],
         median_step=bundle["median_step"],
     )
-    say(f"read {len(table)} rows from {args.data}; {segs.n_segments} segment(s)")
+    say(f"read {len(table)} rows from {path}; {segs.n_segments} segment(s)")
     for note in segs.notes:
         say(f"  {note}")
     if segs.n_segments == 0:
-        raise InputError(f"no usable rows in {args.data}: every row misses a value.")
+        raise InputError(f"no usable rows in {path}: every row misses a value.")
     step = float(np.median(np.diff(t))) if len(t) > 1 else bundle["median_step"]
     if abs(step - bundle["median_step"]) > 0.1 * bundle["median_step"]:
-        say(f"warning: median step {step:g} s, the detector was fitted at "
-            f"{bundle['median_step']:g} s; the models assume the fitted step")
+        say(f"warning: {path}: median step {step:g} s, the detector was fitted "
+            f"at {bundle['median_step']:g} s; the models assume the fitted step")
+    raw = table[time_col]
+    numeric = raw.dtype.kind in "biuf" or pd.to_numeric(
+        raw, errors="coerce").notna().all()
+    t_plot = t if numeric else pd.to_datetime(raw, format="mixed").to_numpy()
+    return SimpleNamespace(path=str(path), table=table, t_plot=t_plot,
+                           signals=signals, segs=segs, time_col=time_col,
+                           iso_cols=iso_cols)
 
-    used = segs.used
-    X = signals.loc[used].reset_index(drop=True)
-    ids = segs.ids[used]
-    res = _monitor(det, X, ids, say)
-    names = list(det.outputs_)
-    n, m = len(table), len(names)
-    thr = det.statistic_thresholds_
 
-    def full(values):
-        out = np.full((n, m), np.nan)
-        out[used] = values
-        return out
+def _out_folders(paths, out):
+    """``out`` for one record; ``out/<file stem>`` for several."""
+    if len(paths) == 1:
+        return [Path(out)]
+    stems = [Path(p).stem for p in paths]
+    repeated = sorted({s for s in stems if stems.count(s) > 1})
+    if repeated:
+        raise InputError(
+            f"several records share the file name {repeated[0]!r}; their outputs "
+            "would overwrite each other in --out: rename them."
+        )
+    return [Path(out) / s for s in stems]
 
-    ratio = np.full(n, np.nan)
-    ratio[used] = np.max(res["statistics"] / np.maximum(thr, np.finfo(float).tiny),
-                         axis=1)
-    alarm = np.zeros(n, dtype=bool)
-    alarm[used] = res["alarms"]
-    ralarm = np.zeros((n, m), dtype=bool)
-    ralarm[used] = res["residual_alarms"]
-    frame = {
-        time_col: table[time_col].to_numpy(),
-        "segment": segs.ids,
-        "alarm": pd.array(np.where(used, alarm.astype(int), -1), dtype="Int64"),
-        "residuals": ["|".join(names[j] for j in np.flatnonzero(r)) for r in ralarm],
-    }
-    frame["alarm"][~used] = pd.NA
-    stats, bands, resid = (full(res[k]) for k in ("statistics", "bands", "residuals"))
-    for j, name in enumerate(names):
-        frame[f"statistic_{name}"] = stats[:, j]
-        frame[f"threshold_{name}"] = np.where(used, thr[j], np.nan)
-        frame[f"residual_{name}"] = resid[:, j]
-        frame[f"band_{name}"] = bands[:, j]
-    if isolator is not None:
-        iso_cols = list(getattr(isolator, "feature_names_in_", columns))
-        missing = [c for c in iso_cols if c not in table.columns]
-        if missing:
-            raise InputError(f"the isolator needs column(s) {', '.join(missing)}.")
-        diag = isolator.diagnose(
-            numeric_signals(table, iso_cols).loc[used].reset_index(drop=True),
-            groups=ids,
-        ).diagnosis
-        frame["diagnosis"] = np.full(n, "", dtype=object)
-        frame["diagnosis"][used] = diag
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    alarms_path = out / "alarms.csv"
-    pd.DataFrame(frame).to_csv(alarms_path, index=False)
 
-    t_plot = t if table[time_col].dtype.kind in "biuf" or _numeric(table[time_col]) \
-        else pd.to_datetime(table[time_col], format="mixed").to_numpy()
-    fig_note = plot_statistics(
-        out / "run.png", t_plot, stats, thr, names, alarms=ralarm,
-        title=f"{args.data}: statistics, thresholds (dashed), alarms (red)",
+def run_run(args, say, echo):
+    """The ``run`` command; returns the exit status."""
+    from joblib import Parallel, delayed
+
+    bundle = load_bundle(args.detector)
+    isolator = load_isolator(args.isolator) if args.isolator else bundle["isolator"]
+    time_col = args.time or bundle["time_column"]
+    folders = _out_folders(args.data, args.out)
+    records = [prepare_record(p, bundle, time_col, isolator, say) for p in args.data]
+    det = bundle["detector"]
+    n_jobs = 1 if len(records) == 1 else args.n_jobs
+    summaries = Parallel(n_jobs=n_jobs)(
+        delayed(screen)(det, isolator, rec, out, say)
+        for rec, out in zip(records, folders, strict=True)
     )
-    eps = episodes(alarm, ralarm, segs.ids, table[time_col].to_numpy(), names, ratio)
-    _summary(echo, args.data, n, used, alarm, segs, eps, ralarm, names,
-             frame.get("diagnosis"))
-    say(f"wrote {alarms_path}" + ("" if fig_note else f", {out / 'run.png'}"))
-    if fig_note:
-        say(fig_note)
+    for lines in summaries:
+        for line in lines:
+            echo(line)
     return 0
-
-
-def _numeric(series):
-    return pd.to_numeric(series, errors="coerce").notna().all()
-
-
-def _summary(echo, data, n, used, alarm, segs, eps, ralarm, names, diagnosis,
-             max_lines=10):
-    """One screen: rows, alarmed share per residual, the alarm episodes."""
-    echo(f"{data}: {n} rows, {int(used.sum())} monitored in {segs.n_segments} "
-         f"segment(s), {int((~used).sum())} without data")
-    share = ", ".join(
-        f"{name} {ralarm[used, j].mean():.2%}" for j, name in enumerate(names)
-    )
-    echo(f"alarmed: {alarm[used].mean():.2%} of the monitored rows ({share}); "
-         f"{len(eps)} alarm episode(s)")
-    for e in eps[:max_lines]:
-        line = (f"  {e['start']} .. {e['end']}  {e['rows']} rows  "
-                f"{e['residuals']}  peak {e['peak']:.3g} x threshold")
-        if diagnosis is not None:
-            line += f"  diagnosis {diagnosis[e['last']]}"
-        echo(line)
-    if len(eps) > max_lines:
-        echo(f"  ... and {len(eps) - max_lines} more (see alarms.csv)")
