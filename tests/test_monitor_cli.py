@@ -307,3 +307,30 @@ def test_several_records_in_parallel_give_each_its_own_alarms(plant, tmp_path, c
                  "--out", str(tmp_path), "-q"])
     assert code == 2
     assert "share the file name 'ok'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_dask_cluster_screens_the_records_like_local_workers(plant, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    assert _fit(plant, tmp_path) == 0
+    det = str(tmp_path / "detector.joblib")
+    files = [str(plant / "bias.csv"), str(plant / "ok.csv")]
+    assert main(["run", det, *files, "--out", str(tmp_path / "local"), "-q"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        assert main(["run", det, *files, "--dask", cluster.scheduler_address,
+                     "--out", str(tmp_path / "dask"), "-q"]) == 0
+    for name in ("bias", "ok"):
+        pd.testing.assert_frame_equal(
+            pd.read_csv(tmp_path / "dask" / name / "alarms.csv"),
+            pd.read_csv(tmp_path / "local" / name / "alarms.csv"),
+        )
+
+
+@pytest.mark.slow  # the client tries to connect for its 30-s timeout
+def test_dask_without_a_scheduler_is_one_line(capsys, small_csv):
+    pytest.importorskip("distributed")
+    folder, _ = small_csv
+    msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u",
+                        "--dask", "tcp://127.0.0.1:1", "--out", str(folder)])
+    assert "--dask: cannot connect to 'tcp://127.0.0.1:1'" in msg

@@ -19,6 +19,7 @@ online monitor and is not there yet.
 """
 
 import argparse
+import contextlib
 import shlex
 import sys
 
@@ -95,11 +96,34 @@ def build_parser():
     run.add_argument("--isolator", metavar="JOBLIB",
                      help="a fitted FaultIsolator (joblib.dump) for the diagnosis")
     for p in (fit, run):
+        p.add_argument("--dask", metavar="ADDRESS",
+                       help="run the parallel parts (folds, records) on the dask "
+                       "scheduler at ADDRESS")
         p.add_argument("--time", help="time column (default: 'time' or the fit's)")
         p.add_argument("--n-jobs", type=int, default=None)
         p.add_argument("-q", "--quiet", action="store_true",
                        help="no progress lines on stderr")
     return parser
+
+
+def _use_dask(stack, address):
+    """joblib on the dask scheduler at ``address`` for the ``stack``'s life."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError(
+            "--dask needs dask.distributed: pip install 'dask[distributed]'."
+        ) from None
+    from joblib import parallel_config
+
+    try:
+        stack.enter_context(Client(address, timeout="30s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(
+            f"--dask: cannot connect to {address!r} ({exc}); pass the address of "
+            "a running dask scheduler."
+        ) from None
+    stack.enter_context(parallel_config(backend="dask"))
 
 
 def main(argv=None):
@@ -119,13 +143,17 @@ def main(argv=None):
         print(msg, flush=True)
 
     try:
-        if args.command == "fit":
-            from ._fit import run_fit
+        with contextlib.ExitStack() as stack:
+            if args.dask:
+                _use_dask(stack, args.dask)
+                say(f"parallel parts run on the dask cluster at {args.dask}")
+            if args.command == "fit":
+                from ._fit import run_fit
 
-            return run_fit(args, say)
-        from ._run import run_run
+                return run_fit(args, say)
+            from ._run import run_run
 
-        return run_run(args, say, echo)
+            return run_run(args, say, echo)
     except InputError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

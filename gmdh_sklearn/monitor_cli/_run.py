@@ -114,7 +114,8 @@ def run_run(args, say, echo):
     folders = _out_folders(args.data, args.out)
     records = [prepare_record(p, bundle, time_col, isolator, say) for p in args.data]
     det = bundle["detector"]
-    n_jobs = 1 if len(records) == 1 else args.n_jobs
+    # on a dask cluster (--dask) every record is one task
+    n_jobs = 1 if len(records) == 1 else (-1 if args.dask else args.n_jobs)
     summaries = Parallel(n_jobs=n_jobs)(
         delayed(screen)(det, isolator, rec, out, say)
         for rec, out in zip(records, folders, strict=True)
