@@ -50,16 +50,24 @@ def _fit(plant, out, *extra):
                  *extra])
 
 
-def test_fit_then_run_alarms_the_bias_not_the_fault_free_part(plant, tmp_path, capsys):
-    assert _fit(plant, tmp_path) == 0
+@pytest.fixture(scope="module")
+def fitted(plant, tmp_path_factory):
+    """The folder of one quick ``gmdh-monitor fit`` on the fault-free CSV."""
+    folder = tmp_path_factory.mktemp("fitted")
+    assert _fit(plant, folder) == 0
+    return folder
+
+
+def test_fit_then_run_alarms_the_bias_not_the_fault_free_part(plant, fitted, tmp_path,
+                                                              capsys):
     for name in ("detector.joblib", "report.md", "fit.png"):
-        assert (tmp_path / name).is_file()
-    report = (tmp_path / "report.md").read_text()
+        assert (fitted / name).is_file()
+    report = (fitted / "report.md").read_text()
     assert "missing values at t=500.0..503.0 (in F)" in report
     assert "gap of 301 s" in report
     assert "| F | X, P1, P2, T1 |" in report
 
-    assert main(["run", str(tmp_path / "detector.joblib"), str(plant / "bias.csv"),
+    assert main(["run", str(fitted / "detector.joblib"), str(plant / "bias.csv"),
                  "--out", str(tmp_path), "-q"]) == 0
     alarms = pd.read_csv(tmp_path / "alarms.csv")
     assert len(alarms) == 1200  # one row per input row
@@ -223,12 +231,11 @@ def test_entry_point_runs_as_a_module():
 
 
 @pytest.mark.slow
-def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
+def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, fitted, tmp_path):
     from gmdh_sklearn import FaultIsolator
     from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
 
-    assert _fit(plant, tmp_path) == 0
-    bundle = joblib.load(tmp_path / "detector.joblib")
+    bundle = joblib.load(fitted / "detector.joblib")
     frames, labels, groups = [], [], []
     recs = fault_free_records(1200, [21, 22, 23, 24], noise=dict(PLANT_NOISE))
     for i, rec in enumerate(recs):
@@ -245,7 +252,7 @@ def test_run_with_a_saved_isolator_adds_the_diagnosis(plant, tmp_path):
     with threadpool_limits(limits=1, user_api="openmp"):  # small fits, shared cores
         iso.fit(X, np.array(labels), groups=np.array(groups))
     joblib.dump(iso, tmp_path / "iso.joblib")
-    assert main(["run", str(tmp_path / "detector.joblib"), str(plant / "bias.csv"),
+    assert main(["run", str(fitted / "detector.joblib"), str(plant / "bias.csv"),
                  "--isolator", str(tmp_path / "iso.joblib"), "--out", str(tmp_path),
                  "-q"]) == 0
     alarms = pd.read_csv(tmp_path / "alarms.csv", keep_default_na=False)
@@ -267,29 +274,22 @@ def test_config_without_a_toml_reader_says_what_to_do(capsys, small_csv, monkeyp
     assert "--residual" in msg
 
 
-def test_run_checks_the_new_data_before_any_work(capsys, small_csv):
-    from gmdh_sklearn.monitor_cli._fit import BUNDLE_FORMAT
-
-    folder, df = small_csv
-    bundle = {"format": BUNDLE_FORMAT, "detector": None, "columns": ["u", "y", "w"],
-              "time_column": "time", "gap_factor": 3.0, "median_step": 1.0,
-              "isolator": None}
-    joblib.dump(bundle, folder / "det.joblib")
-    run = ["run", str(folder / "det.joblib"), str(folder / "d.csv"), "--out",
-           str(folder)]
-    assert "no column(s) w" in _bad(capsys, run)
-    df["w"] = 1.0
-    df.loc[5, "time"] = 5.5
-    df.loc[6, "time"] = 5.5
-    df.to_csv(folder / "d.csv", index=False)
+def test_run_checks_the_new_data_before_any_work(capsys, plant, fitted, tmp_path):
+    df = pd.read_csv(plant / "ok.csv")
+    df.drop(columns="P2").to_csv(tmp_path / "new.csv", index=False)
+    run = ["run", str(fitted / "detector.joblib"), str(tmp_path / "new.csv"),
+           "--out", str(tmp_path)]
+    assert "no column(s) P2" in _bad(capsys, run)
+    df.loc[6, "time"] = df.loc[5, "time"]
+    df.to_csv(tmp_path / "new.csv", index=False)
     assert "repeats a time at data row 7" in _bad(capsys, run)
-    assert not (folder / "alarms.csv").exists()
+    assert not (tmp_path / "alarms.csv").exists()
 
 
 @pytest.mark.slow
-def test_several_records_in_parallel_give_each_its_own_alarms(plant, tmp_path, capsys):
-    assert _fit(plant, tmp_path) == 0
-    det = str(tmp_path / "detector.joblib")
+def test_several_records_in_parallel_give_each_its_own_alarms(plant, fitted, tmp_path,
+                                                              capsys):
+    det = str(fitted / "detector.joblib")
     for name in ("bias", "ok"):
         assert main(["run", det, str(plant / f"{name}.csv"), "--out",
                      str(tmp_path / "one" / name), "-q"]) == 0
@@ -310,10 +310,9 @@ def test_several_records_in_parallel_give_each_its_own_alarms(plant, tmp_path, c
 
 
 @pytest.mark.slow
-def test_dask_cluster_screens_the_records_like_local_workers(plant, tmp_path):
+def test_dask_cluster_screens_the_records_like_local_workers(plant, fitted, tmp_path):
     distributed = pytest.importorskip("distributed")
-    assert _fit(plant, tmp_path) == 0
-    det = str(tmp_path / "detector.joblib")
+    det = str(fitted / "detector.joblib")
     files = [str(plant / "bias.csv"), str(plant / "ok.csv")]
     assert main(["run", det, *files, "--out", str(tmp_path / "local"), "-q"]) == 0
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
