@@ -57,7 +57,11 @@ def _positive(kind):
 
 
 def build_parser():
-    parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[1])
+    parser = _Parser(
+        prog=PROG, description=__doc__.split("\n\n")[1].replace("``", ""),
+        epilog="Details: docs/monitor.md. Watching a growing file (--follow) "
+        "needs the online monitor and is not there yet.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     fit = sub.add_parser("fit", help="fit a detector on fault-free data")
     fit.add_argument("data", help="CSV (or Parquet) of fault-free operation")
