@@ -18,8 +18,8 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 
 Usage::
 
-    nice -n 10 python benchmarks/bench_monitoring.py [--quick] [--profile]
-        [--defaults]
+    nice -n 10 python benchmarks/bench_monitoring.py [--quick] [--cache FILE]
+        [--profile | --trees | --defaults | --small-data]
 """
 
 import argparse
@@ -302,6 +302,8 @@ def main(argv=None):
     parser.add_argument("--defaults", action="store_true")
     parser.add_argument("--small-data", action="store_true",
                         help="only the little-history part of --defaults")
+    parser.add_argument("--trees", action="store_true",
+                        help="only the band's trees (predict against compiled)")
     parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
     print(f"command: `python benchmarks/bench_monitoring.py"
@@ -320,7 +322,8 @@ def main(argv=None):
     if args.profile:
         _profile(det)
         return
-    _throughput(det, args.quick)
+    if not args.trees:
+        _throughput(det, args.quick)
     _trees(det, args.quick)
 
 

@@ -14,7 +14,7 @@ a model with categorical features raises ``ValueError``.
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.utils.validation import check_array, check_is_fitted
+from sklearn.utils.validation import check_is_fitted
 
 __all__ = ["CompiledTrees", "compile_trees"]
 
@@ -103,13 +103,26 @@ class CompiledTrees:
         -------
         y : ndarray of shape (n_samples,)
         """
-        X = check_array(X, dtype=np.float64, ensure_all_finite="allow-nan",
-                        ensure_min_samples=0)
+        # a light check (not check_array): one row must cost microseconds, as
+        # the online band calls it for every new sample
+        try:
+            X = np.ascontiguousarray(X, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                "X must be numeric (a 2-D array of numbers, NaN allowed)."
+            ) from None
+        if X.ndim != 2:
+            raise ValueError(
+                f"X must be 2-D (n_samples, {self.n_features_in_}); got shape "
+                f"{X.shape}. Reshape one sample with X.reshape(1, -1)."
+            )
         if X.shape[1] != self.n_features_in_:
             raise ValueError(
                 f"X has {X.shape[1]} features, but the trees were fitted with "
                 f"{self.n_features_in_}."
             )
+        if np.isinf(X).any():
+            raise ValueError("X contains infinity; the trees take numbers or NaN.")
         out = np.empty(X.shape[0])
         _walk_trees(
             X, self.feature, self.threshold, self.missing_left, self.left,

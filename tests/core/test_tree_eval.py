@@ -75,6 +75,17 @@ def test_shapes_pickle_and_bad_input():
     np.testing.assert_array_equal(compiled.predict(X[3:4]), model.predict(X[3:4]))
     with pytest.raises(ValueError, match="X has 3 features, but the trees"):
         compiled.predict(X[:, :3])
+    with pytest.raises(ValueError, match="X must be 2-D"):
+        compiled.predict(X[0])
+    with pytest.raises(ValueError, match="infinity"):
+        compiled.predict(np.where(X > 2, np.inf, X))
+    with pytest.raises(ValueError, match="must be numeric"):
+        compiled.predict([["a"] * 4])
+    # any array-like: a list of rows, a Fortran-ordered array
+    np.testing.assert_array_equal(compiled.predict(X[:5].tolist()),
+                                  model.predict(X[:5]))
+    np.testing.assert_array_equal(compiled.predict(np.asfortranarray(X)),
+                                  model.predict(X))
 
 
 def test_unsupported_models_raise():
