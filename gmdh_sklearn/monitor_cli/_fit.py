@@ -229,7 +229,7 @@ def run_fit(args, say):
         list(det.outputs_), title="out-of-fold statistics on the fault-free data",
     )
     report = fit_report(
-        det, data=args.data, table=p.table, segs=segs, t=t_used,
+        det, data=args.data, table=p.table, segs=segs,
         X=X, figure=None if fig_note else "fit.png", figure_note=fig_note,
         command=getattr(args, "command_line", ""), seconds=tick.seconds,
         cautions=cautions,

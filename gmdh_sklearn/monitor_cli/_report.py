@@ -32,7 +32,7 @@ def accuracy_rows(det, X):
     return rows
 
 
-def fit_report(det, *, data, table, segs, t, X, figure, figure_note, command,
+def fit_report(det, *, data, table, segs, X, figure, figure_note, command,
                seconds, cautions=()):
     """The report's text: data, cuts, model accuracy, thresholds, calibration."""
     cal = det.calibration_
