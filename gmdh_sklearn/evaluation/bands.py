@@ -30,7 +30,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from .._segments import position_in_segment
-from .statistics import _ewma_filter, causal_ewma, ewma_weight
+from .statistics import _ewma_filter, _Stateful, causal_ewma, ewma_weight
 
 __all__ = ["AdaptiveBand", "ConstantBand"]
 
@@ -125,18 +125,8 @@ def _default_estimator():
     )
 
 
-class _Band(BaseEstimator):
-    """What both band models share: the two forms of the features."""
-
-    def reset(self):
-        """Forget the state of :meth:`update`: the next call starts a record.
-
-        Returns
-        -------
-        self : object
-        """
-        self.state_ = None
-        return self
+class _Band(_Stateful, BaseEstimator):
+    """What both band models share: the state of the features' ``update``."""
 
 
 class ConstantBand(_Band):

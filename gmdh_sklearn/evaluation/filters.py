@@ -17,6 +17,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 
 from .._thresholds import persistent_scores
+from .statistics import _Stateful
 
 __all__ = ["AlarmFilter"]
 
@@ -27,7 +28,7 @@ def _causal(filt, x, size):
                 origin=(size - 1) // 2)
 
 
-class AlarmFilter(BaseEstimator):
+class AlarmFilter(_Stateful, BaseEstimator):
     """Persistence then hold of non-negative statistics, per column.
 
     The minimum over the last ``min_duration`` samples (0 until that many
@@ -102,13 +103,3 @@ class AlarmFilter(BaseEstimator):
         state["n"] += n
         self.state_ = state
         return s
-
-    def reset(self):
-        """Forget the state: the next :meth:`update` starts a record.
-
-        Returns
-        -------
-        self : AlarmFilter
-        """
-        self.state_ = None
-        return self

@@ -100,7 +100,21 @@ def _not_evaluable(g, finite):
     return g
 
 
-class _Statistic(BaseEstimator):
+class _Stateful:
+    """The state of ``update``, kept in ``state_`` (plain arrays, picklable)."""
+
+    def reset(self):
+        """Forget the state: the next ``update`` starts a new record.
+
+        Returns
+        -------
+        self : object
+        """
+        self.state_ = None
+        return self
+
+
+class _Statistic(_Stateful, BaseEstimator):
     """What the three statistics share: validation, the two forms, state.
 
     Subclasses define ``_batch(z, segment)`` (a whole record of finite
@@ -159,16 +173,6 @@ class _Statistic(BaseEstimator):
             self.state_ = self._initial_state(z.shape[1])
         g = _not_evaluable(self._step(z), finite)
         return g[0] if one else g
-
-    def reset(self):
-        """Forget the state: the next :meth:`update` starts a new record.
-
-        Returns
-        -------
-        self : object
-        """
-        self.state_ = None
-        return self
 
     def _initial_state(self, m):
         return np.zeros(m)
