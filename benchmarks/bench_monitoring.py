@@ -8,8 +8,12 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
    ``HistGradientBoostingRegressor.predict`` of the adaptive band against the
    compiled trees (``gmdh_sklearn.utils.compile_trees``) on 1 / 100 / 36 000
    rows of the band's features (``--cache FILE`` keeps the fitted detector).
-2. ``--profile``: a cProfile breakdown of ``monitor`` on 36 000 rows.
-3. ``--defaults``: the settings of ``gmdh-monitor fit`` measured on the
+2. ``--band``: a small detector (``FaultDetector(DynamicGMDHRegressor(n_d=2,
+   max_layers=2), band="adaptive")`` fitted on one fault-free hour): the
+   cost of one-row ``ResidualEvaluator.update`` and of ``monitor`` on 36 000
+   rows, where the adaptive band's evaluation weighs most.
+3. ``--profile``: a cProfile breakdown of ``monitor`` on 36 000 rows.
+4. ``--defaults``: the settings of ``gmdh-monitor fit`` measured on the
    plant-like simulator data (sensor noise of the real actuator, mixed DGen
    and random-step excitation): false alarms on held-out fault-free records
    and detection of a sensor bias.
@@ -19,7 +23,7 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 Usage::
 
     nice -n 10 python benchmarks/bench_monitoring.py [--quick] [--cache FILE]
-        [--profile | --trees | --defaults | --small-data]
+        [--profile | --trees | --band | --defaults | --small-data]
 """
 
 import argparse
@@ -266,6 +270,38 @@ def _trees(det, quick):
     print()
 
 
+def _band_costs(quick):
+    """One-row online update and batch monitor of a small adaptive-band detector."""
+    from gmdh_sklearn import DynamicGMDHRegressor, FaultDetector
+
+    det = FaultDetector(
+        DynamicGMDHRegressor(n_d=2, max_layers=2, random_state=0),
+        outputs=OUTPUTS, band="adaptive",
+    ).fit(_record(600 if quick else 3600, 0))
+    n = 3600 if quick else 36_000
+    rec = _record(n, 7)
+    det.monitor(rec.iloc[:100])  # kernels loaded
+    best, med = _best(lambda: det.monitor(rec), 2 if quick else 5)
+    whole = det.monitor(rec.iloc[:2000])
+    X = rec.iloc[:2000].to_numpy()
+    ev = det.evaluator()
+    ev.update(X[:1], whole.residuals[:1])
+    times, bands = [], [whole.bands[:1]]
+    for i in range(1, 2000):
+        t0 = time.perf_counter()
+        out = ev.update(X[i:i + 1], whole.residuals[i:i + 1])
+        times.append(time.perf_counter() - t0)
+        bands.append(out.bands)
+    same = np.array_equal(np.vstack(bands), whole.bands)
+    print(f"### The adaptive band in a small detector ({len(OUTPUTS)} residuals)\n")
+    print("| call | best | median | online bands equal to monitor's |")
+    print("|---|---:|---:|---|")
+    print(f"| `ResidualEvaluator.update`, 1 row [us] | {1e6 * min(times):.0f} | "
+          f"{1e6 * float(np.median(times)):.0f} | {same} |")
+    print(f"| `monitor`, {n} rows [s] | {best:.3f} | {med:.3f} | |")
+    print()
+
+
 def _profile(det):
     """Where ``monitor`` spends its time on 36 000 rows (cProfile)."""
     import cProfile
@@ -304,6 +340,8 @@ def main(argv=None):
                         help="only the little-history part of --defaults")
     parser.add_argument("--trees", action="store_true",
                         help="only the band's trees (predict against compiled)")
+    parser.add_argument("--band", action="store_true",
+                        help="only the band's cost in a small detector")
     parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
     print(f"command: `python benchmarks/bench_monitoring.py"
@@ -315,6 +353,9 @@ def main(argv=None):
         return
     if args.small_data:
         _small_data(args.quick)
+        return
+    if args.band:
+        _band_costs(args.quick)
         return
     det, fit_s = _fitted_benchmark_detector(args.cache)
     if fit_s is not None:

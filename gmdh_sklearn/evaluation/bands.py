@@ -30,6 +30,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from .._segments import position_in_segment
+from .._tree_eval import compile_trees
 from .statistics import _ewma_filter, _Stateful, causal_ewma, ewma_weight
 
 __all__ = ["AdaptiveBand", "ConstantBand"]
@@ -125,6 +126,20 @@ def _default_estimator():
     )
 
 
+def _compiled_or_none(model):
+    """The compiled trees of a plain fitted ``HistGradientBoostingRegressor``
+    with numerical features and a supported loss, else ``None``."""
+    from sklearn.ensemble import HistGradientBoostingRegressor
+
+    # the exact class: a subclass may change what predict returns
+    if type(model) is not HistGradientBoostingRegressor:
+        return None
+    try:
+        return compile_trees(model)
+    except ValueError:  # categorical features or a loss it does not invert
+        return None
+
+
 class _Band(_Stateful, BaseEstimator):
     """What both band models share: the state of the features' ``update``."""
 
@@ -183,7 +198,11 @@ class AdaptiveBand(_Band):
     Attributes
     ----------
     estimator_ : regressor
-        Fitted by :meth:`fit`.
+        Fitted by :meth:`fit`. When it is a ``HistGradientBoostingRegressor``
+        with numerical features only (the default), the band evaluates its
+        trees compiled (:func:`gmdh_sklearn.utils.compile_trees`, the same
+        numbers as its ``predict`` at a small part of the cost per call);
+        any other regressor is called through its ``predict``.
 
     Examples
     --------
@@ -252,7 +271,22 @@ class AdaptiveBand(_Band):
         with threadpool_limits(limits=1, user_api="openmp"):
             model.fit(features, log_local_scale(residual, segment) - np.log(scale))
         self.estimator_ = model
+        self._compiled = (model, _compiled_or_none(model))
         return self
+
+    def _predict(self, features):
+        """``estimator_.predict(features)``, through the compiled trees if any."""
+        cached = getattr(self, "_compiled", None)
+        # rebuilt when estimator_ was replaced, or for a band pickled before
+        # the compiled form existed
+        if cached is None or cached[0] is not self.estimator_:
+            cached = self._compiled = (
+                self.estimator_, _compiled_or_none(self.estimator_)
+            )
+        if cached[1] is not None:
+            return cached[1].predict(features)
+        with threadpool_limits(limits=1, user_api="openmp"):
+            return self.estimator_.predict(features)
 
     def relative_scale(self, features):
         """Predicted local scale relative to the global one, floored.
@@ -278,9 +312,7 @@ class AdaptiveBand(_Band):
             if finite.any():
                 local[finite] = self.relative_scale(features[finite])
             return local
-        with threadpool_limits(limits=1, user_api="openmp"):
-            pred = self.estimator_.predict(features)
-        return np.maximum(np.exp(pred), _FLOOR)
+        return np.maximum(np.exp(self._predict(features)), _FLOOR)
 
     def update(self, U, prediction):
         """Relative local scale of the next rows of one running record.

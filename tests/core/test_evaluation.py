@@ -149,13 +149,9 @@ def test_alarm_filter_update_equals_batch(min_duration, hold, size):
     assert_array_equal(got, batch)
 
 
-@pytest.mark.parametrize(("name", "size"), [
-    pytest.param(name, size, marks=[pytest.mark.slow] * (
-        size == 1 and "adaptive" in name))  # one tree predict per row
-    for name in ["instant_constant", "cusum_adaptive", "ewma_filters_block",
-                 "candidates_groups"]
-    for size in [1, 7, 100, 600]
-])
+@pytest.mark.parametrize("name", ["instant_constant", "cusum_adaptive",
+                                  "ewma_filters_block", "candidates_groups"])
+@pytest.mark.parametrize("size", [1, 7, 100, 600])
 def test_detector_evaluator_in_blocks_equals_monitor(name, size):
     _check_evaluator(name, size)
 
@@ -184,3 +180,79 @@ def _check_evaluator(name, size):
     assert np.isposinf(out.statistics[250:260, 0]).all()
     assert out.alarms[250:260].all()
     assert_array_equal(out.statistics[:250], whole.statistics[:250])
+
+
+def _band_by_estimator(band, features):
+    """What the band gave before the compiled trees: its estimator's predict."""
+    return np.maximum(np.exp(band.estimator_.predict(features)), 0.2)
+
+
+def _detector_band_inputs(det, X):
+    whole = det.monitor(X)
+    segment = np.zeros(X.shape[0], dtype=int)
+    for j, (o, ins) in enumerate(det.generator_.columns_.values()):
+        yield det.band_models_[j], X[:, ins], X[:, o] - whole.residuals[:, j], segment
+
+
+@pytest.mark.parametrize("size", [None, 1, 7])
+def test_adaptive_band_compiled_trees_equal_estimator_predict_bitwise(size):
+    from gmdh_sklearn.evaluation.bands import _compiled_or_none
+
+    det, X_test = _fitted("cusum_adaptive")
+    for band, U, pred, segment in _detector_band_inputs(det, X_test):
+        assert _compiled_or_none(band.estimator_) is not None  # the default HGB
+        expected = _band_by_estimator(band, band.features(U, pred, segment))
+        if size is None:
+            got = band.relative_scale(band.features(U, pred, segment))
+        else:
+            running = pickle.loads(pickle.dumps(band)).reset()
+            got = np.concatenate([running.update(U[s], pred[s])
+                                  for s in _blocks(len(pred), size)])
+        assert_array_equal(got, expected)
+
+
+def test_fitted_detector_pickles_with_the_compiled_band():
+    import io
+
+    import joblib
+
+    det, X_test = _fitted("cusum_adaptive")
+    whole = det.monitor(X_test)
+    buf = io.BytesIO()
+    joblib.dump(det, buf)
+    buf.seek(0)
+    loaded = joblib.load(buf)
+    # a band pickled before the compiled form existed rebuilds it lazily
+    del loaded.band_models_[1]._compiled
+    again = loaded.monitor(X_test)
+    for key in ("residuals", "statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(again[key], whole[key], key)
+    assert loaded.band_models_[1]._compiled[0] is loaded.band_models_[1].estimator_
+
+
+@pytest.mark.parametrize("estimator", [
+    LinearRegression(),
+    # a pipeline around the trees is called through its own predict
+    "pipeline",
+], ids=["linear", "pipeline"])
+def test_adaptive_band_with_another_estimator_uses_its_predict(estimator):
+    from _detector_reference import data, make
+    from sklearn.ensemble import HistGradientBoostingRegressor
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    if estimator == "pipeline":
+        estimator = make_pipeline(
+            StandardScaler(), HistGradientBoostingRegressor(max_iter=10))
+    X, X_test, _ = data()
+    det, _ = make("cusum_adaptive")
+    det.set_params(band=AdaptiveBand(estimator)).fit(X)
+    for band, U, pred, segment in _detector_band_inputs(det, X_test):
+        assert band._compiled[1] is None
+        F = band.features(U, pred, segment)
+        assert_array_equal(band.relative_scale(F), _band_by_estimator(band, F))
+        running = pickle.loads(pickle.dumps(band)).reset()
+        got = np.concatenate([running.update(U[s], pred[s])
+                              for s in _blocks(len(pred), 7)])
+        # a matrix product on blocks rounds differently from one on all rows
+        assert_allclose(got, _band_by_estimator(band, F), rtol=1e-12)
