@@ -1115,10 +1115,6 @@ def benchmark_seeds(config=None):
 
 
 
-#: The former private name, still used by tests outside this module's owner.
-_purpose_seeds = benchmark_seeds
-
-
 def fault_free_runs(config=None):
     """The benchmark's fault-free validation runs (DGen, 1500 s, own seeds).
 
