@@ -327,16 +327,15 @@ def test_score_residual_alarms_uses_given_decision():
 
 
 def test_benchmark_seeds_are_independent_of_counts():
-    from gmdh_sklearn.damadics import BenchmarkConfig
-    from gmdh_sklearn.damadics import benchmark_seeds as _purpose_seeds
+    from gmdh_sklearn.damadics import BenchmarkConfig, benchmark_seeds
 
-    a = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=3))
-    b = _purpose_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=7))
+    a = benchmark_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=3))
+    b = benchmark_seeds(BenchmarkConfig(random_state=1, n_ff_scenarios=7))
     assert a[0] == b[0] and a[1] == b[1] and a[3] == b[3]
     assert b[2][:3] == a[2]
     all_seeds = [*b[0], *b[1], *b[2], b[3]]
     assert len(set(all_seeds)) == len(all_seeds)
-    assert _purpose_seeds(BenchmarkConfig(random_state=2))[0] != b[0]
+    assert benchmark_seeds(BenchmarkConfig(random_state=2))[0] != b[0]
 
 
 @settings(max_examples=30, deadline=None)
