@@ -24,9 +24,9 @@ from sklearn.utils.validation import (
 from ._base import _BaseGMDH, store_params
 from ._docs import fill_doc
 from ._dynamic_neurons import valid_rows
-from ._neurons import kind_names, make_kind
+from ._neurons import kind_names, kind_spec, make_kind
 from ._segments import segment_bounds
-from ._structure import AUTO_ORDERS, auto_orders, choose_order
+from ._structure import AUTO_ORDERS, auto_orders, choose_order, probe_window
 from ._synthesis import (
     layer_outputs,
     predict_network,
@@ -428,12 +428,14 @@ class DynamicGMDHRegressor(_BaseGMDH):
         self.n_outputs_ = Y.shape[1]
 
         # the kind says which parameters it takes and rejects the others
+        window = None  # the trap probe's, set from the data below
+
         def kind_of(n_d):
             return make_kind(
                 self.neuron, dynamic=True, n_d=n_d, degree=self.degree,
                 bounds=(lo, hi),
                 refinement=None if self.refinement == "auto" else self.refinement,
-                headroom=self.headroom or None,
+                headroom=self.headroom or None, probe_window=window,
             )
 
         auto_order = isinstance(self.n_d, str)
@@ -485,6 +487,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
         unit = pow2_unit(Y)
         Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
 
+        if "probe_window" in kind_spec(self.neuron, dynamic=True).takes:
+            window = probe_window(Xs, Ys, segments, train_w)
+            self.kind_ = kind_of(self.kind_.n_d)
         self.order_criteria_ = {}
         if auto_order:
             def layer_criterion(n_d):

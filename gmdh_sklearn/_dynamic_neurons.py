@@ -854,11 +854,11 @@ class OutputFeedbackKind(_DynamicKind):
         C[:, :, n_f] = x
         lags = self._term_lags()
         y_terms = np.where(lags >= 0, lags - 1, -1).astype(np.int64)
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
         return _narx_forgets(
             C, y_terms, np.asarray(segments, dtype=np.int64), self.n_d,
             np.zeros(c, dtype=np.bool_), -0.999, 0.999,
-            np.ascontiguousarray(out.T), *probe_rows(segments), _PROBE_WINDOW,
-            2.0 * _PROBE_TOL,
+            np.ascontiguousarray(out.T), rows, _PROBE_WINDOW, 2.0 * _PROBE_TOL,
         )
 
     def settling_steps(self, params, decay):
@@ -1023,90 +1023,39 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
 
 
 @njit(cache=True, nogil=True)
-def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, ends, cut, window,
-                  tol):
+def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, window, tol):
     """Whether each candidate forgets an initial state at either bound.
 
-    From every row ``rows[i]`` the recursion of :func:`_narx_loop` is
-    restarted with every fed-back output at ``lo`` and at ``hi``. A restart
-    rejoins the uninterrupted run ``warm`` (c, n) when, after ``window``
-    steps, its output is within ``tol`` of it, or later, before row
-    ``ends[i]``, ``max(n_d, 1)`` consecutive outputs (the whole fed-back
-    state) are; a candidate forgets when every restart rejoins. The rows
-    with ``cut[i]`` (too close to their sequence's end for the long test;
-    after the others) are given twice the longest rejoin time the others
-    needed (the candidate's own settling; ``window`` when every other row
-    rejoined within it), and pass when their sequence ends before that. A
-    candidate that stays at a bound (an attractor the data never visit: a
-    "trapped" free run) does not forget;
-    a slow one only takes longer than the window. A candidate that rejoins
-    within ``window`` everywhere is judged as by a fixed window.
+    From every row of ``rows`` (whose segment has ``window`` more rows) the
+    recursion of :func:`_narx_loop` is restarted with every fed-back output
+    at ``lo`` and at ``hi``; a candidate forgets when after ``window`` steps
+    each restart is within ``tol`` of the uninterrupted run ``warm`` (c, n).
+    A candidate that stays at a bound (an attractor the data never visit:
+    a "trapped" free run) does not.
     """
     n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
-    need = max(n_d, 1)
     for c in range(n_cand):
-        settle = window
-        for i in range(rows.shape[0]):
-            r, e = rows[i], ends[i]
-            decisive = True
-            if cut[i]:  # judged over the settling of the rows before
-                # (twice the slowest rejoin seen: a restart may start farther)
-                span = settle if settle == window else 2 * settle
-                decisive = r + span <= e
-                e = min(e, r + span)
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                run = 0
-                joined = False
-                for k in range(r, e):
+                for k in range(r, r + window):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
                     yk = _narx_step(C, k, c, y_terms, hist, linear[c], lo, hi)
-                    near = abs(yk - warm[c, k]) <= tol
-                    if k == r + window - 1 and near:
-                        joined = True
-                        break
-                    run = run + 1 if near else 0
-                    if k >= r + window and run >= need:
-                        joined = True
-                        if not cut[i]:
-                            settle = max(settle, k - r + 1)
-                        break
-                if not joined and decisive:
+                if not abs(yk - warm[c, r + window - 1]) <= tol:
                     ok[c] = False
                     break
             if not ok[c]:
                 break
     return ok
-
-
-def probe_rows(segments, n_restarts=_PROBE_RESTARTS, window=_PROBE_WINDOW):
-    """Restart rows of the trap probe, the row each must rejoin by, and
-    whether it is cut short by its sequence's end (:func:`_narx_forgets`).
-
-    ``n_restarts`` rows evenly over the record (those with at least
-    ``window`` rows left in their sequence). Each may take up to half of its
-    sequence to rejoin; a row with less than that left is ``cut`` (judged
-    over the candidate's settling on the others), and comes last. The test
-    so scales with the record and the candidate: a slow or integrating
-    plant, which takes longer than the window, is not mistaken for a trap.
-    """
-    seg = np.asarray(segments, dtype=np.int64)
-    n = int(seg[-1])
-    rows = np.arange(0, n, max(1, n // n_restarts), dtype=np.int64)
-    s = np.minimum(np.searchsorted(seg, rows, side="right") - 1, seg.size - 2)
-    a, b = seg[s], seg[s + 1]
-    keep = rows + window <= b
-    rows, a, b = rows[keep], a[keep], b[keep]
-    horizon = rows + np.maximum(window, (b - a) // 2)
-    cut = horizon > b
-    order = np.argsort(cut, kind="stable")
-    return rows[order], np.minimum(b, horizon)[order], cut[order]
 
 
 @njit(cache=True, nogil=True)
@@ -1311,10 +1260,11 @@ class NARXKind(NeuronKind):
     The output of either activation is clipped to ``bounds`` (the range of
     the fitted target), so the fed-back outputs never leave the support the
     polynomial was fitted on. A candidate whose free run does not forget a
-    start at either bound within ``_PROBE_WINDOW`` steps, or later within
-    half of its sequence (restarts at 100 rows, :func:`probe_rows`: a slow
-    or integrating plant is not mistaken for a trap; an attractor at the
-    bound traps the free run after a transient)
+    start at either bound within ``probe_window`` steps (restarts at 100
+    rows; an attractor at the bound traps the free run after a transient;
+    the estimator sets the window to the settling of the data,
+    :func:`~gmdh_sklearn._structure.probe_window`, so that a slow or
+    integrating plant is not mistaken for a trap)
     is not admissible (infinite criterion): kept as a mere last choice it
     was still read by the next layer's neurons, and its trap showed in their
     free run on new records. On long records the engine
@@ -1353,7 +1303,7 @@ class NARXKind(NeuronKind):
 
     def __init__(
         self, n_d=1, degree=2, activation="tanh", bounds=(-1.0, 1.0),
-        min_degree=None, headroom=0.0,
+        min_degree=None, headroom=0.0, probe_window=_PROBE_WINDOW,
     ):
         if activation not in ("tanh", "linear", "auto"):
             raise ValueError(
@@ -1370,6 +1320,7 @@ class NARXKind(NeuronKind):
         if not (np.isfinite(headroom) and headroom >= 0):
             raise ValueError(f"headroom must be a float >= 0, got {headroom!r}")
         self.headroom = float(headroom)
+        self.probe_window = int(probe_window)
         # the clip: the fitted output range widened by the headroom
         lo, hi = float(bounds[0]), float(bounds[1])
         wide = self.headroom * (hi - lo)
@@ -1382,7 +1333,7 @@ class NARXKind(NeuronKind):
 
     def _key(self):
         return (self.n_d, self.degree, self.min_degree, self.activation, self.bounds,
-                self.headroom)
+                self.headroom, self.probe_window)
 
     def __repr__(self):
         return (
@@ -1543,14 +1494,15 @@ class NARXKind(NeuronKind):
         return _narx_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
             np.asarray(linear, dtype=np.bool_), *self.bounds, out,
-            *self._probe(segments),
+            *self._probe(C.shape[0]),
         )
 
-    def _probe(self, segments):
-        """Restart rows, their rejoin-by rows, the window and the tolerance
-        of the trap probe on the sequences ``segments`` (:func:`probe_rows`)."""
+    def _probe(self, n):
+        """Restart rows, window and tolerance of the trap probe on ``n`` rows
+        (the window: ``probe_window``, the data's settling)."""
         lo, hi = self.bounds
-        return (*probe_rows(segments), _PROBE_WINDOW, _PROBE_TOL * (hi - lo))
+        rows = np.arange(0, n, max(1, n // _PROBE_RESTARTS), dtype=np.int64)
+        return rows, self.probe_window, _PROBE_TOL * (hi - lo)
 
     def _simulate(self, U, starts, coef, linear, q, segments):
         """Free run of parameter rows ``coef`` on the (clipped) inputs ``U``.
@@ -1915,14 +1867,16 @@ def _narx_refinement(refinement):
 
 
 def _narx_factory(activation):
-    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none", headroom=0.0):
+    def make(n_d=1, degree=2, bounds=(-1.0, 1.0), refinement="none", headroom=0.0,
+             probe_window=_PROBE_WINDOW):
         _narx_refinement(refinement)
         # a pair chooses the degree per candidate: a degree-3 polynomial
         # extrapolates wildly in transients the fitted rows hold few of,
         # where degree 2 may simulate sanely
         low, high = _narx_degrees(degree)
         return NARXKind(n_d, degree=high, activation=activation, bounds=bounds,
-                        min_degree=low, headroom=headroom)
+                        min_degree=low, headroom=headroom,
+                        probe_window=probe_window)
 
     return make
 
@@ -1970,5 +1924,5 @@ register_kind(
 for _name, _act in (("narx", "tanh"), ("narx_linear", "linear"), ("narx_auto", "auto")):
     register_kind(
         _name, _narx_factory(_act), dynamic=True,
-        takes=("n_d", "degree", "bounds", "refinement", "headroom"),
+        takes=("n_d", "degree", "bounds", "refinement", "headroom", "probe_window"),
     )

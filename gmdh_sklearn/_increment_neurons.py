@@ -269,65 +269,40 @@ def _run_errors(runs, idx, y_on, w_on):
 
 @njit(cache=True, nogil=True)
 def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
-                 ends, cut, window, tol):
+                 window, tol):
     """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
     for the runs of :func:`_inc_loop` (``warm`` is their free run)."""
     n_run = col.shape[0]
     ok = np.ones(n_run, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
     scalar = _one_lag(y_terms, n_d)
-    need = max(n_d, 1)
     for j in range(n_run):
         c, md = col[j], mode[j]
-        settle = window
-        for i in range(rows.shape[0]):
-            r, e = rows[i], ends[i]
-            decisive = True
-            if cut[i]:  # judged over the settling of the rows before
-                # (twice the slowest rejoin seen: a restart may start farther)
-                span = settle if settle == window else 2 * settle
-                decisive = r + span <= e
-                e = min(e, r + span)
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
             if scalar:
                 # both starts side by side (as in _scalar_runs)
                 y_lo, y_hi = lo, hi
-                joined = False
-                for k in range(r, e):
+                for k in range(r, r + window):
                     y_lo = _one_lag_step(C, k, c, md, y_lo, lo, hi, dlo[j], dhi[j])
                     y_hi = _one_lag_step(C, k, c, md, y_hi, lo, hi, dlo[j], dhi[j])
-                    w = warm[j, k]
-                    if k >= r + window - 1 and abs(y_lo - w) <= tol \
-                            and abs(y_hi - w) <= tol:
-                        joined = True
-                        if not cut[i]:
-                            settle = max(settle, k - r + 1)
-                        break
-                if not joined and decisive:
+                end = warm[j, r + window - 1]
+                if not (abs(y_lo - end) <= tol and abs(y_hi - end) <= tol):
                     ok[j] = False
                     break
                 continue
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                run = 0
-                joined = False
-                for k in range(r, e):
+                for k in range(r, r + window):
                     if k > r and n_d:
-                        for m in range(n_d - 1, 0, -1):
-                            hist[m] = hist[m - 1]
+                        for i in range(n_d - 1, 0, -1):
+                            hist[i] = hist[i - 1]
                         hist[0] = yk
                     yk = _inc_step(C, k, c, y_terms, hist, md, lo, hi, dlo[j], dhi[j])
-                    near = abs(yk - warm[j, k]) <= tol
-                    if k == r + window - 1 and near:
-                        joined = True
-                        break
-                    run = run + 1 if near else 0
-                    if k >= r + window and run >= need:
-                        joined = True
-                        if not cut[i]:
-                            settle = max(settle, k - r + 1)
-                        break
-                if not joined and decisive:
+                if not abs(yk - warm[j, r + window - 1]) <= tol:
                     ok[j] = False
                     break
             if not ok[j]:
@@ -487,7 +462,7 @@ class IncrementNARXKind(NARXKind):
             np.asarray(segments, dtype=np.int64), self.n_d,
             np.asarray(mode, dtype=np.int64), *self.bounds,
             np.asarray(dlo, dtype=float), np.asarray(dhi, dtype=float), warm,
-            *self._probe(segments),
+            *self._probe(C.shape[0]),
         )
 
     # -- fit -----------------------------------------------------------------

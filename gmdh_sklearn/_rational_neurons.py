@@ -149,46 +149,27 @@ def _rational_loop(C, y_terms, seg, n_d, den, lo, hi):
 
 
 @njit(cache=True, nogil=True)
-def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, ends, cut, window,
-                      tol):
+def _rational_forgets(C, y_terms, seg, n_d, den, lo, hi, warm, rows, window, tol):
     """Whether each candidate forgets a start at either bound (the trap probe
     of ``_narx_forgets`` for the rational recursion)."""
     n_cand = C.shape[1]
     ok = np.ones(n_cand, dtype=np.bool_)
     hist = np.zeros(max(n_d, 1))
-    need = max(n_d, 1)
     for c in range(n_cand):
-        settle = window
-        for i in range(rows.shape[0]):
-            r, e = rows[i], ends[i]
-            decisive = True
-            if cut[i]:  # judged over the settling of the rows before
-                # (twice the slowest rejoin seen: a restart may start farther)
-                span = settle if settle == window else 2 * settle
-                decisive = r + span <= e
-                e = min(e, r + span)
+        for r in rows:
+            s = np.searchsorted(seg, r, side="right") - 1
+            if r + window > seg[s + 1]:
+                continue
             for y0 in (lo, hi):
                 hist[:] = y0
                 yk = y0
-                run = 0
-                joined = False
-                for k in range(r, e):
+                for k in range(r, r + window):
                     if k > r and n_d:
                         for j in range(n_d - 1, 0, -1):
                             hist[j] = hist[j - 1]
                         hist[0] = yk
                     yk = _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi)
-                    near = abs(yk - warm[c, k]) <= tol
-                    if k == r + window - 1 and near:
-                        joined = True
-                        break
-                    run = run + 1 if near else 0
-                    if k >= r + window and run >= need:
-                        joined = True
-                        if not cut[i]:
-                            settle = max(settle, k - r + 1)
-                        break
-                if not joined and decisive:
+                if not abs(yk - warm[c, r + window - 1]) <= tol:
                     ok[c] = False
                     break
             if not ok[c]:
@@ -461,7 +442,7 @@ class RationalNARXKind(NARXKind):
         den = np.ascontiguousarray(coef[:, self.n_numerator(q) :])
         return _rational_forgets(
             C, self._split(q)[1], np.asarray(segments, dtype=np.int64), self.n_d,
-            den, *self.bounds, out, *self._probe(segments),
+            den, *self.bounds, out, *self._probe(C.shape[0]),
         )
 
     def _simulate(self, U, starts, coef, linear, q, segments):

@@ -71,3 +71,47 @@ def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
             f"no order of {tuple(tried)} gives an admissible network"
         )
     return best_order, tried
+
+
+#: The trap probe's window is at least this many steps (the fixed window it
+#: had before it scaled with the data).
+MIN_PROBE_WINDOW = 120
+#: Fraction of its initial distance a mode decays to within the window.
+_PROBE_DECAY = 0.01
+
+
+def probe_window(X, Y, segments, weight):
+    """Steps for the data's slowest mode to decay to 1 %: the trap probe's
+    window (:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`).
+
+    The settling of a linear ARX model of second order (each output on its
+    two past values and every input at lags 0 to 2, least squares on the
+    rows of positive ``weight``), from the modulus of its slowest pole; at
+    least :data:`MIN_PROBE_WINDOW`, at most half the longest sequence (a
+    pole on or outside the unit circle, an integrator: that half). A fixed
+    window rejected every candidate of a plant slower than it.
+    """
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float).reshape(X.shape[0], -1)
+    seg = np.asarray(segments, dtype=np.intp)
+    n = X.shape[0]
+    cap = max(MIN_PROBE_WINDOW, int(np.diff(seg).max(initial=0)) // 2)
+    starts = np.repeat(seg[:-1], np.diff(seg))
+    k = np.arange(n)
+    rows = k[(k - starts >= 2) & (np.asarray(weight) > 0)]
+    if rows.size < 10 * (3 * X.shape[1] + 3):
+        return MIN_PROBE_WINDOW
+    window = MIN_PROBE_WINDOW
+    for y in Y.T:
+        R = np.column_stack(
+            [y[rows - 1], y[rows - 2]]
+            + [X[rows - j] for j in range(3)]
+            + [np.ones(rows.size)]
+        )
+        theta, *_ = np.linalg.lstsq(R, y[rows], rcond=None)
+        if not np.all(np.isfinite(theta)):
+            continue
+        rho = float(np.max(np.abs(np.roots([1.0, -theta[0], -theta[1]]))))
+        steps = cap if rho >= 1.0 else np.log(_PROBE_DECAY) / np.log(max(rho, 1e-12))
+        window = max(window, int(min(np.ceil(steps), cap)))
+    return window

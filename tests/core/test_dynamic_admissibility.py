@@ -17,9 +17,9 @@ from gmdh_sklearn._dynamic_neurons import (
     NARXKind,
     _narx_forgets,
     _narx_loop,
-    probe_rows,
 )
 from gmdh_sklearn._neurons import make_kind
+from gmdh_sklearn._structure import probe_window
 from gmdh_sklearn._synthesis import _no_admissible_message
 from gmdh_sklearn.utils import aprbs
 
@@ -69,8 +69,10 @@ def test_narx_linear_fits_a_closed_loop_integrator(n_d):
     assert _free_run_r2(model, X, y) > 0.995
 
 
-def test_trap_probe_waits_for_a_slow_run_and_rejects_a_trapped_one():
-    """A pole at 0.999 rejoins long after any fixed window; one at 1.2 never."""
+def test_trap_probe_window_scales_with_the_data():
+    """A pole at 0.999 rejoins long after the fixed window of 120 steps; the
+    window measured from the data (its ARX settling) waits for it, and a
+    pole at 1.2 (a trap at the bound) still never rejoins."""
     n = 20000
     seg = np.array([0, n], dtype=np.int64)
     u = 0.1 * np.sin(np.arange(n) / 300.0)
@@ -80,16 +82,17 @@ def test_trap_probe_waits_for_a_slow_run_and_rejects_a_trapped_one():
     terms = NARXKind(n_d=1, degree=1)._split(1)[1]
     lin = np.array([True, True])
     warm = _narx_loop(C, terms, seg, 1, lin, -0.8, 0.8)
-    rows, ends, cut = probe_rows(seg)
-    assert rows.size > 10 and np.all(ends[~cut] - rows[~cut] == n // 2)
-    assert np.all(ends[cut] == n) and np.all(np.diff(cut.astype(int)) >= 0)
-    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, ends, cut, 120,
-                       0.03)
+    # the data: the slow run itself, driven by u
+    window = probe_window(u[:, None], warm[0], seg, np.ones(n))
+    assert 4000 < window <= n // 2  # ln(0.01) / ln(0.999) = 4603
+    rows = np.arange(0, n, n // 100, dtype=np.int64)
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, window, 0.03)
     assert ok.tolist() == [True, False]
-    # the fixed window of 120 steps alone rejects the slow one too
-    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, rows + 120,
-                       np.zeros(rows.size, bool), 120, 0.03)
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, 120, 0.03)
     assert ok.tolist() == [False, False]
+    # a fast plant keeps the fixed window
+    fast = lfilter([0.5], [1, -0.5], u)
+    assert probe_window(u[:, None], fast, seg, np.ones(n)) == 120
 
 
 def test_a_huge_narx_neuron_is_rejected_at_once():

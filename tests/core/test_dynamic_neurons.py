@@ -440,9 +440,8 @@ def test_narx_trap_probe_flags_a_sticky_bound():
     terms = kind._split(1)[1]
     lin = np.array([True, True])
     warm = _narx_loop(C, terms, seg, 1, lin, -0.8, 0.8)
-    rows = np.arange(0, n - 60, 50, dtype=np.int64)
-    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, rows + 60,
-                       np.zeros(rows.size, bool), 60, 0.03)
+    rows = np.arange(0, n, 50, dtype=np.int64)
+    ok = _narx_forgets(C, terms, seg, 1, lin, -0.8, 0.8, warm, rows, 60, 0.03)
     assert ok.tolist() == [True, False]
 
 

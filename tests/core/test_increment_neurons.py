@@ -122,8 +122,7 @@ def test_loop_forms_and_limits_known_answer():
     ok = _inc_forgets(
         C, np.zeros(3, np.int64), terms, seg, 1, np.array([LINEAR, TANH, INCREMENT]),
         -0.8, 0.8, np.full(3, -0.05), np.full(3, 0.1), out,
-        np.arange(0, 20, 5, dtype=np.int64), np.arange(30, 50, 5, dtype=np.int64),
-        np.zeros(4, bool), 30, 0.01,
+        np.arange(0, 20, 5, dtype=np.int64), 30, 0.01,
     )
     assert ok.tolist() == [True, True, True]
 
@@ -227,20 +226,17 @@ def test_scalar_loop_is_the_generic_step():
     np.testing.assert_array_equal(fast, generic)
     # the trap probe too (restarts at both bounds), where it passes and not
     rows = np.arange(0, 800, 50, dtype=np.int64)
-    rows = rows[rows + 60 <= seg[-1]]
-    ends = rows + 60
-    cut = np.zeros(rows.size, bool)
     for warm in (fast, fast + 0.05):
         np.testing.assert_array_equal(
             _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi, warm,
-                         rows, ends, cut, 60, 0.01),
+                         rows, 60, 0.01),
             _inc_forgets(C2, col, terms2, seg, 1, mode, -0.7, 0.7, dlo, dhi, warm,
-                         rows, ends, cut, 60, 0.01),
+                         rows, 60, 0.01),
         )
     assert _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi, fast,
-                        rows, ends, cut, 60, 0.01).any()
+                        rows, 60, 0.01).any()
     assert not _inc_forgets(C, col, terms, seg, 1, mode, -0.7, 0.7, dlo, dhi,
-                            fast + 0.05, rows, ends, cut, 60, 0.01).any()
+                            fast + 0.05, rows, 60, 0.01).any()
     # the limits bind somewhere and the level clip too: every branch is run
     assert np.any(np.isclose(np.abs(np.diff(fast[2, 250:600])), 0.03))
     assert np.any(np.abs(fast[0]) == 0.7) or np.any(np.abs(fast[2]) == 0.7)
