@@ -852,7 +852,10 @@ def layer_outputs(network, kind, Z, segments=None):
     if segments is None:
         segments = np.array([0, Z.shape[0]], dtype=np.intp)
     outputs = [Z]
-    with np.errstate(all="ignore"):
+    # one BLAS thread, as in the fit's evaluation: the per-neuron GEMMs are
+    # small, and a second thread that the scheduler of a busy machine does
+    # not run at once stalls every call (the output does not depend on it)
+    with _single_thread(), np.errstate(all="ignore"):
         for layer in network.layers:
             flat = layer.sources.reshape(-1, 2)
             uniq, inv = np.unique(flat, axis=0, return_inverse=True)

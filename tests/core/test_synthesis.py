@@ -424,3 +424,46 @@ def test_single_chunk_shortlist_fits_on_row_threads(monkeypatch):
         for i, h in enumerate(fits[1].network_.history)
     ]
     assert any(k == 2 and b > 1 for k, b in seen)
+
+
+class BlasThreadsSeen(PlainLinear):
+    """Records the BLAS threads each ``evaluate`` call runs with."""
+
+    name = "blas_threads_seen"
+
+    def __init__(self):
+        super().__init__()
+        self.threads = []
+
+    def evaluate(self, Z, combos, params, segments):
+        from threadpoolctl import threadpool_info
+
+        self.threads.append(
+            max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+        )
+        return super().evaluate(Z, combos, params, segments)
+
+
+def test_prediction_runs_blas_on_one_thread(friedman):
+    """The neurons' small GEMMs run on one BLAS thread at prediction, as in
+    the fit: a second one stalled every call on a busy machine, slowing
+    the DAMADICS detector's ``monitor`` several times."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    Z, y = friedman
+    w, s = _split(len(y))
+    kind = BlasThreadsSeen()
+    net = grow_network(Z, y, kind, train_weight=w, select_mask=s, n_select=4,
+                       max_layers=2)
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        if not blas_threads() or max(blas_threads()) < 2:
+            pytest.skip("BLAS cannot run two threads here")
+        kind.threads.clear()
+        pred = predict_network(net, kind, Z)
+        assert kind.threads == [1] * net.n_layers
+        assert max(blas_threads()) == 2  # restored after the call
+    np.testing.assert_array_equal(pred, predict_network(net, kind, Z))
