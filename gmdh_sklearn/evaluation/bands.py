@@ -30,7 +30,7 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from .._segments import position_in_segment
-from .statistics import _ewma_filter, causal_ewma, ewma_weight
+from .statistics import _ewma_filter, _Stateful, causal_ewma, ewma_weight
 
 __all__ = ["AdaptiveBand", "ConstantBand"]
 
@@ -125,18 +125,8 @@ def _default_estimator():
     )
 
 
-class _Band(BaseEstimator):
-    """What both band models share: the two forms of the features."""
-
-    def reset(self):
-        """Forget the state of :meth:`update`: the next call starts a record.
-
-        Returns
-        -------
-        self : object
-        """
-        self.state_ = None
-        return self
+class _Band(_Stateful, BaseEstimator):
+    """What both band models share: the state of the features' ``update``."""
 
 
 class ConstantBand(_Band):
@@ -278,6 +268,8 @@ class AdaptiveBand(_Band):
         """
         check_is_fitted(self, "estimator_")
         features = np.asarray(features, dtype=float)
+        if features.shape[0] == 0:  # an empty block of a running record
+            return np.zeros(0)
         finite = np.isfinite(features).all(axis=1)
         if not finite.all():
             # a model output that is not finite (its residual alarms anyway)
@@ -312,6 +304,8 @@ class AdaptiveBand(_Band):
     def _update_features(self, U, prediction):
         U = np.atleast_2d(np.asarray(U, dtype=float))
         pred = np.asarray(prediction, dtype=float).reshape(-1)
+        if pred.shape[0] == 0:  # an empty block: no features, the state as it was
+            return np.zeros((0, 4 * U.shape[1] + 4))
         state = getattr(self, "state_", None)
         start = np.zeros(U.shape[0], dtype=bool)
         if state is None:

@@ -43,6 +43,8 @@ def _ewma_filter(x, lam, state=None):
     the filter state after the last row (``state``: the one before)."""
     if state is None:
         return lfilter([lam], [1.0, lam - 1.0], x, axis=0), None
+    if x.shape[0] == 0:  # lfilter returns an uninitialised final state then
+        return np.array(x, dtype=float), state
     e, final = lfilter([lam], [1.0, lam - 1.0], x, axis=0, zi=state[None])
     return e, final[0]
 
@@ -98,7 +100,21 @@ def _not_evaluable(g, finite):
     return g
 
 
-class _Statistic(BaseEstimator):
+class _Stateful:
+    """The state of ``update``, kept in ``state_`` (plain arrays, picklable)."""
+
+    def reset(self):
+        """Forget the state: the next ``update`` starts a new record.
+
+        Returns
+        -------
+        self : object
+        """
+        self.state_ = None
+        return self
+
+
+class _Statistic(_Stateful, BaseEstimator):
     """What the three statistics share: validation, the two forms, state.
 
     Subclasses define ``_batch(z, segment)`` (a whole record of finite
@@ -157,16 +173,6 @@ class _Statistic(BaseEstimator):
             self.state_ = self._initial_state(z.shape[1])
         g = _not_evaluable(self._step(z), finite)
         return g[0] if one else g
-
-    def reset(self):
-        """Forget the state: the next :meth:`update` starts a new record.
-
-        Returns
-        -------
-        self : object
-        """
-        self.state_ = None
-        return self
 
     def _initial_state(self, m):
         return np.zeros(m)

@@ -4,8 +4,9 @@
 dynamic GMDH model per residual on a CSV (or Parquet) record of fault-free
 operation, calibrates the alarm thresholds out of fold and writes
 ``DIR/detector.joblib``, ``DIR/report.md`` and ``DIR/fit.png``.
-``gmdh-monitor run DETECTOR DATA --out DIR`` watches new data with it and
-writes ``DIR/alarms.csv`` and ``DIR/run.png``, and prints a summary.
+``gmdh-monitor run DETECTOR DATA [DATA ...] --out DIR`` watches new data with
+it, writes ``DIR/alarms.csv`` and ``DIR/run.png`` (``DIR/<file name>/`` for
+several records, screened in parallel with ``--n-jobs``) and prints a summary.
 
 The record is cut into segments (the detector's ``groups``: models,
 statistics and filters restart in each) at time gaps (a step longer than
@@ -18,6 +19,7 @@ online monitor and is not there yet.
 """
 
 import argparse
+import contextlib
 import shlex
 import sys
 
@@ -55,7 +57,11 @@ def _positive(kind):
 
 
 def build_parser():
-    parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[1])
+    parser = _Parser(
+        prog=PROG, description=__doc__.split("\n\n")[1].replace("``", ""),
+        epilog="Details: docs/monitor.md. Watching a growing file (--follow) "
+        "needs the online monitor and is not there yet.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     fit = sub.add_parser("fit", help="fit a detector on fault-free data")
     fit.add_argument("data", help="CSV (or Parquet) of fault-free operation")
@@ -87,16 +93,41 @@ def build_parser():
                        help="a step > this x the median step cuts (default 3)")
     run = sub.add_parser("run", help="watch new data with a saved detector")
     run.add_argument("detector", help="detector.joblib written by fit")
-    run.add_argument("data", help="CSV (or Parquet) to watch")
+    run.add_argument("data", nargs="+",
+                     help="CSV (or Parquet) records to watch (several: in parallel "
+                     "with --n-jobs, outputs in --out/<file name>)")
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--isolator", metavar="JOBLIB",
                      help="a fitted FaultIsolator (joblib.dump) for the diagnosis")
     for p in (fit, run):
+        p.add_argument("--dask", metavar="ADDRESS",
+                       help="run the parallel parts (folds, records) on the dask "
+                       "scheduler at ADDRESS")
         p.add_argument("--time", help="time column (default: 'time' or the fit's)")
         p.add_argument("--n-jobs", type=int, default=None)
         p.add_argument("-q", "--quiet", action="store_true",
                        help="no progress lines on stderr")
     return parser
+
+
+def _use_dask(stack, address):
+    """joblib on the dask scheduler at ``address`` for the ``stack``'s life."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError(
+            "--dask needs dask.distributed: pip install 'dask[distributed]'."
+        ) from None
+    from joblib import parallel_config
+
+    try:
+        stack.enter_context(Client(address, timeout="30s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(
+            f"--dask: cannot connect to {address!r} ({exc}); pass the address of "
+            "a running dask scheduler."
+        ) from None
+    stack.enter_context(parallel_config(backend="dask"))
 
 
 def main(argv=None):
@@ -116,13 +147,17 @@ def main(argv=None):
         print(msg, flush=True)
 
     try:
-        if args.command == "fit":
-            from ._fit import run_fit
+        with contextlib.ExitStack() as stack:
+            if args.dask:
+                _use_dask(stack, args.dask)
+                say(f"parallel parts run on the dask cluster at {args.dask}")
+            if args.command == "fit":
+                from ._fit import run_fit
 
-            return run_fit(args, say)
-        from ._run import run_run
+                return run_fit(args, say)
+            from ._run import run_run
 
-        return run_run(args, say, echo)
+            return run_run(args, say, echo)
     except InputError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
