@@ -440,52 +440,25 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         auto_order = isinstance(self.n_d, str)
         self.kind_ = kind_of(AUTO_ORDERS[0] if auto_order else self.n_d)
-        refinement = (
-            self.kind_.default_refinement
-            if self.refinement == "auto" else self.refinement
+        refinement, output_map = _resolve_options(
+            self.kind_, self.neuron, self.refinement, self.output_map
         )
-        output_map = (
-            self.kind_.output_maps[0] if self.output_map == "auto" else self.output_map
-        )
-        if output_map not in self.kind_.output_maps:
-            raise ValueError(
-                f"output_map={self.output_map!r} does not apply to "
-                f"neuron={self.neuron!r} (it takes {self.kind_.output_maps}); use "
-                "output_map='auto'"
-            )
-        lengths = np.diff(segments)
-        if isinstance(self.washout, Integral) and np.any(lengths <= self.washout):
-            raise ValueError(
-                f"a sequence of {int(lengths.min())} samples is not longer than "
-                f"washout={self.washout}; give longer sequences (groups) or a "
-                "smaller washout"
-            )
+        _check_washout_fits(segments, self.washout)
         self._check_criterion(self.kind_)
         train_w, select_w = self._split(
             sw, [np.arange(a, b) for a, b in itertools.pairwise(segments)]
         )
-        self._check_enough_samples(n, segments, train_w, select_w, X.shape[1])
 
-        # halves first: exact, and free of overflow for any finite X
-        x_min, x_max = X.min(axis=0) / 2, X.max(axis=0) / 2
-        self.x_center_ = x_max + x_min
-        half = x_max - x_min
-        self.x_half_range_ = np.where(half > 0, half, 1.0)
+        def check_samples(kind):
+            _check_enough_samples(kind, n, segments, train_w, select_w,
+                                  min(self.p, X.shape[1]), self.p,
+                                  self.validation_fraction)
+
+        check_samples(self.kind_)
+        self.x_center_, self.x_half_range_ = _input_scaling(X)
         Xs = self._scale_X(X)
-
-        # the target range of the samples that are fitted (zero weights may
-        # mark corrupted measurements)
-        y_min, y_max = Y[sw > 0].min(axis=0), Y[sw > 0].max(axis=0)
-        if np.any(is_constant(Y, sw)):
-            raise ValueError(
-                "y is constant (in at least one output column): there is no "
-                "dynamics to identify; check the target column"
-            )
-        self.y_min_, self.y_max_ = y_min, y_max
+        self.y_min_, self.y_max_, Ys = _scale_target(Y, sw, lo, hi)
         self.output_range_ = (lo, hi)
-        # in units of a power of two of |y| (exact): no overflow near 1e308
-        unit = pow2_unit(Y)
-        Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
 
         if "probe_window" in kind_spec(self.neuron, dynamic=True).takes:
             window = probe_window(Xs, Ys, segments, train_w)
@@ -494,8 +467,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         if auto_order:
             def layer_criterion(n_d):
                 kind = kind_of(n_d)
-                self._check_enough_samples(n, segments, train_w, select_w,
-                                           X.shape[1], kind)
+                check_samples(kind)
                 return sum(
                     self._grow(Xs, Ys[:, j], kind, train_w, select_w,
                                segments=segments, max_layers=1).layer_criteria[0]
@@ -508,74 +480,26 @@ class DynamicGMDHRegressor(_BaseGMDH):
             self.kind_ = kind_of(n_d)
         self.n_d_ = self.kind_.n_d
 
-        networks = []
-        self.refined_ = []
-        maps = []
+        networks, self.refined_, maps = [], [], []
         for j in range(self.n_outputs_):
             net = self._grow(
                 Xs, Ys[:, j], self.kind_, train_w, select_w, segments=segments
             )
-            refined = False
-            if refinement in ("oe", "iv+oe"):
-                net, refined = _refine_network(
-                    net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments
-                )
-            gain_offset = (1.0, 0.0)
-            if output_map == "affine":
-                net, gain_offset = _fit_output_map(
-                    net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
-                    self.alpha,
-                )
+            net, refined, gain_offset = _finish_network(
+                net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
+                refinement, output_map, self.alpha,
+            )
             networks.append(net)
             self.refined_.append(refined)
             maps.append(gain_offset)
         self.output_map_ = np.array(maps, dtype=float)
         self._set_network_attributes(networks)
-
-        # 1 % of the output range, as the pole rule's 1 % decay
-        tol = _WASHOUT_DECAY * (hi - lo)
-        washouts = [
-            _empirical_washout(net, self.kind_, Xs, segments, tol)
-            if self.kind_.washout_rule == "empirical"
-            or (by_poles := _washout_of(net, self.kind_)) is None
-            else by_poles
-            for net in self.networks_
-        ]
         self.washout_ = (
-            max(washouts) if self.washout == "auto" else int(self.washout)
+            _auto_washout(networks, self.kind_, Xs, segments, (lo, hi))
+            if self.washout == "auto" else int(self.washout)
         )
-        # the rows of summary(): every output's neurons, first output first
-        self.poles_ = np.concatenate([self._network_poles(nt) for nt in networks])
-        self.max_pole_modulus_ = float(
-            max(
-                (np.max(self.kind_.max_pole_modulus(la.params), initial=0.0)
-                 for net in self.networks_ for la in net.layers),
-                default=0.0,
-            )
-        )
+        self.poles_, self.max_pole_modulus_ = _model_poles(networks, self.kind_)
         return self
-
-    def _check_enough_samples(self, n, segments, train_w, select_w, n_features,
-                              kind=None):
-        kind = self.kind_ if kind is None else kind
-        q = min(self.p, n_features)
-        k = kind.n_params(q)
-        filled = valid_rows(n, segments, kind.max_lag)
-        usable = int(np.count_nonzero((train_w > 0) & filled))
-        if usable < k or not np.any(select_w > 0):
-            raise ValueError(
-                f"too few samples: got {n} sample(s), of which {usable} can fit a "
-                f"neuron of {k} parameters (n_d={kind.n_d}, p={self.p}; the first "
-                f"{kind.max_lag} rows of every sequence only fill the "
-                f"filter, and validation_fraction={self.validation_fraction} of "
-                "each sequence is kept for selection); provide more samples, "
-                "lower n_d or p, or lower validation_fraction"
-            )
-
-    def _network_poles(self, net):
-        rows = [self.kind_.poles(la.params) if self.n_d_ else
-                np.zeros((la.n_neurons, 0), complex) for la in net.layers]
-        return np.concatenate(rows, axis=0)
 
     # ------------------------------------------------------------------
     def _simulate(self, X, groups):
@@ -588,12 +512,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
         )
         out = out * self.output_map_[:, 0] + self.output_map_[:, 1]
-        unit = pow2_unit(np.vstack([self.y_min_, self.y_max_]))  # as in fit
-        y_min, y_max = self.y_min_ / unit, self.y_max_ / unit
-        with np.errstate(over="ignore"):  # beyond float64 only past the range
-            Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
-        # a target at the end of float64 may be overshot: saturate there
-        Y = np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
+        Y = _unscale_target(out, self.y_min_, self.y_max_, lo, hi)
         return (Y[:, 0] if self._y_1d else Y), segments
 
     def predict(self, X, groups=None):
@@ -644,6 +563,132 @@ class DynamicGMDHRegressor(_BaseGMDH):
             sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
         return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
 
+
+
+def _resolve_options(kind, neuron, refinement, output_map):
+    """The ``refinement`` and ``output_map`` that ``"auto"`` stands for."""
+    refinement = kind.default_refinement if refinement == "auto" else refinement
+    chosen = kind.output_maps[0] if output_map == "auto" else output_map
+    if chosen not in kind.output_maps:
+        raise ValueError(
+            f"output_map={output_map!r} does not apply to "
+            f"neuron={neuron!r} (it takes {kind.output_maps}); use "
+            "output_map='auto'"
+        )
+    return refinement, chosen
+
+
+def _check_washout_fits(segments, washout):
+    """An int ``washout`` must leave samples in every sequence."""
+    lengths = np.diff(segments)
+    if isinstance(washout, Integral) and np.any(lengths <= washout):
+        raise ValueError(
+            f"a sequence of {int(lengths.min())} samples is not longer than "
+            f"washout={washout}; give longer sequences (groups) or a "
+            "smaller washout"
+        )
+
+
+def _check_enough_samples(kind, n, segments, train_w, select_w, q, p,
+                          validation_fraction):
+    """Enough filled training rows for one neuron of ``q`` inputs, and a
+    non-empty selection part."""
+    k = kind.n_params(q)
+    filled = valid_rows(n, segments, kind.max_lag)
+    usable = int(np.count_nonzero((train_w > 0) & filled))
+    if usable < k or not np.any(select_w > 0):
+        raise ValueError(
+            f"too few samples: got {n} sample(s), of which {usable} can fit a "
+            f"neuron of {k} parameters (n_d={kind.n_d}, p={p}; the first "
+            f"{kind.max_lag} rows of every sequence only fill the "
+            f"filter, and validation_fraction={validation_fraction} of "
+            "each sequence is kept for selection); provide more samples, "
+            "lower n_d or p, or lower validation_fraction"
+        )
+
+
+def _input_scaling(X):
+    """Midpoint and half range of every column (1 for a constant one)."""
+    # halves first: exact, and free of overflow for any finite X
+    x_min, x_max = X.min(axis=0) / 2, X.max(axis=0) / 2
+    half = x_max - x_min
+    return x_max + x_min, np.where(half > 0, half, 1.0)
+
+
+def _scale_target(Y, sw, lo, hi):
+    """Training range of every output and ``Y`` mapped from it to ``(lo, hi)``."""
+    # the range of the samples that are fitted (zero weights may mark
+    # corrupted measurements)
+    y_min, y_max = Y[sw > 0].min(axis=0), Y[sw > 0].max(axis=0)
+    if np.any(is_constant(Y, sw)):
+        raise ValueError(
+            "y is constant (in at least one output column): there is no "
+            "dynamics to identify; check the target column"
+        )
+    # in units of a power of two of |y| (exact): no overflow near 1e308
+    unit = pow2_unit(Y)
+    Ys = lo + (Y / unit - y_min / unit) * (hi - lo) / (y_max / unit - y_min / unit)
+    return y_min, y_max, Ys
+
+
+def _unscale_target(out, y_min, y_max, lo, hi):
+    """The inverse of :func:`_scale_target`: ``(lo, hi)`` back to the range."""
+    unit = pow2_unit(np.vstack([y_min, y_max]))  # as in fit
+    y_min, y_max = y_min / unit, y_max / unit
+    with np.errstate(over="ignore"):  # beyond float64 only past the range
+        Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
+    # a target at the end of float64 may be overshot: saturate there
+    return np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
+
+
+def _finish_network(net, kind, Z, y, train_w, select_w, segments, refinement,
+                    output_map, alpha):
+    """A grown network after the ``"oe"`` refinement and the output map.
+
+    Returns the network, whether the refinement was kept, and the output
+    map's ``(gain, offset)``.
+    """
+    refined = False
+    if refinement in ("oe", "iv+oe"):
+        net, refined = _refine_network(net, kind, Z, y, train_w, select_w, segments)
+    gain_offset = (1.0, 0.0)
+    if output_map == "affine":
+        net, gain_offset = _fit_output_map(
+            net, kind, Z, y, train_w, select_w, segments, alpha
+        )
+    return net, refined, gain_offset
+
+
+def _auto_washout(networks, kind, Z, segments, output_range):
+    """The ``washout="auto"`` of a model: the largest over its networks."""
+    # 1 % of the output range, as the pole rule's 1 % decay
+    tol = _WASHOUT_DECAY * (output_range[1] - output_range[0])
+    return max(
+        _empirical_washout(net, kind, Z, segments, tol)
+        if kind.washout_rule == "empirical"
+        or (by_poles := _washout_of(net, kind)) is None
+        else by_poles
+        for net in networks
+    )
+
+
+def _model_poles(networks, kind):
+    """Poles of every kept neuron, in the rows of ``summary()`` (every
+    output's neurons, first output first), and the largest pole modulus."""
+    poles = np.concatenate([
+        np.concatenate(
+            [kind.poles(la.params) if kind.n_d else
+             np.zeros((la.n_neurons, 0), complex) for la in net.layers],
+            axis=0,
+        )
+        for net in networks
+    ])
+    largest = max(
+        (np.max(kind.max_pole_modulus(la.params), initial=0.0)
+         for net in networks for la in net.layers),
+        default=0.0,
+    )
+    return poles, float(largest)
 
 def _refine_network(net, kind, Z, y, train_w, select_w, segments):
     """Output-error refinement of every neuron of a pruned network.
