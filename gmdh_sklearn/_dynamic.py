@@ -4,7 +4,11 @@ The estimator (scaling, the split in time, one network per output, the
 output map, the washout) over the synthesis engine
 (:mod:`gmdh_sklearn._synthesis`) and the dynamic neuron kinds of
 :mod:`gmdh_sklearn._dynamic_neurons` (IIR-filter, feedback and polynomial
-NARX neurons).
+NARX neurons; described one by one in the README section "Dynamic neuron
+kinds"). As in scikit-learn's ``linear_model``, the estimator is thin: the
+checks, the scaling, the refinement and output map of a grown network, the
+washout and the poles are module-level functions below; the order search of
+``n_d="auto"`` is :func:`gmdh_sklearn._structure.search_order`.
 """
 
 import copy
@@ -26,7 +30,7 @@ from ._docs import fill_doc
 from ._dynamic_neurons import valid_rows
 from ._neurons import kind_names, kind_spec, make_kind
 from ._segments import segment_bounds
-from ._structure import AUTO_ORDERS, auto_orders, choose_order, probe_window
+from ._structure import AUTO_ORDERS, probe_window, search_order
 from ._synthesis import (
     layer_outputs,
     predict_network,
@@ -109,37 +113,29 @@ class DynamicGMDHRegressor(_BaseGMDH):
     free-run simulation from the input columns alone, so the model is a
     residual generator (parallel model), not a one-step-ahead predictor.
 
-    Algorithm (see :mod:`gmdh_sklearn._synthesis` for growth, selection,
-    stopping and pruning):
-
-    1. Inputs are scaled to ``[-1, 1]`` by the training minimum and maximum,
-       every output column to ``output_range``.
-    2. Each sequence (``groups``) is split in time: its last
-       ``validation_fraction`` rows form the selection part, the rest the
-       training part. Nothing is shuffled.
-    3. Every ``p``-combination of the layer inputs is a candidate neuron,
-       fitted by equation-error least squares on the training part (weights
-       ``sample_weight``), simulated over the whole record with filter state
-       reset at every sequence start, and scored by ``criterion`` on the
-       selection part of that simulation. Neurons with a pole on or outside
-       the unit circle never survive. Layer ``l > 1`` reads the *simulated*
-       outputs of the neurons kept in layer ``l - 1``.
-    4. The estimates are refined against measurement noise (``refinement``:
-       instrumental variables by default).
+    Algorithm (growth, selection, stopping and pruning in
+    :mod:`gmdh_sklearn._synthesis`): inputs are scaled to ``[-1, 1]`` by
+    their training range, every output to ``output_range``; each sequence
+    (``groups``) is split in time, its last ``validation_fraction`` rows
+    the selection part (nothing is shuffled). Every ``p``-combination of the
+    layer inputs is a candidate neuron, fitted by equation-error least
+    squares on the training part (weights ``sample_weight``), simulated over
+    the record with its state reset at every sequence start, and scored by
+    ``criterion`` on the selection part of that simulation; neurons with a
+    pole on or outside the unit circle never survive. Layer ``l > 1`` reads
+    the *simulated* outputs kept in layer ``l - 1``. The estimates are
+    refined against measurement noise (``refinement``).
 
     Parameters
     ----------
     n_d : int or "auto", default=2
-        Filter order (``n_d`` of [1]_): number of fed-back past values and
-        of input lags ``u(k-1) .. u(k-n_d)``. ``0`` gives a static network of
-        ``tanh(v^T u + b)`` neurons. ``"auto"``: chosen by the external
-        criterion, as the rest of the structure: the first layer is grown
-        for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn (those whose neuron
-        has at most 1500 parameters) until two in a row do not lower its
-        best criterion (the free-run error on the selection part), and the
-        network is grown with the order of the lowest (``n_d_``; every
-        order's criterion in ``order_criteria_``; see
-        :mod:`gmdh_sklearn._structure`).
+        Filter order (``n_d`` of [1]_): fed-back past values and input lags
+        ``u(k-1) .. u(k-n_d)``; ``0``: static ``tanh(v^T u + b)`` neurons.
+        ``"auto"``: chosen by the external criterion: the first layer is
+        grown for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn (with at most
+        1500 neuron parameters) until two in a row do not lower its best
+        selection free-run error; the network takes the order of the lowest
+        (``n_d_``, ``order_criteria_``; :mod:`gmdh_sklearn._structure`).
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection). A
         layer holds at most 100 000 candidates, as in
@@ -147,49 +143,26 @@ class DynamicGMDHRegressor(_BaseGMDH):
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback", "narx", "narx_linear", "narx_auto", "narx_rational", \
 "narx_increment", "narx_auto_increment"}, default="iir"
-        Dynamic neuron kind. ``"iir"``: IIR filter then tanh (eqs. 13-15
-        of [1]_). ``"iir_poly"``: the same filter fed also with Ivakhnenko's
-        quadratic terms of the current inputs (``u_r(k) u_s(k)``, squares
-        and cross products): a static polynomial ahead of the filter, for
-        plants with a strong input nonlinearity. ``"output_feedback"``:
-        tanh of lagged inputs plus a linear feedback of the neuron's own
-        past *outputs* (eq. 12).
-        ``"output_feedback_poly"``: the same with Ivakhnenko-style quadratic
-        terms (squares and cross products) of the fed-back outputs — for
-        plants whose nonlinearity sits in the feedback, which a cascade of
-        ``iir`` neurons cannot express. ``"activation_feedback"``: feedback
-        of the neuron's pre-activation sum, inputs at lag 0 only (eq. 9).
-        ``"narx"``: a polynomial NARX neuron, ``tanh`` of every monomial up
-        to ``degree`` of the lagged inputs ``u_r(k..k-n_d)`` *and* its own
-        past outputs ``y(k-1..k-n_d)``, cross terms included (see
-        :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`): its recursion is
-        nonlinear and input-dependent (state-dependent lag, hysteresis),
-        which the filter kinds cannot express. ``"narx_linear"``: the same
-        polynomial through a saturating linear unit clipped to
-        ``output_range`` instead of tanh (no ``atanh`` distortion of a
-        nearly linear plant; a plant output that saturates at the edge of
-        its range is reproduced by the clip). ``"narx_auto"``: per
-        candidate, whichever of the two has the lower free-run error on the
-        training part. ``"narx_rational"``: the ``"narx_linear"`` polynomial
-        divided by ``1 + sum_j c_j y(k-j)^2 + e_j y(k-j)`` with ``c_j >= 0``
-        and the denominator at least 0.05 over the output range (no poles in
-        the free run; see
-        :class:`~gmdh_sklearn._rational_neurons.RationalNARXKind`), for
-        plants whose output feedback is a ratio (Narendra-Parthasarathy
-        example 2); fitted in the linearised form ``y (1 + D) = N`` (extra
-        regressors ``-y z_j^2``, ``-y z_j``), and per candidate only where its
-        training free run beats the polynomial's. It takes ``degree`` as the
-        ``"narx"`` kinds do, and ``refinement="oe"``: output-error least
-        squares of its rational neurons in the kept network, which removes the
-        bias of the linearised fit under output noise (seconds).
-        ``"narx_increment"``: increment (velocity) form with
-        a bounded increment, ``y(k) = clip(y(k-1) + clip(P, dlo, dhi))``,
-        the rate limits fitted per candidate, the fed-back outputs entering
-        ``P`` linearly, for rate-limited servos (see
-        :class:`~gmdh_sklearn._increment_neurons.IncrementNARXKind`).
-        ``"narx_auto_increment"``: per candidate, the increment form or a
-        level form of ``"narx_auto"`` on the same monomials.
-        All NARX kinds are fitted by plain equation-error least squares
+        Dynamic neuron kind (each one in full in the README section
+        "Dynamic neuron kinds"). ``"iir"``: IIR filter then tanh (eqs. 13-15
+        of [1]_); ``"iir_poly"``: the filter fed also with the quadratic
+        terms of the current inputs; ``"output_feedback"``: tanh of lagged
+        inputs plus a linear feedback of the neuron's past outputs (eq. 12),
+        ``"output_feedback_poly"`` with quadratic terms of them (nonlinear
+        feedback); ``"activation_feedback"``: feedback of the pre-activation
+        sum, inputs at lag 0 (eq. 9); ``"narx"``: tanh of every monomial up
+        to ``degree`` of the lagged inputs and past outputs (a nonlinear,
+        input-dependent recursion; :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`);
+        ``"narx_linear"``: the same polynomial clipped to ``output_range``
+        instead of tanh; ``"narx_auto"``: per candidate, the one of the two
+        with the lower training free-run error; ``"narx_rational"``: the
+        ``"narx_linear"`` polynomial over a denominator ``>= 0.05`` in the
+        past outputs (:class:`~gmdh_sklearn._rational_neurons.RationalNARXKind`);
+        ``"narx_increment"``: ``y(k) = clip(y(k-1) + clip(P, dlo, dhi))``,
+        rate limits fitted, for rate-limited servos
+        (:class:`~gmdh_sklearn._increment_neurons.IncrementNARXKind`);
+        ``"narx_auto_increment"``: per candidate, that or ``"narx_auto"``.
+        The NARX kinds are fitted by equation-error least squares
         (``refinement`` other than ``"auto"`` / ``"none"``, bar
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
         ``ValueError``). For a single-input record (system identification),
@@ -199,13 +172,12 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Inputs per neuron.
     degree : int or (int, int), default=None
         Polynomial degree (1 to 3) of the ``"narx"`` kinds and of the
-        fed-back outputs of ``"output_feedback_poly"``; ``None``: the kind's
-        default, 2. A pair ``(low, high)`` (``"narx"`` kinds only) chooses
-        the degree per candidate: a lower degree is kept where its training
-        free-run error is lower by 2 %, or where every run of degree
-        ``high`` is trapped at an output bound (robust free run on mixed
-        excitation, at about twice the simulation cost). The other kinds
-        take no degree: setting it raises a ``ValueError``.
+        fed-back outputs of ``"output_feedback_poly"``; ``None``: 2. A pair
+        ``(low, high)`` (``"narx"`` kinds) chooses it per candidate: a lower
+        degree where its training free-run error is lower by 2 % or every
+        run of degree ``high`` is trapped at an output bound (robust on
+        mixed excitation, twice the simulation cost). Other kinds: a
+        ``ValueError``.
     selection : {"constant", "optimal", "soft"}, default="constant"
         Selection method (see :mod:`gmdh_sklearn._synthesis`).
     criterion : {"regularity", "symmetric_regularity"}, default="regularity"
@@ -229,57 +201,46 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Re-admit the original inputs in every layer (generalised GMDH).
     washout : "auto" or int, default="auto"
         Samples after each sequence start that :meth:`score` ignores (the
-        cold-start transient). ``"auto"``: per layer, the input lags plus
-        the number of steps for the layer's slowest pole to decay to 1 %,
-        summed over layers; for the ``"narx"`` kinds, whose linearised poles
-        say little about their trajectories, the steps a restart at rest
-        needs to join the uninterrupted free run on the training data
+        cold-start transient). ``"auto"``: the input lags plus the steps for
+        the slowest pole to decay to 1 %, summed over layers; for the
+        ``"narx"`` kinds (linearised poles say little there), the steps a
+        restart at rest needs to join the uninterrupted training free run
         within 1 % of ``output_range`` (largest over a few restarts).
     refinement : {"auto", "none", "iv", "oe", "iv+oe"}, default="auto"
         Remedy for the bias of equation-error LS under output noise (the
-        noisy measured past enters the regressors). ``"none"``: plain
-        equation-error least squares, as in [1]_. ``"iv"``: after LS,
-        two instrumental-variable passes for every candidate, the
-        instruments built from its own simulated (noise-free) output; a pass
-        is kept per candidate only where it lowers the candidate's free-run
-        error on the training part (the default: what it costs and buys is
-        measured in ``benchmarks/results/dynamic.md``). ``"oe"``:
-        output-error refinement of the neurons of the final (pruned)
-        network, layer by layer, on their free-run error over
-        the training part (``scipy.optimize.least_squares`` from the LS
-        solution), kept only if it lowers the selection criterion of the
-        network output; slower (seconds). ``"iv+oe"``: both. ``"auto"``:
-        the kind's default, ``"iv"`` for the filter and feedback kinds,
-        ``"none"`` for the ``"narx"`` kinds, which take no other (a
-        ``ValueError`` names the choice) but for ``"narx_rational"``, which
-        also takes ``"oe"``.
+        noisy measured past enters the regressors). ``"none"``: plain LS, as
+        in [1]_. ``"iv"``: two instrumental-variable passes per candidate,
+        instruments from its own simulated output, each kept only where it
+        lowers the candidate's training free-run error (cost and gain in
+        ``benchmarks/results/dynamic.md``). ``"oe"``: output-error
+        refinement (``scipy.optimize.least_squares`` from the LS solution)
+        of the pruned network's neurons, layer by layer, on their training
+        free-run error, kept only if it lowers the output's selection
+        criterion (seconds). ``"iv+oe"``: both. ``"auto"``: the kind's
+        default, ``"iv"`` for the filter and feedback kinds, ``"none"`` for
+        the ``"narx"`` kinds, which take no other but for
+        ``"narx_rational"``'s ``"oe"`` (else a ``ValueError``).
     output_map : {"auto", "affine", "none"}, default="auto"
-        ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron.
-        ``output_range`` keeps the scaled target inside tanh's range, so a
-        plant that is itself tanh of a filter cannot be matched by a plain
-        neuron. The output neuron of the network cut at every grown depth
-        is refitted (LS through ``atanh``, as every neuron, plus the kind's
-        refinement) on the target stretched by 1, 1.15 and 1.3, the equations
-        weighted by ``(1 - t^2)^2`` against the noise ``atanh`` amplifies
-        near saturation; ``a, b`` are then LS on its free-run output over
-        the training part. The cut and stretch with the lowest selection
-        criterion are kept only if it is below the network's without a map
-        (so the map never raises it; it may shorten the network); its effect
-        is measured in ``benchmarks/results/dynamic.md``. Not for the
-        ``"narx"`` kinds (their output is clipped to the range instead;
-        ``"affine"`` raises a ``ValueError`` there). ``"none"``: the network
-        output of [1]_. ``"auto"``: ``"affine"`` where the kind supports it,
-        else ``"none"``.
+        ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron,
+        so that a plant that is itself tanh of a filter is matched although
+        ``output_range`` keeps the target inside tanh's range. The output
+        neuron of the network cut at every grown depth is refitted on the
+        target stretched by 1, 1.15 and 1.3 (equations weighted by
+        ``(1 - t^2)^2`` against the noise ``atanh`` amplifies), ``a, b`` by
+        LS on its training free run; the best cut and stretch are kept only
+        if their selection criterion is below the network's without a map
+        (effect in ``benchmarks/results/dynamic.md``). Not for the
+        ``"narx"`` kinds (a ``ValueError``; their output is clipped to the
+        range). ``"none"``: the network output of [1]_. ``"auto"``:
+        ``"affine"`` where the kind supports it, else ``"none"``.
     headroom : float, default=0.0
-        ``"narx"``, ``"narx_linear"`` and ``"narx_auto"`` only: the fraction
-        of its training range by which the simulated output, and each
-        neuron's inputs, may leave that range before they are clipped (on
-        each side). ``0``: the clip at the training range, a guard against
-        spurious saturated states in transients or under faults. A record
-        whose test amplitude exceeds the training amplitude (extrapolation)
-        needs some: ``0.25`` is the setting of the system-identification
-        benchmarks (``benchmarks/results/sysid.md``). The other kinds raise
-        a ``ValueError`` for a headroom above 0.
+        ``"narx"``, ``"narx_linear"`` and ``"narx_auto"`` only (others: a
+        ``ValueError`` above 0): the fraction of its training range by which
+        the simulated output, and each neuron's inputs, may leave that range
+        (each side) before being clipped. ``0``: clipped at the training
+        range, a guard against spurious saturated states in transients or
+        under faults; extrapolation (test amplitude above training) needs
+        some: ``0.25`` in ``benchmarks/results/sysid.md``.
     {n_jobs}
     {verbose}
     random_state : int, RandomState instance or None, default=None
@@ -427,16 +388,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Y = y.reshape(n, -1)
         self.n_outputs_ = Y.shape[1]
 
-        # the kind says which parameters it takes and rejects the others
         window = None  # the trap probe's, set from the data below
 
         def kind_of(n_d):
-            return make_kind(
-                self.neuron, dynamic=True, n_d=n_d, degree=self.degree,
-                bounds=(lo, hi),
-                refinement=None if self.refinement == "auto" else self.refinement,
-                headroom=self.headroom or None, probe_window=window,
-            )
+            return _make_kind(self, n_d, (lo, hi), window)
 
         auto_order = isinstance(self.n_d, str)
         self.kind_ = kind_of(AUTO_ORDERS[0] if auto_order else self.n_d)
@@ -465,8 +420,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
             self.kind_ = kind_of(self.kind_.n_d)
         self.order_criteria_ = {}
         if auto_order:
-            def layer_criterion(n_d):
-                kind = kind_of(n_d)
+            def layer_criterion(kind):
                 check_samples(kind)
                 return sum(
                     self._grow(Xs, Ys[:, j], kind, train_w, select_w,
@@ -474,10 +428,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
                     for j in range(self.n_outputs_)
                 )
 
-            q = min(self.p, X.shape[1])
-            orders = auto_orders(lambda o: kind_of(o).n_params(q))
-            n_d, self.order_criteria_ = choose_order(layer_criterion, orders)
-            self.kind_ = kind_of(n_d)
+            self.kind_, self.order_criteria_ = search_order(
+                kind_of, layer_criterion, min(self.p, X.shape[1])
+            )
         self.n_d_ = self.kind_.n_d
 
         networks, self.refined_, maps = [], [], []
@@ -544,25 +497,21 @@ class DynamicGMDHRegressor(_BaseGMDH):
             of each sequence (outputs averaged uniformly).
         """
         y_pred, segments = self._simulate(X, groups)
-        lengths = np.diff(segments)
-        if np.any(lengths <= self.washout_):
-            raise ValueError(
-                f"a sequence of {int(lengths.min())} samples is not longer than "
-                f"the washout ({self.washout_} samples after each start, where the "
-                "simulation has not forgotten its initial state); score longer "
-                "sequences or set washout to a smaller int"
-            )
-        keep = valid_rows(len(y_pred), segments, self.washout_)
-        y = check_target(y)
-        if len(y) != len(y_pred):
-            raise ValueError(
-                f"y has {len(y)} rows but X has {len(y_pred)}; pass the measured "
-                "output of the same time steps as X"
-            )
+        y, keep = _scored_rows(y, y_pred, segments, self.washout_)
         if sample_weight is not None:
             sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
         return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
 
+
+
+def _make_kind(est, n_d, bounds, window):
+    """The estimator's neuron kind of order ``n_d``; the kind says which
+    parameters it takes and rejects the others."""
+    return make_kind(
+        est.neuron, dynamic=True, n_d=n_d, degree=est.degree, bounds=bounds,
+        refinement=None if est.refinement == "auto" else est.refinement,
+        headroom=est.headroom or None, probe_window=window,
+    )
 
 
 def _resolve_options(kind, neuron, refinement, output_map):
@@ -639,6 +588,27 @@ def _unscale_target(out, y_min, y_max, lo, hi):
         Y = (y_min + (out - lo) * (y_max - y_min) / (hi - lo)) * unit
     # a target at the end of float64 may be overshot: saturate there
     return np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
+
+
+def _scored_rows(y, y_pred, segments, washout):
+    """The checked target, and the rows after every start's washout that
+    :meth:`DynamicGMDHRegressor.score` compares."""
+    lengths = np.diff(segments)
+    if np.any(lengths <= washout):
+        raise ValueError(
+            f"a sequence of {int(lengths.min())} samples is not longer than "
+            f"the washout ({washout} samples after each start, where the "
+            "simulation has not forgotten its initial state); score longer "
+            "sequences or set washout to a smaller int"
+        )
+    keep = valid_rows(len(y_pred), segments, washout)
+    y = check_target(y)
+    if len(y) != len(y_pred):
+        raise ValueError(
+            f"y has {len(y)} rows but X has {len(y_pred)}; pass the measured "
+            "output of the same time steps as X"
+        )
+    return y, keep
 
 
 def _finish_network(net, kind, Z, y, train_w, select_w, segments, refinement,

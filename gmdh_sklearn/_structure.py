@@ -73,6 +73,20 @@ def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
     return best_order, tried
 
 
+
+def search_order(kind_of, layer_criterion, n_inputs):
+    """The neuron kind of the order :func:`choose_order` keeps, and every
+    tried order's criterion.
+
+    ``kind_of(n_d)`` builds the kind of order ``n_d``;
+    ``layer_criterion(kind)`` is the best layer-1 criterion of a network of
+    that kind; ``n_inputs`` (inputs per neuron) sizes the neuron for the
+    :data:`AUTO_MAX_PARAMS` cap of :func:`auto_orders`.
+    """
+    orders = auto_orders(lambda o: kind_of(o).n_params(n_inputs))
+    n_d, tried = choose_order(lambda o: layer_criterion(kind_of(o)), orders)
+    return kind_of(n_d), tried
+
 #: The trap probe's window is at least this many steps (the fixed window it
 #: had before it scaled with the data).
 MIN_PROBE_WINDOW = 120
