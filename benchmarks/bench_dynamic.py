@@ -355,12 +355,13 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), *, network=None, **para
     plant-like rows include the sensor noise). ``params`` are set on every
     candidate network (e.g. ``degree=(2, 3)``).
     """
-    from gmdh_sklearn.damadics import benchmark_detector, identification_data
-    from gmdh_sklearn.damadics._benchmark import (
+    from gmdh_sklearn.damadics import (
         DYNAMIC_CANDIDATES,
-        SEED_OUTPUTS,
+        PAPER_OUTPUTS,
         SIGNALS,
         BenchmarkConfig,
+        benchmark_detector,
+        identification_data,
     )
 
     result = {}
@@ -391,7 +392,7 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), *, network=None, **para
                 fitted[r] = {
                     out: (det.generator_.estimators_[out],
                           det.generator_.fit_times_[out], det.selected_[out])
-                    for out in SEED_OUTPUTS
+                    for out in PAPER_OUTPUTS
                 }
         else:
             model = clone(network).set_params(n_jobs=n_jobs, **params)
@@ -399,7 +400,7 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), *, network=None, **para
             fitted = {r: {} for r in records}
             for r in records:
                 train = groups != r
-                for out, ins in SEED_OUTPUTS.items():
+                for out, ins in PAPER_OUTPUTS.items():
                     m = clone(model)
                     t = fit_timed(
                         m, X[ins].to_numpy(float)[train],
@@ -418,7 +419,7 @@ def damadics_mixed(n_jobs=2, noises=("dablib", "plant"), *, network=None, **para
             "| max abs error | fit [s] |"
         )
         print("|---:|---|---|---:|---:|---:|---:|")
-        for out, ins in SEED_OUTPUTS.items():
+        for out, ins in PAPER_OUTPUTS.items():
             U, y = X[ins].to_numpy(float), X[out].to_numpy(float)
             span = y.max() - y.min()
             rms, worst = [], []
@@ -627,7 +628,7 @@ def main():
     if "--mixed-only" in sys.argv:
         # the benchmark's detector (structure selected per output on its
         # folds), then its first candidate alone, DABLib noise
-        from gmdh_sklearn.damadics._benchmark import BenchmarkConfig, make_dynamic
+        from gmdh_sklearn.damadics import BenchmarkConfig, make_dynamic
 
         mixed = damadics_mixed(noises=("dablib",))
         first = make_dynamic(BenchmarkConfig(excitation="mixed"))

@@ -28,11 +28,6 @@ def test_there_are_examples():
     assert any(p.name == "plot_static_gmdh.py" for p in EXAMPLES)
 
 
-#: Scripts of the system-identification benchmarks, moved to public names by
-#: their own change; every other script must already use public names only.
-_SYSID_SCRIPTS = {"bench_static.py", "bench_dynamic.py", "bench_sysid.py"}
-
-
 def test_examples_and_benchmarks_import_public_names_only():
     import re
 
@@ -44,7 +39,6 @@ def test_examples_and_benchmarks_import_public_names_only():
     offenders = [
         f"{p.name}:{i}"
         for p in scripts
-        if p.name not in _SYSID_SCRIPTS
         for i, line in enumerate(p.read_text().splitlines(), 1)
         if private.search(line)
     ]
