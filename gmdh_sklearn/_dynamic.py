@@ -347,7 +347,6 @@ class DynamicGMDHRegressor(_BaseGMDH):
     ):
         store_params(self, locals())
 
-    # ------------------------------------------------------------------
     def _scale_X(self, X):
         Xs = (X - self.x_center_) / self.x_half_range_
         return np.clip(Xs, -_INPUT_CLIP, _INPUT_CLIP)
@@ -454,7 +453,6 @@ class DynamicGMDHRegressor(_BaseGMDH):
         self.poles_, self.max_pole_modulus_ = _model_poles(networks, self.kind_)
         return self
 
-    # ------------------------------------------------------------------
     def _simulate(self, X, groups):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
