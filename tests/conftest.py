@@ -16,22 +16,52 @@ import pytest
 #: ``../shared`` beside the repository (read-only reference material; never copied in).
 SHARED_DIR = Path(__file__).resolve().parents[1].parent / "shared"
 
-#: Slow tests in modules that do not mark themselves: module -> (fixture or
-#: test name, or None for every test; why it is slow).
+#: Slow tests that their modules do not mark themselves: module -> rules
+#: ``(what, why)``, where ``what`` is None (every test), a fixture or test
+#: name, or a text in the parametrisation id (generated check suites).
 _SLOW_BY_MODULE = {
-    "test_examples.py": (None, "each example runs in a subprocess (imports, fits)"),
-    "test_fuzz.py": (None, "hypothesis: 100 examples per entry point"),
-    "test_cli.py": ("report", "the report fixture runs gmdh-damadics end to end"),
-    "test_cli.py::": ("test_python_m_entry_point_help", "a subprocess"),
+    "test_examples.py": [(None, "each example runs in a subprocess (imports, fits)")],
+    "test_fuzz.py": [(None, "hypothesis: 100 examples per entry point")],
+    "test_cli.py": [
+        ("report", "the report fixture runs gmdh-damadics end to end"),
+        ("test_python_m_entry_point_help", "a subprocess"),
+    ],
+    "test_isolator.py": [
+        ("fitted", "the fixture fits a detector and an isolator on faulty records"),
+    ],
+    "test_common.py": [
+        ("n_d='auto'", "the system-identification setting grows a network per order"),
+        ("estimator=[", "a candidate list: every check fits each candidate per fold"),
+    ],
+    "test_estimator_checks.py": [
+        ("check_groups_reset", "fits a dynamic network on every split of a record"),
+        ("check_bounded_output", "simulates long horizons of several networks"),
+    ],
+    "test_evaluation.py": [
+        ("AdaptiveBand(estimator=LinearRegression())", "fits a band per block size"),
+    ],
+    "test_detector_reference.py": [
+        ("adaptive", "fits the band's gradient boosting per residual"),
+    ],
 }
+
+
+def _matches(item, what):
+    ids = item.callspec.id if hasattr(item, "callspec") else ""
+    return (
+        what is None
+        or what in item.fixturenames
+        or what == item.originalname
+        or (bool(ids) and what in ids)
+    )
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        for key in (item.path.name, item.path.name + "::"):
-            rule = _SLOW_BY_MODULE.get(key)
-            if rule is not None and rule[0] in (None, item.name, *item.fixturenames):
-                item.add_marker(pytest.mark.slow(reason=rule[1]))
+        for what, why in _SLOW_BY_MODULE.get(item.path.name, ()):
+            if _matches(item, what):
+                item.add_marker(pytest.mark.slow(reason=why))
+                break
 
 
 @pytest.fixture(scope="session")

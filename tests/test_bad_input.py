@@ -182,6 +182,7 @@ def test_target_constancy_is_relative_to_its_magnitude(data):
 
 
 # -- cost guard --------------------------------------------------------------
+@pytest.mark.slow
 def test_candidate_count_capped_with_warning(data):
     X, y = data
     with pytest.warns(UserWarning, match=r"layer 5 would hold 14,903,067 candidate"):
@@ -260,6 +261,7 @@ def test_sparse_target_equals_dense(data, make):
 
 
 # -- simulator ---------------------------------------------------------------
+@pytest.mark.slow
 def test_long_simulation_warns_once_with_estimate(monkeypatch, capsys):
     monkeypatch.setattr(scenarios, "_LONG_WALL_S", 0.0)  # any run is "long"
     with pytest.warns(scenarios.LongSimulationWarning) as rec:

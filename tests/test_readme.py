@@ -28,6 +28,7 @@ def test_readme_has_snippets():
 @pytest.mark.parametrize(
     "code", SNIPPETS, ids=[f"snippet{i}" for i in range(len(SNIPPETS))]
 )
+@pytest.mark.slow
 def test_readme_snippet_runs(code, capsys):
     exec(compile(code, str(README), "exec"), {"__name__": "__readme__"})
     assert capsys.readouterr().out.strip(), "a README snippet should print its result"

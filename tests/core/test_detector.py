@@ -303,6 +303,7 @@ def test_cv_splitter_and_iterable(train):
     assert det.calibration_["n_scores"] == 3000 - 2 * 40
 
 
+@pytest.mark.slow
 def test_n_jobs_gives_identical_results(train, fitted):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, n_jobs=2).fit(train)
     assert_array_equal(det.residual_bands_, fitted.residual_bands_)
@@ -321,6 +322,7 @@ class WithNJobs(FirstOrderOE):
         return super().fit(X, y, groups=groups)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("det_jobs", "model_jobs", "refit_jobs"),
     [(2, None, 2), (None, None, None), (2, 1, 1)],
@@ -376,6 +378,7 @@ def _three_scenarios():
     return X, np.concatenate(labels), np.repeat([0, 1, 2], 1500)
 
 
+@pytest.mark.slow
 def test_grid_search_with_detection_scorer():
     X, y, groups = _three_scenarios()
     search = GridSearchCV(
@@ -511,6 +514,7 @@ def test_causal_prefix(train, estimator):
 # ---------------------------------------------------------------------------
 # with the package's own dynamic GMDH network (the default estimator)
 # ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_default_estimator_is_dynamic_gmdh(train):
     det = FaultDetector(outputs=OUTPUTS)
     assert det.estimator is None  # constructor stays pure
@@ -519,6 +523,7 @@ def test_default_estimator_is_dynamic_gmdh(train):
     assert det.washout_ == max(m.washout_ for m in det.estimators_.values())
 
 
+@pytest.mark.slow
 def test_dynamic_gmdh_detector_calibrated_and_detects(train):
     est = DynamicGMDHRegressor(n_d=1, max_layers=2)
     det = FaultDetector(est, outputs=OUTPUTS).fit(train)
@@ -659,6 +664,7 @@ def test_accumulating_statistic_meets_the_rate(train, statistic):
     assert det.calibration_["statistic"] == statistic
 
 
+@pytest.mark.slow
 def test_small_bias_missed_by_instant_caught_by_accumulating():
     """Package data with plant-like sensor noise (PLANT_NOISE): a persistent
     flow-sensor bias of one noise sigma (-0.05, as injected in the real
@@ -759,6 +765,7 @@ def _heteroscedastic_plant(n, seed):
     return df
 
 
+@pytest.mark.slow
 def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
     train = _heteroscedastic_plant(6000, 0)
     kw = {"calibration": "block_max", "block_length": 100, "false_alarm_rate": 0.05}
@@ -783,6 +790,7 @@ def test_adaptive_band_follows_the_operating_point_and_keeps_the_rate():
 
 
 @pytest.mark.parametrize("band", ["constant", "adaptive"])
+@pytest.mark.slow
 def test_monitor_is_every_method_from_one_simulation(train, band):
     det = FaultDetector(FirstOrderOE(), OUTPUTS, band=band, cv=3,
                         statistic="ewma", window=5).fit(train)
@@ -858,6 +866,7 @@ def test_local_scale_target_finite_after_a_huge_spike():
     ({"statistic": "ewma", "window": 12}, {"statistic": EWMA(window=12)}),
     ({"band": "adaptive"}, {"band": AdaptiveBand()}),
 ])
+@pytest.mark.slow
 def test_parts_as_objects_equal_their_string_shorthands(train, short, part):
     X = plant(1500, seed=31)
     X.loc[700:, "y2"] += 0.2

@@ -76,6 +76,7 @@ def test_known_answer_iir_neuron():
     )
 
 
+@pytest.mark.slow
 def test_oe_plant_refinements_reduce_noise_bias():
     U, y0, y = oe_plant(4000, 2)
     tail = slice(3000, None)
@@ -160,6 +161,7 @@ def test_output_feedback_poly_fits_nonlinear_feedback_plant():
         "narx_auto_increment",
     ],
 )
+@pytest.mark.slow
 def test_every_kind_fits_a_dynamic_plant(data, neuron):
     X, y = data
     m = DynamicGMDHRegressor(neuron=neuron, n_select=4, max_layers=2).fit(X, y)
@@ -321,6 +323,7 @@ def test_verbose_prints_layers(data, capsys):
 # tuning
 
 
+@pytest.mark.slow
 def test_grid_search_over_n_d_in_pipeline(data):
     X, y = data
     pipe = make_pipeline(StandardScaler(), DynamicGMDHRegressor(max_layers=2))
@@ -337,6 +340,7 @@ def test_grid_search_over_n_d_in_pipeline(data):
     assert grid.predict(X).shape == (len(X),)
 
 
+@pytest.mark.slow
 def test_groups_routed_through_grid_search(data):
     X, y = data
     groups = np.repeat([0, 1, 2, 3], len(X) // 4)

@@ -152,6 +152,7 @@ def test_alarm_filter_update_equals_batch(min_duration, hold, size):
 @pytest.mark.parametrize("name", ["instant_constant", "cusum_adaptive",
                                   "ewma_filters_block", "candidates_groups"])
 @pytest.mark.parametrize("size", [1, 7, 100, 600])
+@pytest.mark.slow
 def test_detector_evaluator_in_blocks_equals_monitor(name, size):
     _check_evaluator(name, size)
 
@@ -195,6 +196,7 @@ def _detector_band_inputs(det, X):
 
 
 @pytest.mark.parametrize("size", [None, 1, 7])
+@pytest.mark.slow
 def test_adaptive_band_compiled_trees_equal_estimator_predict_bitwise(size):
     from gmdh_sklearn.evaluation.bands import _compiled_or_none
 
@@ -235,6 +237,7 @@ def test_fitted_detector_pickles_with_the_compiled_band():
     # a pipeline around the trees is called through its own predict
     "pipeline",
 ], ids=["linear", "pipeline"])
+@pytest.mark.slow
 def test_adaptive_band_with_another_estimator_uses_its_predict(estimator):
     from _detector_reference import data, make
     from sklearn.ensemble import HistGradientBoostingRegressor

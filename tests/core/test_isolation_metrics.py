@@ -200,6 +200,7 @@ def _picalc_loop(dd, pid, cid, n_ind, fs, t_on, t_hor):
     t_hor=st.integers(25, 70),
 )
 @settings(max_examples=300, deadline=None)
+@pytest.mark.slow
 def test_isolation_indices_match_picalc_loop(
     dd, pid, cid, n_ind, start, stop, t_on, t_hor
 ):

@@ -120,6 +120,7 @@ def test_merge_diagnoses_known_answer():
 # ---------------------------------------------------------------------------
 # the estimator
 # ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_indistinguishable_faults_share_a_diagnosis(fitted):
     iso, _ = fitted
     assert ("a", "c") in iso.diagnoses_
@@ -161,6 +162,7 @@ def test_diagnose_returns_what_the_separate_methods_give(fitted):
     )
 
 
+@pytest.mark.slow
 def test_out_of_fold_isolation_scores_held_out_records():
     from gmdh_sklearn.damadics._isolation import out_of_fold_isolation
 
@@ -176,6 +178,7 @@ def test_out_of_fold_isolation_scores_held_out_records():
     np.testing.assert_array_equal(rec["dacc"], 1.0)
 
 
+@pytest.mark.slow
 def test_detector_prefit_is_used_as_is_and_unfitted_is_fitted(fitted):
     iso, (X, y, g) = fitted
     det = iso.detector_
@@ -229,6 +232,7 @@ def test_alarms_on_one_class_only_is_a_clear_error():
         _isolator().set_params(detector=FrozenEstimator(det)).fit(X, y, groups=g)
 
 
+@pytest.mark.slow
 def test_no_detector_classifies_every_row():
     rng = np.random.default_rng(0)
     y = np.repeat([0, 1, 2], 90)
@@ -239,6 +243,7 @@ def test_no_detector_classifies_every_row():
     assert iso.diagnoses_ == [(0,), (1,), (2,)]
 
 
+@pytest.mark.slow
 def test_grid_search_routes_groups_in_a_pipeline():
     X, y, g = _data(["OK", "a", "b"] * 4, seed=11)
     with config_context(enable_metadata_routing=True):
@@ -253,6 +258,7 @@ def test_grid_search_routes_groups_in_a_pipeline():
         assert search.best_estimator_.predict(X, groups=g).shape == y.shape
 
 
+@pytest.mark.slow
 def test_residual_generators_add_features(fitted):
     iso, (X, y, g) = fitted
     gen = FaultDetector(LinearRegression(), outputs={"y1": ["u1"]})
@@ -294,6 +300,7 @@ def test_isolation_seeds_are_disjoint_from_the_benchmark_streams():
         assert sum(p["fault"] == 0 for p in plan) == 6
 
 
+@pytest.mark.slow
 def test_isolation_training_data_labels_and_ramps():
     from gmdh_sklearn.damadics._isolation import (
         IsolationTrainingConfig,
@@ -321,6 +328,7 @@ def test_isolation_training_data_labels_and_ramps():
     assert (y == y2).all()
 
 
+@pytest.mark.slow
 def test_table3_columns_summary_and_figure():
     import matplotlib
 
@@ -365,6 +373,7 @@ def test_table3_columns_summary_and_figure():
     assert ax.get_xlabel() == "declared diagnosis at t_hor"
 
 
+@pytest.mark.slow
 def test_out_of_fold_confusion_with_a_class_in_one_record_only():
     X, y, g = _data(["OK", "OK", "a", "b", "a", "b", "c"], seed=12)
     iso = _isolator().fit(X, y, groups=g)

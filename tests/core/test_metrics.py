@@ -230,6 +230,7 @@ def _picalc_loop(dd, fs, t_on, t_hor):
     run=st.integers(1, 8),
     carry=st.integers(0, 6),
 )
+@pytest.mark.slow
 def test_detection_indices_match_picalc_loop(
     n, dd_bits, fault_start, fault_len, strength, t_on, t_hor, run, carry
 ):

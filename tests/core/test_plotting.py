@@ -149,6 +149,7 @@ def test_residual_display_any_shape(n, k, scale):
     plt.close(d.figure_)
 
 
+@pytest.mark.slow
 def test_residual_display_draws_the_adaptive_band_of_the_detector():
     """With band="adaptive" the drawn band is FaultDetector.bands(), not a
     constant; a band array of the wrong length is a clear error."""

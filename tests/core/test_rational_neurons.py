@@ -208,6 +208,7 @@ def np2_noisy(np2):
     return U, y, y + 0.05 * rng.standard_normal(y.size)
 
 
+@pytest.mark.slow
 def test_oe_refinement_removes_the_linearisation_bias(np2_noisy):
     """Under output noise the linearised fit is biased (the noisy y
     multiplies the denominator regressors); the output-error refinement of

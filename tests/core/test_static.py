@@ -123,6 +123,7 @@ def test_multi_output(friedman):
     assert len(reg.networks_) == 2 and set(reg.summary()["output"]) == {0, 1}
 
 
+@pytest.mark.slow
 def test_sklearn_integration(friedman):
     Xtr, ytr, Xte, _yte = friedman
     pipe = make_pipeline(StandardScaler(), GMDHRegressor(max_layers=3, random_state=0))

@@ -294,6 +294,7 @@ def test_lag_matrix_respects_groups():
     assert L[:, 2].tolist() == [0, 0, 0, 3, 3, 3]
 
 
+@pytest.mark.slow
 def test_narx_mlp_free_run_on_linear_system():
     # y(k) = 0.7 y(k-1) + 0.3 u(k): a NARX MLP simulated recursively tracks it
     rng = np.random.default_rng(0)
@@ -371,6 +372,7 @@ def test_parse_scenarios_numbers(nums):
     assert got == [c for c in cells if c in {cells[k - 1] for k in nums}]
 
 
+@pytest.mark.slow
 def test_users_detector_is_the_benchmarks():
     """benchmark_detector() fitted on the identification records gives exactly
     the thresholds of the benchmark run (small configuration)."""
@@ -397,6 +399,7 @@ def test_users_detector_is_the_benchmarks():
     assert benchmark_detector(cfg, statistic="cusum").statistic == "cusum"
 
 
+@pytest.mark.slow
 def test_plant_noise_cli_option_and_simulator_levels():
     from gmdh_sklearn.damadics import (
         PLANT_NOISE,
@@ -426,6 +429,7 @@ def test_plant_noise_cli_option_and_simulator_levels():
         fault_free_record(10, noise={"F": -1.0})
 
 
+@pytest.mark.slow
 def test_run_benchmark_with_isolation_table3_and_report(tmp_path):
     """isolation=True adds Table 3 on the same Step-I runs, timed, and the
     report gets its section, table3.csv and the confusion figure."""
@@ -517,6 +521,7 @@ def test_config_holds_estimator_and_detector_overrides_not_copies():
     assert make_dynamic(static).max_layers == DYNAMIC_DEFAULTS["max_layers"]
 
 
+@pytest.mark.slow
 def test_table1_dynamic_row_is_the_detectors_final_refit():
     """Table 1's dynamic GMDH is the detector's final-refit network (not a
     second fit): the same SSE as fitting it on Table 1's scaled data, and the

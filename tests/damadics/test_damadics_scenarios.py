@@ -138,6 +138,7 @@ def test_simulate_bad_options():
         simulate(np.zeros((5, 4)))
 
 
+@pytest.mark.slow
 def test_determinism_and_independent_seeds():
     sc = Scenario(19, "small", duration=1000)
     a = run_scenario(sc, random_state=7)
@@ -156,6 +157,7 @@ def test_determinism_and_independent_seeds():
     assert g.shape == a.shape
 
 
+@pytest.mark.slow
 def test_run_scenarios_lanes_equal_single_runs():
     scs = [Scenario(1, "big", duration=950), Scenario(13, "small", duration=1000),
            Scenario(13, "incipient").compressed(t_fd=60)]
@@ -177,6 +179,7 @@ def test_run_scenarios_lanes_equal_single_runs():
         run_scenarios([(1, "big")])
 
 
+@pytest.mark.slow
 def test_scenario_fault_columns_and_fault_free_equivalence():
     sc = Scenario(13, "incipient").compressed(t_fd=100)
     df = run_scenario(sc, random_state=0)
@@ -218,6 +221,7 @@ def test_fault_free_record_random_excitation():
         fault_free_record(-10)
 
 
+@pytest.mark.slow
 def test_tank_loop_compensates_bypass_fault():
     ok = simulate_tank_loop(1500, random_state=0)
     f18 = simulate_tank_loop(1500, {18: FaultSchedule(0.25, t_from=900)},
@@ -257,6 +261,7 @@ def test_simulate_property(n, vals, interp):
     assert np.isfinite(x).all() and x.min() >= 0.0 and x.max() <= 1.0
 
 
+@pytest.mark.slow
 def test_fault_free_records_equal_single_records_in_order():
     from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
 

@@ -67,6 +67,7 @@ def test_free_run_reproduces_an_arx_system_exactly():
     np.testing.assert_allclose(model.predict(u_new[:, None]), _arx(u_new), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_default_mlp_tracks_the_arx_system():
     u = _steps(100)
     y = _arx(u)
@@ -75,6 +76,7 @@ def test_default_mlp_tracks_the_arx_system():
     assert np.sqrt(np.mean((yhat[10:] - y[10:]) ** 2)) < 0.1 * np.std(y)
 
 
+@pytest.mark.slow
 def test_each_sequence_restarts_from_zero_past():
     u = _steps(40)
     y = _arx(u)
@@ -87,6 +89,7 @@ def test_each_sequence_restarts_from_zero_past():
         model.predict(u[:, None], groups=groups[:-1])
 
 
+@pytest.mark.slow
 def test_a_diverging_model_is_nan_or_bounded():
     u = np.r_[0.0, np.ones(59)]
     y = _arx(u, a=1.5)  # unstable: the free run grows by 1.5 per step
