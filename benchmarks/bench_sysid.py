@@ -42,8 +42,6 @@ DATA = Path(
         "GMDH_SYSID_DATA", Path(__file__).resolve().parents[2] / "shared" / "sysid"
     )
 )
-if not DATA.exists():  # a worktree two levels below /work
-    DATA = Path("/work/shared/sysid")
 WASHOUT = 50
 #: the one documented setting for both records (see the estimator's docstring)
 SETTING = {

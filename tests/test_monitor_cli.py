@@ -22,11 +22,12 @@ BIAS = 0.15  # added to F: 3 x the plant's sensor noise sigma on F
 
 @pytest.fixture(scope="module")
 def plant(tmp_path_factory):
-    """Fault-free CSV (two records, a gap, a few NaN rows) and a biased one."""
+    """Fault-free CSVs (two records, a gap, a few NaN rows; ``ff_hour.csv``
+    a third record more) and the watched record, fault-free and biased."""
     from gmdh_sklearn.damadics import PLANT_NOISE, fault_free_records
 
     recs = fault_free_records(
-        1200, [11, 12, 13], excitation="dgen", noise=dict(PLANT_NOISE)
+        1200, [11, 12, 13, 14], excitation="dgen", noise=dict(PLANT_NOISE)
     )
     parts, t0 = [], 0
     for r in recs:
@@ -38,6 +39,9 @@ def plant(tmp_path_factory):
     ff = pd.concat(parts[:2], ignore_index=True)
     ff.loc[500:503, "F"] = np.nan
     ff.to_csv(folder / "ff.csv", index=False)
+    hour = pd.concat([*parts[:2], parts[3]], ignore_index=True)
+    hour.loc[500:503, "F"] = np.nan
+    hour.to_csv(folder / "ff_hour.csv", index=False)
     new = parts[2].copy()
     new.loc[new["time"] - new["time"].iloc[0] >= ONSET, "F"] += BIAS
     new.to_csv(folder / "bias.csv", index=False)
@@ -85,8 +89,11 @@ def test_fit_then_run_alarms_the_bias_not_the_fault_free_part(plant, fitted, tmp
 
 @pytest.mark.slow
 def test_default_network_keeps_the_fault_free_record_quiet(plant, tmp_path):
+    # an hour of history: from 40 minutes the calibrated thresholds sit at the
+    # edge of a new record's fault-free excursions (monitoring.md, little history)
     out = tmp_path / "fit"
-    assert main(["fit", str(plant / "ff.csv"), *SPECS, "--out", str(out), "-q"]) == 0
+    history = plant / "ff_hour.csv"
+    assert main(["fit", str(history), *SPECS, "--out", str(out), "-q"]) == 0
     assert main(["run", str(out / "detector.joblib"), str(plant / "ok.csv"),
                  "--out", str(tmp_path), "-q"]) == 0
     assert pd.read_csv(tmp_path / "alarms.csv")["alarm"].sum() == 0

@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .._dask import use_dask
 from ._benchmark import (
     BenchmarkConfig,
     benchmark_detector,
@@ -276,23 +277,9 @@ def config_from_args(args, *, cells=None):
 def _use_dask(stack, address):
     """Route joblib to the dask scheduler at ``address`` for the ``stack``'s life."""
     try:
-        from distributed import Client
-    except ImportError:
-        raise SystemExit(
-            "gmdh-damadics: error: --dask needs dask.distributed: "
-            "pip install 'dask[distributed]'."
-        ) from None
-    from joblib import parallel_config
-
-    try:
-        client = stack.enter_context(Client(address, timeout="30s"))
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SystemExit(
-            f"gmdh-damadics: error: --dask: cannot connect to {address!r} ({exc}); "
-            "pass the address of a running dask scheduler."
-        ) from None
-    stack.enter_context(parallel_config(backend="dask"))
-    return client
+        return use_dask(stack, address)
+    except ValueError as exc:
+        raise SystemExit(f"gmdh-damadics: error: {exc}") from None
 
 
 def main(argv=None):

@@ -81,10 +81,10 @@ class AlarmFilter(_Stateful, BaseEstimator):
         filtered : ndarray of shape (n_samples, n_columns)
             Equal to the rows of :meth:`evaluate` over the record so far.
         """
-        self._validate_params()
         g = np.array(g, dtype=float)
         state = getattr(self, "state_", None)
-        if state is None:
+        if state is None:  # checked once per record: the per-row cost matters online
+            self._validate_params()
             empty = np.zeros((0, g.shape[1]))
             state = {"n": 0, "g": empty, "s": empty}
         n, d, h = g.shape[0], self.min_duration, self.hold

@@ -166,10 +166,10 @@ class _Statistic(_Stateful, BaseEstimator):
             Equal to the rows of :meth:`evaluate` over the whole record
             so far, whatever the block sizes.
         """
-        self._check()
         one = np.ndim(z) == 1
         z, finite = _as_block(np.atleast_2d(z) if one else z)
-        if getattr(self, "state_", None) is None:
+        if getattr(self, "state_", None) is None:  # checked once per record
+            self._check()
             self.state_ = self._initial_state(z.shape[1])
         g = _not_evaluable(self._step(z), finite)
         return g[0] if one else g

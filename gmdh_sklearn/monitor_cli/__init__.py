@@ -23,6 +23,7 @@ import contextlib
 import shlex
 import sys
 
+from .._dask import use_dask
 from ._data import InputError
 from ._defaults import PLANT_CANDIDATES, PLANT_DETECTOR, PLANT_NETWORK, plant_detector
 
@@ -113,21 +114,9 @@ def build_parser():
 def _use_dask(stack, address):
     """joblib on the dask scheduler at ``address`` for the ``stack``'s life."""
     try:
-        from distributed import Client
-    except ImportError:
-        raise InputError(
-            "--dask needs dask.distributed: pip install 'dask[distributed]'."
-        ) from None
-    from joblib import parallel_config
-
-    try:
-        stack.enter_context(Client(address, timeout="30s"))
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(
-            f"--dask: cannot connect to {address!r} ({exc}); pass the address of "
-            "a running dask scheduler."
-        ) from None
-    stack.enter_context(parallel_config(backend="dask"))
+        use_dask(stack, address)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 def main(argv=None):
