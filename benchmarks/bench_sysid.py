@@ -45,7 +45,7 @@ DATA = Path(
 WASHOUT = 50
 #: the one documented setting for both records (see the estimator's docstring)
 SETTING = {
-    "neuron": "narx_linear", "n_d": 10, "degree": 3, "headroom": 0.25,
+    "neuron": "narx_linear", "n_d": "auto", "degree": 3, "headroom": 0.25,
     "max_layers": 1, "alpha": 1e-6,
 }
 NA = 4  # MLP NARX lags

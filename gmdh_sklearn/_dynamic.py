@@ -167,7 +167,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
         ``ValueError``). For a single-input record (system identification),
         ``neuron="narx_linear", n_d="auto", degree=3, headroom=0.25,
-        max_layers=1`` is the setting of ``benchmarks/results/sysid.md``.
+        max_layers=1, alpha=1e-6`` is the setting of
+        ``benchmarks/results/sysid.md``.
     p : int, default=2
         Inputs per neuron.
     degree : int or (int, int), default=None
@@ -196,7 +197,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Range the training target is scaled to, inside ``(-1, 1)`` so that
         ``atanh`` stays finite ((-0.8, 0.8) in §4 of [1]_).
     alpha : float, default=1e-8
-        Ridge term relative to the scale of each neuron's normal equations.
+        Ridge term relative to the scale of each neuron's normal equations;
+        large neurons (high ``n_d`` and degree) may need more (``1e-6``) to
+        stay admissible in free run.
     admix_inputs : bool, default=False
         Re-admit the original inputs in every layer (generalised GMDH).
     washout : "auto" or int, default="auto"

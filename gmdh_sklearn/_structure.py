@@ -8,9 +8,11 @@ candidates as in any layer) and scored by its best neuron's criterion on
 the *simulated* output over the selection part; the search stops when
 :data:`AUTO_PATIENCE` orders in a row do not lower the best criterion (the
 GMDH stopping rule, applied to the order), and the order of the lowest
-criterion is kept. The estimator then grows its network with that order.
-Orders whose neuron would have more than :data:`AUTO_MAX_PARAMS`
-parameters are not tried.
+criterion is kept. An order with no admissible neuron (each one unstable
+or trapped at an output bound) is not counted against the patience: it
+says nothing about the next order's criterion. The estimator then grows
+its network with the kept order. Orders whose neuron would have more than
+:data:`AUTO_MAX_PARAMS` parameters are not tried.
 """
 
 import numpy as np
@@ -20,13 +22,16 @@ AUTO_ORDERS = (1, 2, 3, 4, 5, 6, 8, 10)
 #: Consecutive orders without a lower criterion that end the search.
 AUTO_PATIENCE = 2
 #: Orders whose neuron would hold more parameters are not tried (the cost
-#: of one fit grows with their square: seconds, not minutes).
-AUTO_MAX_PARAMS = 1500
+#: of one fit grows with their square: seconds, not minutes); a cubic
+#: single-input neuron of order 10 holds 2024.
+AUTO_MAX_PARAMS = 2500
 
 
-def auto_orders(n_params, orders=AUTO_ORDERS, max_params=AUTO_MAX_PARAMS):
+def auto_orders(n_params, orders=AUTO_ORDERS, max_params=None):
     """The orders of ``orders`` whose neuron has at most ``max_params``
-    parameters (``n_params(n_d)``), the first one always."""
+    (``None``: :data:`AUTO_MAX_PARAMS`) parameters (``n_params(n_d)``), the
+    first one always."""
+    max_params = AUTO_MAX_PARAMS if max_params is None else max_params
     return tuple(o for i, o in enumerate(orders) if not i or n_params(o) <= max_params)
 
 
@@ -43,7 +48,8 @@ def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
     orders : sequence of int
         Orders tried, increasing.
     patience : int
-        Consecutive orders without improvement that end the search.
+        Consecutive orders without improvement that end the search (orders
+        without an admissible network do not count).
 
     Returns
     -------
@@ -58,8 +64,11 @@ def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
             crit = float(layer_criterion(n_d))
         except ValueError as exc:  # no admissible neuron, or too few samples
             error = error or exc
-            crit = np.inf
+            tried[n_d] = np.inf
+            continue
         tried[n_d] = crit
+        if not np.isfinite(crit):
+            continue
         if crit < best:
             best, best_order, misses = crit, n_d, 0
         else:
@@ -71,7 +80,6 @@ def choose_order(layer_criterion, orders=AUTO_ORDERS, patience=AUTO_PATIENCE):
             f"no order of {tuple(tried)} gives an admissible network"
         )
     return best_order, tried
-
 
 
 def search_order(kind_of, layer_criterion, n_inputs):

@@ -45,6 +45,16 @@ def test_choose_order_stops_after_patience_and_raises_when_nothing_fits():
     )
     assert seen == [1, 2, 3, 4]
 
+    def gaps(n_d):  # orders 3 and 4 have no admissible neuron
+        if n_d in (3, 4):
+            raise ValueError("no admissible neuron")
+        return {1: 5.0, 2: 3.0, 5: 2.0, 6: np.inf}.get(n_d, 2.5)
+
+    # the orders without an admissible network do not end the search
+    assert choose_order(gaps, orders=(1, 2, 3, 4, 5, 6, 8, 10, 12)) == (
+        5, {1: 5.0, 2: 3.0, 3: np.inf, 4: np.inf, 5: 2.0, 6: np.inf, 8: 2.5, 10: 2.5}
+    )
+
     def none_fits(n_d):
         raise ValueError(f"no admissible neuron at {n_d}")
 
