@@ -14,7 +14,8 @@ which selects each output's structure among its candidates); a hard-plant
 section (the
 IIR + tanh plant at amplitude ±1, MLP-NARX beside it), also alone with
 ``python benchmarks/bench_dynamic.py --hard-plants``; the n_jobs comparison
-alone with ``--n-jobs-only``, the leave-one-record-out
+alone with ``--n-jobs-only``, the output map's cost with ``--output-map``,
+the leave-one-record-out
 section (DABLib noise: the benchmark's detector, then its first candidate
 network alone) with ``--mixed-only``.
 
@@ -298,6 +299,35 @@ def n_jobs_section(repeats=3):
           f"start: {load0}, at the end: {load1}). Control: two threads of GIL-free "
           f"numpy work ran {control:.2f}x faster than one (2.00 with two free "
           "cores).")
+
+
+def output_map_section(repeats=21):
+    """Fit time of the default with and without its output map, on the
+    Wiener-type and the hard plant: median of ``repeats`` alternating fits."""
+    import os
+
+    load0 = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print("## Cost of the output map (default DynamicGMDHRegressor)\n")
+    print(f"command: `python benchmarks/bench_dynamic.py --output-map`; median of "
+          f"{repeats} alternating fits on the first {N_ID} samples, free-run R² "
+          f"on the last {N - N_ID} (load average at the start: {load0})\n")
+    print("| plant | fit, output_map='none' [ms] | fit, default [ms] | ratio | "
+          "R² none | R² default | gain kept |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    te = slice(N_ID, N)
+    plants = (("Wiener-type (3 inputs)", wiener_plant, 1),
+              ("hard plant (tanh of an IIR filter)", tanh_iir_plant, 4))
+    for name, plant, seed in plants:
+        U, _, y = plant(np.random.default_rng(seed))
+        times, r2 = {"none": [], "auto": []}, {}
+        for _ in range(repeats):
+            for output_map in times:
+                model = DynamicGMDHRegressor(output_map=output_map)
+                times[output_map].append(fit_timed(model, U[:N_ID], y[:N_ID]))
+                r2[output_map] = r2_score(y[te], model.predict(U)[te])
+        t0, t1 = np.median(times["none"]), np.median(times["auto"])
+        print(f"| {name} | {1e3 * t0:.1f} | {1e3 * t1:.1f} | {t1 / t0:.2f} | "
+              f"{r2['none']:.4f} | {r2['auto']:.4f} | {model.output_map_[0][0]:.3f} |")
 
 
 def scaling():
@@ -638,6 +668,9 @@ def main():
         return
     if "--n-jobs-only" in sys.argv:
         n_jobs_section()
+        return
+    if "--output-map" in sys.argv:
+        output_map_section()
         return
     if "--hard-plants" in sys.argv:
         load = ", ".join(f"{v:.1f}" for v in os.getloadavg())

@@ -32,6 +32,7 @@ from ._neurons import kind_names, kind_spec, make_kind
 from ._segments import segment_bounds
 from ._structure import AUTO_ORDERS, probe_window, search_order
 from ._synthesis import (
+    _single_thread,
     layer_outputs,
     predict_network,
     prune_network,
@@ -62,6 +63,9 @@ OUTPUT_MAPS = ("auto", "affine", "none")
 #: the scaled target (in ``output_range``) times each, so that the neuron's
 #: tanh may reach into the saturation the ``output_range`` margin keeps out.
 _MAP_STRETCHES = (1.0, 1.15, 1.3)
+#: Relative drop of the selection SSE that one of the output map's first two
+#: refits must reach for its full search to be run.
+_MAP_PAYS = 0.15
 
 
 def _washout_of(network, kind):
@@ -624,9 +628,12 @@ def _finish_network(net, kind, Z, y, train_w, select_w, segments, refinement,
         net, refined = _refine_network(net, kind, Z, y, train_w, select_w, segments)
     gain_offset = (1.0, 0.0)
     if output_map == "affine":
-        net, gain_offset = _fit_output_map(
-            net, kind, Z, y, train_w, select_w, segments, alpha
-        )
+        # one BLAS thread, as in the growth: its small solves stall on a
+        # second thread that a busy machine does not run at once
+        with _single_thread():
+            net, gain_offset = _fit_output_map(
+                net, kind, Z, y, train_w, select_w, segments, alpha
+            )
     return net, refined, gain_offset
 
 
@@ -697,6 +704,14 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
     return net, False
 
 
+def _same_layers(a, b):
+    """Whether networks ``a`` and ``b`` hold the same neurons."""
+    return len(a.layers) == len(b.layers) and all(
+        np.array_equal(la.sources, lb.sources) and np.array_equal(la.params, lb.params)
+        for la, lb in zip(a.layers, b.layers, strict=True)
+    )
+
+
 def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
     """Output neuron refitted with a gain and offset after its activation.
 
@@ -713,7 +728,12 @@ def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
     ``a tanh(.) + b`` are then the weighted least squares fit of ``y`` on
     the neuron's free-run output over the training part. The depth and
     stretch of lowest selection SSE are kept, and only when that SSE is
-    below the unchanged network's.
+    below the unchanged network's. Two refits come first, the output neuron
+    of the network as grown at the middle stretch and that of the first
+    layer at the largest; the other depths and stretches are tried only
+    where one of them lowers the selection SSE by :data:`_MAP_PAYS` or more
+    (a saturating target), so a plant that the map barely helps pays for
+    two refits.
 
     Returns
     -------
@@ -733,31 +753,61 @@ def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
 
     unchanged = copy.copy(net)
     unchanged.grown = []
-    out = predict_network(net, kind, Z, segments)
-    best_crit = float(select_w @ np.square(out - y))
-    start = None
-    # an output-error refined network has no grown layers that match it
-    cuts = [prune_network(net, d) for d in range(1, len(net.grown) + 1)] or [net]
-    for cut in cuts:
-        outputs = [Z, *layer_outputs(cut, kind, Z, segments)[:-1]]
+    net_outputs = [Z, *layer_outputs(net, kind, Z, segments)]
+    best_crit = float(select_w @ np.square(net_outputs[-1][:, 0] - y))
+
+    def output_neuron_inputs(cut):
+        if _same_layers(cut, net):  # the unchanged network's outputs again
+            outputs = net_outputs
+        else:  # the layers below the output neuron only
+            lower = copy.copy(cut)
+            lower.layers = cut.layers[:-1]
+            outputs = [Z, *layer_outputs(lower, kind, Z, segments)]
         last = cut.layers[-1]
         uniq, inv = np.unique(last.sources.reshape(-1, 2), axis=0, return_inverse=True)
         Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
-        combo = inv.reshape(last.sources.shape[:2]).astype(np.intp)[:1]
-        for c in _MAP_STRETCHES:
-            # noise on y is amplified by 1 / (1 - t^2) through atanh: weight
-            # the equations by its inverse square
-            slope = np.clip(1.0 - np.square(c * y), 0.0, None)
-            with np.errstate(all="ignore"):
-                params = kind.fit(
-                    Zl, c * y, combo, train_w * np.square(slope), segments, alpha
-                )
-                if not kind.admissible(params)[0]:
-                    continue
-                o = kind.evaluate(Zl, combo, params, segments)[:, 0]
-            crit, ab = gain_offset(o)
-            if np.isfinite(crit) and (start is None or crit < start[0]):
-                start = (crit, ab, params, cut)
+        return Zl, inv.reshape(last.sources.shape[:2]).astype(np.intp)[:1]
+
+    # an output-error refined network has no grown layers that match it
+    depths = range(1, len(net.grown) + 1)
+    cuts = {d: prune_network(net, d) for d in depths} or {len(net.layers): net}
+    kept = len(net.layers) if len(net.layers) in cuts else max(cuts)
+    # the two ends of the search first: the network as grown at the middle
+    # stretch (where the map corrects a gain) and the first layer at the
+    # largest (a saturating plant); the rest only where one of them pays
+    first = list(dict.fromkeys([
+        (kept, _MAP_STRETCHES[len(_MAP_STRETCHES) // 2]),
+        (min(cuts), _MAP_STRETCHES[-1]),
+    ]))
+    trials = first + [(d, c) for d in cuts for c in _MAP_STRETCHES
+                      if (d, c) not in first]
+    start, inputs = None, {}
+    for i, (d, c) in enumerate(trials):
+        if i == len(first) and (
+            start is None or start[0] > (1.0 - _MAP_PAYS) * best_crit
+        ):
+            break
+        if d not in inputs:
+            inputs[d] = output_neuron_inputs(cuts[d])
+        Zl, combo = inputs[d]
+        # noise on y is amplified by 1 / (1 - t^2) through atanh: weight
+        # the equations by its inverse square
+        slope = np.clip(1.0 - np.square(c * y), 0.0, None)
+        with np.errstate(all="ignore"):
+            params = kind.fit(
+                Zl, c * y, combo, train_w * np.square(slope), segments, alpha
+            )
+            if not kind.admissible(params)[0]:
+                continue
+            o = kind.evaluate(Zl, combo, params, segments)[:, 0]
+        crit, ab = gain_offset(o)
+        # ties go to the shallower cut and smaller stretch, as in the order
+        # (depth, stretch) of a full search
+        if np.isfinite(crit) and (
+            start is None or crit < start[0]
+            or (crit == start[0] and (d, c) < start[4])
+        ):
+            start = (crit, ab, params, cuts[d], (d, c))
     if start is None:
         return unchanged, (1.0, 0.0)
     crit, (a, b), params, cut = start[:4]

@@ -128,6 +128,33 @@ def test_output_map_matches_tanh_plant():
     assert ratio(DynamicGMDHRegressor(output_map="none")) > 1.4
 
 
+def test_output_map_searches_depths_and_stretches_only_where_it_pays(monkeypatch):
+    """Two refits of the output neuron on a plant without saturation (a
+    linear filter: the map cannot lower the SSE by 15 %); every depth and
+    stretch on the tanh plant, where it does."""
+    from gmdh_sklearn._dynamic_neurons import IIRKind
+
+    calls = []
+    fit = IIRKind.fit
+
+    def counted(self, Z, y, *args):
+        calls.append(Z.shape[1])
+        return fit(self, Z, y, *args)
+
+    U, _, y = tanh_iir_plant(4000, 4)
+    rng = np.random.default_rng(5)
+    linear = lfilter([0, 0.25, 0.15], [1, -1.2, 0.45], U[:, 0]) - 0.3 * U[:, 1]
+    linear += 0.02 * rng.standard_normal(len(linear))
+    unchanged = DynamicGMDHRegressor(output_map="none").fit(U, linear)
+    monkeypatch.setattr(IIRKind, "fit", counted)
+    model = DynamicGMDHRegressor().fit(U, linear)
+    assert len(calls) == 2  # the map's first two refits (layers use fit_score)
+    assert model.score(U, linear) >= unchanged.score(U, linear) - 1e-4
+    calls.clear()
+    model = DynamicGMDHRegressor().fit(U, y)
+    assert len(calls) >= 3 and model.output_map_[0][0] < 0.9
+
+
 def test_output_feedback_poly_fits_nonlinear_feedback_plant():
     """A Narendra-Parthasarathy plant: nonlinearity in the output feedback."""
     rng = np.random.default_rng(0)
