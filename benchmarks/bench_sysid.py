@@ -14,7 +14,9 @@ selection part out of them), simulate the test rows in free run from their
 inputs alone, and report the RMS error of ``y[50:]`` in mV (the first 50
 test samples are washout). Every model is fitted in the same run:
 
-* ``DynamicGMDHRegressor()`` with its defaults;
+* ``DynamicGMDHRegressor()`` with its defaults, and with ``input_lags=6``
+  (delayed copies of the one input as layer-1 candidates, so the network
+  has pairs to combine);
 * ``DynamicGMDHRegressor(**SETTING)``, the one documented setting for both
   records (``SETTING`` below, printed with the table);
 * a peer: scikit-learn's ``MLPRegressor`` as a NARX (series-parallel
@@ -130,6 +132,8 @@ def run(quick=False):
             u, y = u[:20000], y[:20000]
         models = {
             "`DynamicGMDHRegressor()` (defaults)": DynamicGMDHRegressor(),
+            # the defaults with delayed inputs to choose among in layer 1
+            "`DynamicGMDHRegressor(input_lags=6)`": DynamicGMDHRegressor(input_lags=6),
             "`DynamicGMDHRegressor(" + ", ".join(
                 f"{k}={v!r}" for k, v in SETTING.items()
             ) + ")`": DynamicGMDHRegressor(**SETTING),

@@ -180,6 +180,13 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
         self.n_layers_ = self.network_.n_layers
         self.layer_criteria_ = np.asarray(self.network_.layer_criteria)
 
+    def _input_names(self):
+        """Names of the network's inputs (layer 0), by column."""
+        names = getattr(self, "feature_names_in_", None)
+        if names is None:
+            names = [f"x{j}" for j in range(self.n_features_in_)]
+        return [str(name) for name in names]
+
     def summary(self):
         """Kept neurons of the pruned network(s), one row per neuron.
 
@@ -198,9 +205,7 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
             has one).
         """
         check_is_fitted(self)
-        names = getattr(self, "feature_names_in_", None)
-        if names is None:
-            names = [f"x{j}" for j in range(self.n_features_in_)]
+        names = self._input_names()
         rows = []
         for out, net in enumerate(self.networks_):
             for li, layer in enumerate(net.layers, start=1):

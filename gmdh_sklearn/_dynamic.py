@@ -175,6 +175,15 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``benchmarks/results/sysid.md``.
     p : int, default=2
         Inputs per neuron.
+    input_lags : int, default=0
+        Delayed copies ``x_j(k-1) .. x_j(k-input_lags)`` of every input are
+        candidate inputs of layer 1 beside the inputs (each sequence's first
+        rows hold its first value). With few inputs, one in particular,
+        layer 1 then has candidates to choose among and the network pairs to
+        combine. ``n_d`` is the order of each neuron's own filter over what it
+        reads; the lags are other views of an input (dead times, different
+        windows). Past outputs are not offered: a simulation's past outputs
+        are the neurons' own feedback.
     degree : int or (int, int), default=None
         Polynomial degree (1 to 3) of the ``"narx"`` kinds and of the
         fed-back outputs of ``"output_feedback_poly"``; ``None``: 2. A pair
@@ -326,6 +335,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],
         "headroom": [Interval(Real, 0, None, closed="left")],
+        "input_lags": [Interval(Integral, 0, None, closed="left")],
     }
 
     def __init__(
@@ -335,6 +345,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         n_select=8,
         neuron="iir",
         p=2,
+        input_lags=0,
         degree=None,
         selection="constant",
         criterion="regularity",
@@ -353,6 +364,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
         random_state=None,
     ):
         store_params(self, locals())
+
+    def _input_names(self):
+        names = super()._input_names()
+        lags = range(1, self.input_lags + 1)
+        return names + [f"{name}(k-{lag})" for lag in lags for name in names]
 
     def _scale_X(self, X):
         Xs = (X - self.x_center_) / self.x_half_range_
@@ -405,6 +421,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
             self.kind_, self.neuron, self.refinement, self.output_map
         )
         _check_washout_fits(segments, self.washout)
+        n_cols = _check_input_lags(self.input_lags, X.shape[1], segments)
         self._check_criterion(self.kind_)
         train_w, select_w = self._split(
             sw, [np.arange(a, b) for a, b in itertools.pairwise(segments)]
@@ -412,12 +429,12 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         def check_samples(kind):
             _check_enough_samples(kind, n, segments, train_w, select_w,
-                                  min(self.p, X.shape[1]), self.p,
+                                  min(self.p, n_cols), self.p,
                                   self.validation_fraction)
 
         check_samples(self.kind_)
         self.x_center_, self.x_half_range_ = _input_scaling(X)
-        Xs = self._scale_X(X)
+        Xs = lag_inputs(self._scale_X(X), self.input_lags, segments)
         self.y_min_, self.y_max_, Ys = _scale_target(Y, sw, lo, hi)
         self.output_range_ = (lo, hi)
 
@@ -435,7 +452,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
                 )
 
             self.kind_, self.order_criteria_ = search_order(
-                kind_of, layer_criterion, min(self.p, X.shape[1])
+                kind_of, layer_criterion, min(self.p, n_cols)
             )
         self.n_d_ = self.kind_.n_d
 
@@ -464,7 +481,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
         segments = segment_bounds(groups, X.shape[0])
-        Xs = self._scale_X(X)
+        Xs = lag_inputs(self._scale_X(X), self.input_lags, segments)
         lo, hi = self.output_range_
         out = np.column_stack(
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
@@ -530,6 +547,43 @@ def _resolve_options(kind, neuron, refinement, output_map):
             "output_map='auto'"
         )
     return refinement, chosen
+
+
+#: Most candidate inputs of layer 1 that ``input_lags`` may make (the
+#: layer's candidates grow with their number to the power ``p``).
+_MAX_LAGGED_INPUTS = 1000
+
+
+def lag_inputs(Xs, lags, segments):
+    """``Xs`` with its columns delayed by 1 .. ``lags`` appended, lag by lag
+    (column ``l * m + j`` is ``x_j(k - l)``), each sequence's first rows
+    holding its first value (the plant at rest before the record)."""
+    if not lags:
+        return Xs
+    n = Xs.shape[0]
+    k = np.arange(n)
+    starts = np.repeat(segments[:-1], np.diff(segments))
+    return np.hstack([Xs[np.maximum(k - lag, starts)] for lag in range(lags + 1)])
+
+
+def _check_input_lags(lags, n_features, segments):
+    """Number of layer-1 candidate inputs; lags shorter than every sequence."""
+    shortest = int(np.diff(segments).min())
+    if lags >= shortest:
+        raise ValueError(
+            f"input_lags={lags} is not shorter than the shortest sequence "
+            f"({shortest} samples): every delayed copy would be its first "
+            "value there; lower input_lags"
+        )
+    n_cols = n_features * (lags + 1)
+    if n_cols > _MAX_LAGGED_INPUTS:
+        raise ValueError(
+            f"input_lags={lags} makes {n_cols} candidate inputs of "
+            f"{n_features} input(s); at most {_MAX_LAGGED_INPUTS} (layer 1's "
+            "candidates grow with their number to the power p): lower "
+            "input_lags, or raise n_d for longer memory"
+        )
+    return n_cols
 
 
 def _check_washout_fits(segments, washout):

@@ -243,20 +243,22 @@ def test_fuzz_static_regressor(data, neuron, p, n_select, criterion,
     washout=st.sampled_from(["auto", 0, 5, 1000]),
     groups_kind=GROUP_KINDS,
     weight_kind=st.sampled_from(WEIGHT_KINDS),
+    input_lags=st.sampled_from([0, 0, 1, 3, 100]),
 )
 @example(  # case 2: NaN labels make every NaN row its own sequence
     data=(np.linspace(-1, 1, 40)[:, None], np.sin(np.linspace(0, 6, 40))),
     neuron="iir", n_d=1, p=2, washout="auto", groups_kind="nan", weight_kind="none",
+    input_lags=0,
 ).via("issue 8 case 2")
 def test_fuzz_dynamic_regressor(data, neuron, n_d, p, washout, groups_kind,
-                                weight_kind):
+                                weight_kind, input_lags):
     X, y = data
     groups = groups_for(groups_kind, len(X))
     sample_weight = weights_for(weight_kind, len(X))
     X0, y0, g0 = X.copy(), copy_of(y), copy_of(groups)
     model = DynamicGMDHRegressor(
         n_d=n_d, n_select=3, neuron=neuron, p=p, max_layers=2, washout=washout,
-        refinement="none",
+        refinement="none", input_lags=input_lags,
     )
     ok, _ = attempt(model.fit, X, y, groups=groups, sample_weight=sample_weight)
     assert_unchanged(X0, X)

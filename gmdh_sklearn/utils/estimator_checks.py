@@ -203,6 +203,8 @@ def check_nd0_equals_static(name, estimator):
     dyn = clone(estimator).set_params(n_d=0, alpha=0.0)
     if "output_map" in params:
         dyn.set_params(output_map="none")
+    if params.get("input_lags"):  # the static network reads no delayed copies
+        dyn.set_params(input_lags=0)
     dyn.fit(X, y)
     static_params = {k: params[k] for k in _SHARED if k in params}
     static = GMDHRegressor(

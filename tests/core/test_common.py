@@ -28,6 +28,8 @@ ESTIMATORS = [
     # targets of some checks from producing a pole exactly at 1 (an
     # integrator, inadmissible, so no neuron would survive).
     DynamicGMDHRegressor(n_d=1, alpha=1e-3),
+    # delayed copies of the inputs as layer-1 candidates
+    DynamicGMDHRegressor(n_d=1, alpha=1e-3, input_lags=2),
     # the order chosen by the data, the clip widened (issue 19's setting,
     # degree 1 for the checks' 10-30 rows)
     DynamicGMDHRegressor(neuron="narx_linear", n_d="auto", degree=1, headroom=0.25),
@@ -52,6 +54,7 @@ ESTIMATORS = [
 #: Dynamic (time-series) estimators: checked by gmdh_sklearn's own checks.
 DYNAMIC_ESTIMATORS = [
     DynamicGMDHRegressor(n_select=4, max_layers=3),
+    DynamicGMDHRegressor(n_select=4, max_layers=3, input_lags=3),
     # the system-identification setting (benchmarks/results/sysid.md) at
     # degree 2: at degree 3 the fit on A + A with groups matches the fit on A
     # to 5e-8 only (the rounding of an ill-conditioned Gram summed in another
