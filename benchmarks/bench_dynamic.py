@@ -52,7 +52,7 @@ from sklearn.preprocessing import PolynomialFeatures, StandardScaler
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gmdh_sklearn import DynamicGMDHRegressor
-from gmdh_sklearn._dynamic_neurons import IIRKind
+from gmdh_sklearn._neurons.filters import IIRKind
 from gmdh_sklearn.damadics import NARXMLP, LagFeatures
 from gmdh_sklearn.utils import aprbs
 

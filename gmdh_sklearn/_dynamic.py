@@ -3,7 +3,7 @@
 The estimator (scaling, the split in time, one network per output, the
 output map, the washout) over the synthesis engine
 (:mod:`gmdh_sklearn._synthesis`) and the dynamic neuron kinds of
-:mod:`gmdh_sklearn._dynamic_neurons` (IIR-filter, feedback and polynomial
+:mod:`gmdh_sklearn._neurons` (IIR-filter, feedback and polynomial
 NARX neurons; described one by one in the README section "Dynamic neuron
 kinds"). As in scikit-learn's ``linear_model``, the estimator is thin: the
 checks, the scaling, the refinement and output map of a grown network, the
@@ -27,8 +27,8 @@ from sklearn.utils.validation import (
 
 from ._base import _BaseGMDH, store_params
 from ._docs import fill_doc
-from ._dynamic_neurons import valid_rows
 from ._neurons import kind_names, kind_spec, make_kind
+from ._neurons.kernels import valid_rows
 from ._segments import segment_bounds
 from ._structure import AUTO_ORDERS, probe_window, search_order
 from ._synthesis import (
@@ -156,15 +156,15 @@ class DynamicGMDHRegressor(_BaseGMDH):
         feedback); ``"activation_feedback"``: feedback of the pre-activation
         sum, inputs at lag 0 (eq. 9); ``"narx"``: tanh of every monomial up
         to ``degree`` of the lagged inputs and past outputs (a nonlinear,
-        input-dependent recursion; :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`);
+        input-dependent recursion; :class:`~gmdh_sklearn._neurons.narx.NARXKind`);
         ``"narx_linear"``: the same polynomial clipped to ``output_range``
         instead of tanh; ``"narx_auto"``: per candidate, the one of the two
         with the lower training free-run error; ``"narx_rational"``: the
         ``"narx_linear"`` polynomial over a denominator ``>= 0.05`` in the
-        past outputs (:class:`~gmdh_sklearn._rational_neurons.RationalNARXKind`);
+        past outputs (:class:`~gmdh_sklearn._neurons.rational.RationalNARXKind`);
         ``"narx_increment"``: ``y(k) = clip(y(k-1) + clip(P, dlo, dhi))``,
         rate limits fitted, for rate-limited servos
-        (:class:`~gmdh_sklearn._increment_neurons.IncrementNARXKind`);
+        (:class:`~gmdh_sklearn._neurons.increment.IncrementNARXKind`);
         ``"narx_auto_increment"``: per candidate, that or ``"narx_auto"``.
         The NARX kinds are fitted by equation-error least squares
         (``refinement`` other than ``"auto"`` / ``"none"``, bar

@@ -16,7 +16,7 @@ from sklearn.utils.validation import (
 
 from ._base import _BaseGMDH, store_params
 from ._docs import fill_doc
-from ._static_neurons import STATIC_KINDS
+from ._neurons.static import STATIC_KINDS
 from ._synthesis import predict_network
 from ._validation import (
     check_spread,

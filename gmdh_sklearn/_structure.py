@@ -104,7 +104,7 @@ _PROBE_DECAY = 0.01
 
 def probe_window(X, Y, segments, weight):
     """Steps for the data's slowest mode to decay to 1 %: the trap probe's
-    window (:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`).
+    window (:class:`~gmdh_sklearn._neurons.narx.NARXKind`).
 
     The settling of a linear ARX model of second order (each output on its
     two past values and every input at lags 0 to 2, least squares on the

@@ -51,7 +51,7 @@ def test_numba_caches_no_kernel_inside_the_package():
     # next (editable) install; see gmdh_sklearn._numba_cache.
     kernels = _cached_kernels()
     assert any(".damadics._actuator." in k for k in kernels)
-    assert any("._dynamic_neurons." in k for k in kernels)
+    assert any("._neurons.narx." in k for k in kernels)
     for name, cache in kernels.items():
         path = os.path.abspath(cache._cache_path)
         assert os.path.commonpath([path, PACKAGE_DIR]) != PACKAGE_DIR, (name, path)

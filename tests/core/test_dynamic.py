@@ -14,7 +14,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from gmdh_sklearn import DynamicGMDHRegressor
-from gmdh_sklearn._dynamic_neurons import IIRKind
+from gmdh_sklearn._neurons.filters import IIRKind
 from gmdh_sklearn.utils import aprbs
 
 TRUE = np.array([[-1.2, 0.5, 0.3, 0.1, -0.05, 0.2, -0.1, 0.05, 0.1]])
@@ -132,7 +132,7 @@ def test_output_map_searches_depths_and_stretches_only_where_it_pays(monkeypatch
     """Two refits of the output neuron on a plant without saturation (a
     linear filter: the map cannot lower the SSE by 15 %); every depth and
     stretch on the tanh plant, where it does."""
-    from gmdh_sklearn._dynamic_neurons import IIRKind
+    from gmdh_sklearn._neurons.filters import IIRKind
 
     calls = []
     fit = IIRKind.fit

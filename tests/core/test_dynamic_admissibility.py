@@ -13,12 +13,12 @@ import pytest
 from scipy.signal import lfilter
 
 from gmdh_sklearn import DynamicGMDHRegressor
-from gmdh_sklearn._dynamic_neurons import (
+from gmdh_sklearn._neurons import make_kind
+from gmdh_sklearn._neurons.kernels import _narx_forgets
+from gmdh_sklearn._neurons.narx import (
     NARXKind,
-    _narx_forgets,
     _narx_loop,
 )
-from gmdh_sklearn._neurons import make_kind
 from gmdh_sklearn._structure import probe_window
 from gmdh_sklearn._synthesis import _no_admissible_message
 from gmdh_sklearn.utils import aprbs

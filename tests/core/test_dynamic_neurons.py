@@ -5,22 +5,26 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gmdh_sklearn._dynamic_neurons import (
+from gmdh_sklearn._neurons.filters import (
     ActivationFeedbackKind,
     IIRKind,
-    NARXKind,
     OutputFeedbackKind,
     _feedback_loop,
-    _input_monomials,
+    refine_output_error,
+)
+from gmdh_sklearn._neurons.kernels import (
     _narx_forgets,
+    lag_index,
+    segment_starts,
+    valid_rows,
+)
+from gmdh_sklearn._neurons.narx import (
+    NARXKind,
+    _input_monomials,
     _narx_loop,
     _product_design,
     _warmup_windows,
     _workspace,
-    lag_index,
-    refine_output_error,
-    segment_starts,
-    valid_rows,
 )
 from gmdh_sklearn.utils import aprbs
 
@@ -536,7 +540,7 @@ def test_narx_degree_selection_margin_and_trap_fallback(Z, monkeypatch):
     """With min_degree < degree a lower degree is kept where its training
     free run is better by _DEGREE_MARGIN, or where every full-degree run is
     trapped; otherwise the full degree stays (the fixed-degree model)."""
-    import gmdh_sklearn._dynamic_neurons as dn
+    import gmdh_sklearn._neurons.narx as dn
 
     Z = 0.5 * Z
     rng = np.random.default_rng(3)
@@ -602,7 +606,7 @@ def test_all_pole_filter_is_lfilter_bit_for_bit(order):
 
     from scipy.signal import lfilter, lfilter_zi
 
-    from gmdh_sklearn._dynamic_neurons import _all_pole_filter
+    from gmdh_sklearn._neurons.filters import _all_pole_filter
 
     rng = np.random.default_rng(order)
     n, c = 3000, 6

@@ -2,7 +2,10 @@
 
 import numpy as np
 
-from gmdh_sklearn._dynamic_neurons import _degree_penalty, _pick_option
+from gmdh_sklearn._neurons.narx import (
+    _degree_penalty,
+    _pick_option,
+)
 
 
 def test_pick_option_probes_best_first_and_skips_trapped():

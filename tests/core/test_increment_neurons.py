@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from gmdh_sklearn import DynamicGMDHRegressor
-from gmdh_sklearn._increment_neurons import (
+from gmdh_sklearn._neurons import make_kind
+from gmdh_sklearn._neurons.increment import (
     INCREMENT,
     LINEAR,
     TANH,
@@ -12,7 +13,6 @@ from gmdh_sklearn._increment_neurons import (
     _inc_forgets,
     _inc_loop,
 )
-from gmdh_sklearn._neurons import make_kind
 from gmdh_sklearn.utils import aprbs
 
 N = 3000
@@ -178,7 +178,10 @@ def test_factory_and_arguments():
 def test_rest_state_closed_form_equals_iteration(mode, b, lims):
     """The closed-form rest of an affine held recursion is the iterated one
     (and the iteration is kept where it would not converge to it)."""
-    from gmdh_sklearn._increment_neurons import _inc_step, _rest
+    from gmdh_sklearn._neurons.increment import (
+    _inc_step,
+    _rest,
+)
 
     kind = IncrementNARXKind(n_d=1, degree=1, bounds=(-0.8, 0.8))
     terms = kind._split(1)[1]
@@ -245,7 +248,7 @@ def test_scalar_loop_is_the_generic_step():
 def test_limit_search_equals_running_every_try():
     """The coordinate search that reuses the held try's run picks the
     limits (ties to the first quantile) and runs of running all of them."""
-    from gmdh_sklearn._increment_neurons import _run_errors
+    from gmdh_sklearn._neurons.increment import _run_errors
 
     rng = np.random.default_rng(7)
     u = steps(2000, rng, hold=60)
@@ -294,7 +297,8 @@ def test_input_part_sets_the_output_coefficients():
     """The input part with the fed-back outputs' columns set equals the
     GEMM over every column: those columns exactly, the polynomial to
     rounding; a non-finite row is zeros as there."""
-    from gmdh_sklearn._dynamic_neurons import NARXKind, segment_starts
+    from gmdh_sklearn._neurons.kernels import segment_starts
+    from gmdh_sklearn._neurons.narx import NARXKind
 
     rng = np.random.default_rng(3)
     kind = IncrementNARXKind(n_d=2, degree=3)

@@ -7,7 +7,7 @@ import pytest
 
 from gmdh_sklearn import DynamicGMDHRegressor
 from gmdh_sklearn._neurons import kind_names, make_kind
-from gmdh_sklearn._rational_neurons import (
+from gmdh_sklearn._neurons.rational import (
     _DEN_MARGIN,
     RationalNARXKind,
     denominator_minimum,
@@ -268,8 +268,9 @@ def test_forward_sensitivity_matches_finite_differences():
     """The Jacobian of the output-error search (forward sensitivity through
     the recursion, the rest state included) against central differences,
     on two segments and a two-input neuron."""
-    from gmdh_sklearn._dynamic_neurons import _input_monomials, segment_starts
-    from gmdh_sklearn._rational_neurons import _rational_sensitivity
+    from gmdh_sklearn._neurons.kernels import segment_starts
+    from gmdh_sklearn._neurons.narx import _input_monomials
+    from gmdh_sklearn._neurons.rational import _rational_sensitivity
 
     rng = np.random.default_rng(6)
     n, q = 400, 2

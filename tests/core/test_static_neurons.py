@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gmdh_sklearn._neurons import NeuronKind
-from gmdh_sklearn._static_neurons import (
+from gmdh_sklearn._neurons.static import (
     STATIC_KINDS,
     LinearCovNeuron,
     LinearNeuron,
@@ -213,7 +213,7 @@ def test_fit_press_equals_weighted_loo_sum(data, q):
 @pytest.fixture(params=["term_gram", "grouped"])
 def moment_kernel(request, monkeypatch):
     """Force one of the two moment kernels of the static kinds."""
-    from gmdh_sklearn import _static_neurons
+    from gmdh_sklearn._neurons import static as _static_neurons
 
     ratio = np.inf if request.param == "term_gram" else 0.0
     monkeypatch.setattr(_static_neurons, "_TERM_GRAM_RATIO", ratio)
@@ -256,7 +256,7 @@ def test_moment_kernels_equal_direct_numpy(moment_kernel, name, q):
 def test_term_gram_kernel_is_chosen_for_dense_chunks():
     # a layer-like chunk (most triples of 18 columns) shares its terms and
     # takes the term Gram; a chunk of a few triples of 40 columns does not
-    from gmdh_sklearn._static_neurons import _term_gram_is_cheaper
+    from gmdh_sklearn._neurons.static import _term_gram_is_cheaper
 
     kind = QuadraticNeuron()
     groups = kind._moment_plan(3)[2]
@@ -277,7 +277,7 @@ def test_term_gram_kernel_is_chosen_for_dense_chunks():
 def test_moment_fit_on_threads_is_bitwise_the_same(moment_kernel, clip_margin):
     # several row blocks, split fitting and selection rows: the moments are
     # summed in block order whatever the thread count
-    from gmdh_sklearn import _static_neurons
+    from gmdh_sklearn._neurons import static as _static_neurons
 
     rng = np.random.RandomState(3)
     n = 3 * _static_neurons._ROW_BLOCK + 123
@@ -304,7 +304,7 @@ def test_whole_layer_in_one_chunk_on_threads_is_bitwise_the_same(monkeypatch):
     # a screening pass over a whole layer: one term Gram, its row blocks
     # and candidate blocks on threads; the fit is the least-squares one and
     # no bit depends on the thread count
-    from gmdh_sklearn import _static_neurons
+    from gmdh_sklearn._neurons import static as _static_neurons
 
     rng = np.random.RandomState(4)
     n, m = 2100, 12
@@ -339,7 +339,7 @@ def test_fits_in_one_chunk_only_for_few_shared_terms():
 
 
 def test_sum_in_order_is_bitwise_the_same_on_threads():
-    from gmdh_sklearn._static_neurons import _sum_in_order
+    from gmdh_sklearn._neurons.static import _sum_in_order
 
     rng = np.random.RandomState(5)
     parts = [rng.normal(size=(101, 101)) * 10.0 ** rng.randint(-8, 8) for _ in range(7)]

@@ -13,7 +13,10 @@ from sklearn.base import clone
 
 from gmdh_sklearn import DynamicGMDHRegressor, GMDHRegressor
 from gmdh_sklearn._neurons import NeuronKind
-from gmdh_sklearn._static_neurons import LinearNeuron, QuadraticNeuron
+from gmdh_sklearn._neurons.static import (
+    LinearNeuron,
+    QuadraticNeuron,
+)
 from gmdh_sklearn._synthesis import (
     Network,
     candidate_combos,
@@ -402,7 +405,7 @@ def test_single_chunk_shortlist_fits_on_row_threads(monkeypatch):
     # a screened layer's shortlist is one chunk: with n_jobs=2 the kind
     # fits it on two threads over row blocks (small blocks to have several
     # on small data), and the model is bitwise that of n_jobs=1
-    from gmdh_sklearn import _static_neurons
+    from gmdh_sklearn._neurons import static as _static_neurons
 
     rng = np.random.RandomState(1)
     X = rng.uniform(-1, 1, size=(6000, 7))

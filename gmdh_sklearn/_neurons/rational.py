@@ -1,6 +1,6 @@
 """Rational NARX neuron: a polynomial NARX numerator over a positive denominator.
 
-A polynomial NARX neuron (:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`)
+A polynomial NARX neuron (:class:`~gmdh_sklearn._neurons.narx.NARXKind`)
 cannot represent a plant whose feedback is a *ratio*, such as example 2 of
 Narendra & Parthasarathy [1]_, ``y(k+1) = y(k) y(k-1) (y(k) + 2.5) /
 (1 + y(k)^2 + y(k-1)^2) + u(k)``: a polynomial fitted to it on the data
@@ -60,20 +60,22 @@ from numba import njit
 from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
-from ._dynamic_neurons import (
+from .._segments import bounds_to_ids, lag_matrix
+from .base import register_kind, ridge_solve
+from .kernels import (
     _LINEARISATION_GRID,
-    NARXKind,
-    _degree_penalty,
     _fmt,
-    _input_monomials,
-    _narx_degrees,
     _pole_info,
     _worst_grid_roots,
     segment_starts,
     valid_rows,
 )
-from ._neurons import register_kind, ridge_solve
-from ._segments import bounds_to_ids, lag_matrix
+from .narx import (
+    NARXKind,
+    _degree_penalty,
+    _input_monomials,
+    _narx_degrees,
+)
 
 #: Smallest admissible ``1 + D`` over the box of fed-back outputs: bounds the
 #: gain the denominator may add (1 / margin) and keeps the free run pole-free.
@@ -363,7 +365,7 @@ def _fit_denominator(G, num_idx, n_num, n_d, alpha):
 class RationalNARXKind(NARXKind):
     """Rational NARX neuron: ``clip(N(phi) / (1 + D(y(k-1..k-nd))))``.
 
-    ``N`` is the polynomial of :class:`~gmdh_sklearn._dynamic_neurons.NARXKind`
+    ``N`` is the polynomial of :class:`~gmdh_sklearn._neurons.narx.NARXKind`
     (every monomial up to ``degree`` of the lagged inputs and fed-back outputs,
     plus a bias; the output is clipped to ``bounds`` as for its linear unit),
     ``D = sum_j c_j y(k-j)^2 + e_j y(k-j)`` with ``c_j >= 0`` and ``1 + D >=
@@ -379,7 +381,7 @@ class RationalNARXKind(NARXKind):
 
     Examples
     --------
-    >>> from gmdh_sklearn._rational_neurons import RationalNARXKind
+    >>> from gmdh_sklearn._neurons.rational import RationalNARXKind
     >>> RationalNARXKind(n_d=1, degree=2).n_params(2)
     23
     """

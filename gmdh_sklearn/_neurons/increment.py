@@ -11,7 +11,7 @@ a cubic extrapolates in them (or falls into an attractor at a bound). In
     y(k) = clip( y(k-1) + clip(P(phi(k)), dlo, dhi), lo, hi )
 
 with the regressors ``phi(k)`` of
-:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`: the rate limit is
+:class:`~gmdh_sklearn._neurons.narx.NARXKind`: the rate limit is
 represented exactly by the inner clip (as the level clip to ``[lo, hi]``
 represents the saturation of the output), and the polynomial is only needed
 where the increment is not limited. ``P`` holds every monomial of the
@@ -34,7 +34,7 @@ every large closing step run two to three times too fast.
 level forms of ``"narx_auto"`` on the same monomials (``neuron=
 "narx_auto_increment"``), chosen per candidate by the free-run error on the
 fitted rows, with the degree choice and the trap probe of
-:class:`~gmdh_sklearn._dynamic_neurons.NARXKind`. The increment form's fits
+:class:`~gmdh_sklearn._neurons.narx.NARXKind`. The increment form's fits
 use a ridge of at least ``_INCREMENT_ALPHA``.
 """
 
@@ -43,19 +43,21 @@ import math
 import numpy as np
 from numba import njit
 
-from ._dynamic_neurons import (
+from .base import register_kind, ridge_solve
+from .kernels import (
     _LINEARISATION_GRID,
-    NARXKind,
     _atanh_target,
-    _degree_penalty,
     _fmt,
-    _narx_degrees,
-    _narx_refinement,
     _pole_info,
     _worst_grid_roots,
     lag_index,
 )
-from ._neurons import register_kind, ridge_solve
+from .narx import (
+    NARXKind,
+    _degree_penalty,
+    _narx_degrees,
+    _narx_refinement,
+)
 
 #: Output forms of a candidate: level form, linear (clipped) or tanh, and
 #: the increment form.
@@ -164,7 +166,7 @@ def _input_poly(U, starts, n_d, parent, factor, Wt, const, C):
     """The input part ``C[k, c]`` of parameter rows ``c`` whose fed-back
     outputs enter alone: ``const[c]`` (their coefficients), then the input
     polynomial ``Wt[c] . D[k]``, ``D[k]`` the input monomials of row ``k``
-    (as :func:`~gmdh_sklearn._dynamic_neurons._input_monomials`).
+    (as :func:`~gmdh_sklearn._neurons.narx._input_monomials`).
 
     One row's monomials stay in L1 for the dot products, which a GEMM
     of the monomials of a block of rows (MB, out of cache) by a few columns
@@ -226,7 +228,7 @@ def _scalar_runs(C, col, y_terms, seg, mode, lo, hi, dlo, dhi, out):
 def _inc_loop(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi):
     """Free runs ``j`` of form ``mode[j]`` driven by the input part ``C[:, col[j]]``.
 
-    As :func:`~gmdh_sklearn._dynamic_neurons._narx_loop` (rest state for
+    As :func:`~gmdh_sklearn._neurons.narx._narx_loop` (rest state for
     the held first input at every segment start, output clipped to
     ``[lo, hi]``), with the increment form's limits ``dlo[j], dhi[j]``; the
     column map lets several runs (limits) share one input part.
@@ -270,7 +272,7 @@ def _run_errors(runs, idx, y_on, w_on):
 @njit(cache=True, nogil=True)
 def _inc_forgets(C, col, y_terms, seg, n_d, mode, lo, hi, dlo, dhi, warm, rows,
                  window, tol):
-    """The trap probe of :func:`~gmdh_sklearn._dynamic_neurons._narx_forgets`
+    """The trap probe of :func:`~gmdh_sklearn._neurons.kernels._narx_forgets`
     for the runs of :func:`_inc_loop` (``warm`` is their free run)."""
     n_run = col.shape[0]
     ok = np.ones(n_run, dtype=np.bool_)
@@ -354,7 +356,7 @@ class IncrementNARXKind(NARXKind):
 
     Examples
     --------
-    >>> from gmdh_sklearn._increment_neurons import IncrementNARXKind
+    >>> from gmdh_sklearn._neurons.increment import IncrementNARXKind
     >>> IncrementNARXKind(n_d=1, degree=2).n_params(2)
     21
     """

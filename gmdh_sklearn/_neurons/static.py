@@ -54,9 +54,9 @@ from itertools import combinations
 
 import numpy as np
 
-from ._neurons import NeuronKind, register_kind, thread_map
-from ._neurons import ridge as _ridge
-from ._neurons import ridge_solve as _ridge_solve
+from .base import NeuronKind, register_kind, thread_map
+from .base import ridge as _ridge
+from .base import ridge_solve as _ridge_solve
 
 # atanh of values this close to +-1 would dominate the fit; targets of a tanh
 # neuron are clipped to this range before the inverse activation.

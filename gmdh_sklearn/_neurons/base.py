@@ -9,8 +9,8 @@ over candidates: a candidate is a row of ``combos``, the indices of the layer
 inputs (columns of ``Z``) it reads.
 
 The engine (:mod:`gmdh_sklearn._synthesis`) never looks inside a kind; the
-static kinds live in :mod:`gmdh_sklearn._static_neurons`, the dynamic ones in
-:mod:`gmdh_sklearn._dynamic_neurons`.
+kinds live beside this module in :mod:`gmdh_sklearn._neurons` (see its
+``__init__`` for which module holds which).
 
 Conventions shared by every method
 ----------------------------------
@@ -150,15 +150,8 @@ def register_kind(name, factory, *, dynamic, takes=()):
 
 def _load_kinds():
     # the kinds' modules register themselves; importing them here keeps the
-    # registry complete whichever estimator was imported first (the
-    # rational and increment kinds subclass NARXKind: they import
-    # _dynamic_neurons, which imports neither of them)
-    from . import (  # noqa: F401
-        _dynamic_neurons,
-        _increment_neurons,
-        _rational_neurons,
-        _static_neurons,
-    )
+    # registry complete whichever estimator was imported first
+    from . import filters, increment, narx, rational, static  # noqa: F401
 
 
 def kind_names(dynamic):
