@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import lfilter
+from scipy.signal import lfilter, lfilter_zi
 from sklearn.base import clone
 from sklearn.linear_model import RidgeCV
 from sklearn.metrics import r2_score
@@ -52,7 +52,6 @@ from sklearn.preprocessing import PolynomialFeatures, StandardScaler
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gmdh_sklearn import DynamicGMDHRegressor
-from gmdh_sklearn._neurons.filters import IIRKind
 from gmdh_sklearn.damadics import NARXMLP, LagFeatures
 from gmdh_sklearn.utils import aprbs
 
@@ -213,12 +212,16 @@ def run_plant(title, plant, seed):
 
 def known_answer():
     rng = np.random.default_rng(0)
-    true = np.array([[-1.2, 0.5, 0.3, 0.1, -0.05, 0.2, -0.1, 0.05, 0.1]])
-    kind = IIRKind(2)
+    # tanh of t(k) = 1.2 t(k-1) - 0.5 t(k-2) + the input filters + 0.1, at
+    # rest at the first input sample: one iir neuron of inputs x0, x1
+    den = [1.0, -1.2, 0.5]
+    num = ([0.3, 0.1, -0.05], [0.2, -0.1, 0.05])
 
     def gen(X):
-        seg = np.array([0, len(X)])
-        return kind.evaluate(X, np.array([[0, 1]]), true, seg)[:, 0]
+        t = 0.1 / sum(den)
+        for j, b in enumerate(num):
+            t = t + lfilter(b, den, X[:, j], zi=lfilter_zi(b, den) * X[0, j])[0]
+        return np.tanh(t)
 
     X = np.column_stack([aprbs(4000, rng) for _ in range(4)])
     X_new = np.column_stack([aprbs(4000, rng) for _ in range(4)])

@@ -165,7 +165,7 @@ _STATIC_SCREEN_PREFER = "processes"
 #: process: worker processes cost tens of milliseconds per call, more than
 #: they save on such a pass (the first layer of the 100k x 20 case, 1140
 #: candidates x 2858 rows: 20 ms here, 34 ms in two workers;
-#: ``benchmarks/bench_static.py --parts``).
+#: ``tools/profile_static.py --parts``).
 _SCREEN_POOL_ELEMENTS = 1 << 23
 #: Candidates beyond ``2 * n_select`` that a screened layer scores in full.
 _SHORTLIST_MARGIN = 4
@@ -493,7 +493,7 @@ class _Pools:
     Each is opened on first use and kept for every layer: entering a
     ``Parallel`` context costs tens of milliseconds with worker processes
     (four small tasks: 22 ms against 10 ms in an open one,
-    ``benchmarks/bench_static.py --parts``), several times per layer
+    ``tools/profile_static.py --parts``), several times per layer
     otherwise.
     """
 

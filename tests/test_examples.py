@@ -32,8 +32,11 @@ def test_examples_and_benchmarks_import_public_names_only():
     import re
 
     root = Path(__file__).resolve().parents[1]
+    # a private module anywhere in the path (gmdh_sklearn._x, gmdh_sklearn.a._x),
+    # or a private name imported from a public one
     private = re.compile(
-        r"from gmdh_sklearn\.[a-z_.]*\._|import gmdh_sklearn\.[a-z_.]*\._"
+        r"(from|import) gmdh_sklearn(\.[a-z]\w*)*\._"
+        r"|from gmdh_sklearn[\w.]* import [^#]*(?<![\w.])_[a-z]"
     )
     scripts = [*EXAMPLES, *sorted((root / "benchmarks").glob("*.py"))]
     offenders = [

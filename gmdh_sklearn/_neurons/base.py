@@ -65,7 +65,7 @@ def thread_map(func, items, n_threads):
     For kernels of large GIL-free numpy work that share their inputs. The
     thread pools live as long as the process: starting two threads for a
     call cost 0.4 ms against 0.1 ms on kept ones
-    (``benchmarks/bench_static.py --parts``), some hundred calls per fit. ``func``
+    (``tools/profile_static.py --parts``), some hundred calls per fit. ``func``
     must not call this itself (a pool waiting on its own tasks).
     """
     items = list(items)
