@@ -137,9 +137,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``u(k-1) .. u(k-n_d)``; ``0``: static ``tanh(v^T u + b)`` neurons.
         ``"auto"``: chosen by the external criterion: the first layer is
         grown for the orders 1, 2, 3, 4, 5, 6, 8, 10 in turn (with at most
-        1500 neuron parameters) until two in a row do not lower its best
-        selection free-run error; the network takes the order of the lowest
-        (``n_d_``, ``order_criteria_``; :mod:`gmdh_sklearn._structure`).
+        2500 neuron parameters) until two admissible ones in a row do not
+        lower its best selection free-run error; the network takes the order
+        of the lowest (``n_d_``, ``order_criteria_``;
+        :mod:`gmdh_sklearn._structure`).
     n_select : int, default=8
         Neurons kept per layer (the population size of the selection). A
         layer holds at most 100 000 candidates, as in
@@ -147,26 +148,17 @@ class DynamicGMDHRegressor(_BaseGMDH):
     neuron : {"iir", "iir_poly", "output_feedback", "output_feedback_poly", \
 "activation_feedback", "narx", "narx_linear", "narx_auto", "narx_rational", \
 "narx_increment", "narx_auto_increment"}, default="iir"
-        Dynamic neuron kind (each one in full in the README section
-        "Dynamic neuron kinds"). ``"iir"``: IIR filter then tanh (eqs. 13-15
-        of [1]_); ``"iir_poly"``: the filter fed also with the quadratic
-        terms of the current inputs; ``"output_feedback"``: tanh of lagged
-        inputs plus a linear feedback of the neuron's past outputs (eq. 12),
-        ``"output_feedback_poly"`` with quadratic terms of them (nonlinear
-        feedback); ``"activation_feedback"``: feedback of the pre-activation
-        sum, inputs at lag 0 (eq. 9); ``"narx"``: tanh of every monomial up
-        to ``degree`` of the lagged inputs and past outputs (a nonlinear,
-        input-dependent recursion; :class:`~gmdh_sklearn._neurons.narx.NARXKind`);
-        ``"narx_linear"``: the same polynomial clipped to ``output_range``
-        instead of tanh; ``"narx_auto"``: per candidate, the one of the two
-        with the lower training free-run error; ``"narx_rational"``: the
-        ``"narx_linear"`` polynomial over a denominator ``>= 0.05`` in the
-        past outputs (:class:`~gmdh_sklearn._neurons.rational.RationalNARXKind`);
-        ``"narx_increment"``: ``y(k) = clip(y(k-1) + clip(P, dlo, dhi))``,
-        rate limits fitted, for rate-limited servos
-        (:class:`~gmdh_sklearn._neurons.increment.IncrementNARXKind`);
-        ``"narx_auto_increment"``: per candidate, that or ``"narx_auto"``.
-        The NARX kinds are fitted by equation-error least squares
+        Dynamic neuron kind, each in full in the README section "Dynamic
+        neuron kinds" (code: :mod:`gmdh_sklearn._neurons`). The filter kinds
+        (eqs. 9, 12, 13-15 of [1]_): IIR filter then tanh, with quadratic
+        input terms (``"iir_poly"``), output or pre-activation feedback. The
+        NARX kinds: a polynomial up to ``degree`` of the lagged inputs and
+        past outputs through tanh (``"narx"``) or clipped to
+        ``output_range`` (``"narx_linear"``), either per candidate
+        (``"narx_auto"``), over a positive denominator (``"narx_rational"``),
+        in rate-limited increment form (``"narx_increment"``, or per
+        candidate with ``"narx_auto"``: ``"narx_auto_increment"``). The
+        NARX kinds are fitted by equation-error least squares
         (``refinement`` other than ``"auto"`` / ``"none"``, bar
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
         ``ValueError``). For a single-input record (system identification),
@@ -239,13 +231,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
     output_map : {"auto", "affine", "none"}, default="auto"
         ``"affine"``: the output is ``a tanh(.) + b`` of the output neuron,
         so that a plant that is itself tanh of a filter is matched although
-        ``output_range`` keeps the target inside tanh's range. The output
-        neuron of the network cut at every grown depth is refitted on the
-        target stretched by 1, 1.15 and 1.3 (equations weighted by
-        ``(1 - t^2)^2`` against the noise ``atanh`` amplifies), ``a, b`` by
-        LS on its training free run; the best cut and stretch are kept only
-        if their selection criterion is below the network's without a map
-        (effect in ``benchmarks/results/dynamic.md``). Not for the
+        ``output_range`` keeps the target inside tanh's range: the output
+        neuron is refitted on the stretched target at the grown depths (all
+        of them only where a first refit pays) and kept only if it lowers
+        the selection criterion (``_fit_output_map``; effect and cost in
+        ``benchmarks/results/dynamic.md``). Not for the
         ``"narx"`` kinds (a ``ValueError``; their output is clipped to the
         range). ``"none"``: the network output of [1]_. ``"auto"``:
         ``"affine"`` where the kind supports it, else ``"none"``.
