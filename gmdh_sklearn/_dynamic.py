@@ -478,6 +478,23 @@ class DynamicGMDHRegressor(_BaseGMDH):
         """
         return self._simulate(X, groups)[0]
 
+    def simulator(self):
+        """A stateful free-run simulation, for a record that arrives in blocks.
+
+        ``simulator().update(X_block)`` over consecutive blocks (any sizes)
+        gives the rows of :meth:`predict` on the whole record, at a cost per
+        row that does not grow with the history; ``reset()`` starts a new
+        segment. See :class:`~gmdh_sklearn._simulator.DynamicSimulator`.
+
+        Returns
+        -------
+        simulator : DynamicSimulator
+        """
+        from ._simulator import DynamicSimulator
+
+        check_is_fitted(self)
+        return DynamicSimulator(self)
+
     def score(self, X, y, groups=None, sample_weight=None):
         """R² of the free-run simulation, ignoring ``washout_`` samples per start.
 

@@ -1,0 +1,392 @@
+"""Stateful free-run simulation of a fitted DynamicGMDHRegressor, block by block.
+
+:class:`DynamicSimulator` (``DynamicGMDHRegressor.simulator()``) holds the
+state of every neuron of every network: the last ``max_lag`` rows of each
+layer's inputs (the lagged inputs of the input part) and the recursion's
+state (fed-back outputs, filter state). ``update`` computes a block's input
+parts with the kinds' own batch functions on ``[history | block]`` and runs
+each recursion from its state with compiled kernels that perform the batch
+kernels' operations in their order, so consecutive blocks give the rows of
+``predict`` on the whole record.
+
+Where a product goes through BLAS (the input parts: one GEMM per layer or
+neuron), OpenBLAS computes a matrix's rows past its last full tile of 4 rows
+with other kernels (another summation order). The blocks here are padded to
+a multiple of 4 rows, so every row gets the full-tile kernel, as every row
+of a batch record does except its last ``n_samples % 4`` rows: there the two
+agree to rounding, bitwise everywhere else.
+"""
+
+import numpy as np
+from numba import njit
+from scipy.signal import lfilter_zi
+
+from ._dynamic_neurons import (
+    NARXKind,
+    OutputFeedbackKind,
+    _DynamicKind,
+    _feedback_step,
+    _LinearRecursionKind,
+    _narx_step,
+    _used_columns,
+)
+from ._increment_neurons import IncrementNARXKind, _inc_step, _rest
+from ._rational_neurons import RationalNARXKind, _rational_step
+from ._synthesis import _single_thread
+
+__all__ = ["DynamicSimulator", "pad_rows"]
+
+#: Rows of one BLAS micro-kernel tile (OpenBLAS dgemm / dgemv on x86-64).
+_TILE = 4
+
+
+def pad_rows(A):
+    """``A`` with its last row repeated up to a multiple of 4 rows (at least 4)."""
+    n = A.shape[0]
+    full = max(_TILE, -(-n // _TILE) * _TILE)
+    if full == n:
+        return A
+    return np.concatenate([A, np.repeat(A[-1:], full - n, axis=0)])
+
+
+# ---------------------------------------------------------------------------
+# recursions resumed from a state (the batch kernels' operations, in order)
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _all_pole_resume(x, den, zi, ok, z, fresh):
+    """``_all_pole_filter`` of the columns of ``x`` from state ``z`` (c, order)."""
+    n, n_cand = x.shape
+    order = den.shape[1] - 1
+    pre = np.zeros_like(x)
+    for c in range(n_cand):
+        if not ok[c]:
+            continue
+        if fresh:
+            for i in range(order):
+                z[c, i] = zi[c, i] * x[0, c]
+        for k in range(n):
+            xn = x[k, c]
+            if order == 0:
+                pre[k, c] = xn
+                continue
+            yn = z[c, 0] + 1.0 * xn
+            for i in range(order - 1):
+                z[c, i] = z[c, i + 1] + xn * 0.0 - yn * den[c, i + 1]
+            z[c, order - 1] = xn * 0.0 - yn * den[c, order]
+            pre[k, c] = yn
+    return pre
+
+
+@njit(cache=True, nogil=True)
+def _feedback_resume(x, coef, term_lags, hist, fresh, n_d):
+    """``_feedback_loop`` of ``x`` (c, n) from the histories ``hist`` (c, n_d + 1)."""
+    n_cand, n = x.shape
+    out = np.empty_like(x)
+    for c in range(n_cand):
+        if fresh:
+            x0 = x[c, 0]
+            y0 = np.tanh(x0)
+            for _ in range(20000):
+                acc = x0
+                for f in range(term_lags.shape[0]):
+                    prod = coef[c, f]
+                    for i in range(term_lags.shape[1]):
+                        if term_lags[f, i] >= 0:
+                            prod *= y0
+                    acc += prod
+                y1 = np.tanh(acc)
+                done = abs(y1 - y0) < 1e-14
+                y0 = y1
+                if done:
+                    break
+            for j in range(n_d + 1):
+                hist[c, j] = y0
+        for k in range(n):
+            out[c, k] = _feedback_step(x[c, k], coef[c], term_lags, hist[c], n_d)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _shift(hist, n_d, y):
+    for j in range(n_d - 1, 0, -1):
+        hist[j] = hist[j - 1]
+    if n_d:
+        hist[0] = y
+
+
+@njit(cache=True, nogil=True)
+def _narx_resume(C, y_terms, n_d, lin, lo, hi, hist, fresh):
+    """``_narx_loop`` of one neuron from ``hist`` (``hist[j] = y(k-1-j)``)."""
+    n = C.shape[0]
+    out = np.empty(n)
+    if fresh:
+        y0 = 0.0
+        for _ in range(2000):
+            hist[:] = y0
+            y1 = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
+            done = abs(y1 - y0) < 1e-12
+            y0 = y1
+            if done:
+                break
+        hist[:] = y0
+    for k in range(n):
+        out[k] = _narx_step(C, k, 0, y_terms, hist, lin, lo, hi)
+        _shift(hist, n_d, out[k])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _inc_resume(C, y_terms, n_d, mode, lo, hi, dlo, dhi, hist, fresh):
+    """``_inc_loop`` of one neuron from ``hist``."""
+    n = C.shape[0]
+    out = np.empty(n)
+    if fresh:
+        hist[:] = _rest(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+    for k in range(n):
+        out[k] = _inc_step(C, k, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+        _shift(hist, n_d, out[k])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rational_resume(C, y_terms, n_d, den, lo, hi, hist, fresh):
+    """``_rational_loop`` of one neuron from ``hist``."""
+    n = C.shape[0]
+    out = np.empty(n)
+    if fresh:
+        y0 = 0.0
+        for _ in range(2000):
+            hist[:] = y0
+            y1 = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
+            done = abs(y1 - y0) < 1e-12
+            y0 = y1
+            if done:
+                break
+        hist[:] = y0
+    for k in range(n):
+        out[k] = _rational_step(C, k, 0, y_terms, hist, den, n_d, lo, hi)
+        _shift(hist, n_d, out[k])
+    return out
+
+
+# ---------------------------------------------------------------------------
+# one layer: its kept neurons with their state
+# ---------------------------------------------------------------------------
+class _Layer:
+    """The kept neurons of one layer and their state.
+
+    ``update(Zl, h, fresh)`` takes the layer's inputs on ``h`` history rows
+    followed by the block (padded), and returns the block's outputs
+    ``(n_block, n_neurons)``.
+    """
+
+    def __init__(self, kind, layer):
+        self.kind = kind
+        flat = layer.sources.reshape(-1, 2)
+        self.uniq, inv = np.unique(flat, axis=0, return_inverse=True)
+        self.combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
+        self.params = np.asarray(layer.params, dtype=float)
+        c = self.params.shape[0]
+        if isinstance(kind, _DynamicKind):
+            if isinstance(kind, _LinearRecursionKind) and kind.n_d:
+                self.den = kind._denominator(self.params)
+                self.ok = kind.admissible(self.params)
+                self.zi = np.zeros((c, self.den.shape[1] - 1))
+                for i in np.flatnonzero(self.ok):
+                    self.zi[i] = lfilter_zi(np.ones(1), self.den[i])
+                self.state = np.zeros_like(self.zi)
+            elif isinstance(kind, OutputFeedbackKind) and kind.n_d:
+                self.coef = np.ascontiguousarray(self.params[:, : kind.n_feedback])
+                self.state = np.zeros((c, kind.n_d + 1))
+            else:
+                self.state = None
+            return
+        if not isinstance(kind, NARXKind):  # pragma: no cover - registry guard
+            raise ValueError(f"no online simulation for neuron kind {kind!r}")
+        q = self.combos.shape[1]
+        P = kind.n_params(q)
+        F = kind._n_flags
+        self.q, self.P = q, P
+        self.clip = self.params.shape[1] == P + F + 2 * q
+        self.y_terms = kind._split(q)[1]
+        self.finite = np.all(np.isfinite(self.params[:, :P]), axis=1)
+        self.state = np.zeros((c, max(kind.n_d, 1)))
+        if isinstance(kind, RationalNARXKind):
+            n_num = kind.n_numerator(q)
+            ok = kind._den_ok(self.params[:, :P], q)
+            self.den = np.ascontiguousarray(
+                np.where(ok[:, None], self.params[:, n_num:P], 0.0)
+            )
+            self.finite = ok
+        elif isinstance(kind, IncrementNARXKind):
+            self.mode = [round(r) for r in self.params[:, P]]
+
+    def inputs(self, outputs):
+        """The layer's input columns from the outputs of the layers below."""
+        return np.column_stack([outputs[a][:, b] for a, b in self.uniq])
+
+    def update(self, Zl, h, n, fresh):
+        kind = self.kind
+        segments = np.array([0, Zl.shape[0]], dtype=np.intp)
+        if isinstance(kind, _DynamicKind):
+            Zu, cu = _used_columns(Zl, self.combos)
+            x = kind._fir(Zu, cu, self.params, segments)[h : h + n]
+            if self.state is None:  # n_d = 0
+                return np.tanh(x)
+            if isinstance(kind, OutputFeedbackKind):
+                out = _feedback_resume(
+                    np.ascontiguousarray(x.T), self.coef, kind._term_lags(),
+                    self.state, fresh, kind.n_d,
+                )
+                return out.T
+            pre = _all_pole_resume(
+                np.ascontiguousarray(x), self.den, self.zi, self.ok, self.state,
+                fresh,
+            )
+            return np.tanh(pre)
+        starts = np.zeros(Zl.shape[0], dtype=np.intp)
+        P, q = self.P, self.q
+        lo, hi = kind.bounds
+        out = np.empty((n, self.combos.shape[0]))
+        for i, combo in enumerate(self.combos):
+            U = Zl[:, combo]
+            if self.clip:
+                row = self.params[i]
+                U = np.clip(U, row[P + kind._n_flags : P + kind._n_flags + q],
+                            row[P + kind._n_flags + q :])
+            U = np.ascontiguousarray(U)
+            coef = self.params[i : i + 1, :P]
+            hist = self.state[i]
+            if isinstance(kind, RationalNARXKind):
+                C = kind._input_part(U, starts, coef[:, : kind.n_numerator(q)], q)
+                y = _rational_resume(
+                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
+                    self.den[i : i + 1], lo, hi, hist, fresh,
+                )
+            elif isinstance(kind, IncrementNARXKind):
+                C = kind._input_part(U, starts, coef, q)
+                row = self.params[i]
+                y = _inc_resume(
+                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
+                    self.mode[i], lo, hi, row[P + 1], row[P + 2], hist, fresh,
+                )
+            else:
+                C = kind._input_part(U, starts, coef, q)
+                y = _narx_resume(
+                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
+                    bool(self.params[i, P] > 0.5), lo, hi, hist, fresh,
+                )
+            out[:, i] = y if self.finite[i] else np.nan
+        return out
+
+
+class DynamicSimulator:
+    """Free-run simulation of a fitted :class:`DynamicGMDHRegressor`, block by block.
+
+    Made by :meth:`DynamicGMDHRegressor.simulator`. ``update(X_block)`` on
+    consecutive blocks of a record (any sizes) gives the rows of
+    ``predict`` on the whole record; :meth:`reset` starts a new segment (as
+    a change of ``groups``). The state (every neuron's lagged inputs and
+    fed-back outputs) is bounded: the cost of a row does not grow with the
+    history. Picklable.
+
+    Rows agree bitwise with ``predict`` except, where the network's input
+    parts go through a BLAS product, a record's last ``n_samples % 4`` rows,
+    which OpenBLAS computes with another summation order (they agree to
+    rounding).
+
+    Parameters
+    ----------
+    estimator : DynamicGMDHRegressor
+        Fitted; not changed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn import DynamicGMDHRegressor
+    >>> u = np.sin(np.arange(400) / 20.0)[:, None]
+    >>> y = np.convolve(u[:, 0], [0.5, 0.3, 0.2])[:400]
+    >>> model = DynamicGMDHRegressor(n_d=1, max_layers=1, random_state=0).fit(u, y)
+    >>> sim = model.simulator()
+    >>> parts = [sim.update(u[a:a + 7]) for a in range(0, 400, 7)]
+    >>> bool(np.array_equal(np.concatenate(parts), model.predict(u)))
+    True
+    """
+
+    def __init__(self, estimator):
+        est = estimator
+        self.n_features_in_ = int(est.n_features_in_)
+        self._x_center, self._x_half = est.x_center_, est.x_half_range_
+        self._map = np.asarray(est.output_map_, dtype=float)
+        self._y = (est.y_min_, est.y_max_, *est.output_range_)
+        self._y_1d = est._y_1d
+        self._networks = [
+            [_Layer(est.kind_, la) for la in net.layers] for net in est.networks_
+        ]
+        # the deepest lag any layer reads
+        self._lag = max(int(est.kind_.max_lag), 0)
+        self._hist = [[None] * len(layers) for layers in self._networks]
+        self.n_seen = 0
+
+    def _scaled(self, X):
+        from ._dynamic import _INPUT_CLIP
+
+        return np.clip((X - self._x_center) / self._x_half, -_INPUT_CLIP, _INPUT_CLIP)
+
+    def reset(self):
+        """Start a new segment (a restart: as a change of ``groups``).
+
+        Returns
+        -------
+        self : DynamicSimulator
+        """
+        self._hist = [[None] * len(layers) for layers in self._networks]
+        self.n_seen = 0
+        return self
+
+    def update(self, X):
+        """Simulated outputs of the next rows of the record.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_samples, n_features)
+            The next rows (finite floats, the estimator's columns), in time
+            order.
+
+        Returns
+        -------
+        y : ndarray of shape (n_samples,) or (n_samples, n_outputs)
+            The rows of ``predict`` on the whole record.
+        """
+        from ._dynamic import _unscale_target
+
+        X = np.asarray(X, dtype=np.float64)
+        n = X.shape[0]
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            raise ValueError(
+                f"X must have shape (n_samples, {self.n_features_in_}), got "
+                f"{X.shape}"
+            )
+        if n == 0:
+            shape = (0,) if self._y_1d else (0, len(self._networks))
+            return np.zeros(shape)
+        fresh = self.n_seen == 0
+        Zs = self._scaled(X)
+        outs = []
+        with _single_thread(), np.errstate(all="ignore"):
+            for j, layers in enumerate(self._networks):
+                outputs = [Zs]
+                for li, layer in enumerate(layers):
+                    Zl = layer.inputs(outputs)
+                    past = self._hist[j][li]
+                    h = 0 if past is None else past.shape[0]
+                    ext = Zl if past is None else np.concatenate([past, Zl])
+                    outputs.append(layer.update(pad_rows(ext), h, n, fresh))
+                    if self._lag:
+                        self._hist[j][li] = ext[-self._lag :].copy()
+                outs.append(outputs[-1][:, 0])
+        out = np.column_stack(outs)
+        out = out * self._map[:, 0] + self._map[:, 1]
+        Y = _unscale_target(out, *self._y)
+        self.n_seen += n
+        return Y[:, 0] if self._y_1d else Y
