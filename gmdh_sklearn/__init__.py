@@ -5,7 +5,8 @@ dynamic GMDH network of Mrugalski, Arinton & Korbicz [1]_), model-based
 fault detection with their residuals (:class:`ResidualGenerator`,
 :class:`FaultDetector`, built of the parts in
 :mod:`gmdh_sklearn.evaluation`: statistics, band models, alarm filters) and
-isolation (:class:`FaultIsolator`), the
+isolation (:class:`FaultIsolator`), online monitoring of a running record
+(:class:`OnlineMonitor`, from ``FaultDetector.stream()``), the
 benchmark's indices (:mod:`gmdh_sklearn.metrics`), and a simulator of the
 DAMADICS valve-actuator benchmark [2]_, [3]_ (:mod:`gmdh_sklearn.damadics`).
 
@@ -22,6 +23,7 @@ from ._detector import FaultDetector
 from ._docs import fill_text
 from ._dynamic import DynamicGMDHRegressor
 from ._isolator import FaultIsolator
+from ._online import OnlineMonitor
 from ._residuals import ResidualGenerator
 from ._static import GMDHRegressor
 
@@ -34,6 +36,7 @@ __all__ = [
     "FaultDetector",
     "FaultIsolator",
     "GMDHRegressor",
+    "OnlineMonitor",
     "ResidualGenerator",
     "__version__",
 ]

@@ -735,6 +735,28 @@ class FaultDetector(
         check_is_fitted(self)
         return ResidualEvaluator(self)
 
+    def stream(self, isolator=None):
+        """An online monitor: :meth:`monitor` for a record that arrives row by row.
+
+        ``stream().update(X_new)`` over consecutive rows (blocks of any
+        sizes) gives the rows of ``monitor`` on the whole record, with the
+        models' simulation state carried between calls; ``reset()`` starts
+        a new segment. See :class:`~gmdh_sklearn.OnlineMonitor`.
+
+        Parameters
+        ----------
+        isolator : FaultIsolator, default=None
+            A fitted isolator of this detector: each update adds its
+            diagnosis.
+
+        Returns
+        -------
+        monitor : OnlineMonitor
+        """
+        from ._online import OnlineMonitor
+
+        return OnlineMonitor(self, isolator)
+
     def transform(self, X, groups=None):
         """Residuals ``measured - model`` of every residual.
 
