@@ -291,3 +291,17 @@ def test_unsupported_model_raises_at_stream():
     det = FaultDetector(Opaque(), outputs={"y": ["u1", "u2"]}).fit(X)
     with pytest.raises(ValueError, match="Supported: DynamicGMDHRegressor"):
         det.stream()
+
+
+def test_narx_mlp_peer_is_streamed():
+    from sklearn.linear_model import Ridge
+
+    from gmdh_sklearn.damadics import NARXMLP
+
+    X = _plant(n=800)
+    det = FaultDetector(NARXMLP(n_lag=2, estimator=Ridge(alpha=1e-3)),
+                        outputs={"y": ["u1", "u2"]}, statistic="cusum").fit(X)
+    _assert_equal(det, _faulty(_plant(n=800, seed=1)), 7)
+    mlp = FaultDetector(NARXMLP(n_lag=1, random_state=0),
+                        outputs={"y": ["u1", "u2"]}).fit(X)
+    _assert_equal(mlp, _faulty(_plant(n=400, seed=1)), 1)

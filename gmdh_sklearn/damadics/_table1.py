@@ -195,6 +195,19 @@ class NARXMLP(RegressorMixin, BaseEstimator):
         self.divergence_bound_ = 1e6 * (float(np.std(y)) or 1.0)
         return self
 
+    def simulator(self):
+        """The free run of :meth:`predict` resumed block by block (the
+        protocol of :meth:`gmdh_sklearn.FaultDetector.stream`).
+
+        Returns
+        -------
+        simulator : object
+            ``update(X_block)`` -> the rows of ``predict`` on the whole
+            record; ``reset()`` starts a new sequence.
+        """
+        check_is_fitted(self)
+        return _NARXMLPSimulator(self)
+
     def predict(self, X, groups=None):
         """Free-run simulation, restarting at each sequence boundary.
 
@@ -236,6 +249,48 @@ class NARXMLP(RegressorMixin, BaseEstimator):
                         break  # diverged (or NaN): NaN to the end of the sequence
                     y_pred[k] = yk
                     past = np.concatenate([[yk], past[:-1]])
+        return y_pred
+
+
+class _NARXMLPSimulator:
+    """:meth:`NARXMLP.predict`'s free run, resumed block by block: the last
+    ``n_lag`` input rows of the segment, the fed-back outputs and whether
+    the run diverged (NaN to the end of the segment)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.reset()
+
+    def reset(self):
+        self.rows = None
+        self.past = np.zeros(self.model.n_lag)
+        self.diverged = False
+        return self
+
+    def update(self, X):
+        model, n_lag = self.model, self.model.n_lag
+        X = np.asarray(X, dtype=float)
+        h = 0 if self.rows is None else self.rows.shape[0]
+        ext = X if self.rows is None else np.concatenate([self.rows, X])
+        lagged = lag_matrix(ext, n_lag)[h:]
+        if n_lag:
+            self.rows = ext[-n_lag:].copy()
+        est, bound = model.estimator_, model.output_bound
+        y_pred = np.full(X.shape[0], np.nan)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(X.shape[0]):
+                if self.diverged:
+                    break
+                row = np.concatenate([lagged[k], self.past])[None, :]
+                yk = float(_mlp_forward(est, row)[0, 0] if isinstance(
+                    est, MLPRegressor) else np.ravel(est.predict(row))[0])
+                if bound is not None:
+                    yk = min(max(yk, -bound), bound)
+                elif not abs(yk - model._y_mean) <= model.divergence_bound_:
+                    self.diverged = True
+                    break
+                y_pred[k] = yk
+                self.past = np.concatenate([[yk], self.past[:-1]])
         return y_pred
 
 
