@@ -1,5 +1,6 @@
 """``gmdh-monitor fit`` / ``run`` end to end on plant-like CSVs, and bad input."""
 
+import itertools
 import subprocess
 import sys
 
@@ -340,3 +341,49 @@ def test_dask_without_a_scheduler_is_one_line(capsys, small_csv):
     msg = _bad(capsys, ["fit", str(folder / "d.csv"), "--residual", "y=u",
                         "--dask", "tcp://127.0.0.1:1", "--out", str(folder)])
     assert "--dask: cannot connect to 'tcp://127.0.0.1:1'" in msg
+
+
+def test_follow_prints_the_alarms_of_the_batch_run(plant, fitted, tmp_path, capsys):
+    """A file that grows in steps (a partial last line too): --follow prints
+    an ALARM line for exactly the rows the batch run alarms."""
+    import threading
+    import time
+
+    source = (plant / "bias.csv").read_text()
+    # a gap and missing values in the watched record: the cuts of the batch run
+    lines = source.splitlines(keepends=True)
+    head, rows = lines[0], lines[1:]
+    rows[300] = ",".join(rows[300].split(",")[:-1]) + ",\n"  # F missing
+    rows = [*rows[:700], *(_shift_time(r, 500.0) for r in rows[700:])]
+    whole = tmp_path / "whole.csv"
+    whole.write_text(head + "".join(rows))
+    assert main(["run", str(fitted / "detector.joblib"), str(whole), "--out",
+                 str(tmp_path / "batch"), "-q"]) == 0
+    batch = pd.read_csv(tmp_path / "batch" / "alarms.csv")
+    expected = batch.loc[batch["alarm"] == 1, "time"].map(str).tolist()
+    capsys.readouterr()
+
+    grown = tmp_path / "grown.csv"
+    status = []
+    follower = threading.Thread(target=lambda: status.append(main([
+        "run", str(fitted / "detector.joblib"), str(grown), "--follow", "--poll",
+        "0.02", "--idle-timeout", "1.5", "-q"])))
+    follower.start()
+    text = head + "".join(rows)
+    # steps through the file, some of them mid-line
+    cuts = [c * len(text) // 1000 for c in (0, 17, 18, 500, 501, 777, 1000)]
+    for a, b in itertools.pairwise(cuts):
+        with open(grown, "a") as fh:
+            fh.write(text[a:b])
+        time.sleep(0.1)
+    follower.join(timeout=120)
+    assert status == [0]
+    out = capsys.readouterr().out.splitlines()
+    printed = [line.split()[0] for line in out if "  ALARM  " in line]
+    assert expected and printed == expected
+    assert out[-1].endswith(f"followed {len(batch) - 1} rows, {len(expected)} alarmed")
+
+
+def _shift_time(row, dt):
+    t, rest = row.split(",", 1)
+    return f"{float(t) + dt},{rest}"

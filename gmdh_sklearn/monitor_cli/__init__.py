@@ -14,8 +14,8 @@ statistics and filters restart in each) at time gaps (a step longer than
 every cut is listed. The defaults (:data:`PLANT_DETECTOR`,
 :data:`PLANT_NETWORK`) are chosen for noisy, wandering plant measurements:
 see :func:`plant_detector`. Bad input gets one line on stderr and exit
-status 2 before any work. ``--follow`` (watching a growing file) needs the
-online monitor and is not there yet.
+status 2 before any work. ``gmdh-monitor run DETECTOR DATA --follow`` watches
+a growing CSV through the online monitor and prints alarms as they come.
 """
 
 import argparse
@@ -60,8 +60,7 @@ def _positive(kind):
 def build_parser():
     parser = _Parser(
         prog=PROG, description=__doc__.split("\n\n")[1].replace("``", ""),
-        epilog="Details: docs/monitor.md. Watching a growing file (--follow) "
-        "needs the online monitor and is not there yet.",
+        epilog="Details: docs/monitor.md.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     fit = sub.add_parser("fit", help="fit a detector on fault-free data")
@@ -97,9 +96,18 @@ def build_parser():
     run.add_argument("data", nargs="+",
                      help="CSV (or Parquet) records to watch (several: in parallel "
                      "with --n-jobs, outputs in --out/<file name>)")
-    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--out", help="output folder (required without --follow)")
     run.add_argument("--isolator", metavar="JOBLIB",
                      help="a fitted FaultIsolator (joblib.dump) for the diagnosis")
+    g = run.add_argument_group("watching a growing CSV")
+    g.add_argument("--follow", action="store_true",
+                   help="watch DATA grow and print alarms as they come (online)")
+    g.add_argument("--poll", type=_positive(float), default=1.0,
+                   help="seconds between reads of the file (default 1)")
+    g.add_argument("--idle-timeout", type=_positive(float), metavar="S",
+                   help="stop after S seconds without a new line (default: never)")
+    g.add_argument("--max-rows", type=_positive(int),
+                   help="stop after this many rows")
     for p in (fit, run):
         p.add_argument("--dask", metavar="ADDRESS",
                        help="run the parallel parts (folds, records) on the dask "
@@ -144,6 +152,12 @@ def main(argv=None):
                 from ._fit import run_fit
 
                 return run_fit(args, say)
+            if args.follow:
+                from ._follow import run_follow
+
+                return run_follow(args, say, echo)
+            if args.out is None:
+                raise InputError("run needs --out (the output folder), or --follow.")
             from ._run import run_run
 
             return run_run(args, say, echo)
