@@ -13,6 +13,10 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
    cost of one-row ``ResidualEvaluator.update`` and of ``monitor`` on 36 000
    rows, where the adaptive band's evaluation weighs most.
 3. ``--profile``: a cProfile breakdown of ``monitor`` on 36 000 rows.
+   ``--online``: the online monitor (``FaultDetector.stream()``) of the same
+   detector: its equality with ``monitor`` for blocks of 1, 7, 100 rows and
+   the whole record, the cost of a one-row ``update`` and the throughput of
+   blocks (also part of the default run).
 4. ``--defaults``: the settings of ``gmdh-monitor fit`` measured on the
    plant-like simulator data (sensor noise of the real actuator, mixed DGen
    and random-step excitation): false alarms on held-out fault-free records
@@ -23,7 +27,7 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 Usage::
 
     nice -n 10 python benchmarks/bench_monitoring.py [--quick] [--cache FILE]
-        [--profile | --trees | --band | --defaults | --small-data]
+        [--profile | --trees | --band | --online | --defaults | --small-data]
 """
 
 import argparse
@@ -235,6 +239,40 @@ def _throughput(det, quick):
     print()
 
 
+def _online(det, quick):
+    """``det.stream()``: equal to ``monitor``; cost per row and per block."""
+    n = 1200 if quick else 3600
+    rec = _record(n, 9)
+    rec.loc[n // 2 :, "F"] += 0.05  # a sensor bias: alarms to compare too
+    whole = det.monitor(rec)
+    fields = ("residuals", "statistics", "bands", "residual_alarms", "alarms")
+    print(f"### Online monitor (`FaultDetector.stream()`), {n}-sample record\n")
+    print("| block [rows] | equal to `monitor` (np.array_equal, 5 fields) | "
+          "time [s] | per row [us] | samples/s |")
+    print("|---:|---|---:|---:|---:|")
+    for block in (1, 7, 100, 1000, n):
+        online = det.stream()
+        t0 = time.perf_counter()
+        parts = [online.update(rec.iloc[a : a + block].to_numpy())
+                 for a in range(0, n, block)]
+        dt = time.perf_counter() - t0
+        equal = all(np.array_equal(np.concatenate([p[f] for p in parts]), whole[f])
+                    for f in fields)
+        print(f"| {block} | {equal} | {dt:.3f} | {1e6 * dt / n:.0f} | "
+              f"{n / dt:,.0f} |")
+    online = det.stream()
+    rows = rec.to_numpy()
+    calls = []
+    for k in range(min(n, 2000)):
+        t0 = time.perf_counter()
+        online.update(rows[k : k + 1])
+        calls.append(time.perf_counter() - t0)
+    calls = 1e6 * np.array(calls)
+    print(f"\nOne-row `update` over {len(calls)} rows: median {np.median(calls):.0f} "
+          f"us, 10th percentile {np.percentile(calls, 10):.0f} us, 90th "
+          f"{np.percentile(calls, 90):.0f} us; load {_load()}.\n")
+
+
 def _trees(det, quick):
     """The band's HGB: sklearn ``predict`` against the compiled evaluator."""
     from threadpoolctl import threadpool_limits
@@ -342,6 +380,8 @@ def main(argv=None):
                         help="only the band's trees (predict against compiled)")
     parser.add_argument("--band", action="store_true",
                         help="only the band's cost in a small detector")
+    parser.add_argument("--online", action="store_true",
+                        help="only the online monitor of the benchmark's detector")
     parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
     args = parser.parse_args(argv)
     print(f"command: `python benchmarks/bench_monitoring.py"
@@ -363,8 +403,12 @@ def main(argv=None):
     if args.profile:
         _profile(det)
         return
+    if args.online:
+        _online(det, args.quick)
+        return
     if not args.trees:
         _throughput(det, args.quick)
+        _online(det, args.quick)
     _trees(det, args.quick)
 
 

@@ -17,6 +17,8 @@ of a batch record does except its last ``n_samples % 4`` rows: there the two
 agree to rounding, bitwise everywhere else.
 """
 
+import contextlib
+
 import numpy as np
 from numba import njit
 from scipy.signal import lfilter_zi
@@ -33,11 +35,15 @@ from ._dynamic_neurons import (
 from ._increment_neurons import IncrementNARXKind, _inc_step, _rest
 from ._rational_neurons import RationalNARXKind, _rational_step
 from ._synthesis import _single_thread
+from ._validation import pow2_unit
 
 __all__ = ["DynamicSimulator", "pad_rows"]
 
 #: Rows of one BLAS micro-kernel tile (OpenBLAS dgemm / dgemv on x86-64).
 _TILE = 4
+#: Blocks longer than this run under one BLAS thread (as predict does).
+_ONE_THREAD_ROWS = 256
+_FLOAT_MAX = np.finfo(np.float64).max
 
 
 def pad_rows(A):
@@ -185,6 +191,7 @@ class _Layer:
         flat = layer.sources.reshape(-1, 2)
         self.uniq, inv = np.unique(flat, axis=0, return_inverse=True)
         self.combos = inv.reshape(layer.sources.shape[:2]).astype(np.intp)
+        self.pairs = [(int(a), int(b)) for a, b in self.uniq]
         self.params = np.asarray(layer.params, dtype=float)
         c = self.params.shape[0]
         if isinstance(kind, _DynamicKind):
@@ -223,7 +230,11 @@ class _Layer:
 
     def inputs(self, outputs):
         """The layer's input columns from the outputs of the layers below."""
-        return np.column_stack([outputs[a][:, b] for a, b in self.uniq])
+        n = outputs[0].shape[0]
+        Zl = np.empty((n, self.uniq.shape[0]))
+        for i, (a, b) in enumerate(self.pairs):
+            Zl[:, i] = outputs[a][:, b]
+        return Zl
 
     def update(self, Zl, h, n, fresh):
         kind = self.kind
@@ -318,7 +329,11 @@ class DynamicSimulator:
         self.n_features_in_ = int(est.n_features_in_)
         self._x_center, self._x_half = est.x_center_, est.x_half_range_
         self._map = np.asarray(est.output_map_, dtype=float)
-        self._y = (est.y_min_, est.y_max_, *est.output_range_)
+        # _unscale_target's operands, computed once (the same values)
+        unit = pow2_unit(np.vstack([est.y_min_, est.y_max_]))
+        y_min, y_max = est.y_min_ / unit, est.y_max_ / unit
+        lo, hi = est.output_range_
+        self._unscale = (y_min, y_max - y_min, lo, hi - lo, unit)
         self._y_1d = est._y_1d
         self._networks = [
             [_Layer(est.kind_, la) for la in net.layers] for net in est.networks_
@@ -358,8 +373,6 @@ class DynamicSimulator:
         y : ndarray of shape (n_samples,) or (n_samples, n_outputs)
             The rows of ``predict`` on the whole record.
         """
-        from ._dynamic import _unscale_target
-
         X = np.asarray(X, dtype=np.float64)
         n = X.shape[0]
         if X.ndim != 2 or X.shape[1] != self.n_features_in_:
@@ -373,7 +386,9 @@ class DynamicSimulator:
         fresh = self.n_seen == 0
         Zs = self._scaled(X)
         outs = []
-        with _single_thread(), np.errstate(all="ignore"):
+        # one BLAS thread as predict (OpenBLAS runs small products on one anyway)
+        threads = _single_thread() if n > _ONE_THREAD_ROWS else contextlib.nullcontext()
+        with threads, np.errstate(all="ignore"):
             for j, layers in enumerate(self._networks):
                 outputs = [Zs]
                 for li, layer in enumerate(layers):
@@ -387,6 +402,9 @@ class DynamicSimulator:
                 outs.append(outputs[-1][:, 0])
         out = np.column_stack(outs)
         out = out * self._map[:, 0] + self._map[:, 1]
-        Y = _unscale_target(out, *self._y)
+        y_min, span, lo, width, unit = self._unscale
+        with np.errstate(over="ignore"):
+            Y = (y_min + (out - lo) * span / width) * unit
+        Y = np.clip(Y, -_FLOAT_MAX, _FLOAT_MAX)
         self.n_seen += n
         return Y[:, 0] if self._y_1d else Y
