@@ -15,6 +15,9 @@ flow ``F`` from t = 900 s.
 2. The same in Python: cut the record into segments, fit
    ``plant_detector``, ``monitor`` the new record; the alarms are the
    command's.
+3. Online, as the plant runs: ``detector.stream()`` takes the new record
+   one row at a time (and ``gmdh-monitor run --follow`` a growing CSV);
+   its alarms are ``monitor``'s.
 
 Files go to ``$GMDH_EXAMPLES_OUT`` (or a temporary folder);
 ``GMDH_EXAMPLES_FAST=1`` uses less data and smaller networks.
@@ -110,4 +113,15 @@ print("Python API: alarms before / after the bias:",
 assert np.array_equal(result.alarms, alarms["alarm"].to_numpy() == 1)
 assert not result.alarms[before.to_numpy()].any()
 assert result.alarms[~before.to_numpy()].any()
+
+# %%
+# 3. Online: one row at a time, as a plant's samples arrive; the monitor's
+# state (networks, CUSUM sums, band features) is carried between rows.
+online = detector.stream()
+rows = pd.read_csv(OUT / "plant_new.csv")[SIGNALS]
+first = next(k for k in range(len(rows))
+             if online.update(rows.iloc[k]).alarms[0])
+print(f"online: first alarm {rows.index[first] - int(before.sum())} s after the "
+      "bias onset")
+assert first == np.argmax(result.alarms)
 print(f"figures: {OUT / 'monitor' / 'fit.png'}, {OUT / 'monitor' / 'run.png'}")
