@@ -24,15 +24,18 @@ from numba import njit
 from scipy.signal import lfilter_zi
 
 from ._dynamic_neurons import (
+    _NARX_BLOCK,
     NARXKind,
     OutputFeedbackKind,
+    _clipped_columns,
     _DynamicKind,
     _feedback_step,
+    _input_monomials,
     _LinearRecursionKind,
     _narx_step,
     _used_columns,
 )
-from ._increment_neurons import IncrementNARXKind, _inc_step, _rest
+from ._increment_neurons import IncrementNARXKind, _inc_step, _input_poly, _rest
 from ._rational_neurons import RationalNARXKind, _rational_step
 from ._synthesis import _single_thread
 from ._validation import pow2_unit
@@ -176,6 +179,54 @@ def _rational_resume(C, y_terms, n_d, den, lo, hi, hist, fresh):
 
 
 # ---------------------------------------------------------------------------
+# a NARX neuron's input part, its operands computed once
+# ---------------------------------------------------------------------------
+class _InputPart:
+    """``kind._input_part(U, starts, coef, q)`` of one neuron on short blocks.
+
+    The weight matrix (or, for the increment kind's own kernel, its weights
+    and constants) that ``_input_part`` builds from ``coef`` on every call is
+    built here once; the monomials and the product are the same calls.
+    Blocks of more than ``_NARX_BLOCK`` rows go through ``_input_part``.
+    """
+
+    def __init__(self, kind, coef, q):
+        self.kind, self.coef, self.q = kind, coef, q
+        u_chain, y_terms, u_pos, y_pos = kind._split(q)
+        self.chain, self.n_y = u_chain, y_terms.shape[0]
+        n_u = u_chain[0].size + 1
+        self.work = np.empty((_NARX_BLOCK, n_u))
+        poly = y_pos == self.n_y
+        self.own = isinstance(kind, IncrementNARXKind) and not np.any(
+            u_pos[~poly] != n_u - 1
+        )
+        coef = np.where(np.all(np.isfinite(coef), axis=1)[:, None], coef, 0.0)
+        if self.own:  # IncrementNARXKind._input_part's _input_poly path
+            self.Wt = np.zeros((1, n_u))
+            self.Wt[:, u_pos[poly]] = coef[:, poly]
+            self.const = np.zeros((1, self.n_y))
+            self.const[:, y_pos[~poly]] = coef[:, ~poly]
+        else:  # NARXKind._input_part
+            W = np.zeros((n_u, 1, self.n_y + 1))
+            W[u_pos, :, y_pos] = coef.T
+            self.W = W.reshape(n_u, -1)
+
+    def __call__(self, U, starts):
+        n = U.shape[0]
+        if n > _NARX_BLOCK:
+            return self.kind._input_part(U, starts, self.coef, self.q)
+        if self.own:
+            C = np.empty((n, 1, self.n_y + 1))
+            return _input_poly(U, starts, self.kind.n_d, *self.chain, self.Wt,
+                               self.const, C)
+        D = _input_monomials(U, starts, self.kind.n_d, *self.chain,
+                             np.arange(n), self.work)
+        C = np.empty((n, self.W.shape[1]))
+        np.matmul(D, self.W, out=C)
+        return C.reshape(n, 1, -1)
+
+
+# ---------------------------------------------------------------------------
 # one layer: its kept neurons with their state
 # ---------------------------------------------------------------------------
 class _Layer:
@@ -227,6 +278,13 @@ class _Layer:
             self.finite = ok
         elif isinstance(kind, IncrementNARXKind):
             self.mode = [round(r) for r in self.params[:, P]]
+        n_num = kind.n_numerator(q) if isinstance(kind, RationalNARXKind) else P
+        self.parts = [_InputPart(kind, self.params[i : i + 1, :n_num], q)
+                      for i in range(c)]
+        off = P + F
+        self.lo = [np.ascontiguousarray(r[off : off + q]) for r in self.params]
+        self.hi = [np.ascontiguousarray(r[off + q :]) for r in self.params]
+        self.cols = [np.ascontiguousarray(cb, dtype=np.int64) for cb in self.combos]
 
     def inputs(self, outputs):
         """The layer's input columns from the outputs of the layers below."""
@@ -260,32 +318,28 @@ class _Layer:
         lo, hi = kind.bounds
         out = np.empty((n, self.combos.shape[0]))
         for i, combo in enumerate(self.combos):
-            U = Zl[:, combo]
             if self.clip:
-                row = self.params[i]
-                U = np.clip(U, row[P + kind._n_flags : P + kind._n_flags + q],
-                            row[P + kind._n_flags + q :])
-            U = np.ascontiguousarray(U)
-            coef = self.params[i : i + 1, :P]
+                U = _clipped_columns(Zl, self.cols[i], self.lo[i], self.hi[i],
+                                     np.empty((Zl.shape[0], q)))
+            else:
+                U = np.ascontiguousarray(Zl[:, combo])
+            C = np.ascontiguousarray(self.parts[i](U, starts)[h : h + n])
             hist = self.state[i]
             if isinstance(kind, RationalNARXKind):
-                C = kind._input_part(U, starts, coef[:, : kind.n_numerator(q)], q)
                 y = _rational_resume(
-                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
-                    self.den[i : i + 1], lo, hi, hist, fresh,
+                    C, self.y_terms, kind.n_d, self.den[i : i + 1], lo, hi, hist,
+                    fresh,
                 )
             elif isinstance(kind, IncrementNARXKind):
-                C = kind._input_part(U, starts, coef, q)
                 row = self.params[i]
                 y = _inc_resume(
-                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
-                    self.mode[i], lo, hi, row[P + 1], row[P + 2], hist, fresh,
+                    C, self.y_terms, kind.n_d, self.mode[i], lo, hi, row[P + 1],
+                    row[P + 2], hist, fresh,
                 )
             else:
-                C = kind._input_part(U, starts, coef, q)
                 y = _narx_resume(
-                    np.ascontiguousarray(C[h : h + n]), self.y_terms, kind.n_d,
-                    bool(self.params[i, P] > 0.5), lo, hi, hist, fresh,
+                    C, self.y_terms, kind.n_d, bool(self.params[i, P] > 0.5), lo,
+                    hi, hist, fresh,
                 )
             out[:, i] = y if self.finite[i] else np.nan
         return out
