@@ -20,7 +20,8 @@ agree to rounding, bitwise everywhere else.
 import contextlib
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 from scipy.signal import lfilter_zi
 
 from ._dynamic_neurons import (
@@ -47,6 +48,8 @@ _TILE = 4
 #: Blocks longer than this run under one BLAS thread (as predict does).
 _ONE_THREAD_ROWS = 256
 _FLOAT_MAX = np.finfo(np.float64).max
+#: Blocks up to this many rows run a NARX neuron in one compiled call.
+_FUSED_ROWS = 64
 
 
 def pad_rows(A):
@@ -179,6 +182,103 @@ def _rational_resume(C, y_terms, n_d, den, lo, hi, hist, fresh):
 
 
 # ---------------------------------------------------------------------------
+# one NARX neuron over a few rows, in one compiled call
+# ---------------------------------------------------------------------------
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (the fused multiply-add of BLAS kernels)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True)
+def _fma_rows(D, W):
+    """``D @ W`` as sequential fused multiply-adds from 0 over the inner index:
+    what OpenBLAS's dgemm kernel computes for a row of a full tile (checked
+    against BLAS for every neuron before it is used: :func:`_fma_matches`)."""
+    n, K = D.shape
+    C = np.empty((n, W.shape[1]))
+    for i in range(n):
+        for j in range(W.shape[1]):
+            acc = 0.0
+            for k in range(K):
+                acc = _fma(D[i, k], W[k, j], acc)
+            C[i, j] = acc
+    return C
+
+
+def _fma_matches(W):
+    """Whether :func:`_fma_rows` gives the BLAS product's bits for ``W``."""
+    rng = np.random.default_rng(0)
+    D = rng.uniform(-1.0, 1.0, (16, W.shape[0]))
+    return bool(np.array_equal(_fma_rows(D, W), D @ W))
+
+
+@njit(cache=True, nogil=True)
+def _narx_rows(Zl, cols, clip, lo_in, hi_in, h, n, n_d, parent, factor, W,
+               y_terms, form, lin, lo, hi, den, mode, dlo, dhi, hist, fresh):
+    """Rows ``h .. h + n`` of one NARX neuron (``form`` 0: ``_narx_step``, 1:
+    ``_rational_step``, 2: ``_inc_step``) from ``hist``: its inputs clipped
+    and lagged as ``_input_monomials`` reads them, the monomials, the input
+    part (:func:`_fma_rows`), the recursion; the batch kernels' operations."""
+    q = cols.shape[0]
+    n_terms = parent.shape[0]
+    n_g = W.shape[1]
+    r = np.empty(q * (n_d + 1))
+    d = np.empty(n_terms + 1)
+    C = np.empty((1, 1, n_g))
+    out = np.empty(n)
+    for i in range(n):
+        k = h + i
+        for m in range(q):
+            for j in range(n_d + 1):
+                v = Zl[max(k - j, 0), cols[m]]
+                if clip:
+                    if v < lo_in[m]:
+                        v = lo_in[m]
+                    elif v > hi_in[m]:
+                        v = hi_in[m]
+                r[m * (n_d + 1) + j] = v
+        d[n_terms] = 1.0
+        for t in range(n_terms):
+            d[t] = d[parent[t]] * r[factor[t]]
+        for g in range(n_g):
+            acc = 0.0
+            for t in range(n_terms + 1):
+                acc = _fma(d[t], W[t, g], acc)
+            C[0, 0, g] = acc
+        if i == 0 and fresh:
+            if form == 2:
+                hist[:] = _rest(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+            else:
+                y0 = 0.0
+                for _ in range(2000):
+                    hist[:] = y0
+                    if form == 1:
+                        y1 = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
+                    else:
+                        y1 = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
+                    done = abs(y1 - y0) < 1e-12
+                    y0 = y1
+                    if done:
+                        break
+                hist[:] = y0
+        if form == 2:
+            y = _inc_step(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+        elif form == 1:
+            y = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
+        else:
+            y = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
+        out[i] = y
+        _shift(hist, n_d, y)
+    return out
+
+
+# ---------------------------------------------------------------------------
 # a NARX neuron's input part, its operands computed once
 # ---------------------------------------------------------------------------
 class _InputPart:
@@ -285,6 +385,23 @@ class _Layer:
         self.lo = [np.ascontiguousarray(r[off : off + q]) for r in self.params]
         self.hi = [np.ascontiguousarray(r[off + q :]) for r in self.params]
         self.cols = [np.ascontiguousarray(cb, dtype=np.int64) for cb in self.combos]
+        self.fused = [None] * c
+        form = 1 if isinstance(kind, RationalNARXKind) else (
+            2 if isinstance(kind, IncrementNARXKind) else 0)
+        empty = np.zeros((1, 1))
+        for i, part in enumerate(self.parts):
+            if part.own or not _fma_matches(part.W):
+                continue
+            row = self.params[i]
+            self.fused[i] = (
+                self.cols[i], self.clip, self.lo[i], self.hi[i], kind.n_d,
+                *part.chain, part.W, self.y_terms, form,
+                bool(form == 0 and row[P] > 0.5), *kind.bounds,
+                self.den[i : i + 1] if form == 1 else empty,
+                self.mode[i] if form == 2 else 0,
+                float(row[P + 1]) if form == 2 else 0.0,
+                float(row[P + 2]) if form == 2 else 0.0,
+            )
 
     def inputs(self, outputs):
         """The layer's input columns from the outputs of the layers below."""
@@ -318,6 +435,13 @@ class _Layer:
         lo, hi = kind.bounds
         out = np.empty((n, self.combos.shape[0]))
         for i, combo in enumerate(self.combos):
+            fused = self.fused[i]
+            if fused is not None and n <= _FUSED_ROWS:
+                c0, clip, lo_i, hi_i, n_d, *rest = fused
+                y = _narx_rows(Zl, c0, clip, lo_i, hi_i, h, n, n_d, *rest,
+                               self.state[i], fresh)
+                out[:, i] = y if self.finite[i] else np.nan
+                continue
             if self.clip:
                 U = _clipped_columns(Zl, self.cols[i], self.lo[i], self.hi[i],
                                      np.empty((Zl.shape[0], q)))

@@ -45,8 +45,29 @@ def _ewma_filter(x, lam, state=None):
         return lfilter([lam], [1.0, lam - 1.0], x, axis=0), None
     if x.shape[0] == 0:  # lfilter returns an uninitialised final state then
         return np.array(x, dtype=float), state
-    e, final = lfilter([lam], [1.0, lam - 1.0], x, axis=0, zi=state[None])
-    return e, final[0]
+    # a running record's few rows: lfilter's recursion compiled (its call
+    # overhead was most of a one-row update), the same operations and bits
+    z = np.array(state, dtype=float).reshape(-1)
+    x2 = np.ascontiguousarray(x, dtype=float).reshape(x.shape[0], -1)
+    e = _ewma_resume(x2, float(lam), z)
+    return e.reshape(np.shape(x)), z.reshape(np.shape(state))
+
+
+def _ewma_resume(x, lam, z):
+    """``lfilter([lam], [1, lam - 1], x, axis=0, zi=z[None])`` (direct form
+    II transposed, term by term in its order); ``z`` updated in place."""
+    n, m = x.shape
+    e = np.empty_like(x)
+    a1 = lam - 1.0
+    for j in range(m):
+        zj = z[j]
+        for k in range(n):
+            xn = x[k, j]
+            yn = zj + lam * xn
+            zj = xn * 0.0 - yn * a1
+            e[k, j] = yn
+        z[j] = zj
+    return e
 
 
 def causal_ewma(x, segment, window):
@@ -78,6 +99,7 @@ try:  # a time-stepping loop: compiled when numba is there, plain otherwise
     from numba import njit
 
     _cusum = njit(cache=True)(_cusum)
+    _ewma_resume = njit(cache=True)(_ewma_resume)
 except ImportError:  # pragma: no cover
     pass
 
