@@ -358,6 +358,7 @@ class _Layer:
                 self.state = np.zeros((c, kind.n_d + 1))
             else:
                 self.state = None
+            self.all_fused = False
             return
         if not isinstance(kind, NARXKind):  # pragma: no cover - registry guard
             raise ValueError(f"no online simulation for neuron kind {kind!r}")
@@ -386,6 +387,7 @@ class _Layer:
         self.hi = [np.ascontiguousarray(r[off + q :]) for r in self.params]
         self.cols = [np.ascontiguousarray(cb, dtype=np.int64) for cb in self.combos]
         self.fused = [None] * c
+        self.all_fused = False
         form = 1 if isinstance(kind, RationalNARXKind) else (
             2 if isinstance(kind, IncrementNARXKind) else 0)
         empty = np.zeros((1, 1))
@@ -402,6 +404,7 @@ class _Layer:
                 float(row[P + 1]) if form == 2 else 0.0,
                 float(row[P + 2]) if form == 2 else 0.0,
             )
+        self.all_fused = all(f is not None for f in self.fused)
 
     def inputs(self, outputs):
         """The layer's input columns from the outputs of the layers below."""
@@ -574,7 +577,11 @@ class DynamicSimulator:
                     past = self._hist[j][li]
                     h = 0 if past is None else past.shape[0]
                     ext = Zl if past is None else np.concatenate([past, Zl])
-                    outputs.append(layer.update(pad_rows(ext), h, n, fresh))
+                    # BLAS products get a full tile of rows; the compiled
+                    # neurons read the rows as they are
+                    whole = layer.all_fused and n <= _FUSED_ROWS
+                    outputs.append(layer.update(ext if whole else pad_rows(ext), h, n,
+                                                fresh))
                     if self._lag:
                         self._hist[j][li] = ext[-self._lag :].copy()
                 outs.append(outputs[-1][:, 0])

@@ -347,8 +347,10 @@ class AdaptiveBand(_Band):
                 "ewma": [np.zeros(p), np.zeros(p), np.zeros(()), np.zeros(())],
             }
             start[:1] = True
-        dU = _change(np.vstack([state["U"], U]), np.r_[False, start])[1:]
-        dp = _change(np.r_[state["pred"], pred], np.r_[False, start])[1:]
+        # np.concatenate, not np.r_: its parsing was a tenth of a one-row update
+        ext = np.concatenate([np.zeros(1, dtype=bool), start])
+        dU = _change(np.concatenate([state["U"], U]), ext)[1:]
+        dp = _change(np.concatenate([state["pred"], pred]), ext)[1:]
         short, long = _HISTORY
         means = []
         for k, (x, w) in enumerate(

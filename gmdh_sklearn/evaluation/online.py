@@ -6,7 +6,8 @@ have simulated them -- normalisation, band models, statistic, washout,
 alarm filters, thresholds -- with the state of each carried between calls.
 ``update(X, residuals)`` on consecutive blocks of a record gives exactly the
 rows of ``FaultDetector.monitor`` on the whole record (statistics, bands,
-alarms). What an online monitor adds is the models' own simulation state.
+alarms). :meth:`FaultDetector.stream` (:class:`~gmdh_sklearn.OnlineMonitor`)
+adds the models' own simulation state.
 """
 
 import copy
