@@ -305,3 +305,14 @@ def test_narx_mlp_peer_is_streamed():
     mlp = FaultDetector(NARXMLP(n_lag=1, random_state=0),
                         outputs={"y": ["u1", "u2"]}).fit(X)
     _assert_equal(mlp, _faulty(_plant(n=400, seed=1)), 1)
+
+
+def test_state_does_not_grow_with_the_history(small):
+    det, X = small
+    online = det.stream()
+    online.update(X.iloc[:100])
+    size = len(pickle.dumps(online))
+    online.update(X.iloc[100:])
+    assert len(pickle.dumps(online)) <= size + 64
+    empty = online.update(X.iloc[:0])
+    assert all(empty[f].shape[0] == 0 for f in FIELDS)
