@@ -111,9 +111,12 @@ class OnlineMonitor:
     product (the input parts of the networks, a linear model's ``X @ coef``):
     OpenBLAS computes a batch record's last ``n_samples % 4`` rows with
     other kernels than the rows of its full tiles of 4; this monitor
-    computes every row as a full tile's. Those rows agree to rounding
-    (``1e-15`` relative here), and only they (at the end of every segment
-    for a model simulated one segment at a time).
+    computes every row as a full tile's. Those rows agree to rounding (a
+    few units in the last place), and only they (at the end of every
+    segment for a model simulated one segment at a time). A model whose
+    ``predict`` is a matrix-vector product (``LinearRegression``: BLAS
+    gemv, which OpenBLAS splits among threads by the record's length)
+    agrees to rounding on every row.
 
     Parameters
     ----------
