@@ -472,6 +472,157 @@ class _Layer:
         return out
 
 
+@njit(cache=True, nogil=True)
+def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
+                  n_terms, W, n_g, y_terms, n_y, form, lin, lo, hi, den, mode, dlo,
+                  dhi, finite, hist, out_sig):
+    """Rows of a network of compiled NARX neurons (:func:`_narx_rows` for
+    every neuron in layer order), one row at a time.
+
+    ``H`` holds the last ``n_d + 1`` rows of every signal (the scaled inputs,
+    then each neuron's output) as a ring; ``seen`` counts the segment's rows
+    before the block (lags reach back to its first row, as the clamped lags
+    of the batch kernels). Returns the output signal's rows and ``seen``.
+    """
+    n, m = Zs.shape
+    L = H.shape[0]
+    n_neurons = src.shape[0]
+    r = np.empty(src.shape[1] * (n_d + 1))
+    d = np.empty(parent.shape[1] + 1)
+    C = np.empty((1, 1, W.shape[2]))
+    out = np.empty(n)
+    for row in range(n):
+        pos = seen % L
+        for c in range(m):
+            H[pos, c] = Zs[row, c]
+        for i in range(n_neurons):
+            for mm in range(q[i]):
+                sig = src[i, mm]
+                for j in range(n_d + 1):
+                    v = H[(seen - min(j, seen)) % L, sig]
+                    if clip[i]:
+                        if v < lo_in[i, mm]:
+                            v = lo_in[i, mm]
+                        elif v > hi_in[i, mm]:
+                            v = hi_in[i, mm]
+                    r[mm * (n_d + 1) + j] = v
+            nt = n_terms[i]
+            d[nt] = 1.0
+            for t in range(nt):
+                d[t] = d[parent[i, t]] * r[factor[i, t]]
+            for g in range(n_g[i]):
+                acc = 0.0
+                for t in range(nt + 1):
+                    acc = _fma(d[t], W[i, t, g], acc)
+                C[0, 0, g] = acc
+            yt = y_terms[i, : n_y[i]]
+            hi_ = hist[i]
+            dn = den[i : i + 1]
+            if seen == 0:
+                if form[i] == 2:
+                    hi_[:] = _rest(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
+                else:
+                    y0 = 0.0
+                    for _ in range(2000):
+                        hi_[:] = y0
+                        if form[i] == 1:
+                            y1 = _rational_step(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
+                        else:
+                            y1 = _narx_step(C, 0, 0, yt, hi_, lin[i], lo, hi)
+                        done = abs(y1 - y0) < 1e-12
+                        y0 = y1
+                        if done:
+                            break
+                    hi_[:] = y0
+            if form[i] == 2:
+                y = _inc_step(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
+            elif form[i] == 1:
+                y = _rational_step(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
+            else:
+                y = _narx_step(C, 0, 0, yt, hi_, lin[i], lo, hi)
+            _shift(hi_, n_d, y)
+            H[pos, m + i] = y if finite[i] else np.nan
+        out[row] = H[pos, out_sig]
+        seen += 1
+    return out, seen
+
+
+class _CompiledNetwork:
+    """A network whose every neuron runs compiled (:func:`_network_rows`):
+    its operands padded into arrays, its state the signal ring and the
+    neurons' fed-back outputs."""
+
+    def __init__(self, layers, n_inputs, kind):
+        neurons, offset = [], [0, n_inputs]
+        for layer in layers:
+            offset.append(offset[-1] + layer.combos.shape[0])
+        for layer in layers:
+            for i, combo in enumerate(layer.combos):
+                sig = [int(b) if a == 0 else offset[a] + int(b)
+                       for a, b in (layer.pairs[c] for c in combo)]
+                neurons.append((layer, i, sig))
+        N = len(neurons)
+        f0 = [layer.fused[i] for layer, i, _ in neurons]
+        max_q = max(len(sig) for _, _, sig in neurons)
+        max_t = max(f[5].shape[0] for f in f0)
+        max_u = max(f[7].shape[0] for f in f0)
+        max_g = max(f[7].shape[1] for f in f0)
+        max_y = max(f[8].shape[0] for f in f0)
+        width = max(f[8].shape[1] for f in f0)
+        n_den = max(f[13].shape[1] for f in f0)
+        self.src = np.zeros((N, max_q), np.int64)
+        self.q = np.zeros(N, np.int64)
+        self.clip = np.zeros(N, np.bool_)
+        self.lo_in = np.zeros((N, max_q))
+        self.hi_in = np.zeros((N, max_q))
+        self.parent = np.zeros((N, max_t), np.int64)
+        self.factor = np.zeros((N, max_t), np.int64)
+        self.n_terms = np.zeros(N, np.int64)
+        self.W = np.zeros((N, max_u, max_g))
+        self.n_g = np.zeros(N, np.int64)
+        self.y_terms = np.full((N, max_y, width), -1, np.int64)
+        self.n_y = np.zeros(N, np.int64)
+        self.form = np.zeros(N, np.int64)
+        self.lin = np.zeros(N, np.bool_)
+        self.den = np.zeros((N, n_den))
+        self.mode = np.zeros(N, np.int64)
+        self.dlo = np.zeros(N)
+        self.dhi = np.zeros(N)
+        self.finite = np.zeros(N, np.bool_)
+        for k, ((layer, i, sig), f) in enumerate(zip(neurons, f0, strict=True)):
+            (_, clip, lo_i, hi_i, _, parent, factor, W, yt, form, lin, _, _,
+             den, mode, dlo, dhi) = f
+            qq = len(sig)
+            self.src[k, :qq], self.q[k], self.clip[k] = sig, qq, clip
+            if clip:
+                self.lo_in[k, :qq], self.hi_in[k, :qq] = lo_i, hi_i
+            nt = parent.shape[0]
+            self.parent[k, :nt], self.factor[k, :nt] = parent, factor
+            self.n_terms[k] = nt
+            self.W[k, : W.shape[0], : W.shape[1]], self.n_g[k] = W, W.shape[1]
+            self.y_terms[k, : yt.shape[0], : yt.shape[1]], self.n_y[k] = yt, yt.shape[0]
+            self.form[k], self.lin[k] = form, lin
+            self.den[k, : den.shape[1]] = den[0]
+            self.mode[k], self.dlo[k], self.dhi[k] = mode, dlo, dhi
+            self.finite[k] = layer.finite[i]
+        self.n_d = int(kind.n_d)
+        self.bounds = tuple(float(b) for b in kind.bounds)
+        self.out_sig = offset[len(layers)]  # neuron 0 of the last layer
+        self.H = np.zeros((self.n_d + 1, offset[-1]))
+        self.hist = np.zeros((N, max(self.n_d, 1)))
+        self.seen = 0
+
+    def update(self, Zs):
+        out, self.seen = _network_rows(
+            Zs, self.H, self.seen, self.src, self.q, self.clip, self.lo_in,
+            self.hi_in, self.n_d, self.parent, self.factor, self.n_terms, self.W,
+            self.n_g, self.y_terms, self.n_y, self.form, self.lin, *self.bounds,
+            self.den, self.mode, self.dlo, self.dhi, self.finite, self.hist,
+            self.out_sig,
+        )
+        return out
+
+
 class DynamicSimulator:
     """Free-run simulation of a fitted :class:`DynamicGMDHRegressor`, block by block.
 
@@ -522,6 +673,12 @@ class DynamicSimulator:
         # the deepest lag any layer reads
         self._lag = max(int(est.kind_.max_lag), 0)
         self._hist = [[None] * len(layers) for layers in self._networks]
+        # a network of compiled neurons runs as one compiled call per block
+        self._compiled = [
+            _CompiledNetwork(layers, self.n_features_in_, est.kind_)
+            if all(la.all_fused for la in layers) else None
+            for layers in self._networks
+        ]
         self.n_seen = 0
 
     def _scaled(self, X):
@@ -537,6 +694,9 @@ class DynamicSimulator:
         self : DynamicSimulator
         """
         self._hist = [[None] * len(layers) for layers in self._networks]
+        for net in self._compiled:
+            if net is not None:
+                net.seen = 0
         self.n_seen = 0
         return self
 
@@ -571,6 +731,9 @@ class DynamicSimulator:
         threads = _single_thread() if n > _ONE_THREAD_ROWS else contextlib.nullcontext()
         with threads, np.errstate(all="ignore"):
             for j, layers in enumerate(self._networks):
+                if self._compiled[j] is not None:
+                    outs.append(self._compiled[j].update(Zs))
+                    continue
                 outputs = [Zs]
                 for li, layer in enumerate(layers):
                     Zl = layer.inputs(outputs)
