@@ -31,7 +31,7 @@ from threadpoolctl import threadpool_limits
 
 from .._segments import position_in_segment
 from .._tree_eval import compile_trees
-from .statistics import _ewma_filter, _Stateful, causal_ewma, ewma_weight
+from .statistics import _Stateful, causal_ewma, ewma_weight
 
 __all__ = ["AdaptiveBand", "ConstantBand"]
 
@@ -347,23 +347,61 @@ class AdaptiveBand(_Band):
                 "ewma": [np.zeros(p), np.zeros(p), np.zeros(()), np.zeros(())],
             }
             start[:1] = True
-        # np.concatenate, not np.r_: its parsing was a tenth of a one-row update
-        ext = np.concatenate([np.zeros(1, dtype=bool), start])
-        dU = _change(np.concatenate([state["U"], U]), ext)[1:]
-        dp = _change(np.concatenate([state["pred"], pred]), ext)[1:]
         short, long = _HISTORY
-        means = []
-        for k, (x, w) in enumerate(
-            [(dU, short), (dU, long), (dp, short), (pred, _DRIFT_WINDOW)]
-        ):
-            e, state["ewma"][k] = _ewma_filter(x, ewma_weight(w), state["ewma"][k])
-            means.append(e)
+        z = [np.array(e, dtype=float).reshape(-1) for e in state["ewma"]]
+        # one compiled pass over the block: the operations of scale_features
+        # (|diff|, lfilter's EWMA recursion, the drift), which as a dozen
+        # numpy and scipy calls were most of a one-row update
+        F = _band_rows(
+            np.ascontiguousarray(U), np.ascontiguousarray(pred),
+            np.asarray(state["U"], dtype=float).reshape(-1),
+            float(np.asarray(state["pred"]).reshape(-1)[0]), bool(start[0]),
+            *z, ewma_weight(short), ewma_weight(long), ewma_weight(_DRIFT_WINDOW),
+        )
+        state["ewma"] = [z[0], z[1], z[2].reshape(()), z[3].reshape(())]
         if U.shape[0]:
             state["U"], state["pred"] = U[-1:], pred[-1:]
         self.state_ = state
-        return np.column_stack(
-            [U, dU, pred, means[0], means[1], dp, means[2], means[3] - pred]
-        )
+        return F
+
+
+def _band_rows(U, pred, u_prev, p_prev, fresh, z0, z1, z2, z3, lam_s, lam_l, lam_d):
+    """:func:`scale_features` of the next rows of a running record from the
+    state (the last row, the four EWMA states, updated in place)."""
+    n, p = U.shape
+    F = np.empty((n, 4 * p + 4))
+    for k in range(n):
+        for j in range(p):
+            u = U[k, j]
+            du = 0.0 if (k == 0 and fresh) else abs(
+                u - (U[k - 1, j] if k else u_prev[j]))
+            F[k, j] = u
+            F[k, p + j] = du
+            y = z0[j] + lam_s * du
+            z0[j] = du * 0.0 - y * (lam_s - 1.0)
+            F[k, 2 * p + 1 + j] = y
+            y = z1[j] + lam_l * du
+            z1[j] = du * 0.0 - y * (lam_l - 1.0)
+            F[k, 3 * p + 1 + j] = y
+        pk = pred[k]
+        dp = 0.0 if (k == 0 and fresh) else abs(pk - (pred[k - 1] if k else p_prev))
+        F[k, 2 * p] = pk
+        F[k, 4 * p + 1] = dp
+        y = z2[0] + lam_s * dp
+        z2[0] = dp * 0.0 - y * (lam_s - 1.0)
+        F[k, 4 * p + 2] = y
+        y = z3[0] + lam_d * pk
+        z3[0] = pk * 0.0 - y * (lam_d - 1.0)
+        F[k, 4 * p + 3] = y - pk
+    return F
+
+
+try:  # a time-stepping loop: compiled when numba is there, plain otherwise
+    from numba import njit
+
+    _band_rows = njit(cache=True)(_band_rows)
+except ImportError:  # pragma: no cover
+    pass
 
 
 #: The string shorthands of ``FaultDetector(band=...)``.
