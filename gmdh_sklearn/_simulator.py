@@ -24,6 +24,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 from scipy.signal import lfilter_zi
 
+from ._dynamic import _INPUT_CLIP
 from ._dynamic_neurons import (
     _NARX_BLOCK,
     NARXKind,
@@ -547,6 +548,38 @@ def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
     return out, seen
 
 
+@njit(cache=True, nogil=True)
+def _scaled_rows(X, center, half, bound):
+    """``np.clip((X - center) / half, -bound, bound)`` (the estimator's
+    ``_scale_X``), element by element."""
+    Z = np.empty_like(X)
+    for k in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            z = (X[k, j] - center[j]) / half[j]
+            if z < -bound:
+                z = -bound
+            elif z > bound:
+                z = bound
+            Z[k, j] = z
+    return Z
+
+
+@njit(cache=True, nogil=True)
+def _unscaled_rows(Y, out_map, y_min, span, lo, width, unit, big):
+    """The output map and ``_unscale_target`` of ``Y`` (n, n_outputs) in
+    place, element by element in their order."""
+    for k in range(Y.shape[0]):
+        for j in range(Y.shape[1]):
+            o = Y[k, j] * out_map[j, 0] + out_map[j, 1]
+            v = (y_min[j] + (o - lo) * span[j] / width) * unit[j]
+            if v < -big:
+                v = -big
+            elif v > big:
+                v = big
+            Y[k, j] = v
+    return Y
+
+
 class _CompiledNetwork:
     """A network whose every neuron runs compiled (:func:`_network_rows`):
     its operands padded into arrays, its state the signal ring and the
@@ -679,11 +712,10 @@ class DynamicSimulator:
             if all(la.all_fused for la in layers) else None
             for layers in self._networks
         ]
+        self._all_compiled = all(net is not None for net in self._compiled)
         self.n_seen = 0
 
     def _scaled(self, X):
-        from ._dynamic import _INPUT_CLIP
-
         return np.clip((X - self._x_center) / self._x_half, -_INPUT_CLIP, _INPUT_CLIP)
 
     def reset(self):
@@ -724,6 +756,12 @@ class DynamicSimulator:
         if n == 0:
             shape = (0,) if self._y_1d else (0, len(self._networks))
             return np.zeros(shape)
+        if self._all_compiled:
+            Y = _scaled_rows(X, self._x_center, self._x_half, _INPUT_CLIP)
+            Y = np.column_stack([net.update(Y) for net in self._compiled])
+            _unscaled_rows(Y, self._map, *self._unscale, _FLOAT_MAX)
+            self.n_seen += n
+            return Y[:, 0] if self._y_1d else Y
         fresh = self.n_seen == 0
         Zs = self._scaled(X)
         outs = []
