@@ -3,18 +3,23 @@
 :class:`DynamicSimulator` (``DynamicGMDHRegressor.simulator()``) holds the
 state of every neuron of every network: the last ``max_lag`` rows of each
 layer's inputs (the lagged inputs of the input part) and the recursion's
-state (fed-back outputs, filter state). ``update`` computes a block's input
-parts with the kinds' own batch functions on ``[history | block]`` and runs
-each recursion from its state with compiled kernels that perform the batch
-kernels' operations in their order, so consecutive blocks give the rows of
-``predict`` on the whole record.
+state (fed-back outputs, filter state). The recursions resume from that state
+in compiled kernels that perform the batch kernels' operations in their order,
+so consecutive blocks give the rows of ``predict`` on the whole record.
 
-Where a product goes through BLAS (the input parts: one GEMM per layer or
-neuron), OpenBLAS computes a matrix's rows past its last full tile of 4 rows
-with other kernels (another summation order). The blocks here are padded to
-a multiple of 4 rows, so every row gets the full-tile kernel, as every row
-of a batch record does except its last ``n_samples % 4`` rows: there the two
-agree to rounding, bitwise everywhere else.
+The input parts: the filter kinds' go through the kinds' own batch functions
+on ``[history | block]``; a NARX neuron's are computed in a compiled step
+(monomials, then the product with its weights as the sequence of fused
+multiply-adds that OpenBLAS's dgemm kernel performs for a row of a full tile,
+checked against BLAS for every neuron when the simulator is made, BLAS on
+padded blocks where the check fails). A network whose every neuron is such a
+step runs as one compiled call per block (:class:`_CompiledNetwork`).
+
+Where a product goes through BLAS, OpenBLAS computes a matrix's rows past its
+last full tile of 4 rows with other kernels (another summation order). The
+blocks here are padded to a multiple of 4 rows (or computed as full-tile
+rows), as every row of a batch record is except its last ``n_samples % 4``
+rows: there the two agree to rounding, bitwise everywhere else.
 """
 
 import contextlib
