@@ -54,7 +54,8 @@ A running record
 ----------------
 :class:`AlarmFilter` (persistence and hold) and :class:`ResidualEvaluator`
 (``FaultDetector.evaluator()``: all of the above with their state, equal to
-``FaultDetector.monitor`` block by block).
+``FaultDetector.monitor`` block by block). With the models' simulation state
+too: :class:`~gmdh_sklearn.OnlineMonitor` (``FaultDetector.stream()``).
 """
 
 from .bands import AdaptiveBand, ConstantBand
