@@ -331,7 +331,16 @@ class AdaptiveBand(_Band):
             by row (trees, the default) and to rounding for one whose
             ``predict`` is a matrix product.
         """
-        return self.relative_scale(self._update_features(U, prediction))
+        features = self._update_features(U, prediction)
+        # after the first block of a record (checked there by relative_scale),
+        # finite features go straight to the trees: the checks were a third
+        # of a one-row update
+        if (getattr(self, "_running", False) and features.shape[0]
+                and np.isfinite(features).all()):
+            return np.maximum(np.exp(self._predict(features)), _FLOOR)
+        local = self.relative_scale(features)
+        self._running = features.shape[0] > 0
+        return local
 
     def _update_features(self, U, prediction):
         U = np.atleast_2d(np.asarray(U, dtype=float))

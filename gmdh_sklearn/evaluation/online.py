@@ -66,6 +66,21 @@ class ResidualEvaluator:
         )
         self.n_seen = 0
 
+    def _columns(self):
+        """``(output, input positions as an array)`` per residual, built once
+        (a list index is converted on every ``X[:, ins]``)."""
+        cols = getattr(self, "_cols", None)
+        if cols is None:
+            cols = self._cols = [(o, np.asarray(ins, dtype=np.intp))
+                                 for o, ins in self.columns]
+        return cols
+
+    def _floor_thresholds(self):
+        floor = getattr(self, "_floor", None)
+        if floor is None:
+            floor = self._floor = np.maximum(self.thresholds, np.finfo(float).tiny)
+        return floor
+
     def reset(self):
         """Start a new record (a restart of the plant, a new experiment).
 
@@ -97,25 +112,32 @@ class ResidualEvaluator:
             rows of ``FaultDetector.monitor`` of the whole record.
         """
         X = np.asarray(X, dtype=float)
-        resid = np.asarray(residuals, dtype=float).reshape(X.shape[0], len(self.scales))
+        n = X.shape[0]
+        resid = np.asarray(residuals, dtype=float).reshape(n, len(self.scales))
         z = (resid - self.centers) / self.scales
         local = None
         if self.band_models is not None:
             local = np.ones_like(resid)
-            for j, (o, ins) in enumerate(self.columns):
+            for j, (o, ins) in enumerate(self._columns()):
                 local[:, j] = self.band_models[j].update(
                     X[:, ins], X[:, o] - resid[:, j]
                 )
             z = z / local
         evaluable = np.isfinite(z)
-        wash = self.n_seen + np.arange(X.shape[0]) < self.washout
-        z = np.where(wash[:, None], 0.0, z)
+        # past the washout (every row of a long running record) the masks
+        # change nothing: skipped, a tenth of a one-row update
+        washing = self.n_seen < self.washout
+        if washing:
+            wash = self.n_seen + np.arange(n) < self.washout
+            z = np.where(wash[:, None], 0.0, z)
         g = self.statistic.update(z)
-        g[wash] = 0.0
+        if washing:
+            g[wash] = 0.0
         g = self.alarm_filter.update(g)
-        g[~evaluable] = np.inf
-        self.n_seen += X.shape[0]
-        residual_alarms = g / np.maximum(self.thresholds, np.finfo(float).tiny) > 1.0
+        if not evaluable.all():
+            g[~evaluable] = np.inf
+        self.n_seen += n
+        residual_alarms = g / self._floor_thresholds() > 1.0
         bands = (
             np.broadcast_to(self.residual_bands, resid.shape).copy()
             if local is None else local * self.residual_bands
