@@ -156,7 +156,8 @@ class OnlineMonitor:
     def __init__(self, detector, isolator=None):
         check_is_fitted(detector)
         gen = detector.generator_
-        self._columns = list(gen.columns_.values())
+        self._columns = [(o, np.asarray(ins, dtype=np.intp))
+                         for o, ins in gen.columns_.values()]
         self._models = [
             _simulator_of(gen.estimators_[label], label) for label in gen.columns_
         ]
@@ -255,11 +256,12 @@ class OnlineMonitor:
                 pred = np.asarray(model.update(A[:, ins]), dtype=float).reshape(n)
                 resid[:, j] = A[:, o] - pred
         out = self._evaluator.update(A, resid)
-        out["residuals"] = resid
-        if self._isolation is not None:
-            out.update(self._isolation.update(A, resid, out["alarms"]))
         self.n_seen_ += n
-        return Bunch(**{k: out[k] for k in (
-            "residuals", "statistics", "bands", "residual_alarms", "alarms",
-            *(("diagnosis", "proba") if self._isolation is not None else ()),
-        )})
+        fields = {
+            "residuals": resid, "statistics": out["statistics"],
+            "bands": out["bands"], "residual_alarms": out["residual_alarms"],
+            "alarms": out["alarms"],
+        }
+        if self._isolation is not None:
+            fields.update(self._isolation.update(A, resid, out["alarms"]))
+        return Bunch(**fields)

@@ -763,7 +763,9 @@ class DynamicSimulator:
             return np.zeros(shape)
         if self._all_compiled:
             Y = _scaled_rows(X, self._x_center, self._x_half, _INPUT_CLIP)
-            Y = np.column_stack([net.update(Y) for net in self._compiled])
+            Z, Y = Y, np.empty((n, len(self._compiled)))
+            for j, net in enumerate(self._compiled):
+                Y[:, j] = net.update(Z)
             _unscaled_rows(Y, self._map, *self._unscale, _FLOAT_MAX)
             self.n_seen += n
             return Y[:, 0] if self._y_1d else Y
