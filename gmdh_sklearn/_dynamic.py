@@ -32,6 +32,7 @@ from ._neurons import kind_names, kind_spec, make_kind
 from ._segments import segment_bounds
 from ._structure import AUTO_ORDERS, probe_window, search_order
 from ._synthesis import (
+    _single_thread,
     layer_outputs,
     predict_network,
     prune_network,
@@ -62,6 +63,9 @@ OUTPUT_MAPS = ("auto", "affine", "none")
 #: the scaled target (in ``output_range``) times each, so that the neuron's
 #: tanh may reach into the saturation the ``output_range`` margin keeps out.
 _MAP_STRETCHES = (1.0, 1.15, 1.3)
+#: Relative drop of the selection SSE that one of the output map's first two
+#: refits must reach for its full search to be run.
+_MAP_PAYS = 0.15
 
 
 def _washout_of(network, kind):
@@ -167,9 +171,19 @@ class DynamicGMDHRegressor(_BaseGMDH):
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
         ``ValueError``). For a single-input record (system identification),
         ``neuron="narx_linear", n_d="auto", degree=3, headroom=0.25,
-        max_layers=1`` is the setting of ``benchmarks/results/sysid.md``.
+        max_layers=1, alpha=1e-6`` is the setting of
+        ``benchmarks/results/sysid.md``.
     p : int, default=2
         Inputs per neuron.
+    input_lags : int, default=0
+        Delayed copies ``x_j(k-1) .. x_j(k-input_lags)`` of every input are
+        candidate inputs of layer 1 beside the inputs (each sequence's first
+        rows hold its first value). With few inputs, one in particular,
+        layer 1 then has candidates to choose among and the network pairs to
+        combine. ``n_d`` is the order of each neuron's own filter over what it
+        reads; the lags are other views of an input (dead times, different
+        windows). Past outputs are not offered: a simulation's past outputs
+        are the neurons' own feedback.
     degree : int or (int, int), default=None
         Polynomial degree (1 to 3) of the ``"narx"`` kinds and of the
         fed-back outputs of ``"output_feedback_poly"``; ``None``: 2. A pair
@@ -196,7 +210,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Range the training target is scaled to, inside ``(-1, 1)`` so that
         ``atanh`` stays finite ((-0.8, 0.8) in §4 of [1]_).
     alpha : float, default=1e-8
-        Ridge term relative to the scale of each neuron's normal equations.
+        Ridge term relative to the scale of each neuron's normal equations;
+        large neurons (high ``n_d`` and degree) may need more (``1e-6``) to
+        stay admissible in free run.
     admix_inputs : bool, default=False
         Re-admit the original inputs in every layer (generalised GMDH).
     washout : "auto" or int, default="auto"
@@ -319,6 +335,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         "refinement": [StrOptions(set(REFINEMENTS))],
         "output_map": [StrOptions(set(OUTPUT_MAPS))],
         "headroom": [Interval(Real, 0, None, closed="left")],
+        "input_lags": [Interval(Integral, 0, None, closed="left")],
     }
 
     def __init__(
@@ -328,6 +345,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         n_select=8,
         neuron="iir",
         p=2,
+        input_lags=0,
         degree=None,
         selection="constant",
         criterion="regularity",
@@ -346,6 +364,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
         random_state=None,
     ):
         store_params(self, locals())
+
+    def _input_names(self):
+        names = super()._input_names()
+        lags = range(1, self.input_lags + 1)
+        return names + [f"{name}(k-{lag})" for lag in lags for name in names]
 
     def _scale_X(self, X):
         Xs = (X - self.x_center_) / self.x_half_range_
@@ -398,6 +421,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
             self.kind_, self.neuron, self.refinement, self.output_map
         )
         _check_washout_fits(segments, self.washout)
+        n_cols = _check_input_lags(self.input_lags, X.shape[1], segments)
         self._check_criterion(self.kind_)
         train_w, select_w = self._split(
             sw, [np.arange(a, b) for a, b in itertools.pairwise(segments)]
@@ -405,12 +429,12 @@ class DynamicGMDHRegressor(_BaseGMDH):
 
         def check_samples(kind):
             _check_enough_samples(kind, n, segments, train_w, select_w,
-                                  min(self.p, X.shape[1]), self.p,
+                                  min(self.p, n_cols), self.p,
                                   self.validation_fraction)
 
         check_samples(self.kind_)
         self.x_center_, self.x_half_range_ = _input_scaling(X)
-        Xs = self._scale_X(X)
+        Xs = lag_inputs(self._scale_X(X), self.input_lags, segments)
         self.y_min_, self.y_max_, Ys = _scale_target(Y, sw, lo, hi)
         self.output_range_ = (lo, hi)
 
@@ -428,7 +452,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
                 )
 
             self.kind_, self.order_criteria_ = search_order(
-                kind_of, layer_criterion, min(self.p, X.shape[1])
+                kind_of, layer_criterion, min(self.p, n_cols)
             )
         self.n_d_ = self.kind_.n_d
 
@@ -457,7 +481,7 @@ class DynamicGMDHRegressor(_BaseGMDH):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
         segments = segment_bounds(groups, X.shape[0])
-        Xs = self._scale_X(X)
+        Xs = lag_inputs(self._scale_X(X), self.input_lags, segments)
         lo, hi = self.output_range_
         out = np.column_stack(
             [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
@@ -540,6 +564,43 @@ def _resolve_options(kind, neuron, refinement, output_map):
             "output_map='auto'"
         )
     return refinement, chosen
+
+
+#: Most candidate inputs of layer 1 that ``input_lags`` may make (the
+#: layer's candidates grow with their number to the power ``p``).
+_MAX_LAGGED_INPUTS = 1000
+
+
+def lag_inputs(Xs, lags, segments):
+    """``Xs`` with its columns delayed by 1 .. ``lags`` appended, lag by lag
+    (column ``l * m + j`` is ``x_j(k - l)``), each sequence's first rows
+    holding its first value (the plant at rest before the record)."""
+    if not lags:
+        return Xs
+    n = Xs.shape[0]
+    k = np.arange(n)
+    starts = np.repeat(segments[:-1], np.diff(segments))
+    return np.hstack([Xs[np.maximum(k - lag, starts)] for lag in range(lags + 1)])
+
+
+def _check_input_lags(lags, n_features, segments):
+    """Number of layer-1 candidate inputs; lags shorter than every sequence."""
+    shortest = int(np.diff(segments).min())
+    if lags >= shortest:
+        raise ValueError(
+            f"input_lags={lags} is not shorter than the shortest sequence "
+            f"({shortest} samples): every delayed copy would be its first "
+            "value there; lower input_lags"
+        )
+    n_cols = n_features * (lags + 1)
+    if n_cols > _MAX_LAGGED_INPUTS:
+        raise ValueError(
+            f"input_lags={lags} makes {n_cols} candidate inputs of "
+            f"{n_features} input(s); at most {_MAX_LAGGED_INPUTS} (layer 1's "
+            "candidates grow with their number to the power p): lower "
+            "input_lags, or raise n_d for longer memory"
+        )
+    return n_cols
 
 
 def _check_washout_fits(segments, washout):
@@ -638,9 +699,12 @@ def _finish_network(net, kind, Z, y, train_w, select_w, segments, refinement,
         net, refined = _refine_network(net, kind, Z, y, train_w, select_w, segments)
     gain_offset = (1.0, 0.0)
     if output_map == "affine":
-        net, gain_offset = _fit_output_map(
-            net, kind, Z, y, train_w, select_w, segments, alpha
-        )
+        # one BLAS thread, as in the growth: its small solves stall on a
+        # second thread that a busy machine does not run at once
+        with _single_thread():
+            net, gain_offset = _fit_output_map(
+                net, kind, Z, y, train_w, select_w, segments, alpha
+            )
     return net, refined, gain_offset
 
 
@@ -711,6 +775,14 @@ def _refine_network(net, kind, Z, y, train_w, select_w, segments):
     return net, False
 
 
+def _same_layers(a, b):
+    """Whether networks ``a`` and ``b`` hold the same neurons."""
+    return len(a.layers) == len(b.layers) and all(
+        np.array_equal(la.sources, lb.sources) and np.array_equal(la.params, lb.params)
+        for la, lb in zip(a.layers, b.layers, strict=True)
+    )
+
+
 def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
     """Output neuron refitted with a gain and offset after its activation.
 
@@ -727,7 +799,12 @@ def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
     ``a tanh(.) + b`` are then the weighted least squares fit of ``y`` on
     the neuron's free-run output over the training part. The depth and
     stretch of lowest selection SSE are kept, and only when that SSE is
-    below the unchanged network's.
+    below the unchanged network's. Two refits come first, the output neuron
+    of the network as grown at the middle stretch and that of the first
+    layer at the largest; the other depths and stretches are tried only
+    where one of them lowers the selection SSE by :data:`_MAP_PAYS` or more
+    (a saturating target), so a plant that the map barely helps pays for
+    two refits.
 
     Returns
     -------
@@ -747,31 +824,61 @@ def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
 
     unchanged = copy.copy(net)
     unchanged.grown = []
-    out = predict_network(net, kind, Z, segments)
-    best_crit = float(select_w @ np.square(out - y))
-    start = None
-    # an output-error refined network has no grown layers that match it
-    cuts = [prune_network(net, d) for d in range(1, len(net.grown) + 1)] or [net]
-    for cut in cuts:
-        outputs = [Z, *layer_outputs(cut, kind, Z, segments)[:-1]]
+    net_outputs = [Z, *layer_outputs(net, kind, Z, segments)]
+    best_crit = float(select_w @ np.square(net_outputs[-1][:, 0] - y))
+
+    def output_neuron_inputs(cut):
+        if _same_layers(cut, net):  # the unchanged network's outputs again
+            outputs = net_outputs
+        else:  # the layers below the output neuron only
+            lower = copy.copy(cut)
+            lower.layers = cut.layers[:-1]
+            outputs = [Z, *layer_outputs(lower, kind, Z, segments)]
         last = cut.layers[-1]
         uniq, inv = np.unique(last.sources.reshape(-1, 2), axis=0, return_inverse=True)
         Zl = np.column_stack([outputs[a][:, b] for a, b in uniq])
-        combo = inv.reshape(last.sources.shape[:2]).astype(np.intp)[:1]
-        for c in _MAP_STRETCHES:
-            # noise on y is amplified by 1 / (1 - t^2) through atanh: weight
-            # the equations by its inverse square
-            slope = np.clip(1.0 - np.square(c * y), 0.0, None)
-            with np.errstate(all="ignore"):
-                params = kind.fit(
-                    Zl, c * y, combo, train_w * np.square(slope), segments, alpha
-                )
-                if not kind.admissible(params)[0]:
-                    continue
-                o = kind.evaluate(Zl, combo, params, segments)[:, 0]
-            crit, ab = gain_offset(o)
-            if np.isfinite(crit) and (start is None or crit < start[0]):
-                start = (crit, ab, params, cut)
+        return Zl, inv.reshape(last.sources.shape[:2]).astype(np.intp)[:1]
+
+    # an output-error refined network has no grown layers that match it
+    depths = range(1, len(net.grown) + 1)
+    cuts = {d: prune_network(net, d) for d in depths} or {len(net.layers): net}
+    kept = len(net.layers) if len(net.layers) in cuts else max(cuts)
+    # the two ends of the search first: the network as grown at the middle
+    # stretch (where the map corrects a gain) and the first layer at the
+    # largest (a saturating plant); the rest only where one of them pays
+    first = list(dict.fromkeys([
+        (kept, _MAP_STRETCHES[len(_MAP_STRETCHES) // 2]),
+        (min(cuts), _MAP_STRETCHES[-1]),
+    ]))
+    trials = first + [(d, c) for d in cuts for c in _MAP_STRETCHES
+                      if (d, c) not in first]
+    start, inputs = None, {}
+    for i, (d, c) in enumerate(trials):
+        if i == len(first) and (
+            start is None or start[0] > (1.0 - _MAP_PAYS) * best_crit
+        ):
+            break
+        if d not in inputs:
+            inputs[d] = output_neuron_inputs(cuts[d])
+        Zl, combo = inputs[d]
+        # noise on y is amplified by 1 / (1 - t^2) through atanh: weight
+        # the equations by its inverse square
+        slope = np.clip(1.0 - np.square(c * y), 0.0, None)
+        with np.errstate(all="ignore"):
+            params = kind.fit(
+                Zl, c * y, combo, train_w * np.square(slope), segments, alpha
+            )
+            if not kind.admissible(params)[0]:
+                continue
+            o = kind.evaluate(Zl, combo, params, segments)[:, 0]
+        crit, ab = gain_offset(o)
+        # ties go to the shallower cut and smaller stretch, as in the order
+        # (depth, stretch) of a full search
+        if np.isfinite(crit) and (
+            start is None or crit < start[0]
+            or (crit == start[0] and (d, c) < start[4])
+        ):
+            start = (crit, ab, params, cuts[d], (d, c))
     if start is None:
         return unchanged, (1.0, 0.0)
     crit, (a, b), params, cut = start[:4]
