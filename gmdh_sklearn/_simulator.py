@@ -29,7 +29,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 from scipy.signal import lfilter_zi
 
-from ._dynamic import _INPUT_CLIP
+from ._dynamic import _INPUT_CLIP, lag_inputs
 from ._dynamic_neurons import (
     _NARX_BLOCK,
     NARXKind,
@@ -705,6 +705,10 @@ class DynamicSimulator:
         lo, hi = est.output_range_
         self._unscale = (y_min, y_max - y_min, lo, hi - lo, unit)
         self._y_1d = est._y_1d
+        # delayed copies of the scaled inputs (input_lags): the last rows of
+        # the segment, as lag_inputs holds a sequence's first value before it
+        self._input_lags = int(getattr(est, "input_lags", 0) or 0)
+        self._past_inputs = None
         self._networks = [
             [_Layer(est.kind_, la) for la in net.layers] for net in est.networks_
         ]
@@ -713,15 +717,26 @@ class DynamicSimulator:
         self._hist = [[None] * len(layers) for layers in self._networks]
         # a network of compiled neurons runs as one compiled call per block
         self._compiled = [
-            _CompiledNetwork(layers, self.n_features_in_, est.kind_)
+            _CompiledNetwork(layers, net.n_inputs, est.kind_)
             if all(la.all_fused for la in layers) else None
-            for layers in self._networks
+            for layers, net in zip(self._networks, est.networks_, strict=True)
         ]
         self._all_compiled = all(net is not None for net in self._compiled)
         self.n_seen = 0
 
     def _scaled(self, X):
         return np.clip((X - self._x_center) / self._x_half, -_INPUT_CLIP, _INPUT_CLIP)
+
+    def _lagged(self, Zs):
+        """``lag_inputs`` of the scaled block, continued from the last rows."""
+        L = self._input_lags
+        if not L:
+            return Zs
+        past = self._past_inputs
+        h = 0 if past is None else past.shape[0]
+        ext = Zs if past is None else np.concatenate([past, Zs])
+        self._past_inputs = ext[-L:].copy()
+        return lag_inputs(ext, L, np.array([0, ext.shape[0]]))[h:]
 
     def reset(self):
         """Start a new segment (a restart: as a change of ``groups``).
@@ -731,6 +746,7 @@ class DynamicSimulator:
         self : DynamicSimulator
         """
         self._hist = [[None] * len(layers) for layers in self._networks]
+        self._past_inputs = None
         for net in self._compiled:
             if net is not None:
                 net.seen = 0
@@ -762,15 +778,15 @@ class DynamicSimulator:
             shape = (0,) if self._y_1d else (0, len(self._networks))
             return np.zeros(shape)
         if self._all_compiled:
-            Y = _scaled_rows(X, self._x_center, self._x_half, _INPUT_CLIP)
-            Z, Y = Y, np.empty((n, len(self._compiled)))
+            Z = self._lagged(_scaled_rows(X, self._x_center, self._x_half, _INPUT_CLIP))
+            Y = np.empty((n, len(self._compiled)))
             for j, net in enumerate(self._compiled):
                 Y[:, j] = net.update(Z)
             _unscaled_rows(Y, self._map, *self._unscale, _FLOAT_MAX)
             self.n_seen += n
             return Y[:, 0] if self._y_1d else Y
         fresh = self.n_seen == 0
-        Zs = self._scaled(X)
+        Zs = self._lagged(self._scaled(X))
         outs = []
         # one BLAS thread as predict (OpenBLAS runs small products on one anyway)
         threads = _single_thread() if n > _ONE_THREAD_ROWS else contextlib.nullcontext()

@@ -316,3 +316,21 @@ def test_state_does_not_grow_with_the_history(small):
     assert len(pickle.dumps(online)) <= size + 64
     empty = online.update(X.iloc[:0])
     assert all(empty[f].shape[0] == 0 for f in FIELDS)
+
+
+@pytest.mark.parametrize("neuron", ["narx_auto", "iir"])
+def test_simulator_with_input_lags_and_restarts(neuron):
+    X = _plant(n=1200)
+    u, y = X[["u1", "u2"]].to_numpy(), X["y"].to_numpy()
+    model = DynamicGMDHRegressor(neuron=neuron, input_lags=2, max_layers=2,
+                                 n_select=3, random_state=0).fit(u, y)
+    groups = np.repeat([0, 1], [500, 700])
+    whole = model.predict(u, groups=groups)
+    for block in (1, 7, 100):
+        sim, parts = model.simulator(), []
+        for g in (0, 1):
+            seg = u[groups == g]
+            if g:
+                sim.reset()
+            parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
+        assert np.array_equal(np.concatenate(parts), whole), block
