@@ -30,20 +30,32 @@ from numba.extending import intrinsic
 from scipy.signal import lfilter_zi
 
 from ._dynamic import _INPUT_CLIP, lag_inputs
-from ._dynamic_neurons import (
-    _NARX_BLOCK,
-    NARXKind,
+from ._neurons.filters import (
     OutputFeedbackKind,
-    _clipped_columns,
     _DynamicKind,
     _feedback_step,
-    _input_monomials,
     _LinearRecursionKind,
+)
+from ._neurons.increment import (
+    IncrementNARXKind,
+    _inc_step,
+    _input_poly,
+    _rest,
+)
+from ._neurons.kernels import (
     _narx_step,
     _used_columns,
 )
-from ._increment_neurons import IncrementNARXKind, _inc_step, _input_poly, _rest
-from ._rational_neurons import RationalNARXKind, _rational_step
+from ._neurons.narx import (
+    _NARX_BLOCK,
+    NARXKind,
+    _clipped_columns,
+    _input_monomials,
+)
+from ._neurons.rational import (
+    RationalNARXKind,
+    _rational_step,
+)
 from ._synthesis import _single_thread
 from ._validation import pow2_unit
 
