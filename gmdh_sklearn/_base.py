@@ -181,11 +181,14 @@ class _BaseGMDH(RegressorMixin, BaseEstimator):
         self.layer_criteria_ = np.asarray(self.network_.layer_criteria)
 
     def _input_names(self):
-        """Names of the network's inputs (layer 0), by column."""
+        """Names of the network's inputs (layer 0), by column: the features,
+        then their delayed copies ``name(k-l)`` of a dynamic ``input_lags``."""
         names = getattr(self, "feature_names_in_", None)
         if names is None:
             names = [f"x{j}" for j in range(self.n_features_in_)]
-        return [str(name) for name in names]
+        names = [str(name) for name in names]
+        lags = range(1, getattr(self, "input_lags", 0) + 1)
+        return names + [f"{name}(k-{lag})" for lag in lags for name in names]
 
     def summary(self):
         """Kept neurons of the pruned network(s), one row per neuron.

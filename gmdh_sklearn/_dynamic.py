@@ -161,21 +161,19 @@ class DynamicGMDHRegressor(_BaseGMDH):
         NARX kinds are fitted by equation-error least squares
         (``refinement`` other than ``"auto"`` / ``"none"``, bar
         ``"narx_rational"``'s ``"oe"``, and ``output_map="affine"`` raise a
-        ``ValueError``). For a single-input record (system identification),
-        ``neuron="narx_linear", n_d="auto", degree=3, headroom=0.25,
-        max_layers=1, alpha=1e-6`` is the setting of
-        ``benchmarks/results/sysid.md``.
+        ``ValueError``). The system-identification setting of
+        ``benchmarks/results/sysid.md``: ``neuron="narx_linear", n_d="auto",
+        degree=3, headroom=0.25, max_layers=1, alpha=1e-6``.
     p : int, default=2
         Inputs per neuron.
     input_lags : int, default=0
         Delayed copies ``x_j(k-1) .. x_j(k-input_lags)`` of every input are
         candidate inputs of layer 1 beside the inputs (each sequence's first
-        rows hold its first value). With few inputs, one in particular,
-        layer 1 then has candidates to choose among and the network pairs to
-        combine. ``n_d`` is the order of each neuron's own filter over what it
-        reads; the lags are other views of an input (dead times, different
-        windows). Past outputs are not offered: a simulation's past outputs
-        are the neurons' own feedback.
+        rows hold its first value): with few inputs, one in particular,
+        layer 1 has candidates to choose among and the network pairs to
+        combine. ``n_d`` is the order of each neuron's own filter over what
+        it reads; the lags are other views of an input (dead times). Past
+        outputs are not offered: they are the neurons' own feedback.
     degree : int or (int, int), default=None
         Polynomial degree (1 to 3) of the ``"narx"`` kinds and of the
         fed-back outputs of ``"output_feedback_poly"``; ``None``: 2. A pair
@@ -202,9 +200,8 @@ class DynamicGMDHRegressor(_BaseGMDH):
         Range the training target is scaled to, inside ``(-1, 1)`` so that
         ``atanh`` stays finite ((-0.8, 0.8) in §4 of [1]_).
     alpha : float, default=1e-8
-        Ridge term relative to the scale of each neuron's normal equations;
-        large neurons (high ``n_d`` and degree) may need more (``1e-6``) to
-        stay admissible in free run.
+        Ridge term relative to the scale of each neuron's normal equations
+        (large neurons may need ``1e-6`` to stay admissible in free run).
     admix_inputs : bool, default=False
         Re-admit the original inputs in every layer (generalised GMDH).
     washout : "auto" or int, default="auto"
@@ -355,11 +352,6 @@ class DynamicGMDHRegressor(_BaseGMDH):
     ):
         store_params(self, locals())
 
-    def _input_names(self):
-        names = super()._input_names()
-        lags = range(1, self.input_lags + 1)
-        return names + [f"{name}(k-{lag})" for lag in lags for name in names]
-
     def _scale_X(self, X):
         Xs = (X - self.x_center_) / self.x_half_range_
         return np.clip(Xs, -_INPUT_CLIP, _INPUT_CLIP)
@@ -435,29 +427,18 @@ class DynamicGMDHRegressor(_BaseGMDH):
         if auto_order:
             def layer_criterion(kind):
                 check_samples(kind)
-                return sum(
-                    self._grow(Xs, Ys[:, j], kind, train_w, select_w,
-                               segments=segments, max_layers=1).layer_criteria[0]
-                    for j in range(self.n_outputs_)
-                )
+                return sum(net.layer_criteria[0] for net in _grow_outputs(
+                    self, Xs, Ys, kind, train_w, select_w, segments, max_layers=1))
 
             self.kind_, self.order_criteria_ = search_order(
                 kind_of, layer_criterion, min(self.p, n_cols)
             )
         self.n_d_ = self.kind_.n_d
-
-        networks, self.refined_, maps = [], [], []
-        for j in range(self.n_outputs_):
-            net = self._grow(
-                Xs, Ys[:, j], self.kind_, train_w, select_w, segments=segments
-            )
-            net, refined, gain_offset = _finish_network(
-                net, self.kind_, Xs, Ys[:, j], train_w, select_w, segments,
-                refinement, output_map, self.alpha,
-            )
-            networks.append(net)
-            self.refined_.append(refined)
-            maps.append(gain_offset)
+        grown = _grow_outputs(self, Xs, Ys, self.kind_, train_w, select_w, segments)
+        networks, self.refined_, maps = map(list, zip(*(
+            _finish_network(net, self.kind_, Xs, Ys[:, j], train_w, select_w,
+                            segments, refinement, output_map, self.alpha)
+            for j, net in enumerate(grown)), strict=True))
         self.output_map_ = np.array(maps, dtype=float)
         self._set_network_attributes(networks)
         self.washout_ = (
@@ -493,17 +474,10 @@ class DynamicGMDHRegressor(_BaseGMDH):
         return self._simulate(X, groups)[0]
 
     def simulator(self):
-        """A stateful free-run simulation, for a record that arrives in blocks.
-
-        ``simulator().update(X_block)`` over consecutive blocks (any sizes)
+        """A stateful free run: ``update(X_block)`` over consecutive blocks
         gives the rows of :meth:`predict` on the whole record, at a cost per
-        row that does not grow with the history; ``reset()`` starts a new
-        segment. See :class:`~gmdh_sklearn._simulator.DynamicSimulator`.
-
-        Returns
-        -------
-        simulator : DynamicSimulator
-        """
+        row that does not grow; ``reset()`` starts a new sequence
+        (:class:`~gmdh_sklearn._simulator.DynamicSimulator`)."""
         from ._simulator import DynamicSimulator
 
         check_is_fitted(self)
@@ -531,6 +505,11 @@ class DynamicGMDHRegressor(_BaseGMDH):
             sample_weight = _check_sample_weight(sample_weight, y_pred)[keep]
         return r2_score_scaled(y[keep], y_pred[keep], sample_weight=sample_weight)
 
+
+def _grow_outputs(est, Xs, Ys, kind, train_w, select_w, segments, **kw):
+    """The grown network of every output column of ``Ys``."""
+    return [est._grow(Xs, y, kind, train_w, select_w, segments=segments, **kw)
+            for y in Ys.T]
 
 
 def _make_kind(est, n_d, bounds, window):
