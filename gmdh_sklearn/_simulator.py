@@ -33,6 +33,7 @@ from ._dynamic import _INPUT_CLIP, lag_inputs
 from ._neurons.filters import (
     OutputFeedbackKind,
     _DynamicKind,
+    _feedback_rest,
     _feedback_step,
     _LinearRecursionKind,
 )
@@ -43,6 +44,7 @@ from ._neurons.increment import (
     _rest,
 )
 from ._neurons.kernels import (
+    _narx_rest,
     _narx_step,
     _used_columns,
 )
@@ -54,6 +56,7 @@ from ._neurons.narx import (
 )
 from ._neurons.rational import (
     RationalNARXKind,
+    _rational_rest,
     _rational_step,
 )
 from ._synthesis import _single_thread
@@ -114,23 +117,7 @@ def _feedback_resume(x, coef, term_lags, hist, fresh, n_d):
     out = np.empty_like(x)
     for c in range(n_cand):
         if fresh:
-            x0 = x[c, 0]
-            y0 = np.tanh(x0)
-            for _ in range(20000):
-                acc = x0
-                for f in range(term_lags.shape[0]):
-                    prod = coef[c, f]
-                    for i in range(term_lags.shape[1]):
-                        if term_lags[f, i] >= 0:
-                            prod *= y0
-                    acc += prod
-                y1 = np.tanh(acc)
-                done = abs(y1 - y0) < 1e-14
-                y0 = y1
-                if done:
-                    break
-            for j in range(n_d + 1):
-                hist[c, j] = y0
+            hist[c, :] = _feedback_rest(x[c, 0], coef[c], term_lags)
         for k in range(n):
             out[c, k] = _feedback_step(x[c, k], coef[c], term_lags, hist[c], n_d)
     return out
@@ -150,15 +137,7 @@ def _narx_resume(C, y_terms, n_d, lin, lo, hi, hist, fresh):
     n = C.shape[0]
     out = np.empty(n)
     if fresh:
-        y0 = 0.0
-        for _ in range(2000):
-            hist[:] = y0
-            y1 = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
-            done = abs(y1 - y0) < 1e-12
-            y0 = y1
-            if done:
-                break
-        hist[:] = y0
+        _narx_rest(C, 0, 0, y_terms, hist, lin, lo, hi)
     for k in range(n):
         out[k] = _narx_step(C, k, 0, y_terms, hist, lin, lo, hi)
         _shift(hist, n_d, out[k])
@@ -184,15 +163,7 @@ def _rational_resume(C, y_terms, n_d, den, lo, hi, hist, fresh):
     n = C.shape[0]
     out = np.empty(n)
     if fresh:
-        y0 = 0.0
-        for _ in range(2000):
-            hist[:] = y0
-            y1 = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
-            done = abs(y1 - y0) < 1e-12
-            y0 = y1
-            if done:
-                break
-        hist[:] = y0
+        _rational_rest(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
     for k in range(n):
         out[k] = _rational_step(C, k, 0, y_terms, hist, den, n_d, lo, hi)
         _shift(hist, n_d, out[k])
@@ -272,19 +243,10 @@ def _narx_rows(Zl, cols, clip, lo_in, hi_in, h, n, n_d, parent, factor, W,
         if i == 0 and fresh:
             if form == 2:
                 hist[:] = _rest(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+            elif form == 1:
+                _rational_rest(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
             else:
-                y0 = 0.0
-                for _ in range(2000):
-                    hist[:] = y0
-                    if form == 1:
-                        y1 = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
-                    else:
-                        y1 = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
-                    done = abs(y1 - y0) < 1e-12
-                    y0 = y1
-                    if done:
-                        break
-                hist[:] = y0
+                _narx_rest(C, 0, 0, y_terms, hist, lin, lo, hi)
         if form == 2:
             y = _inc_step(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
         elif form == 1:
@@ -539,19 +501,10 @@ def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
             if seen == 0:
                 if form[i] == 2:
                     hi_[:] = _rest(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
+                elif form[i] == 1:
+                    _rational_rest(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
                 else:
-                    y0 = 0.0
-                    for _ in range(2000):
-                        hi_[:] = y0
-                        if form[i] == 1:
-                            y1 = _rational_step(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
-                        else:
-                            y1 = _narx_step(C, 0, 0, yt, hi_, lin[i], lo, hi)
-                        done = abs(y1 - y0) < 1e-12
-                        y0 = y1
-                        if done:
-                            break
-                    hi_[:] = y0
+                    _narx_rest(C, 0, 0, yt, hi_, lin[i], lo, hi)
             if form[i] == 2:
                 y = _inc_step(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
             elif form[i] == 1:

@@ -91,6 +91,27 @@ _OE_MAX_POLE = 0.99
 # compiled recursion for output-feedback neurons
 # ---------------------------------------------------------------------------
 @njit(cache=True, nogil=True)
+def _feedback_rest(x0, coef, term_lags):
+    """Rest output of an output-feedback neuron for the held input part
+    ``x0``: the recursion iterated until it settles (at most 20000 steps)."""
+    y0 = np.tanh(x0)
+    for _ in range(20000):
+        acc = x0
+        for f in range(term_lags.shape[0]):
+            prod = coef[f]
+            for i in range(term_lags.shape[1]):
+                if term_lags[f, i] >= 0:
+                    prod *= y0
+            acc += prod
+        y1 = np.tanh(acc)
+        done = abs(y1 - y0) < 1e-14
+        y0 = y1
+        if done:
+            break
+    return y0
+
+
+@njit(cache=True, nogil=True)
 def _feedback_loop(x, coef, term_lags, seg, n_d):
     """Free-run y(k) = tanh(x(k) + sum_f coef_f prod_i y(k - term_lags[f, i])).
 
@@ -99,8 +120,6 @@ def _feedback_loop(x, coef, term_lags, seg, n_d):
     with the shape of ``x``.
     """
     n_cand = x.shape[0]
-    n_terms = term_lags.shape[0]
-    width = term_lags.shape[1]
     out = np.empty_like(x)
     hist = np.zeros(n_d + 1)
     for c in range(n_cand):
@@ -108,24 +127,7 @@ def _feedback_loop(x, coef, term_lags, seg, n_d):
             a, b = seg[s], seg[s + 1]
             if b <= a:
                 continue
-            # rest state for the held first input: iterate until it settles
-            x0 = x[c, a]
-            y0 = np.tanh(x0)
-            for _ in range(20000):
-                acc = x0
-                for f in range(n_terms):
-                    prod = coef[c, f]
-                    for i in range(width):
-                        if term_lags[f, i] >= 0:
-                            prod *= y0
-                    acc += prod
-                y1 = np.tanh(acc)
-                done = abs(y1 - y0) < 1e-14
-                y0 = y1
-                if done:
-                    break
-            for j in range(n_d + 1):
-                hist[j] = y0
+            hist[:] = _feedback_rest(x[c, a], coef[c], term_lags)
             # hist[j] holds y(k - j) for j >= 1 at the top of step k
             for k in range(a, b):
                 out[c, k] = _feedback_step(x[c, k], coef[c], term_lags, hist, n_d)

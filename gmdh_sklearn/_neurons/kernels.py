@@ -140,6 +140,23 @@ def _narx_step(C, k, c, y_terms, hist, lin, lo, hi):
 
 
 @njit(cache=True, nogil=True)
+def _narx_rest(C, k, c, y_terms, hist, lin, lo, hi):
+    """Rest state of candidate ``c`` for the inputs held at row ``k``: its
+    output iterated to a fixed point (at most 2000 steps); ``hist`` is left
+    filled with it. The start of every NARX free run, batch or online."""
+    y0 = 0.0
+    for _ in range(2000):
+        hist[:] = y0
+        y1 = _narx_step(C, k, c, y_terms, hist, lin, lo, hi)
+        done = abs(y1 - y0) < 1e-12
+        y0 = y1
+        if done:
+            break
+    hist[:] = y0
+    return y0
+
+
+@njit(cache=True, nogil=True)
 def _narx_forgets(C, y_terms, seg, n_d, linear, lo, hi, warm, rows, window, tol):
     """Whether each candidate forgets an initial state at either bound.
 

@@ -29,6 +29,7 @@ from .kernels import (
     _fmt,
     _max_pole_modulus,
     _narx_forgets,
+    _narx_rest,
     _narx_step,
     _pole_info,
     _worst_grid_roots,
@@ -67,16 +68,7 @@ def _narx_loop(C, y_terms, seg, n_d, linear, lo, hi):
             a, b = seg[s], seg[s + 1]
             if b <= a:
                 continue
-            # rest state for the held first input
-            y0 = 0.0
-            for _ in range(2000):
-                hist[:] = y0
-                y1 = _narx_step(C, a, c, y_terms, hist, lin, lo, hi)
-                done = abs(y1 - y0) < 1e-12
-                y0 = y1
-                if done:
-                    break
-            hist[:] = y0
+            _narx_rest(C, a, c, y_terms, hist, lin, lo, hi)  # the held first input
             for k in range(a, b):
                 if k > a and n_d:
                     for j in range(n_d - 1, 0, -1):

@@ -118,6 +118,22 @@ def _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi):
 
 
 @njit(cache=True, nogil=True)
+def _rational_rest(C, k, c, y_terms, hist, den, n_d, lo, hi):
+    """As :func:`~gmdh_sklearn._neurons.kernels._narx_rest`, for the rational
+    step."""
+    y0 = 0.0
+    for _ in range(2000):
+        hist[:] = y0
+        y1 = _rational_step(C, k, c, y_terms, hist, den, n_d, lo, hi)
+        done = abs(y1 - y0) < 1e-12
+        y0 = y1
+        if done:
+            break
+    hist[:] = y0
+    return y0
+
+
+@njit(cache=True, nogil=True)
 def _rational_loop(C, y_terms, seg, n_d, den, lo, hi):
     """Free run of every candidate, as ``_narx_loop`` with a denominator.
 
@@ -132,15 +148,7 @@ def _rational_loop(C, y_terms, seg, n_d, den, lo, hi):
             a, b = seg[s], seg[s + 1]
             if b <= a:
                 continue
-            y0 = 0.0
-            for _ in range(2000):
-                hist[:] = y0
-                y1 = _rational_step(C, a, c, y_terms, hist, den, n_d, lo, hi)
-                done = abs(y1 - y0) < 1e-12
-                y0 = y1
-                if done:
-                    break
-            hist[:] = y0
+            _rational_rest(C, a, c, y_terms, hist, den, n_d, lo, hi)
             for k in range(a, b):
                 if k > a and n_d:
                     for j in range(n_d - 1, 0, -1):
