@@ -89,24 +89,34 @@ def window_features(inputs, residuals, segment, windows):
     w = max(windows)
     m, sd, lo = means[w]
     if q:
-        # direction and length of the mean residual vector: the signature
-        rm = m[:, :q]
-        for i in range(q):
-            for j in range(i + 1, q):
-                cols.append(np.arctan2(rm[:, i], rm[:, j])[:, None])
-                names.append(f"angle{w}_{r_names[i]}_{r_names[j]}")
-        cols.append(np.sqrt(np.sum(rm**2, axis=1))[:, None])
+        cols += _signature_columns(m[:, :q])
+        names += [f"angle{w}_{r_names[i]}_{r_names[j]}"
+                  for i in range(q) for j in range(i + 1, q)]
         names.append(f"norm{w}")
-        # how each residual moves with each signal (operating-point relation)
         prod = _rolling_mean(
             (residuals[:, :, None] * inputs[:, None, :]).reshape(len(lo), q * p), lo
         ).reshape(len(lo), q, p)
-        cov = prod - rm[:, :, None] * m[:, None, q:]
-        den = sd[:, :q, None] * sd[:, None, q:]
-        corr = np.divide(cov, den, out=np.zeros_like(cov), where=den > 1e-12)
-        cols.append(corr.reshape(len(lo), q * p))
+        cols.append(_correlation_columns(prod, m, sd, q))
         names += [f"corr{w}_{a}_{b}" for a in r_names for b in x_names]
     return np.hstack(cols), names
+
+
+def _signature_columns(rm):
+    """Direction (angles of every pair) and length of the mean residual
+    vector ``rm``: the fault's signature."""
+    q = rm.shape[1]
+    cols = [np.arctan2(rm[:, i], rm[:, j])[:, None]
+            for i in range(q) for j in range(i + 1, q)]
+    return [*cols, np.sqrt(np.sum(rm**2, axis=1))[:, None]]
+
+
+def _correlation_columns(prod, m, sd, q):
+    """How each residual moves with each signal over the window (the
+    operating-point relation), from the window means of their products."""
+    cov = prod - m[:, :q, None] * m[:, None, q:]
+    den = sd[:, :q, None] * sd[:, None, q:]
+    corr = np.divide(cov, den, out=np.zeros_like(cov), where=den > 1e-12)
+    return corr.reshape(len(prod), prod.shape[1] * prod.shape[2])
 
 
 def merge_diagnoses(confusion, threshold, max_size=None):

@@ -9,7 +9,7 @@ alarm episode, so that every row gets the numbers of the batch diagnosis.
 
 import numpy as np
 
-from ._isolator import _membership
+from ._isolator import _correlation_columns, _membership, _signature_columns
 from ._simulator import pad_rows
 
 __all__ = ["OnlineIsolation"]
@@ -78,19 +78,12 @@ class _WindowFeatures:
         w = max(self.windows)
         m, sd, lo = means[w]
         if q:
-            rm = m[:, :q]
-            for i in range(q):
-                for j in range(i + 1, q):
-                    cols.append(np.arctan2(rm[:, i], rm[:, j])[:, None])
-            cols.append(np.sqrt(np.sum(rm**2, axis=1))[:, None])
+            cols += _signature_columns(m[:, :q])
         prod = self.prod.add(
             (residuals[:, :, None] * inputs[:, None, :]).reshape(n, q * p), lo
         ).reshape(n, q, p)
         if q:
-            cov = prod - rm[:, :, None] * m[:, None, q:]
-            den = sd[:, :q, None] * sd[:, None, q:]
-            corr = np.divide(cov, den, out=np.zeros_like(cov), where=den > 1e-12)
-            cols.append(corr.reshape(n, q * p))
+            cols.append(_correlation_columns(prod, m, sd, q))
         self.k += n
         return np.hstack(cols)
 
