@@ -42,7 +42,7 @@ from ._thresholds import calibrate_joint, persistent_scores, robust_scale
 from ._validation import check_fault_labels
 from .evaluation.bands import BANDS, ConstantBand
 from .evaluation.online import ResidualEvaluator
-from .evaluation.statistics import CUSUM, EWMA, STATISTICS, Instant
+from .evaluation.statistics import CUSUM, EWMA, GLR, STATISTICS, Instant
 
 __all__ = ["FaultDetector"]
 
@@ -56,6 +56,8 @@ def _resolve_statistic(statistic, window, drift):
             return EWMA(window=window)
         if statistic == "cusum":
             return CUSUM(allowance=drift)
+        if statistic == "glr":
+            return GLR(window=window)
         return Instant()
     for name, value, default in (
         ("window", window, _DEFAULT_WINDOW), ("drift", drift, _DEFAULT_DRIFT),
@@ -64,7 +66,7 @@ def _resolve_statistic(statistic, window, drift):
             raise ValueError(
                 f"{name}={value!r} applies to the string forms of statistic "
                 f"only; with statistic={statistic!r} set the parameter on the "
-                "object (EWMA(window=...), CUSUM(allowance=...))."
+                "object (EWMA(window=...), GLR(window=...), CUSUM(allowance=...))."
             )
     return clone(statistic)
 
@@ -300,15 +302,22 @@ def _cross_validate(det, X, names, fault_free, groups):
     )
 
 
-def _calibrate(self, X_held, resid, held, used, n):
+def _calibrate(self, X_held, resid, held, used, n, cal=None):
     """Scales, centres, bands and thresholds of detector ``self`` from its
-    out-of-fold residuals (set as its fitted attributes)."""
-    self.scales_ = robust_scale(resid[used], self.scale)
+    out-of-fold residuals (set as its fitted attributes); ``cal``: the held
+    rows that calibrate (``None``: all ``used``), the bands learn on all."""
+    cal = used if cal is None else used & cal
+    if not cal.any():
+        raise ValueError(
+            "calibrate_on selects no out-of-fold sample after the washout; "
+            "mark at least one fault-free record (or None for all)."
+        )
+    self.scales_ = robust_scale(resid[cal], self.scale)
     constant = isinstance(self.band_, ConstantBand)
     if isinstance(self.statistic_, Instant) and constant:
         self.centers_ = np.zeros(resid.shape[1])
     else:
-        self.centers_ = np.median(resid[used], axis=0)
+        self.centers_ = np.median(resid[cal], axis=0)
     local, self.band_models_ = None, None
     if not constant:
         local, self.band_models_ = _cross_fit_bands(
@@ -316,10 +325,15 @@ def _calibrate(self, X_held, resid, held, used, n):
             list(self.generator_.columns_.values()), self.scales_,
             self.centers_, self.n_jobs,
         )
-    _check_lengths(self, self.statistic_, held.segment[used])
+    _check_lengths(self, self.statistic_, held.segment[cal])
+    if hasattr(self.statistic_, "fit"):  # e.g. Whitened: its AR filter
+        z = (resid[cal] - self.centers_) / self.scales_
+        if local is not None:
+            z = z / local[cal]
+        self.statistic_.fit(z, held.segment[cal])
     stats = _statistic(self, resid, held.segment, ~used, local)
     thresholds, info = calibrate_joint(
-        stats[used], held.segment[used], false_alarm_rate=self.false_alarm_rate,
+        stats[cal], held.segment[cal], false_alarm_rate=self.false_alarm_rate,
         method=self.calibration, block_length=self.block_length,
     )
     if info["n_scores"] == 0:
@@ -344,7 +358,7 @@ def _calibrate(self, X_held, resid, held, used, n):
     info.update(
         statistic=self.statistic if isinstance(self.statistic, str) else repr(
             self.statistic_),
-        n_samples=int(used.sum()),
+        n_samples=int(cal.sum()),
         per_residual={
             name: {"threshold": float(t),
                    "n_windows" if self.calibration == "block_max" else
@@ -493,19 +507,24 @@ class FaultDetector(
         Per-sample, or per-window (valid with autocorrelated residuals).
     block_length : int, default=100
         Window of ``"block_max"`` (incomplete windows are not used).
-    statistic : {"instant", "ewma", "cusum"} or statistic object, default="instant"
+    statistic : {"instant", "ewma", "cusum", "glr"} or object, default="instant"
         :class:`~gmdh_sklearn.evaluation.Instant` (the test of [1]_),
         :class:`~gmdh_sklearn.evaluation.EWMA`,
-        :class:`~gmdh_sklearn.evaluation.CUSUM`, or their shorthands
+        :class:`~gmdh_sklearn.evaluation.CUSUM`,
+        :class:`~gmdh_sklearn.evaluation.GLR`, or their shorthands
         (``"ewma"`` = ``EWMA(window=window)``, ``"cusum"`` =
-        ``CUSUM(allowance=drift)``). The accumulating statistics see a small
-        persistent shift that no single sample shows.
+        ``CUSUM(allowance=drift)``, ``"glr"`` = ``GLR(window=window)``). The
+        accumulating statistics see a small persistent shift that no single
+        sample shows. A statistic with a ``fit(z, segment)`` method
+        (:class:`~gmdh_sklearn.evaluation.Whitened`) is fitted on the
+        out-of-fold normalised residuals before the calibration.
     band : {"constant", "adaptive"} or band object, default="constant"
         :class:`~gmdh_sklearn.evaluation.ConstantBand` or
         :class:`~gmdh_sklearn.evaluation.AdaptiveBand` (a band that follows
         the operating point), or their shorthands.
     window, drift : int >= 1, float >= 0, default=30, 0.5
-        Effective window of ``statistic="ewma"``; allowance of
+        Effective window of ``statistic="ewma"`` (longest shift of
+        ``"glr"``); allowance of
         ``statistic="cusum"`` (in residual scales).
     threshold_scale : float > 0, default=1.0
         Multiplier of the calibrated thresholds (< 1: earlier detection,
@@ -624,7 +643,7 @@ class FaultDetector(
         store_params(self, locals())
 
     @_fit_context(prefer_skip_nested_validation=False)  # the models check theirs
-    def fit(self, X, y=None, groups=None):
+    def fit(self, X, y=None, groups=None, calibrate_on=None):
         """Fit the residual generator and calibrate the alarm thresholds.
 
         Parameters
@@ -638,6 +657,12 @@ class FaultDetector(
         groups : array-like of shape (n_samples,), default=None
             Experiment labels (a restart at every change); with ``cv`` an int
             and at least ``cv`` experiments, folds are whole experiments.
+        calibrate_on : array-like of bool of shape (n_samples,), default=None
+            The fault-free rows whose out-of-fold residuals set the scales,
+            centres and thresholds: the operation the detector will watch
+            (e.g. normal operation, not identification experiments such as
+            random set-point steps, which still train the models and the
+            band models). ``None``: every fault-free row.
 
         Returns
         -------
@@ -665,7 +690,16 @@ class FaultDetector(
         self.outputs_ = final.outputs_
         self.washout_ = final.washout_ if self.washout == "auto" else int(self.washout)
         _warn_failing_experiments(resid, used, held.rows, groups, list(final.outputs_))
-        _calibrate(self, X[held.rows], resid, held, used, n)
+        cal = None
+        if calibrate_on is not None:
+            cal = np.asarray(calibrate_on)
+            if cal.shape != (n,) or cal.dtype != bool:
+                raise ValueError(
+                    "calibrate_on must be a boolean array with one entry per row "
+                    f"of X ({n}), got {cal.dtype} of shape {cal.shape}."
+                )
+            cal = cal[held.rows]
+        _calibrate(self, X[held.rows], resid, held, used, n, cal)
         self.oof_residuals_ = np.full((n, resid.shape[1]), np.nan)
         self.oof_residuals_[held.rows] = resid
         self.calibration_.update(n_folds=len(held.sizes), n_fault_free=cv.n_fault_free)

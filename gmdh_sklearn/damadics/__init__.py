@@ -89,8 +89,9 @@ table1(...), table2(cells), published_table2(), compare_table2(ours),
 n_detected(table)
     Table 1 (SSE of the MLP, static and dynamic GMDH) and Table 2 (beside the
     published one).
-IsolationTrainingConfig, isolation_training_data, make_isolator,
-ISOLATOR_SETTINGS, out_of_fold_isolation, run_isolation, table3,
+IsolationTrainingConfig, isolation_training_config(config),
+isolation_training_data, make_isolator, ISOLATOR_SETTINGS,
+out_of_fold_isolation, run_isolation, table3,
 IsolationResult, plot_isolation_confusion, isolation_markdown,
 scenario_table_markdown, summary_markdown
     Fault isolation (Table 3).
@@ -139,6 +140,7 @@ from ._benchmark import (
     benchmark_seeds,
     fault_free_runs,
     identification_data,
+    isolation_training_config,
     make_candidates,
     make_dynamic,
     parse_scenarios,
@@ -221,6 +223,7 @@ __all__ = [
     "fault_info",
     "identification_data",
     "isolation_markdown",
+    "isolation_training_config",
     "isolation_training_data",
     "make_candidates",
     "make_dynamic",

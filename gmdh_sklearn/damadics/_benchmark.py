@@ -264,7 +264,8 @@ class BenchmarkConfig:
         detector and scores the same runs (``BenchmarkResult.isolation``).
     isolation_training : IsolationTrainingConfig or None
         Its training records; ``None``: the default
-        ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``.
+        ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``
+        with the run's own measurement noise (:func:`simulator_noise`).
 
     Examples
     --------
@@ -444,6 +445,7 @@ class BenchmarkConfig:
         training = IsolationTrainingConfig(
             random_state=self.random_state,
             n_jobs=self.n_jobs,
+            noise=simulator_noise(self),
             **QUICK["isolation_training"],
         )
         sizes = {k: QUICK[k] for k in (
@@ -656,6 +658,33 @@ def simulator_noise(config):
     config = check_config(config)
     return True if config.noise == "dablib" else dict(PLANT_NOISE)
 
+
+
+def isolation_training_config(config=None):
+    """The isolation training records of a benchmark setting.
+
+    ``config.isolation_training`` when set, else
+    ``IsolationTrainingConfig(random_state=config.random_state,
+    n_jobs=config.n_jobs, noise=simulator_noise(config))``: the isolator
+    learns the residual signatures under the noise its test runs have
+    (DABLib's by default, the plant's with :meth:`BenchmarkConfig.plant_like`),
+    on seeds of its own stream.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    training : IsolationTrainingConfig
+    """
+    config = check_config(config)
+    if config.isolation_training is not None:
+        return config.isolation_training
+    return IsolationTrainingConfig(
+        random_state=config.random_state, n_jobs=config.n_jobs,
+        noise=simulator_noise(config),
+    )
 
 
 def _concat(frames):
@@ -1308,7 +1337,7 @@ def run_benchmark(config=None, progress=None):
             detector,
             scen,
             frames,
-            config.isolation_training,
+            isolation_training_config(config),
             random_state=config.random_state,
             n_jobs=config.n_jobs,
         )

@@ -29,7 +29,7 @@ from sklearn.utils._param_validation import (
     validate_params,
 )
 
-from ._scenarios import SIGNALS
+from ._scenarios import SIGNALS, _check_noise
 
 #: Child ``spawn_key`` of ``SeedSequence(random_state)`` that seeds the
 #: isolation training records. The benchmark's own streams are children
@@ -49,6 +49,7 @@ _TRAINING_CONSTRAINTS = {
     "mixed_share": [Interval(Real, 0, 1, closed="both")],
     "mixed_cv": [Interval(Real, 0, 1, closed="both")],
     "max_phase": [Interval(Integral, 0, 30 * 86400, closed="both")],
+    "noise": ["boolean", dict],
     "n_jobs": [Integral, None],
 }
 
@@ -96,6 +97,11 @@ class IsolationTrainingConfig:
         Amplitude of the random set-point steps added to DGen's CV.
     max_phase : int
         Largest DGen time offset (s).
+    noise : bool or dict
+        The simulator's measurement noise (``simulate(noise=...)``): ``True``
+        DABLib's, or ``{measurement: sigma}`` such as
+        :data:`~gmdh_sklearn.damadics.PLANT_NOISE`; the benchmark trains its
+        isolator on the noise of its own setting.
     n_jobs : int or None
         joblib workers for the simulations.
     """
@@ -111,6 +117,7 @@ class IsolationTrainingConfig:
     mixed_share: float = 1 / 3
     mixed_cv: float = 0.05
     max_phase: int = 3000
+    noise: object = True
     n_jobs: int | None = None
 
     def __post_init__(self):
@@ -137,6 +144,7 @@ class IsolationTrainingConfig:
                 "The 'n_jobs' field of IsolationTrainingConfig must be a non-zero "
                 "integer or None, got 0."
             )
+        self.noise = _check_noise(self.noise)
         faults = tuple(self.faults)
         if not faults or not all(
             isinstance(f, Integral) and not isinstance(f, bool) and 1 <= f <= 19
@@ -227,7 +235,7 @@ def _simulate_record(item, config):
                 t_fd=item["t_fd"] if item["ramped"] else 0.0,
             )
         }
-    return simulate(inputs, faults, random_state=item["seed"])
+    return simulate(inputs, faults, noise=config.noise, random_state=item["seed"])
 
 
 def isolation_training_data(config=None):

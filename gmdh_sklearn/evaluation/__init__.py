@@ -17,7 +17,8 @@ residual
 statistic
     What the alarm compares, per residual and sample, in units of the
     residual's scale: the evaluation of ``z_j`` (:class:`Instant` ``|z|``,
-    :class:`EWMA`, :class:`CUSUM`), divided by the band model's relative
+    :class:`EWMA`, :class:`CUSUM`, :class:`GLR`, any of them on the
+    pre-whitened residual with :class:`Whitened`), divided by the band model's relative
     local scale and passed through the alarm filters (washout, persistence,
     hold). ``FaultDetector.monitor(X).statistics``.
 threshold
@@ -41,9 +42,12 @@ alarm
 
 Statistics
 ----------
-:class:`Instant`, :class:`EWMA`, :class:`CUSUM`; the detector's string
-shorthands ``"instant"``, ``"ewma"``, ``"cusum"`` mean ``Instant()``,
-``EWMA(window=window)`` and ``CUSUM(allowance=drift)``.
+:class:`Instant`, :class:`EWMA`, :class:`CUSUM`, :class:`GLR`; the
+detector's string shorthands ``"instant"``, ``"ewma"``, ``"cusum"``,
+``"glr"`` mean ``Instant()``, ``EWMA(window=window)``,
+``CUSUM(allowance=drift)`` and ``GLR(window=window)``. :class:`Whitened`
+wraps any of them: the statistic of the residual's innovations, after an AR
+filter the detector fits on the fault-free out-of-fold residuals.
 
 Band models
 -----------
@@ -60,14 +64,16 @@ A running record
 from .bands import AdaptiveBand, ConstantBand
 from .filters import AlarmFilter
 from .online import ResidualEvaluator
-from .statistics import CUSUM, EWMA, Instant
+from .statistics import CUSUM, EWMA, GLR, Instant, Whitened
 
 __all__ = [
     "CUSUM",
     "EWMA",
+    "GLR",
     "AdaptiveBand",
     "AlarmFilter",
     "ConstantBand",
     "Instant",
     "ResidualEvaluator",
+    "Whitened",
 ]

@@ -12,7 +12,6 @@ alarms). What an online monitor adds is the models' own simulation state.
 import copy
 
 import numpy as np
-from sklearn.base import clone
 from sklearn.utils import Bunch
 
 from .filters import AlarmFilter
@@ -56,7 +55,8 @@ class ResidualEvaluator:
         self.residual_bands = np.array(detector.residual_bands_)
         self.columns = list(detector.generator_.columns_.values())
         self.washout = int(detector.washout_)
-        self.statistic = clone(detector.statistic_)
+        # a copy, not a clone: a fitted statistic (Whitened) keeps its filter
+        self.statistic = copy.deepcopy(detector.statistic_).reset()
         self.band_models = None if detector.band_models_ is None else [
             copy.deepcopy(b).reset() for b in detector.band_models_
         ]

@@ -20,12 +20,13 @@ from typing import ClassVar
 
 import numpy as np
 from scipy.signal import lfilter
-from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
+from sklearn.base import BaseEstimator, clone
+from sklearn.exceptions import NotFittedError
+from sklearn.utils._param_validation import HasMethods, Interval
 
 from .._segments import position_in_segment
 
-__all__ = ["CUSUM", "EWMA", "Instant", "causal_ewma", "ewma_weight"]
+__all__ = ["CUSUM", "EWMA", "GLR", "Instant", "Whitened", "causal_ewma", "ewma_weight"]
 
 
 def ewma_weight(window):
@@ -306,5 +307,230 @@ class CUSUM(_Statistic):
         return (np.zeros(m), np.zeros(m))
 
 
+def _glr_kernel(padded, n, window):
+    """Windowed GLR of rows ``padded[window - 1:]`` (``window - 1`` rows of
+    history first): ``max_L |sum of the last L rows| / sqrt(L)``.
+
+    The sums grow one lag at a time, the same additions in the same order
+    whatever the blocks, so the batch and running forms agree bitwise.
+    """
+    acc = np.zeros((n, padded.shape[1]))
+    best = np.zeros((n, padded.shape[1]))
+    for lag in range(1, window + 1):
+        acc += padded[window - lag : window - lag + n]
+        np.maximum(best, np.abs(acc) * (1.0 / np.sqrt(lag)), out=best)
+    return best
+
+
+class GLR(_Statistic):
+    """Window-limited GLR test of a mean shift of ``z`` (unit variance).
+
+    The generalised likelihood ratio of a change in the mean of white
+    Gaussian ``z`` of unit variance, maximised over the shift's size and its
+    start within the last ``window`` samples (Basseville & Nikiforov 1993,
+    §2.4.3), as the standardised mean ``max_L |z_k + ... + z_(k-L+1)| /
+    sqrt(L)``, ``1 <= L <= window`` (``sqrt(2 ln LR)``): a shift of ``delta``
+    that lasted ``L`` samples reaches ``delta sqrt(L)`` whatever ``delta``,
+    where a CUSUM is tuned to one size by its allowance. Samples before a
+    record's start count as 0 (the windows there are shorter). Cost per
+    sample: ``window`` additions (vectorised over the samples of a block).
+
+    Parameters
+    ----------
+    window : int >= 1, default=100
+        Longest shift duration considered (samples).
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.evaluation import GLR
+    >>> GLR(window=4).evaluate([[1.0], [1.0], [1.0], [1.0]]).ravel().tolist()
+    [1.0, 1.4142135623730951, 1.7320508075688772, 2.0]
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "window": [Interval(Integral, 1, None, closed="left")],
+    }
+
+    def __init__(self, window=100):
+        self.window = window
+
+    def _batch(self, z, segment):
+        w, m = int(self.window), z.shape[1]
+        cuts = np.flatnonzero(np.diff(segment)) + 1
+        parts = [
+            _glr_kernel(np.vstack([np.zeros((w - 1, m)), part]), part.shape[0], w)
+            for part in np.split(z, cuts)
+        ]
+        return np.concatenate(parts)
+
+    def _step(self, z):
+        w = int(self.window)
+        padded = np.vstack([self.state_, z])
+        self.state_ = padded[padded.shape[0] - (w - 1):]
+        return _glr_kernel(padded, z.shape[0], w)
+
+    def _initial_state(self, m):
+        return np.zeros((int(self.window) - 1, m))
+
+
+def _ar_fit(z, segment, order):
+    """Least-squares AR(``order``) coefficients of every column of ``z``,
+    from the lagged pairs inside each segment; and the innovations."""
+    pos = position_in_segment(segment)
+    rows = np.flatnonzero(pos >= order)
+    m = z.shape[1]
+    coef = np.zeros((m, order))
+    innov = z[rows].copy()
+    if rows.size <= order:
+        return coef, innov
+    for j in range(m):
+        lagged = np.column_stack([z[rows - i, j] for i in range(1, order + 1)])
+        coef[j] = np.linalg.lstsq(lagged, z[rows, j], rcond=None)[0]
+        innov[:, j] = z[rows, j] - lagged @ coef[j]
+    return coef, innov
+
+
+def _whiten(padded, n, coef, scale):
+    """``(z_k - sum_i a_i z_(k-i)) / scale`` of rows ``padded[p:]`` (``p``
+    rows of history first), elementwise in a fixed order: bitwise the same
+    in any blocks."""
+    p = coef.shape[1]
+    e = np.array(padded[p:p + n])
+    for i in range(1, p + 1):
+        e -= coef[:, i - 1] * padded[p - i:p - i + n]
+    return e / scale
+
+
+class Whitened(_Statistic):
+    """A statistic of the AR pre-whitened residual (innovations).
+
+    Model error is slow: a fault-free residual is autocorrelated, so a
+    statistic that accumulates (CUSUM, GLR) mistakes its slow excursions
+    for shifts and its threshold must cover them. An AR filter ``A(q) = 1 -
+    a_1 q^-1 - ... - a_p q^-p`` fitted on fault-free residuals by least
+    squares (:meth:`fit`) turns them into their innovations ``e_k = A(q)
+    z_k / s`` (``s``: 1.4826 MAD of the innovations, so ``e`` has unit
+    scale), on which ``statistic`` runs; a mean shift ``delta`` of ``z``
+    becomes a shift ``delta A(1) / s`` of ``e`` (the optimal test of a shift
+    in Gaussian AR noise, Basseville & Nikiforov 1993, §3.1). The filter
+    restarts at every record start (the ``p`` samples before it count as
+    0) and its last ``p`` inputs are the state of :meth:`update`.
+
+    :class:`~gmdh_sklearn.FaultDetector` fits it on the out-of-fold
+    normalised residuals after the washout, before calibrating the
+    thresholds.
+
+    Parameters
+    ----------
+    statistic : statistic object, default=None
+        Evaluated on the innovations; ``None``: ``CUSUM()``.
+    order : int >= 1, default=2
+        AR order ``p``.
+
+    Attributes
+    ----------
+    coef_ : ndarray of shape (n_residuals, order)
+        ``a_1 ... a_p`` per residual.
+    innovation_scale_ : ndarray of shape (n_residuals,)
+        ``s`` per residual, relative to ``z``'s unit.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.evaluation import CUSUM, Whitened
+    >>> rng = np.random.default_rng(0)
+    >>> e = rng.normal(size=20000)
+    >>> z = np.zeros(20000)
+    >>> for k in range(1, 20000):
+    ...     z[k] = 0.9 * z[k - 1] + e[k]
+    >>> stat = Whitened(CUSUM(allowance=0.5), order=1).fit(z[:, None])
+    >>> round(float(stat.coef_[0, 0]), 2)
+    0.9
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "statistic": [None, HasMethods(["evaluate", "update"])],
+        "order": [Interval(Integral, 1, None, closed="left")],
+    }
+
+    def __init__(self, statistic=None, order=2):
+        self.statistic = statistic
+        self.order = order
+
+    def _inner(self):
+        return CUSUM() if self.statistic is None else clone(self.statistic)
+
+    def fit(self, z, segment=None):
+        """Fit the AR filter on fault-free normalised residuals.
+
+        Parameters
+        ----------
+        z : array-like of shape (n_samples, n_residuals) or (n_samples,)
+            Fault-free, rows in time order; non-finite entries count as 0.
+        segment : array-like of int of shape (n_samples,), default=None
+            Segment ids: no lagged pair crosses a change.
+
+        Returns
+        -------
+        self : Whitened
+        """
+        self._validate_params()
+        z, _ = _as_block(z)
+        segment = np.zeros(z.shape[0], dtype=np.intp) if segment is None else (
+            np.asarray(segment))
+        if z.shape[0] <= 2 * self.order:
+            raise ValueError(
+                f"Whitened(order={self.order}) needs more than {2 * self.order} "
+                f"fault-free samples to fit its AR filter; got {z.shape[0]}."
+            )
+        self.coef_, innov = _ar_fit(z, segment, int(self.order))
+        med = np.median(innov, axis=0)
+        mad = 1.482602218505602 * np.median(np.abs(innov - med), axis=0)
+        std = innov.std(axis=0)
+        scale = np.where(mad > 0, mad, std)
+        self.innovation_scale_ = np.where(scale > 0, scale, 1.0)
+        self.state_ = None
+        return self
+
+    def _check(self):
+        super()._check()
+        if not hasattr(self, "coef_"):
+            raise NotFittedError(
+                "This Whitened statistic has no AR filter yet: call fit(z) on "
+                "fault-free normalised residuals (FaultDetector.fit does)."
+            )
+        return self
+
+    def _coef(self, m):
+        if self.coef_.shape[0] != m:
+            raise ValueError(
+                f"Whitened was fitted on {self.coef_.shape[0]} residual(s), got "
+                f"{m}."
+            )
+        return self.coef_, self.innovation_scale_
+
+    def _batch(self, z, segment):
+        coef, scale = self._coef(z.shape[1])
+        p = coef.shape[1]
+        cuts = np.flatnonzero(np.diff(segment)) + 1
+        e = np.concatenate([
+            _whiten(np.vstack([np.zeros((p, z.shape[1])), part]), part.shape[0],
+                    coef, scale)
+            for part in np.split(z, cuts)
+        ])
+        return self._inner().evaluate(e, segment)
+
+    def _step(self, z):
+        coef, scale = self._coef(z.shape[1])
+        hist, inner = self.state_
+        padded = np.vstack([hist, z])
+        e = _whiten(padded, z.shape[0], coef, scale)
+        self.state_ = (padded[padded.shape[0] - coef.shape[1]:], inner)
+        return inner.update(e)
+
+    def _initial_state(self, m):
+        return (np.zeros((self.coef_.shape[1], m)), self._inner())
+
+
 #: The string shorthands of ``FaultDetector(statistic=...)``.
-STATISTICS = {"instant": Instant, "ewma": EWMA, "cusum": CUSUM}
+STATISTICS = {"instant": Instant, "ewma": EWMA, "cusum": CUSUM, "glr": GLR}

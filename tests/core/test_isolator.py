@@ -423,3 +423,41 @@ def test_isolability_structure_explains_misdiagnosed_and_undetected():
     )
     assert lines[2].startswith("f8: never detected on Step I")
     assert len(lines) == 3  # f1 B and f18 B hold their fault
+
+
+def test_isolation_training_records_take_the_setting_noise():
+    from gmdh_sklearn.damadics import (
+        PLANT_NOISE,
+        BenchmarkConfig,
+        isolation_training_config,
+    )
+    from gmdh_sklearn.damadics._isolation import (
+        IsolationTrainingConfig,
+        _record_plan,
+        _simulate_record,
+    )
+
+    # the default run keeps DABLib's noise, the plant-like one the plant's
+    assert isolation_training_config().noise is True
+    assert isolation_training_config(BenchmarkConfig()) == IsolationTrainingConfig()
+    plant = isolation_training_config(BenchmarkConfig.plant_like(n_jobs=1))
+    assert plant.noise == PLANT_NOISE and plant.n_jobs == 1
+    assert BenchmarkConfig.plant_like().quick().isolation_training.noise == PLANT_NOISE
+    own = IsolationTrainingConfig(n_per_fault=1)
+    assert isolation_training_config(BenchmarkConfig(isolation_training=own)) is own
+    # same seeds, same plan; the plant's F noise (0.05) is ~25x DABLib's
+    small = {"faults": (18,), "n_per_fault": 1, "n_fault_free": 1, "duration": 300,
+             "t_from": (100.0, 200.0)}
+    dablib = IsolationTrainingConfig(random_state=2, **small)
+    noisy = IsolationTrainingConfig(random_state=2, noise=PLANT_NOISE, **small)
+    assert _record_plan(dablib) == _record_plan(noisy)
+    item = _record_plan(dablib)[-1]  # the fault-free record
+    quiet = _simulate_record(item, dablib)
+    loud = _simulate_record(item, noisy)
+    diff = (loud["F"] - quiet["F"]).std()
+    assert 0.04 < diff < 0.06
+    assert np.allclose(loud["CV"], quiet["CV"])
+    with pytest.raises(ValueError, match="noise"):
+        IsolationTrainingConfig(noise={"Q": 0.1})
+    with pytest.raises(ValueError, match="noise"):
+        IsolationTrainingConfig(noise="plant")

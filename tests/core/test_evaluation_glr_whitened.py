@@ -1,0 +1,256 @@
+"""The GLR statistic and the pre-whitening wrapper: known answers, batch
+equal to update, and their use inside FaultDetector."""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from sklearn.exceptions import NotFittedError
+from sklearn.linear_model import LinearRegression
+
+from gmdh_sklearn import FaultDetector
+from gmdh_sklearn.evaluation import CUSUM, EWMA, GLR, Instant, Whitened
+
+
+def _blocks(n, size):
+    return [slice(a, min(a + size, n)) for a in range(0, n, size)]
+
+
+def _ar1(n, phi, seed=0, m=1):
+    e = np.random.default_rng(seed).normal(size=(n, m))
+    z = np.zeros((n, m))
+    for k in range(1, n):
+        z[k] = phi * z[k - 1] + e[k]
+    return z, e
+
+
+def _fitted_whitened(inner, order=2, m=3):
+    z, _ = _ar1(3000, 0.7, seed=11, m=m)
+    return Whitened(inner, order=order).fit(z)
+
+
+def test_glr_of_a_known_shift():
+    # a shift of delta from sample 10: after L samples the statistic is
+    # delta sqrt(L) (the whole shift), capped by the window
+    z = np.zeros((40, 1))
+    z[10:] = 0.5
+    g = GLR(window=16).evaluate(z).ravel()
+    assert_array_equal(g[:10], 0.0)
+    L = np.arange(1, 17)
+    assert_allclose(g[10:26], 0.5 * np.sqrt(L), rtol=1e-14)
+    assert_allclose(g[26:], 0.5 * np.sqrt(16), rtol=1e-14)
+    # two-sided, and window 1 is the instant statistic
+    assert_array_equal(GLR(window=16).evaluate(-z), g[:, None])
+    w = np.random.default_rng(0).normal(size=(50, 2))
+    assert_array_equal(GLR(window=1).evaluate(w), Instant().evaluate(w))
+
+
+def test_glr_is_the_max_over_start_times_of_the_standardised_mean():
+    z = np.random.default_rng(4).normal(size=(60, 1))
+    g = GLR(window=9).evaluate(z).ravel()
+    for k in (0, 5, 30, 59):
+        brute = max(abs(z[k - L + 1:k + 1, 0].sum()) / np.sqrt(L)
+                    for L in range(1, min(9, k + 1) + 1))
+        assert g[k] == pytest.approx(brute, rel=1e-12)
+
+
+def test_glr_under_white_noise_grows_with_the_window():
+    z = np.random.default_rng(5).normal(size=(20000, 1))
+    q = [np.quantile(GLR(window=w).evaluate(z), 0.99) for w in (1, 10, 100)]
+    assert q[0] == pytest.approx(2.58, abs=0.1)  # |N(0, 1)|
+    assert q[0] < q[1] < q[2] < 4.5
+
+
+GLRS = [GLR(window=1), GLR(window=5), GLR(window=64)]
+
+
+@pytest.mark.parametrize("stat", GLRS, ids=repr)
+@pytest.mark.parametrize("size", [1, 7, 100, 1000])
+def test_glr_update_in_blocks_equals_batch_exactly(stat, size):
+    z = np.random.default_rng(0).normal(size=(1000, 3))
+    batch = stat.evaluate(z)
+    running = copy.deepcopy(stat)
+    got = np.vstack([running.update(z[s]) for s in _blocks(1000, size)])
+    assert_array_equal(got, batch)
+    seg = np.repeat([0, 1], 500)
+    both = stat.evaluate(z, seg)
+    assert_array_equal(both[500:], stat.evaluate(z[500:]))
+    running.reset()
+    running.update(z[:123])
+    resumed = pickle.loads(pickle.dumps(running))
+    assert_array_equal(np.vstack([batch[:123], resumed.update(z[123:])]), batch)
+
+
+def test_whitened_ar1_known_answer():
+    z, _ = _ar1(40000, 0.8, seed=1)
+    stat = Whitened(Instant(), order=1).fit(z)
+    assert stat.coef_.shape == (1, 1)
+    assert stat.coef_[0, 0] == pytest.approx(0.8, abs=0.01)
+    assert stat.innovation_scale_[0] == pytest.approx(1.0, abs=0.02)
+    g = stat.evaluate(z).ravel()
+    a, s = stat.coef_[0, 0], stat.innovation_scale_[0]
+    expected = np.abs(z[1:, 0] - a * z[:-1, 0]) / s
+    assert_allclose(g[1:], expected, rtol=1e-12)
+    # the whitened residual is white: its lag-1 autocorrelation ~ 0 (0.8 before)
+    w = z[1:, 0] - stat.coef_[0, 0] * z[:-1, 0]
+    assert abs(np.corrcoef(w[1:], w[:-1])[0, 1]) < 0.02
+    assert np.corrcoef(z[1:, 0], z[:-1, 0])[0, 1] > 0.75
+
+
+def test_whitened_turns_a_mean_shift_into_its_innovation_shift():
+    z, _ = _ar1(20000, 0.5, seed=2)
+    stat = Whitened(Instant(), order=2).fit(z)
+    a, s = stat.coef_[0], stat.innovation_scale_[0]
+    step = np.zeros((50, 1))
+    step[10:] = 1.0
+    g = stat.evaluate(step).ravel()
+    # delta, then delta (1 - a1), then delta A(1) = delta (1 - a1 - a2), / s
+    assert_allclose(g[10:13], np.abs([1.0, 1 - a[0], 1 - a.sum()]) / s, rtol=1e-12)
+    assert_allclose(g[13:], abs(1 - a.sum()) / s, rtol=1e-12)
+
+
+@pytest.mark.parametrize("inner", [CUSUM(allowance=0.3), GLR(window=12), EWMA(window=5),
+                                   None], ids=repr)
+@pytest.mark.parametrize("size", [1, 7, 100, 1000])
+def test_whitened_update_in_blocks_equals_batch_exactly(inner, size):
+    stat = _fitted_whitened(inner, order=3)
+    z = np.random.default_rng(0).normal(size=(1000, 3)).cumsum(axis=0) * 0.1
+    batch = stat.evaluate(z)
+    running = copy.deepcopy(stat)
+    got = np.vstack([running.update(z[s]) for s in _blocks(1000, size)])
+    assert_array_equal(got, batch)
+    one = copy.deepcopy(stat).reset()
+    assert_array_equal(np.vstack([one.update(row) for row in z[:20]]), batch[:20])
+
+
+def test_whitened_pickle_segments_reset_and_non_finite():
+    stat = _fitted_whitened(CUSUM(allowance=0.5))
+    z = np.random.default_rng(3).normal(size=(300, 3))
+    running = copy.deepcopy(stat)
+    first = running.update(z[:123])
+    resumed = pickle.loads(pickle.dumps(running))
+    assert_array_equal(np.vstack([first, resumed.update(z[123:])]), stat.evaluate(z))
+    seg = np.repeat([0, 1], 150)
+    batch = stat.evaluate(z, seg)
+    assert_array_equal(batch[150:], stat.evaluate(z[150:]))
+    assert_array_equal(resumed.reset().update(z[150:]), batch[150:])
+    bad = z.copy()
+    bad[20, 1] = np.nan
+    g = stat.evaluate(bad)
+    assert g[20, 1] == np.inf
+    zero = z.copy()
+    zero[20, 1] = 0.0
+    ok = np.isfinite(bad)
+    assert_array_equal(g[ok], stat.evaluate(zero)[ok])
+    one = copy.deepcopy(stat).reset()
+    assert_array_equal(np.vstack([one.update(r) for r in bad]), g)
+    assert not np.shares_memory(stat.evaluate(z), z)
+    before = z.copy()
+    stat.evaluate(z)
+    assert_array_equal(z, before)  # input not modified
+
+
+def test_whitened_bad_use_is_a_clear_error():
+    with pytest.raises(NotFittedError, match="fit"):
+        Whitened(CUSUM()).evaluate(np.zeros((5, 1)))
+    with pytest.raises(NotFittedError, match="fit"):
+        Whitened(CUSUM()).update(np.zeros(1))
+    stat = _fitted_whitened(CUSUM(), m=2)
+    with pytest.raises(ValueError, match="fitted on 2 residual"):
+        stat.evaluate(np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="order"):
+        Whitened(order=0).fit(np.zeros((50, 1)))
+    with pytest.raises(ValueError, match="statistic"):
+        Whitened(statistic="cusum").fit(np.zeros((50, 1)))
+    with pytest.raises(ValueError, match="more than 6"):
+        Whitened(order=3).fit(np.zeros((6, 1)))
+    with pytest.raises(ValueError, match="window"):
+        GLR(window=0).evaluate(np.zeros((3, 1)))
+
+
+def _data(n=1500, seed=0, phi=0.9):
+    """A static plant whose model error is slow (AR(1)): the case of whitening."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 2))
+    slow = np.zeros(n)
+    e = 0.05 * rng.normal(size=n)
+    for k in range(1, n):
+        slow[k] = phi * slow[k - 1] + e[k]
+    y = u @ [1.0, -0.5] + slow + 0.02 * rng.normal(size=n)
+    return np.column_stack([u, y])
+
+
+@pytest.mark.parametrize("statistic", [
+    "glr", Whitened(CUSUM(allowance=0.5), order=2), Whitened(GLR(window=30), order=1),
+], ids=repr)
+def test_detector_with_the_new_statistics_monitor_equals_evaluator(statistic):
+    X = _data()
+    extra = {"window": 40} if statistic == "glr" else {}
+    det = FaultDetector(LinearRegression(), outputs={2: [0, 1]}, statistic=statistic,
+                        **extra).fit(X)
+    if isinstance(statistic, Whitened):
+        assert det.statistic_.coef_.shape == (1, statistic.order)
+        assert not hasattr(statistic, "coef_")  # the parameter is left untouched
+        assert det.statistic_.coef_[0, 0] > 0.5  # the slow error is found
+    else:
+        assert isinstance(det.statistic_, GLR) and det.statistic_.window == 40
+    X_test = _data(seed=1)
+    X_test[800:, 2] += 0.6
+    whole = det.monitor(X_test)
+    ev = pickle.loads(pickle.dumps(det.evaluator()))
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(1500, 64)]
+    for key in ("statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
+    assert whole.alarms[800:].mean() > 0.5
+    assert whole.alarms[:800].mean() < 0.1
+
+
+def test_detector_statistic_shorthand_validation():
+    X = _data(300)
+    with pytest.raises(ValueError, match="statistic"):
+        FaultDetector(LinearRegression(), outputs={2: [0, 1]}, statistic="glrx").fit(X)
+    with pytest.raises(ValueError, match="GLR"):
+        FaultDetector(LinearRegression(), outputs={2: [0, 1]},
+                      statistic=GLR(), window=5).fit(X)
+
+
+def _two_regimes(seed=0):
+    """Six records: the even ones quiet (normal operation), the odd ones with
+    a model error five times larger (identification experiments)."""
+    rng = np.random.default_rng(seed)
+    n = 400
+    u = rng.normal(size=(6 * n, 2))
+    groups = np.repeat(np.arange(6), n)
+    noise = np.where(groups % 2 == 0, 0.05, 0.25) * rng.normal(size=6 * n)
+    return np.column_stack([u, u @ [1.0, -0.5] + noise]), groups
+
+
+def test_calibrate_on_sets_scales_and_thresholds_from_the_marked_rows():
+    X, groups = _two_regimes()
+    make = lambda: FaultDetector(LinearRegression(), outputs={2: [0, 1]},  # noqa: E731
+                                 statistic="cusum", calibration="block_max",
+                                 block_length=50, false_alarm_rate=0.05)
+    every = make().fit(X, groups=groups)
+    same = make().fit(X, groups=groups, calibrate_on=np.ones(len(X), dtype=bool))
+    assert_array_equal(same.statistic_thresholds_, every.statistic_thresholds_)
+    assert_array_equal(same.scales_, every.scales_)
+    quiet = make().fit(X, groups=groups, calibrate_on=groups % 2 == 0)
+    assert quiet.scales_[0] == pytest.approx(0.05, rel=0.15)
+    assert every.scales_[0] > 1.5 * quiet.scales_[0]
+    assert quiet.residual_bands_[0] < 0.5 * every.residual_bands_[0]
+    assert quiet.calibration_["n_samples"] == 3 * 400
+    # the models still learn on every fault-free row
+    assert_allclose(quiet.estimators_["x2"].coef_, every.estimators_["x2"].coef_)
+
+
+def test_calibrate_on_bad_input():
+    X, groups = _two_regimes()
+    det = FaultDetector(LinearRegression(), outputs={2: [0, 1]})
+    with pytest.raises(ValueError, match="boolean array with one entry per row"):
+        det.fit(X, groups=groups, calibrate_on=np.ones(10, dtype=bool))
+    with pytest.raises(ValueError, match="boolean array"):
+        det.fit(X, groups=groups, calibrate_on=(groups % 2).astype(float))
+    with pytest.raises(ValueError, match="selects no out-of-fold sample"):
+        det.fit(X, groups=groups, calibrate_on=np.zeros(len(X), dtype=bool))
