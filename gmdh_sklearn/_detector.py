@@ -40,7 +40,7 @@ from ._selection import (
 )
 from ._thresholds import calibrate_joint, persistent_scores, robust_scale
 from ._validation import check_fault_labels
-from .evaluation.bands import BANDS, ConstantBand
+from .evaluation.bands import BANDS, AdaptiveCenter, ConstantBand
 from .evaluation.online import ResidualEvaluator
 from .evaluation.statistics import CUSUM, EWMA, GLR, STATISTICS, Instant
 
@@ -206,19 +206,26 @@ def _fit_band(band, features, residual, segment, scale):
     return band.fit(features, residual, segment, scale)
 
 
-def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs):
+def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs,
+                     *, method="relative_scale", fill=1.0, offset=None):
     """Cross-fitted relative local scales and the final band of each residual.
 
     One band per residual and fold (fitted on the other folds, predicting
     the held-out one) and one per residual on all folds, all in one pool.
+    ``method``/``fill``: what a fold model predicts (a local centre's
+    ``local_center``, 0 elsewhere); ``offset``: a cross-fitted local centre
+    (in scales) taken off the targets.
     """
-    local = np.ones_like(resid)
+    local = np.full_like(resid, fill)
     seg, folds = held.segment[used], held.fold[used]
     feats, targets, tasks = [], [], []
     for j, (o, ins) in enumerate(columns):
         feat = band.features(X[:, ins], X[:, o] - resid[:, j], held.segment)
         feats.append(feat[used])
-        targets.append(resid[used, j] - center[j])
+        target = resid[used, j] - center[j]
+        if offset is not None:
+            target = target - scales[j] * offset[used, j]
+        targets.append(target)
         tasks += [(j, f) for f in np.unique(folds) if not np.all(folds == f)]
         tasks.append((j, None))
     fitted = Parallel(n_jobs=n_jobs)(
@@ -234,7 +241,7 @@ def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs
             final[j] = model
             continue
         test = np.flatnonzero(used)[folds == f]
-        local[test, j] = model.relative_scale(feats[j][folds == f])
+        local[test, j] = getattr(model, method)(feats[j][folds == f])
     return local, final
 
 
@@ -319,19 +326,27 @@ def _calibrate(self, X_held, resid, held, used, n, cal=None):
     else:
         self.centers_ = np.median(resid[cal], axis=0)
     local, self.band_models_ = None, None
+    offset, self.center_models_ = None, None
+    columns = list(self.generator_.columns_.values())
+    if self.center_ is not None:  # the local centre first: the band's target
+        offset, self.center_models_ = _cross_fit_bands(
+            self.center_, X_held, resid, held, used, columns, self.scales_,
+            self.centers_, self.n_jobs, method="local_center", fill=0.0,
+        )
     if not constant:
         local, self.band_models_ = _cross_fit_bands(
-            self.band_, X_held, resid, held, used,
-            list(self.generator_.columns_.values()), self.scales_,
-            self.centers_, self.n_jobs,
+            self.band_, X_held, resid, held, used, columns, self.scales_,
+            self.centers_, self.n_jobs, offset=offset,
         )
     _check_lengths(self, self.statistic_, held.segment[cal])
     if hasattr(self.statistic_, "fit"):  # e.g. Whitened: its AR filter
         z = (resid[cal] - self.centers_) / self.scales_
+        if offset is not None:
+            z = z - offset[cal]
         if local is not None:
             z = z / local[cal]
         self.statistic_.fit(z, held.segment[cal])
-    stats = _statistic(self, resid, held.segment, ~used, local)
+    stats = _statistic(self, resid, held.segment, ~used, local, offset)
     thresholds, info = calibrate_joint(
         stats[cal], held.segment[cal], false_alarm_rate=self.false_alarm_rate,
         method=self.calibration, block_length=self.block_length,
@@ -374,13 +389,27 @@ def _calibrate(self, X_held, resid, held, used, n, cal=None):
     self.calibration_ = info
 
 
-def _statistic(self, resid, segment, wash, local=None):
+def _statistic(self, resid, segment, wash, local=None, offset=None):
     """Filtered statistic of raw residuals of detector ``self`` (``wash``:
-    washout mask)."""
+    washout mask; ``offset``: local centres in scales)."""
     z = (resid - self.centers_) / self.scales_
+    if offset is not None:
+        z = z - offset
     if local is not None:
         z = z / local
     return _alarm_statistic(self, z, segment, wash)
+
+def _local_center(self, X, resid, segment):
+    """Local centre (in scales) of every residual of detector ``self``."""
+    models = getattr(self, "center_models_", None)
+    if models is None:
+        return None
+    offset = np.zeros_like(resid)
+    for j, (o, ins) in enumerate(self.generator_.columns_.values()):
+        feat = models[j].features(X[:, ins], X[:, o] - resid[:, j], segment)
+        offset[:, j] = models[j].local_center(feat)
+    return offset
+
 
 def _local_scale(self, X, resid, segment):
     """Relative local scale of every residual of detector ``self``."""
@@ -541,6 +570,13 @@ class FaultDetector(
     n_jobs : int, default=None
         Folds fitted in parallel with joblib; the refit follows, each model
         with ``n_jobs`` as its own ``n_jobs`` when it takes one left ``None``.
+    center : {"constant", "adaptive"} or centre object, default="constant"
+        The residual's centre: the constant ``centers_``, or in addition a
+        local one that follows the operating point,
+        :class:`~gmdh_sklearn.evaluation.AdaptiveCenter` (``"adaptive"``), a
+        model of the systematic model error from the residual model's
+        inputs, cross-fitted out of fold and subtracted (in scales) before
+        the band and the statistic.
 
     Attributes
     ----------
@@ -555,7 +591,9 @@ class FaultDetector(
         Residual name -> fitted model / list of input names.
     statistic_, band_ : objects
         The statistic and band model used; ``band_models_``: the fitted band
-        model of each residual (``None`` for a constant band).
+        model of each residual (``None`` for a constant band);
+        ``center_models_``: the fitted local centre of each residual
+        (``None`` for ``center="constant"``).
     scales_, centers_ : ndarray of shape (n_residuals,)
         Residual scales and centres (centres zero for an instant statistic
         with a constant band).
@@ -623,6 +661,8 @@ class FaultDetector(
         "statistic": [StrOptions(set(STATISTICS)), HasMethods(["evaluate", "update"])],
         "band": [StrOptions(set(BANDS)),
                  HasMethods(["features", "fit", "relative_scale", "update"])],
+        "center": [StrOptions({"constant", "adaptive"}),
+                   HasMethods(["features", "fit", "local_center", "update"])],
         "window": [Interval(Integral, 1, None, closed="left")],
         "drift": [Interval(Real, 0, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
@@ -638,7 +678,7 @@ class FaultDetector(
         calibration="quantile", block_length=100, statistic="instant",
         band="constant", window=_DEFAULT_WINDOW, drift=_DEFAULT_DRIFT,
         threshold_scale=1.0, min_alarm_duration=1, alarm_hold=1, washout="auto",
-        scale="mad", n_jobs=None,
+        scale="mad", n_jobs=None, center="constant",
     ):
         store_params(self, locals())
 
@@ -680,6 +720,9 @@ class FaultDetector(
         self.statistic_ = _resolve_statistic(self.statistic, self.window, self.drift)
         self.band_ = BANDS[self.band]() if isinstance(self.band, str) else clone(
             self.band
+        )
+        self.center_ = None if self.center == "constant" else (
+            AdaptiveCenter() if self.center == "adaptive" else clone(self.center)
         )
         groups = check_groups(groups, n)
         cv = _cross_validate(self, X, names, check_fault_labels(y, n), groups)
@@ -740,8 +783,9 @@ class FaultDetector(
         X, segment, resid = self._simulate(X, groups)
         resid = np.asarray(resid, dtype=float).reshape(X.shape[0], len(self.scales_))
         local = _local_scale(self, X, resid, segment)
+        offset = _local_center(self, X, resid, segment)
         wash = position_in_segment(segment) < self.washout_
-        stats = _statistic(self, resid, segment, wash, local)
+        stats = _statistic(self, resid, segment, wash, local, offset)
         residual_alarms = stats / np.maximum(
             self.statistic_thresholds_, np.finfo(float).tiny
         ) > 1.0

@@ -52,7 +52,9 @@ filter the detector fits on the fault-free out-of-fold residuals.
 Band models
 -----------
 :class:`ConstantBand`, :class:`AdaptiveBand`; shorthands ``"constant"`` and
-``"adaptive"``.
+``"adaptive"``. :class:`AdaptiveCenter` (``FaultDetector(center="adaptive")``)
+is the same kind of model for the residual's local mean: the systematic
+model error, subtracted before the band and the statistic.
 
 A running record
 ----------------
@@ -61,7 +63,7 @@ A running record
 ``FaultDetector.monitor`` block by block).
 """
 
-from .bands import AdaptiveBand, ConstantBand
+from .bands import AdaptiveBand, AdaptiveCenter, ConstantBand
 from .filters import AlarmFilter
 from .online import ResidualEvaluator
 from .statistics import CUSUM, EWMA, GLR, Instant, Whitened
@@ -71,6 +73,7 @@ __all__ = [
     "EWMA",
     "GLR",
     "AdaptiveBand",
+    "AdaptiveCenter",
     "AlarmFilter",
     "ConstantBand",
     "Instant",

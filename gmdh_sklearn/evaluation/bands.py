@@ -33,7 +33,7 @@ from .._segments import position_in_segment
 from .._tree_eval import compile_trees
 from .statistics import _ewma_filter, _Stateful, causal_ewma, ewma_weight
 
-__all__ = ["AdaptiveBand", "ConstantBand"]
+__all__ = ["AdaptiveBand", "AdaptiveCenter", "ConstantBand"]
 
 #: Half-width (samples) of the centred window that smooths the target (a
 #: 5-sample moving RMS: the scale changes within a few samples after a
@@ -362,6 +362,121 @@ class AdaptiveBand(_Band):
         return np.column_stack(
             [U, dU, pred, means[0], means[1], dp, means[2], means[3] - pred]
         )
+
+
+class AdaptiveCenter(AdaptiveBand):
+    """A centre that follows the operating point: a model of the local mean.
+
+    A residual generator identified on noisy records keeps a systematic
+    error that depends on the operating point and its recent history (the
+    phase of a set-point cycle, the transient after a step): a slow part of
+    the fault-free residual that an accumulating statistic (CUSUM, GLR)
+    sums up and its threshold must cover. This model predicts that part
+    from the same causal features as :class:`AdaptiveBand` (the residual
+    model's inputs, their change and its prediction, never the measured
+    output), in units of the residual's scale; the detector subtracts it
+    from the normalised residual before the band and the statistic (a
+    second stage of the residual generator, cross-fitted out of fold like
+    the bands). Rows whose features are not finite get 0.
+
+    Parameters
+    ----------
+    estimator : regressor or None, default=None
+        Model of the local mean, cloned for every fit; ``None``: the
+        default trees of :class:`AdaptiveBand`.
+
+    Attributes
+    ----------
+    estimator_ : regressor
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.linear_model import LinearRegression
+    >>> from gmdh_sklearn.evaluation import AdaptiveCenter
+    >>> rng = np.random.default_rng(0)
+    >>> U = rng.normal(size=(400, 1))
+    >>> r = 0.5 * U[:, 0] + 0.1 * rng.normal(size=400)   # a systematic error
+    >>> seg = np.zeros(400, dtype=int)
+    >>> center = AdaptiveCenter(LinearRegression())
+    >>> F = center.features(U, np.zeros(400), seg)
+    >>> offset = center.fit(F, r, seg, scale=0.5).local_center(F)
+    >>> bool(np.std(r / 0.5 - offset) < 0.3)
+    True
+    """
+
+    def fit(self, features, residual, segment, scale):
+        """Fit the local-mean model on rows of one residual.
+
+        Parameters
+        ----------
+        features : ndarray of shape (n_samples, n_features)
+            From :meth:`features`.
+        residual : ndarray of shape (n_samples,)
+            The (centred) fault-free residual at those rows.
+        segment : ndarray of int of shape (n_samples,)
+            Unused (the target is not smoothed).
+        scale : float
+            The residual's global scale (the unit of the prediction).
+
+        Returns
+        -------
+        self : AdaptiveCenter
+        """
+        self._validate_params()
+        model = (
+            _default_estimator() if self.estimator is None else clone(self.estimator)
+        )
+        with threadpool_limits(limits=1, user_api="openmp"):
+            model.fit(features, np.asarray(residual, dtype=float) / scale)
+        self.estimator_ = model
+        self._compiled = (model, _compiled_or_none(model))
+        return self
+
+    def local_center(self, features):
+        """Predicted local mean of the normalised residual.
+
+        Parameters
+        ----------
+        features : ndarray of shape (n_samples, n_features)
+
+        Returns
+        -------
+        offset : ndarray of shape (n_samples,)
+            0 at rows whose features are not finite.
+        """
+        check_is_fitted(self, "estimator_")
+        features = np.asarray(features, dtype=float)
+        if features.shape[0] == 0:
+            return np.zeros(0)
+        finite = np.isfinite(features).all(axis=1)
+        if not finite.all():
+            offset = np.zeros(features.shape[0])
+            if finite.any():
+                offset[finite] = self.local_center(features[finite])
+            return offset
+        return np.asarray(self._predict(features), dtype=float)
+
+    def relative_scale(self, features):
+        """Not a band: use :meth:`local_center`."""
+        raise TypeError("AdaptiveCenter predicts a local mean: use local_center.")
+
+    def update(self, U, prediction):
+        """Local mean of the next rows of one running record.
+
+        Equal to :meth:`local_center` of :meth:`features` over the whole
+        record so far, whatever the block sizes (as :meth:`AdaptiveBand.update`).
+
+        Parameters
+        ----------
+        U : ndarray of shape (n_samples, n_inputs)
+        prediction : ndarray of shape (n_samples,)
+
+        Returns
+        -------
+        offset : ndarray of shape (n_samples,)
+        """
+        return self.local_center(self._update_features(U, prediction))
 
 
 #: The string shorthands of ``FaultDetector(band=...)``.

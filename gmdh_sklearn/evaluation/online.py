@@ -60,6 +60,10 @@ class ResidualEvaluator:
         self.band_models = None if detector.band_models_ is None else [
             copy.deepcopy(b).reset() for b in detector.band_models_
         ]
+        centers = getattr(detector, "center_models_", None)
+        self.center_models = None if centers is None else [
+            copy.deepcopy(c).reset() for c in centers
+        ]
         self.alarm_filter = AlarmFilter(
             detector.min_alarm_duration, detector.alarm_hold
         )
@@ -74,7 +78,7 @@ class ResidualEvaluator:
         """
         self.statistic.reset()
         self.alarm_filter.reset()
-        for band in self.band_models or ():
+        for band in (self.band_models or []) + (self.center_models or []):
             band.reset()
         self.n_seen = 0
         return self
@@ -98,6 +102,13 @@ class ResidualEvaluator:
         X = np.asarray(X, dtype=float)
         resid = np.asarray(residuals, dtype=float).reshape(X.shape[0], len(self.scales))
         z = (resid - self.centers) / self.scales
+        if getattr(self, "center_models", None) is not None:
+            offset = np.zeros_like(resid)
+            for j, (o, ins) in enumerate(self.columns):
+                offset[:, j] = self.center_models[j].update(
+                    X[:, ins], X[:, o] - resid[:, j]
+                )
+            z = z - offset
         local = None
         if self.band_models is not None:
             local = np.ones_like(resid)

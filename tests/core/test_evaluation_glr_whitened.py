@@ -1,5 +1,6 @@
-"""The GLR statistic and the pre-whitening wrapper: known answers, batch
-equal to update, and their use inside FaultDetector."""
+"""The GLR statistic, the pre-whitening wrapper and the adaptive centre:
+known answers, batch equal to update, and their use inside FaultDetector
+(with ``calibrate_on``)."""
 
 import copy
 import pickle
@@ -254,3 +255,65 @@ def test_calibrate_on_bad_input():
         det.fit(X, groups=groups, calibrate_on=(groups % 2).astype(float))
     with pytest.raises(ValueError, match="selects no out-of-fold sample"):
         det.fit(X, groups=groups, calibrate_on=np.zeros(len(X), dtype=bool))
+
+
+def _systematic(n=3000, seed=0, bias=0.0):
+    """A linear model misses a nonlinear term: a systematic, input-dependent
+    error much larger than the noise."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 2)).cumsum(axis=0) * 0.05
+    y = u @ [1.0, -0.5] + 0.3 * np.sin(3 * u[:, 0]) + 0.05 * rng.normal(size=n)
+    X = np.column_stack([u, y])
+    X[n // 2:, 2] += bias
+    return X
+
+
+def test_adaptive_center_known_answer_and_update():
+    from gmdh_sklearn.evaluation import AdaptiveCenter
+
+    rng = np.random.default_rng(0)
+    U = rng.normal(size=(2000, 1))
+    r = 0.5 * U[:, 0] + 0.1 * rng.normal(size=2000)
+    seg = np.zeros(2000, dtype=int)
+    for est in (LinearRegression(), None):
+        center = AdaptiveCenter(est)
+        F = center.features(U, np.zeros(2000), seg)
+        offset = center.fit(F, r, seg, scale=0.5).local_center(F)
+        assert np.std(r / 0.5 - offset) < 0.3  # the systematic part is gone
+        if est is not None:
+            assert center.estimator_.coef_[0] == pytest.approx(1.0, abs=0.02)
+        got = np.concatenate([center.update(U[s], np.zeros(2000)[s])
+                              for s in _blocks(2000, 77)])
+        if est is None:
+            assert_array_equal(got, offset)
+        else:
+            assert_allclose(got, offset, rtol=1e-12, atol=1e-12)
+        bad = F.copy()
+        bad[5] = np.nan
+        assert center.local_center(bad)[5] == 0.0
+    with pytest.raises(TypeError, match="local_center"):
+        center.relative_scale(F)
+
+
+@pytest.mark.parametrize("band", ["constant", "adaptive"])
+def test_detector_adaptive_center_takes_the_systematic_error_off(band):
+    groups = np.repeat(np.arange(5), 600)
+    common = {"outputs": {2: [0, 1]}, "statistic": "cusum", "band": band}
+    plain = FaultDetector(LinearRegression(), **common).fit(
+        _systematic(), groups=groups)
+    det = FaultDetector(LinearRegression(), center="adaptive", **common).fit(
+        _systematic(), groups=groups)
+    assert plain.center_models_ is None and len(det.center_models_) == 1
+    X_test = _systematic(seed=1, bias=0.1)  # two noise sigmas of sensor bias
+    whole = det.monitor(X_test)
+    assert whole.alarms[1500:].mean() > 0.9
+    assert whole.alarms[:1500].mean() < 0.05
+    assert whole.alarms[1500:].mean() > plain.monitor(X_test).alarms[1500:].mean() + 0.2
+    ev = pickle.loads(pickle.dumps(det.evaluator()))
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(3000, 37)]
+    for key in ("statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
+    ev.reset()
+    assert_array_equal(ev.update(X_test, whole.residuals).statistics, whole.statistics)
+    with pytest.raises(ValueError, match="center"):
+        FaultDetector(LinearRegression(), center="median", **common).fit(_systematic())
