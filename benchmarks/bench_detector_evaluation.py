@@ -24,7 +24,11 @@ sensor bias of half the out-of-fold residual scale added to the measured
 output of one residual from t = 900 s in each fault-free run (F, then X);
 the share of the 40 runs alarmed by t = 1500 s (the textbook criterion of a
 CUSUM's allowance: the delay to a shift of a given size at a given
-false-alarm rate).
+false-alarm rate). With ``--plant-noise`` the same for a quarter of the
+scale, and the mean delay (s) to a bias of two scales (the fault-free
+analogue of t_dt of the big faults); the plant-like grid holds the
+statistics of this revision (``"glr"``, :class:`Whitened`) with and without
+the adaptive centre (``center="adaptive"``).
 """
 
 import argparse
@@ -41,6 +45,7 @@ from gmdh_sklearn.damadics import (
     score_scenario,
     step1_runs,
 )
+from gmdh_sklearn.evaluation import CUSUM, GLR, Whitened
 
 GRID = [
     {"statistic": "instant", "band": "constant", "min_alarm_duration": 3},
@@ -53,6 +58,19 @@ GRID = [
     {"statistic": "ewma", "window": 240, "band": "adaptive", "min_alarm_duration": 1},
     {"statistic": "cusum", "drift": 0.25, "band": "adaptive", "min_alarm_duration": 1},
     {"statistic": "cusum", "drift": 0.5, "band": "adaptive", "min_alarm_duration": 1},
+]
+#: The plant-like grid (``--plant-noise``): the statistics over the
+#: constant centre of the previous revision and the adaptive centre.
+PLANT_GRID = [
+    {"center": c, **stat}
+    for c in ("constant", "adaptive")
+    for stat in (
+        {"statistic": "cusum", "drift": 0.25},
+        {"statistic": "cusum", "drift": 0.15},
+        {"statistic": "glr", "window": 600},
+        {"statistic": Whitened(CUSUM(0.25), order=2), "drift": 0.5},
+        {"statistic": Whitened(GLR(600), order=2), "drift": 0.5},
+    )
 ]
 #: Margin of a setting: the same, thresholds raised by these factors
 #: (``threshold_scale``): do its detections hold?

@@ -142,14 +142,21 @@ DETECTOR_DEFAULTS = {
 
 #: The plant-like setting (``gmdh-damadics --plant-noise``,
 #: :meth:`BenchmarkConfig.plant_like`): sensor noise measured on the real
-#: actuator, mixed DGen / random-step identification records, and the
-#: evaluation chosen for them on fault-free data. ``estimator__degree`` applies
-#: to the dynamic GMDH only: degree-3 networks fail out of fold on the
-#: random-step records (``benchmarks/results/damadics_benchmark.md``).
+#: actuator, mixed DGen / random-step identification records (20 of them:
+#: the noise hides more of the plant in each), and the evaluation chosen for
+#: them on fault-free data: the CUSUM after the adaptive centre (the
+#: networks' systematic error taken off). ``estimator__degree`` applies to
+#: the dynamic GMDH only: degree-3 networks fail out of fold on the
+#: random-step records. The isolator trains on plant-noise records, 8 per
+#: fault (chosen out of fold on the training records);
+#: ``benchmarks/results/damadics_benchmark.md`` has the tables.
 PLANT_LIKE = {
     "noise": "plant",
     "excitation": "mixed",
-    "detector": {"statistic": "cusum", "drift": 0.25, "estimator__degree": 2},
+    "n_id_records": 20,
+    "detector": {"statistic": "cusum", "drift": 0.25, "estimator__degree": 2,
+                 "center": "adaptive"},
+    "isolation_training": {"n_per_fault": 8},
 }
 
 #: Detector parameters of the static comparison model (``--model static``):
@@ -388,8 +395,8 @@ class BenchmarkConfig:
         extra = dict(fields.pop("detector", None) or {})
         detector = {}
         if plant_noise:
-            fields = {"noise": PLANT_LIKE["noise"],
-                      "excitation": PLANT_LIKE["excitation"], **fields}
+            fields = {k: PLANT_LIKE[k] for k in ("noise", "excitation", "n_id_records")
+                      } | fields
             detector.update(PLANT_LIKE["detector"])
         if model == "static":
             fields.setdefault(
@@ -405,8 +412,9 @@ class BenchmarkConfig:
     def plant_like(cls, **fields):
         """The plant-like setting of ``gmdh-damadics --plant-noise``.
 
-        :data:`PLANT_LIKE`: plant sensor noise, mixed identification, CUSUM
-        of allowance 0.25 on degree-2 networks; ``fields`` as in
+        :data:`PLANT_LIKE`: plant sensor noise, 20 mixed identification
+        records, CUSUM of allowance 0.25 after the adaptive centre on degree-2
+        networks, an isolator trained on plant-noise records; ``fields`` as in
         :meth:`from_options`.
 
         Returns
@@ -442,11 +450,8 @@ class BenchmarkConfig:
         detector = {**QUICK["detector"], **self.detector}
         if self.estimator is None:
             detector = {**QUICK["dynamic"], **detector}
-        training = IsolationTrainingConfig(
-            random_state=self.random_state,
-            n_jobs=self.n_jobs,
-            noise=simulator_noise(self),
-            **QUICK["isolation_training"],
+        training = replace(
+            isolation_training_config(self), **QUICK["isolation_training"]
         )
         sizes = {k: QUICK[k] for k in (
             "n_id_records", "id_duration", "n_valid_records", "n_ff_scenarios")}
@@ -667,8 +672,9 @@ def isolation_training_config(config=None):
     ``IsolationTrainingConfig(random_state=config.random_state,
     n_jobs=config.n_jobs, noise=simulator_noise(config))``: the isolator
     learns the residual signatures under the noise its test runs have
-    (DABLib's by default, the plant's with :meth:`BenchmarkConfig.plant_like`),
-    on seeds of its own stream.
+    (DABLib's by default, the plant's with :meth:`BenchmarkConfig.plant_like`,
+    with the record counts of ``PLANT_LIKE["isolation_training"]``), on
+    seeds of its own stream.
 
     Parameters
     ----------
@@ -681,9 +687,11 @@ def isolation_training_config(config=None):
     config = check_config(config)
     if config.isolation_training is not None:
         return config.isolation_training
+    # the plant's noise hides more of each signature: more records per fault
+    sizes = PLANT_LIKE["isolation_training"] if config.noise == "plant" else {}
     return IsolationTrainingConfig(
         random_state=config.random_state, n_jobs=config.n_jobs,
-        noise=simulator_noise(config),
+        noise=simulator_noise(config), **sizes,
     )
 
 

@@ -47,7 +47,10 @@ detector's string shorthands ``"instant"``, ``"ewma"``, ``"cusum"``,
 ``"glr"`` mean ``Instant()``, ``EWMA(window=window)``,
 ``CUSUM(allowance=drift)`` and ``GLR(window=window)``. :class:`Whitened`
 wraps any of them: the statistic of the residual's innovations, after an AR
-filter the detector fits on the fault-free out-of-fold residuals.
+filter the detector fits on the fault-free out-of-fold residuals;
+:class:`Maximum` alarms when any of several statistics exceeds its own
+fault-free level (e.g. a slow CUSUM for small shifts and a GLR for fast
+detection of large ones).
 
 Band models
 -----------
@@ -66,7 +69,7 @@ A running record
 from .bands import AdaptiveBand, AdaptiveCenter, ConstantBand
 from .filters import AlarmFilter
 from .online import ResidualEvaluator
-from .statistics import CUSUM, EWMA, GLR, Instant, Whitened
+from .statistics import CUSUM, EWMA, GLR, Instant, Maximum, Whitened
 
 __all__ = [
     "CUSUM",
@@ -77,6 +80,7 @@ __all__ = [
     "AlarmFilter",
     "ConstantBand",
     "Instant",
+    "Maximum",
     "ResidualEvaluator",
     "Whitened",
 ]

@@ -15,6 +15,7 @@ cannot be evaluated: its statistic there is ``+inf`` (an alarm, never
 "normal"), and the recursion skips it (the sample enters as 0).
 """
 
+import copy
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -26,7 +27,10 @@ from sklearn.utils._param_validation import HasMethods, Interval
 
 from .._segments import position_in_segment
 
-__all__ = ["CUSUM", "EWMA", "GLR", "Instant", "Whitened", "causal_ewma", "ewma_weight"]
+__all__ = [
+    "CUSUM", "EWMA", "GLR", "Instant", "Maximum", "Whitened", "causal_ewma",
+    "ewma_weight",
+]
 
 
 def ewma_weight(window):
@@ -530,6 +534,123 @@ class Whitened(_Statistic):
 
     def _initial_state(self, m):
         return (np.zeros((self.coef_.shape[1], m)), self._inner())
+
+
+class Maximum(_Statistic):
+    """The largest of several statistics, each in its fault-free unit.
+
+    No single statistic is best for every fault: a CUSUM of a small
+    allowance sees the smallest persistent shifts but is slow on large ones,
+    a GLR is fast on large shifts. :meth:`fit` evaluates each statistic on
+    fault-free normalised residuals and keeps its largest value per residual
+    (``scales_``); the statistic is then ``max_i g_i / scales_[i]``: above a
+    threshold ``c`` exactly when some statistic exceeds ``c`` times its own
+    fault-free maximum, so the detector's one calibrated threshold per
+    residual acts as one threshold per statistic.
+    :class:`~gmdh_sklearn.FaultDetector` fits it on the out-of-fold
+    normalised residuals after the washout, before the calibration.
+
+    Parameters
+    ----------
+    statistics : list of statistic objects, default=None
+        ``None``: ``[CUSUM(allowance=0.1), GLR(window=600)]``. A statistic
+        with a ``fit`` method (:class:`Whitened`) is fitted first.
+
+    Attributes
+    ----------
+    statistics_ : list of statistic objects
+        The (fitted) statistics.
+    scales_ : ndarray of shape (n_statistics, n_residuals)
+        Each statistic's fault-free maximum per residual.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum
+    >>> z = np.random.default_rng(0).normal(size=(3000, 1))
+    >>> stat = Maximum([CUSUM(allowance=0.5), GLR(window=100)]).fit(z)
+    >>> float(stat.evaluate(z).max())
+    1.0
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "statistics": [None, list, tuple],
+    }
+
+    def __init__(self, statistics=None):
+        self.statistics = statistics
+
+    def _members(self):
+        if self.statistics is None:
+            return [CUSUM(allowance=0.1), GLR(window=600)]
+        members = list(self.statistics)
+        if not members or not all(
+            hasattr(m, "evaluate") and hasattr(m, "update") for m in members
+        ):
+            raise ValueError(
+                "Maximum(statistics=...) takes a non-empty list of statistic "
+                f"objects (with evaluate and update), got {self.statistics!r}."
+            )
+        return [clone(m) for m in members]
+
+    def fit(self, z, segment=None):
+        """Each statistic's fault-free maximum per residual.
+
+        Parameters
+        ----------
+        z : array-like of shape (n_samples, n_residuals) or (n_samples,)
+            Fault-free normalised residuals, rows in time order.
+        segment : array-like of int of shape (n_samples,), default=None
+
+        Returns
+        -------
+        self : Maximum
+        """
+        self._validate_params()
+        z, _ = _as_block(z)
+        if z.shape[0] == 0:
+            raise ValueError("Maximum.fit needs at least one fault-free sample.")
+        members = self._members()
+        scales = []
+        for m in members:
+            if hasattr(m, "fit"):
+                m.fit(z, segment)
+            g = m.evaluate(z, segment)
+            peak = g.max(axis=0)
+            scales.append(np.where(peak > 0, peak, 1.0))
+        self.statistics_, self.scales_ = members, np.array(scales)
+        self.state_ = None
+        return self
+
+    def _check(self):
+        super()._check()
+        if not hasattr(self, "scales_"):
+            raise NotFittedError(
+                "This Maximum statistic has no scales yet: call fit(z) on "
+                "fault-free normalised residuals (FaultDetector.fit does)."
+            )
+        return self
+
+    def _combine(self, parts, m):
+        if self.scales_.shape[1] != m:
+            raise ValueError(
+                f"Maximum was fitted on {self.scales_.shape[1]} residual(s), got {m}."
+            )
+        out = parts[0] / self.scales_[0]
+        for g, s in zip(parts[1:], self.scales_[1:], strict=True):
+            np.maximum(out, g / s, out=out)
+        return out
+
+    def _batch(self, z, segment):
+        return self._combine(
+            [m.evaluate(z, segment) for m in self.statistics_], z.shape[1]
+        )
+
+    def _step(self, z):
+        return self._combine([m.update(z) for m in self.state_], z.shape[1])
+
+    def _initial_state(self, m):
+        return [copy.deepcopy(s).reset() for s in self.statistics_]
 
 
 #: The string shorthands of ``FaultDetector(statistic=...)``.

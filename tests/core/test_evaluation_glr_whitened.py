@@ -317,3 +317,57 @@ def test_detector_adaptive_center_takes_the_systematic_error_off(band):
     assert_array_equal(ev.update(X_test, whole.residuals).statistics, whole.statistics)
     with pytest.raises(ValueError, match="center"):
         FaultDetector(LinearRegression(), center="median", **common).fit(_systematic())
+
+
+def test_maximum_known_answer_update_and_errors():
+    from gmdh_sklearn.evaluation import Maximum
+
+    z = np.random.default_rng(6).normal(size=(4000, 2))
+    members = [CUSUM(allowance=0.5), GLR(window=50)]
+    stat = Maximum(members).fit(z[:2000])
+    for m, s in zip(members, stat.scales_, strict=True):
+        assert_array_equal(s, m.evaluate(z[:2000]).max(axis=0))
+    assert_array_equal(stat.evaluate(z[:2000]).max(axis=0), [1.0, 1.0])
+    expected = np.maximum(members[0].evaluate(z) / stat.scales_[0],
+                          members[1].evaluate(z) / stat.scales_[1])
+    assert_array_equal(stat.evaluate(z), expected)
+    for size in (1, 7, 1000):
+        running = copy.deepcopy(stat)
+        got = np.vstack([running.update(z[s]) for s in _blocks(4000, size)])
+        assert_array_equal(got, expected)
+    running = copy.deepcopy(stat)
+    first = running.update(z[:123])
+    resumed = pickle.loads(pickle.dumps(running))
+    assert_array_equal(np.vstack([first, resumed.update(z[123:])]), expected)
+    # a fittable member is fitted first; the parameter is not touched
+    wm = Maximum([Whitened(CUSUM(), order=1), GLR(window=5)]).fit(z)
+    assert hasattr(wm.statistics_[0], "coef_") and not hasattr(
+        wm.statistics[0], "coef_")
+    # a large shift: the GLR (fast) crosses first, a small one: the CUSUM
+    step = np.zeros((400, 2))
+    step[100:] = 3.0
+    g = stat.evaluate(step)
+    assert g[100:110].max() > 1
+    with pytest.raises(NotFittedError, match="fit"):
+        Maximum().evaluate(z)
+    with pytest.raises(ValueError, match="non-empty list"):
+        Maximum([]).fit(z)
+    with pytest.raises(ValueError, match="fitted on 2 residual"):
+        stat.evaluate(np.zeros((5, 3)))
+
+
+def test_detector_with_maximum_monitor_equals_evaluator():
+    from gmdh_sklearn.evaluation import Maximum
+
+    X = _data()
+    det = FaultDetector(LinearRegression(), outputs={2: [0, 1]},
+                        statistic=Maximum([CUSUM(0.25), GLR(window=30)])).fit(X)
+    assert det.statistic_.scales_.shape == (2, 1)
+    X_test = _data(seed=1)
+    X_test[800:, 2] += 0.6
+    whole = det.monitor(X_test)
+    ev = pickle.loads(pickle.dumps(det.evaluator()))
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(1500, 64)]
+    for key in ("statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
+    assert whole.alarms[800:].mean() > 0.5
