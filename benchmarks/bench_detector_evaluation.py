@@ -45,7 +45,7 @@ from gmdh_sklearn.damadics import (
     score_scenario,
     step1_runs,
 )
-from gmdh_sklearn.evaluation import CUSUM, GLR, Whitened
+from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, Whitened
 
 GRID = [
     {"statistic": "instant", "band": "constant", "min_alarm_duration": 3},
@@ -70,8 +70,12 @@ PLANT_GRID = [
         {"statistic": "glr", "window": 600},
         {"statistic": Whitened(CUSUM(0.25), order=2), "drift": 0.5},
         {"statistic": Whitened(GLR(600), order=2), "drift": 0.5},
+        {"statistic": Maximum([CUSUM(0.1), GLR(600)]), "drift": 0.5},
     )
 ]
+#: Bias sizes (in residual scales) of the power columns; the last one is
+#: the large bias whose mean detection delay is reported.
+BIASES = {False: (0.5,), True: (0.25, 0.5, 2.0)}
 #: Margin of a setting: the same, thresholds raised by these factors
 #: (``threshold_scale``): do its detections hold?
 MARGIN = (1.15, 1.3, 1.5)
@@ -92,16 +96,25 @@ def main():
     scen, frames = step1_runs(cfg)
     name = "plant-like noise, mixed" if args.plant_noise else "DABLib noise, dgen"
     print(f"Setting: {name} identification\n")
+    bias_cols = ("| quarter-scale bias caught F, X | half-scale bias caught F, X "
+                 "| 2-scale bias delay F, X " if args.plant_noise
+                 else "| half-scale bias caught F, X ")
     print("| statistic | band | min_alarm_duration | windows alarmed (target) "
-          "| band F, X (gmean) | half-scale bias caught F, X | detected "
+          "| band F, X (gmean) " + bias_cols + "| detected "
           "| r_fd fault-free | r_fd pre-fault | mean t_dt (big) | missed | fit |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("|" + " --- |" * (14 if args.plant_noise else 12))
     # the evaluation gmdh-damadics uses in this setting: CUSUM on the
-    # adaptive band, allowance 0.25 (plant-like) or 0.5
-    chosen = GRID[-2] if args.plant_noise else GRID[-1]
-    rows = GRID + [{**chosen, "threshold_scale": s} for s in MARGIN]
+    # adaptive band, allowance 0.5; plant-like: the adaptive centre and the
+    # larger of CUSUM (0.1) and GLR (600 s)
+    grid = PLANT_GRID if args.plant_noise else GRID
+    chosen = grid[-1]
+    rows = grid + [{**chosen, "threshold_scale": s} for s in MARGIN]
     if args.quick:
-        rows = [GRID[0], chosen]
+        rows = [grid[0], chosen]
+    if args.plant_noise:
+        print("(plant-like rows: band adaptive, min_alarm_duration 1; bias "
+              "columns: quarter, half scale caught F, X; mean delay to a "
+              "2-scale bias F, X)\n")
     for params in rows:
         t0 = time.perf_counter()
         d = benchmark_detector(cfg, **params).fit(X, groups=groups)
@@ -115,16 +128,20 @@ def main():
             windows += [dd[(t >= a) & (t < a + 600)].any() for a in (300, 900)]
             bands.append(mon.bands[t >= 300])
         gmean = np.exp(np.log(np.concatenate(bands)).mean(axis=0))
-        caught = []
-        for j, name in enumerate(d.outputs_):
-            col = d.generator_.measured_[name]
-            hits = []
-            for df in ff:
-                x = df[SIGNALS].copy()
-                late = x.index >= 900
-                x.loc[late, col] += 0.5 * d.scales_[j]
-                hits.append(d.monitor(x).alarms[late].any())
-            caught.append(100 * np.mean(hits))
+        caught, delay = {}, {}
+        for size in BIASES[args.plant_noise]:
+            for j, name in enumerate(d.outputs_):
+                col = d.generator_.measured_[name]
+                hits, late_s = [], []
+                for df in ff:
+                    x = df[SIGNALS].copy()
+                    late = x.index >= 900
+                    x.loc[late, col] += size * d.scales_[j]
+                    a = d.monitor(x).alarms[late]
+                    hits.append(a.any())
+                    late_s.append(float(np.argmax(a)) if a.any() else 600.0)
+                caught.setdefault(size, []).append(100 * np.mean(hits))
+                delay.setdefault(size, []).append(np.mean(late_s))
         n_det, big, pre, missed = 0, [], [], []
         for s, df in zip(scen, frames, strict=True):
             row, _ = score_scenario(d, s, df)
@@ -134,17 +151,30 @@ def main():
                 big.append(row["t_dt"])
             if not row["detected"]:
                 missed.append(f"{row['fault']} {row['mode']}")
-        stat = params["statistic"] + (
-            f" (window {params['window']})" if "window" in params
-            else f" (drift {params['drift']})" if "drift" in params else "") + (
-            f", thresholds x{params['threshold_scale']}"
-            if "threshold_scale" in params else "")
+        stat = params["statistic"]
+        if isinstance(stat, str):
+            stat += (
+                f" (window {params['window']})" if "window" in params
+                else f" (drift {params['drift']})" if "drift" in params else "")
+        else:
+            stat = repr(stat)
+        if "center" in params:
+            stat += f", center {params['center']}"
+        stat += (f", thresholds x{params['threshold_scale']}"
+                 if "threshold_scale" in params else "")
         tdt = np.mean(big) if big else float("nan")
+        power = " | ".join(
+            f"{c[0]:.0f} %, {c[1]:.0f} %" for size, c in caught.items()
+            if size <= 0.5)
+        if args.plant_noise:
+            big_delay = delay[BIASES[True][-1]]
+            power += f" | {big_delay[0]:.1f} s, {big_delay[1]:.1f} s"
         print(
-            f"| {stat} | {params['band']} | {params['min_alarm_duration']} "
+            f"| {stat} | {params.get('band', 'adaptive')} "
+            f"| {params.get('min_alarm_duration', 1)} "
             f"| {100 * np.mean(windows):.1f} % ({100 * d.false_alarm_rate:.0f} %) "
             f"| {gmean[0]:.4f}, {gmean[1]:.4f} "
-            f"| {caught[0]:.0f} %, {caught[1]:.0f} % "
+            f"| {power} "
             f"| {n_det}/{len(scen)} | {100 * np.mean(r_fd):.2f} % "
             f"| {100 * np.mean(pre):.2f} % | {tdt:.1f} s | {', '.join(missed)} "
             f"| {fit_s:.0f} s |",

@@ -62,6 +62,7 @@ from sklearn.utils._param_validation import (
 )
 
 from .._docs import fill_text
+from ..evaluation import CUSUM, GLR, Maximum
 from ._isolation import IsolationTrainingConfig
 from ._scenarios import SIGNALS
 from ._scoring import score_residual_alarms
@@ -144,8 +145,10 @@ DETECTOR_DEFAULTS = {
 #: :meth:`BenchmarkConfig.plant_like`): sensor noise measured on the real
 #: actuator, mixed DGen / random-step identification records (20 of them:
 #: the noise hides more of the plant in each), and the evaluation chosen for
-#: them on fault-free data: the CUSUM after the adaptive centre (the
-#: networks' systematic error taken off). ``estimator__degree`` applies to
+#: them on fault-free data: after the adaptive centre (the networks'
+#: systematic error taken off), the larger of a CUSUM of allowance 0.1 (small
+#: shifts) and a GLR over 600 s (fast on large ones), each in units of its
+#: own out-of-fold maximum. ``estimator__degree`` applies to
 #: the dynamic GMDH only: degree-3 networks fail out of fold on the
 #: random-step records. The isolator trains on plant-noise records, 8 per
 #: fault (chosen out of fold on the training records);
@@ -154,8 +157,11 @@ PLANT_LIKE = {
     "noise": "plant",
     "excitation": "mixed",
     "n_id_records": 20,
-    "detector": {"statistic": "cusum", "drift": 0.25, "estimator__degree": 2,
-                 "center": "adaptive"},
+    "detector": {
+        "statistic": Maximum([CUSUM(allowance=0.1), GLR(window=600)]),
+        "center": "adaptive",
+        "estimator__degree": 2,
+    },
     "isolation_training": {"n_per_fault": 8},
 }
 
@@ -278,8 +284,8 @@ class BenchmarkConfig:
     --------
     >>> from gmdh_sklearn.damadics import BenchmarkConfig
     >>> cfg = BenchmarkConfig.plant_like()
-    >>> cfg.noise, cfg.excitation, cfg.detector["drift"]
-    ('plant', 'mixed', 0.25)
+    >>> cfg.noise, cfg.excitation, cfg.n_id_records, cfg.detector["center"]
+    ('plant', 'mixed', 20, 'adaptive')
     >>> BenchmarkConfig(scenarios="f18B").scenarios
     [('f18', 'B')]
     """
@@ -413,9 +419,9 @@ class BenchmarkConfig:
         """The plant-like setting of ``gmdh-damadics --plant-noise``.
 
         :data:`PLANT_LIKE`: plant sensor noise, 20 mixed identification
-        records, CUSUM of allowance 0.25 after the adaptive centre on degree-2
-        networks, an isolator trained on plant-noise records; ``fields`` as in
-        :meth:`from_options`.
+        records, degree-2 networks, the adaptive centre, the larger of a
+        CUSUM (allowance 0.1) and a GLR (600 s), an isolator trained on
+        plant-noise records; ``fields`` as in :meth:`from_options`.
 
         Returns
         -------

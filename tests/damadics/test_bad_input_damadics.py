@@ -114,11 +114,14 @@ def test_isolation_training_config_rejects_bad_fields():
 
 
 def test_plant_noise_applies_to_the_static_model_without_the_network_degree():
+    from gmdh_sklearn.evaluation import Maximum
+
     cfg = BenchmarkConfig.from_options(plant_noise=True, model="static")
     assert cfg.noise == "plant" and cfg.excitation == "mixed"
     assert "estimator__degree" not in cfg.detector
     det = benchmark_detector(cfg)  # builds: every parameter exists
-    assert det.statistic == "cusum" and det.drift == 0.25 and det.washout == 10
+    assert isinstance(det.statistic, Maximum) and det.center == "adaptive"
+    assert det.washout == 10 and cfg.n_id_records == 20
 
 
 def test_a_setting_the_estimator_cannot_take_fails_before_any_simulation(monkeypatch):
