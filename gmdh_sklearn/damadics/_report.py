@@ -467,7 +467,10 @@ def setup_lines(result):
         "- Models (as in Mrugalski et al. 2003, §4): F = r_F(X, P1, P2, T1) and "
         "X = r_X(CV, P1, P2, T1), " + _models_sentence(det, est),
         f"- Detector: `benchmark_detector()` = `FaultDetector(statistic="
-        f"{det.statistic!r}, band={det.band!r}, calibration={det.calibration!r}, "
+        f"{det.statistic!r}, band={det.band!r}, "
+        + ("" if getattr(det, "center", "constant") == "constant"
+           else f"center={det.center!r}, ")
+        + f"calibration={det.calibration!r}, "
         f"block_length={det.block_length}, false_alarm_rate={det.false_alarm_rate:g}, "
         f"min_alarm_duration={det.min_alarm_duration}, alarm_hold={det.alarm_hold}, "
         f"threshold_scale={det.threshold_scale:g})`"
