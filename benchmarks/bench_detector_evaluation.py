@@ -45,7 +45,7 @@ from gmdh_sklearn.damadics import (
     score_scenario,
     step1_runs,
 )
-from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, Whitened
+from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, VarianceCUSUM, Whitened
 
 GRID = [
     {"statistic": "instant", "band": "constant", "min_alarm_duration": 3},
@@ -71,6 +71,12 @@ PLANT_GRID = [
         {"statistic": Whitened(CUSUM(0.25), order=2), "drift": 0.5},
         {"statistic": Whitened(GLR(600), order=2), "drift": 0.5},
         {"statistic": Maximum([CUSUM(0.1), GLR(600)]), "drift": 0.5},
+        {"statistic": Maximum([CUSUM(0.1), GLR(600), VarianceCUSUM(0.25)]),
+         "drift": 0.5},
+        {"statistic": Maximum([CUSUM(0.1), GLR(600), VarianceCUSUM(1.0)]),
+         "drift": 0.5},
+        {"statistic": Maximum([CUSUM(0.1), GLR(600), VarianceCUSUM(0.5)]),
+         "drift": 0.5},
     )
 ]
 #: Bias sizes (in residual scales) of the power columns; the last one is
@@ -105,7 +111,7 @@ def main():
     print("|" + " --- |" * (14 if args.plant_noise else 12))
     # the evaluation gmdh-damadics uses in this setting: CUSUM on the
     # adaptive band, allowance 0.5; plant-like: the adaptive centre and the
-    # larger of CUSUM (0.1) and GLR (600 s)
+    # largest of CUSUM (0.1), GLR (600 s) and the variance CUSUM (0.5)
     grid = PLANT_GRID if args.plant_noise else GRID
     chosen = grid[-1]
     rows = grid + [{**chosen, "threshold_scale": s} for s in MARGIN]

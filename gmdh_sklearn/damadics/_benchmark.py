@@ -62,7 +62,7 @@ from sklearn.utils._param_validation import (
 )
 
 from .._docs import fill_text
-from ..evaluation import CUSUM, GLR, Maximum
+from ..evaluation import CUSUM, GLR, Maximum, VarianceCUSUM
 from ._isolation import IsolationTrainingConfig
 from ._scenarios import SIGNALS
 from ._scoring import score_residual_alarms
@@ -146,9 +146,10 @@ DETECTOR_DEFAULTS = {
 #: actuator, mixed DGen / random-step identification records (20 of them:
 #: the noise hides more of the plant in each), and the evaluation chosen for
 #: them on fault-free data: after the adaptive centre (the networks'
-#: systematic error taken off), the larger of a CUSUM of allowance 0.1 (small
-#: shifts) and a GLR over 600 s (fast on large ones), each in units of its
-#: own out-of-fold maximum. ``estimator__degree`` applies to
+#: systematic error taken off), the largest of a CUSUM of allowance 0.1 (small
+#: shifts), a GLR over 600 s (fast on large ones) and a CUSUM of the variance
+#: (allowance 0.5: a widened residual), each in units of its own out-of-fold
+#: maximum. ``estimator__degree`` applies to
 #: the dynamic GMDH only: degree-3 networks fail out of fold on the
 #: random-step records. The isolator trains on plant-noise records, 8 per
 #: fault (chosen out of fold on the training records);
@@ -158,7 +159,9 @@ PLANT_LIKE = {
     "excitation": "mixed",
     "n_id_records": 20,
     "detector": {
-        "statistic": Maximum([CUSUM(allowance=0.1), GLR(window=600)]),
+        "statistic": Maximum(
+            [CUSUM(allowance=0.1), GLR(window=600), VarianceCUSUM(allowance=0.5)]
+        ),
         "center": "adaptive",
         "estimator__degree": 2,
     },
@@ -419,9 +422,10 @@ class BenchmarkConfig:
         """The plant-like setting of ``gmdh-damadics --plant-noise``.
 
         :data:`PLANT_LIKE`: plant sensor noise, 20 mixed identification
-        records, degree-2 networks, the adaptive centre, the larger of a
-        CUSUM (allowance 0.1) and a GLR (600 s), an isolator trained on
-        plant-noise records; ``fields`` as in :meth:`from_options`.
+        records, degree-2 networks, the adaptive centre, the largest of a
+        CUSUM (allowance 0.1), a GLR (600 s) and a variance CUSUM (allowance
+        0.5), an isolator trained on plant-noise records; ``fields`` as in
+        :meth:`from_options`.
 
         Returns
         -------

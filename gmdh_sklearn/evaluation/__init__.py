@@ -48,9 +48,10 @@ detector's string shorthands ``"instant"``, ``"ewma"``, ``"cusum"``,
 ``CUSUM(allowance=drift)`` and ``GLR(window=window)``. :class:`Whitened`
 wraps any of them: the statistic of the residual's innovations, after an AR
 filter the detector fits on the fault-free out-of-fold residuals;
+:class:`VarianceCUSUM` accumulates an increase of the residual's variance;
 :class:`Maximum` alarms when any of several statistics exceeds its own
-fault-free level (e.g. a slow CUSUM for small shifts and a GLR for fast
-detection of large ones).
+fault-free level (e.g. a slow CUSUM for small shifts, a GLR for fast
+detection of large ones, a variance CUSUM for a widened residual).
 
 Band models
 -----------
@@ -69,7 +70,7 @@ A running record
 from .bands import AdaptiveBand, AdaptiveCenter, ConstantBand
 from .filters import AlarmFilter
 from .online import ResidualEvaluator
-from .statistics import CUSUM, EWMA, GLR, Instant, Maximum, Whitened
+from .statistics import CUSUM, EWMA, GLR, Instant, Maximum, VarianceCUSUM, Whitened
 
 __all__ = [
     "CUSUM",
@@ -82,5 +83,6 @@ __all__ = [
     "Instant",
     "Maximum",
     "ResidualEvaluator",
+    "VarianceCUSUM",
     "Whitened",
 ]

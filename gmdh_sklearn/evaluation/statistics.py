@@ -28,8 +28,8 @@ from sklearn.utils._param_validation import HasMethods, Interval
 from .._segments import position_in_segment
 
 __all__ = [
-    "CUSUM", "EWMA", "GLR", "Instant", "Maximum", "Whitened", "causal_ewma",
-    "ewma_weight",
+    "CUSUM", "EWMA", "GLR", "Instant", "Maximum", "VarianceCUSUM", "Whitened",
+    "causal_ewma", "ewma_weight",
 ]
 
 
@@ -79,10 +79,25 @@ def _cusum(z, starts, allowance, hi, lo):
     return out
 
 
+def _variance_cusum(z, starts, allowance, hi):
+    """One-sided CUSUM of ``z**2 - 1`` restarted at ``starts``; ``hi`` (the
+    sums before the first row) is updated in place."""
+    n, m = z.shape
+    out = np.empty((n, m))
+    for k in range(n):
+        if starts[k]:
+            hi[:] = 0.0
+        for j in range(m):
+            hi[j] = max(0.0, hi[j] + z[k, j] * z[k, j] - 1.0 - allowance[j])
+            out[k, j] = hi[j]
+    return out
+
+
 try:  # a time-stepping loop: compiled when numba is there, plain otherwise
     from numba import njit
 
     _cusum = njit(cache=True)(_cusum)
+    _variance_cusum = njit(cache=True)(_variance_cusum)
 except ImportError:  # pragma: no cover
     pass
 
@@ -309,6 +324,47 @@ class CUSUM(_Statistic):
 
     def _initial_state(self, m):
         return (np.zeros(m), np.zeros(m))
+
+
+class VarianceCUSUM(CUSUM):
+    """One-sided CUSUM of an increase of the variance of ``z``.
+
+    ``S_k = max(0, S_{k-1} + z_k^2 - 1 - allowance)``, 0 before a record's
+    first sample: the log-likelihood-ratio CUSUM of a change of a unit
+    variance to a larger one (Basseville & Nikiforov 1993, §2.2), up to
+    a factor: a fault that widens the residual without moving its mean (a
+    leak that makes the positioner hunt) accumulates, which no test of the
+    mean sees. With ``z`` of unit variance, ``allowance`` ``k`` tunes it to
+    a variance ratio ``s`` with ``k = ln(s) / (1 - 1/s) - 1`` (0.39 for
+    ``s = 2``, 0.65 for ``s = 3``).
+
+    Parameters
+    ----------
+    allowance : float >= 0 or array-like of shape (n_residuals,), default=0.5
+
+    Examples
+    --------
+    >>> from gmdh_sklearn.evaluation import VarianceCUSUM
+    >>> VarianceCUSUM(allowance=0.5).evaluate([[2.0], [0.0], [-2.0]]).ravel().tolist()
+    [2.5, 1.0, 3.5]
+    """
+
+    def _batch(self, z, segment):
+        m = z.shape[1]
+        starts = position_in_segment(segment) == 0
+        return _variance_cusum(
+            np.ascontiguousarray(z), starts, self._allowance(m), np.zeros(m)
+        )
+
+    def _step(self, z):
+        m = z.shape[1]
+        return _variance_cusum(
+            np.ascontiguousarray(z), np.zeros(z.shape[0], dtype=bool),
+            self._allowance(m), self.state_,
+        )
+
+    def _initial_state(self, m):
+        return np.zeros(m)
 
 
 def _glr_kernel(padded, n, window):

@@ -371,3 +371,34 @@ def test_detector_with_maximum_monitor_equals_evaluator():
     for key in ("statistics", "bands", "residual_alarms", "alarms"):
         assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
     assert whole.alarms[800:].mean() > 0.5
+
+
+def test_variance_cusum_known_answer_update_and_power():
+    from gmdh_sklearn.evaluation import VarianceCUSUM
+
+    # S_k = max(0, S_{k-1} + z_k^2 - 1 - k): a known sequence
+    got = VarianceCUSUM(allowance=0.5).evaluate([[2.0], [0.0], [-2.0], [0.0]])
+    assert_array_equal(got.ravel(), [2.5, 1.0, 3.5, 2.0])
+    # a mean-free widening (variance x3 from sample 2000) accumulates,
+    # the mean tests do not see it
+    rng = np.random.default_rng(7)
+    z = rng.normal(size=(4000, 1))
+    z[2000:] *= np.sqrt(3.0)
+    stat = VarianceCUSUM(allowance=0.65)
+    g = stat.evaluate(z).ravel()
+    assert g[:2000].max() < 25 < g[2500:].min()
+    for size in (1, 7, 1000):
+        running = copy.deepcopy(stat)
+        assert_array_equal(
+            np.vstack([running.update(z[s]) for s in _blocks(4000, size)]).ravel(), g)
+    seg = np.repeat([0, 1], 2000)
+    assert_array_equal(stat.evaluate(z, seg)[2000:], stat.evaluate(z[2000:]))
+    running = copy.deepcopy(stat)
+    first = running.update(z[:123])
+    resumed = pickle.loads(pickle.dumps(running))
+    assert_array_equal(np.r_[first.ravel(), resumed.update(z[123:]).ravel()], g)
+    with pytest.raises(ValueError, match="allowance"):
+        VarianceCUSUM(allowance=-1.0).evaluate(z)
+    bad = z.copy()
+    bad[10] = np.nan
+    assert np.isposinf(stat.evaluate(bad)[10, 0])

@@ -411,15 +411,16 @@ def test_plant_noise_cli_option_and_simulator_levels():
 
     cfg = config_from_args(build_parser().parse_args(["--plant-noise"]))
     assert cfg.noise == "plant" and cfg.excitation == "mixed"
-    from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum
+    from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, VarianceCUSUM
 
     assert cfg.detector["center"] == "adaptive" and cfg.n_id_records == 20
     det = benchmark_detector(cfg)
     assert isinstance(det.statistic, Maximum)
     assert [m.degree for m in det.estimator] == [2, 2]
-    cusum, glr = det.statistic.statistics
+    cusum, glr, var = det.statistic.statistics
     assert isinstance(cusum, CUSUM) and cusum.allowance == 0.1
     assert isinstance(glr, GLR) and glr.window == 600
+    assert isinstance(var, VarianceCUSUM) and var.allowance == 0.5
     assert _noise(cfg) == PLANT_NOISE
     cfg = config_from_args(build_parser().parse_args([]))
     assert cfg.noise == "dablib" and cfg.excitation == "dgen" and _noise(cfg) is True
