@@ -111,7 +111,9 @@ def build_parser():
         action="store_true",
         help="plant-like setting: sensor noise measured on the real actuator "
         "(0.05 of the range on F, 0.025 on X, DABLib's on the inputs), "
-        "identification on mixed DGen/random-step records, CUSUM evaluation",
+        "identification on 20 mixed DGen/random-step records, the networks' "
+        "systematic error taken off (adaptive centre), the largest of a CUSUM, "
+        "a GLR and a variance CUSUM, an isolator trained on plant-noise records",
     )
     p.add_argument("--no-table1", action="store_true", help="skip Table 1 (faster)")
     p.add_argument(
