@@ -40,9 +40,9 @@ from ._selection import (
 )
 from ._thresholds import calibrate_joint, persistent_scores, robust_scale
 from ._validation import check_fault_labels
-from .evaluation.bands import BANDS, ConstantBand
+from .evaluation.bands import BANDS, AdaptiveCenter, ConstantBand
 from .evaluation.online import ResidualEvaluator
-from .evaluation.statistics import CUSUM, EWMA, STATISTICS, Instant
+from .evaluation.statistics import CUSUM, EWMA, GLR, STATISTICS, Instant
 
 __all__ = ["FaultDetector"]
 
@@ -56,6 +56,8 @@ def _resolve_statistic(statistic, window, drift):
             return EWMA(window=window)
         if statistic == "cusum":
             return CUSUM(allowance=drift)
+        if statistic == "glr":
+            return GLR(window=window)
         return Instant()
     for name, value, default in (
         ("window", window, _DEFAULT_WINDOW), ("drift", drift, _DEFAULT_DRIFT),
@@ -64,7 +66,7 @@ def _resolve_statistic(statistic, window, drift):
             raise ValueError(
                 f"{name}={value!r} applies to the string forms of statistic "
                 f"only; with statistic={statistic!r} set the parameter on the "
-                "object (EWMA(window=...), CUSUM(allowance=...))."
+                "object (EWMA(window=...), GLR(window=...), CUSUM(allowance=...))."
             )
     return clone(statistic)
 
@@ -204,19 +206,26 @@ def _fit_band(band, features, residual, segment, scale):
     return band.fit(features, residual, segment, scale)
 
 
-def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs):
+def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs,
+                     *, method="relative_scale", fill=1.0, offset=None):
     """Cross-fitted relative local scales and the final band of each residual.
 
     One band per residual and fold (fitted on the other folds, predicting
     the held-out one) and one per residual on all folds, all in one pool.
+    ``method``/``fill``: what a fold model predicts (a local centre's
+    ``local_center``, 0 elsewhere); ``offset``: a cross-fitted local centre
+    (in scales) taken off the targets.
     """
-    local = np.ones_like(resid)
+    local = np.full_like(resid, fill)
     seg, folds = held.segment[used], held.fold[used]
     feats, targets, tasks = [], [], []
     for j, (o, ins) in enumerate(columns):
         feat = band.features(X[:, ins], X[:, o] - resid[:, j], held.segment)
         feats.append(feat[used])
-        targets.append(resid[used, j] - center[j])
+        target = resid[used, j] - center[j]
+        if offset is not None:
+            target = target - scales[j] * offset[used, j]
+        targets.append(target)
         tasks += [(j, f) for f in np.unique(folds) if not np.all(folds == f)]
         tasks.append((j, None))
     fitted = Parallel(n_jobs=n_jobs)(
@@ -232,7 +241,7 @@ def _cross_fit_bands(band, X, resid, held, used, columns, scales, center, n_jobs
             final[j] = model
             continue
         test = np.flatnonzero(used)[folds == f]
-        local[test, j] = model.relative_scale(feats[j][folds == f])
+        local[test, j] = getattr(model, method)(feats[j][folds == f])
     return local, final
 
 
@@ -300,26 +309,46 @@ def _cross_validate(det, X, names, fault_free, groups):
     )
 
 
-def _calibrate(self, X_held, resid, held, used, n):
+def _calibrate(self, X_held, resid, held, used, n, cal=None):
     """Scales, centres, bands and thresholds of detector ``self`` from its
-    out-of-fold residuals (set as its fitted attributes)."""
-    self.scales_ = robust_scale(resid[used], self.scale)
+    out-of-fold residuals (set as its fitted attributes); ``cal``: the held
+    rows that calibrate (``None``: all ``used``), the bands learn on all."""
+    cal = used if cal is None else used & cal
+    if not cal.any():
+        raise ValueError(
+            "calibrate_on selects no out-of-fold sample after the washout; "
+            "mark at least one fault-free record (or None for all)."
+        )
+    self.scales_ = robust_scale(resid[cal], self.scale)
     constant = isinstance(self.band_, ConstantBand)
     if isinstance(self.statistic_, Instant) and constant:
         self.centers_ = np.zeros(resid.shape[1])
     else:
-        self.centers_ = np.median(resid[used], axis=0)
+        self.centers_ = np.median(resid[cal], axis=0)
     local, self.band_models_ = None, None
+    offset, self.center_models_ = None, None
+    columns = list(self.generator_.columns_.values())
+    if self.center_ is not None:  # the local centre first: the band's target
+        offset, self.center_models_ = _cross_fit_bands(
+            self.center_, X_held, resid, held, used, columns, self.scales_,
+            self.centers_, self.n_jobs, method="local_center", fill=0.0,
+        )
     if not constant:
         local, self.band_models_ = _cross_fit_bands(
-            self.band_, X_held, resid, held, used,
-            list(self.generator_.columns_.values()), self.scales_,
-            self.centers_, self.n_jobs,
+            self.band_, X_held, resid, held, used, columns, self.scales_,
+            self.centers_, self.n_jobs, offset=offset,
         )
-    _check_lengths(self, self.statistic_, held.segment[used])
-    stats = _statistic(self, resid, held.segment, ~used, local)
+    _check_lengths(self, self.statistic_, held.segment[cal])
+    if hasattr(self.statistic_, "fit"):  # e.g. Whitened: its AR filter
+        z = (resid[cal] - self.centers_) / self.scales_
+        if offset is not None:
+            z = z - offset[cal]
+        if local is not None:
+            z = z / local[cal]
+        self.statistic_.fit(z, held.segment[cal])
+    stats = _statistic(self, resid, held.segment, ~used, local, offset)
     thresholds, info = calibrate_joint(
-        stats[used], held.segment[used], false_alarm_rate=self.false_alarm_rate,
+        stats[cal], held.segment[cal], false_alarm_rate=self.false_alarm_rate,
         method=self.calibration, block_length=self.block_length,
     )
     if info["n_scores"] == 0:
@@ -344,7 +373,7 @@ def _calibrate(self, X_held, resid, held, used, n):
     info.update(
         statistic=self.statistic if isinstance(self.statistic, str) else repr(
             self.statistic_),
-        n_samples=int(used.sum()),
+        n_samples=int(cal.sum()),
         per_residual={
             name: {"threshold": float(t),
                    "n_windows" if self.calibration == "block_max" else
@@ -360,13 +389,27 @@ def _calibrate(self, X_held, resid, held, used, n):
     self.calibration_ = info
 
 
-def _statistic(self, resid, segment, wash, local=None):
+def _statistic(self, resid, segment, wash, local=None, offset=None):
     """Filtered statistic of raw residuals of detector ``self`` (``wash``:
-    washout mask)."""
+    washout mask; ``offset``: local centres in scales)."""
     z = (resid - self.centers_) / self.scales_
+    if offset is not None:
+        z = z - offset
     if local is not None:
         z = z / local
     return _alarm_statistic(self, z, segment, wash)
+
+def _local_center(self, X, resid, segment):
+    """Local centre (in scales) of every residual of detector ``self``."""
+    models = getattr(self, "center_models_", None)
+    if models is None:
+        return None
+    offset = np.zeros_like(resid)
+    for j, (o, ins) in enumerate(self.generator_.columns_.values()):
+        feat = models[j].features(X[:, ins], X[:, o] - resid[:, j], segment)
+        offset[:, j] = models[j].local_center(feat)
+    return offset
+
 
 def _local_scale(self, X, resid, segment):
     """Relative local scale of every residual of detector ``self``."""
@@ -493,19 +536,24 @@ class FaultDetector(
         Per-sample, or per-window (valid with autocorrelated residuals).
     block_length : int, default=100
         Window of ``"block_max"`` (incomplete windows are not used).
-    statistic : {"instant", "ewma", "cusum"} or statistic object, default="instant"
+    statistic : {"instant", "ewma", "cusum", "glr"} or object, default="instant"
         :class:`~gmdh_sklearn.evaluation.Instant` (the test of [1]_),
         :class:`~gmdh_sklearn.evaluation.EWMA`,
-        :class:`~gmdh_sklearn.evaluation.CUSUM`, or their shorthands
+        :class:`~gmdh_sklearn.evaluation.CUSUM`,
+        :class:`~gmdh_sklearn.evaluation.GLR`, or their shorthands
         (``"ewma"`` = ``EWMA(window=window)``, ``"cusum"`` =
-        ``CUSUM(allowance=drift)``). The accumulating statistics see a small
-        persistent shift that no single sample shows.
+        ``CUSUM(allowance=drift)``, ``"glr"`` = ``GLR(window=window)``). The
+        accumulating statistics see a small persistent shift that no single
+        sample shows. A statistic with a ``fit(z, segment)`` method
+        (:class:`~gmdh_sklearn.evaluation.Whitened`) is fitted on the
+        out-of-fold normalised residuals before the calibration.
     band : {"constant", "adaptive"} or band object, default="constant"
         :class:`~gmdh_sklearn.evaluation.ConstantBand` or
         :class:`~gmdh_sklearn.evaluation.AdaptiveBand` (a band that follows
         the operating point), or their shorthands.
     window, drift : int >= 1, float >= 0, default=30, 0.5
-        Effective window of ``statistic="ewma"``; allowance of
+        Effective window of ``statistic="ewma"`` (longest shift of
+        ``"glr"``); allowance of
         ``statistic="cusum"`` (in residual scales).
     threshold_scale : float > 0, default=1.0
         Multiplier of the calibrated thresholds (< 1: earlier detection,
@@ -522,6 +570,13 @@ class FaultDetector(
     n_jobs : int, default=None
         Folds fitted in parallel with joblib; the refit follows, each model
         with ``n_jobs`` as its own ``n_jobs`` when it takes one left ``None``.
+    center : {"constant", "adaptive"} or centre object, default="constant"
+        The residual's centre: the constant ``centers_``, or in addition a
+        local one that follows the operating point,
+        :class:`~gmdh_sklearn.evaluation.AdaptiveCenter` (``"adaptive"``), a
+        model of the systematic model error from the residual model's
+        inputs, cross-fitted out of fold and subtracted (in scales) before
+        the band and the statistic.
 
     Attributes
     ----------
@@ -536,7 +591,9 @@ class FaultDetector(
         Residual name -> fitted model / list of input names.
     statistic_, band_ : objects
         The statistic and band model used; ``band_models_``: the fitted band
-        model of each residual (``None`` for a constant band).
+        model of each residual (``None`` for a constant band);
+        ``center_models_``: the fitted local centre of each residual
+        (``None`` for ``center="constant"``).
     scales_, centers_ : ndarray of shape (n_residuals,)
         Residual scales and centres (centres zero for an instant statistic
         with a constant band).
@@ -604,6 +661,8 @@ class FaultDetector(
         "statistic": [StrOptions(set(STATISTICS)), HasMethods(["evaluate", "update"])],
         "band": [StrOptions(set(BANDS)),
                  HasMethods(["features", "fit", "relative_scale", "update"])],
+        "center": [StrOptions({"constant", "adaptive"}),
+                   HasMethods(["features", "fit", "local_center", "update"])],
         "window": [Interval(Integral, 1, None, closed="left")],
         "drift": [Interval(Real, 0, None, closed="left")],
         "threshold_scale": [Interval(Real, 0, None, closed="neither")],
@@ -619,12 +678,12 @@ class FaultDetector(
         calibration="quantile", block_length=100, statistic="instant",
         band="constant", window=_DEFAULT_WINDOW, drift=_DEFAULT_DRIFT,
         threshold_scale=1.0, min_alarm_duration=1, alarm_hold=1, washout="auto",
-        scale="mad", n_jobs=None,
+        scale="mad", n_jobs=None, center="constant",
     ):
         store_params(self, locals())
 
     @_fit_context(prefer_skip_nested_validation=False)  # the models check theirs
-    def fit(self, X, y=None, groups=None):
+    def fit(self, X, y=None, groups=None, calibrate_on=None):
         """Fit the residual generator and calibrate the alarm thresholds.
 
         Parameters
@@ -638,6 +697,12 @@ class FaultDetector(
         groups : array-like of shape (n_samples,), default=None
             Experiment labels (a restart at every change); with ``cv`` an int
             and at least ``cv`` experiments, folds are whole experiments.
+        calibrate_on : array-like of bool of shape (n_samples,), default=None
+            The fault-free rows whose out-of-fold residuals set the scales,
+            centres and thresholds: the operation the detector will watch
+            (e.g. normal operation, not identification experiments such as
+            random set-point steps, which still train the models and the
+            band models). ``None``: every fault-free row.
 
         Returns
         -------
@@ -656,6 +721,9 @@ class FaultDetector(
         self.band_ = BANDS[self.band]() if isinstance(self.band, str) else clone(
             self.band
         )
+        self.center_ = None if self.center == "constant" else (
+            AdaptiveCenter() if self.center == "adaptive" else clone(self.center)
+        )
         groups = check_groups(groups, n)
         cv = _cross_validate(self, X, names, check_fault_labels(y, n), groups)
         final, resid, held, used = cv.generator, cv.residuals, cv.held, cv.used
@@ -665,7 +733,16 @@ class FaultDetector(
         self.outputs_ = final.outputs_
         self.washout_ = final.washout_ if self.washout == "auto" else int(self.washout)
         _warn_failing_experiments(resid, used, held.rows, groups, list(final.outputs_))
-        _calibrate(self, X[held.rows], resid, held, used, n)
+        cal = None
+        if calibrate_on is not None:
+            cal = np.asarray(calibrate_on)
+            if cal.shape != (n,) or cal.dtype != bool:
+                raise ValueError(
+                    "calibrate_on must be a boolean array with one entry per row "
+                    f"of X ({n}), got {cal.dtype} of shape {cal.shape}."
+                )
+            cal = cal[held.rows]
+        _calibrate(self, X[held.rows], resid, held, used, n, cal)
         self.oof_residuals_ = np.full((n, resid.shape[1]), np.nan)
         self.oof_residuals_[held.rows] = resid
         self.calibration_.update(n_folds=len(held.sizes), n_fault_free=cv.n_fault_free)
@@ -706,8 +783,9 @@ class FaultDetector(
         X, segment, resid = self._simulate(X, groups)
         resid = np.asarray(resid, dtype=float).reshape(X.shape[0], len(self.scales_))
         local = _local_scale(self, X, resid, segment)
+        offset = _local_center(self, X, resid, segment)
         wash = position_in_segment(segment) < self.washout_
-        stats = _statistic(self, resid, segment, wash, local)
+        stats = _statistic(self, resid, segment, wash, local, offset)
         residual_alarms = stats / np.maximum(
             self.statistic_thresholds_, np.finfo(float).tiny
         ) > 1.0

@@ -62,6 +62,7 @@ from sklearn.utils._param_validation import (
 )
 
 from .._docs import fill_text
+from ..evaluation import CUSUM, GLR, Maximum, VarianceCUSUM
 from ._isolation import IsolationTrainingConfig
 from ._scenarios import SIGNALS
 from ._scoring import score_residual_alarms
@@ -142,14 +143,29 @@ DETECTOR_DEFAULTS = {
 
 #: The plant-like setting (``gmdh-damadics --plant-noise``,
 #: :meth:`BenchmarkConfig.plant_like`): sensor noise measured on the real
-#: actuator, mixed DGen / random-step identification records, and the
-#: evaluation chosen for them on fault-free data. ``estimator__degree`` applies
-#: to the dynamic GMDH only: degree-3 networks fail out of fold on the
-#: random-step records (``benchmarks/results/damadics_benchmark.md``).
+#: actuator, mixed DGen / random-step identification records (20 of them:
+#: the noise hides more of the plant in each), and the evaluation chosen for
+#: them on fault-free data: after the adaptive centre (the networks'
+#: systematic error taken off), the largest of a CUSUM of allowance 0.1 (small
+#: shifts), a GLR over 600 s (fast on large ones) and a CUSUM of the variance
+#: (allowance 0.5: a widened residual), each in units of its own out-of-fold
+#: maximum. ``estimator__degree`` applies to
+#: the dynamic GMDH only: degree-3 networks fail out of fold on the
+#: random-step records. The isolator trains on plant-noise records, 8 per
+#: fault (chosen out of fold on the training records);
+#: ``benchmarks/results/damadics_benchmark.md`` has the tables.
 PLANT_LIKE = {
     "noise": "plant",
     "excitation": "mixed",
-    "detector": {"statistic": "cusum", "drift": 0.25, "estimator__degree": 2},
+    "n_id_records": 20,
+    "detector": {
+        "statistic": Maximum(
+            [CUSUM(allowance=0.1), GLR(window=600), VarianceCUSUM(allowance=0.5)]
+        ),
+        "center": "adaptive",
+        "estimator__degree": 2,
+    },
+    "isolation_training": {"n_per_fault": 8},
 }
 
 #: Detector parameters of the static comparison model (``--model static``):
@@ -264,14 +280,15 @@ class BenchmarkConfig:
         detector and scores the same runs (``BenchmarkResult.isolation``).
     isolation_training : IsolationTrainingConfig or None
         Its training records; ``None``: the default
-        ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``.
+        ``IsolationTrainingConfig(random_state=random_state, n_jobs=n_jobs)``
+        with the run's own measurement noise (:func:`simulator_noise`).
 
     Examples
     --------
     >>> from gmdh_sklearn.damadics import BenchmarkConfig
     >>> cfg = BenchmarkConfig.plant_like()
-    >>> cfg.noise, cfg.excitation, cfg.detector["drift"]
-    ('plant', 'mixed', 0.25)
+    >>> cfg.noise, cfg.excitation, cfg.n_id_records, cfg.detector["center"]
+    ('plant', 'mixed', 20, 'adaptive')
     >>> BenchmarkConfig(scenarios="f18B").scenarios
     [('f18', 'B')]
     """
@@ -387,8 +404,8 @@ class BenchmarkConfig:
         extra = dict(fields.pop("detector", None) or {})
         detector = {}
         if plant_noise:
-            fields = {"noise": PLANT_LIKE["noise"],
-                      "excitation": PLANT_LIKE["excitation"], **fields}
+            fields = {k: PLANT_LIKE[k] for k in ("noise", "excitation", "n_id_records")
+                      } | fields
             detector.update(PLANT_LIKE["detector"])
         if model == "static":
             fields.setdefault(
@@ -404,8 +421,10 @@ class BenchmarkConfig:
     def plant_like(cls, **fields):
         """The plant-like setting of ``gmdh-damadics --plant-noise``.
 
-        :data:`PLANT_LIKE`: plant sensor noise, mixed identification, CUSUM
-        of allowance 0.25 on degree-2 networks; ``fields`` as in
+        :data:`PLANT_LIKE`: plant sensor noise, 20 mixed identification
+        records, degree-2 networks, the adaptive centre, the largest of a
+        CUSUM (allowance 0.1), a GLR (600 s) and a variance CUSUM (allowance
+        0.5), an isolator trained on plant-noise records; ``fields`` as in
         :meth:`from_options`.
 
         Returns
@@ -441,10 +460,8 @@ class BenchmarkConfig:
         detector = {**QUICK["detector"], **self.detector}
         if self.estimator is None:
             detector = {**QUICK["dynamic"], **detector}
-        training = IsolationTrainingConfig(
-            random_state=self.random_state,
-            n_jobs=self.n_jobs,
-            **QUICK["isolation_training"],
+        training = replace(
+            isolation_training_config(self), **QUICK["isolation_training"]
         )
         sizes = {k: QUICK[k] for k in (
             "n_id_records", "id_duration", "n_valid_records", "n_ff_scenarios")}
@@ -656,6 +673,36 @@ def simulator_noise(config):
     config = check_config(config)
     return True if config.noise == "dablib" else dict(PLANT_NOISE)
 
+
+
+def isolation_training_config(config=None):
+    """The isolation training records of a benchmark setting.
+
+    ``config.isolation_training`` when set, else
+    ``IsolationTrainingConfig(random_state=config.random_state,
+    n_jobs=config.n_jobs, noise=simulator_noise(config))``: the isolator
+    learns the residual signatures under the noise its test runs have
+    (DABLib's by default, the plant's with :meth:`BenchmarkConfig.plant_like`,
+    with the record counts of ``PLANT_LIKE["isolation_training"]``), on
+    seeds of its own stream.
+
+    Parameters
+    ----------
+    config : BenchmarkConfig, default=None
+
+    Returns
+    -------
+    training : IsolationTrainingConfig
+    """
+    config = check_config(config)
+    if config.isolation_training is not None:
+        return config.isolation_training
+    # the plant's noise hides more of each signature: more records per fault
+    sizes = PLANT_LIKE["isolation_training"] if config.noise == "plant" else {}
+    return IsolationTrainingConfig(
+        random_state=config.random_state, n_jobs=config.n_jobs,
+        noise=simulator_noise(config), **sizes,
+    )
 
 
 def _concat(frames):
@@ -1308,7 +1355,7 @@ def run_benchmark(config=None, progress=None):
             detector,
             scen,
             frames,
-            config.isolation_training,
+            isolation_training_config(config),
             random_state=config.random_state,
             n_jobs=config.n_jobs,
         )

@@ -17,7 +17,8 @@ residual
 statistic
     What the alarm compares, per residual and sample, in units of the
     residual's scale: the evaluation of ``z_j`` (:class:`Instant` ``|z|``,
-    :class:`EWMA`, :class:`CUSUM`), divided by the band model's relative
+    :class:`EWMA`, :class:`CUSUM`, :class:`GLR`, any of them on the
+    pre-whitened residual with :class:`Whitened`), divided by the band model's relative
     local scale and passed through the alarm filters (washout, persistence,
     hold). ``FaultDetector.monitor(X).statistics``.
 threshold
@@ -41,14 +42,23 @@ alarm
 
 Statistics
 ----------
-:class:`Instant`, :class:`EWMA`, :class:`CUSUM`; the detector's string
-shorthands ``"instant"``, ``"ewma"``, ``"cusum"`` mean ``Instant()``,
-``EWMA(window=window)`` and ``CUSUM(allowance=drift)``.
+:class:`Instant`, :class:`EWMA`, :class:`CUSUM`, :class:`GLR`; the
+detector's string shorthands ``"instant"``, ``"ewma"``, ``"cusum"``,
+``"glr"`` mean ``Instant()``, ``EWMA(window=window)``,
+``CUSUM(allowance=drift)`` and ``GLR(window=window)``. :class:`Whitened`
+wraps any of them: the statistic of the residual's innovations, after an AR
+filter the detector fits on the fault-free out-of-fold residuals;
+:class:`VarianceCUSUM` accumulates an increase of the residual's variance;
+:class:`Maximum` alarms when any of several statistics exceeds its own
+fault-free level (e.g. a slow CUSUM for small shifts, a GLR for fast
+detection of large ones, a variance CUSUM for a widened residual).
 
 Band models
 -----------
 :class:`ConstantBand`, :class:`AdaptiveBand`; shorthands ``"constant"`` and
-``"adaptive"``.
+``"adaptive"``. :class:`AdaptiveCenter` (``FaultDetector(center="adaptive")``)
+is the same kind of model for the residual's local mean: the systematic
+model error, subtracted before the band and the statistic.
 
 A running record
 ----------------
@@ -58,17 +68,22 @@ A running record
 too: :class:`~gmdh_sklearn.OnlineMonitor` (``FaultDetector.stream()``).
 """
 
-from .bands import AdaptiveBand, ConstantBand
+from .bands import AdaptiveBand, AdaptiveCenter, ConstantBand
 from .filters import AlarmFilter
 from .online import ResidualEvaluator
-from .statistics import CUSUM, EWMA, Instant
+from .statistics import CUSUM, EWMA, GLR, Instant, Maximum, VarianceCUSUM, Whitened
 
 __all__ = [
     "CUSUM",
     "EWMA",
+    "GLR",
     "AdaptiveBand",
+    "AdaptiveCenter",
     "AlarmFilter",
     "ConstantBand",
     "Instant",
+    "Maximum",
     "ResidualEvaluator",
+    "VarianceCUSUM",
+    "Whitened",
 ]

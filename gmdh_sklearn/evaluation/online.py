@@ -13,7 +13,6 @@ adds the models' own simulation state.
 import copy
 
 import numpy as np
-from sklearn.base import clone
 from sklearn.utils import Bunch
 
 from .filters import AlarmFilter
@@ -57,9 +56,14 @@ class ResidualEvaluator:
         self.residual_bands = np.array(detector.residual_bands_)
         self.columns = list(detector.generator_.columns_.values())
         self.washout = int(detector.washout_)
-        self.statistic = clone(detector.statistic_)
+        # a copy, not a clone: a fitted statistic (Whitened) keeps its filter
+        self.statistic = copy.deepcopy(detector.statistic_).reset()
         self.band_models = None if detector.band_models_ is None else [
             copy.deepcopy(b).reset() for b in detector.band_models_
+        ]
+        centers = getattr(detector, "center_models_", None)
+        self.center_models = None if centers is None else [
+            copy.deepcopy(c).reset() for c in centers
         ]
         self.alarm_filter = AlarmFilter(
             detector.min_alarm_duration, detector.alarm_hold
@@ -90,7 +94,7 @@ class ResidualEvaluator:
         """
         self.statistic.reset()
         self.alarm_filter.reset()
-        for band in self.band_models or ():
+        for band in (self.band_models or []) + (self.center_models or []):
             band.reset()
         self.n_seen = 0
         return self
@@ -115,6 +119,13 @@ class ResidualEvaluator:
         n = X.shape[0]
         resid = np.asarray(residuals, dtype=float).reshape(n, len(self.scales))
         z = (resid - self.centers) / self.scales
+        if getattr(self, "center_models", None) is not None:
+            offset = np.zeros_like(resid)
+            for j, (o, ins) in enumerate(self.columns):
+                offset[:, j] = self.center_models[j].update(
+                    X[:, ins], X[:, o] - resid[:, j]
+                )
+            z = z - offset
         local = None
         if self.band_models is not None:
             local = np.ones_like(resid)
