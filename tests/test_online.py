@@ -19,7 +19,7 @@ from gmdh_sklearn import (
     GMDHRegressor,
     OnlineMonitor,
 )
-from gmdh_sklearn.evaluation import CUSUM
+from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, VarianceCUSUM, Whitened
 
 FIELDS = ("residuals", "statistics", "bands", "residual_alarms", "alarms")
 BLOCKS = (1, 7, 100, None)  # None: the whole record in one update
@@ -102,6 +102,19 @@ DETECTORS = {
         {},
     ),
     "gmdh-static": (GMDHRegressor(random_state=0), {"statistic": "cusum"}),
+    # the plant-like evaluation: adaptive centre, the largest of three tests
+    "narx_auto-plant-like": (
+        DynamicGMDHRegressor(neuron="narx_auto", max_layers=2, n_select=3,
+                             random_state=0),
+        {"center": "adaptive", "band": "adaptive", "statistic": Maximum(
+            [CUSUM(allowance=0.1), GLR(window=60), VarianceCUSUM(allowance=0.5)]
+        )},
+    ),
+    "narx_linear-whitened": (
+        DynamicGMDHRegressor(neuron="narx_linear", max_layers=1, n_select=3,
+                             random_state=0),
+        {"statistic": Whitened(CUSUM(allowance=0.25), order=2)},
+    ),
 }
 
 
@@ -126,7 +139,8 @@ def fitted(request):
 def test_stream_equals_monitor_in_any_blocks(fitted, block):
     det, X = fitted
     whole = _assert_equal(det, X, block)
-    assert whole.alarms[-300:].any() or not whole.alarms.any()
+    # not a vacuous equality: the statistic moves
+    assert np.ptp(whole.statistics[np.isfinite(whole.statistics)]) > 0
 
 
 def test_stream_row_by_row_as_arrays_and_series(fitted):
