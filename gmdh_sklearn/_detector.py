@@ -262,6 +262,57 @@ def _alarm_statistic(det, z, segment, wash):
     return g
 
 
+def _check_fold_count(cv, n):
+    if isinstance(cv, Integral) and n < cv:
+        raise ValueError(
+            f"cv={cv} folds need at least {cv} samples; got n_samples={n}. "
+            "Pass more data or a smaller cv."
+        )
+
+
+def _resolve_parts(det):
+    """The statistic, band and centre objects of detector ``det``'s
+    parameters (shorthands built, objects cloned)."""
+    band = BANDS[det.band]() if isinstance(det.band, str) else clone(det.band)
+    center = None if det.center == "constant" else (
+        AdaptiveCenter() if det.center == "adaptive" else clone(det.center)
+    )
+    return _resolve_statistic(det.statistic, det.window, det.drift), band, center
+
+
+def _calibration_rows(calibrate_on, n):
+    """``calibrate_on`` checked: None, or a boolean mask of the ``n`` rows."""
+    if calibrate_on is None:
+        return None
+    cal = np.asarray(calibrate_on)
+    if cal.shape != (n,) or cal.dtype != bool:
+        raise ValueError(
+            "calibrate_on must be a boolean array with one entry per row "
+            f"of X ({n}), got {cal.dtype} of shape {cal.shape}."
+        )
+    return cal
+
+
+def _monitor(det, X, segment, resid):
+    """:meth:`FaultDetector.monitor` of a simulated record."""
+    resid = np.asarray(resid, dtype=float).reshape(X.shape[0], len(det.scales_))
+    local = _local_scale(det, X, resid, segment)
+    offset = _local_center(det, X, resid, segment)
+    wash = position_in_segment(segment) < det.washout_
+    stats = _statistic(det, resid, segment, wash, local, offset)
+    residual_alarms = stats / np.maximum(
+        det.statistic_thresholds_, np.finfo(float).tiny
+    ) > 1.0
+    bands = (
+        np.broadcast_to(det.residual_bands_, resid.shape).copy()
+        if local is None else local * det.residual_bands_
+    )
+    return Bunch(
+        residuals=resid, statistics=stats, bands=bands,
+        residual_alarms=residual_alarms, alarms=residual_alarms.any(axis=1),
+    )
+
+
 def _cross_validate(det, X, names, fault_free, groups):
     """Out-of-fold residuals of detector ``det``'s candidates on the
     fault-free rows, the candidate kept per residual and its refit."""
@@ -710,20 +761,10 @@ class FaultDetector(
         """
         X = validate_data(self, X, reset=True, dtype=np.float64, ensure_min_features=2)
         n = X.shape[0]
-        if isinstance(self.cv, Integral) and n < self.cv:
-            raise ValueError(
-                f"cv={self.cv} folds need at least {self.cv} samples; got "
-                f"n_samples={n}. Pass more data or a smaller cv."
-            )
+        _check_fold_count(self.cv, n)
         names = getattr(self, "feature_names_in_", None)
         names = None if names is None else [str(c) for c in names]
-        self.statistic_ = _resolve_statistic(self.statistic, self.window, self.drift)
-        self.band_ = BANDS[self.band]() if isinstance(self.band, str) else clone(
-            self.band
-        )
-        self.center_ = None if self.center == "constant" else (
-            AdaptiveCenter() if self.center == "adaptive" else clone(self.center)
-        )
+        self.statistic_, self.band_, self.center_ = _resolve_parts(self)
         groups = check_groups(groups, n)
         cv = _cross_validate(self, X, names, check_fault_labels(y, n), groups)
         final, resid, held, used = cv.generator, cv.residuals, cv.held, cv.used
@@ -733,16 +774,9 @@ class FaultDetector(
         self.outputs_ = final.outputs_
         self.washout_ = final.washout_ if self.washout == "auto" else int(self.washout)
         _warn_failing_experiments(resid, used, held.rows, groups, list(final.outputs_))
-        cal = None
-        if calibrate_on is not None:
-            cal = np.asarray(calibrate_on)
-            if cal.shape != (n,) or cal.dtype != bool:
-                raise ValueError(
-                    "calibrate_on must be a boolean array with one entry per row "
-                    f"of X ({n}), got {cal.dtype} of shape {cal.shape}."
-                )
-            cal = cal[held.rows]
-        _calibrate(self, X[held.rows], resid, held, used, n, cal)
+        cal = _calibration_rows(calibrate_on, n)
+        _calibrate(self, X[held.rows], resid, held, used, n,
+                   None if cal is None else cal[held.rows])
         self.oof_residuals_ = np.full((n, resid.shape[1]), np.nan)
         self.oof_residuals_[held.rows] = resid
         self.calibration_.update(n_folds=len(held.sizes), n_fault_free=cv.n_fault_free)
@@ -767,69 +801,26 @@ class FaultDetector(
             statistic_thresholds_[j]`` (DM_F / DM_X of [1]_); ``alarms``
             (bool, n_samples): any residual alarms, ``predict(X) == -1``.
 
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from sklearn.linear_model import LinearRegression
-        >>> from gmdh_sklearn import FaultDetector
-        >>> rng = np.random.default_rng(0)
-        >>> u = rng.normal(size=(1000, 1))
-        >>> X = np.column_stack([u, 2 * u[:, 0] + 0.1 * rng.normal(size=1000)])
-        >>> det = FaultDetector(LinearRegression()).fit(X)
-        >>> out = det.monitor(X)
-        >>> bool(np.array_equal(out.alarms, det.predict(X) == -1))
-        True
         """
-        X, segment, resid = self._simulate(X, groups)
-        resid = np.asarray(resid, dtype=float).reshape(X.shape[0], len(self.scales_))
-        local = _local_scale(self, X, resid, segment)
-        offset = _local_center(self, X, resid, segment)
-        wash = position_in_segment(segment) < self.washout_
-        stats = _statistic(self, resid, segment, wash, local, offset)
-        residual_alarms = stats / np.maximum(
-            self.statistic_thresholds_, np.finfo(float).tiny
-        ) > 1.0
-        bands = (
-            np.broadcast_to(self.residual_bands_, resid.shape).copy()
-            if local is None else local * self.residual_bands_
-        )
-        return Bunch(
-            residuals=resid, statistics=stats, bands=bands,
-            residual_alarms=residual_alarms, alarms=residual_alarms.any(axis=1),
-        )
+        return _monitor(self, *self._simulate(X, groups))
 
     def evaluator(self):
-        """A stateful evaluator of a running record's residuals.
-
-        Everything :meth:`monitor` does after the models' simulation, with
-        its state carried between calls: ``evaluator().update(X_block,
-        residual_block)`` over consecutive blocks gives exactly the rows of
-        ``monitor`` on the whole record; the ground of online monitoring.
-
-        Returns
-        -------
-        evaluator : ResidualEvaluator
-        """
+        """What :meth:`monitor` does after the models' simulation, stateful:
+        ``update(X_block, residual_block)`` over consecutive blocks gives the
+        rows of ``monitor`` (:class:`~gmdh_sklearn.evaluation.ResidualEvaluator`)."""
         check_is_fitted(self)
         return ResidualEvaluator(self)
 
     def stream(self, isolator=None):
-        """An online monitor: :meth:`monitor` for a record that arrives row by row.
-
-        ``stream().update(X_new)`` over consecutive rows (blocks of any
-        sizes) gives the rows of ``monitor`` on the whole record, with the
-        models' simulation state carried between calls; ``reset()`` starts
-        a new segment. See :class:`~gmdh_sklearn.OnlineMonitor`.
+        """An online monitor (:class:`~gmdh_sklearn.OnlineMonitor`):
+        ``update(X_new)`` over consecutive rows or blocks gives the rows of
+        :meth:`monitor` on the whole record, the models' state carried
+        between calls, ``reset()`` a new segment.
 
         Parameters
         ----------
         isolator : FaultIsolator, default=None
-            A fitted isolator of this detector: each update adds its
-            diagnosis.
-
-        Returns
-        -------
-        monitor : OnlineMonitor
+            A fitted isolator of this detector: each update adds its diagnosis.
         """
         from ._online import OnlineMonitor
 
