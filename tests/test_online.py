@@ -334,3 +334,51 @@ def test_simulator_with_input_lags_and_restarts(neuron):
                 sim.reset()
             parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
         assert np.array_equal(np.concatenate(parts), whole), block
+
+
+@pytest.mark.parametrize("kw", [
+    {"statistic": "cusum", "band": "adaptive"},
+    {"statistic": "ewma", "band": "adaptive", "min_alarm_duration": 3,
+     "alarm_hold": 5},
+    {"statistic": "instant", "alarm_hold": 4},
+])
+def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
+    from gmdh_sklearn.evaluation._fast import FastPlan
+
+    taken, run = [], FastPlan.run
+
+    def counted(self, *args):
+        out = run(self, *args)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(FastPlan, "run", counted)
+    # ResidualEvaluator's compiled pass of a running record against its
+    # general path (the parts one by one), with residuals that are not
+    # finite and a washout, in blocks of 1 and 7 rows
+    X = _plant(n=800)
+    det = FaultDetector(LinearRegression(), outputs={"y": ["u1", "u2"]},
+                        washout=20, **kw).fit(X)
+    rec = _faulty(_plant(n=600, seed=1))
+    A, resid = rec.to_numpy(), det.transform(rec)
+    resid[[50, 51, 300], 0] = [np.nan, np.inf, -np.inf]
+    for block in (1, 7):
+        fast, general = det.evaluator(), det.evaluator()
+        general._plan = None  # the general path only
+        parts = []
+        for a in range(0, 600, block):
+            f = fast.update(A[a : a + block], resid[a : a + block])
+            g = general.update(A[a : a + block], resid[a : a + block])
+            for name in ("statistics", "bands", "residual_alarms", "alarms"):
+                assert np.array_equal(f[name], g[name]), (name, a, block)
+            parts.append(f.statistics[:, 0])
+        assert fast._plan is not None and sum(taken) > 0.9 * len(taken)
+        taken.clear()
+        assert np.isinf(np.concatenate(parts)[[50, 51, 300]]).all()
+        # the state the compiled pass left is the parts' own: a pickled copy
+        # resumes through the general path with the same numbers
+        resumed = pickle.loads(pickle.dumps(fast))
+        resumed._plan = None
+        a, b = resumed.update(A[:9], resid[:9]), general.update(A[:9], resid[:9])
+        assert np.array_equal(a.statistics, b.statistics)
+        assert np.array_equal(a.bands, b.bands)

@@ -16,6 +16,7 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.utils import Bunch
 
+from ._fast import FastPlan
 from .filters import AlarmFilter
 
 __all__ = ["ResidualEvaluator"]
@@ -81,6 +82,13 @@ class ResidualEvaluator:
             floor = self._floor = np.maximum(self.thresholds, np.finfo(float).tiny)
         return floor
 
+    def _fast_rows(self, X, resid):
+        """The compiled path's fields of these rows, or ``None`` (general path)."""
+        plan = getattr(self, "_plan", False)
+        if plan is False or (plan is not None and not plan.valid_for(self)):
+            plan = self._plan = FastPlan.of(self)
+        return None if plan is None else plan.run(self, X, resid)
+
     def reset(self):
         """Start a new record (a restart of the plant, a new experiment).
 
@@ -114,6 +122,13 @@ class ResidualEvaluator:
         X = np.asarray(X, dtype=float)
         n = X.shape[0]
         resid = np.asarray(residuals, dtype=float).reshape(n, len(self.scales))
+        # a running record (every part's state made): one compiled pass
+        fast = self._fast_rows(X, resid) if n else None
+        if fast is not None:
+            self.n_seen += n
+            g, bands, residual_alarms, alarms = fast
+            return Bunch(statistics=g, bands=bands,
+                         residual_alarms=residual_alarms, alarms=alarms)
         z = (resid - self.centers) / self.scales
         local = None
         if self.band_models is not None:

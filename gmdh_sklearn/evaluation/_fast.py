@@ -1,0 +1,281 @@
+"""The compiled evaluation of a running record's rows (ResidualEvaluator's fast path).
+
+:meth:`ResidualEvaluator.update` on a record already running (every state
+made by a first block) does, for the statistics, bands and filters of this
+package, what its parts do as a dozen small numpy calls per residual, in
+two compiled calls: :func:`band_rows` per adaptive band (its features as
+:func:`~gmdh_sklearn.evaluation.bands._band_rows`, then the compiled trees)
+and :func:`evaluate_rows` (normalisation, statistic, washout, alarm filter,
+thresholds). The operations are the parts' own, in their order (the ``exp``
+of the band stays numpy's), so the numbers are the same bits; the state is
+the parts' own arrays, updated in place, so the general path and pickles
+see it as they always did. Anything else (another statistic or band, a
+filter whose windows are not yet full) goes through the general path.
+"""
+
+import numpy as np
+
+from .bands import (
+    _DRIFT_WINDOW,
+    _FLOOR,
+    _HISTORY,
+    AdaptiveBand,
+    ConstantBand,
+    _band_rows,
+    _compiled_or_none,
+)
+from .filters import AlarmFilter
+from .statistics import CUSUM, EWMA, Instant, ewma_weight
+
+__all__ = ["FastPlan"]
+
+_INSTANT, _EWMA, _CUSUM = 0, 1, 2
+
+
+def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
+                     lam_l, lam_d, feature, threshold, left, right, value, roots,
+                     baseline, raw, finite):
+    """Features of band ``j`` on the block (state updated in place), then the
+    sum of its trees' leaves on every finite row into ``raw[:, j]``."""
+    n = X.shape[0]
+    p = ins.shape[0]
+    U = np.empty((n, p))
+    pred = np.empty(n)
+    for k in range(n):
+        for i in range(p):
+            U[k, i] = X[k, ins[i]]
+        pred[k] = X[k, o] - resid[k, j]
+    F = _band_rows(U, pred, u_prev[0], p_prev[0], False, z0, z1, z2, z3,
+                   lam_s, lam_l, lam_d)
+    for i in range(p):
+        u_prev[0, i] = U[n - 1, i]
+    p_prev[0] = pred[n - 1]
+    for k in range(n):
+        ok = True
+        for c in range(F.shape[1]):
+            v = F[k, c]
+            if v - v != 0.0:  # NaN or infinity
+                ok = False
+        finite[k, j] = ok
+        if not ok:
+            raw[k, j] = 0.0
+            continue
+        acc = baseline
+        for t in range(roots.shape[0]):
+            node = roots[t]
+            while feature[node] >= 0:
+                if F[k, feature[node]] <= threshold[node]:
+                    node = left[node]
+                else:
+                    node = right[node]
+            acc += value[node]
+        raw[k, j] = acc
+
+
+def _evaluate_rows(resid, centers, scales, local, kind, allowance, hi, lo, ez, lam,
+                   n_seen, washout, gbuf, sbuf, floor, residual_bands, g, bands,
+                   res_alarms, alarms):
+    """ResidualEvaluator.update's steps after the bands, row by row.
+
+    ``gbuf`` / ``sbuf``: the alarm filter's full windows of the last
+    ``min_duration - 1`` statistics and ``hold - 1`` persisted values (rows
+    oldest first, shifted in place)."""
+    n, m = resid.shape
+    nd = gbuf.shape[0]
+    nh = sbuf.shape[0]
+    a1 = lam - 1.0
+    for k in range(n):
+        wash = n_seen + k < washout
+        any_alarm = False
+        for j in range(m):
+            z = (resid[k, j] - centers[j]) / scales[j]
+            z = z / local[k, j]
+            evaluable = z - z == 0.0
+            if wash:
+                z = 0.0
+            fin = z - z == 0.0
+            zz = z if fin else 0.0
+            if kind == _CUSUM:
+                hi[j] = max(0.0, hi[j] + zz - allowance[j])
+                lo[j] = max(0.0, lo[j] - zz - allowance[j])
+                s = max(hi[j], lo[j])
+            elif kind == _EWMA:
+                yn = ez[j] + lam * zz
+                ez[j] = zz * 0.0 - yn * a1
+                s = abs(yn)
+            else:
+                s = abs(zz)
+            if not fin:
+                s = np.inf
+            if wash:
+                s = 0.0
+            if nd:
+                v = s
+                for r in range(nd):
+                    if gbuf[r, j] < v:
+                        v = gbuf[r, j]
+                for r in range(nd - 1):
+                    gbuf[r, j] = gbuf[r + 1, j]
+                gbuf[nd - 1, j] = s
+                s = v
+            if nh:
+                v = s
+                for r in range(nh):
+                    if sbuf[r, j] > v:
+                        v = sbuf[r, j]
+                for r in range(nh - 1):
+                    sbuf[r, j] = sbuf[r + 1, j]
+                sbuf[nh - 1, j] = s
+                s = v
+            if not evaluable:
+                s = np.inf
+            g[k, j] = s
+            alarm = s / floor[j] > 1.0
+            res_alarms[k, j] = alarm
+            any_alarm = any_alarm or alarm
+            bands[k, j] = local[k, j] * residual_bands[j]
+        alarms[k] = any_alarm
+
+
+try:  # compiled when numba is there; without it the fast path is off
+    from numba import njit
+
+    _band_rows_trees = njit(cache=True, nogil=True)(_band_rows_trees)
+    _evaluate_rows = njit(cache=True, nogil=True)(_evaluate_rows)
+    _COMPILED = True
+except ImportError:  # pragma: no cover
+    _COMPILED = False
+
+
+class FastPlan:
+    """What the compiled path needs of one evaluator, built once.
+
+    ``FastPlan.of(evaluator)`` is ``None`` when the evaluator's parts are not
+    all ones the compiled path reproduces (then the general path runs).
+    """
+
+    @staticmethod
+    def of(ev):
+        if not _COMPILED:
+            return None
+        stat = ev.statistic
+        kind = {Instant: _INSTANT, EWMA: _EWMA, CUSUM: _CUSUM}.get(type(stat))
+        if kind is None or type(ev.alarm_filter) is not AlarmFilter:
+            return None
+        bands = ev.band_models
+        if bands is not None and not all(
+            type(b) in (AdaptiveBand, ConstantBand) for b in bands
+        ):
+            return None
+        plan = FastPlan()
+        plan.kind = kind
+        m = len(ev.scales)
+        plan.allowance = (
+            stat._allowance(m) if kind == _CUSUM else np.zeros(m)
+        )
+        plan.lam = ewma_weight(stat.window) if kind == _EWMA else 0.0
+        plan.no_state = np.zeros(m)
+        plan.d = int(ev.alarm_filter.min_duration)
+        plan.h = int(ev.alarm_filter.hold)
+        plan.trees = None
+        plan.cols = [(int(o), np.asarray(ins, dtype=np.intp)) for o, ins in ev.columns]
+        if bands is not None:
+            plan.trees = []
+            for b in bands:
+                if type(b) is ConstantBand:
+                    plan.trees.append(None)
+                    continue
+                cached = getattr(b, "_compiled", None)
+                if cached is None or cached[0] is not b.estimator_:
+                    est = b.estimator_
+                    cached = b._compiled = (est, _compiled_or_none(est))
+                tr = cached[1]
+                if tr is None or tr.link != "identity":
+                    return None
+                plan.trees.append((b.estimator_, tr))
+            short, long = _HISTORY
+            plan.lams = (ewma_weight(short), ewma_weight(long),
+                         ewma_weight(_DRIFT_WINDOW))
+        # the parts the plan was read from: a replaced part drops it
+        plan.parts = (stat, ev.alarm_filter, bands)
+        return plan
+
+    def valid_for(self, ev):
+        """Whether the evaluator still has the parts the plan was made of."""
+        stat, filt, bands = self.parts
+        return (ev.statistic is stat and ev.alarm_filter is filt
+                and ev.band_models is bands and filt.min_duration == self.d
+                and filt.hold == self.h)
+
+    def run(self, ev, X, resid):
+        """The Bunch fields of ``ev.update(X, resid)``, or ``None`` when a
+        state is not there yet (the general path makes it)."""
+        n, m = resid.shape
+        filt = ev.alarm_filter.state_ if hasattr(ev.alarm_filter, "state_") else None
+        if filt is None or filt["n"] < max(self.d - 1, self.h - 1):
+            return None
+        st = getattr(ev.statistic, "state_", None)
+        if st is None:
+            return None
+        if self.kind == _CUSUM:
+            hi, lo = st
+            ez = self.no_state
+        elif self.kind == _EWMA:
+            hi = lo = self.no_state
+            ez = st
+            if ez.ndim != 1:
+                return None
+        else:
+            hi = lo = ez = self.no_state
+        gbuf, sbuf = filt["g"], filt["s"]
+        if self.d == 1:
+            gbuf = np.zeros((0, m))
+        if self.h == 1:
+            sbuf = np.zeros((0, m))
+        local = None
+        if self.trees is not None:
+            raw = np.zeros((n, m))
+            finite = np.ones((n, m), dtype=np.bool_)
+            states = []
+            for b in ev.band_models:
+                s = getattr(b, "state_", None) if type(b) is AdaptiveBand else 0
+                if s is None:
+                    return None
+                states.append(s)
+            for j, (b, s) in enumerate(zip(ev.band_models, states, strict=True)):
+                t = self.trees[j]
+                if t is None:
+                    continue
+                if t[0] is not b.estimator_:
+                    return None
+                tr = t[1]
+                z = s["ewma"]
+                for i in (2, 3):
+                    if z[i].ndim == 0:
+                        z[i] = z[i].reshape(1)  # a view: the state stays one array
+                o, ins = self.cols[j]
+                _band_rows_trees(
+                    X, resid, j, ins, o, s["U"], s["pred"], z[0], z[1], z[2], z[3],
+                    *self.lams, tr.feature, tr.threshold, tr.left, tr.right,
+                    tr.value, tr.roots, tr.baseline, raw, finite,
+                )
+            # numpy's exp, as the band's relative_scale takes it
+            local = np.maximum(np.exp(raw), _FLOOR)
+            if not finite.all():
+                local[~finite] = 1.0
+            for j, t in enumerate(self.trees):
+                if t is None:
+                    local[:, j] = 1.0
+        else:
+            local = np.ones((n, m))
+        g = np.empty((n, m))
+        bands = np.empty((n, m))
+        res_alarms = np.empty((n, m), dtype=np.bool_)
+        alarms = np.empty(n, dtype=np.bool_)
+        _evaluate_rows(
+            resid, ev.centers, ev.scales, local, self.kind, self.allowance, hi, lo,
+            ez, self.lam, ev.n_seen, ev.washout, gbuf, sbuf, ev._floor_thresholds(),
+            ev.residual_bands, g, bands, res_alarms, alarms,
+        )
+        filt["n"] += n
+        return g, bands, res_alarms, alarms
