@@ -217,9 +217,8 @@ class OnlineMonitor:
                 f"{self._n_features} columns (one row, or a block "
                 f"(n_rows, {self._n_features}))."
             )
-        bad = ~np.isfinite(A)
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
+        if not np.isfinite(A).all():
+            i, j = np.argwhere(~np.isfinite(A))[0]
             col = self._names[j] if self._names is not None else f"column {j}"
             raise ValueError(
                 f"X contains NaN or infinity (row {i} of this block, {col}); as "

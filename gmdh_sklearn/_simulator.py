@@ -528,11 +528,15 @@ def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
             d[nt] = 1.0
             for t in range(nt):
                 d[t] = d[parent[i, t]] * r[factor[i, t]]
-            for g in range(n_g[i]):
-                acc = 0.0
-                for t in range(nt + 1):
-                    acc = _fma(d[t], W[i, t, g], acc)
-                C[0, 0, g] = acc
+            # the groups' sums side by side (each the same chain of fused
+            # multiply-adds in t): independent chains, not one after another
+            ng = n_g[i]
+            for g in range(ng):
+                C[0, 0, g] = 0.0
+            for t in range(nt + 1):
+                dt = d[t]
+                for g in range(ng):
+                    C[0, 0, g] = _fma(dt, W[i, t, g], C[0, 0, g])
             yt = y_terms[i, : n_y[i]]
             hi_ = hist[i]
             dn = den[i : i + 1]

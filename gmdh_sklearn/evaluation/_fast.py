@@ -33,10 +33,13 @@ _INSTANT, _EWMA, _CUSUM = 0, 1, 2
 
 
 def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
-                     lam_l, lam_d, feature, threshold, left, right, value, roots,
-                     baseline, raw, finite):
+                     lam_l, lam_d, links, nums, roots, baseline, raw, finite):
     """Features of band ``j`` on the block (state updated in place), then the
-    sum of its trees' leaves on every finite row into ``raw[:, j]``."""
+    sum of its trees' leaves on every finite row into ``raw[:, j]``.
+
+    The nodes as :func:`pack_nodes` lays them out: ``links[node]`` = (feature
+    or -1 at a leaf, left, right), ``nums[node]`` = (threshold, leaf value).
+    """
     n = X.shape[0]
     p = ins.shape[0]
     U = np.empty((n, p))
@@ -63,24 +66,32 @@ def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
         acc = baseline
         for t in range(roots.shape[0]):
             node = roots[t]
-            while feature[node] >= 0:
-                if F[k, feature[node]] <= threshold[node]:
-                    node = left[node]
+            while links[node, 0] >= 0:
+                if F[k, links[node, 0]] <= nums[node, 0]:
+                    node = links[node, 1]
                 else:
-                    node = right[node]
-            acc += value[node]
+                    node = links[node, 2]
+            acc += nums[node, 1]
         raw[k, j] = acc
 
 
-def _evaluate_rows(resid, centers, scales, local, kind, allowance, hi, lo, ez, lam,
-                   n_seen, washout, gbuf, sbuf, floor, residual_bands, g, bands,
-                   res_alarms, alarms):
+def _evaluate_rows(resid, centers, scales, scale, finite, has_trees, kind, allowance,
+                   hi, lo, ez, lam, n_seen, washout, gbuf, sbuf, floor,
+                   residual_bands):
     """ResidualEvaluator.update's steps after the bands, row by row.
 
-    ``gbuf`` / ``sbuf``: the alarm filter's full windows of the last
-    ``min_duration - 1`` statistics and ``hold - 1`` persisted values (rows
-    oldest first, shifted in place)."""
+    ``scale``: ``exp`` of the trees' sums where ``finite`` and
+    ``has_trees[j]`` (the local scale is then its maximum with the floor,
+    else 1, as :meth:`AdaptiveBand.relative_scale`). ``gbuf`` / ``sbuf``:
+    the alarm filter's full windows of the last ``min_duration - 1``
+    statistics and ``hold - 1`` persisted values (rows oldest first,
+    shifted in place). Returns statistics, bands, residual alarms, alarms.
+    """
     n, m = resid.shape
+    g = np.empty((n, m))
+    bands = np.empty((n, m))
+    res_alarms = np.empty((n, m), dtype=np.bool_)
+    alarms = np.empty(n, dtype=np.bool_)
     nd = gbuf.shape[0]
     nh = sbuf.shape[0]
     a1 = lam - 1.0
@@ -88,8 +99,11 @@ def _evaluate_rows(resid, centers, scales, local, kind, allowance, hi, lo, ez, l
         wash = n_seen + k < washout
         any_alarm = False
         for j in range(m):
+            local = 1.0
+            if has_trees[j] and finite[k, j]:
+                local = max(scale[k, j], _FLOOR)
             z = (resid[k, j] - centers[j]) / scales[j]
-            z = z / local[k, j]
+            z = z / local
             evaluable = z - z == 0.0
             if wash:
                 z = 0.0
@@ -133,8 +147,9 @@ def _evaluate_rows(resid, centers, scales, local, kind, allowance, hi, lo, ez, l
             alarm = s / floor[j] > 1.0
             res_alarms[k, j] = alarm
             any_alarm = any_alarm or alarm
-            bands[k, j] = local[k, j] * residual_bands[j]
+            bands[k, j] = local * residual_bands[j]
         alarms[k] = any_alarm
+    return g, bands, res_alarms, alarms
 
 
 try:  # compiled when numba is there; without it the fast path is off
@@ -145,6 +160,16 @@ try:  # compiled when numba is there; without it the fast path is off
     _COMPILED = True
 except ImportError:  # pragma: no cover
     _COMPILED = False
+
+
+def pack_nodes(tr):
+    """The nodes of compiled trees ``tr`` with the fields a walk reads
+    together side by side (one or two cache lines per node, not five)."""
+    links = np.ascontiguousarray(
+        np.column_stack([tr.feature, tr.left, tr.right, tr.left]), dtype=np.int32
+    )
+    nums = np.ascontiguousarray(np.column_stack([tr.threshold, tr.value]))
+    return links, nums
 
 
 class FastPlan:
@@ -178,6 +203,9 @@ class FastPlan:
         plan.d = int(ev.alarm_filter.min_duration)
         plan.h = int(ev.alarm_filter.hold)
         plan.trees = None
+        plan.full = max(plan.d - 1, plan.h - 1)
+        plan.no_rows = np.zeros((0, m))
+        plan.has_trees = np.zeros(m, dtype=np.bool_)
         plan.cols = [(int(o), np.asarray(ins, dtype=np.intp)) for o, ins in ev.columns]
         if bands is not None:
             plan.trees = []
@@ -192,7 +220,8 @@ class FastPlan:
                 tr = cached[1]
                 if tr is None or tr.link != "identity":
                     return None
-                plan.trees.append((b.estimator_, tr))
+                plan.trees.append((b.estimator_, tr, *pack_nodes(tr)))
+            plan.has_trees[:] = [t is not None for t in plan.trees]
             short, long = _HISTORY
             plan.lams = (ewma_weight(short), ewma_weight(long),
                          ewma_weight(_DRIFT_WINDOW))
@@ -211,71 +240,47 @@ class FastPlan:
         """The Bunch fields of ``ev.update(X, resid)``, or ``None`` when a
         state is not there yet (the general path makes it)."""
         n, m = resid.shape
-        filt = ev.alarm_filter.state_ if hasattr(ev.alarm_filter, "state_") else None
-        if filt is None or filt["n"] < max(self.d - 1, self.h - 1):
+        filt = getattr(ev.alarm_filter, "state_", None)
+        if filt is None or filt["n"] < self.full:
             return None
         st = getattr(ev.statistic, "state_", None)
         if st is None:
             return None
+        hi = lo = ez = self.no_state
         if self.kind == _CUSUM:
             hi, lo = st
-            ez = self.no_state
         elif self.kind == _EWMA:
-            hi = lo = self.no_state
             ez = st
             if ez.ndim != 1:
                 return None
-        else:
-            hi = lo = ez = self.no_state
-        gbuf, sbuf = filt["g"], filt["s"]
-        if self.d == 1:
-            gbuf = np.zeros((0, m))
-        if self.h == 1:
-            sbuf = np.zeros((0, m))
-        local = None
+        gbuf = filt["g"] if self.d > 1 else self.no_rows
+        sbuf = filt["s"] if self.h > 1 else self.no_rows
+        raw = np.zeros((n, m))
+        finite = self.no_rows
         if self.trees is not None:
-            raw = np.zeros((n, m))
-            finite = np.ones((n, m), dtype=np.bool_)
-            states = []
-            for b in ev.band_models:
-                s = getattr(b, "state_", None) if type(b) is AdaptiveBand else 0
-                if s is None:
-                    return None
-                states.append(s)
-            for j, (b, s) in enumerate(zip(ev.band_models, states, strict=True)):
+            finite = np.empty((n, m), dtype=np.bool_)
+            for j, b in enumerate(ev.band_models):
                 t = self.trees[j]
                 if t is None:
                     continue
-                if t[0] is not b.estimator_:
-                    return None
-                tr = t[1]
+                s = getattr(b, "state_", None)
+                if s is None or t[0] is not b.estimator_:
+                    return None  # before the record's first block: general path
                 z = s["ewma"]
-                for i in (2, 3):
-                    if z[i].ndim == 0:
-                        z[i] = z[i].reshape(1)  # a view: the state stays one array
+                if z[2].ndim == 0 or z[3].ndim == 0:
+                    # views: the state stays the band's own arrays
+                    z[2], z[3] = z[2].reshape(1), z[3].reshape(1)
                 o, ins = self.cols[j]
                 _band_rows_trees(
                     X, resid, j, ins, o, s["U"], s["pred"], z[0], z[1], z[2], z[3],
-                    *self.lams, tr.feature, tr.threshold, tr.left, tr.right,
-                    tr.value, tr.roots, tr.baseline, raw, finite,
+                    *self.lams, t[2], t[3], t[1].roots, t[1].baseline, raw, finite,
                 )
             # numpy's exp, as the band's relative_scale takes it
-            local = np.maximum(np.exp(raw), _FLOOR)
-            if not finite.all():
-                local[~finite] = 1.0
-            for j, t in enumerate(self.trees):
-                if t is None:
-                    local[:, j] = 1.0
-        else:
-            local = np.ones((n, m))
-        g = np.empty((n, m))
-        bands = np.empty((n, m))
-        res_alarms = np.empty((n, m), dtype=np.bool_)
-        alarms = np.empty(n, dtype=np.bool_)
-        _evaluate_rows(
-            resid, ev.centers, ev.scales, local, self.kind, self.allowance, hi, lo,
-            ez, self.lam, ev.n_seen, ev.washout, gbuf, sbuf, ev._floor_thresholds(),
-            ev.residual_bands, g, bands, res_alarms, alarms,
+            np.exp(raw, out=raw)
+        out = _evaluate_rows(
+            resid, ev.centers, ev.scales, raw, finite, self.has_trees, self.kind,
+            self.allowance, hi, lo, ez, self.lam, ev.n_seen, ev.washout, gbuf, sbuf,
+            ev._floor_thresholds(), ev.residual_bands,
         )
         filt["n"] += n
-        return g, bands, res_alarms, alarms
+        return out
