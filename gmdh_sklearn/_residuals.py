@@ -1,6 +1,9 @@
 """ResidualGenerator: models of measured outputs, named residual columns."""
 
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from numbers import Integral
 from typing import ClassVar
 
@@ -32,6 +35,35 @@ def _default_estimator():
     from ._dynamic import DynamicGMDHRegressor
 
     return DynamicGMDHRegressor()
+
+
+#: Rows from which the residuals of a record's models run on two threads.
+_THREAD_ROWS = 8192
+_POOL = []
+_POOL_LOCK = threading.Lock()
+# a forked child has the pool but not its threads
+os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def _two_threads(models, n_rows):
+    """Whether the residuals' models run side by side: two or more dynamic
+    GMDH networks (their prediction is one BLAS thread's and GIL-free
+    kernels', so the bits do not depend on it) on a long record, called
+    from the main thread (not from a worker already in parallel)."""
+    from ._dynamic import DynamicGMDHRegressor
+
+    return (
+        n_rows >= _THREAD_ROWS and len(models) > 1
+        and threading.current_thread() is threading.main_thread()
+        and all(type(m) is DynamicGMDHRegressor for m in models)
+    )
+
+
+def _thread_pool():
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(2, thread_name_prefix="gmdh-resid"))
+        return _POOL[0]
 
 
 def _accepts(estimator, method, param):
@@ -579,10 +611,32 @@ class ResidualGenerator(
         resid = np.empty((X.shape[0], len(self._triples)))
         if X.shape[0] == 0:
             return resid
-        for j, (label, o, ins) in enumerate(self._triples):
+        def one(j):
+            label, o, ins = self._triples[j]
             model = self.estimators_[label]
             routed = self._routed("transform", groups, label)
             resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
+
+        jobs = range(len(self._triples))
+        models = [self.estimators_[label] for label, _, _ in self._triples]
+        if _two_threads(models, X.shape[0]):
+            # one BLAS thread for both (a limit set and restored per thread
+            # would race): the networks' own limit, held across the threads
+            from sklearn import config_context, get_config
+
+            from ._synthesis import _single_thread
+
+            config = get_config()  # thread-local: the caller's, in the workers
+
+            def in_config(j):
+                with config_context(**config):
+                    one(j)
+
+            with _single_thread():
+                list(_thread_pool().map(in_config, jobs))
+        else:
+            for j in jobs:
+                one(j)
         return resid
 
     def _feature_names_out(self, input_features):

@@ -382,3 +382,31 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
         a, b = resumed.update(A[:9], resid[:9]), general.update(A[:9], resid[:9])
         assert np.array_equal(a.statistics, b.statistics)
         assert np.array_equal(a.bands, b.bands)
+
+
+def test_two_networks_on_two_threads_give_the_serial_bits(monkeypatch):
+    from gmdh_sklearn import _residuals
+
+    def two_outputs(X):
+        # a second output: a noisy scaled copy of the first
+        noise = np.random.default_rng(len(X)).normal(size=len(X))
+        return X.assign(y2=0.5 * X["y"] + 0.005 * noise)
+
+    X = two_outputs(_plant(n=800))
+    est = DynamicGMDHRegressor(neuron="narx_auto", max_layers=2, n_select=2,
+                               random_state=0)
+    det = FaultDetector(est, outputs={"y": ["u1", "u2"], "y2": ["u1", "u2"]},
+                        cv=2).fit(X)
+    rec = two_outputs(_faulty(_plant(n=1200, seed=1)))
+    groups = np.repeat([0, 1], [500, 700])
+    monkeypatch.setattr(_residuals, "_THREAD_ROWS", 10**9)
+    serial = det.monitor(rec, groups=groups)
+    monkeypatch.setattr(_residuals, "_THREAD_ROWS", 1)
+    calls = []
+    pool = _residuals._thread_pool()
+    monkeypatch.setattr(_residuals, "_thread_pool",
+                        lambda: calls.append(1) or pool)
+    threaded = det.monitor(rec, groups=groups)
+    assert calls
+    for f in FIELDS:
+        assert np.array_equal(threaded[f], serial[f]), f
