@@ -252,7 +252,9 @@ class OnlineMonitor:
             for j, ((o, ins), model) in enumerate(
                 zip(self._columns, self._models, strict=True)
             ):
-                pred = np.asarray(model.update(A[:, ins]), dtype=float).reshape(n)
+                fused = getattr(model, "update_columns", None)
+                pred = model.update(A[:, ins]) if fused is None else fused(A, ins)
+                pred = np.asarray(pred, dtype=float).reshape(n)
                 resid[:, j] = A[:, o] - pred
         out = self._evaluator.update(A, resid)
         self.n_seen_ += n

@@ -601,6 +601,40 @@ def _unscaled_rows(Y, out_map, y_min, span, lo, width, unit, big):
     return Y
 
 
+@njit(cache=True, nogil=True)
+def _columns_rows(A, ins, center, half, bound, H, seen, src, q, clip, lo_in, hi_in,
+                  n_d, parent, factor, n_terms, W, n_g, y_terms, n_y, form, lin, lo,
+                  hi, den, mode, dlo, dhi, finite, hist, out_sig, out_map, y_min,
+                  span, lo_out, width, unit, big):
+    """One network's outputs of the columns ``ins`` of ``A``: the scaling of
+    :func:`_scaled_rows`, :func:`_network_rows`, the map of
+    :func:`_unscaled_rows`, in one call (the same operations)."""
+    n = A.shape[0]
+    Z = np.empty((n, ins.shape[0]))
+    for k in range(n):
+        for j in range(ins.shape[0]):
+            z = (A[k, ins[j]] - center[j]) / half[j]
+            if z < -bound:
+                z = -bound
+            elif z > bound:
+                z = bound
+            Z[k, j] = z
+    out, seen = _network_rows(
+        Z, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor, n_terms, W,
+        n_g, y_terms, n_y, form, lin, lo, hi, den, mode, dlo, dhi, finite, hist,
+        out_sig,
+    )
+    for k in range(n):
+        o = out[k] * out_map[0, 0] + out_map[0, 1]
+        v = (y_min[0] + (o - lo_out) * span[0] / width) * unit[0]
+        if v < -big:
+            v = -big
+        elif v > big:
+            v = big
+        out[k] = v
+    return out, seen
+
+
 class _CompiledNetwork:
     """A network whose every neuron runs compiled (:func:`_network_rows`):
     its operands padded into arrays, its state the signal ring and the
@@ -768,6 +802,23 @@ class DynamicSimulator:
                 net.seen = 0
         self.n_seen = 0
         return self
+
+    def update_columns(self, A, ins):
+        """``update(A[:, ins])`` for one output, in one compiled call where
+        the network is compiled (no delayed inputs); the same numbers."""
+        net = self._compiled[0] if len(self._compiled) == 1 else None
+        if (net is None or self._input_lags or not self._y_1d or A.shape[0] == 0
+                or ins.shape[0] != self.n_features_in_):
+            return self.update(A[:, ins])
+        out, net.seen = _columns_rows(
+            A, ins, self._x_center, self._x_half, _INPUT_CLIP, net.H, net.seen,
+            net.src, net.q, net.clip, net.lo_in, net.hi_in, net.n_d, net.parent,
+            net.factor, net.n_terms, net.W, net.n_g, net.y_terms, net.n_y, net.form,
+            net.lin, *net.bounds, net.den, net.mode, net.dlo, net.dhi, net.finite,
+            net.hist, net.out_sig, self._map, *self._unscale, _FLOAT_MAX,
+        )
+        self.n_seen += A.shape[0]
+        return out
 
     def update(self, X):
         """Simulated outputs of the next rows of the record.
