@@ -372,7 +372,7 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
             for name in ("statistics", "bands", "residual_alarms", "alarms"):
                 assert np.array_equal(f[name], g[name]), (name, a, block)
             parts.append(f.statistics[:, 0])
-        assert fast._plan is not None and sum(taken) > 0.9 * len(taken)
+        assert fast._plan is not None and all(taken[1:])  # all but the first block
         taken.clear()
         assert np.isinf(np.concatenate(parts)[[50, 51, 300]]).all()
         # the state the compiled pass left is the parts' own: a pickled copy

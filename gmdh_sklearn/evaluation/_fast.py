@@ -9,8 +9,8 @@ and :func:`evaluate_rows` (normalisation, statistic, washout, alarm filter,
 thresholds). The operations are the parts' own, in their order (the ``exp``
 of the band stays numpy's), so the numbers are the same bits; the state is
 the parts' own arrays, updated in place, so the general path and pickles
-see it as they always did. Anything else (another statistic or band, a
-filter whose windows are not yet full) goes through the general path.
+see it as they always did. Anything else (another statistic or band, the
+record's first block, which makes the states) goes through the general path.
 """
 
 import numpy as np
@@ -76,16 +76,19 @@ def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
 
 
 def _evaluate_rows(resid, centers, scales, scale, finite, has_trees, kind, allowance,
-                   hi, lo, ez, lam, n_seen, washout, gbuf, sbuf, floor,
-                   residual_bands):
+                   hi, lo, ez, lam, n_seen, washout, gbuf, sbuf, n_filtered,
+                   floor, residual_bands):
     """ResidualEvaluator.update's steps after the bands, row by row.
 
     ``scale``: ``exp`` of the trees' sums where ``finite`` and
     ``has_trees[j]`` (the local scale is then its maximum with the floor,
     else 1, as :meth:`AdaptiveBand.relative_scale`). ``gbuf`` / ``sbuf``:
-    the alarm filter's full windows of the last ``min_duration - 1``
-    statistics and ``hold - 1`` persisted values (rows oldest first,
-    shifted in place). Returns statistics, bands, residual alarms, alarms.
+    the alarm filter's windows of the last ``min_duration - 1`` statistics
+    and ``hold - 1`` persisted values (rows oldest first, shifted in place;
+    zeros before the record's first row, which change neither a persisted
+    value, 0 until ``min_duration`` rows were filtered (``n_filtered``
+    before the block), nor a held maximum of values >= 0). Returns
+    statistics, bands, residual alarms, alarms.
     """
     n, m = resid.shape
     g = np.empty((n, m))
@@ -131,7 +134,7 @@ def _evaluate_rows(resid, centers, scales, scale, finite, has_trees, kind, allow
                 for r in range(nd - 1):
                     gbuf[r, j] = gbuf[r + 1, j]
                 gbuf[nd - 1, j] = s
-                s = v
+                s = v if n_filtered + k >= nd else 0.0
             if nh:
                 v = s
                 for r in range(nh):
@@ -203,7 +206,7 @@ class FastPlan:
         plan.d = int(ev.alarm_filter.min_duration)
         plan.h = int(ev.alarm_filter.hold)
         plan.trees = None
-        plan.full = max(plan.d - 1, plan.h - 1)
+        plan.full = max(plan.d - 1, plan.h - 1)  # rows of full filter windows
         plan.no_rows = np.zeros((0, m))
         plan.has_trees = np.zeros(m, dtype=np.bool_)
         plan.cols = [(int(o), np.asarray(ins, dtype=np.intp)) for o, ins in ev.columns]
@@ -241,8 +244,16 @@ class FastPlan:
         state is not there yet (the general path makes it)."""
         n, m = resid.shape
         filt = getattr(ev.alarm_filter, "state_", None)
-        if filt is None or filt["n"] < self.full:
+        if filt is None:
             return None
+        if filt["n"] < self.full:
+            # the first rows of a record: windows padded with leading zeros
+            # to their full length, the same filtered values for both paths
+            for key, size in (("g", self.d - 1), ("s", self.h - 1)):
+                part = filt[key]
+                if part.shape[0] < size:
+                    pad = np.zeros((size - part.shape[0], m))
+                    filt[key] = np.vstack([pad, part])
         st = getattr(ev.statistic, "state_", None)
         if st is None:
             return None
@@ -280,7 +291,7 @@ class FastPlan:
         out = _evaluate_rows(
             resid, ev.centers, ev.scales, raw, finite, self.has_trees, self.kind,
             self.allowance, hi, lo, ez, self.lam, ev.n_seen, ev.washout, gbuf, sbuf,
-            ev._floor_thresholds(), ev.residual_bands,
+            filt["n"], ev._floor_thresholds(), ev.residual_bands,
         )
         filt["n"] += n
         return out
