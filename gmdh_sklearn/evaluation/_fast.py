@@ -246,14 +246,6 @@ class FastPlan:
         filt = getattr(ev.alarm_filter, "state_", None)
         if filt is None:
             return None
-        if filt["n"] < self.full:
-            # the first rows of a record: windows padded with leading zeros
-            # to their full length, the same filtered values for both paths
-            for key, size in (("g", self.d - 1), ("s", self.h - 1)):
-                part = filt[key]
-                if part.shape[0] < size:
-                    pad = np.zeros((size - part.shape[0], m))
-                    filt[key] = np.vstack([pad, part])
         st = getattr(ev.statistic, "state_", None)
         if st is None:
             return None
@@ -264,19 +256,32 @@ class FastPlan:
             ez = st
             if ez.ndim != 1:
                 return None
-        gbuf = filt["g"] if self.d > 1 else self.no_rows
-        sbuf = filt["s"] if self.h > 1 else self.no_rows
         raw = np.zeros((n, m))
         finite = self.no_rows
+        states = None
         if self.trees is not None:
+            states = []
+            for b, t in zip(ev.band_models, self.trees, strict=True):
+                s = None if t is None else getattr(b, "state_", None)
+                if t is not None and (s is None or t[0] is not b.estimator_):
+                    return None  # before the record's first block: general path
+                states.append(s)
+        # every check passed: from here the states change
+        if filt["n"] < self.full:
+            # the first rows of a record: windows padded with leading zeros
+            # to their full length, the same filtered values for both paths
+            for key, size in (("g", self.d - 1), ("s", self.h - 1)):
+                part = filt[key]
+                if part.shape[0] < size:
+                    pad = np.zeros((size - part.shape[0], m))
+                    filt[key] = np.vstack([pad, part])
+        gbuf = filt["g"] if self.d > 1 else self.no_rows
+        sbuf = filt["s"] if self.h > 1 else self.no_rows
+        if states is not None:
             finite = np.empty((n, m), dtype=np.bool_)
-            for j, b in enumerate(ev.band_models):
-                t = self.trees[j]
+            for j, (t, s) in enumerate(zip(self.trees, states, strict=True)):
                 if t is None:
                     continue
-                s = getattr(b, "state_", None)
-                if s is None or t[0] is not b.estimator_:
-                    return None  # before the record's first block: general path
                 z = s["ewma"]
                 if z[2].ndim == 0 or z[3].ndim == 0:
                     # views: the state stays the band's own arrays
