@@ -217,9 +217,8 @@ class OnlineMonitor:
                 f"{self._n_features} columns (one row, or a block "
                 f"(n_rows, {self._n_features}))."
             )
-        bad = ~np.isfinite(A)
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
+        if not np.isfinite(A).all():
+            i, j = np.argwhere(~np.isfinite(A))[0]
             col = self._names[j] if self._names is not None else f"column {j}"
             raise ValueError(
                 f"X contains NaN or infinity (row {i} of this block, {col}); as "
@@ -253,7 +252,9 @@ class OnlineMonitor:
             for j, ((o, ins), model) in enumerate(
                 zip(self._columns, self._models, strict=True)
             ):
-                pred = np.asarray(model.update(A[:, ins]), dtype=float).reshape(n)
+                fused = getattr(model, "update_columns", None)
+                pred = model.update(A[:, ins]) if fused is None else fused(A, ins)
+                pred = np.asarray(pred, dtype=float).reshape(n)
                 resid[:, j] = A[:, o] - pred
         out = self._evaluator.update(A, resid)
         self.n_seen_ += n

@@ -348,3 +348,79 @@ def test_simulator_with_input_lags_and_restarts(neuron):
                 sim.reset()
             parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
         assert np.array_equal(np.concatenate(parts), whole), block
+
+
+@pytest.mark.parametrize("kw", [
+    {"statistic": "cusum", "band": "adaptive"},
+    {"statistic": "ewma", "band": "adaptive", "min_alarm_duration": 3,
+     "alarm_hold": 5},
+    {"statistic": "instant", "alarm_hold": 4},
+])
+def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
+    from gmdh_sklearn.evaluation._fast import FastPlan
+
+    taken, run = [], FastPlan.run
+
+    def counted(self, *args):
+        out = run(self, *args)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(FastPlan, "run", counted)
+    # ResidualEvaluator's compiled pass of a running record against its
+    # general path (the parts one by one), with residuals that are not
+    # finite and a washout, in blocks of 1 and 7 rows
+    X = _plant(n=800)
+    det = FaultDetector(LinearRegression(), outputs={"y": ["u1", "u2"]},
+                        washout=20, **kw).fit(X)
+    rec = _faulty(_plant(n=600, seed=1))
+    A, resid = rec.to_numpy(), det.transform(rec)
+    resid[[50, 51, 300], 0] = [np.nan, np.inf, -np.inf]
+    for block in (1, 7):
+        fast, general = det.evaluator(), det.evaluator()
+        general._plan = None  # the general path only
+        parts = []
+        for a in range(0, 600, block):
+            f = fast.update(A[a : a + block], resid[a : a + block])
+            g = general.update(A[a : a + block], resid[a : a + block])
+            for name in ("statistics", "bands", "residual_alarms", "alarms"):
+                assert np.array_equal(f[name], g[name]), (name, a, block)
+            parts.append(f.statistics[:, 0])
+        assert fast._plan is not None and all(taken[1:])  # all but the first block
+        taken.clear()
+        assert np.isinf(np.concatenate(parts)[[50, 51, 300]]).all()
+        # the state the compiled pass left is the parts' own: a pickled copy
+        # resumes through the general path with the same numbers
+        resumed = pickle.loads(pickle.dumps(fast))
+        resumed._plan = None
+        a, b = resumed.update(A[:9], resid[:9]), general.update(A[:9], resid[:9])
+        assert np.array_equal(a.statistics, b.statistics)
+        assert np.array_equal(a.bands, b.bands)
+
+
+def test_two_networks_on_two_threads_give_the_serial_bits(monkeypatch):
+    from gmdh_sklearn import _residuals
+
+    def two_outputs(X):
+        # a second output: a noisy scaled copy of the first
+        noise = np.random.default_rng(len(X)).normal(size=len(X))
+        return X.assign(y2=0.5 * X["y"] + 0.005 * noise)
+
+    X = two_outputs(_plant(n=800))
+    est = DynamicGMDHRegressor(neuron="narx_auto", max_layers=2, n_select=2,
+                               random_state=0)
+    det = FaultDetector(est, outputs={"y": ["u1", "u2"], "y2": ["u1", "u2"]},
+                        cv=2).fit(X)
+    rec = two_outputs(_faulty(_plant(n=1200, seed=1)))
+    groups = np.repeat([0, 1], [500, 700])
+    monkeypatch.setattr(_residuals, "_THREAD_ROWS", 10**9)
+    serial = det.monitor(rec, groups=groups)
+    monkeypatch.setattr(_residuals, "_THREAD_ROWS", 1)
+    calls = []
+    pool = _residuals._thread_pool()
+    monkeypatch.setattr(_residuals, "_thread_pool",
+                        lambda: calls.append(1) or pool)
+    threaded = det.monitor(rec, groups=groups)
+    assert calls
+    for f in FIELDS:
+        assert np.array_equal(threaded[f], serial[f]), f
