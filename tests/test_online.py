@@ -110,6 +110,12 @@ DETECTORS = {
             [CUSUM(allowance=0.1), GLR(window=60), VarianceCUSUM(allowance=0.5)]
         )},
     ),
+    # an adaptive centre under a statistic the compiled path runs
+    "narx_auto-center-cusum": (
+        DynamicGMDHRegressor(neuron="narx_auto", max_layers=2, n_select=3,
+                             random_state=0),
+        {"center": "adaptive", "band": "adaptive", "statistic": "cusum"},
+    ),
     "narx_linear-whitened": (
         DynamicGMDHRegressor(neuron="narx_linear", max_layers=1, n_select=3,
                              random_state=0),

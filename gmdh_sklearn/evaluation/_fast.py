@@ -190,6 +190,8 @@ class FastPlan:
         kind = {Instant: _INSTANT, EWMA: _EWMA, CUSUM: _CUSUM}.get(type(stat))
         if kind is None or type(ev.alarm_filter) is not AlarmFilter:
             return None
+        if getattr(ev, "center_models", None) is not None:  # an adaptive centre
+            return None
         bands = ev.band_models
         if bands is not None and not all(
             type(b) in (AdaptiveBand, ConstantBand) for b in bands
