@@ -163,7 +163,7 @@ def main():
                 f" (window {params['window']})" if "window" in params
                 else f" (drift {params['drift']})" if "drift" in params else "")
         else:
-            stat = repr(stat)
+            stat = " ".join(repr(stat).split())  # one line in the table
         if "center" in params:
             stat += f", center {params['center']}"
         stat += (f", thresholds x{params['threshold_scale']}"
