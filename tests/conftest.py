@@ -37,11 +37,24 @@ _SLOW_BY_MODULE = {
         ("check_groups_reset", "fits a dynamic network on every split of a record"),
         ("check_bounded_output", "simulates long horizons of several networks"),
     ],
-    "test_evaluation.py": [
-        ("AdaptiveBand(estimator=LinearRegression())", "fits a band per block size"),
-    ],
     "test_detector_reference.py": [
         ("adaptive", "fits the band's gradient boosting per residual"),
+    ],
+    "test_evaluation_glr_whitened.py": [
+        ("test_detector_adaptive_center_takes_the_systematic_error_off",
+         "fits a detector and its cross-fitted centres"),
+    ],
+    "test_monitor_cli.py": [
+        ("test_follow_prints_the_alarms_of_the_batch_run",
+         "runs gmdh-monitor run --follow on a growing file end to end"),
+    ],
+    "test_online.py": [
+        ("test_narx_mlp_peer_is_streamed", "fits two MLP NARX peers"),
+    ],
+    "test_evaluation.py": [
+        ("AdaptiveBand(estimator=LinearRegression())", "fits a band per block size"),
+        ("test_fitted_detector_pickles_with_the_compiled_band",
+         "fits a detector with an adaptive band"),
     ],
 }
 
