@@ -245,7 +245,8 @@ class AdaptiveBand(_Band):
         return scale_features(U, prediction, segment)
 
     def fit(self, features, residual, segment, scale):
-        """Fit the local-scale model on rows of one residual.
+        """Fit the local model (the band's scale, the centre's mean) on rows
+        of one residual.
 
         Parameters
         ----------
@@ -269,10 +270,31 @@ class AdaptiveBand(_Band):
         # one thread: these small fits run inside joblib workers and next to
         # the residual generators; OpenMP threads on top of them only contend
         with threadpool_limits(limits=1, user_api="openmp"):
-            model.fit(features, log_local_scale(residual, segment) - np.log(scale))
+            model.fit(features, self._target(residual, segment, scale))
         self.estimator_ = model
         self._compiled = (model, _compiled_or_none(model))
         return self
+
+    def _target(self, residual, segment, scale):
+        """What the model learns: the log of the local scale relative to
+        ``scale``."""
+        return log_local_scale(residual, segment) - np.log(scale)
+
+    def _on_finite_rows(self, features, fill, predict):
+        """``predict`` of the rows whose features are all finite, ``fill``
+        elsewhere (a model output that is not finite, whose residual alarms
+        anyway, poisons the features' means)."""
+        check_is_fitted(self, "estimator_")
+        features = np.asarray(features, dtype=float)
+        if features.shape[0] == 0:  # an empty block of a running record
+            return np.zeros(0)
+        finite = np.isfinite(features).all(axis=1)
+        if finite.all():
+            return predict(features)
+        out = np.full(features.shape[0], fill)
+        if finite.any():
+            out[finite] = predict(features[finite])
+        return out
 
     def _predict(self, features):
         """``estimator_.predict(features)``, through the compiled trees if any."""
@@ -300,19 +322,9 @@ class AdaptiveBand(_Band):
         local : ndarray of shape (n_samples,)
             1 (the constant band) at rows whose features are not finite.
         """
-        check_is_fitted(self, "estimator_")
-        features = np.asarray(features, dtype=float)
-        if features.shape[0] == 0:  # an empty block of a running record
-            return np.zeros(0)
-        finite = np.isfinite(features).all(axis=1)
-        if not finite.all():
-            # a model output that is not finite (its residual alarms anyway)
-            # poisons the features' means: the constant band there
-            local = np.ones(features.shape[0])
-            if finite.any():
-                local[finite] = self.relative_scale(features[finite])
-            return local
-        return np.maximum(np.exp(self._predict(features)), _FLOOR)
+        return self._on_finite_rows(
+            features, 1.0, lambda F: np.maximum(np.exp(self._predict(F)), _FLOOR)
+        )
 
     def update(self, U, prediction):
         """Relative local scale of the next rows of one running record.
@@ -454,33 +466,10 @@ class AdaptiveCenter(AdaptiveBand):
     True
     """
 
-    def fit(self, features, residual, segment, scale):
-        """Fit the local-mean model on rows of one residual.
-
-        Parameters
-        ----------
-        features : ndarray of shape (n_samples, n_features)
-            From :meth:`features`.
-        residual : ndarray of shape (n_samples,)
-            The (centred) fault-free residual at those rows.
-        segment : ndarray of int of shape (n_samples,)
-            Unused (the target is not smoothed).
-        scale : float
-            The residual's global scale (the unit of the prediction).
-
-        Returns
-        -------
-        self : AdaptiveCenter
-        """
-        self._validate_params()
-        model = (
-            _default_estimator() if self.estimator is None else clone(self.estimator)
-        )
-        with threadpool_limits(limits=1, user_api="openmp"):
-            model.fit(features, np.asarray(residual, dtype=float) / scale)
-        self.estimator_ = model
-        self._compiled = (model, _compiled_or_none(model))
-        return self
+    def _target(self, residual, segment, scale):
+        """What the model learns: the residual in units of ``scale`` (the
+        target is not smoothed, ``segment`` unused)."""
+        return np.asarray(residual, dtype=float) / scale
 
     def local_center(self, features):
         """Predicted local mean of the normalised residual.
@@ -494,17 +483,9 @@ class AdaptiveCenter(AdaptiveBand):
         offset : ndarray of shape (n_samples,)
             0 at rows whose features are not finite.
         """
-        check_is_fitted(self, "estimator_")
-        features = np.asarray(features, dtype=float)
-        if features.shape[0] == 0:
-            return np.zeros(0)
-        finite = np.isfinite(features).all(axis=1)
-        if not finite.all():
-            offset = np.zeros(features.shape[0])
-            if finite.any():
-                offset[finite] = self.local_center(features[finite])
-            return offset
-        return np.asarray(self._predict(features), dtype=float)
+        return self._on_finite_rows(
+            features, 0.0, lambda F: np.asarray(self._predict(F), dtype=float)
+        )
 
     def relative_scale(self, features):
         """Not a band: use :meth:`local_center`."""
