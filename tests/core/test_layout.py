@@ -1,4 +1,4 @@
-"""The package's modules import one another without a circle.
+"""The package's layout: no import circle, no oversized class.
 
 Only module-level imports count (an import inside a function runs late, on
 purpose, and is how a lower module reaches a higher one when it must).
@@ -61,3 +61,22 @@ def test_no_import_circle():
         if m not in state:
             visit(m)
     assert len(modules) > 40  # the walk saw the package
+
+
+#: Longest class outside the neuron kinds, in lines (decorators included):
+#: a class that outgrows it should hand a part to a module function or a
+#: part object.
+MAX_CLASS_LINES = 400
+
+
+def test_classes_outside_the_neuron_kinds_stay_small():
+    long = {}
+    for path in ROOT.rglob("*.py"):
+        if "_neurons" in path.parts:
+            continue
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ClassDef):
+                lines = node.end_lineno - node.lineno + 1 + len(node.decorator_list)
+                if lines > MAX_CLASS_LINES:
+                    long[f"{_module_name(path)}.{node.name}"] = lines
+    assert long == {}
