@@ -240,22 +240,31 @@ def _narx_rows(Zl, cols, clip, lo_in, hi_in, h, n, n_d, parent, factor, W,
             for t in range(n_terms + 1):
                 acc = _fma(d[t], W[t, g], acc)
             C[0, 0, g] = acc
-        if i == 0 and fresh:
-            if form == 2:
-                hist[:] = _rest(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
-            elif form == 1:
-                _rational_rest(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
-            else:
-                _narx_rest(C, 0, 0, y_terms, hist, lin, lo, hi)
-        if form == 2:
-            y = _inc_step(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
-        elif form == 1:
-            y = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
-        else:
-            y = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
-        out[i] = y
-        _shift(hist, n_d, y)
+        out[i] = _form_step(C, y_terms, hist, form, lin, den, n_d, mode, lo, hi,
+                            dlo, dhi, i == 0 and fresh)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _form_step(C, y_terms, hist, form, lin, den, n_d, mode, lo, hi, dlo, dhi, rest):
+    """The next output of a NARX-form neuron (``form`` 0: ``_narx_step``, 1:
+    ``_rational_step``, 2: ``_inc_step``) from ``hist``, shifted into it;
+    from the rest state for ``C``'s inputs first where ``rest``."""
+    if rest:
+        if form == 2:
+            hist[:] = _rest(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+        elif form == 1:
+            _rational_rest(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
+        else:
+            _narx_rest(C, 0, 0, y_terms, hist, lin, lo, hi)
+    if form == 2:
+        y = _inc_step(C, 0, 0, y_terms, hist, mode, lo, hi, dlo, dhi)
+    elif form == 1:
+        y = _rational_step(C, 0, 0, y_terms, hist, den, n_d, lo, hi)
+    else:
+        y = _narx_step(C, 0, 0, y_terms, hist, lin, lo, hi)
+    _shift(hist, n_d, y)
+    return y
 
 
 # ---------------------------------------------------------------------------
@@ -502,20 +511,8 @@ def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
             yt = y_terms[i, : n_y[i]]
             hi_ = hist[i]
             dn = den[i : i + 1]
-            if seen == 0:
-                if form[i] == 2:
-                    hi_[:] = _rest(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
-                elif form[i] == 1:
-                    _rational_rest(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
-                else:
-                    _narx_rest(C, 0, 0, yt, hi_, lin[i], lo, hi)
-            if form[i] == 2:
-                y = _inc_step(C, 0, 0, yt, hi_, mode[i], lo, hi, dlo[i], dhi[i])
-            elif form[i] == 1:
-                y = _rational_step(C, 0, 0, yt, hi_, dn, n_d, lo, hi)
-            else:
-                y = _narx_step(C, 0, 0, yt, hi_, lin[i], lo, hi)
-            _shift(hi_, n_d, y)
+            y = _form_step(C, yt, hi_, form[i], lin[i], dn, n_d, mode[i], lo, hi,
+                           dlo[i], dhi[i], seen == 0)
             H[pos, m + i] = y if finite[i] else np.nan
         out[row] = H[pos, out_sig]
         seen += 1
@@ -523,13 +520,13 @@ def _network_rows(Zs, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor,
 
 
 @njit(cache=True, nogil=True)
-def _scaled_rows(X, center, half, bound):
-    """``np.clip((X - center) / half, -bound, bound)`` (the estimator's
-    ``_scale_X``), element by element."""
-    Z = np.empty_like(X)
+def _scaled_rows(X, cols, center, half, bound):
+    """``np.clip((X[:, cols] - center) / half, -bound, bound)`` (the
+    estimator's ``_scale_X`` of those columns), element by element."""
+    Z = np.empty((X.shape[0], cols.shape[0]))
     for k in range(X.shape[0]):
-        for j in range(X.shape[1]):
-            z = (X[k, j] - center[j]) / half[j]
+        for j in range(cols.shape[0]):
+            z = (X[k, cols[j]] - center[j]) / half[j]
             if z < -bound:
                 z = -bound
             elif z > bound:
@@ -562,29 +559,13 @@ def _columns_rows(A, ins, center, half, bound, H, seen, src, q, clip, lo_in, hi_
     """One network's outputs of the columns ``ins`` of ``A``: the scaling of
     :func:`_scaled_rows`, :func:`_network_rows`, the map of
     :func:`_unscaled_rows`, in one call (the same operations)."""
-    n = A.shape[0]
-    Z = np.empty((n, ins.shape[0]))
-    for k in range(n):
-        for j in range(ins.shape[0]):
-            z = (A[k, ins[j]] - center[j]) / half[j]
-            if z < -bound:
-                z = -bound
-            elif z > bound:
-                z = bound
-            Z[k, j] = z
+    Z = _scaled_rows(A, ins, center, half, bound)
     out, seen = _network_rows(
         Z, H, seen, src, q, clip, lo_in, hi_in, n_d, parent, factor, n_terms, W,
         n_g, y_terms, n_y, form, lin, lo, hi, den, mode, dlo, dhi, finite, hist,
         out_sig,
     )
-    for k in range(n):
-        o = out[k] * out_map[0, 0] + out_map[0, 1]
-        v = (y_min[0] + (o - lo_out) * span[0] / width) * unit[0]
-        if v < -big:
-            v = -big
-        elif v > big:
-            v = big
-        out[k] = v
+    _unscaled_rows(out.reshape(-1, 1), out_map, y_min, span, lo_out, width, unit, big)
     return out, seen
 
 
@@ -701,6 +682,7 @@ class DynamicSimulator:
         est = estimator
         self.n_features_in_ = int(est.n_features_in_)
         self._x_center, self._x_half = est.x_center_, est.x_half_range_
+        self._all_columns = np.arange(self._x_center.shape[0])
         self._map = np.asarray(est.output_map_, dtype=float)
         # _unscale_target's operands, computed once (the same values)
         unit = pow2_unit(np.vstack([est.y_min_, est.y_max_]))
@@ -798,7 +780,9 @@ class DynamicSimulator:
             shape = (0,) if self._y_1d else (0, len(self._networks))
             return np.zeros(shape)
         if self._all_compiled:
-            Z = self._lagged(_scaled_rows(X, self._x_center, self._x_half, _INPUT_CLIP))
+            Z = self._lagged(_scaled_rows(
+                X, self._all_columns, self._x_center, self._x_half, _INPUT_CLIP
+            ))
             Y = np.empty((n, len(self._compiled)))
             for j, net in enumerate(self._compiled):
                 Y[:, j] = net.update(Z)
