@@ -841,16 +841,11 @@ def _fit_output_map(net, kind, Z, y, train_w, select_w, segments, alpha):
                 continue
             o = kind.evaluate(Zl, combo, params, segments)[:, 0]
         crit, ab = gain_offset(o)
-        # ties go to the shallower cut and smaller stretch, as in the order
-        # (depth, stretch) of a full search
-        if np.isfinite(crit) and (
-            start is None or crit < start[0]
-            or (crit == start[0] and (d, c) < start[4])
-        ):
-            start = (crit, ab, params, cuts[d], (d, c))
+        if np.isfinite(crit) and (start is None or crit < start[0]):
+            start = (crit, ab, params, cuts[d])
     if start is None:
         return unchanged, (1.0, 0.0)
-    crit, (a, b), params, cut = start[:4]
+    crit, (a, b), params, cut = start
     if not crit < best_crit:
         return unchanged, (1.0, 0.0)
     new = copy.deepcopy(cut)
