@@ -454,9 +454,9 @@ class DynamicGMDHRegressor(_BaseGMDH):
         segments = segment_bounds(groups, X.shape[0])
         Xs = lag_inputs(self._scale_X(X), self.input_lags, segments)
         lo, hi = self.output_range_
-        out = np.column_stack(
-            [predict_network(net, self.kind_, Xs, segments) for net in self.networks_]
-        )
+        from ._network_batch import network_outputs
+
+        out = network_outputs(self, Xs, segments)
         out = out * self.output_map_[:, 0] + self.output_map_[:, 1]
         Y = _unscale_target(out, self.y_min_, self.y_max_, lo, hi)
         return (Y[:, 0] if self._y_1d else Y), segments

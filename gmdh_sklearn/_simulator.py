@@ -584,6 +584,9 @@ class _CompiledNetwork:
                        for a, b in (layer.pairs[c] for c in combo)]
                 neurons.append((layer, i, sig))
         N = len(neurons)
+        # one past each layer's last neuron (the neurons are in layer order)
+        self.layer_end = np.cumsum([la.combos.shape[0] for la in layers],
+                                   dtype=np.int64)
         f0 = [layer.fused[i] for layer, i, _ in neurons]
         max_q = max(len(sig) for _, _, sig in neurons)
         max_t = max(f[5].shape[0] for f in f0)
