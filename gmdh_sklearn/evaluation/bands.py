@@ -20,6 +20,7 @@ record and gives the batch numbers whatever the block sizes (exactly with
 the default trees, see :meth:`AdaptiveBand.update`).
 """
 
+import itertools
 from typing import ClassVar
 
 import numpy as np
@@ -29,9 +30,8 @@ from sklearn.utils._param_validation import HasMethods
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
-from .._segments import position_in_segment
 from .._tree_eval import compile_trees
-from .statistics import _Stateful, causal_ewma, ewma_weight
+from .statistics import _Stateful, ewma_weight
 
 __all__ = ["AdaptiveBand", "AdaptiveCenter", "ConstantBand"]
 
@@ -49,15 +49,6 @@ _DRIFT_WINDOW = 30
 #: Lower bound of the local scale, relative to the residual's global scale:
 #: a band never shrinks below a fifth of the constant one.
 _FLOOR = 0.2
-
-
-def _change(x, start):
-    """``|x(k) - x(k-1)|``, 0 at every segment start."""
-    d = np.zeros_like(x)
-    if x.shape[0] > 1:
-        d[1:] = np.abs(np.diff(x, axis=0))
-    d[start] = 0.0
-    return d
 
 
 def scale_features(U, prediction, segment):
@@ -78,25 +69,24 @@ def scale_features(U, prediction, segment):
         the causal exponential means of ``|U(k) - U(k-1)|`` over the windows
         :data:`_HISTORY`, ``|p(k) - p(k-1)|`` of the prediction ``p`` and
         its mean over the shorter window, and ``mean(p) - p`` over
-        :data:`_DRIFT_WINDOW` samples. All causal.
+        :data:`_DRIFT_WINDOW` samples. All causal, each segment from rest
+        (the means' recursions are ``scipy.signal.lfilter``'s, operation for
+        operation: one compiled pass per segment, :func:`_band_rows`).
     """
-    U = np.asarray(U, dtype=float)
-    pred = np.asarray(prediction, dtype=float)
+    U = np.ascontiguousarray(U, dtype=float)
+    pred = np.ascontiguousarray(prediction, dtype=float)
     segment = np.asarray(segment)
-    start = position_in_segment(segment) == 0
-    dU = _change(U, start)
-    dp = _change(pred, start)
+    n, p = U.shape
+    F = np.empty((n, 4 * p + 4))
+    cuts = np.r_[0, np.flatnonzero(segment[1:] != segment[:-1]) + 1, n]
     short, long = _HISTORY
-    return np.column_stack([
-        U,
-        dU,
-        pred,
-        causal_ewma(dU, segment, short),
-        causal_ewma(dU, segment, long),
-        dp,
-        causal_ewma(dp, segment, short),
-        causal_ewma(pred, segment, _DRIFT_WINDOW) - pred,
-    ])
+    lams = ewma_weight(short), ewma_weight(long), ewma_weight(_DRIFT_WINDOW)
+    for a, b in itertools.pairwise(cuts):
+        if b > a:
+            F[a:b] = _band_rows(U[a:b], pred[a:b], U[a], pred[a], True,
+                                np.zeros(p), np.zeros(p), np.zeros(1), np.zeros(1),
+                                *lams)
+    return F
 
 
 def log_local_scale(resid, segment):
@@ -296,8 +286,8 @@ class AdaptiveBand(_Band):
             out[finite] = predict(features[finite])
         return out
 
-    def _predict(self, features):
-        """``estimator_.predict(features)``, through the compiled trees if any."""
+    def _trees(self):
+        """The compiled trees of ``estimator_``, or ``None``."""
         cached = getattr(self, "_compiled", None)
         # rebuilt when estimator_ was replaced, or for a band pickled before
         # the compiled form existed
@@ -305,8 +295,13 @@ class AdaptiveBand(_Band):
             cached = self._compiled = (
                 self.estimator_, _compiled_or_none(self.estimator_)
             )
-        if cached[1] is not None:
-            return cached[1].predict(features)
+        return cached[1]
+
+    def _predict(self, features):
+        """``estimator_.predict(features)``, through the compiled trees if any."""
+        trees = self._trees()
+        if trees is not None:
+            return trees.predict(features)
         with threadpool_limits(limits=1, user_api="openmp"):
             return self.estimator_.predict(features)
 
@@ -420,7 +415,7 @@ def _band_rows(U, pred, u_prev, p_prev, fresh, z0, z1, z2, z3, lam_s, lam_l, lam
 try:  # a time-stepping loop: compiled when numba is there, plain otherwise
     from numba import njit
 
-    _band_rows = njit(cache=True)(_band_rows)
+    _band_rows = njit(cache=True, nogil=True)(_band_rows)
 except ImportError:  # pragma: no cover
     pass
 
@@ -507,6 +502,17 @@ class AdaptiveCenter(AdaptiveBand):
         offset : ndarray of shape (n_samples,)
         """
         return self.local_center(self._update_features(U, prediction))
+
+
+def compiled_evaluation(models):
+    """Whether every fitted band or centre model evaluates in compiled,
+    GIL-free kernels (a constant band, or compiled trees): then their
+    records' bits do not depend on the thread that runs them."""
+    return all(
+        isinstance(m, ConstantBand)
+        or (isinstance(m, AdaptiveBand) and m._trees() is not None)
+        for m in models
+    )
 
 
 #: The string shorthands of ``FaultDetector(band=...)``.

@@ -259,3 +259,37 @@ def test_adaptive_band_with_another_estimator_uses_its_predict(estimator):
                               for s in _blocks(len(pred), 7)])
         # a matrix product on blocks rounds differently from one on all rows
         assert_allclose(got, _band_by_estimator(band, F), rtol=1e-12)
+
+
+def _numpy_scale_features(U, pred, seg):
+    """The features by numpy and scipy calls: |diff| zeroed at segment starts,
+    the causal EWMAs through lfilter (the formulation the compiled pass
+    replaced)."""
+    from gmdh_sklearn.evaluation.statistics import causal_ewma
+
+    start = np.r_[True, seg[1:] != seg[:-1]]
+
+    def change(x):
+        d = np.zeros_like(x)
+        d[1:] = np.abs(np.diff(x, axis=0))
+        d[start] = 0.0
+        return d
+
+    dU, dp = change(U), change(pred)
+    return np.column_stack([
+        U, dU, pred, causal_ewma(dU, seg, 10), causal_ewma(dU, seg, 60), dp,
+        causal_ewma(dp, seg, 10), causal_ewma(pred, seg, 30) - pred,
+    ])
+
+
+@pytest.mark.parametrize("cuts", [[], [1], [137, 138, 500]])
+def test_scale_features_equal_the_numpy_operations(cuts):
+    rng = np.random.default_rng(len(cuts))
+    U = rng.normal(size=(700, 3)) * [1.0, 10.0, 0.01]
+    pred = np.cumsum(rng.normal(size=700))
+    seg = np.searchsorted(np.asarray(cuts), np.arange(700), side="right")
+    U0, p0 = U.copy(), pred.copy()
+    F = scale_features(U, pred, seg)
+    assert_array_equal(F, _numpy_scale_features(U, pred, seg))
+    assert_array_equal(U, U0)  # inputs unchanged
+    assert_array_equal(pred, p0)
