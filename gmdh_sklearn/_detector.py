@@ -26,7 +26,12 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ._base import store_params
 from ._docs import fill_doc
-from ._residuals import ResidualGenerator, _EstimatorParamsMixin, _ResidualColumnsMixin
+from ._residuals import (
+    ResidualGenerator,
+    _EstimatorParamsMixin,
+    _ResidualColumnsMixin,
+    side_by_side,
+)
 from ._segments import check_groups, position_in_segment, segment_ids
 from ._selection import (
     HeldOut,
@@ -40,7 +45,7 @@ from ._selection import (
 )
 from ._thresholds import calibrate_joint, persistent_scores, robust_scale
 from ._validation import check_fault_labels
-from .evaluation.bands import BANDS, AdaptiveCenter, ConstantBand
+from .evaluation.bands import BANDS, AdaptiveCenter, ConstantBand, compiled_evaluation
 from .evaluation.online import ResidualEvaluator
 from .evaluation.statistics import CUSUM, EWMA, GLR, STATISTICS, Instant
 
@@ -450,28 +455,36 @@ def _statistic(self, resid, segment, wash, local=None, offset=None):
         z = z / local
     return _alarm_statistic(self, z, segment, wash)
 
+def _per_residual(det, models, X, resid, segment, predict, fill):
+    """``predict(model_j, features_j)`` for every residual ``j`` of detector
+    ``det`` (side by side where the models are compiled)."""
+    out = np.full_like(resid, fill)
+    columns = list(det.generator_.columns_.values())
+
+    def one(j):
+        o, ins = columns[j]
+        feat = models[j].features(X[:, ins], X[:, o] - resid[:, j], segment)
+        out[:, j] = predict(models[j], feat)
+
+    side_by_side(one, len(columns), X.shape[0], compiled_evaluation(models))
+    return out
+
+
 def _local_center(self, X, resid, segment):
     """Local centre (in scales) of every residual of detector ``self``."""
     models = getattr(self, "center_models_", None)
     if models is None:
         return None
-    offset = np.zeros_like(resid)
-    for j, (o, ins) in enumerate(self.generator_.columns_.values()):
-        feat = models[j].features(X[:, ins], X[:, o] - resid[:, j], segment)
-        offset[:, j] = models[j].local_center(feat)
-    return offset
+    return _per_residual(self, models, X, resid, segment,
+                         lambda m, f: m.local_center(f), 0.0)
 
 
 def _local_scale(self, X, resid, segment):
     """Relative local scale of every residual of detector ``self``."""
     if self.band_models_ is None:
         return None
-    local = np.ones_like(resid)
-    for j, (o, ins) in enumerate(self.generator_.columns_.values()):
-        band = self.band_models_[j]
-        feat = band.features(X[:, ins], X[:, o] - resid[:, j], segment)
-        local[:, j] = band.relative_scale(feat)
-    return local
+    return _per_residual(self, self.band_models_, X, resid, segment,
+                         lambda m, f: m.relative_scale(f), 1.0)
 
 
 class _DeprecatedOutputs:

@@ -45,18 +45,13 @@ _POOL_LOCK = threading.Lock()
 os.register_at_fork(after_in_child=_POOL.clear)
 
 
-def _two_threads(models, n_rows):
-    """Whether the residuals' models run side by side: two or more dynamic
-    GMDH networks (their prediction is one BLAS thread's and GIL-free
-    kernels', so the bits do not depend on it) on a long record, called
-    from the main thread (not from a worker already in parallel)."""
+def _networks_only(models):
+    """Whether every model is a dynamic GMDH network: their prediction is one
+    BLAS thread's and GIL-free kernels', so the bits do not depend on the
+    thread that runs it."""
     from ._dynamic import DynamicGMDHRegressor
 
-    return (
-        n_rows >= _THREAD_ROWS and len(models) > 1
-        and threading.current_thread() is threading.main_thread()
-        and all(type(m) is DynamicGMDHRegressor for m in models)
-    )
+    return all(type(m) is DynamicGMDHRegressor for m in models)
 
 
 def _thread_pool():
@@ -64,6 +59,19 @@ def _thread_pool():
         if not _POOL:
             _POOL.append(ThreadPoolExecutor(2, thread_name_prefix="gmdh-resid"))
         return _POOL[0]
+
+
+def side_by_side(fn, n_jobs, n_rows, gil_free):
+    """``fn(j)`` for ``j < n_jobs``: on two threads where the jobs are
+    ``gil_free`` (compiled kernels whose bits do not depend on the thread),
+    more than one, on a long record and called from the main thread (not
+    from a worker already in parallel); in order otherwise."""
+    if (gil_free and n_jobs > 1 and n_rows >= _THREAD_ROWS
+            and threading.current_thread() is threading.main_thread()):
+        list(_thread_pool().map(fn, range(n_jobs)))
+    else:
+        for j in range(n_jobs):
+            fn(j)
 
 
 def _accepts(estimator, method, param):
@@ -617,26 +625,24 @@ class ResidualGenerator(
             routed = self._routed("transform", groups, label)
             resid[:, j] = X[:, o] - _predict_one(model, X[:, ins], groups, routed)
 
-        jobs = range(len(self._triples))
         models = [self.estimators_[label] for label, _, _ in self._triples]
-        if _two_threads(models, X.shape[0]):
-            # one BLAS thread for both (a limit set and restored per thread
-            # would race): the networks' own limit, held across the threads
-            from sklearn import config_context, get_config
+        if not _networks_only(models):
+            side_by_side(one, len(models), X.shape[0], gil_free=False)
+            return resid
+        # one BLAS thread for both (a limit set and restored per thread
+        # would race): the networks' own limit, held across the threads
+        from sklearn import config_context, get_config
 
-            from ._synthesis import _single_thread
+        from ._synthesis import _single_thread
 
-            config = get_config()  # thread-local: the caller's, in the workers
+        config = get_config()  # thread-local: the caller's, in the workers
 
-            def in_config(j):
-                with config_context(**config):
-                    one(j)
-
-            with _single_thread():
-                list(_thread_pool().map(in_config, jobs))
-        else:
-            for j in jobs:
+        def in_config(j):
+            with config_context(**config):
                 one(j)
+
+        with _single_thread():
+            side_by_side(in_config, len(models), X.shape[0], gil_free=True)
         return resid
 
     def _feature_names_out(self, input_features):
