@@ -37,9 +37,10 @@ __all__ = ["BatchNetwork", "network_outputs"]
 #: stay as they were), rebuilt when it is refitted.
 _PLANS = weakref.WeakKeyDictionary()
 
-#: Rows per block: a neuron's monomials of a block (85 x 64 doubles) stay in
-#: the first-level cache while its groups are summed.
-_BLOCK = 64
+#: Rows per block: long runs of the rows' loops (each row of a neuron's
+#: monomials and sums is one vectorised pass), the block in the second-level
+#: cache (256 rows: 10 % faster than 64 on the benchmark's networks).
+_BLOCK = 256
 
 
 @njit(cache=True, nogil=True)
@@ -97,18 +98,20 @@ def _network_batch(Zs, seg, layer_end, src, q, clip, lo_in, hi_in, n_d, parent,
                     for ii in range(nb):
                         d[nt, ii] = 1.0
                     for t in range(nt):
-                        p, f = parent[i, t], factor[i, t]
+                        dt, dp, rf = d[t], d[parent[i, t]], r[factor[i, t]]
                         for ii in range(nb):
-                            d[t, ii] = d[p, ii] * r[f, ii]
+                            dt[ii] = dp[ii] * rf[ii]
                     ng = n_g[i]
                     for g in range(ng):
+                        ag = acc[g]
                         for ii in range(nb):
-                            acc[g, ii] = 0.0
+                            ag[ii] = 0.0
                         for e in range(nz_n[i, g]):
                             t = nz_t[i, g, e]
                             w = W[i, t, g]
+                            dt = d[t]
                             for ii in range(nb):
-                                acc[g, ii] = _fma(d[t, ii], w, acc[g, ii])
+                                ag[ii] = _fma(dt[ii], w, ag[ii])
                     for ii in range(nb):
                         for g in range(ng):
                             C[ii, 0, g] = acc[g, ii]
