@@ -108,10 +108,11 @@ class OnlineMonitor:
     monitor pickles: a restarted process resumes where it stopped.
 
     Equality is bitwise, except where a model's output goes through a BLAS
-    product (the input parts of the networks, a linear model's ``X @ coef``):
-    OpenBLAS computes a batch record's last ``n_samples % 4`` rows with
-    other kernels than the rows of its full tiles of 4; this monitor
-    computes every row as a full tile's. Those rows agree to rounding (a
+    product (the input parts of networks whose neurons are not all compiled,
+    a linear model's ``X @ coef``): OpenBLAS computes a batch record's last
+    ``n_samples % 4`` rows with other kernels than the rows of its full
+    tiles of 4; this monitor computes every row as a full tile's (as the
+    compiled networks' ``predict`` does). Those rows agree to rounding (a
     few units in the last place), and only they (at the end of every
     segment for a model simulated one segment at a time). A model whose
     ``predict`` is a matrix-vector product (``LinearRegression``: BLAS

@@ -19,7 +19,9 @@ Where a product goes through BLAS, OpenBLAS computes a matrix's rows past its
 last full tile of 4 rows with other kernels (another summation order). The
 blocks here are padded to a multiple of 4 rows (or computed as full-tile
 rows), as every row of a batch record is except its last ``n_samples % 4``
-rows: there the two agree to rounding, bitwise everywhere else.
+rows: there the two agree to rounding, bitwise everywhere else. A compiled
+network's ``predict`` computes every row as a full tile's
+(:mod:`~gmdh_sklearn._network_batch`): bitwise on every row.
 """
 
 import contextlib
@@ -658,9 +660,11 @@ class DynamicSimulator:
     fed-back outputs) is bounded: the cost of a row does not grow with the
     history. Picklable.
 
-    Rows agree bitwise with ``predict`` except, where the network's input
-    parts go through a BLAS product, a record's last ``n_samples % 4`` rows,
-    which OpenBLAS computes with another summation order (they agree to
+    Rows agree bitwise with ``predict``: a network whose every neuron runs
+    compiled is predicted by the same arithmetic over the whole record
+    (:mod:`~gmdh_sklearn._network_batch`); where a network's input parts go
+    through a BLAS product, a record's last ``n_samples % 4`` rows are
+    computed by OpenBLAS with another summation order (they agree to
     rounding).
 
     Parameters
