@@ -27,7 +27,8 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 Usage::
 
     nice -n 10 python benchmarks/bench_monitoring.py [--quick] [--cache FILE]
-        [--profile | --trees | --band | --online | --defaults | --small-data]
+        [--profile | --trees | --band | --online | --defaults [--only TEXT ...]
+         | --small-data]
 """
 
 import argparse
@@ -70,16 +71,36 @@ DEFAULT_GRID = [
      {"band": "constant", "calibration": "block_max", "false_alarm_rate": 0.02},
      None),
     ("two candidates, adaptive, block_max 600 at 0.02, hold 100, x1 "
-     "(gmdh-damadics --plant-noise)",
+     "(gmdh-damadics --plant-noise before the adaptive centre)",
      {"band": "adaptive", "calibration": "block_max", "false_alarm_rate": 0.02,
       "alarm_hold": 100, "threshold_scale": 1.0}, None),
+    ("two candidates, adaptive band and centre, max(CUSUM 0.1, GLR 600, "
+     "variance CUSUM 0.5), x1.5 (the evaluation of BenchmarkConfig.plant_like())",
+     {"center": "adaptive", "statistic": "plant_like"}, None),
+    ("the same, x1",
+     {"center": "adaptive", "statistic": "plant_like", "threshold_scale": 1.0},
+     None),
 ]
+
+
+def _setting(params):
+    """The grid's parameters with ``statistic="plant_like"`` made into the
+    plant-like run's statistic (a fresh object per detector)."""
+    from gmdh_sklearn import FaultDetector
+    from gmdh_sklearn.evaluation import CUSUM, GLR, Maximum, VarianceCUSUM
+
+    if params.get("statistic") != "plant_like":
+        return params
+    # PLANT_DETECTOR's drift is the string "cusum"'s: back to the default
+    return {**params, "drift": FaultDetector().drift, "statistic": Maximum(
+        [CUSUM(allowance=0.1), GLR(window=600), VarianceCUSUM(allowance=0.5)])}
 #: Sensor biases tried, in units of the sensor noise sigma of PLANT_NOISE.
 BIASES = (0.5, 1.0, 2.0)
 
 
-def _defaults(quick):
-    """Each setting: fit on identification records, watch held-out ones."""
+def _defaults(quick, only=None):
+    """Each setting (those whose name holds one of ``only``, default all):
+    fit on identification records, watch held-out ones."""
     from gmdh_sklearn.damadics import PLANT_NOISE
     from gmdh_sklearn.monitor_cli import PLANT_DETECTOR, plant_detector
 
@@ -110,7 +131,9 @@ def _defaults(quick):
           "alarmed | " + " | ".join(head) + " |")
     print("|---|" + "---:|" * (4 + len(head)))
     for name, params, candidates in DEFAULT_GRID:
-        det = plant_detector(OUTPUTS, network=net, **params,
+        if only and not any(o in name for o in only):
+            continue
+        det = plant_detector(OUTPUTS, network=net, **_setting(params),
                              **({} if candidates is None else
                                 {"candidates": candidates}))
         t0 = time.perf_counter()
@@ -383,13 +406,17 @@ def main(argv=None):
     parser.add_argument("--online", action="store_true",
                         help="only the online monitor of the benchmark's detector")
     parser.add_argument("--cache", help="joblib file of the fitted detector (reused)")
+    parser.add_argument("--only", nargs="+", metavar="TEXT",
+                        help="with --defaults: only the settings whose name "
+                        "holds one of these texts")
     args = parser.parse_args(argv)
     print(f"command: `python benchmarks/bench_monitoring.py"
           f"{' ' + ' '.join(argv) if argv else ''}`; machine: {os.cpu_count()} "
           f"cores, load average {_load()} at the start\n")
     if args.defaults:
-        _defaults(args.quick)
-        _small_data(args.quick)
+        _defaults(args.quick, args.only)
+        if not args.only:
+            _small_data(args.quick)
         return
     if args.small_data:
         _small_data(args.quick)
