@@ -7,8 +7,8 @@ layer after layer, each neuron's input part is computed for all rows of the
 block side by side (the lagged inputs, the monomials, then each group's
 chain of fused multiply-adds in the order OpenBLAS's dgemm kernel sums a
 row of a full tile, the terms whose weight is zero left out: adding their
-zero products changes no bit); then the layer's recursions step together
-row by row, each through the step of the batch kernels (``_form_step``).
+zero products to a finite sum changes no bit), then its recursion over the
+block from its state (the batch kernels' ``_narx_resume`` and its forms).
 
 The rows are those of the compiled online simulator, row for row; against
 the GEMM path they are the same bits except a record's last
