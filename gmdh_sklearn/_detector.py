@@ -455,6 +455,7 @@ def _statistic(self, resid, segment, wash, local=None, offset=None):
         z = z / local
     return _alarm_statistic(self, z, segment, wash)
 
+
 def _per_residual(det, models, X, resid, segment, predict, fill):
     """``predict(model_j, features_j)`` for every residual ``j`` of detector
     ``det`` (side by side where the models are compiled)."""
