@@ -2,10 +2,22 @@
 
 scikit-learn's ``predict`` walks the trees one at a time through Python (a
 call and an output pass per tree), a fixed cost per call whatever the number
-of rows. Here the node arrays of all trees are packed once into flat arrays
-and one numba loop walks every tree for blocks of rows, adding the leaf
+of rows. Here the nodes of all trees are packed once into flat arrays and
+one numba loop evaluates every tree for blocks of rows, adding the leaf
 values in the order ``predict`` does (baseline, then tree 1, 2, ...), so the
 predictions are the same numbers (``benchmarks/results/monitoring.md``).
+
+Rows without NaN take a QuickScorer evaluation (Lucchese et al., "QuickScorer:
+a fast algorithm to rank documents with additive ensembles of regression
+trees", SIGIR 2015) when no tree has more than 64 leaves: the leaves of a tree
+are numbered left to right, an internal node is a bit mask with zeros at the
+leaves of its left subtree, and the nodes of all trees are sorted by
+threshold per feature. A row clears, feature by feature, the masks of the
+nodes whose test ``x <= threshold`` is false (a prefix of the sorted nodes);
+the exit leaf of a tree is then the lowest bit left set. Here a block of
+rows is scored side by side, one vector instruction per node for the block,
+so no branch depends on a row's value but the end of each prefix. Rows with
+NaN (the missing-value routing) and models with larger trees take the walk.
 
 Only numerical features and single-output regression losses are supported;
 a model with categorical features raises ``ValueError``.
@@ -14,6 +26,10 @@ a model with categorical features raises ``ValueError``.
 from dataclasses import dataclass
 
 import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from sklearn.utils.validation import check_is_fitted
 
 __all__ = ["CompiledTrees", "compile_trees"]
@@ -22,6 +38,40 @@ __all__ = ["CompiledTrees", "compile_trees"]
 #: Rows walked through one tree before the next (the tree's nodes stay in
 #: the first-level cache while the rows stream by).
 _BLOCK = 1024
+
+#: Rows scored side by side by the QuickScorer kernel (the widest block that
+#: measured faster: more rows share each node's loads, but the prefix of
+#: nodes a block visits, up to its largest value, grows with it).
+_LANES = 32
+
+#: Fewer rows than this are walked instead: a block's fixed cost (every
+#: lane of every node of its prefixes) is then more than their walks.
+_MIN_ROWS = 8
+
+#: Most leaves a tree may have for the QuickScorer (one bit per leaf).
+_MAX_LEAVES = 64
+
+
+@njit(cache=True, nogil=True)
+def _walk_rows(X, rows, feature, threshold, missing_left, left, right, value,
+               roots, baseline, out):
+    """``_walk_trees`` of the rows ``rows`` of ``X`` only (a tree for all of
+    them before the next: independent walks overlap)."""
+    for i in rows:
+        out[i] = baseline
+    for t in range(roots.shape[0]):
+        root = roots[t]
+        for i in rows:
+            node = root
+            while feature[node] >= 0:
+                v = X[i, feature[node]]
+                if v <= threshold[node]:
+                    node = left[node]
+                elif v != v:  # NaN: the side the missing values took in fit
+                    node = left[node] if missing_left[node] else right[node]
+                else:
+                    node = right[node]
+            out[i] += value[node]
 
 
 def _walk_trees(X, feature, threshold, missing_left, left, right, value, roots,
@@ -51,12 +101,196 @@ def _walk_trees(X, feature, threshold, missing_left, left, right, value, roots,
     return out
 
 
-try:  # compiled when numba is there, plain (slow) otherwise
-    from numba import njit
+_walk_trees = njit(cache=True, nogil=True)(_walk_trees)
 
-    _walk_trees = njit(cache=True, nogil=True)(_walk_trees)
-except ImportError:  # pragma: no cover
-    pass
+
+@intrinsic
+def _lowest_bit(typingctx, x):
+    """Index of the lowest set bit of ``x`` (``x`` is never 0 here)."""
+    sig = types.int64(types.uint64)
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+
+    return sig, codegen
+
+
+@intrinsic
+def _lanes_and(typingctx, V, t, Xb, f, th, m):
+    """``V[t, r] &= m`` for the lanes ``r`` where ``th < Xb[f, r]`` (rows of
+    ``_LANES`` entries), as one vector compare, select and and (numba does
+    not vectorise the loop over the lanes itself)."""
+    sig = types.void(V, types.intp, Xb, types.intp, types.float64, V.dtype)
+
+    def codegen(context, builder, signature, args):
+        bits = signature.args[0].dtype.bitwidth
+        Va = context.make_array(signature.args[0])(context, builder, args[0])
+        Xa = context.make_array(signature.args[2])(context, builder, args[2])
+        ity = ir.IntType(bits)
+        vty = ir.VectorType(ity, _LANES)
+        dty = ir.VectorType(ir.DoubleType(), _LANES)
+        stride = ir.Constant(args[1].type, _LANES)
+        pv = builder.gep(Va.data, [builder.mul(args[1], stride)])
+        px = builder.gep(Xa.data, [builder.mul(args[3], stride)])
+        pv = builder.bitcast(pv, vty.as_pointer())
+        px = builder.bitcast(px, dty.as_pointer())
+        x = builder.load(px, align=8)
+        v = builder.load(pv, align=bits // 8)
+        ths = cgutils.get_null_value(dty)
+        ms = cgutils.get_null_value(vty)
+        for r in range(_LANES):
+            at = ir.Constant(ir.IntType(32), r)
+            ths = builder.insert_element(ths, args[4], at)
+            ms = builder.insert_element(ms, args[5], at)
+        right = builder.fcmp_ordered("<", ths, x)
+        ones = ir.Constant(vty, [ir.Constant(ity, (1 << bits) - 1)] * _LANES)
+        builder.store(builder.and_(v, builder.select(right, ms, ones)), pv,
+                      align=bits // 8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True)
+def _score_block(Xb, nb, rows, thr, tree, mask, off, leaf_value, baseline, V,
+                 acc, out):
+    """QuickScorer of the ``nb`` rows whose features are the columns of
+    ``Xb`` (unused lanes -inf: they clear no mask); ``out[rows[r]]`` set."""
+    nf = Xb.shape[0]
+    n_trees = leaf_value.shape[0]
+    V[:, :] = ~np.zeros(1, dtype=V.dtype)[0]
+    for f in range(nf):
+        # the block's prefix ends at its largest value: past it every
+        # node's test is true for every row
+        top = Xb[f, 0]
+        for r in range(1, nb):
+            top = max(top, Xb[f, r])
+        for k in range(off[f], off[f + 1]):
+            if thr[k] >= top:
+                break
+            _lanes_and(V, tree[k], Xb, f, thr[k], mask[k])
+    if nb == _LANES:
+        # a fixed count the compiler unrolls: the rows' sums, each in tree
+        # order, are independent chains of additions
+        for r in range(_LANES):
+            acc[r] = baseline
+        for t in range(n_trees):
+            for r in range(_LANES):
+                acc[r] += leaf_value[t, _lowest_bit(np.uint64(V[t, r]))]
+    else:
+        for r in range(nb):
+            acc[r] = baseline
+        for t in range(n_trees):
+            for r in range(nb):
+                acc[r] += leaf_value[t, _lowest_bit(np.uint64(V[t, r]))]
+    for r in range(nb):
+        out[rows[r]] = acc[r]
+
+
+@njit(cache=True, nogil=True)
+def _quick_rows(X, ok, thr, tree, mask, off, leaf_value, baseline, out):
+    """``out[i]`` = QuickScorer sum of row ``i`` for the rows with ``ok[i]``
+    (rows without NaN or infinity) but those of a last block of fewer than
+    ``_MIN_ROWS``: returns their indices (for the walk)."""
+    n, nf = X.shape
+    n_ok = 0
+    for i in range(n):
+        n_ok += ok[i]
+    if n_ok < _MIN_ROWS:  # a walk of every row (a one-row update)
+        return np.flatnonzero(ok)
+    Xb = np.empty((nf, _LANES))
+    V = np.empty((leaf_value.shape[0], _LANES), dtype=mask.dtype)
+    acc = np.empty(_LANES)
+    rows = np.empty(_LANES, dtype=np.int64)
+    nb = 0
+    for i in range(n):
+        if not ok[i]:
+            continue
+        for f in range(nf):
+            Xb[f, nb] = X[i, f]
+        rows[nb] = i
+        nb += 1
+        if nb == _LANES:
+            _score_block(Xb, nb, rows, thr, tree, mask, off, leaf_value, baseline,
+                         V, acc, out)
+            nb = 0
+    if nb < _MIN_ROWS:
+        return rows[:nb]
+    for f in range(nf):
+        for r in range(nb, _LANES):
+            Xb[f, r] = -np.inf
+    _score_block(Xb, nb, rows, thr, tree, mask, off, leaf_value, baseline, V, acc,
+                 out)
+    return rows[:0]
+
+
+@njit(cache=True, nogil=True)
+def _quick_trees(X, thr, tree, mask, off, leaf_value, feature, threshold,
+                 missing_left, left, right, value, roots, baseline, out):
+    """``_walk_trees``' sums: QuickScorer on rows without NaN, the walk on
+    the others."""
+    n, nf = X.shape
+    ok = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        good = True
+        for f in range(nf):
+            if X[i, f] != X[i, f]:
+                good = False
+        ok[i] = good
+    rest = _quick_rows(X, ok, thr, tree, mask, off, leaf_value, baseline, out)
+    _walk_rows(X, np.flatnonzero(~ok), feature, threshold, missing_left, left,
+               right, value, roots, baseline, out)
+    _walk_rows(X, rest, feature, threshold, missing_left, left, right, value,
+               roots, baseline, out)
+    return out
+
+
+def _quick_arrays(feature, threshold, left, right, value, roots, n_features):
+    """The QuickScorer arrays of packed trees (see :class:`CompiledTrees`),
+    or ``()`` when a tree has more than 64 leaves."""
+    n_trees = roots.shape[0]
+    first = np.zeros(feature.shape[0], dtype=np.int64)  # first leaf under a node
+    count = np.ones(feature.shape[0], dtype=np.int64)  # leaves under a node
+    leaves = []
+    for t in range(n_trees):
+        order, stack = [], [int(roots[t])]
+        tree_leaves = []
+        while stack:  # preorder, left child first: leaves come left to right
+            node = stack.pop()
+            order.append(node)
+            if feature[node] < 0:
+                first[node] = len(tree_leaves)
+                tree_leaves.append(node)
+            else:
+                stack += [int(right[node]), int(left[node])]
+        if len(tree_leaves) > _MAX_LEAVES:
+            return ()
+        for node in reversed(order):  # children before their parent
+            if feature[node] >= 0:
+                first[node] = first[left[node]]
+                count[node] = count[left[node]] + count[right[node]]
+        leaves.append(tree_leaves)
+    width = max([len(tl) for tl in leaves], default=1)
+    leaf_value = np.zeros((n_trees, width))
+    tree_of = np.empty(feature.shape[0], dtype=np.int32)
+    for t, tl in enumerate(leaves):
+        leaf_value[t, :len(tl)] = value[tl]
+        tree_of[roots[t]:roots[t + 1] if t + 1 < n_trees else None] = t
+    inner = np.flatnonzero(feature >= 0)
+    inner = inner[np.lexsort((threshold[inner], feature[inner]))]
+    dtype = np.uint16 if width <= 16 else np.uint32 if width <= 32 else np.uint64
+    # a left subtree has at most 63 leaves: its shift never overflows
+    one = np.uint64(1)
+    size = count[left[inner]].astype(np.uint64)
+    lo = first[left[inner]].astype(np.uint64)
+    mask = (~(((one << size) - one) << lo)).astype(dtype)  # a tree's leaves: low bits
+    return (
+        np.ascontiguousarray(threshold[inner], dtype=np.float64),
+        tree_of[inner],
+        mask,
+        np.searchsorted(feature[inner], np.arange(n_features + 1)).astype(np.int64),
+        leaf_value,
+    )
 
 
 @dataclass(frozen=True)
@@ -77,6 +311,15 @@ class CompiledTrees:
     link : str
         ``"identity"`` or ``"log"`` (the inverse link applied to the sum).
     n_features_in_ : int
+    quick : tuple or None
+        The QuickScorer arrays ``(threshold, tree, mask, offsets,
+        leaf_value)``: the internal nodes sorted by feature, then threshold
+        (``offsets[f]:offsets[f + 1]`` are feature ``f``'s), each node's tree
+        and bit mask (zeros at the leaves of its left subtree, leaves
+        numbered left to right; uint16/32/64 by the largest tree), and the
+        leaf values of every tree left to right. ``()`` when a tree has more
+        than 64 leaves (the walk is used); ``None`` for trees compiled by an
+        older version (built at the first ``predict``).
     """
 
     feature: np.ndarray
@@ -90,6 +333,24 @@ class CompiledTrees:
     baseline: float
     link: str
     n_features_in_: int
+    quick: tuple | None = None
+
+    def quick_arrays(self):
+        """The QuickScorer arrays (:attr:`quick`), built once if missing.
+
+        Returns
+        -------
+        quick : tuple
+            ``()`` when a tree has more than 64 leaves.
+        """
+        if self.quick is None:
+            # a frozen instance: the arrays are a cache of the node fields,
+            # not a new value (a pickle from before the field loads with None)
+            object.__setattr__(self, "quick", _quick_arrays(
+                self.feature, self.threshold, self.left, self.right, self.value,
+                self.roots, self.n_features_in_,
+            ))
+        return self.quick
 
     def predict(self, X):
         """Predictions of the model on ``X``, equal to its ``predict``.
@@ -124,10 +385,17 @@ class CompiledTrees:
         if np.isinf(X).any():
             raise ValueError("X contains infinity; the trees take numbers or NaN.")
         out = np.empty(X.shape[0])
-        _walk_trees(
-            X, self.feature, self.threshold, self.missing_left, self.left,
-            self.right, self.value, self.roots, self.baseline, out,
-        )
+        quick = self.quick_arrays()
+        if quick and X.shape[0] >= _MIN_ROWS:
+            _quick_trees(
+                X, *quick, self.feature, self.threshold, self.missing_left,
+                self.left, self.right, self.value, self.roots, self.baseline, out,
+            )
+        else:
+            _walk_trees(
+                X, self.feature, self.threshold, self.missing_left, self.left,
+                self.right, self.value, self.roots, self.baseline, out,
+            )
         return np.exp(out) if self.link == "log" else out
 
 
@@ -194,7 +462,7 @@ def compile_trees(model):
     is_leaf = packed["is_leaf"].astype(np.bool_)
     # children as absolute indices into the packed nodes
     offset = np.repeat(roots, sizes)
-    return CompiledTrees(
+    compiled = CompiledTrees(
         feature=np.where(is_leaf, -1, packed["feature_idx"]).astype(np.int64),
         threshold=np.ascontiguousarray(packed["num_threshold"], dtype=np.float64),
         missing_left=np.ascontiguousarray(packed["missing_go_to_left"],
@@ -208,3 +476,5 @@ def compile_trees(model):
         link=link,
         n_features_in_=int(model.n_features_in_),
     )
+    compiled.quick_arrays()
+    return compiled
