@@ -99,3 +99,76 @@ def test_unsupported_models_raise():
         compile_trees(LinearRegression().fit(X, X[:, 1]))
     with pytest.raises(NotFittedError):
         compile_trees(HistGradientBoostingRegressor())
+
+
+def _walk(compiled, X):
+    """The plain walk of every row (the evaluator before the QuickScorer)."""
+    from gmdh_sklearn._tree_eval import _walk_trees
+
+    X = np.ascontiguousarray(X, dtype=float)
+    out = np.empty(X.shape[0])
+    c = compiled
+    _walk_trees(X, c.feature, c.threshold, c.missing_left, c.left, c.right, c.value,
+                c.roots, c.baseline, out)
+    return out
+
+
+@pytest.mark.parametrize(("leaves", "dtype"), [(2, np.uint16), (15, np.uint16),
+                                               (31, np.uint32), (64, np.uint64)])
+def test_quick_scorer_equals_walk_and_predict_bitwise(leaves, dtype):
+    rng = np.random.default_rng(leaves)
+    X = _data(rng, 3000, 6, nan_share=0.02)
+    y = np.nansum(np.sin(2 * X), axis=1) + 0.3 * rng.normal(size=3000)
+    model = HistGradientBoostingRegressor(
+        max_iter=30, max_leaf_nodes=leaves, min_samples_leaf=2, early_stopping=False,
+        random_state=0,
+    ).fit(X, y)
+    compiled = compile_trees(model)
+    thr, tree, mask, offsets, leaf_value = compiled.quick
+    assert tree.max() < compiled.roots.shape[0]
+    assert leaf_value.shape == (compiled.roots.shape[0], leaves)
+    assert mask.dtype == dtype and thr.shape[0] == (~compiled.is_leaf).sum()
+    assert offsets[0] == 0 and offsets[-1] == thr.shape[0]
+    # rows on the thresholds exactly (the test x <= threshold sends them left)
+    inner = ~compiled.is_leaf
+    ties = _data(rng, int(inner.sum()), 6, nan_share=0.0)
+    ties[np.arange(ties.shape[0]), compiled.feature[inner]] = compiled.threshold[inner]
+    X_new = np.vstack([_data(rng, 1005, 6, nan_share=0.01), ties])
+    X_new[7] = np.nan  # a row of NaN inside a block
+    # blocks of 32 rows: 0, 1, under 8 left, a partial block, many
+    for n in (0, 1, 7, 8, 31, 32, 33, 39, 40, 71, X_new.shape[0]):
+        Z = X_new[:n]
+        got = compiled.predict(Z)
+        assert np.array_equal(got, _walk(compiled, Z))
+        assert n == 0 or np.array_equal(got, model.predict(Z))
+    assert np.array_equal(compiled.predict(ties), model.predict(ties))
+
+
+def test_trees_over_64_leaves_walk():
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(4000, 3))
+    y = np.sin(3 * X[:, 0]) * np.cos(3 * X[:, 1]) + X[:, 2]
+    model = HistGradientBoostingRegressor(
+        max_iter=5, max_leaf_nodes=100, min_samples_leaf=2, early_stopping=False,
+    ).fit(X, y)
+    compiled = compile_trees(model)
+    assert compiled.is_leaf[: compiled.roots[1]].sum() > 64
+    assert compiled.quick == ()
+    assert np.array_equal(compiled.predict(X), model.predict(X))
+
+
+def test_trees_pickled_before_the_quick_scorer_predict_the_same():
+    rng = np.random.default_rng(6)
+    X = rng.normal(size=(500, 4))
+    model = HistGradientBoostingRegressor(max_iter=20).fit(X, X[:, 0] * X[:, 1])
+    compiled = compile_trees(model)
+    assert pickle.loads(pickle.dumps(compiled)).quick is not None
+    # an older pickle: its state has no `quick`, so the class default (None)
+    state = {k: v for k, v in vars(compiled).items() if k != "quick"}
+    old = CompiledTrees.__new__(CompiledTrees)
+    old.__dict__.update(state)
+    assert old.quick is None
+    assert np.array_equal(old.predict(X), model.predict(X))
+    assert old.quick and np.array_equal(old.quick[0], compiled.quick[0])
+    assert np.array_equal(pickle.loads(pickle.dumps(old)).predict(X),
+                          model.predict(X))
