@@ -375,14 +375,18 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
     monkeypatch.setattr(FastPlan, "run", counted)
     # ResidualEvaluator's compiled pass of a running record against its
     # general path (the parts one by one), with residuals that are not
-    # finite and a washout, in blocks of 1 and 7 rows
+    # finite and a washout, in blocks of 1 and 7 rows (walked) and 45 (the
+    # trees' QuickScorer on blocks of 32 and 13 rows: the features stay not
+    # finite after a residual that is not, so those come late there)
     X = _plant(n=800)
     det = FaultDetector(LinearRegression(), outputs={"y": ["u1", "u2"]},
                         washout=20, **kw).fit(X)
     rec = _faulty(_plant(n=600, seed=1))
-    A, resid = rec.to_numpy(), det.transform(rec)
-    resid[[50, 51, 300], 0] = [np.nan, np.inf, -np.inf]
-    for block in (1, 7):
+    A, clean = rec.to_numpy(), det.transform(rec)
+    for block in (1, 7, 45):
+        bad = [50, 51, 300] if block < 45 else [500, 501, 550]
+        resid = clean.copy()
+        resid[bad, 0] = [np.nan, np.inf, -np.inf]
         fast, general = det.evaluator(), det.evaluator()
         general._plan = None  # the general path only
         parts = []
@@ -394,7 +398,7 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
             parts.append(f.statistics[:, 0])
         assert fast._plan is not None and all(taken[1:])  # all but the first block
         taken.clear()
-        assert np.isinf(np.concatenate(parts)[[50, 51, 300]]).all()
+        assert np.isinf(np.concatenate(parts)[bad]).all()
         # the state the compiled pass left is the parts' own: a pickled copy
         # resumes through the general path with the same numbers
         resumed = pickle.loads(pickle.dumps(fast))

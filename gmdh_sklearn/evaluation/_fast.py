@@ -15,6 +15,7 @@ record's first block, which makes the states) goes through the general path.
 
 import numpy as np
 
+from .._tree_eval import _MIN_ROWS, _quick_rows
 from .bands import (
     _DRIFT_WINDOW,
     _FLOOR,
@@ -31,14 +32,21 @@ __all__ = ["FastPlan"]
 
 _INSTANT, _EWMA, _CUSUM = 0, 1, 2
 
+#: The layout of a plan's fields (2: the trees carry the QuickScorer arrays).
+_LAYOUT = 2
+
 
 def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
-                     lam_l, lam_d, links, nums, roots, baseline, raw, finite):
+                     lam_l, lam_d, links, nums, roots, baseline, raw, finite,
+                     quick, thr, tree, mask, off, leaf_value):
     """Features of band ``j`` on the block (state updated in place), then the
     sum of its trees' leaves on every finite row into ``raw[:, j]``.
 
     The nodes as :func:`pack_nodes` lays them out: ``links[node]`` = (feature
-    or -1 at a leaf, left, right), ``nums[node]`` = (threshold, leaf value).
+    or -1 at a leaf, left, right), ``nums[node]`` = (threshold, leaf value);
+    with ``quick``, blocks of rows take the QuickScorer of the compiled
+    trees' :attr:`~gmdh_sklearn.utils.CompiledTrees.quick` arrays (the same
+    sums), the few rows left the walk.
     """
     n = X.shape[0]
     p = ins.shape[0]
@@ -53,6 +61,7 @@ def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
     for i in range(p):
         u_prev[0, i] = U[n - 1, i]
     p_prev[0] = pred[n - 1]
+    walk = np.empty(n, dtype=np.bool_)
     for k in range(n):
         ok = True
         for c in range(F.shape[1]):
@@ -60,8 +69,19 @@ def _band_rows_trees(X, resid, j, ins, o, u_prev, p_prev, z0, z1, z2, z3, lam_s,
             if v - v != 0.0:  # NaN or infinity
                 ok = False
         finite[k, j] = ok
+        walk[k] = ok
         if not ok:
             raw[k, j] = 0.0
+    if quick and n >= _MIN_ROWS:
+        sums = np.empty(n)
+        rest = _quick_rows(F, walk, thr, tree, mask, off, leaf_value, baseline, sums)
+        for k in range(n):
+            if walk[k]:
+                raw[k, j] = sums[k]
+        walk[:] = False
+        walk[rest] = True
+    for k in range(n):
+        if not walk[k]:
             continue
         acc = baseline
         for t in range(roots.shape[0]):
@@ -175,6 +195,18 @@ def pack_nodes(tr):
     return links, nums
 
 
+def quick_arrays(tr):
+    """Whether compiled trees ``tr`` have the QuickScorer arrays, and the
+    arrays (empty ones of the kernel's types when not: the same compiled
+    kernel takes both)."""
+    quick = tr.quick_arrays()
+    if quick:
+        return (True, *quick)
+    return (False, np.zeros(0), np.zeros(0, dtype=np.int32),
+            np.zeros(0, dtype=np.uint16), np.zeros(tr.n_features_in_ + 1, np.int64),
+            np.zeros((0, 1)))
+
+
 class FastPlan:
     """What the compiled path needs of one evaluator, built once.
 
@@ -198,6 +230,7 @@ class FastPlan:
         ):
             return None
         plan = FastPlan()
+        plan.layout = _LAYOUT
         plan.kind = kind
         m = len(ev.scales)
         plan.allowance = (
@@ -225,7 +258,9 @@ class FastPlan:
                 tr = cached[1]
                 if tr is None or tr.link != "identity":
                     return None
-                plan.trees.append((b.estimator_, tr, *pack_nodes(tr)))
+                plan.trees.append(
+                    (b.estimator_, tr, *pack_nodes(tr), quick_arrays(tr))
+                )
             plan.has_trees[:] = [t is not None for t in plan.trees]
             short, long = _HISTORY
             plan.lams = (ewma_weight(short), ewma_weight(long),
@@ -237,6 +272,9 @@ class FastPlan:
     def valid_for(self, ev):
         """Whether the evaluator still has the parts the plan was made of."""
         stat, filt, bands = self.parts
+        # a plan pickled with an evaluator by an older version: made again
+        if getattr(self, "layout", 1) != _LAYOUT:
+            return False
         return (ev.statistic is stat and ev.alarm_filter is filt
                 and ev.band_models is bands and filt.min_duration == self.d
                 and filt.hold == self.h)
@@ -292,6 +330,7 @@ class FastPlan:
                 _band_rows_trees(
                     X, resid, j, ins, o, s["U"], s["pred"], z[0], z[1], z[2], z[3],
                     *self.lams, t[2], t[3], t[1].roots, t[1].baseline, raw, finite,
+                    *t[4],
                 )
             # numpy's exp, as the band's relative_scale takes it
             np.exp(raw, out=raw)
