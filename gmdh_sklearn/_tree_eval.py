@@ -355,18 +355,26 @@ class CompiledTrees:
             ))
         return self.quick
 
-    def predict(self, X):
+    def predict(self, X, *, n_threads=1):
         """Predictions of the model on ``X``, equal to its ``predict``.
 
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features_in_)
             Numbers; NaN allowed (routed as in the fit).
+        n_threads : int, default=1
+            Threads the rows are split over (the compiled loops release the
+            GIL); the predictions are the same bits for any count. One by
+            default: the callers of this package run it inside their own
+            threads or processes.
 
         Returns
         -------
         y : ndarray of shape (n_samples,)
         """
+        if isinstance(n_threads, bool) or not isinstance(n_threads, int | np.integer) \
+                or n_threads < 1:
+            raise ValueError(f"n_threads must be an int >= 1, got {n_threads!r}.")
         # a light check (not check_array): one row must cost microseconds, as
         # the online band calls it for every new sample
         try:
@@ -388,6 +396,22 @@ class CompiledTrees:
         if np.isinf(X).any():
             raise ValueError("X contains infinity; the trees take numbers or NaN.")
         out = np.empty(X.shape[0])
+        n = X.shape[0]
+        # chunks of whole blocks of rows, at least two blocks each
+        parts = min(int(n_threads), n // (2 * _LANES))
+        if parts > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            step = -(-n // (parts * _LANES)) * _LANES
+            with ThreadPoolExecutor(parts) as pool:
+                list(pool.map(lambda a: self._sums(X[a:a + step], out[a:a + step]),
+                              range(0, n, step)))
+        else:
+            self._sums(X, out)
+        return np.exp(out) if self.link == "log" else out
+
+    def _sums(self, X, out):
+        """The raw sums of the rows of ``X`` (checked) into ``out``."""
         quick = self.quick_arrays()
         if quick and X.shape[0] >= _MIN_ROWS:
             _quick_trees(
@@ -399,7 +423,6 @@ class CompiledTrees:
                 X, self.feature, self.threshold, self.missing_left, self.left,
                 self.right, self.value, self.roots, self.baseline, out,
             )
-        return np.exp(out) if self.link == "log" else out
 
 
 #: Losses whose inverse link this evaluator applies.

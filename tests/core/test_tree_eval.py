@@ -142,6 +142,13 @@ def test_quick_scorer_equals_walk_and_predict_bitwise(leaves, dtype):
         assert np.array_equal(got, _walk(compiled, Z))
         assert n == 0 or np.array_equal(got, model.predict(Z))
     assert np.array_equal(compiled.predict(ties), model.predict(ties))
+    # rows split over threads: the same bits
+    for n_threads in (2, 3):
+        assert np.array_equal(compiled.predict(X_new, n_threads=n_threads),
+                              model.predict(X_new))
+    for bad in (0, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="n_threads must be an int"):
+            compiled.predict(X_new, n_threads=bad)
 
 
 def test_trees_over_64_leaves_walk():
