@@ -5,9 +5,10 @@ Prints markdown tables (``benchmarks/results/monitoring.md``):
 1. (default) ``monitor`` / ``predict`` of ``benchmark_detector()`` fitted on
    ``identification_data()`` over a 36 000- and a 3 600-sample fault-free
    record (samples/s), the cost of one call on 1 / 100 / 1 000 rows, and
-   ``HistGradientBoostingRegressor.predict`` of the adaptive band against the
-   compiled trees (``gmdh_sklearn.utils.compile_trees``) on 1 / 100 / 36 000
-   rows of the band's features (``--cache FILE`` keeps the fitted detector).
+   ``HistGradientBoostingRegressor.predict`` of each adaptive band against
+   the compiled trees (``gmdh_sklearn.utils.compile_trees``: the walk and the
+   QuickScorer, one and two threads) on 1 / 100 / 36 000 rows of the band's
+   features (``--trees`` alone; ``--cache FILE`` keeps the fitted detector).
 2. ``--band``: a small detector (``FaultDetector(DynamicGMDHRegressor(n_d=2,
    max_layers=2), band="adaptive")`` fitted on one fault-free hour): the
    cost of one-row ``ResidualEvaluator.update`` and of ``monitor`` on 36 000
@@ -273,39 +274,52 @@ def _online(det, quick):
           f"{np.percentile(calls, 90):.0f} us; load {_load()}.\n")
 
 
+def _tree_row(name, model, compiled, Z):
+    """One row of the trees' table: best times of ``Z`` through each path."""
+    import dataclasses
+
+    walk = dataclasses.replace(compiled, quick=())
+    calls = (model.predict, walk.predict, compiled.predict,
+             lambda Z: compiled.predict(Z, n_threads=2))
+    ref = model.predict(Z)
+    same = all(np.array_equal(f(Z), ref) for f in calls[1:])
+    r = 7 if Z.shape[0] > 1000 else 200
+    a, w, q, q2 = (_best(lambda f=f: f(Z), r)[0] for f in calls)
+    print(f"| {name} | {Z.shape[0]} | {1e3 * a:.3f} | {1e3 * w:.3f} | "
+          f"{1e3 * q:.3f} | {w / q:.1f} | {1e3 * q2:.3f} | {same} |")
+
+
 def _trees(det, quick):
-    """The band's HGB: sklearn ``predict`` against the compiled evaluator."""
+    """Every band's HGB: sklearn ``predict``, the compiled walk and the
+    compiled QuickScorer (one and two threads), on the band's features."""
     from threadpoolctl import threadpool_limits
 
     from gmdh_sklearn.utils import compile_trees
 
-    # the band of the first residual on its own features over a fault-free
-    # record (AdaptiveBand.features of the model's inputs and prediction)
-    band = det.band_models_[0]
-    name, inputs = next(iter(det.outputs_.items()))
-    rec = _record(36_000, 9)
-    resid = det.monitor(rec).residuals[:, 0]
-    feats = band.features(rec[inputs].to_numpy(), rec[name].to_numpy() - resid,
-                          np.zeros(len(rec), dtype=np.intp))
-    model = band.estimator_
-    compiled = compile_trees(model)
-    n_trees = compiled.roots.shape[0]
-    print(f"### The adaptive band's trees ({n_trees} trees, "
-          f"{compiled.is_leaf.sum()} leaves; one thread)\n")
-    print("| rows | `HistGradientBoostingRegressor.predict` [ms] | "
-          "`compile_trees(model).predict` [ms] | ratio | max abs difference |")
-    print("|---:|---:|---:|---:|---:|")
-    with threadpool_limits(limits=1, user_api="openmp"):
-        for n in (1, 100, 36_000):
-            Z = feats[:n]
-            compiled.predict(Z)
-            r = 3 if n > 1000 else 30
-            a, _ = _best(lambda Z=Z: model.predict(Z), r)
-            b, _ = _best(lambda Z=Z: compiled.predict(Z), r)
-            diff = float(np.max(np.abs(model.predict(Z) - compiled.predict(Z))))
-            print(f"| {n} | {1e3 * a:.3f} | {1e3 * b:.3f} | {a / b:.1f} | "
-                  f"{diff:.1e} |")
-    print()
+    # each band on its own features over a fault-free record
+    # (AdaptiveBand.features of the model's inputs and prediction)
+    rec = _record(3600 if quick else 36_000, 9)
+    resid = det.monitor(rec).residuals
+    print("### The adaptive bands' trees (compiled: the walk of every tree, "
+          "`CompiledTrees.quick=()`, against the QuickScorer; "
+          f"load {_load()} at the start)\n")
+    print("| band | rows | `HistGradientBoostingRegressor.predict` [ms] | "
+          "walk [ms] | QuickScorer [ms] | walk / QuickScorer | QuickScorer, "
+          "`n_threads=2` [ms] | same bits as `predict` |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
+    for j, (name, inputs) in enumerate(det.outputs_.items()):
+        band = det.band_models_[j]
+        if not hasattr(band, "estimator_"):  # a constant band
+            continue
+        feats = band.features(rec[inputs].to_numpy(),
+                              rec[name].to_numpy() - resid[:, j],
+                              np.zeros(len(rec), dtype=np.intp))
+        model = band.estimator_
+        compiled = compile_trees(model)
+        with threadpool_limits(limits=1, user_api="openmp"):
+            for n in (1, 100, len(rec)):
+                _tree_row(name, model, compiled, np.ascontiguousarray(feats[:n]))
+    print(f"\nload {_load()} at the end.\n")
 
 
 def _band_costs(quick):
