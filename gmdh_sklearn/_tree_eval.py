@@ -15,8 +15,9 @@ leaves of its left subtree, and the nodes of all trees are sorted by
 threshold per feature. A row clears, feature by feature, the masks of the
 nodes whose test ``x <= threshold`` is false (a prefix of the sorted nodes);
 the exit leaf of a tree is then the lowest bit left set. Here a block of
-rows is scored side by side, one vector instruction per node for the block,
-so no branch depends on a row's value but the end of each prefix. Rows with
+32 rows is scored side by side, a few vector instructions per node for the
+whole block, so no branch depends on a row's value but the end of each
+prefix (portable LLVM vector code, not instructions of one processor). Rows with
 NaN (the missing-value routing) and models with larger trees take the walk.
 
 Only numerical features and single-output regression losses are supported;
@@ -39,14 +40,15 @@ __all__ = ["CompiledTrees", "compile_trees"]
 #: the first-level cache while the rows stream by).
 _BLOCK = 1024
 
-#: Rows scored side by side by the QuickScorer kernel (the widest block that
-#: measured faster: more rows share each node's loads, but the prefix of
-#: nodes a block visits, up to its largest value, grows with it).
+#: Rows scored side by side by the QuickScorer kernel, a multiple of 16 (the
+#: packs of :func:`_feature_and` pair its vectors evenly): more rows share
+#: each node's work, but the prefix of nodes a block visits, up to its
+#: largest value, grows with it (32 measured faster than 16 and 64).
 _LANES = 32
 
 #: Fewer rows than this are walked instead: a block's fixed cost (every
 #: lane of every node of its prefixes) is then more than their walks.
-_MIN_ROWS = 8
+_MIN_ROWS = 6
 
 #: Most leaves a tree may have for the QuickScorer (one bit per leaf).
 _MAX_LEAVES = 64
@@ -115,37 +117,91 @@ def _lowest_bit(typingctx, x):
     return sig, codegen
 
 
+#: The i16 units a pack of two vectors of 16 takes, in order: the in-half
+#: order of AVX2's ``vpackssdw``, which the compiler then emits without a
+#: lane-crossing shuffle (the lanes of ``V`` are rows in that order).
+_PACK = (0, 2, 4, 6, 16, 18, 20, 22, 8, 10, 12, 14, 24, 26, 28, 30)
+
+
+def _lane_rows(bits):
+    """The block row of each lane of ``V`` (masks of ``bits`` bits) after the
+    packs of :func:`_feature_and`."""
+    units = [r for r in range(_LANES) for _ in range(4)]  # a compare: 4 i16
+    vecs = [units[16 * i:16 * (i + 1)] for i in range(_LANES // 4)]
+    for _ in range({16: 2, 32: 1, 64: 0}[bits]):
+        vecs = [[(vecs[j] + vecs[j + 1])[k] for k in _PACK]
+                for j in range(0, len(vecs), 2)]
+    flat = [u for v in vecs for u in v]
+    return tuple(flat[bits // 16 * lane] for lane in range(_LANES))
+
+
+#: ``_lane_rows`` of 16-, 32-, 64-bit masks (row ``itemsize // 4``); an array
+#: the compiler takes as constant data (a tuple indexed by a variable
+#: becomes a jump table)
+_LANE_ROWS = np.array([_lane_rows(16), _lane_rows(32), _lane_rows(64)])
+
+
 @intrinsic
-def _lanes_and(typingctx, V, t, Xb, f, th, m):
-    """``V[t, r] &= m`` for the lanes ``r`` where ``th < Xb[f, r]`` (rows of
-    ``_LANES`` entries), as one vector compare, select and and (numba does
-    not vectorise the loop over the lanes itself)."""
-    sig = types.void(V, types.intp, Xb, types.intp, types.float64, V.dtype)
+def _feature_and(typingctx, V, Xb, f, thr, tree, mask, start, end):
+    """For the nodes ``k`` in ``start:end`` (of one feature ``f``):
+    ``V[tree[k], lane] &= mask[k]`` at the lanes whose row goes right
+    (``thr[k] < Xb[f, row]``), as vector compares, packs and one and per
+    node; the block's values stay in registers for the whole loop (numba
+    neither vectorises the lanes nor keeps them across the stores to V)."""
+    sig = types.void(V, Xb, types.intp, thr, tree, mask, types.intp, types.intp)
 
     def codegen(context, builder, signature, args):
         bits = signature.args[0].dtype.bitwidth
-        Va = context.make_array(signature.args[0])(context, builder, args[0])
-        Xa = context.make_array(signature.args[2])(context, builder, args[2])
-        ity = ir.IntType(bits)
-        vty = ir.VectorType(ity, _LANES)
-        dty = ir.VectorType(ir.DoubleType(), _LANES)
-        stride = ir.Constant(args[1].type, _LANES)
-        pv = builder.gep(Va.data, [builder.mul(args[1], stride)])
-        px = builder.gep(Xa.data, [builder.mul(args[3], stride)])
-        pv = builder.bitcast(pv, vty.as_pointer())
-        px = builder.bitcast(px, dty.as_pointer())
-        x = builder.load(px, align=8)
-        v = builder.load(pv, align=bits // 8)
-        ths = cgutils.get_null_value(dty)
-        ms = cgutils.get_null_value(vty)
-        for r in range(_LANES):
-            at = ir.Constant(ir.IntType(32), r)
-            ths = builder.insert_element(ths, args[4], at)
-            ms = builder.insert_element(ms, args[5], at)
-        right = builder.fcmp_ordered("<", ths, x)
-        ones = ir.Constant(vty, [ir.Constant(ity, (1 << bits) - 1)] * _LANES)
-        builder.store(builder.and_(v, builder.select(right, ms, ones)), pv,
-                      align=bits // 8)
+        data = [context.make_array(signature.args[i])(context, builder, args[i]).data
+                for i in (0, 1, 3, 4, 5)]
+        vdata, xdata, tdata, rdata, mdata = data
+        f, start, end = args[2], args[6], args[7]
+        intp = start.type
+        i32 = ir.IntType(32)
+        d4 = ir.VectorType(ir.DoubleType(), 4)
+        i64x4 = ir.VectorType(ir.IntType(64), 4)
+        i16x16 = ir.VectorType(ir.IntType(16), 16)
+        vty = ir.VectorType(ir.IntType(bits), _LANES)
+
+        def splat(value, vtype):
+            out = cgutils.get_null_value(vtype)
+            for r in range(vtype.count):
+                out = builder.insert_element(out, value, ir.Constant(i32, r))
+            return out
+
+        def shuffle(a, b, picks):
+            mask = ir.Constant(ir.VectorType(i32, len(picks)), list(picks))
+            return builder.shuffle_vector(a, b, mask)
+
+        row = builder.gep(xdata, [builder.mul(f, ir.Constant(intp, _LANES))])
+        xs = [builder.load(builder.bitcast(
+            builder.gep(row, [ir.Constant(intp, 4 * i)]), d4.as_pointer()), align=8)
+            for i in range(_LANES // 4)]
+        with cgutils.for_range_slice(builder, start, end, ir.Constant(intp, 1)) as (
+                k, _):
+            th = builder.load(builder.gep(tdata, [k]))
+            t = context.cast(builder, builder.load(builder.gep(rdata, [k])),
+                             signature.args[4].dtype, types.intp)
+            m = builder.load(builder.gep(mdata, [k]))
+            ths = splat(th, d4)
+            vecs = [builder.bitcast(builder.sext(builder.fcmp_ordered("<", ths, x),
+                                                 i64x4), i16x16) for x in xs]
+            for _ in range({16: 2, 32: 1, 64: 0}[bits]):
+                vecs = [shuffle(vecs[j], vecs[j + 1], _PACK)
+                        for j in range(0, len(vecs), 2)]
+            parts = [builder.bitcast(v, ir.VectorType(ir.IntType(bits), 256 // bits))
+                     for v in vecs]
+            while len(parts) > 1:
+                n = 2 * parts[0].type.count
+                parts = [shuffle(parts[j], parts[j + 1], range(n))
+                         for j in range(0, len(parts), 2)]
+            right = parts[0]
+            pv = builder.bitcast(
+                builder.gep(vdata, [builder.mul(t, ir.Constant(intp, _LANES))]),
+                vty.as_pointer())
+            v = builder.load(pv, align=bits // 8)
+            keep = builder.or_(splat(m, vty), builder.not_(right))
+            builder.store(builder.and_(v, keep), pv, align=bits // 8)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -165,27 +221,25 @@ def _score_block(Xb, nb, rows, thr, tree, mask, off, leaf_value, baseline, V,
         top = Xb[f, 0]
         for r in range(1, nb):
             top = max(top, Xb[f, r])
-        # a known count and unsigned indices: no test of the threshold nor of
-        # a negative index in the loop (measured ~10 % faster than a break)
-        k = np.uint64(off[f])
-        end = k + np.uint64(np.searchsorted(thr[off[f]:off[f + 1]], top))
-        while k < end:
-            _lanes_and(V, tree[k], Xb, f, thr[k], mask[k])
-            k += np.uint64(1)
-    if nb == _LANES:
-        # a fixed count the compiler unrolls: the rows' sums, each in tree
-        # order, are independent chains of additions
-        for r in range(_LANES):
-            acc[r] = baseline
+        start = off[f]
+        _feature_and(V, Xb, f, thr, tree, mask, start,
+                     start + np.searchsorted(thr[start:off[f + 1]], top))
+    # lane l of V is block row rows_of[l] (the order of the packs)
+    rows_of = _LANE_ROWS[V.itemsize // 4]
+    # four rows at a time, each sum in a register and in tree order: four
+    # independent chains of additions hide their latency (every lane: the
+    # lanes past nb are unused)
+    for lane in range(0, _LANES, 4):
+        a0 = a1 = a2 = a3 = baseline
         for t in range(n_trees):
-            for r in range(_LANES):
-                acc[r] += leaf_value[t, _lowest_bit(np.uint64(V[t, r]))]
-    else:
-        for r in range(nb):
-            acc[r] = baseline
-        for t in range(n_trees):
-            for r in range(nb):
-                acc[r] += leaf_value[t, _lowest_bit(np.uint64(V[t, r]))]
+            a0 += leaf_value[t, _lowest_bit(np.uint64(V[t, lane]))]
+            a1 += leaf_value[t, _lowest_bit(np.uint64(V[t, lane + 1]))]
+            a2 += leaf_value[t, _lowest_bit(np.uint64(V[t, lane + 2]))]
+            a3 += leaf_value[t, _lowest_bit(np.uint64(V[t, lane + 3]))]
+        acc[rows_of[lane]] = a0
+        acc[rows_of[lane + 1]] = a1
+        acc[rows_of[lane + 2]] = a2
+        acc[rows_of[lane + 3]] = a3
     for r in range(nb):
         out[rows[r]] = acc[r]
 

@@ -375,9 +375,10 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
     monkeypatch.setattr(FastPlan, "run", counted)
     # ResidualEvaluator's compiled pass of a running record against its
     # general path (the parts one by one), with residuals that are not
-    # finite and a washout, in blocks of 1 and 7 rows (walked) and 45 (the
-    # trees' QuickScorer on blocks of 32 and 13 rows: the features stay not
-    # finite after a residual that is not, so those come late there)
+    # finite and a washout, in blocks of 1 row (the trees walked), 7 and 45
+    # rows (their QuickScorer, on blocks of 7, 32 and 13 rows; the features
+    # stay not finite after a residual that is not, so those come late for
+    # 45)
     X = _plant(n=800)
     det = FaultDetector(LinearRegression(), outputs={"y": ["u1", "u2"]},
                         washout=20, **kw).fit(X)

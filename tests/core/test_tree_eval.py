@@ -135,8 +135,9 @@ def test_quick_scorer_equals_walk_and_predict_bitwise(leaves, dtype):
     ties[np.arange(ties.shape[0]), compiled.feature[inner]] = compiled.threshold[inner]
     X_new = np.vstack([_data(rng, 1005, 6, nan_share=0.01), ties])
     X_new[7] = np.nan  # a row of NaN inside a block
-    # blocks of 32 rows: 0, 1, under 8 left, a partial block, many
-    for n in (0, 1, 7, 8, 31, 32, 33, 39, 40, 71, X_new.shape[0]):
+    # blocks of 32 rows: none, one row, a few rows left to the walk, partial
+    # blocks, many
+    for n in (0, 1, 5, 6, 7, 8, 31, 32, 33, 37, 39, 40, 71, X_new.shape[0]):
         Z = X_new[:n]
         got = compiled.predict(Z)
         assert np.array_equal(got, _walk(compiled, Z))
