@@ -122,13 +122,16 @@ def _lowest_bit(typingctx, x):
 #: lane-crossing shuffle (the lanes of ``V`` are rows in that order).
 _PACK = (0, 2, 4, 6, 16, 18, 20, 22, 8, 10, 12, 14, 24, 26, 28, 30)
 
+#: Packs (each halving the width) from a 64-bit compare to a mask of bits.
+_N_PACKS = {16: 2, 32: 1, 64: 0}
+
 
 def _lane_rows(bits):
     """The block row of each lane of ``V`` (masks of ``bits`` bits) after the
     packs of :func:`_feature_and`."""
     units = [r for r in range(_LANES) for _ in range(4)]  # a compare: 4 i16
     vecs = [units[16 * i:16 * (i + 1)] for i in range(_LANES // 4)]
-    for _ in range({16: 2, 32: 1, 64: 0}[bits]):
+    for _ in range(_N_PACKS[bits]):
         vecs = [[(vecs[j] + vecs[j + 1])[k] for k in _PACK]
                 for j in range(0, len(vecs), 2)]
     flat = [u for v in vecs for u in v]
@@ -186,7 +189,7 @@ def _feature_and(typingctx, V, Xb, f, thr, tree, mask, start, end):
             ths = splat(th, d4)
             vecs = [builder.bitcast(builder.sext(builder.fcmp_ordered("<", ths, x),
                                                  i64x4), i16x16) for x in xs]
-            for _ in range({16: 2, 32: 1, 64: 0}[bits]):
+            for _ in range(_N_PACKS[bits]):
                 vecs = [shuffle(vecs[j], vecs[j + 1], _PACK)
                         for j in range(0, len(vecs), 2)]
             parts = [builder.bitcast(v, ir.VectorType(ir.IntType(bits), 256 // bits))
