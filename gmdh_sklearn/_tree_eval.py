@@ -429,8 +429,10 @@ class CompiledTrees:
         -------
         y : ndarray of shape (n_samples,)
         """
-        if isinstance(n_threads, bool) or not isinstance(n_threads, int | np.integer) \
-                or n_threads < 1:
+        # the default passes the first test alone (one-row calls)
+        if (type(n_threads) is not int or n_threads != 1) and (
+                isinstance(n_threads, bool)
+                or not isinstance(n_threads, int | np.integer) or n_threads < 1):
             raise ValueError(f"n_threads must be an int >= 1, got {n_threads!r}.")
         # a light check (not check_array): one row must cost microseconds, as
         # the online band calls it for every new sample
