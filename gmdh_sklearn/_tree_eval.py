@@ -250,8 +250,10 @@ def _score_block(Xb, nb, rows, thr, tree, mask, off, leaf_value, baseline, V,
 @njit(cache=True, nogil=True)
 def _quick_rows(X, ok, thr, tree, mask, off, leaf_value, baseline, out):
     """``out[i]`` = QuickScorer sum of row ``i`` for the rows with ``ok[i]``
-    (rows without NaN or infinity) but those of a last block of fewer than
-    ``_MIN_ROWS``: returns their indices (for the walk)."""
+    but those of a last block of fewer than ``_MIN_ROWS``: returns their
+    indices (for the walk). A row with NaN (for which no mask tells the side
+    of the missing values) gets ``ok[i] = False`` instead, unless all rows
+    are returned (fewer than ``_MIN_ROWS``); infinity is not expected."""
     n, nf = X.shape
     n_ok = 0
     for i in range(n):
@@ -266,8 +268,14 @@ def _quick_rows(X, ok, thr, tree, mask, off, leaf_value, baseline, out):
     for i in range(n):
         if not ok[i]:
             continue
+        good = True
         for f in range(nf):
-            Xb[f, nb] = X[i, f]
+            v = X[i, f]
+            Xb[f, nb] = v
+            good &= v == v
+        if not good:
+            ok[i] = False
+            continue
         rows[nb] = i
         nb += 1
         if nb == _LANES:
@@ -289,14 +297,7 @@ def _quick_trees(X, thr, tree, mask, off, leaf_value, feature, threshold,
                  missing_left, left, right, value, roots, baseline, out):
     """``_walk_trees``' sums: QuickScorer on rows without NaN, the walk on
     the others."""
-    n, nf = X.shape
-    ok = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        good = True
-        for f in range(nf):
-            if X[i, f] != X[i, f]:
-                good = False
-        ok[i] = good
+    ok = np.ones(X.shape[0], dtype=np.bool_)  # rows with NaN: set False there
     rest = _quick_rows(X, ok, thr, tree, mask, off, leaf_value, baseline, out)
     _walk_rows(X, np.flatnonzero(~ok), feature, threshold, missing_left, left,
                right, value, roots, baseline, out)
