@@ -275,6 +275,10 @@ def _online(det, quick):
           "time [s] | per row [us] | samples/s |")
     print("|---:|---|---:|---:|---:|")
     for block in (1, 7, 100, 1000, n):
+        # the kernels of this block size loaded (compiled on a cold cache) first
+        warm = det.stream()
+        for a in range(0, min(n, 3 * block), block):
+            warm.update(rec.iloc[a : a + block].to_numpy())
         online = det.stream()
         t0 = time.perf_counter()
         parts = [online.update(rec.iloc[a : a + block].to_numpy())
