@@ -409,7 +409,7 @@ def test_compiled_evaluation_equals_the_general_path(kw, monkeypatch):
         assert np.array_equal(a.bands, b.bands)
 
 
-def test_two_networks_on_two_threads_give_the_serial_bits(monkeypatch):
+def test_two_networks_and_bands_on_two_threads_give_the_serial_bits(monkeypatch):
     from gmdh_sklearn import _residuals
 
     def two_outputs(X):
@@ -420,8 +420,9 @@ def test_two_networks_on_two_threads_give_the_serial_bits(monkeypatch):
     X = two_outputs(_plant(n=800))
     est = DynamicGMDHRegressor(neuron="narx_auto", max_layers=2, n_select=2,
                                random_state=0)
+    # adaptive bands and centres: their features and trees run side by side too
     det = FaultDetector(est, outputs={"y": ["u1", "u2"], "y2": ["u1", "u2"]},
-                        cv=2).fit(X)
+                        cv=2, band="adaptive", center="adaptive").fit(X)
     rec = two_outputs(_faulty(_plant(n=1200, seed=1)))
     groups = np.repeat([0, 1], [500, 700])
     monkeypatch.setattr(_residuals, "_THREAD_ROWS", 10**9)
@@ -432,6 +433,6 @@ def test_two_networks_on_two_threads_give_the_serial_bits(monkeypatch):
     monkeypatch.setattr(_residuals, "_thread_pool",
                         lambda: calls.append(1) or pool)
     threaded = det.monitor(rec, groups=groups)
-    assert calls
+    assert len(calls) == 3  # the networks, the centres, the bands
     for f in FIELDS:
         assert np.array_equal(threaded[f], serial[f]), f
