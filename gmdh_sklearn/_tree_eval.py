@@ -55,55 +55,45 @@ _MAX_LEAVES = 64
 
 
 @njit(cache=True, nogil=True)
+def _exit_leaf(X, i, node, feature, threshold, missing_left, left, right):
+    """The leaf row ``i`` of ``X`` reaches from ``node`` (a tree's root)."""
+    while feature[node] >= 0:
+        v = X[i, feature[node]]
+        if v <= threshold[node]:
+            node = left[node]
+        elif v != v:  # NaN: the side the missing values took in fit
+            node = left[node] if missing_left[node] else right[node]
+        else:
+            node = right[node]
+    return node
+
+
+@njit(cache=True, nogil=True)
 def _walk_rows(X, rows, feature, threshold, missing_left, left, right, value,
                roots, baseline, out):
-    """``_walk_trees`` of the rows ``rows`` of ``X`` only (a tree for all of
-    them before the next: independent walks overlap)."""
-    for i in rows:
-        out[i] = baseline
-    for t in range(roots.shape[0]):
-        root = roots[t]
-        for i in rows:
-            node = root
-            while feature[node] >= 0:
-                v = X[i, feature[node]]
-                if v <= threshold[node]:
-                    node = left[node]
-                elif v != v:  # NaN: the side the missing values took in fit
-                    node = left[node] if missing_left[node] else right[node]
-                else:
-                    node = right[node]
-            out[i] += value[node]
-
-
-def _walk_trees(X, feature, threshold, missing_left, left, right, value, roots,
-                baseline, out):
-    """``out[i] = baseline + leaf value of row i in tree 1 + ... + in tree T``.
+    """``out[i] = baseline + leaf value of row i in tree 1 + ... + in tree T``
+    for the rows ``rows`` of ``X`` (a tree for all of them before the next:
+    independent walks overlap; the tree's nodes stay in cache).
 
     ``feature`` is -1 at a leaf; ``left``/``right`` are absolute node indices.
     """
+    for i in rows:
+        out[i] = baseline
+    for t in range(roots.shape[0]):
+        for i in rows:
+            out[i] += value[_exit_leaf(X, i, roots[t], feature, threshold,
+                                       missing_left, left, right)]
+
+
+@njit(cache=True, nogil=True)
+def _walk_trees(X, feature, threshold, missing_left, left, right, value, roots,
+                baseline, out):
+    """:func:`_walk_rows` of every row, in blocks of ``_BLOCK`` rows."""
     n = X.shape[0]
     for b0 in range(0, n, _BLOCK):
-        b1 = min(n, b0 + _BLOCK)
-        for i in range(b0, b1):
-            out[i] = baseline
-        for t in range(roots.shape[0]):
-            root = roots[t]
-            for i in range(b0, b1):
-                node = root
-                while feature[node] >= 0:
-                    v = X[i, feature[node]]
-                    if v <= threshold[node]:
-                        node = left[node]
-                    elif v != v:  # NaN: the side the missing values took in fit
-                        node = left[node] if missing_left[node] else right[node]
-                    else:
-                        node = right[node]
-                out[i] += value[node]
+        _walk_rows(X, np.arange(b0, min(n, b0 + _BLOCK)), feature, threshold,
+                   missing_left, left, right, value, roots, baseline, out)
     return out
-
-
-_walk_trees = njit(cache=True, nogil=True)(_walk_trees)
 
 
 @intrinsic

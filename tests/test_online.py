@@ -347,13 +347,32 @@ def test_simulator_with_input_lags_and_restarts(neuron):
     groups = np.repeat([0, 1], [500, 700])
     whole = model.predict(u, groups=groups)
     for block in (1, 7, 100):
-        sim, parts = model.simulator(), []
-        for g in (0, 1):
-            seg = u[groups == g]
-            if g:
-                sim.reset()
-            parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
-        assert np.array_equal(np.concatenate(parts), whole), block
+        assert np.array_equal(_simulated(model, u, groups, block), whole), block
+
+
+def _simulated(model, u, groups, block):
+    """``model.simulator()`` over ``u`` in blocks, reset at every group."""
+    sim, parts = model.simulator(), []
+    for g in np.unique(groups):
+        seg = u[groups == g]
+        if g != groups[0]:
+            sim.reset()
+        parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
+    return np.concatenate(parts)
+
+
+@pytest.mark.parametrize("neuron", ["narx_auto", "narx_rational"])
+def test_compiled_predict_equals_the_simulator_on_every_row(neuron):
+    # 1203 rows: the last 1203 % 4 rows are past BLAS's last full tile, where
+    # the GEMM path rounds otherwise; the compiled batch network does not
+    X = _plant(n=1240).iloc[:1203]
+    u, y = X[["u1", "u2"]].to_numpy(), X["y"].to_numpy()
+    model = DynamicGMDHRegressor(neuron=neuron, max_layers=2, n_select=3,
+                                 random_state=0).fit(u, y)
+    groups = np.repeat([0, 1], [501, 702])
+    whole = model.predict(u, groups=groups)
+    for block in (1, 7, 100):
+        assert np.array_equal(_simulated(model, u, groups, block), whole), block
 
 
 @pytest.mark.parametrize("kw", [

@@ -1,5 +1,6 @@
 """predict of a network of compiled NARX neurons (one compiled call) gives the
-fit's evaluation (a GEMM per neuron) and the online simulator, bit for bit."""
+fit's evaluation (a GEMM per neuron) bit for bit on BLAS's full tiles (and the
+online simulator on every row: tests/test_online.py)."""
 
 import numpy as np
 import pytest
@@ -65,20 +66,6 @@ def test_batch_networks_equal_the_gemm_path_bitwise_on_full_tiles(model):
     gemm = predict_network(model.networks_[0], model.kind_, Xs, segments)
     assert np.array_equal(batch[:1200], gemm[:1200])
     np.testing.assert_allclose(batch[1200:], gemm[1200:], rtol=1e-14, atol=1e-15)
-
-
-@pytest.mark.parametrize("block", [1, 7, 100])
-def test_predict_equals_the_online_simulator_on_every_row(model, block):
-    u, _ = _plant(1203, 3)
-    groups = np.repeat([0, 1], [501, 702])
-    whole = model.predict(u, groups=groups)
-    sim, parts = model.simulator(), []
-    for g in (0, 1):
-        seg = u[groups == g]
-        if g:
-            sim.reset()
-        parts += [sim.update(seg[a : a + block]) for a in range(0, len(seg), block)]
-    assert np.array_equal(np.concatenate(parts), whole)
 
 
 def test_refit_rebuilds_the_compiled_networks(model):
