@@ -95,6 +95,8 @@ def _setting(params):
     # PLANT_DETECTOR's drift is the string "cusum"'s: back to the default
     return {**params, "drift": FaultDetector().drift, "statistic": Maximum(
         [CUSUM(allowance=0.1), GLR(window=600), VarianceCUSUM(allowance=0.5)])}
+
+
 #: Sensor biases tried, in units of the sensor noise sigma of PLANT_NOISE.
 BIASES = (0.5, 1.0, 2.0)
 
