@@ -369,6 +369,9 @@ def test_compiled_predict_equals_the_simulator_on_every_row(neuron):
     u, y = X[["u1", "u2"]].to_numpy(), X["y"].to_numpy()
     model = DynamicGMDHRegressor(neuron=neuron, max_layers=2, n_select=3,
                                  random_state=0).fit(u, y)
+    if not all(net is not None for net in model.simulator()._compiled):
+        pytest.skip("BLAS sums a tile's row in another order on this machine: "
+                    "predict runs the GEMM path (equal to rounding on the last rows)")
     groups = np.repeat([0, 1], [501, 702])
     whole = model.predict(u, groups=groups)
     for block in (1, 7, 100):
