@@ -16,6 +16,7 @@ the GEMM path they are the same bits except a record's last
 order (the two agree to rounding there).
 """
 
+import contextlib
 import weakref
 
 import numpy as np
@@ -161,11 +162,16 @@ def network_outputs(est, Xs, segments):
     """``predict_network`` of every network of a fitted
     ``DynamicGMDHRegressor`` on its scaled inputs ``Xs``, (n, n_outputs);
     compiled networks run in :class:`BatchNetwork`, the others as before."""
-    cached = _PLANS.get(est)
+    try:
+        cached = _PLANS.get(est)
+    except TypeError:  # a subclass that is not hashable: built for this call
+        cached = None
     if cached is None or cached[0] is not est.networks_:
         compiled = DynamicSimulator(est)._compiled
         plans = [None if net is None else BatchNetwork(net) for net in compiled]
-        cached = _PLANS[est] = (est.networks_, plans)
+        cached = (est.networks_, plans)
+        with contextlib.suppress(TypeError):
+            _PLANS[est] = cached
     return np.column_stack([
         predict_network(net, est.kind_, Xs, segments) if plan is None
         else plan.predict(Xs, segments)

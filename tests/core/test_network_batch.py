@@ -88,3 +88,14 @@ def test_a_network_the_kernels_do_not_run_keeps_the_gemm_path():
     got = est.predict(u)
     assert _PLANS[est][1] == [None]
     assert np.array_equal(got, _gemm_predict(est, u, np.array([0, 1203])))
+
+
+def test_an_unhashable_subclass_predicts_without_the_cache():
+    class Unhashable(DynamicGMDHRegressor):
+        __hash__ = None
+
+    u, y = _plant(400, 6)
+    est = Unhashable(neuron="narx_linear", max_layers=1, random_state=0).fit(u, y)
+    ref = DynamicGMDHRegressor(neuron="narx_linear", max_layers=1,
+                               random_state=0).fit(u, y)
+    assert np.array_equal(est.predict(u), ref.predict(u))
