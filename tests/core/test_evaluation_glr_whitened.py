@@ -183,6 +183,20 @@ def _data(n=1500, seed=0, phi=0.9):
     return np.column_stack([u, y])
 
 
+def _monitor_a_shift(det):
+    """``det.monitor`` of a record with a 0.6 shift of column 2 from row 800,
+    checked equal to its pickled evaluator run in blocks of 64 rows."""
+    X_test = _data(seed=1)
+    X_test[800:, 2] += 0.6
+    whole = det.monitor(X_test)
+    ev = pickle.loads(pickle.dumps(det.evaluator()))
+    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(1500, 64)]
+    for key in ("statistics", "bands", "residual_alarms", "alarms"):
+        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
+    assert whole.alarms[800:].mean() > 0.5
+    return whole
+
+
 @pytest.mark.parametrize("statistic", [
     "glr", Whitened(CUSUM(allowance=0.5), order=2), Whitened(GLR(window=30), order=1),
 ], ids=repr)
@@ -197,14 +211,7 @@ def test_detector_with_the_new_statistics_monitor_equals_evaluator(statistic):
         assert det.statistic_.coef_[0, 0] > 0.5  # the slow error is found
     else:
         assert isinstance(det.statistic_, GLR) and det.statistic_.window == 40
-    X_test = _data(seed=1)
-    X_test[800:, 2] += 0.6
-    whole = det.monitor(X_test)
-    ev = pickle.loads(pickle.dumps(det.evaluator()))
-    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(1500, 64)]
-    for key in ("statistics", "bands", "residual_alarms", "alarms"):
-        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
-    assert whole.alarms[800:].mean() > 0.5
+    whole = _monitor_a_shift(det)
     assert whole.alarms[:800].mean() < 0.1
 
 
@@ -363,14 +370,7 @@ def test_detector_with_maximum_monitor_equals_evaluator():
     det = FaultDetector(LinearRegression(), outputs={2: [0, 1]},
                         statistic=Maximum([CUSUM(0.25), GLR(window=30)])).fit(X)
     assert det.statistic_.scales_.shape == (2, 1)
-    X_test = _data(seed=1)
-    X_test[800:, 2] += 0.6
-    whole = det.monitor(X_test)
-    ev = pickle.loads(pickle.dumps(det.evaluator()))
-    parts = [ev.update(X_test[s], whole.residuals[s]) for s in _blocks(1500, 64)]
-    for key in ("statistics", "bands", "residual_alarms", "alarms"):
-        assert_array_equal(np.concatenate([p[key] for p in parts]), whole[key], key)
-    assert whole.alarms[800:].mean() > 0.5
+    _monitor_a_shift(det)
 
 
 def test_variance_cusum_known_answer_update_and_power():
